@@ -1,0 +1,455 @@
+//! `RodSystem`: a handle over `rod::System` for the IPOPT stages in Python.
+//!
+//! cyipopt asks for the objective and the gradient in separate calls at the same x;
+//! the energy and gradient come from one Rust pass, cached on the exact bits of x.
+
+use std::ops::Range;
+use std::sync::Mutex;
+
+use ::rod::{EnergyTerms, OverlapKind, RodError, RodSpec, Stiffness, System, TorsionModel};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::guard::{guarded, to_py_err};
+
+struct Cache {
+    x: Vec<f64>,
+    terms: EnergyTerms,
+    grad: Vec<f64>,
+}
+
+#[pyclass(name = "RodSystem", module = "interlace._core")]
+pub struct PyRodSystem {
+    inner: System,
+    cache: Mutex<Option<Cache>>,
+}
+
+fn slice1<'a>(a: &'a PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<&'a [f64]> {
+    a.as_slice().map_err(|_| {
+        pyo3::exceptions::PyValueError::new_err(format!("{what}: array must be contiguous"))
+    })
+}
+
+fn rows3(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<[f64; 3]>> {
+    let v = a.as_array();
+    if v.ncols() != 3 {
+        return Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "{what}: expected shape (k, 3), got {:?}",
+            v.shape()
+        )));
+    }
+    Ok(v.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect())
+}
+
+fn rows4(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<[f64; 4]>> {
+    let v = a.as_array();
+    if v.ncols() != 4 {
+        return Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "{what}: expected shape (k, 4), got {:?}",
+            v.shape()
+        )));
+    }
+    Ok(v.rows()
+        .into_iter()
+        .map(|r| [r[0], r[1], r[2], r[3]])
+        .collect())
+}
+
+fn terms_dict<'py>(py: Python<'py>, t: &EnergyTerms) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("bend", t.bend)?;
+    d.set_item("twist", t.twist)?;
+    d.set_item("stretch", t.stretch)?;
+    d.set_item("load", t.load)?;
+    d.set_item("total", t.total)?;
+    Ok(d)
+}
+
+fn flat3<'py>(py: Python<'py>, v: &[[f64; 3]]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let flat: Vec<f64> = v.iter().flatten().copied().collect();
+    PyArray1::from_vec(py, flat).reshape([v.len(), 3])
+}
+
+fn flat4<'py>(py: Python<'py>, v: &[[f64; 4]]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let flat: Vec<f64> = v.iter().flatten().copied().collect();
+    PyArray1::from_vec(py, flat).reshape([v.len(), 4])
+}
+
+fn range_tuple(r: Range<usize>) -> (usize, usize) {
+    (r.start, r.end)
+}
+
+impl PyRodSystem {
+    fn check_len(&self, x: &[f64]) -> PyResult<()> {
+        if x.len() != self.inner.n_vars() {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "x has {} entries, the system has {} variables",
+                x.len(),
+                self.inner.n_vars()
+            )));
+        }
+        Ok(())
+    }
+
+    /// Energy terms and gradient at x, from the cache when x is bitwise the last one.
+    fn evaluate<R>(
+        &self,
+        py: Python<'_>,
+        x: &[f64],
+        read: impl FnOnce(&EnergyTerms, &[f64]) -> R,
+    ) -> PyResult<R> {
+        self.check_len(x)?;
+        let mut cache = self.cache.lock().unwrap_or_else(|p| p.into_inner());
+        let hit = cache
+            .as_ref()
+            .is_some_and(|c| c.x.iter().zip(x).all(|(a, b)| a.to_bits() == b.to_bits()));
+        if !hit {
+            let sys = &self.inner;
+            let (terms, grad) = py.detach(|| {
+                guarded(|| {
+                    let mut grad = vec![0.0; x.len()];
+                    sys.energy_gradient(x, &mut grad).map(|t| (t, grad))
+                })
+            })?;
+            *cache = Some(Cache {
+                x: x.to_vec(),
+                terms,
+                grad,
+            });
+        }
+        let c = cache.as_ref().expect("cache filled above");
+        Ok(read(&c.terms, &c.grad))
+    }
+
+    fn invalidate(&self) {
+        *self.cache.lock().unwrap_or_else(|p| p.into_inner()) = None;
+    }
+}
+
+#[pymethods]
+impl PyRodSystem {
+    #[new]
+    fn new() -> Self {
+        PyRodSystem {
+            inner: System::new(),
+            cache: Mutex::new(None),
+        }
+    }
+
+    /// Adds one rod; returns its index. Stiffness (b11, b22, beta, stretch) in N m², N.
+    #[pyo3(signature = (positions, theta, directors, rest_lengths, b11, b22, beta, stretch=0.0,
+                        rest_curvature=None, rest_twist=None, vertex_loads=None, reference_twist=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn add_rod(
+        &mut self,
+        positions: PyReadonlyArray2<'_, f64>,
+        theta: PyReadonlyArray1<'_, f64>,
+        directors: PyReadonlyArray2<'_, f64>,
+        rest_lengths: PyReadonlyArray1<'_, f64>,
+        b11: f64,
+        b22: f64,
+        beta: f64,
+        stretch: f64,
+        rest_curvature: Option<PyReadonlyArray2<'_, f64>>,
+        rest_twist: Option<PyReadonlyArray1<'_, f64>>,
+        vertex_loads: Option<PyReadonlyArray2<'_, f64>>,
+        reference_twist: Option<PyReadonlyArray1<'_, f64>>,
+    ) -> PyResult<usize> {
+        let spec = RodSpec {
+            positions: rows3(&positions, "positions")?,
+            theta: slice1(&theta, "theta")?.to_vec(),
+            directors: rows3(&directors, "directors")?,
+            rest_lengths: slice1(&rest_lengths, "rest_lengths")?.to_vec(),
+            stiffness: Stiffness {
+                b11,
+                b22,
+                beta,
+                stretch,
+            },
+            rest_curvature: rest_curvature
+                .map(|a| rows4(&a, "rest_curvature"))
+                .transpose()?,
+            rest_twist: rest_twist
+                .map(|a| slice1(&a, "rest_twist").map(|s| s.to_vec()))
+                .transpose()?,
+            vertex_loads: vertex_loads
+                .map(|a| rows3(&a, "vertex_loads"))
+                .transpose()?,
+            reference_twist: reference_twist
+                .map(|a| slice1(&a, "reference_twist").map(|s| s.to_vec()))
+                .transpose()?,
+        };
+        self.invalidate();
+        let sys = &mut self.inner;
+        guarded(move || sys.add_rod(spec))
+    }
+
+    #[getter]
+    fn n_vars(&self) -> usize {
+        self.inner.n_vars()
+    }
+    #[getter]
+    fn n_rods(&self) -> usize {
+        self.inner.n_rods()
+    }
+    #[getter]
+    fn n_constraints(&self) -> usize {
+        self.inner.n_constraints()
+    }
+    fn n_edges(&self, rod: usize) -> PyResult<usize> {
+        self.check_rod(rod)?;
+        Ok(self.inner.n_edges(rod))
+    }
+    fn rod_offset(&self, rod: usize) -> PyResult<usize> {
+        self.check_rod(rod)?;
+        Ok(self.inner.rod_offset(rod))
+    }
+    fn position_index(&self, rod: usize, vertex: usize) -> PyResult<usize> {
+        self.check_rod(rod)?;
+        if vertex > self.inner.n_edges(rod) {
+            return Err(pyo3::exceptions::PyIndexError::new_err(format!(
+                "rod {rod} has no vertex {vertex}"
+            )));
+        }
+        Ok(self.inner.position_index(rod, vertex))
+    }
+    fn theta_index(&self, rod: usize, edge: usize) -> PyResult<usize> {
+        self.check_rod(rod)?;
+        if edge >= self.inner.n_edges(rod) {
+            return Err(pyo3::exceptions::PyIndexError::new_err(format!(
+                "rod {rod} has no edge {edge}"
+            )));
+        }
+        Ok(self.inner.theta_index(rod, edge))
+    }
+
+    fn initial_x<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.inner.initial_x())
+    }
+
+    /// Total energy (J) at x.
+    fn energy(&self, py: Python<'_>, x: PyReadonlyArray1<'_, f64>) -> PyResult<f64> {
+        self.evaluate(py, slice1(&x, "x")?, |t, _| t.total)
+    }
+
+    /// Gradient of the total energy at x (same cache as `energy`).
+    fn gradient<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let g = self.evaluate(py, slice1(&x, "x")?, |_, g| g.to_vec())?;
+        Ok(PyArray1::from_vec(py, g))
+    }
+
+    /// Energy by term: {bend, twist, stretch, load, total} (J).
+    fn energy_terms<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let t = self.evaluate(py, slice1(&x, "x")?, |t, _| *t)?;
+        terms_dict(py, &t)
+    }
+
+    fn rod_energy_terms<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyReadonlyArray1<'_, f64>,
+        rod: usize,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        self.check_rod(rod)?;
+        let x = slice1(&x, "x")?;
+        self.check_len(x)?;
+        let sys = &self.inner;
+        let t = guarded(|| sys.rod_energy(x, rod))?;
+        terms_dict(py, &t)
+    }
+
+    /// Frames and strains of one rod at x, as a dict of numpy arrays.
+    fn frames<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyReadonlyArray1<'_, f64>,
+        rod: usize,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        self.check_rod(rod)?;
+        let x = slice1(&x, "x")?;
+        self.check_len(x)?;
+        let sys = &self.inner;
+        let f = guarded(|| sys.frames(x, rod))?;
+        let d = PyDict::new(py);
+        d.set_item("tangents", flat3(py, &f.tangents)?)?;
+        d.set_item("d1", flat3(py, &f.d1)?)?;
+        d.set_item("d2", flat3(py, &f.d2)?)?;
+        d.set_item("m1", flat3(py, &f.m1)?)?;
+        d.set_item("m2", flat3(py, &f.m2)?)?;
+        d.set_item("reference_twist", PyArray1::from_vec(py, f.reference_twist))?;
+        d.set_item("twist", PyArray1::from_vec(py, f.twist))?;
+        d.set_item("curvature", flat4(py, &f.curvature)?)?;
+        d.set_item("voronoi_lengths", PyArray1::from_vec(py, f.voronoi_lengths))?;
+        Ok(d)
+    }
+
+    /// Sources := current frames (energy and material frames unchanged).
+    fn reanchor(&mut self, x: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
+        let x = slice1(&x, "x")?;
+        self.check_len(x)?;
+        self.invalidate();
+        let sys = &mut self.inner;
+        guarded(move || sys.reanchor(x))
+    }
+
+    /// Largest angle (rad) between a tangent and its source frame's tangent.
+    fn max_source_angle(&self, x: PyReadonlyArray1<'_, f64>) -> PyResult<f64> {
+        let x = slice1(&x, "x")?;
+        self.check_len(x)?;
+        let sys = &self.inner;
+        guarded(|| Ok::<f64, RodError>(sys.max_source_angle(x)))
+    }
+
+    fn clear_constraints(&mut self) {
+        self.inner.clear_constraints();
+    }
+
+    /// Rows |e_j|² − |ē_j|² = 0 for edges start..stop of a rod; returns the row range.
+    fn add_edge_lengths(
+        &mut self,
+        rod: usize,
+        start: usize,
+        stop: usize,
+    ) -> PyResult<(usize, usize)> {
+        let sys = &mut self.inner;
+        guarded(move || sys.add_edge_lengths(rod, start..stop)).map(range_tuple)
+    }
+
+    /// Row normal·(x_b − x_a) = 0; returns the row.
+    fn add_plane(&mut self, rod: usize, a: usize, b: usize, normal: [f64; 3]) -> PyResult<usize> {
+        let sys = &mut self.inner;
+        guarded(move || sys.add_plane(rod, a, b, normal))
+    }
+
+    /// Overlap coupling of kind "stacked", "vertical" or "proximity"; returns the row range.
+    fn add_overlap(
+        &mut self,
+        kind: &str,
+        over_rod: usize,
+        over_vertex: usize,
+        under_rod: usize,
+        under_vertex: usize,
+        offset: f64,
+    ) -> PyResult<(usize, usize)> {
+        let kind = match kind {
+            "stacked" => OverlapKind::Stacked,
+            "vertical" => OverlapKind::Vertical,
+            "proximity" => OverlapKind::Proximity,
+            other => {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "overlap kind {other:?} is not one of \"stacked\", \"vertical\", \"proximity\""
+                )))
+            }
+        };
+        let sys = &mut self.inner;
+        guarded(move || {
+            sys.add_overlap(
+                kind,
+                (over_rod, over_vertex),
+                (under_rod, under_vertex),
+                offset,
+            )
+        })
+        .map(range_tuple)
+    }
+
+    fn constraints<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = slice1(&x, "x")?;
+        self.check_len(x)?;
+        let sys = &self.inner;
+        let out = py.detach(|| {
+            guarded(|| {
+                let mut out = vec![0.0; sys.n_constraints()];
+                sys.constraint_values(x, &mut out).map(|_| out)
+            })
+        })?;
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// (rows, cols) of the constraint Jacobian's fixed sparsity structure.
+    fn jacobian_structure<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>) {
+        let (r, c) = self.inner.jacobian_structure();
+        let r: Vec<i64> = r.into_iter().map(|v| v as i64).collect();
+        let c: Vec<i64> = c.into_iter().map(|v| v as i64).collect();
+        (PyArray1::from_vec(py, r), PyArray1::from_vec(py, c))
+    }
+
+    /// Jacobian values in the order of `jacobian_structure`.
+    fn jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = slice1(&x, "x")?;
+        self.check_len(x)?;
+        let sys = &self.inner;
+        let nnz = sys.jacobian_structure().0.len();
+        let out = py.detach(|| {
+            guarded(|| {
+                let mut out = vec![0.0; nnz];
+                sys.jacobian_values(x, &mut out).map(|_| out)
+            })
+        })?;
+        Ok(PyArray1::from_vec(py, out))
+    }
+}
+
+impl PyRodSystem {
+    fn check_rod(&self, rod: usize) -> PyResult<()> {
+        if rod >= self.inner.n_rods() {
+            return Err(pyo3::exceptions::PyIndexError::new_err(format!(
+                "rod index {rod} out of range (the system has {} rods)",
+                self.inner.n_rods()
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Bending and torsion stiffness of a w × t rectangular section:
+/// returns (b11 strong axis, b22 weak axis, beta, EA or 0).
+#[pyfunction]
+#[pyo3(signature = (young, poisson, width, thickness, torsion="thin_strip", stretch=false))]
+pub fn section_stiffness(
+    young: f64,
+    poisson: f64,
+    width: f64,
+    thickness: f64,
+    torsion: &str,
+    stretch: bool,
+) -> PyResult<(f64, f64, f64, f64)> {
+    let model = match torsion {
+        "thin_strip" => TorsionModel::ThinStrip,
+        "saint_venant" => TorsionModel::SaintVenant,
+        other => {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "torsion model {other:?} is not one of \"thin_strip\", \"saint_venant\""
+            )))
+        }
+    };
+    let s = Stiffness::from_section(young, poisson, width, thickness, model, stretch)
+        .map_err(|e: RodError| to_py_err(&e))?;
+    Ok((s.b11, s.b22, s.beta, s.stretch))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyRodSystem>()?;
+    m.add_function(wrap_pyfunction!(section_stiffness, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,64 @@
+//! Constraint families, one per file. Each family emits its Jacobian
+//! entries in a fixed order (`jac_cols` and `jac_values` must agree); the
+//! [`System`](crate::System) merges duplicate entries once, when the rows
+//! are added, so the sparsity structure never changes.
+
+pub mod edge_length;
+pub mod overlap;
+pub mod plane;
+
+use crate::{RodError, System};
+
+#[derive(Clone, Debug)]
+pub(crate) enum Item {
+    EdgeLength(edge_length::EdgeLength),
+    Plane(plane::Plane),
+    Overlap(overlap::Overlap),
+}
+
+impl Item {
+    pub fn n_rows(&self) -> usize {
+        match self {
+            Item::EdgeLength(_) | Item::Plane(_) => 1,
+            Item::Overlap(o) => o.n_rows(),
+        }
+    }
+
+    /// Emits (row within the item, column) of every raw Jacobian entry.
+    pub fn jac_cols(&self, sys: &System, push: &mut impl FnMut(usize, usize)) {
+        match self {
+            Item::EdgeLength(c) => c.jac_cols(sys, push),
+            Item::Plane(c) => c.jac_cols(sys, push),
+            Item::Overlap(c) => c.jac_cols(sys, push),
+        }
+    }
+
+    pub fn values(&self, sys: &System, x: &[f64], out: &mut [f64]) -> Result<(), RodError> {
+        match self {
+            Item::EdgeLength(c) => {
+                out[0] = c.value(sys, x);
+                Ok(())
+            }
+            Item::Plane(c) => {
+                out[0] = c.value(sys, x);
+                Ok(())
+            }
+            Item::Overlap(c) => c.values(sys, x, out),
+        }
+    }
+
+    /// Emits raw Jacobian values in the order of `jac_cols`.
+    pub fn jac_values(&self, sys: &System, x: &[f64], push: &mut impl FnMut(f64)) -> Result<(), RodError> {
+        match self {
+            Item::EdgeLength(c) => {
+                c.jac_values(sys, x, push);
+                Ok(())
+            }
+            Item::Plane(c) => {
+                c.jac_values(push);
+                Ok(())
+            }
+            Item::Overlap(c) => c.jac_values(sys, x, push),
+        }
+    }
+}

@@ -1,0 +1,31 @@
+//! Energy terms, one per file, written as per-stencil kernels that the
+//! [`System`](crate::System) loop chains together in a single pass.
+//!
+//! Shared chain rule: bending and twisting both depend on the positions
+//! through the curvature binormal κb, and on each edge's frame rotation
+//! rate (ψ + δθ) about its tangent. A term reports dE/dκb and the
+//! coefficients of those rates; the loop does the rest.
+
+pub mod bend;
+pub mod load;
+pub mod stretch;
+pub mod twist;
+
+use crate::frame::{EdgeFrame, V3};
+
+/// κb = 2 t⁰ × t¹ / (1 + t⁰·t¹), identical to 2 e⁰ × e¹ / (|e⁰||e¹| + e⁰·e¹)
+/// (current lengths). `k` = t⁰ × t¹ and `opc` = 1 + t⁰·t¹.
+#[inline]
+pub(crate) fn curvature_binormal(k: &V3, opc: f64) -> V3 {
+    k * (2.0 / opc)
+}
+
+/// Pulls dE/dκb = `gk` back to the two edge vectors: (dE/de⁰, dE/de¹).
+#[inline]
+pub(crate) fn kb_pullback(f0: &EdgeFrame, f1: &EdgeFrame, kb: &V3, opc: f64, gk: &V3) -> (V3, V3) {
+    let kg = kb.dot(gk);
+    let s = (f0.t + f1.t) * kg;
+    let ge0 = (f1.t.cross(gk) * 2.0 - s) / (f0.len * opc);
+    let ge1 = (gk.cross(&f0.t) * 2.0 - s) / (f1.len * opc);
+    (ge0, ge1)
+}

@@ -1,0 +1,141 @@
+//! Parallel transport, time-parallel reference frames and the reference twist.
+//!
+//! Conventions (physics.md §2):
+//! - Edge j runs from vertex j to vertex j+1; its tangent `t` points from
+//!   vertex 0 towards vertex n.
+//! - Each edge has a fixed *source* (t̂, d̂₁) for one solve. The reference
+//!   director is d₁(x) = P(t̂ → t) d̂₁ and d₂ = t × d₁, so (t, d₁, d₂) is
+//!   right-handed.
+//! - θ is the material angle, right-handed about t:
+//!   m₁ = cos θ d₁ + sin θ d₂ is the panel's **width direction**,
+//!   m₂ = −sin θ d₁ + cos θ d₂ is the **panel normal** (out of plane).
+//! - Reference twist at interior vertex i: the signed angle, right-handed
+//!   about tⁱ, from P(tⁱ⁻¹ → tⁱ) d₁ⁱ⁻¹ to d₁ⁱ, unwrapped to lie within π of
+//!   a stored reference value.
+//!
+//! Derivatives. Under a variation δe of an edge, the frame (t, d₁, d₂)
+//! rotates rigidly: δd₁ = −(d₁·δe/|e|) t + ψ d₂, δd₂ = −(d₂·δe/|e|) t − ψ d₁,
+//! where the rate about the tangent is ψ = g·δe with
+//! g = −(t̂ × t) / ((1 + t̂·t) |e|). That ψ is the finite-transport term: it
+//! vanishes at the source (t = t̂) and nowhere else. The material frame has
+//! rate ψ + δθ about t.
+
+use nalgebra::Vector3;
+
+pub(crate) type V3 = Vector3<f64>;
+
+/// Below this value of 1 + t̂·t a tangent counts as reversed against its source.
+pub const REVERSED_TOLERANCE: f64 = 1e-8;
+/// Below this value of 1 + tⁱ⁻¹·tⁱ two consecutive edges count as folded back.
+pub const FOLD_TOLERANCE: f64 = 1e-12;
+/// An edge shorter than this fraction of its rest length counts as zero-length.
+pub const ZERO_LENGTH_FRACTION: f64 = 1e-12;
+
+/// Parallel transport P(a → b) v between unit vectors a and b (a·b ≠ −1):
+/// the rotation about a × b taking a to b, applied to v.
+#[inline]
+pub fn parallel_transport(a: &V3, b: &V3, v: &V3) -> V3 {
+    let k = a.cross(b);
+    let c = a.dot(b);
+    transport_with(&k, c, v)
+}
+
+/// P(a → b) v given k = a × b and c = a·b.
+#[inline]
+pub(crate) fn transport_with(k: &V3, c: f64, v: &V3) -> V3 {
+    v * c + k.cross(v) + k * (k.dot(v) / (1.0 + c))
+}
+
+/// Signed angle from `u` to `v`, right-handed about the unit `axis`
+/// (both perpendicular to it), in (−π, π].
+#[inline]
+pub fn signed_angle(u: &V3, v: &V3, axis: &V3) -> f64 {
+    axis.dot(&u.cross(v)).atan2(u.dot(v))
+}
+
+/// Adds the multiple of 2π to `angle` that brings it within π of `reference`.
+#[inline]
+pub fn unwrap_near(angle: f64, reference: f64) -> f64 {
+    let tau = std::f64::consts::TAU;
+    angle + tau * ((reference - angle) / tau).round()
+}
+
+/// Projects `d` onto the plane ⟂ unit `t` and normalises; `None` if `d` is
+/// (nearly) parallel to `t` or not finite.
+pub(crate) fn orthonormal_director(d: &V3, t: &V3) -> Option<V3> {
+    let n = d.norm();
+    if !(n.is_finite() && n > 0.0) {
+        return None;
+    }
+    let p = d - t * t.dot(d);
+    let pn = p.norm();
+    if pn <= 1e-8 * n {
+        return None;
+    }
+    Some(p / pn)
+}
+
+/// Everything the energy needs about one edge at the current x.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct EdgeFrame {
+    pub len: f64,
+    pub t: V3,
+    pub d1: V3,
+    pub d2: V3,
+    pub m1: V3,
+    pub m2: V3,
+    /// Finite-transport gradient: the frame's rate about t is ψ = g·δe.
+    pub g: V3,
+}
+
+/// Why an edge frame could not be formed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum EdgeFault {
+    ZeroLength(f64),
+    /// Carries 1 + t̂·t.
+    Reversed(f64),
+}
+
+impl EdgeFrame {
+    /// Frame of edge vector `e` with source (`st`, `sd1`) and angle `theta`.
+    #[inline]
+    pub fn new(e: &V3, rest_len: f64, st: &V3, sd1: &V3, theta: f64) -> Result<Self, EdgeFault> {
+        let len = e.norm();
+        if !(len > ZERO_LENGTH_FRACTION * rest_len) {
+            return Err(EdgeFault::ZeroLength(len));
+        }
+        let t = e / len;
+        let c = st.dot(&t);
+        let opc = 1.0 + c;
+        if !(opc >= REVERSED_TOLERANCE) {
+            return Err(EdgeFault::Reversed(opc));
+        }
+        let k = st.cross(&t);
+        let d1 = transport_with(&k, c, sd1);
+        let d2 = t.cross(&d1);
+        let (s, co) = theta.sin_cos();
+        Ok(Self {
+            len,
+            t,
+            d1,
+            d2,
+            m1: d1 * co + d2 * s,
+            m2: d2 * co - d1 * s,
+            g: k * (-1.0 / (opc * len)),
+        })
+    }
+}
+
+/// Angle (degrees) between a tangent and its source, given 1 + t̂·t.
+pub(crate) fn reversed_angle_deg(one_plus_cos: f64) -> f64 {
+    (one_plus_cos - 1.0).clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+/// Raw reference twist in (−π, π] between consecutive edge frames.
+#[inline]
+pub(crate) fn raw_reference_twist(f0: &EdgeFrame, f1: &EdgeFrame) -> f64 {
+    let k = f0.t.cross(&f1.t);
+    let c = f0.t.dot(&f1.t);
+    let u = transport_with(&k, c, &f0.d1);
+    signed_angle(&u, &f1.d1, &f1.t)
+}

@@ -1,0 +1,266 @@
+//! Intersections between and within panels.
+//!
+//! * [`broad`]: parry3d-f64 BVH over triangle boxes, refit every step.
+//! * [`narrow`]: exact edge–triangle crossings (robust orientation signs).
+//! * [`contour`]: the intersection-contour push (Volino & Magnenat-Thalmann
+//!   2006 with the k = 2 correction), saturated, history-free.
+//!
+//! Triangle pairs that share a vertex (neighbours within a panel) are
+//! skipped; panels never share vertices, so every pair between panels is
+//! tested. Each crossing (edge, triangle) is recorded once: by the pair of
+//! the edge's *owner* (its lowest-id triangle), or by the pair of its other
+//! triangle when the owner's pair is skipped for sharing a vertex.
+
+pub mod broad;
+pub mod contour;
+pub mod narrow;
+
+pub use broad::BroadPhase;
+pub use contour::{saturate, ContourOptions};
+pub use narrow::{edge_triangle_crossing, triangles_intersect, EdgeHit};
+
+use crate::mesh::{Topology, NO_TRIANGLE, V3};
+use narrow::{boxes_overlap, edge_hit_with_sides, orient_face, share_vertex};
+
+/// Edge `edge` = (p, q) of one surface crossing triangle `triangle`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Crossing {
+    /// Edge id (in [`Topology::edges`]).
+    pub edge: usize,
+    /// The edge's vertices in the order `hit.t` runs (p → q).
+    pub p: usize,
+    pub q: usize,
+    /// Crossed triangle.
+    pub triangle: usize,
+    /// Where.
+    pub hit: EdgeHit,
+}
+
+/// Two intersecting triangles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IntersectionPair {
+    pub triangles: [usize; 2],
+    pub panels: [usize; 2],
+    /// A crossing point of the pair.
+    pub point: V3,
+}
+
+/// Contact data of one mesh.
+#[derive(Debug, Clone)]
+pub struct ContactModel {
+    tris: Vec<[usize; 3]>,
+    tri_panel: Vec<usize>,
+    tri_edges: Vec<[usize; 3]>,
+    edge_tris: Vec<[usize; 2]>,
+    broad: BroadPhase,
+    pairs: Vec<(usize, usize)>,
+}
+
+impl ContactModel {
+    /// Contact data for triangles `tris` (panel ids `tri_panel`) at `x`.
+    pub fn new(x: &[V3], tris: &[[usize; 3]], tri_panel: &[usize], topo: &Topology) -> Self {
+        ContactModel {
+            tris: tris.to_vec(),
+            tri_panel: tri_panel.to_vec(),
+            tri_edges: topo.triangle_edges.clone(),
+            edge_tris: topo.edge_triangles.clone(),
+            broad: BroadPhase::new(x, tris, 0.0),
+            pairs: Vec::new(),
+        }
+    }
+
+    /// Triangles.
+    pub fn triangles(&self) -> &[[usize; 3]] {
+        &self.tris
+    }
+
+    /// Refits the BVH to `x` and collects candidate pairs (boxes overlap,
+    /// no shared vertex). Returns their number.
+    pub fn broad_phase(&mut self, x: &[V3]) -> usize {
+        self.broad.refit(x, &self.tris);
+        let tris = &self.tris;
+        let pairs = &mut self.pairs;
+        pairs.clear();
+        self.broad.for_each_pair(|i, j| {
+            if !share_vertex(tris[i], tris[j]) {
+                pairs.push((i.min(j), i.max(j)));
+            }
+        });
+        pairs.len()
+    }
+
+    /// Narrow phase on the last broad phase's candidates: appends the
+    /// crossings (each once) to `out` and returns the number of
+    /// intersecting triangle pairs.
+    pub fn narrow_phase(&self, x: &[V3], out: &mut Vec<Crossing>) -> usize {
+        let mut count = 0;
+        for &(i, j) in &self.pairs {
+            if self.pair_crossings(x, i, j, Some(out)) {
+                count += 1;
+            }
+        }
+        count
+    }
+
+    /// Broad + narrow phase: crossings into `out` (cleared), returns the
+    /// number of intersecting pairs.
+    pub fn detect(&mut self, x: &[V3], out: &mut Vec<Crossing>) -> usize {
+        out.clear();
+        self.broad_phase(x);
+        self.narrow_phase(x, out)
+    }
+
+    /// Whether edge `e` of triangle `t` is recorded in the pair (t, other).
+    #[inline]
+    fn records(&self, e: usize, t: usize, other: usize) -> bool {
+        let [t0, t1] = self.edge_tris[e];
+        let owner = if t1 == NO_TRIANGLE { t0 } else { t0.min(t1) };
+        owner == t || share_vertex(self.tris[owner], self.tris[other])
+    }
+
+    /// Tests pair (i, j); pushes recorded crossings into `out` if given.
+    fn pair_crossings(&self, x: &[V3], i: usize, j: usize, mut out: Option<&mut Vec<Crossing>>) -> bool {
+        let (ti, tj) = (self.tris[i], self.tris[j]);
+        let si = [orient_face(x, tj, ti[0]), orient_face(x, tj, ti[1]), orient_face(x, tj, ti[2])];
+        let pi = si.iter().filter(|v| **v > 0.0).count();
+        if pi == 0 || pi == 3 {
+            return false;
+        }
+        let sj = [orient_face(x, ti, tj[0]), orient_face(x, ti, tj[1]), orient_face(x, ti, tj[2])];
+        let pj = sj.iter().filter(|v| **v > 0.0).count();
+        if pj == 0 || pj == 3 {
+            return false;
+        }
+        let mut any = false;
+        for (a, b, ta, sa) in [(i, j, ti, si), (j, i, tj, sj)] {
+            let tb = self.tris[b];
+            for k in 0..3 {
+                let (p, q) = (ta[k], ta[(k + 1) % 3]);
+                if let Some(hit) = edge_hit_with_sides(x, p, q, tb, sa[k], sa[(k + 1) % 3]) {
+                    any = true;
+                    let e = self.tri_edges[a][k];
+                    match out.as_deref_mut() {
+                        Some(out) if self.records(e, a, b) => out.push(Crossing {
+                            edge: e,
+                            p,
+                            q,
+                            triangle: b,
+                            hit,
+                        }),
+                        Some(_) => {}
+                        None => return true,
+                    }
+                }
+            }
+        }
+        any
+    }
+
+    fn pair_report(&self, x: &[V3], i: usize, j: usize) -> IntersectionPair {
+        let mut pts = Vec::new();
+        self.all_hits(x, i, j, &mut pts);
+        IntersectionPair {
+            triangles: [i, j],
+            panels: [self.tri_panel[i], self.tri_panel[j]],
+            point: pts.first().copied().unwrap_or_else(|| {
+                let t = self.tris[i];
+                (x[t[0]] + x[t[1]] + x[t[2]]) / 3.0
+            }),
+        }
+    }
+
+    /// All crossing points of pair (i, j), every edge counted.
+    fn all_hits(&self, x: &[V3], i: usize, j: usize, pts: &mut Vec<V3>) {
+        for (ta, tb) in [(self.tris[i], self.tris[j]), (self.tris[j], self.tris[i])] {
+            for k in 0..3 {
+                if let Some(h) = edge_triangle_crossing(x, ta[k], ta[(k + 1) % 3], tb) {
+                    pts.push(h.point);
+                }
+            }
+        }
+    }
+
+    /// Exhaustive exact check, independent of the BVH: every pair of
+    /// triangles is considered; a sort-and-sweep on x skips exactly the
+    /// pairs whose x-extents are disjoint (they cannot intersect), then the
+    /// remaining boxes and the exact test decide. Returns every
+    /// intersecting pair.
+    pub fn exhaustive_pairs(&self, x: &[V3]) -> Vec<IntersectionPair> {
+        let n = self.tris.len();
+        let mut spans: Vec<(f64, f64, usize)> = self
+            .tris
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let (a, b, c) = (x[t[0]].x, x[t[1]].x, x[t[2]].x);
+                (a.min(b).min(c), a.max(b).max(c), i)
+            })
+            .collect();
+        // Non-finite coordinates would sort anywhere: check those by brute force.
+        if spans.iter().any(|s| !(s.0.is_finite() && s.1.is_finite())) {
+            return self.brute_force_pairs(x);
+        }
+        spans.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut out = Vec::new();
+        for s in 0..n {
+            let (_, hi, i) = spans[s];
+            for &(lo2, _, j) in &spans[s + 1..] {
+                if lo2 > hi {
+                    break;
+                }
+                let (ti, tj) = (self.tris[i], self.tris[j]);
+                if share_vertex(ti, tj) || !boxes_overlap(x, ti, tj) {
+                    continue;
+                }
+                if triangles_intersect(x, ti, tj) {
+                    out.push(self.pair_report(x, i.min(j), i.max(j)));
+                }
+            }
+        }
+        out.sort_by_key(|p| p.triangles);
+        out
+    }
+
+    /// O(n²) check of every pair (for tests and small meshes).
+    pub fn brute_force_pairs(&self, x: &[V3]) -> Vec<IntersectionPair> {
+        let n = self.tris.len();
+        let mut out = Vec::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                let (ti, tj) = (self.tris[i], self.tris[j]);
+                if !share_vertex(ti, tj) && triangles_intersect(x, ti, tj) {
+                    out.push(self.pair_report(x, i, j));
+                }
+            }
+        }
+        out
+    }
+
+    /// Total length of the intersection contour: Σ over intersecting pairs
+    /// (found exhaustively) of the length of their intersection segment.
+    pub fn contour_length(&self, x: &[V3]) -> f64 {
+        let mut total = 0.0;
+        let mut pts = Vec::new();
+        for pair in self.exhaustive_pairs(x) {
+            pts.clear();
+            self.all_hits(x, pair.triangles[0], pair.triangles[1], &mut pts);
+            let mut best: f64 = 0.0;
+            for a in 0..pts.len() {
+                for b in a + 1..pts.len() {
+                    best = best.max((pts[a] - pts[b]).norm());
+                }
+            }
+            total += best;
+        }
+        total
+    }
+
+    /// Accumulates the k = 2 contour push of every crossing into `push`
+    /// (see [`contour`]).
+    pub fn accumulate_push(&self, x: &[V3], crossings: &[Crossing], push: &mut [V3]) {
+        for c in crossings {
+            let faces = self.edge_tris[c.edge];
+            contour::add_crossing_push(x, &self.tris, c, faces, push);
+        }
+    }
+}

@@ -1,0 +1,90 @@
+//! Area term of Grinspun et al. 2003:
+//!   E_A = k_A Σₜ (1 − Aₜ/Āₜ)² Āₜ = k_A Σₜ (Aₜ − Āₜ)²/Āₜ.
+//! k_A has units of N/m. Like the edge-length term it is a membrane by
+//! itself and double counts on top of StVK (default 0). Used alone,
+//! k_A = E t/(4(1−ν)) reproduces the plane-stress bulk modulus
+//! ([`crate::Material::area_coefficient`]).
+
+use super::EnergyTerm;
+use crate::error::ShellError;
+use crate::mesh::V3;
+
+/// Area springs of all triangles.
+#[derive(Debug, Clone)]
+pub struct AreaEnergy {
+    tris: Vec<[usize; 3]>,
+    rest: Vec<f64>,
+    k: f64,
+}
+
+fn area_normal(x0: &V3, x1: &V3, x2: &V3) -> V3 {
+    (x1 - x0).cross(&(x2 - x0))
+}
+
+impl AreaEnergy {
+    /// Rest areas from the rest positions; `k` = k_A (N/m).
+    pub fn new(rest: &[V3], tris: &[[usize; 3]], k: f64) -> Result<Self, ShellError> {
+        let mut areas = Vec::with_capacity(tris.len());
+        for (t, tri) in tris.iter().enumerate() {
+            let a = 0.5 * area_normal(&rest[tri[0]], &rest[tri[1]], &rest[tri[2]]).norm();
+            if !(a.is_finite() && a > 0.0) {
+                return Err(ShellError::DegenerateTriangle { triangle: t });
+            }
+            areas.push(a);
+        }
+        Ok(AreaEnergy {
+            tris: tris.to_vec(),
+            rest: areas,
+            k,
+        })
+    }
+}
+
+impl EnergyTerm for AreaEnergy {
+    fn name(&self) -> &'static str {
+        "area"
+    }
+
+    fn energy(&self, x: &[V3]) -> f64 {
+        self.tris
+            .iter()
+            .zip(&self.rest)
+            .map(|(t, &a0)| {
+                let d = 0.5 * area_normal(&x[t[0]], &x[t[1]], &x[t[2]]).norm() - a0;
+                self.k * d * d / a0
+            })
+            .sum()
+    }
+
+    fn add_gradient(&self, x: &[V3], grad: &mut [V3]) -> f64 {
+        let mut total = 0.0;
+        for (t, &a0) in self.tris.iter().zip(&self.rest) {
+            let (x0, x1, x2) = (x[t[0]], x[t[1]], x[t[2]]);
+            let n = area_normal(&x0, &x1, &x2);
+            let nn = n.norm();
+            let d = 0.5 * nn - a0;
+            total += self.k * d * d / a0;
+            if nn > 0.0 {
+                // dA/dx_a = ½ n̂ × (opposite edge, counter-clockwise).
+                let c = self.k * d / a0 / nn; // 2k d/a0 · ½ · 1/|n|
+                grad[t[0]] += n.cross(&(x2 - x1)) * c;
+                grad[t[1]] += n.cross(&(x0 - x2)) * c;
+                grad[t[2]] += n.cross(&(x1 - x0)) * c;
+            }
+        }
+        total
+    }
+
+    fn add_stiffness_bound(&self, x: &[V3], bound: &mut [f64]) {
+        // 2k/Ā ∇A∇Aᵀ with |∇A|² = ¼ Σ l_a², plus (A−Ā) ∇²A, |∇²A| ≤ 1.
+        for (t, &a0) in self.tris.iter().zip(&self.rest) {
+            let (x0, x1, x2) = (x[t[0]], x[t[1]], x[t[2]]);
+            let l2 = (x1 - x0).norm_squared() + (x2 - x1).norm_squared() + (x0 - x2).norm_squared();
+            let a = 0.5 * area_normal(&x0, &x1, &x2).norm();
+            let k = 2.0 * self.k / a0 * (0.25 * l2 + (a - a0).abs());
+            for &v in t {
+                bound[v] += k;
+            }
+        }
+    }
+}

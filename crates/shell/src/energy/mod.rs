@@ -1,0 +1,212 @@
+//! Elastic energies of the discrete shell (Grinspun et al. 2003), one term
+//! per file, each with its exact gradient.
+//!
+//! Stiffness map (material.rs): the in-plane response is carried by the
+//! constant-strain St-Venant–Kirchhoff membrane with plane-stress Lamé
+//! constants times the thickness — that alone is the physical membrane
+//! (E t, ν). The Grinspun edge-length and area terms are membranes too: on top
+//! of StVK they double count, so their coefficients default to zero; the
+//! coefficients that make them a membrane *on their own* are given by
+//! [`Material::lattice_edge_coefficient`] and [`Material::area_coefficient`].
+//! Bending is the hinge energy with k_B = D/6, D = E t³/(12(1−ν²)).
+
+pub mod area;
+pub mod bending;
+pub mod membrane;
+pub mod stretch;
+
+pub use area::AreaEnergy;
+pub use bending::{dihedral_angle, dihedral_angle_gradient, BendingEnergy};
+pub use membrane::MembraneEnergy;
+pub use stretch::EdgeLengthEnergy;
+
+use crate::error::ShellError;
+use crate::material::Material;
+use crate::mesh::{Topology, V3};
+
+/// One energy term: E(x) and ∂E/∂x.
+pub trait EnergyTerm {
+    /// Short name for reports.
+    fn name(&self) -> &'static str;
+    /// E(x) (J).
+    fn energy(&self, x: &[V3]) -> f64;
+    /// Adds ∂E/∂x to `grad` and returns E(x).
+    fn add_gradient(&self, x: &[V3], grad: &mut [V3]) -> f64;
+    /// Adds, for every element, an upper bound of the largest eigenvalue of
+    /// its Hessian at `x` to each of its vertices. The sum is a per-vertex
+    /// bound k_i with K ⪯ diag(k_i), used to scale the pseudo-dynamic masses.
+    fn add_stiffness_bound(&self, x: &[V3], bound: &mut [f64]);
+}
+
+/// Which terms to build and with what coefficients.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EnergyOptions {
+    /// StVK membrane (default on: the physical membrane).
+    pub membrane: bool,
+    /// Hinge bending (default on).
+    pub bending: bool,
+    /// k_L (N) of the edge-length term; 0 (default) leaves it out.
+    pub length_coefficient: f64,
+    /// k_A (N/m) of the area term; 0 (default) leaves it out.
+    pub area_coefficient: f64,
+    /// k_B (N·m) override; default D/6.
+    pub bending_coefficient: Option<f64>,
+}
+
+impl Default for EnergyOptions {
+    fn default() -> Self {
+        EnergyOptions {
+            membrane: true,
+            bending: true,
+            length_coefficient: 0.0,
+            area_coefficient: 0.0,
+            bending_coefficient: None,
+        }
+    }
+}
+
+/// Energies by term (J).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EnergyBreakdown {
+    pub membrane: f64,
+    pub length: f64,
+    pub area: f64,
+    pub bending: f64,
+}
+
+impl EnergyBreakdown {
+    /// Sum of the terms.
+    pub fn total(&self) -> f64 {
+        self.membrane + self.length + self.area + self.bending
+    }
+}
+
+/// All elastic terms of one mesh.
+#[derive(Debug, Clone)]
+pub struct ShellEnergy {
+    pub membrane: Option<MembraneEnergy>,
+    pub length: Option<EdgeLengthEnergy>,
+    pub area: Option<AreaEnergy>,
+    pub bending: Option<BendingEnergy>,
+}
+
+impl ShellEnergy {
+    /// Builds the terms from the rest state. Per-triangle materials are
+    /// given as one material per panel via `triangle_panel`.
+    pub fn new(
+        rest: &[V3],
+        triangles: &[[usize; 3]],
+        topology: &Topology,
+        triangle_material: &[Material],
+        opts: &EnergyOptions,
+    ) -> Result<Self, ShellError> {
+        if triangle_material.len() != triangles.len() {
+            return Err(ShellError::InvalidInput(
+                "one material per triangle needed".into(),
+            ));
+        }
+        for m in triangle_material {
+            m.validate()?;
+        }
+        for c in [opts.length_coefficient, opts.area_coefficient] {
+            if !(c.is_finite() && c >= 0.0) {
+                return Err(ShellError::InvalidInput(format!(
+                    "energy coefficients must be finite and >= 0, got {c}"
+                )));
+            }
+        }
+        if let Some(k) = opts.bending_coefficient {
+            if !(k.is_finite() && k >= 0.0) {
+                return Err(ShellError::InvalidInput(format!(
+                    "bending coefficient must be finite and >= 0, got {k}"
+                )));
+            }
+        }
+        let membrane = if opts.membrane {
+            Some(MembraneEnergy::new(rest, triangles, triangle_material)?)
+        } else {
+            None
+        };
+        let length = if opts.length_coefficient > 0.0 {
+            Some(EdgeLengthEnergy::new(
+                rest,
+                &topology.edges,
+                opts.length_coefficient,
+            )?)
+        } else {
+            None
+        };
+        let area = if opts.area_coefficient > 0.0 {
+            Some(AreaEnergy::new(rest, triangles, opts.area_coefficient)?)
+        } else {
+            None
+        };
+        let bending = if opts.bending {
+            let kb: Vec<f64> = topology
+                .hinge_triangles
+                .iter()
+                .map(|t| {
+                    opts.bending_coefficient.unwrap_or_else(|| {
+                        0.5 * (triangle_material[t[0]].hinge_stiffness()
+                            + triangle_material[t[1]].hinge_stiffness())
+                    })
+                })
+                .collect();
+            Some(BendingEnergy::new(
+                rest,
+                triangles,
+                &topology.hinges,
+                &topology.hinge_triangles,
+                &kb,
+            )?)
+        } else {
+            None
+        };
+        Ok(ShellEnergy {
+            membrane,
+            length,
+            area,
+            bending,
+        })
+    }
+
+    fn terms(&self) -> [Option<&dyn EnergyTerm>; 4] {
+        [
+            self.membrane.as_ref().map(|t| t as &dyn EnergyTerm),
+            self.length.as_ref().map(|t| t as &dyn EnergyTerm),
+            self.area.as_ref().map(|t| t as &dyn EnergyTerm),
+            self.bending.as_ref().map(|t| t as &dyn EnergyTerm),
+        ]
+    }
+
+    /// Energies by term.
+    pub fn energy(&self, x: &[V3]) -> EnergyBreakdown {
+        let e = |t: Option<&dyn EnergyTerm>| t.map_or(0.0, |t| t.energy(x));
+        let [m, l, a, b] = self.terms();
+        EnergyBreakdown {
+            membrane: e(m),
+            length: e(l),
+            area: e(a),
+            bending: e(b),
+        }
+    }
+
+    /// Adds ∂E/∂x of all terms to `grad`; returns the energies.
+    pub fn add_gradient(&self, x: &[V3], grad: &mut [V3]) -> EnergyBreakdown {
+        let mut g = |t: Option<&dyn EnergyTerm>| t.map_or(0.0, |t| t.add_gradient(x, grad));
+        let [m, l, a, b] = self.terms();
+        EnergyBreakdown {
+            membrane: g(m),
+            length: g(l),
+            area: g(a),
+            bending: g(b),
+        }
+    }
+
+    /// Per-vertex Hessian bound of all terms.
+    pub fn add_stiffness_bound(&self, x: &[V3], bound: &mut [f64]) {
+        for t in self.terms().into_iter().flatten() {
+            t.add_stiffness_bound(x, bound);
+        }
+    }
+}

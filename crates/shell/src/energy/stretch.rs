@@ -1,0 +1,85 @@
+//! Edge-length (membrane stretch) term of Grinspun et al. 2003:
+//!   E_L = k_L Σₑ (1 − |e|/|ē|)² |ē| = k_L Σₑ (|e| − |ē|)²/|ē|.
+//! k_L has units of N. It is a membrane of its own: with the StVK membrane
+//! on it double counts, so the default coefficient is 0; used alone,
+//! k_L = (√3/4) E t h reproduces E t on an equilateral mesh of edge h
+//! ([`crate::Material::lattice_edge_coefficient`]).
+
+use super::EnergyTerm;
+use crate::error::ShellError;
+use crate::mesh::V3;
+
+/// Edge-length springs of all edges.
+#[derive(Debug, Clone)]
+pub struct EdgeLengthEnergy {
+    edges: Vec<[usize; 2]>,
+    rest: Vec<f64>,
+    k: f64,
+}
+
+impl EdgeLengthEnergy {
+    /// Rest lengths from the rest positions; `k` = k_L (N).
+    pub fn new(rest: &[V3], edges: &[[usize; 2]], k: f64) -> Result<Self, ShellError> {
+        let mut lengths = Vec::with_capacity(edges.len());
+        for e in edges {
+            let l = (rest[e[1]] - rest[e[0]]).norm();
+            if !(l.is_finite() && l > 0.0) {
+                return Err(ShellError::InvalidInput(format!(
+                    "edge ({}, {}) has zero rest length",
+                    e[0], e[1]
+                )));
+            }
+            lengths.push(l);
+        }
+        Ok(EdgeLengthEnergy {
+            edges: edges.to_vec(),
+            rest: lengths,
+            k,
+        })
+    }
+}
+
+impl EnergyTerm for EdgeLengthEnergy {
+    fn name(&self) -> &'static str {
+        "length"
+    }
+
+    fn energy(&self, x: &[V3]) -> f64 {
+        self.edges
+            .iter()
+            .zip(&self.rest)
+            .map(|(e, &l0)| {
+                let d = (x[e[1]] - x[e[0]]).norm() - l0;
+                self.k * d * d / l0
+            })
+            .sum()
+    }
+
+    fn add_gradient(&self, x: &[V3], grad: &mut [V3]) -> f64 {
+        let mut total = 0.0;
+        for (e, &l0) in self.edges.iter().zip(&self.rest) {
+            let v = x[e[1]] - x[e[0]];
+            let l = v.norm();
+            let d = l - l0;
+            total += self.k * d * d / l0;
+            if l > 0.0 {
+                let g = v * (2.0 * self.k * d / (l0 * l));
+                grad[e[1]] += g;
+                grad[e[0]] -= g;
+            }
+        }
+        total
+    }
+
+    fn add_stiffness_bound(&self, x: &[V3], bound: &mut [f64]) {
+        // Hessian of k(l−l0)²/l0: 2k/l0 along ê, 2k(l−l0)/(l0 l) across;
+        // the pair block doubles it.
+        for (e, &l0) in self.edges.iter().zip(&self.rest) {
+            let l = (x[e[1]] - x[e[0]]).norm();
+            let across = if l > 0.0 { ((l - l0) / l).abs() } else { 0.0 };
+            let k = 4.0 * self.k / l0 * (1.0 + across);
+            bound[e[0]] += k;
+            bound[e[1]] += k;
+        }
+    }
+}

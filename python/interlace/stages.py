@@ -1,0 +1,526 @@
+"""The three rod stages (paper §2.2) as constrained minimisations solved by IPOPT.
+
+One :class:`Assembly` holds one ``RodSystem`` for the whole run, so the reference
+twists (and with them multi-turn twists) carry over from stage to stage; between
+stages the frames are re-anchored and the constraint rows replaced.
+
+* Stage I  — pinned–pinned planar elastica: ends fixed, end edges kept in the
+  vertical plane of the supports (normal n0), all edges at their rest length.
+* Stage II — twisted elastica: end edges clamped (vertices 0, 1, n−1, n and the end
+  angles are bounds), end frames turned by the design's twists.
+* Stage III — interlacing: Stage II's clamps plus one coupling per overlap.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from .design import GRAVITY, Design, Panel
+from .errors import DesignError, SolveError
+from .hessian import LagrangianHessian
+from .result import PanelState, StageResult
+
+Progress = Callable[[dict[str, Any]], None]
+
+# Newton steps with a finite-difference Hessian by default (see hessian.py for why
+# not the paper's L-BFGS, which stays available: hessian_approximation=limited-memory).
+DEFAULT_IPOPT: dict[str, Any] = {
+    "hessian_approximation": "exact",
+    "tol": 1e-9,
+    "acceptable_tol": 1e-6,
+    "constr_viol_tol": 1e-10,
+    "max_iter": 5000,
+    "mu_strategy": "adaptive",
+    "print_level": 0,
+    "sb": "yes",
+}
+# Re-anchor and re-solve while a tangent has turned this far from its source frame.
+REANCHOR_ANGLE = math.radians(60.0)
+MAX_REANCHORS = 4
+
+_HINTS = {
+    -1: "Raise the iteration limit (--ipopt max_iter=20000), or use fewer edges.",
+    -2: "The restoration phase failed: the constraints may be incompatible; check that "
+    "overlap handles and offsets can be reached by the panels.",
+    -3: "The step became too small: try --ipopt tol=1e-7, or fewer edges.",
+    -4: "The CPU time limit was reached: raise --ipopt max_cpu_time.",
+    2: "The constraints are locally infeasible: an overlap may ask for more than the "
+    "panels can reach; check handles, offsets and the overlap order.",
+    3: "The search direction became too small: try --ipopt tol=1e-7.",
+    4: "The iterates diverged: check the design's scale (metres, pascals).",
+    5: "Stopped by the progress callback.",
+    -13: "A non-finite value appeared: the panels may have folded back on themselves.",
+}
+
+
+def circular_arc(panel: Panel) -> np.ndarray:
+    """Vertices of an upward circular arc of the panel's length through its supports:
+    the Stage I start, so the buckling direction is chosen, not left to round-off."""
+    ratio = panel.length / panel.span
+    lo, hi = 1e-9, math.pi - 1e-12
+    for _ in range(200):  # φ / sin φ = L / s, increasing on (0, π)
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if mid / math.sin(mid) < ratio else (lo, mid)
+    phi = 0.5 * (lo + hi)
+    radius = panel.span / (2 * math.sin(phi))
+    mid = 0.5 * (np.asarray(panel.start, float) + np.asarray(panel.end, float))
+    centre = mid - panel.up * radius * math.cos(phi)
+    psi = np.linspace(-phi, phi, panel.edges + 1)
+    pts = centre + radius * (np.outer(np.sin(psi), panel.chord) + np.outer(np.cos(psi), panel.up))
+    pts[0], pts[-1] = panel.start, panel.end
+    return pts
+
+
+def vertex_weights(panel: Panel) -> np.ndarray:
+    """Self-weight lumped to vertices (N, downward)."""
+    w = panel.material.rho * GRAVITY * panel.width * panel.thickness * panel.edge_length
+    loads = np.zeros((panel.edges + 1, 3))
+    loads[:, 2] = -w
+    loads[[0, -1], 2] = -w / 2
+    return loads
+
+
+def wrap(a: float) -> float:
+    """An angle folded into (−π, π]."""
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+@dataclass
+class Coupling:
+    index: int  # into design.overlaps
+    over: int
+    over_vertex: int
+    under: int
+    under_vertex: int
+    rows: tuple[int, int] = (0, 0)
+
+
+class Assembly:
+    """All panels of a design as one rod system over one variable vector."""
+
+    def __init__(self, design: Design):
+        self.design = design
+        self.system = _core.RodSystem()
+        for p in design.panels:
+            b11, b22, beta, _ = _core.section_stiffness(
+                p.material.E, p.material.nu, p.width, p.thickness, p.material.torsion
+            )
+            self.system.add_rod(
+                circular_arc(p),
+                np.zeros(p.edges),
+                np.tile(p.n0, (p.edges, 1)),
+                np.full(p.edges, p.edge_length),
+                b11,
+                b22,
+                beta,
+                vertex_loads=vertex_weights(p) if design.gravity else None,
+            )
+        self.x = self.system.initial_x()
+        self.couplings: list[Coupling] = []
+
+    def vertices(self, x: np.ndarray, k: int) -> np.ndarray:
+        n = self.system.n_edges(k)
+        o = self.system.rod_offset(k)
+        return x[o : o + 3 * (n + 1)].reshape(n + 1, 3)
+
+    def thetas(self, x: np.ndarray, k: int) -> np.ndarray:
+        n = self.system.n_edges(k)
+        o = self.system.theta_index(k, 0)
+        return x[o : o + n]
+
+    def position_vars(self, k: int, vertex: int) -> list[int]:
+        i = self.system.position_index(k, vertex)
+        return [i, i + 1, i + 2]
+
+    # -- stage set-ups: bounds and constraint rows ---------------------------------
+
+    def _bounds(self, fixed_vertices: Callable[[int], list[int]], fixed_theta: dict[int, float]):
+        lb = np.full(self.system.n_vars, -np.inf)
+        ub = np.full(self.system.n_vars, np.inf)
+        fixed: list[int] = []
+        for k in range(len(self.design.panels)):
+            for v in fixed_vertices(k):
+                fixed += self.position_vars(k, v)
+        fixed_idx = np.array(fixed, dtype=int)
+        lb[fixed_idx] = ub[fixed_idx] = self.x[fixed_idx]
+        for i, value in fixed_theta.items():
+            lb[i] = ub[i] = value
+        return lb, ub
+
+    def setup_stage_one(self):
+        s = self.system
+        s.clear_constraints()
+        for k, p in enumerate(self.design.panels):
+            n = p.edges
+            s.add_edge_lengths(k, 0, n)
+            s.add_plane(k, 0, 1, p.n0.tolist())
+            s.add_plane(k, n, n - 1, p.n0.tolist())
+        return self._bounds(lambda k: [0, self.design.panels[k].edges], {})
+
+    def end_angles(self, x: np.ndarray, k: int) -> tuple[float, float]:
+        """θ of the first and last edges that turn m1 from n0 by the design's twists."""
+        p = self.design.panels[k]
+        f = self.system.frames(x, k)
+        th = self.thetas(x, k)
+        out = []
+        for e, twist in ((0, p.twist_rad[0]), (p.edges - 1, p.twist_rad[1])):
+            phi = math.atan2(p.n0 @ f["d2"][e], p.n0 @ f["d1"][e])
+            out.append(th[e] + wrap(phi - th[e]) + twist)
+        return out[0], out[1]
+
+    def setup_clamped(self, twist: bool):
+        """Stage II/III bounds: end edges clamped, end angles at the design's twists.
+        With ``twist`` the interior angles are also spread linearly as a start."""
+        s = self.system
+        s.clear_constraints()
+        fixed_theta: dict[int, float] = {}
+        for k, p in enumerate(self.design.panels):
+            n = p.edges
+            s.add_edge_lengths(k, 1, n - 1)
+            i0, i1 = s.theta_index(k, 0), s.theta_index(k, n - 1)
+            # Stage III keeps Stage II's end angles as they are (recomputing them
+            # from frames would lose whole turns).
+            t0, tn = self.end_angles(self.x, k) if twist else (self.x[i0], self.x[i1])
+            if twist:
+                d0, d1 = t0 - self.x[i0], tn - self.x[i1]
+                self.x[i0 : i1 + 1] += np.linspace(d0, d1, n)
+            fixed_theta[i0], fixed_theta[i1] = t0, tn
+        lb, ub = self._bounds(
+            lambda k: [0, 1, self.design.panels[k].edges - 1, self.design.panels[k].edges], fixed_theta
+        )
+        return lb, ub
+
+    def find_couplings(self, x: np.ndarray) -> list[Coupling]:
+        """The free vertex of each panel nearest each overlap's handle."""
+        out = []
+        for j, o in enumerate(self.design.overlaps):
+            idx = []
+            for role in ("over", "under"):
+                k = self.design.panel_index(getattr(o, role))
+                verts = self.vertices(x, k)
+                n = len(verts) - 1
+                d = np.linalg.norm(verts[2 : n - 1] - np.asarray(o.handle), axis=1)
+                v = int(np.argmin(d)) + 2
+                if d[v - 2] > self.design.handle_tolerance:
+                    raise DesignError(
+                        f"overlaps[{j}].handle",
+                        f"{list(o.handle)} is {d[v - 2]:.3f} m from panel {getattr(o, role)!r} "
+                        f"(nearest free vertex {v} of its Stage II shape at "
+                        f"{np.round(verts[v], 3).tolist()}); allowed: handle_tolerance = "
+                        f"{self.design.handle_tolerance} m",
+                        list(o.handle),
+                    )
+                idx += [k, v]
+            out.append(Coupling(j, idx[0], idx[1], idx[2], idx[3]))
+        for a in range(len(out)):
+            for b in range(a):
+                ca, cb = out[a], out[b]
+                if {(ca.over, ca.over_vertex), (ca.under, ca.under_vertex)} == {
+                    (cb.over, cb.over_vertex),
+                    (cb.under, cb.under_vertex),
+                }:
+                    raise DesignError(
+                        f"overlaps[{a}].handle",
+                        f"couples the same two vertices as overlaps[{b}]: move one handle",
+                        list(self.design.overlaps[a].handle),
+                    )
+        return out
+
+    def setup_stage_three(self):
+        lb, ub = self.setup_clamped(twist=False)
+        self.couplings = self.find_couplings(self.x)
+        for c in self.couplings:
+            o = self.design.overlaps[c.index]
+            c.rows = self.system.add_overlap(o.kind, c.over, c.over_vertex, c.under, c.under_vertex, o.offset)
+        return lb, ub
+
+    # -- outcome ---------------------------------------------------------------------
+
+    def stage_result(self, name: str, x, mult_g, lb, ub, ipopt_info) -> StageResult:
+        s = self.system
+        grad = s.gradient(x)
+        rows, cols = s.jacobian_structure()
+        jac = s.jacobian(x)
+        mult_g = np.zeros(s.n_constraints) if mult_g is None else np.asarray(mult_g)
+        # Support force on the rod at a fixed variable: F = ∇E + Jᵀλ (Ipopt: L = f + λᵀg).
+        residual = grad + np.bincount(cols, weights=jac * mult_g[rows], minlength=s.n_vars)
+        g = s.constraints(x)
+        viol = float(np.max(np.abs(g), initial=0.0))
+        viol = max(viol, float(np.max(np.maximum(lb - x, 0), initial=0.0)))
+        viol = max(viol, float(np.max(np.maximum(x - ub, 0), initial=0.0)))
+        fixed = lb == ub
+        panels, reactions = [], []
+        for k, p in enumerate(self.design.panels):
+            f = s.frames(x, k)
+            verts = self.vertices(x, k).copy()
+            curv = f["curvature"]
+            vl = f["voronoi_lengths"]
+            # κ = 2ω / l̄ per unit length, the two corners averaged.
+            kappa = np.stack([(curv[:, 0] + curv[:, 2]), (curv[:, 1] + curv[:, 3])], axis=1) / vl[:, None]
+            panels.append(
+                PanelState(
+                    name=p.name,
+                    vertices=verts,
+                    theta=self.thetas(x, k).copy(),
+                    m1=f["m1"],
+                    m2=f["m2"],
+                    curvature=kappa,
+                    twist_rate=2 * f["twist"] / vl,
+                    energy=s.rod_energy_terms(x, k),
+                )
+            )
+            reactions.append(
+                {
+                    "start": self._support(x, residual, fixed, k, [0, 1], p.start, f["tangents"][0], 0),
+                    "end": self._support(
+                        x, residual, fixed, k, [p.edges, p.edges - 1], p.end, f["tangents"][-1], p.edges - 1
+                    ),
+                }
+            )
+        overlaps = (
+            [self._coupling_report(x, c, cols, rows, jac, mult_g) for c in self.couplings]
+            if name == "III"
+            else []
+        )
+        return StageResult(
+            name=name,
+            panels=panels,
+            energy=s.energy_terms(x),
+            max_constraint_violation=viol,
+            ipopt=ipopt_info,
+            reactions=reactions,
+            overlaps=overlaps,
+        )
+
+    def _support(self, x, residual, fixed, k, verts, point, tangent, edge) -> dict[str, list[float]]:
+        force = np.zeros(3)
+        moment = np.zeros(3)
+        for v in verts:
+            idx = self.position_vars(k, v)
+            if not fixed[idx[0]]:
+                continue
+            fv = residual[idx]
+            force += fv
+            moment += np.cross(self.vertices(x, k)[v] - np.asarray(point), fv)
+        ti = self.system.theta_index(k, edge)
+        if fixed[ti]:
+            moment += residual[ti] * np.asarray(tangent)
+        return {"force": force.tolist(), "moment": moment.tolist()}
+
+    def _coupling_report(self, x, c: Coupling, cols, rows, jac, mult_g) -> dict[str, Any]:
+        o = self.design.overlaps[c.index]
+        po, pu = self.design.panels[c.over], self.design.panels[c.under]
+        xo, xu = self.vertices(x, c.over)[c.over_vertex], self.vertices(x, c.under)[c.under_vertex]
+        v = xo - xu
+        dist = float(np.linalg.norm(v))
+        mask = (rows >= c.rows[0]) & (rows < c.rows[1])
+        jt = np.bincount(cols[mask], weights=jac[mask] * mult_g[rows[mask]], minlength=self.system.n_vars)
+        force_on_over = -jt[self.position_vars(c.over, c.over_vertex)]
+        m2 = self.system.frames(x, c.over)["m2"][min(c.over_vertex, po.edges - 1)]
+        side = float(v @ (np.array([0.0, 0.0, 1.0]) if o.kind == "vertical" else m2))
+        return {
+            "over": o.over,
+            "under": o.under,
+            "kind": o.kind,
+            "over_vertex": c.over_vertex,
+            "under_vertex": c.under_vertex,
+            "offset": o.offset,
+            "distance": dist,
+            "clearance": dist - 0.5 * (po.thickness + pu.thickness),
+            "order_ok": bool(side > 0) if o.kind != "proximity" else True,
+            "connector_force": force_on_over.tolist(),
+        }
+
+
+class _Problem:
+    """The cyipopt callback object over a RodSystem; counts time spent in Rust."""
+
+    def __init__(self, system, stage: str, progress: Progress | None, hessian=None):
+        self.s = system
+        self.hess = hessian
+        self.stage = stage
+        self.progress = progress
+        self.rows, self.cols = system.jacobian_structure()
+        self.iterations = 0
+        self.eval_seconds = 0.0
+        self.calls = 0
+
+    def _timed(self, f, x):
+        import cyipopt
+
+        t = time.perf_counter()
+        try:
+            return f(x)
+        except ValueError as e:  # a point the kernel refuses: let IPOPT back off
+            raise cyipopt.CyIpoptEvaluationError(str(e)) from None
+        finally:
+            self.eval_seconds += time.perf_counter() - t
+            self.calls += 1
+
+    def objective(self, x):
+        return self._timed(self.s.energy, x)
+
+    def gradient(self, x):
+        return self._timed(self.s.gradient, x)
+
+    def constraints(self, x):
+        return self._timed(self.s.constraints, x)
+
+    def jacobianstructure(self):
+        return self.rows, self.cols
+
+    def jacobian(self, x):
+        return self._timed(self.s.jacobian, x)
+
+    def hessianstructure(self):
+        return self.hess.structure()
+
+    def hessian(self, x, lagrange, obj_factor):
+        return self._timed(lambda x: self.hess.values(x, lagrange, obj_factor), x)
+
+    def intermediate(
+        self,
+        alg_mod,
+        iter_count,
+        obj_value,
+        inf_pr,
+        inf_du,
+        mu,
+        d_norm,
+        regularization_size,
+        alpha_du,
+        alpha_pr,
+        ls_trials,
+    ):
+        self.iterations = iter_count
+        if self.progress is not None:
+            keep = self.progress(
+                {
+                    "stage": self.stage,
+                    "iteration": iter_count,
+                    "objective": obj_value,
+                    "infeasibility": inf_pr,
+                    "dual_infeasibility": inf_du,
+                }
+            )
+            return keep is not False
+        return True
+
+
+def ipopt_solve(
+    asm: Assembly, stage: str, lb, ub, options: dict[str, Any] | None, progress: Progress | None
+) -> StageResult:
+    """Solves one stage from ``asm.x``; re-anchors and re-solves while frames turned far."""
+    import cyipopt
+
+    opts = dict(DEFAULT_IPOPT)
+    opts.update(options or {})
+    s = asm.system
+    total = {"iterations": 0, "seconds": 0.0, "evaluation_seconds": 0.0, "evaluations": 0, "solves": 0}
+    x = np.clip(asm.x, lb, ub)
+    for attempt in range(MAX_REANCHORS + 1):
+        s.reanchor(x)
+        hess = None
+        if opts["hessian_approximation"] == "exact":
+            hess = LagrangianHessian(s, [p.edges for p in asm.design.panels])
+        prob = _Problem(s, stage, progress, hess)
+        nlp = cyipopt.Problem(
+            n=s.n_vars,
+            m=s.n_constraints,
+            problem_obj=prob,
+            lb=lb,
+            ub=ub,
+            cl=np.zeros(s.n_constraints),
+            cu=np.zeros(s.n_constraints),
+        )
+        for key, value in opts.items():
+            _add_option(nlp, key, value)
+        t0 = time.perf_counter()
+        try:
+            x_new, info = nlp.solve(x)
+        except cyipopt.CyIpoptEvaluationError as e:
+            info = {"status": -13, "status_msg": str(e).encode(), "mult_g": None}
+            x_new = x
+        seconds = time.perf_counter() - t0
+        total["iterations"] += prob.iterations
+        total["seconds"] += seconds
+        total["evaluation_seconds"] += prob.eval_seconds
+        total["evaluations"] += prob.calls
+        total["solves"] += 1
+        status = int(info["status"])
+        message = info["status_msg"]
+        message = message.decode() if isinstance(message, bytes) else str(message)
+        x = np.asarray(x_new, dtype=float)
+        ipopt_info = dict(total, status=status, message=message)
+        if status not in (0, 1):
+            asm.x = x
+            try:
+                last = asm.stage_result(stage, x, info.get("mult_g"), lb, ub, ipopt_info)
+            except Exception:  # the last iterate may be unusable; the error still stands
+                last = None
+            raise SolveError(
+                stage, status, message, _HINTS.get(status, "Try other IPOPT options (--ipopt)."), last
+            )
+        turned = s.max_source_angle(x)
+        if turned < REANCHOR_ANGLE or attempt == MAX_REANCHORS:
+            break
+    asm.x = x
+    s.reanchor(x)
+    return asm.stage_result(stage, x, info["mult_g"], lb, ub, ipopt_info)
+
+
+def _add_option(nlp, key: str, value: Any) -> None:
+    """Sets one IPOPT option; an integer given for a real-valued option is retried as float."""
+    try:
+        nlp.add_option(key, value)
+        return
+    except TypeError:
+        if isinstance(value, int) and not isinstance(value, bool):
+            try:
+                nlp.add_option(key, float(value))
+                return
+            except TypeError:
+                pass
+    raise DesignError(
+        f"ipopt option {key!r}",
+        f"{value!r} was refused by IPOPT: unknown option or wrong type (see the Ipopt options reference)",
+        value,
+    )
+
+
+def run_stages(
+    design: Design, stages=("I", "II", "III"), ipopt_options=None, progress: Progress | None = None
+) -> tuple[Assembly, dict[str, StageResult]]:
+    """Runs the requested stages in order; each starts from the previous result."""
+    asm = Assembly(design)
+    results: dict[str, StageResult] = {}
+    order = ("I", "II", "III")
+    wanted = [s for s in order if s in stages]
+    if wanted and wanted != list(order[: order.index(wanted[-1]) + 1]):
+        raise DesignError(
+            "stages", f"{list(stages)}: stages run in order from I (I; I,II; I,II,III)", list(stages)
+        )
+    for name in wanted:
+        if name == "I":
+            lb, ub = asm.setup_stage_one()
+        elif name == "II":
+            lb, ub = asm.setup_clamped(twist=True)
+        else:
+            lb, ub = asm.setup_stage_three()
+        if progress:
+            progress({"stage": name, "event": "start"})
+        try:
+            results[name] = ipopt_solve(asm, name, lb, ub, ipopt_options, progress)
+        except SolveError as e:
+            e.partial = results
+            raise
+        if progress:
+            progress({"stage": name, "event": "done", "ipopt": results[name].ipopt})
+    return asm, results

@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# Sets everything up (scripts/setup.sh) and runs the main job on a shipped example.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+example=${1:-examples/trefoil.json}
+out=${2:-out/$(basename "$example" .json)}
+.venv/bin/interlace run "$example" --out "$out"
+echo "demo: results in $out (result.json, report.md, meshes/, figures/, fabrication/)"

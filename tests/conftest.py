@@ -1,0 +1,65 @@
+from __future__ import annotations
+
+import math
+
+import interlace
+import pytest
+from interlace.design import from_dict
+from scipy.optimize import brentq
+from scipy.special import ellipe, ellipk
+
+
+def pinned_elastica(length: float, span: float, ei: float) -> dict[str, float]:
+    """The inextensible pinned–pinned elastica, first mode (physics.md §3)."""
+    ratio = span / length
+
+    def f(k):
+        return 2 * ellipe(k * k) / ellipk(k * k) - 1 - ratio
+
+    k = brentq(f, 1e-12, 1 - 1e-12)
+    K = ellipk(k * k)
+    return {
+        "k": k,
+        "height": length * k / K,
+        "end_angle": 2 * math.asin(k),
+        "thrust": 4 * K * K * ei / length**2,
+        "max_curvature": 4 * k * K / length,
+    }
+
+
+def panel(name, length, start, end, edges=40, twist=(0.0, 0.0), width=0.24, thickness=0.015):
+    return {
+        "name": name,
+        "length": length,
+        "width": width,
+        "thickness": thickness,
+        "start": list(start),
+        "end": list(end),
+        "edges": edges,
+        "twist_deg": list(twist),
+    }
+
+
+def design(panels, overlaps=(), **top):
+    return from_dict({"panels": list(panels), "overlaps": list(overlaps), **top})
+
+
+@pytest.fixture
+def crossing_pair():
+    """Two 8 m panels over 6 m crossing at right angles, twisted, A over B."""
+
+    def make(kind="stacked", offset=0.2, edges=30, twist=(20.0, -10.0)):
+        return design(
+            [
+                panel("A", 8.0, (0, 0, 0), (6, 0, 0), edges, twist),
+                panel("B", 8.0, (3, -3, 0), (3, 3, 0), edges, (-twist[0], twist[1])),
+            ],
+            [{"over": "A", "under": "B", "handle": [3, 0, 2.3], "offset": offset, "kind": kind}],
+        )
+
+    return make
+
+
+@pytest.fixture
+def solve():
+    return interlace.solve

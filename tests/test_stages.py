@@ -1,0 +1,200 @@
+"""The three rod stages against known answers and their own constraints."""
+
+from __future__ import annotations
+
+import math
+
+import interlace
+import numpy as np
+import pytest
+from conftest import design, panel, pinned_elastica
+from interlace.design import Material
+
+B22 = Material().E * 0.24 * 0.015**3 / 12  # weak-axis EI of the paper's panel
+
+
+def stage_one(length, span, edges):
+    d = design([panel("P", length, (0, 0, 0), (span, 0, 0), edges)])
+    return interlace.solve(d, stages=("I",)).stages["I"]
+
+
+def measured(st, span):
+    v = st.panels[0].vertices
+    e0 = v[1] - v[0]
+    return {
+        "height": v[:, 2].max(),
+        "end_angle": math.atan2(e0[2], e0[0]),
+        "thrust": st.reactions[0]["start"]["force"][0],
+        "vertical": st.reactions[0]["start"]["force"][2],
+    }
+
+
+@pytest.mark.parametrize("length", [6.5, 8.0, 10.0, 14.0])
+def test_stage_one_is_the_pinned_elastica(length):
+    ref = pinned_elastica(length, 6.0, B22)
+    st = stage_one(length, 6.0, 80)
+    m = measured(st, 6.0)
+    assert st.ipopt["status"] in (0, 1)
+    assert m["height"] == pytest.approx(ref["height"], rel=2e-3)
+    # A clamped end would leave the end edge flat (angle 0): this pins the pinned ends.
+    assert m["end_angle"] == pytest.approx(ref["end_angle"], rel=5e-3)
+    assert m["thrust"] == pytest.approx(ref["thrust"], rel=5e-3)
+    assert abs(m["vertical"]) < 1e-6 * ref["thrust"]
+    v = st.panels[0].vertices
+    assert np.allclose(v[:, 1], 0, atol=1e-9)  # stays in its vertical plane
+    assert np.allclose(np.linalg.norm(np.diff(v, axis=0), axis=1), length / 80, atol=1e-8)
+
+
+def test_stage_one_error_falls_like_one_over_n_squared():
+    ref = pinned_elastica(8.0, 6.0, B22)
+    errs = []
+    for n in (10, 20, 40):
+        m = measured(stage_one(8.0, 6.0, n), 6.0)
+        errs.append(abs(m["height"] - ref["height"]) + abs(m["thrust"] - ref["thrust"]) / ref["thrust"])
+    assert errs[0] / errs[1] > 3.0
+    assert errs[1] / errs[2] > 3.0
+
+
+def test_stage_one_reactions_balance_and_gravity_adds_weight():
+    d = design([panel("P", 8.0, (0, 0, 0), (6, 0, 0), 30)])
+    st = interlace.solve(d, stages=("I",)).stages["I"]
+    total = np.add(st.reactions[0]["start"]["force"], st.reactions[0]["end"]["force"])
+    assert np.allclose(total, 0, atol=1e-6 * abs(st.reactions[0]["start"]["force"][0]))
+    dg = design([panel("P", 8.0, (0, 0, 0), (6, 0, 0), 30)], gravity=True)
+    stg = interlace.solve(dg, stages=("I",)).stages["I"]
+    total = np.add(stg.reactions[0]["start"]["force"], stg.reactions[0]["end"]["force"])
+    weight = 500.0 * 9.81 * 0.24 * 0.015 * 8.0
+    assert total[2] == pytest.approx(weight, rel=1e-6)
+    assert np.allclose(total[:2], 0, atol=1e-6)
+    assert stg.energy["load"] != 0.0
+
+
+def end_twists(st, p):
+    """Angles (rad) of m1 of the end edges from n0, about the edge tangent."""
+    v, m1 = st.panels[0].vertices, st.panels[0].m1
+    out = []
+    for e in (0, -1):
+        t = v[e + 1] - v[e] if e == 0 else v[-1] - v[-2]
+        t = t / np.linalg.norm(t)
+        out.append(math.atan2(np.cross(p.n0, m1[e]) @ t, p.n0 @ m1[e]))
+    return out
+
+
+@pytest.mark.parametrize("twist", [(0.0, 45.0), (30.0, 30.0), (-15.0, -30.0), (90.0, 0.0)])
+def test_stage_two_end_frames_match_the_requested_twists(twist):
+    d = design([panel("P", 8.0, (0, 0, 0), (6, 0, 0), 40, twist)])
+    st = interlace.solve(d, stages=("I", "II")).stages["II"]
+    got = end_twists(st, d.panels[0])
+    assert got[0] == pytest.approx(math.radians(twist[0]), abs=1e-9)
+    assert got[1] == pytest.approx(math.radians(twist[1]), abs=1e-9)
+    v = st.panels[0].vertices
+    assert np.allclose(np.linalg.norm(np.diff(v, axis=0), axis=1), 8.0 / 40, atol=1e-8)
+
+
+def test_stage_two_multi_turn_twist_is_kept():
+    d = design([panel("P", 8.0, (0, 0, 0), (6, 0, 0), 40, (0.0, 360.0))])
+    res = interlace.solve(d, stages=("I", "II"))
+    th = res.stages["II"].panels[0].theta
+    assert th[-1] - th[0] == pytest.approx(2 * math.pi, abs=1e-6)
+    # a whole turn stores energy, unlike a zero twist
+    assert res.stages["II"].energy["twist"] > 1.0
+
+
+def test_stage_two_symmetric_twist_gives_a_mirror_symmetric_shape():
+    d = design([panel("P", 8.0, (0, 0, 0), (6, 0, 0), 40, (40.0, 40.0))])
+    v = interlace.solve(d, stages=("I", "II")).stages["II"].panels[0].vertices
+    mirrored = v[::-1] * [-1, 1, 1] + [6, 0, 0]
+    assert np.allclose(v, mirrored, atol=1e-6)
+    assert np.ptp(v[:, 1]) > 1e-3  # the twist did move it out of plane
+
+
+def test_stage_two_without_twist_reproduces_stage_one():
+    d = design([panel("P", 8.0, (0, 0, 0), (6, 0, 0), 40)])
+    res = interlace.solve(d, stages=("I", "II"))
+    assert np.allclose(res.stages["I"].panels[0].vertices, res.stages["II"].panels[0].vertices, atol=1e-6)
+    assert res.stages["II"].energy["total"] == pytest.approx(res.stages["I"].energy["total"], rel=1e-6)
+
+
+@pytest.mark.parametrize("kind", ["stacked", "vertical", "proximity"])
+def test_stage_three_couplings_hold(crossing_pair, kind):
+    d = crossing_pair(kind=kind)
+    res = interlace.solve(d)
+    st = res.stages["III"]
+    assert st.max_constraint_violation < 1e-8
+    (ov,) = st.overlaps
+    a, b = st.panels
+    xa, xb = a.vertices[ov["over_vertex"]], b.vertices[ov["under_vertex"]]
+    v = xa - xb
+    if kind == "stacked":
+        n = a.m2[min(ov["over_vertex"], len(a.m2) - 1)]
+        assert np.allclose(v, 0.2 * n, atol=1e-8)
+        assert v @ n > 0
+    elif kind == "vertical":
+        assert np.allclose(v, [0, 0, 0.2], atol=1e-8)
+    else:
+        assert np.linalg.norm(v) == pytest.approx(0.2, abs=1e-8)
+    assert ov["order_ok"]
+    assert ov["distance"] == pytest.approx(0.2, abs=1e-8)
+    assert ov["clearance"] == pytest.approx(0.2 - 0.015, abs=1e-8)
+    for p in (a, b):
+        assert np.allclose(np.linalg.norm(np.diff(p.vertices, axis=0), axis=1), 8.0 / 30, atol=1e-8)
+    # supports did not move; end frames are where stage II put them
+    assert np.allclose(a.vertices[[0, -1]], [[0, 0, 0], [6, 0, 0]], atol=1e-12)
+    assert np.allclose(a.theta[[0, -1]], res.stages["II"].panels[0].theta[[0, -1]], atol=1e-12)
+
+
+def test_stage_three_over_means_over(crossing_pair):
+    """Swapping the order swaps which panel is on top."""
+    d = crossing_pair()
+    za = interlace.solve(d).stages["III"]
+    ov = za.overlaps[0]
+    assert za.panels[0].vertices[ov["over_vertex"], 2] > za.panels[1].vertices[ov["under_vertex"], 2]
+
+
+def test_ipopt_derivative_checker_finds_no_error(crossing_pair, capfd):
+    from interlace.stages import Assembly, ipopt_solve
+
+    d = crossing_pair(edges=12)
+    asm = Assembly(d)
+    for setup in (asm.setup_stage_one, lambda: asm.setup_clamped(twist=True)):
+        lb, ub = setup()
+        ipopt_solve(asm, "x", lb, ub, None, None)
+    lb, ub = asm.setup_stage_three()
+    opts = {
+        "derivative_test": "first-order",
+        "print_level": 5,
+        "max_iter": 3,
+        "derivative_test_perturbation": 1e-7,
+    }
+    try:
+        ipopt_solve(asm, "III", lb, ub, opts, None)
+    except interlace.SolveError as e:
+        assert e.status == -1  # the iteration limit, nothing else
+    out = capfd.readouterr().out
+    assert "Starting derivative checker for first derivatives" in out
+    assert "No errors detected by derivative checker." in out
+
+
+def test_stage_failure_is_a_solve_error_with_the_last_iterate(crossing_pair):
+    with pytest.raises(interlace.SolveError) as err:
+        interlace.solve(crossing_pair(), ipopt_options={"max_iter": 2})
+    e = err.value
+    assert e.stage == "I" and e.status == -1
+    assert "max_iter" in e.hint
+    assert e.last_iterate is not None and len(e.last_iterate.panels) == 2
+
+
+def test_stages_must_run_in_order(crossing_pair):
+    with pytest.raises(interlace.DesignError, match="stages run in order"):
+        interlace.solve(crossing_pair(), stages=("II",))
+
+
+def test_handle_far_from_the_stage_two_shape_is_a_design_error():
+    d = design(
+        [panel("A", 8.0, (0, 0, 0), (6, 0, 0), 20), panel("B", 8.0, (3, -3, 0), (3, 3, 0), 20)],
+        [{"over": "A", "under": "B", "handle": [3, 0, 0.0], "offset": 0.2}],
+    )
+    with pytest.raises(
+        interlace.DesignError, match=r"overlaps\[0\]\.handle: \[3.0, 0.0, 0.0\] is .* m from panel 'A'"
+    ):
+        interlace.solve(d)
