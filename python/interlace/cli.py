@@ -58,8 +58,11 @@ class ConsoleProgress:
             return
         if ev.get("event") == "done":
             info = ev.get("ipopt", {})
+            verdict = {0: "converged", 1: "converged to the acceptable tolerance"}.get(
+                info.get("status"), info.get("message", "")
+            )
             line = (
-                f"stage {stage:<5} done: {info.get('message', '')} "
+                f"stage {stage:<5} done: {verdict} "
                 f"({info.get('iterations', ev.get('steps', '?'))} iterations, "
                 f"{time.perf_counter() - self._t0:.2f} s)"
             )

@@ -13,7 +13,10 @@ stages the frames are re-anchored and the constraint rows replaced.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -33,7 +36,7 @@ Progress = Callable[[dict[str, Any]], None]
 # not the paper's L-BFGS, which stays available: hessian_approximation=limited-memory).
 DEFAULT_IPOPT: dict[str, Any] = {
     "hessian_approximation": "exact",
-    "tol": 1e-9,
+    "tol": 1e-8,  # on forces relative to the Euler force scale (see ipopt_solve)
     "acceptable_tol": 1e-6,
     "constr_viol_tol": 1e-10,
     "max_iter": 5000,
@@ -421,6 +424,13 @@ def ipopt_solve(
     import cyipopt
 
     opts = dict(DEFAULT_IPOPT)
+    # Scale the energy so that its gradient is in units of the panels' Euler force
+    # B22/L²: IPOPT's absolute tolerances then mean the same for any section and size.
+    euler = max(
+        _core.section_stiffness(p.material.E, p.material.nu, p.width, p.thickness)[1] / p.length**2
+        for p in asm.design.panels
+    )
+    opts["obj_scaling_factor"] = 1.0 / euler
     opts.update(options or {})
     s = asm.system
     total = {"iterations": 0, "seconds": 0.0, "evaluation_seconds": 0.0, "evaluations": 0, "solves": 0}
@@ -476,18 +486,32 @@ def ipopt_solve(
     return asm.stage_result(stage, x, info["mult_g"], lb, ub, ipopt_info)
 
 
+@contextlib.contextmanager
+def _silenced_stdout():
+    """Ipopt prints its complaint about a refused option to C stdout; hush it."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def _add_option(nlp, key: str, value: Any) -> None:
     """Sets one IPOPT option; an integer given for a real-valued option is retried as float."""
-    try:
-        nlp.add_option(key, value)
-        return
-    except TypeError:
-        if isinstance(value, int) and not isinstance(value, bool):
-            try:
-                nlp.add_option(key, float(value))
-                return
-            except TypeError:
-                pass
+    tries = [value]
+    if isinstance(value, int) and not isinstance(value, bool):
+        tries.append(float(value))
+    for v in tries:
+        try:
+            with _silenced_stdout():
+                nlp.add_option(key, v)
+            return
+        except TypeError:
+            pass
     raise DesignError(
         f"ipopt option {key!r}",
         f"{value!r} was refused by IPOPT: unknown option or wrong type (see the Ipopt options reference)",

@@ -47,17 +47,72 @@ pub(crate) fn transport_with(k: &V3, c: f64, v: &V3) -> V3 {
 }
 
 /// Signed angle from `u` to `v`, right-handed about the unit `axis`
-/// (both perpendicular to it), in (−π, π].
+/// (both perpendicular to it), in [−π, π].
 #[inline]
 pub fn signed_angle(u: &V3, v: &V3, axis: &V3) -> f64 {
-    axis.dot(&u.cross(v)).atan2(u.dot(v))
+    atan2(axis.dot(&u.cross(v)), u.dot(v))
+}
+
+/// atan(k/8), k = 0..=8 (correctly rounded).
+const ATAN_EIGHTHS: [f64; 9] = [
+    0.0,
+    0.12435499454676144,
+    0.24497866312686414,
+    0.35877067027057225,
+    0.4636476090008061,
+    0.5585993153435624,
+    0.6435011087932844,
+    0.7188299996216245,
+    std::f64::consts::FRAC_PI_4,
+];
+
+/// atan(z) for z ∈ [0, 1]: atan(c) + atan((z − c)/(1 + zc)) with c = k/8
+/// nearest to z, so |w| ≤ 1/16 and the odd Taylor series to w¹⁵ is exact to
+/// ~1e-22. Roughly twice as fast as libm's atan2, which dominated the
+/// energy's cost, and within an ulp or two of it.
+#[inline(always)]
+fn atan_unit(z: f64) -> f64 {
+    let k = (z * 8.0 + 0.5) as usize; // z ≥ 0, so this rounds; k ≤ 8
+    let c = k as f64 * 0.125;
+    let w = (z - c) / (1.0 + z * c);
+    let w2 = w * w;
+    let p = 1.0 / 15.0;
+    let p = p * w2 - 1.0 / 13.0;
+    let p = p * w2 + 1.0 / 11.0;
+    let p = p * w2 - 1.0 / 9.0;
+    let p = p * w2 + 1.0 / 7.0;
+    let p = p * w2 - 1.0 / 5.0;
+    let p = p * w2 + 1.0 / 3.0;
+    ATAN_EIGHTHS[k.min(8)] + (w - w * w2 * p)
+}
+
+/// atan2(y, x) in [−π, π] for finite input (libm-compatible quadrants).
+#[inline(always)]
+pub fn atan2(y: f64, x: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let (ax, ay) = (x.abs(), y.abs());
+    let a = if ay <= ax {
+        if ax == 0.0 {
+            0.0
+        } else {
+            atan_unit(ay / ax)
+        }
+    } else {
+        FRAC_PI_2 - atan_unit(ax / ay)
+    };
+    let a = if x.is_sign_negative() { PI - a } else { a };
+    a.copysign(y)
 }
 
 /// Adds the multiple of 2π to `angle` that brings it within π of `reference`.
 #[inline]
 pub fn unwrap_near(angle: f64, reference: f64) -> f64 {
-    let tau = std::f64::consts::TAU;
-    angle + tau * ((reference - angle) / tau).round()
+    use std::f64::consts::{PI, TAU};
+    if (reference - angle).abs() <= PI {
+        angle // the common case; skips the (slow) round
+    } else {
+        angle + TAU * ((reference - angle) * (1.0 / TAU)).round()
+    }
 }
 
 /// Projects `d` onto the plane ⟂ unit `t` and normalises; `None` if `d` is
@@ -79,6 +134,7 @@ pub(crate) fn orthonormal_director(d: &V3, t: &V3) -> Option<V3> {
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct EdgeFrame {
     pub len: f64,
+    pub inv_len: f64,
     pub t: V3,
     pub d1: V3,
     pub d2: V3,
@@ -90,7 +146,7 @@ pub(crate) struct EdgeFrame {
 
 /// Why an edge frame could not be formed.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) enum EdgeFault {
+pub enum EdgeFault {
     ZeroLength(f64),
     /// Carries 1 + t̂·t.
     Reversed(f64),
@@ -98,20 +154,22 @@ pub(crate) enum EdgeFault {
 
 impl EdgeFrame {
     /// Frame of edge vector `e` with source (`st`, `sd1`) and angle `theta`.
-    #[inline]
+    #[inline(always)]
     pub fn new(e: &V3, rest_len: f64, st: &V3, sd1: &V3, theta: f64) -> Result<Self, EdgeFault> {
         let len = e.norm();
         if !(len > ZERO_LENGTH_FRACTION * rest_len) {
             return Err(EdgeFault::ZeroLength(len));
         }
-        let t = e / len;
+        let inv_len = 1.0 / len;
+        let t = e * inv_len;
         let c = st.dot(&t);
         let opc = 1.0 + c;
         if !(opc >= REVERSED_TOLERANCE) {
             return Err(EdgeFault::Reversed(opc));
         }
         let k = st.cross(&t);
-        let d1 = transport_with(&k, c, sd1);
+        let inv_opc = 1.0 / opc;
+        let d1 = sd1 * c + k.cross(sd1) + k * (k.dot(sd1) * inv_opc);
         let d2 = t.cross(&d1);
         let (s, co) = theta.sin_cos();
         Ok(Self {
@@ -121,7 +179,8 @@ impl EdgeFrame {
             d2,
             m1: d1 * co + d2 * s,
             m2: d2 * co - d1 * s,
-            g: k * (-1.0 / (opc * len)),
+            inv_len,
+            g: k * (-inv_opc * inv_len),
         })
     }
 }

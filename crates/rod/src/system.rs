@@ -503,14 +503,15 @@ impl System {
                 return Err(RodError::FoldedBack { rod: r, vertex: i });
             }
             let k = f0.t.cross(&f1.t);
-            let kb = energy::curvature_binormal(&k, opc);
+            let inv_opc = 1.0 / opc;
+            let kb = energy::curvature_binormal(&k, inv_opc);
             let il = rod.inv_lbar[i - 1];
             let rest = rod.rest_curvature.as_ref().map_or(&zero4, |v| &v[i - 1]);
             let bv = bend::vertex(&kb, &f0, &f1, rest, il, b11, b22);
             terms.bend += bv.energy;
             let mut tau = 0.0;
             if beta != 0.0 {
-                let u = frame::transport_with(&k, c, &f0.d1);
+                let u = f0.d1 * c + k.cross(&f0.d1) + k * (k.dot(&f0.d1) * inv_opc);
                 let raw = frame::signed_angle(&u, &f1.d1, &f1.t);
                 let mref = frame::unwrap_near(raw, rod.twist_ref[i - 1]);
                 let m = twist::twist(xr[np + i - 1], xr[np + i], mref);
@@ -520,9 +521,9 @@ impl System {
                 tau = t;
             }
             if GRAD {
-                let (a0, a1) = energy::kb_pullback(&f0, &f1, &kb, opc, &bv.gkb);
-                ge0 += a0 + kb * (0.5 * tau / f0.len);
-                ge1 += a1 + kb * (0.5 * tau / f1.len);
+                let (a0, a1) = energy::kb_pullback(&f0, &f1, &kb, inv_opc, &bv.gkb);
+                ge0 += a0 + kb * (0.5 * tau * f0.inv_len);
+                ge1 += a1 + kb * (0.5 * tau * f1.inv_len);
                 c0 += bv.c0 - tau;
                 c1 += bv.c1 + tau;
                 // Edge i−1 is complete: θ gradient, finite transport, scatter.
@@ -582,7 +583,7 @@ impl System {
             if !(opc > frame::FOLD_TOLERANCE) {
                 return Err(RodError::FoldedBack { rod, vertex: i });
             }
-            let kb = energy::curvature_binormal(&f0.t.cross(&f1.t), opc);
+            let kb = energy::curvature_binormal(&f0.t.cross(&f1.t), 1.0 / opc);
             let mref = frame::unwrap_near(frame::raw_reference_twist(f0, f1), rd.twist_ref[i - 1]);
             let th0 = x[self.theta_index(rod, i - 1)];
             let th1 = x[self.theta_index(rod, i)];

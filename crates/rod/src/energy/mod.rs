@@ -14,18 +14,19 @@ pub mod twist;
 use crate::frame::{EdgeFrame, V3};
 
 /// κb = 2 t⁰ × t¹ / (1 + t⁰·t¹), identical to 2 e⁰ × e¹ / (|e⁰||e¹| + e⁰·e¹)
-/// (current lengths). `k` = t⁰ × t¹ and `opc` = 1 + t⁰·t¹.
+/// (current lengths). `k` = t⁰ × t¹ and `inv_opc` = 1/(1 + t⁰·t¹).
 #[inline]
-pub(crate) fn curvature_binormal(k: &V3, opc: f64) -> V3 {
-    k * (2.0 / opc)
+pub(crate) fn curvature_binormal(k: &V3, inv_opc: f64) -> V3 {
+    k * (2.0 * inv_opc)
 }
 
 /// Pulls dE/dκb = `gk` back to the two edge vectors: (dE/de⁰, dE/de¹).
-#[inline]
-pub(crate) fn kb_pullback(f0: &EdgeFrame, f1: &EdgeFrame, kb: &V3, opc: f64, gk: &V3) -> (V3, V3) {
+/// `inv_opc` = 1/(1 + t⁰·t¹).
+#[inline(always)]
+pub(crate) fn kb_pullback(f0: &EdgeFrame, f1: &EdgeFrame, kb: &V3, inv_opc: f64, gk: &V3) -> (V3, V3) {
     let kg = kb.dot(gk);
     let s = (f0.t + f1.t) * kg;
-    let ge0 = (f1.t.cross(gk) * 2.0 - s) / (f0.len * opc);
-    let ge1 = (gk.cross(&f0.t) * 2.0 - s) / (f1.len * opc);
+    let ge0 = (f1.t.cross(gk) * 2.0 - s) * (f0.inv_len * inv_opc);
+    let ge1 = (gk.cross(&f0.t) * 2.0 - s) * (f1.inv_len * inv_opc);
     (ge0, ge1)
 }

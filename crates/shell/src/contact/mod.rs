@@ -54,11 +54,14 @@ pub struct ContactModel {
     edge_tris: Vec<[usize; 2]>,
     broad: BroadPhase,
     pairs: Vec<(usize, usize)>,
+    self_contact: bool,
 }
 
 impl ContactModel {
     /// Contact data for triangles `tris` (panel ids `tri_panel`) at `x`.
-    pub fn new(x: &[V3], tris: &[[usize; 3]], tri_panel: &[usize], topo: &Topology) -> Self {
+    /// `self_contact = false` ignores pairs within one panel everywhere
+    /// (detection, push and the exhaustive check).
+    pub fn new(x: &[V3], tris: &[[usize; 3]], tri_panel: &[usize], topo: &Topology, self_contact: bool) -> Self {
         ContactModel {
             tris: tris.to_vec(),
             tri_panel: tri_panel.to_vec(),
@@ -66,6 +69,7 @@ impl ContactModel {
             edge_tris: topo.edge_triangles.clone(),
             broad: BroadPhase::new(x, tris, 0.0),
             pairs: Vec::new(),
+            self_contact,
         }
     }
 
@@ -79,10 +83,12 @@ impl ContactModel {
     pub fn broad_phase(&mut self, x: &[V3]) -> usize {
         self.broad.refit(x, &self.tris);
         let tris = &self.tris;
+        let panel = &self.tri_panel;
+        let self_contact = self.self_contact;
         let pairs = &mut self.pairs;
         pairs.clear();
         self.broad.for_each_pair(|i, j| {
-            if !share_vertex(tris[i], tris[j]) {
+            if !share_vertex(tris[i], tris[j]) && (self_contact || panel[i] != panel[j]) {
                 pairs.push((i.min(j), i.max(j)));
             }
         });
@@ -108,6 +114,12 @@ impl ContactModel {
         out.clear();
         self.broad_phase(x);
         self.narrow_phase(x, out)
+    }
+
+    /// Pairs never tested: sharing a vertex, or within a panel without self contact.
+    #[inline]
+    fn skipped(&self, i: usize, j: usize) -> bool {
+        share_vertex(self.tris[i], self.tris[j]) || (!self.self_contact && self.tri_panel[i] == self.tri_panel[j])
     }
 
     /// Whether edge `e` of triangle `t` is recorded in the pair (t, other).
@@ -209,7 +221,7 @@ impl ContactModel {
                     break;
                 }
                 let (ti, tj) = (self.tris[i], self.tris[j]);
-                if share_vertex(ti, tj) || !boxes_overlap(x, ti, tj) {
+                if self.skipped(i, j) || !boxes_overlap(x, ti, tj) {
                     continue;
                 }
                 if triangles_intersect(x, ti, tj) {
@@ -228,7 +240,7 @@ impl ContactModel {
         for i in 0..n {
             for j in i + 1..n {
                 let (ti, tj) = (self.tris[i], self.tris[j]);
-                if !share_vertex(ti, tj) && triangles_intersect(x, ti, tj) {
+                if !self.skipped(i, j) && triangles_intersect(x, ti, tj) {
                     out.push(self.pair_report(x, i, j));
                 }
             }

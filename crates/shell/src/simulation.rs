@@ -1,0 +1,733 @@
+//! The shell stage: meshes + energies + supports + couplings + gravity,
+//! relaxed pseudo-dynamically with intersection-contour pushes until the
+//! panels are intersection-free and at rest.
+//!
+//! One [`Simulation::step`]:
+//! 1. Newmark step (newmark.rs) under the net force
+//!    f = −∇(E_elastic + E_couplings) + m g (fixed vertices do not move);
+//! 2. BVH refit, broad phase, exact narrow phase at the new positions;
+//! 3. the contact push of every crossing, saturated per vertex and applied
+//!    as a displacement of the free vertices (history-free, no velocity).
+//!
+//! [`Simulation::run`] stops with `Ok` when a step found no crossing, the
+//! exhaustive exact check over all triangle pairs finds none either, and the
+//! panels are at rest (residual and step displacement under tolerance);
+//! otherwise, at the step limit, it returns [`ShellError::NotConverged`]
+//! with the remaining pairs and where they are. The simulation keeps its
+//! partial geometry in both cases.
+
+use crate::contact::{saturate, ContactModel, ContourOptions, Crossing, IntersectionPair};
+use crate::coupling::{Coupling, CouplingKind};
+use crate::energy::{EnergyBreakdown, EnergyOptions, ShellEnergy};
+use crate::error::{IntersectionSite, ShellError};
+use crate::material::Material;
+use crate::mesh::{ShellMesh, Topology, V3};
+use crate::newmark::{Newmark, NewmarkOptions};
+
+/// Contact handling.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactOptions {
+    /// Detect and push intersections (default on).
+    pub enabled: bool,
+    /// Also within one panel (default on). Pairs sharing a vertex are
+    /// always skipped.
+    pub self_contact: bool,
+    /// Largest push displacement per vertex and step, h₀ (m). Default:
+    /// 5 % of the mean rest edge length.
+    pub h0: Option<f64>,
+    /// Saturation g₀ of the push (dimensionless; default 1).
+    pub g0: f64,
+}
+
+impl Default for ContactOptions {
+    fn default() -> Self {
+        ContactOptions {
+            enabled: true,
+            self_contact: true,
+            h0: None,
+            g0: 1.0,
+        }
+    }
+}
+
+/// Options of a [`Simulation`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimulationOptions {
+    pub newmark: NewmarkOptions,
+    pub energy: EnergyOptions,
+    pub contact: ContactOptions,
+    /// Gravity (m/s²), e.g. (0, 0, −9.81); default none.
+    pub gravity: Option<V3>,
+    /// Default coupling stiffness (N/m). Default: 100 × the largest vertex
+    /// stiffness bound of the elastic energies at the start (stiff, while
+    /// the mass scaling keeps it stable).
+    pub coupling_stiffness: Option<f64>,
+    /// Net-force tolerance on free vertices (N). Default:
+    /// 1e-6·D/h̄ + 1e-3·(largest vertex weight).
+    pub residual_tolerance: Option<f64>,
+    /// Largest vertex displacement of a step counted as "at rest" (m).
+    /// Default 1e-6·h̄.
+    pub displacement_tolerance: Option<f64>,
+    /// Whether `run` also waits for rest (default true); if false it stops
+    /// as soon as the panels are intersection-free.
+    pub require_rest: bool,
+    /// Recompute the mass scaling every this many steps (0 = only when
+    /// supports or couplings change; default 200).
+    pub mass_update_interval: usize,
+}
+
+impl Default for SimulationOptions {
+    fn default() -> Self {
+        SimulationOptions {
+            newmark: NewmarkOptions::default(),
+            energy: EnergyOptions::default(),
+            contact: ContactOptions::default(),
+            gravity: None,
+            coupling_stiffness: None,
+            residual_tolerance: None,
+            displacement_tolerance: None,
+            require_rest: true,
+            mass_update_interval: 200,
+        }
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepReport {
+    /// Steps done so far (this one included).
+    pub step: usize,
+    /// Intersecting triangle pairs found at the start of the contact phase
+    /// of this step (broad + narrow phase).
+    pub crossing_pairs: usize,
+    /// Edge–triangle crossings pushed.
+    pub crossings: usize,
+    /// Broad-phase candidate pairs.
+    pub candidate_pairs: usize,
+    /// Max norm of the net force on free vertices (N), at the last force
+    /// evaluation.
+    pub residual: f64,
+    /// Kinetic energy (scaled masses, J).
+    pub kinetic_energy: f64,
+    /// Largest vertex displacement of the Newmark update (m).
+    pub max_displacement: f64,
+    /// Largest contact displacement (m).
+    pub max_push: f64,
+    /// Elastic energies by term (J).
+    pub energy: EnergyBreakdown,
+    /// Energy of the coupling springs (J).
+    pub coupling_energy: f64,
+    /// Kinetic damping reset the velocities in this step.
+    pub kinetic_reset: bool,
+}
+
+/// Outcome of a successful [`Simulation::run`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunReport {
+    /// Total steps done by the simulation.
+    pub steps: usize,
+    /// Intersecting pairs by the exhaustive check (0 on success).
+    pub intersections: usize,
+    /// The last step.
+    pub last: StepReport,
+}
+
+/// A shell relaxation.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    mesh: ShellMesh,
+    topology: Topology,
+    energy: ShellEnergy,
+    contact: ContactModel,
+    integrator: Newmark,
+    options: SimulationOptions,
+    h0: f64,
+    mean_edge: f64,
+    physical_mass: Vec<f64>,
+    fixed: Vec<bool>,
+    couplings: Vec<Coupling>,
+    coupling_k: Vec<f64>,
+    default_coupling_k: f64,
+    residual_tol: f64,
+    displacement_tol: f64,
+    masses_dirty: bool,
+    steps_since_masses: usize,
+    steps: usize,
+    last: StepReport,
+    crossings: Vec<Crossing>,
+    push: Vec<V3>,
+    force: Vec<V3>,
+}
+
+/// Net force at `x`: −∇E − ∇E_c + weights, zero on fixed vertices.
+/// Returns (energies, coupling energy, residual).
+#[allow(clippy::too_many_arguments)]
+fn net_force(
+    energy: &ShellEnergy,
+    couplings: &[Coupling],
+    coupling_k: &[f64],
+    weight: Option<(&[f64], V3)>,
+    fixed: &[bool],
+    x: &[V3],
+    f: &mut [V3],
+) -> (EnergyBreakdown, f64, f64) {
+    f.iter_mut().for_each(|v| *v = V3::zeros());
+    let e = energy.add_gradient(x, f);
+    let mut ec = 0.0;
+    for (c, &k) in couplings.iter().zip(coupling_k) {
+        ec += c.add_gradient(x, k, f);
+    }
+    let mut residual: f64 = 0.0;
+    for i in 0..x.len() {
+        if fixed[i] {
+            f[i] = V3::zeros();
+            continue;
+        }
+        f[i] = -f[i];
+        if let Some((m, g)) = weight {
+            f[i] += g * m[i];
+        }
+        residual = residual.max(f[i].norm());
+    }
+    if !residual.is_finite() {
+        residual = f64::INFINITY;
+    }
+    (e, ec, residual)
+}
+
+impl Simulation {
+    /// A simulation of `mesh` with one material per panel.
+    pub fn new(mesh: ShellMesh, materials: &[Material], options: SimulationOptions) -> Result<Self, ShellError> {
+        if mesh.vertex_count() == 0 || mesh.triangle_count() == 0 {
+            return Err(ShellError::EmptyMesh);
+        }
+        if materials.len() != mesh.panels().len() {
+            return Err(ShellError::InvalidInput(format!(
+                "{} materials for {} panels",
+                materials.len(),
+                mesh.panels().len()
+            )));
+        }
+        options.newmark.validate()?;
+        if let Some(g) = options.gravity {
+            if !(g.x.is_finite() && g.y.is_finite() && g.z.is_finite()) {
+                return Err(ShellError::NonFinite { what: "gravity".into() });
+            }
+        }
+        for (name, v) in [
+            ("coupling_stiffness", options.coupling_stiffness),
+            ("residual_tolerance", options.residual_tolerance),
+            ("displacement_tolerance", options.displacement_tolerance),
+            ("contact h0", options.contact.h0),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(ShellError::InvalidInput(format!("{name} must be finite and >= 0, got {v}")));
+                }
+            }
+        }
+        if !(options.contact.g0.is_finite() && options.contact.g0 > 0.0) {
+            return Err(ShellError::InvalidInput(format!(
+                "contact g0 must be positive, got {}",
+                options.contact.g0
+            )));
+        }
+        let topology = Topology::build(mesh.vertex_count(), mesh.triangles())?;
+        let tri_mat: Vec<Material> = mesh.triangle_panels().iter().map(|&p| materials[p]).collect();
+        let energy = ShellEnergy::new(
+            mesh.rest_positions(),
+            mesh.triangles(),
+            &topology,
+            &tri_mat,
+            &options.energy,
+        )?;
+        let rest = mesh.rest_positions();
+        let mean_edge = topology
+            .edges
+            .iter()
+            .map(|e| (rest[e[1]] - rest[e[0]]).norm())
+            .sum::<f64>()
+            / topology.edges.len().max(1) as f64;
+        let mut physical_mass = vec![0.0; mesh.vertex_count()];
+        let mut referenced = vec![false; mesh.vertex_count()];
+        for (t, tri) in mesh.triangles().iter().enumerate() {
+            let a = 0.5 * (rest[tri[1]] - rest[tri[0]]).cross(&(rest[tri[2]] - rest[tri[0]])).norm();
+            let m = tri_mat[t].areal_density() * a / 3.0;
+            for &v in tri {
+                physical_mass[v] += m;
+                referenced[v] = true;
+            }
+        }
+        let d_max = materials.iter().map(Material::flexural_rigidity).fold(0.0, f64::max);
+        let w_max = options
+            .gravity
+            .map_or(0.0, |g| g.norm() * physical_mass.iter().copied().fold(0.0, f64::max));
+        let residual_tol = options
+            .residual_tolerance
+            .unwrap_or(1e-6 * d_max / mean_edge + 1e-3 * w_max);
+        let displacement_tol = options.displacement_tolerance.unwrap_or(1e-6 * mean_edge);
+        let h0 = options.contact.h0.unwrap_or(0.05 * mean_edge);
+        let contact = ContactModel::new(
+            mesh.positions(),
+            mesh.triangles(),
+            mesh.triangle_panels(),
+            &topology,
+            options.contact.self_contact,
+        );
+        let mut integrator = Newmark::new(mesh.positions(), options.newmark)?;
+        // Vertices in no triangle never move.
+        let fixed: Vec<bool> = referenced.iter().map(|r| !r).collect();
+        integrator.set_free(&fixed.iter().map(|f| !f).collect::<Vec<_>>());
+        let mut bound = vec![0.0; mesh.vertex_count()];
+        energy.add_stiffness_bound(mesh.positions(), &mut bound);
+        let default_coupling_k = options
+            .coupling_stiffness
+            .unwrap_or(100.0 * bound.iter().copied().fold(0.0, f64::max));
+        let n = mesh.vertex_count();
+        Ok(Simulation {
+            mesh,
+            topology,
+            energy,
+            contact,
+            integrator,
+            options,
+            h0,
+            mean_edge,
+            physical_mass,
+            fixed,
+            couplings: Vec::new(),
+            coupling_k: Vec::new(),
+            default_coupling_k,
+            residual_tol,
+            displacement_tol,
+            masses_dirty: true,
+            steps_since_masses: 0,
+            steps: 0,
+            last: StepReport::default(),
+            crossings: Vec::new(),
+            push: vec![V3::zeros(); n],
+            force: vec![V3::zeros(); n],
+        })
+    }
+
+    /// A simulation with one material for every panel.
+    pub fn with_material(mesh: ShellMesh, material: Material, options: SimulationOptions) -> Result<Self, ShellError> {
+        let m = vec![material; mesh.panels().len()];
+        Self::new(mesh, &m, options)
+    }
+
+    /// The mesh as built (initial positions; see [`Simulation::positions`]).
+    pub fn mesh(&self) -> &ShellMesh {
+        &self.mesh
+    }
+    /// The connectivity.
+    pub fn topology(&self) -> &Topology {
+        &self.topology
+    }
+    /// The energies.
+    pub fn energy_terms(&self) -> &ShellEnergy {
+        &self.energy
+    }
+    /// The options.
+    pub fn options(&self) -> &SimulationOptions {
+        &self.options
+    }
+    /// Current positions.
+    pub fn positions(&self) -> &[V3] {
+        &self.integrator.x
+    }
+    /// Current velocities (pseudo-dynamic).
+    pub fn velocities(&self) -> &[V3] {
+        &self.integrator.v
+    }
+    /// Steps done.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+    /// The last step's report.
+    pub fn last_report(&self) -> &StepReport {
+        &self.last
+    }
+    /// Which vertices are fixed.
+    pub fn fixed(&self) -> &[bool] {
+        &self.fixed
+    }
+    /// Couplings.
+    pub fn couplings(&self) -> &[Coupling] {
+        &self.couplings
+    }
+    /// Physical lumped masses ρtA/3 (kg).
+    pub fn physical_masses(&self) -> &[f64] {
+        &self.physical_mass
+    }
+    /// Scaled (inertial) masses in use.
+    pub fn inertial_masses(&self) -> &[f64] {
+        self.integrator.masses()
+    }
+    /// Residual tolerance in use (N).
+    pub fn residual_tolerance(&self) -> f64 {
+        self.residual_tol
+    }
+    /// Displacement tolerance in use (m).
+    pub fn displacement_tolerance(&self) -> f64 {
+        self.displacement_tol
+    }
+    /// Contact push limit h₀ in use (m).
+    pub fn push_limit(&self) -> f64 {
+        self.h0
+    }
+    /// Mean rest edge length h̄ (m).
+    pub fn mean_edge_length(&self) -> f64 {
+        self.mean_edge
+    }
+    /// Default coupling stiffness (N/m).
+    pub fn default_coupling_stiffness(&self) -> f64 {
+        self.default_coupling_k
+    }
+
+    /// A copy of the mesh with the current positions.
+    pub fn current_mesh(&self) -> ShellMesh {
+        let mut m = self.mesh.clone();
+        // Positions are finite (checked every step).
+        let _ = m.set_positions(&self.integrator.x);
+        m
+    }
+
+    /// Current centreline (middle row) of strip panel `panel`.
+    pub fn centreline(&self, panel: usize) -> Result<Vec<V3>, ShellError> {
+        let p = self
+            .mesh
+            .panels()
+            .get(panel)
+            .ok_or_else(|| ShellError::InvalidInput(format!("no panel {panel}")))?;
+        Ok(p.centreline.iter().map(|&v| self.integrator.x[v]).collect())
+    }
+
+    fn check_vertex(&self, v: usize) -> Result<(), ShellError> {
+        if v < self.mesh.vertex_count() {
+            Ok(())
+        } else {
+            Err(ShellError::IndexOutOfRange {
+                index: v,
+                len: self.mesh.vertex_count(),
+            })
+        }
+    }
+
+    /// Fixes vertices at their current positions.
+    pub fn fix_vertices(&mut self, ids: &[usize]) -> Result<(), ShellError> {
+        for &v in ids {
+            self.check_vertex(v)?;
+        }
+        for &v in ids {
+            self.fixed[v] = true;
+        }
+        let free: Vec<bool> = self.fixed.iter().map(|f| !f).collect();
+        self.integrator.set_free(&free);
+        self.masses_dirty = true;
+        Ok(())
+    }
+
+    /// Fixes the support vertices of every strip panel.
+    pub fn fix_supports(&mut self) -> Result<(), ShellError> {
+        let s = self.mesh.support_vertices();
+        self.fix_vertices(&s)
+    }
+
+    /// Frees every vertex that belongs to a triangle.
+    pub fn release_all(&mut self) {
+        let mut referenced = vec![false; self.fixed.len()];
+        for t in self.mesh.triangles() {
+            for &v in t {
+                referenced[v] = true;
+            }
+        }
+        self.fixed = referenced.iter().map(|r| !r).collect();
+        self.integrator.set_free(&referenced);
+        self.masses_dirty = true;
+    }
+
+    /// Adds a coupling spring; returns its index.
+    pub fn add_coupling(&mut self, c: Coupling) -> Result<usize, ShellError> {
+        self.check_vertex(c.a)?;
+        self.check_vertex(c.b)?;
+        if c.a == c.b {
+            return Err(ShellError::InvalidInput(format!("coupling of vertex {} with itself", c.a)));
+        }
+        match c.kind {
+            CouplingKind::Vector(v) if !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite()) => {
+                return Err(ShellError::NonFinite {
+                    what: "coupling vector".into(),
+                })
+            }
+            CouplingKind::Distance(d) if !(d.is_finite() && d >= 0.0) => {
+                return Err(ShellError::InvalidInput(format!("coupling distance must be >= 0, got {d}")))
+            }
+            _ => {}
+        }
+        let k = c.stiffness.unwrap_or(self.default_coupling_k);
+        if !(k.is_finite() && k >= 0.0) {
+            return Err(ShellError::InvalidInput(format!("coupling stiffness must be >= 0, got {k}")));
+        }
+        self.couplings.push(c);
+        self.coupling_k.push(k);
+        self.masses_dirty = true;
+        Ok(self.couplings.len() - 1)
+    }
+
+    /// Violation of every coupling (m).
+    pub fn coupling_violations(&self) -> Vec<f64> {
+        self.couplings.iter().map(|c| c.violation(&self.integrator.x)).collect()
+    }
+
+    /// Replaces the current positions (velocities reset).
+    pub fn set_positions(&mut self, x: &[V3]) -> Result<(), ShellError> {
+        if x.len() != self.integrator.x.len() {
+            return Err(ShellError::InvalidInput(format!(
+                "expected {} positions, got {}",
+                self.integrator.x.len(),
+                x.len()
+            )));
+        }
+        if !x.iter().all(|v| v.x.is_finite() && v.y.is_finite() && v.z.is_finite()) {
+            return Err(ShellError::NonFinite {
+                what: "positions".into(),
+            });
+        }
+        self.integrator.x.copy_from_slice(x);
+        self.integrator.halt();
+        self.masses_dirty = true;
+        Ok(())
+    }
+
+    /// Recomputes the scaled masses mᵢ = max(ρtAᵢ/3, kᵢΔt²/c²).
+    fn update_masses(&mut self) {
+        let x = &self.integrator.x;
+        let mut bound = vec![0.0; x.len()];
+        self.energy.add_stiffness_bound(x, &mut bound);
+        for (c, &k) in self.couplings.iter().zip(&self.coupling_k) {
+            let extra = match c.kind {
+                CouplingKind::Vector(_) => 0.0,
+                CouplingKind::Distance(d) => {
+                    let l = (x[c.a] - x[c.b]).norm();
+                    if l > 0.0 {
+                        ((l - d) / l).abs()
+                    } else {
+                        1.0
+                    }
+                }
+            };
+            let b = 2.0 * k * (1.0 + extra);
+            bound[c.a] += b;
+            bound[c.b] += b;
+        }
+        let opts = self.integrator.options();
+        let s = opts.dt * opts.dt / (opts.stability * opts.stability);
+        let m: Vec<f64> = bound
+            .iter()
+            .zip(&self.physical_mass)
+            .map(|(&k, &mp)| (k * s).max(mp))
+            .collect();
+        self.integrator.set_masses(&m);
+        self.masses_dirty = false;
+        self.steps_since_masses = 0;
+    }
+
+    /// Net force at the current positions (zero on fixed vertices).
+    pub fn forces(&self) -> Vec<V3> {
+        let mut f = vec![V3::zeros(); self.integrator.x.len()];
+        let g = self.options.gravity.map(|g| (&self.physical_mass[..], g));
+        net_force(
+            &self.energy,
+            &self.couplings,
+            &self.coupling_k,
+            g,
+            &self.fixed,
+            &self.integrator.x,
+            &mut f,
+        );
+        f
+    }
+
+    /// Max norm of the net force on free vertices at the current positions (N).
+    pub fn residual(&self) -> f64 {
+        self.forces().iter().map(|f| f.norm()).fold(0.0, f64::max)
+    }
+
+    /// Support reactions: the force the supports exert on each fixed vertex
+    /// (= ∇E − weight there), N; zero on free vertices.
+    pub fn reactions(&self) -> Vec<V3> {
+        let n = self.integrator.x.len();
+        let mut grad = vec![V3::zeros(); n];
+        self.energy.add_gradient(&self.integrator.x, &mut grad);
+        for (c, &k) in self.couplings.iter().zip(&self.coupling_k) {
+            c.add_gradient(&self.integrator.x, k, &mut grad);
+        }
+        (0..n)
+            .map(|i| {
+                if self.fixed[i] {
+                    let w = self.options.gravity.map_or(V3::zeros(), |g| g * self.physical_mass[i]);
+                    grad[i] - w
+                } else {
+                    V3::zeros()
+                }
+            })
+            .collect()
+    }
+
+    /// Elastic energies at the current positions.
+    pub fn energy(&self) -> EnergyBreakdown {
+        self.energy.energy(&self.integrator.x)
+    }
+
+    /// Every intersecting triangle pair, by the exhaustive exact check
+    /// (independent of the BVH).
+    pub fn intersections(&self) -> Vec<IntersectionPair> {
+        self.contact.exhaustive_pairs(&self.integrator.x)
+    }
+
+    /// Crossings found by the last step's contact phase.
+    pub fn last_crossings(&self) -> &[Crossing] {
+        &self.crossings
+    }
+
+    /// Broad + narrow phase at the current positions (no push): number of
+    /// intersecting pairs; the crossings replace [`Simulation::last_crossings`].
+    pub fn detect(&mut self) -> usize {
+        self.contact.detect(&self.integrator.x, &mut self.crossings)
+    }
+
+    /// One step (see the module docs).
+    pub fn step(&mut self) -> Result<StepReport, ShellError> {
+        if self.masses_dirty
+            || (self.options.mass_update_interval > 0 && self.steps_since_masses >= self.options.mass_update_interval)
+        {
+            self.update_masses();
+        }
+        let energy = &self.energy;
+        let couplings = &self.couplings;
+        let coupling_k = &self.coupling_k;
+        let fixed = &self.fixed;
+        let weight = self.options.gravity.map(|g| (&self.physical_mass[..], g));
+        let mut out = (EnergyBreakdown::default(), 0.0, 0.0);
+        let nm = self.integrator.step(&mut self.force, |x, f| {
+            out = net_force(energy, couplings, coupling_k, weight, fixed, x, f);
+            Ok(())
+        })?;
+        self.steps += 1;
+        self.steps_since_masses += 1;
+        let mut report = StepReport {
+            step: self.steps,
+            residual: out.2,
+            energy: out.0,
+            coupling_energy: out.1,
+            kinetic_energy: nm.kinetic_energy,
+            kinetic_reset: nm.reset,
+            max_displacement: nm.max_displacement,
+            ..Default::default()
+        };
+        if !self
+            .integrator
+            .x
+            .iter()
+            .all(|v| v.x.is_finite() && v.y.is_finite() && v.z.is_finite())
+        {
+            return Err(ShellError::NonFinite {
+                what: "positions (the relaxation diverged)".into(),
+            });
+        }
+        if self.options.contact.enabled {
+            report.candidate_pairs = self.contact.broad_phase(&self.integrator.x);
+            self.crossings.clear();
+            report.crossing_pairs = self.contact.narrow_phase(&self.integrator.x, &mut self.crossings);
+            report.crossings = self.crossings.len();
+            if !self.crossings.is_empty() {
+                report.max_push = self.apply_push();
+            }
+        }
+        self.last = report;
+        Ok(report)
+    }
+
+    /// Saturated contour push of the current crossings, applied to free
+    /// vertices. Returns the largest displacement.
+    fn apply_push(&mut self) -> f64 {
+        self.push.iter_mut().for_each(|p| *p = V3::zeros());
+        self.contact
+            .accumulate_push(&self.integrator.x, &self.crossings, &mut self.push);
+        let opts = ContourOptions {
+            h0: self.h0,
+            g0: self.options.contact.g0,
+        };
+        let mut max: f64 = 0.0;
+        for i in 0..self.push.len() {
+            if self.fixed[i] || self.push[i] == V3::zeros() {
+                continue;
+            }
+            let dx = saturate(&self.push[i], &opts);
+            max = max.max(dx.norm());
+            self.integrator.x[i] += dx;
+        }
+        max
+    }
+
+    fn at_rest(&self, r: &StepReport) -> bool {
+        r.residual <= self.residual_tol && r.max_displacement <= self.displacement_tol
+    }
+
+    /// Steps until the panels are intersection-free (exhaustive check) and
+    /// — if `require_rest` — at rest, or until `max_steps` more steps are
+    /// done. `progress` is called every `progress_every` steps (0 = never)
+    /// and may return `false` to stop early (then the result is
+    /// `NotConverged` as at the step limit).
+    pub fn run(
+        &mut self,
+        max_steps: usize,
+        progress_every: usize,
+        mut progress: impl FnMut(&StepReport) -> bool,
+    ) -> Result<RunReport, ShellError> {
+        let require_rest = self.options.require_rest;
+        let contact = self.options.contact.enabled;
+        for _ in 0..max_steps {
+            let r = self.step()?;
+            if progress_every > 0 && r.step % progress_every == 0 && !progress(&r) {
+                break;
+            }
+            if r.crossing_pairs == 0 && (!require_rest || self.at_rest(&r)) {
+                let remaining = if contact { self.intersections().len() } else { 0 };
+                if remaining == 0 {
+                    return Ok(RunReport {
+                        steps: self.steps,
+                        intersections: 0,
+                        last: r,
+                    });
+                }
+            }
+        }
+        let pairs = if contact { self.intersections() } else { Vec::new() };
+        let r = self.last;
+        if pairs.is_empty() && (!require_rest || self.at_rest(&r)) && self.steps > 0 {
+            return Ok(RunReport {
+                steps: self.steps,
+                intersections: 0,
+                last: r,
+            });
+        }
+        Err(ShellError::NotConverged {
+            steps: self.steps,
+            remaining_pairs: pairs.len(),
+            sites: pairs
+                .iter()
+                .take(5)
+                .map(|p| IntersectionSite {
+                    panel_a: p.panels[0],
+                    panel_b: p.panels[1],
+                    triangles: p.triangles,
+                    point: [p.point.x, p.point.y, p.point.z],
+                })
+                .collect(),
+            residual: r.residual,
+            kinetic_energy: r.kinetic_energy,
+        })
+    }
+}

@@ -1,0 +1,124 @@
+//! Calibration of the stiffness map against plate and beam theory.
+
+mod common;
+
+use common::*;
+use shell::{
+    ContactOptions, Material, RodStrip, ShellEnergy, ShellMesh, Simulation, SimulationOptions, StripOptions,
+    Topology, V3,
+};
+
+#[test]
+fn cylinder_bending_energy_matches_plate_theory() {
+    let mat = Material::timber(0.002);
+    let d = mat.flexural_rigidity();
+    for (angle, r) in [(0.0, 0.5), (0.3, 0.5), (std::f64::consts::FRAC_PI_2, 0.8), (1.0, 2.0)] {
+        let (rest, tris) = equilateral_lattice(90, 90, 0.004, angle);
+        let topo = Topology::build(rest.len(), &tris).unwrap();
+        let e = ShellEnergy::new(
+            &rest,
+            &tris,
+            &topo,
+            &vec![mat; tris.len()],
+            &Default::default(),
+        )
+        .unwrap();
+        let x = roll(&rest, r);
+        // Area of the triangles (isometric: rest area) and of the interior
+        // hinges' stencil: boundary edges carry no hinge, so compare on the
+        // area that hinges cover, Σ (A₁+A₂)/3 over hinges.
+        let area: f64 = topo
+            .hinge_triangles
+            .iter()
+            .map(|t| {
+                t.iter()
+                    .map(|&k| {
+                        let [a, b, c] = tris[k];
+                        0.5 * (rest[b] - rest[a]).cross(&(rest[c] - rest[a])).norm()
+                    })
+                    .sum::<f64>()
+                    / 3.0
+            })
+            .sum();
+        let eb = e.energy(&x).bending;
+        let plate = d * area / (2.0 * r * r);
+        let rel = (eb - plate).abs() / plate;
+        assert!(rel < 0.02, "angle {angle} R {r}: E_B {eb:e} vs D·A/(2R²) {plate:e} ({rel:.4})");
+        // The membrane is unstrained by an isometric roll (up to chords).
+        assert!(e.energy(&x).membrane < 1e-3 * eb);
+    }
+}
+
+#[test]
+fn cylinder_energy_scales_like_inverse_radius_squared() {
+    let mat = Material::timber(0.002);
+    let (rest, tris) = equilateral_lattice(40, 40, 0.01, 0.2);
+    let topo = Topology::build(rest.len(), &tris).unwrap();
+    let e = ShellEnergy::new(&rest, &tris, &topo, &vec![mat; tris.len()], &Default::default()).unwrap();
+    let e1 = e.energy(&roll(&rest, 1.0)).bending;
+    let e2 = e.energy(&roll(&rest, 2.0)).bending;
+    assert!(((e1 / e2) - 4.0).abs() < 0.02, "ratio {}", e1 / e2);
+}
+
+/// Cantilever strip clamped at s ≤ s_c, under its own weight.
+fn cantilever(n_rod: usize, rows: usize) -> (f64, f64) {
+    let l = 1.0;
+    let w = 0.1;
+    let t = 0.01;
+    let mat = Material::timber(t);
+    let (x, m1) = straight_rod(n_rod, l, V3::zeros());
+    let mut mesh = ShellMesh::new();
+    let p = mesh
+        .add_strip(
+            RodStrip {
+                centreline: &x,
+                m1: &m1,
+                width: w,
+            },
+            &StripOptions {
+                min_rows: rows,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+    let lay = mesh.panels()[p].strip.clone().unwrap();
+    // Clamp: every vertex with s ≤ h (two cross-sections of the regular rows).
+    let s_c = lay.edge_length;
+    let clamp: Vec<usize> = (0..mesh.vertex_count())
+        .filter(|&i| mesh.rest_positions()[i].x <= s_c + 1e-12)
+        .collect();
+    let q = mat.density * 9.81 * t * w;
+    let ei = mat.young * w * t.powi(3) / 12.0;
+    let span = l - s_c;
+    let beam = q * span.powi(4) / (8.0 * ei);
+    let opts = SimulationOptions {
+        gravity: Some(V3::new(0.0, 0.0, -9.81)),
+        contact: ContactOptions {
+            enabled: false,
+            ..Default::default()
+        },
+        residual_tolerance: Some(1e-6 * q * lay.edge_length),
+        displacement_tolerance: Some(1e-12),
+        mass_update_interval: 0,
+        ..Default::default()
+    };
+    let mut sim = Simulation::with_material(mesh, mat, opts).unwrap();
+    sim.fix_vertices(&clamp).unwrap();
+    let rep = sim.run(400_000, 0, |_| true).expect("cantilever relaxation");
+    let tip = sim.centreline(p).unwrap().last().unwrap().z;
+    eprintln!(
+        "cantilever n={n_rod} rows={rows}: steps {} tip {:.6e} beam {:.6e} ratio {:.4}",
+        rep.steps,
+        -tip,
+        beam,
+        -tip / beam
+    );
+    (-tip, beam)
+}
+
+#[test]
+fn cantilever_under_own_weight_matches_beam_theory() {
+    let (tip, beam) = cantilever(20, 3);
+    let rel = (tip - beam).abs() / beam;
+    assert!(rel < 0.05, "tip {tip:e} vs beam {beam:e} ({rel:.4})");
+}

@@ -1,0 +1,135 @@
+"""The command line: exit codes, messages, result.json's fixed field names."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import panel
+
+import interlace
+from interlace.design import schema
+
+
+def run(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "interlace", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=600,
+    )
+
+
+@pytest.fixture
+def pair_file(tmp_path):
+    doc = {
+        "panels": [
+            panel("A", 8.0, (0, 0, 0), (6, 0, 0), 16, (20, -10)),
+            panel("B", 8.0, (3, -3, 0), (3, 3, 0), 16, (-20, -10)),
+        ],
+        "overlaps": [{"over": "A", "under": "B", "handle": [3, 0, 2.3], "offset": 0.2}],
+    }
+    path = tmp_path / "pair.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_version():
+    r = run("--version")
+    assert r.returncode == 0
+    assert r.stdout.strip() == f"interlace {interlace.__version__}"
+
+
+def test_schema_prints_the_schema():
+    r = run("schema")
+    assert r.returncode == 0
+    assert json.loads(r.stdout) == schema()
+
+
+def test_validate_ok_and_bad(pair_file, tmp_path):
+    r = run("validate", pair_file)
+    assert r.returncode == 0 and "ok — 2 panels, 1 overlaps" in r.stdout
+    bad = json.loads(pair_file.read_text())
+    bad["panels"][1]["thickness"] = -1
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(bad))
+    r = run("validate", p)
+    assert r.returncode == 2
+    assert r.stderr == "error: panels[1].thickness: -1 is not allowed: must be > 0\n"
+    r = run("validate", tmp_path / "missing.json")
+    assert r.returncode == 2 and "no such file" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_run_writes_result_json_with_the_fixed_fields(pair_file, tmp_path):
+    out = tmp_path / "out"
+    r = run("run", pair_file, "--out", out, "--ipopt", "tol=1e-10", "--ipopt", "max_iter=500")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((out / "result.json").read_text())
+    for s in ("I", "II", "III"):
+        st = doc["stages"][s]
+        for k, p in enumerate(st["panels"]):
+            assert len(p["vertices"]) == 17 and len(p["vertices"][0]) == 3
+            assert len(p["theta"]) == 16
+            assert len(p["m1"]) == 16 and len(p["m2"][0]) == 3
+        assert set(st["energy"]) >= {"bend", "twist", "total"}
+        assert st["max_constraint_violation"] < 1e-8
+        assert set(st["ipopt"]) >= {"status", "message", "iterations", "seconds"}
+        assert st["ipopt"]["status"] in (0, 1)
+        assert len(st["reactions"]) == 2 and len(st["reactions"][0]["start"]["force"]) == 3
+    ov = doc["stages"]["III"]["overlaps"][0]
+    assert ov["distance"] == pytest.approx(0.2, abs=1e-8)
+    assert "clearance" in ov
+    assert (out / "meshes" / "III.glb").is_file()
+    assert not list(tmp_path.glob(".out.staging-*"))
+
+
+def test_stages_option(pair_file, tmp_path):
+    r = run("run", pair_file, "--out", tmp_path / "o", "--stages", "I", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == ""
+    doc = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert set(doc["stages"]) == {"I"}
+
+
+def test_bad_ipopt_options(pair_file, tmp_path):
+    r = run("run", pair_file, "--out", tmp_path / "o", "--ipopt", "no_such_option=3")
+    assert r.returncode == 2
+    assert "ipopt option 'no_such_option': 3 was refused by IPOPT" in r.stderr
+    r = run("run", pair_file, "--out", tmp_path / "o", "--ipopt", "tol")
+    assert r.returncode == 2 and "'tol' is not KEY=VALUE" in r.stderr
+    assert not (tmp_path / "o" / "result.json").exists()
+
+
+def test_solver_failure_exit_3_keeps_last_iterate_and_no_result(pair_file, tmp_path):
+    out = tmp_path / "o"
+    r = run("run", pair_file, "--out", out, "--ipopt", "max_iter=1")
+    assert r.returncode == 3
+    assert "stage I failed: IPOPT status -1" in r.stderr and "max_iter" in r.stderr
+    assert not (out / "result.json").exists()
+    last = json.loads((out / "last_iterate_stage_I.json").read_text())
+    assert last["status"] == -1 and len(last["last_iterate"]["panels"]) == 2
+
+
+def test_ipopt_derivative_checker_through_the_cli(pair_file, tmp_path):
+    # IPOPT's checker takes forward differences: on stiff panels it needs a point
+    # off equilibrium and a step that balances truncation against round-off.
+    r = run(
+        "run",
+        pair_file,
+        "--out",
+        tmp_path / "o",
+        "--ipopt",
+        "print_level=5",
+        "--ipopt",
+        "derivative_test=first-order",
+        "--ipopt",
+        "derivative_test_perturbation=1e-7",
+        "--ipopt",
+        "point_perturbation_radius=0.1",
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.count("Starting derivative checker for first derivatives") == 3
+    assert r.stdout.count("No errors detected by derivative checker.") == 3
