@@ -14,9 +14,8 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
-
 import interlace
+import numpy as np
 from interlace.design import from_dict
 
 HERE = Path(__file__).resolve().parent

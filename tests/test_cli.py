@@ -6,10 +6,9 @@ import json
 import subprocess
 import sys
 
+import interlace
 import pytest
 from conftest import panel
-
-import interlace
 from interlace.design import schema
 
 
@@ -70,7 +69,7 @@ def test_run_writes_result_json_with_the_fixed_fields(pair_file, tmp_path):
     doc = json.loads((out / "result.json").read_text())
     for s in ("I", "II", "III"):
         st = doc["stages"][s]
-        for k, p in enumerate(st["panels"]):
+        for p in st["panels"]:
             assert len(p["vertices"]) == 17 and len(p["vertices"][0]) == 3
             assert len(p["theta"]) == 16
             assert len(p["m1"]) == 16 and len(p["m2"][0]) == 3

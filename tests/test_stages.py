@@ -165,6 +165,7 @@ def test_ipopt_derivative_checker_finds_no_error(crossing_pair, capfd):
         "print_level": 5,
         "max_iter": 3,
         "derivative_test_perturbation": 1e-7,
+        "point_perturbation_radius": 0.1,
     }
     try:
         ipopt_solve(asm, "III", lb, ub, opts, None)
