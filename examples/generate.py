@@ -14,8 +14,9 @@ import json
 import math
 from pathlib import Path
 
-import interlace
 import numpy as np
+
+import interlace
 from interlace.design import from_dict
 
 HERE = Path(__file__).resolve().parent

@@ -2,11 +2,12 @@ from __future__ import annotations
 
 import math
 
-import interlace
 import pytest
-from interlace.design import from_dict
 from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk
+
+import interlace
+from interlace.design import from_dict
 
 
 def pinned_elastica(length: float, span: float, ei: float) -> dict[str, float]:

@@ -6,9 +6,10 @@ import json
 import subprocess
 import sys
 
-import interlace
 import pytest
 from conftest import panel
+
+import interlace
 from interlace.design import schema
 
 

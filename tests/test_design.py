@@ -7,9 +7,10 @@ import json
 import math
 from pathlib import Path
 
-import interlace
 import numpy as np
 import pytest
+
+import interlace
 from interlace.design import from_dict, schema
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 
-import interlace
 import numpy as np
 import pytest
 from conftest import design, panel, pinned_elastica
+
+import interlace
 from interlace.design import Material
 
 B22 = Material().E * 0.24 * 0.015**3 / 12  # weak-axis EI of the paper's panel

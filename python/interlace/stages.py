@@ -44,6 +44,8 @@ DEFAULT_IPOPT: dict[str, Any] = {
     "print_level": 0,
     "sb": "yes",
 }
+# Stage II turns the end frames at most this much per continuation step.
+TWIST_STEP = math.radians(30.0)
 # Re-anchor and re-solve while a tangent has turned this far from its source frame.
 REANCHOR_ANGLE = math.radians(60.0)
 MAX_REANCHORS = 4
@@ -138,6 +140,11 @@ class Assembly:
         o = self.system.theta_index(k, 0)
         return x[o : o + n]
 
+    def theta_vars(self) -> np.ndarray:
+        return np.concatenate(
+            [self.system.theta_index(k, 0) + np.arange(p.edges) for k, p in enumerate(self.design.panels)]
+        )
+
     def position_vars(self, k: int, vertex: int) -> list[int]:
         i = self.system.position_index(k, vertex)
         return [i, i + 1, i + 2]
@@ -179,8 +186,8 @@ class Assembly:
         return out[0], out[1]
 
     def setup_clamped(self, twist: bool):
-        """Stage II/III bounds: end edges clamped, end angles at the design's twists.
-        With ``twist`` the interior angles are also spread linearly as a start."""
+        """Stage II/III bounds: end edges clamped, end angles at the design's twists
+        (Stage II computes them; Stage III keeps Stage II's)."""
         s = self.system
         s.clear_constraints()
         fixed_theta: dict[int, float] = {}
@@ -191,9 +198,6 @@ class Assembly:
             # Stage III keeps Stage II's end angles as they are (recomputing them
             # from frames would lose whole turns).
             t0, tn = self.end_angles(self.x, k) if twist else (self.x[i0], self.x[i1])
-            if twist:
-                d0, d1 = t0 - self.x[i0], tn - self.x[i1]
-                self.x[i0 : i1 + 1] += np.linspace(d0, d1, n)
             fixed_theta[i0], fixed_theta[i1] = t0, tn
         lb, ub = self._bounds(
             lambda k: [0, 1, self.design.panels[k].edges - 1, self.design.panels[k].edges], fixed_theta
@@ -352,10 +356,10 @@ class _Problem:
         self.progress = progress
         self.rows, self.cols = system.jacobian_structure()
         self.iterations = 0
-        self.eval_seconds = 0.0
+        self.seconds = {"kernel": 0.0, "hessian": 0.0}
         self.calls = 0
 
-    def _timed(self, f, x):
+    def _timed(self, f, x, kind="kernel"):
         import cyipopt
 
         t = time.perf_counter()
@@ -364,7 +368,7 @@ class _Problem:
         except ValueError as e:  # a point the kernel refuses: let IPOPT back off
             raise cyipopt.CyIpoptEvaluationError(str(e)) from None
         finally:
-            self.eval_seconds += time.perf_counter() - t
+            self.seconds[kind] += time.perf_counter() - t
             self.calls += 1
 
     def objective(self, x):
@@ -386,7 +390,7 @@ class _Problem:
         return self.hess.structure()
 
     def hessian(self, x, lagrange, obj_factor):
-        return self._timed(lambda x: self.hess.values(x, lagrange, obj_factor), x)
+        return self._timed(lambda x: self.hess.values(x, lagrange, obj_factor), x, "hessian")
 
     def intermediate(
         self,
@@ -433,13 +437,23 @@ def ipopt_solve(
     opts["obj_scaling_factor"] = 1.0 / euler
     opts.update(options or {})
     s = asm.system
-    total = {"iterations": 0, "seconds": 0.0, "evaluation_seconds": 0.0, "evaluations": 0, "solves": 0}
+    total = {
+        "iterations": 0,
+        "seconds": 0.0,
+        "kernel_seconds": 0.0,  # objective, gradient, constraints, Jacobian (Rust, through the handle)
+        "hessian_seconds": 0.0,  # finite-difference Hessian (numpy + kernel gradients)
+        "setup_seconds": 0.0,  # sparsity and colouring of the Hessian
+        "evaluations": 0,
+        "solves": 0,
+    }
     x = np.clip(asm.x, lb, ub)
     for attempt in range(MAX_REANCHORS + 1):
         s.reanchor(x)
         hess = None
+        t_setup = time.perf_counter()
         if opts["hessian_approximation"] == "exact":
             hess = LagrangianHessian(s, [p.edges for p in asm.design.panels])
+        total["setup_seconds"] += time.perf_counter() - t_setup
         prob = _Problem(s, stage, progress, hess)
         nlp = cyipopt.Problem(
             n=s.n_vars,
@@ -452,16 +466,15 @@ def ipopt_solve(
         )
         for key, value in opts.items():
             _add_option(nlp, key, value)
-        t0 = time.perf_counter()
         try:
             x_new, info = nlp.solve(x)
         except cyipopt.CyIpoptEvaluationError as e:
             info = {"status": -13, "status_msg": str(e).encode(), "mult_g": None}
             x_new = x
-        seconds = time.perf_counter() - t0
         total["iterations"] += prob.iterations
-        total["seconds"] += seconds
-        total["evaluation_seconds"] += prob.eval_seconds
+        total["seconds"] += time.perf_counter() - t_setup
+        total["kernel_seconds"] += prob.seconds["kernel"]
+        total["hessian_seconds"] += prob.seconds["hessian"]
         total["evaluations"] += prob.calls
         total["solves"] += 1
         status = int(info["status"])
@@ -519,6 +532,32 @@ def _add_option(nlp, key: str, value: Any) -> None:
     )
 
 
+def twist_continuation(asm: Assembly, lb, ub, options, progress) -> StageResult:
+    """Stage II in steps of at most TWIST_STEP at every end: a large twist applied at
+    once starts Newton far from any equilibrium (a 90° turn of both ends would bend
+    the whole arch about its strong axis)."""
+    ends = np.flatnonzero((lb == ub) & np.isin(np.arange(len(lb)), asm.theta_vars()))
+    start, target = asm.x[ends].copy(), lb[ends].copy()
+    steps = max(1, math.ceil(np.max(np.abs(target - start), initial=0.0) / TWIST_STEP - 1e-9))
+    infos = []
+    for step in range(1, steps + 1):
+        lb[ends] = ub[ends] = start + (target - start) * step / steps
+        result = ipopt_solve(asm, "II", lb, ub, options, progress)
+        infos.append(result.ipopt)
+    result.ipopt = dict(infos[-1], continuation_steps=steps)
+    for key in (
+        "iterations",
+        "seconds",
+        "kernel_seconds",
+        "hessian_seconds",
+        "setup_seconds",
+        "evaluations",
+        "solves",
+    ):
+        result.ipopt[key] = sum(i[key] for i in infos)
+    return result
+
+
 def run_stages(
     design: Design, stages=("I", "II", "III"), ipopt_options=None, progress: Progress | None = None
 ) -> tuple[Assembly, dict[str, StageResult]]:
@@ -541,7 +580,10 @@ def run_stages(
         if progress:
             progress({"stage": name, "event": "start"})
         try:
-            results[name] = ipopt_solve(asm, name, lb, ub, ipopt_options, progress)
+            if name == "II":
+                results[name] = twist_continuation(asm, lb, ub, ipopt_options, progress)
+            else:
+                results[name] = ipopt_solve(asm, name, lb, ub, ipopt_options, progress)
         except SolveError as e:
             e.partial = results
             raise

@@ -1,0 +1,61 @@
+"""Energy + gradient of 20 panels × 100 edges through the Python handle (FFI included).
+
+    .venv/bin/python benchmarks/rod_kernel.py [--repeat 2000]
+
+Prints the median time per energy+gradient evaluation and, last, ns_per_vertex=<n>.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from interlace import _core
+from interlace.design import Panel
+from interlace.stages import circular_arc
+
+
+def build(rods=20, edges=100):
+    s = _core.RodSystem()
+    b11, b22, beta, _ = _core.section_stiffness(8e9, 0.3, 0.24, 0.015)
+    rng = np.random.default_rng(1)
+    for k in range(rods):
+        p = Panel(f"P{k}", 8.0, 0.24, 0.015, (0.0, k, 0.0), (6.0, k, 0.0), edges)
+        s.add_rod(
+            circular_arc(p),
+            rng.uniform(-1, 1, edges),
+            np.tile(p.n0, (edges, 1)),
+            np.full(edges, p.edge_length),
+            b11,
+            b22,
+            beta,
+        )
+    x = s.initial_x()
+    x += 0.01 * rng.standard_normal(len(x))  # a generic, non-equilibrium state
+    return s, x, rods * (edges + 1)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=2000)
+    args = ap.parse_args()
+    s, x, vertices = build()
+    xs = [x, x + 1e-9]  # alternate so the energy/gradient cache never hits
+    times = []
+    for i in range(args.repeat):
+        xi = xs[i % 2]
+        t = time.perf_counter_ns()
+        s.energy(xi)
+        s.gradient(xi)
+        times.append(time.perf_counter_ns() - t)
+    med = statistics.median(times)
+    print(f"rods=20 edges=100 vertices={vertices} repeat={args.repeat}")
+    print(f"median energy+gradient: {med / 1e3:.1f} us")
+    print(f"ns_per_vertex={med / vertices:.1f}")
+
+
+if __name__ == "__main__":
+    main()
