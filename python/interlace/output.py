@@ -27,13 +27,19 @@ def write_outputs(result: Result, out: str | Path) -> Path:
 
 
 def write_exports(result: Result, directory: Path) -> None:
+    """Meshes, report, figures and cutting sheets of a result."""
     from .export import write_meshes
 
     write_meshes(result, directory / "meshes")
+    write_report(result, directory)
 
 
 def write_report(result: Result, directory: Path) -> None:
-    """Report and figures from a saved result (no solving)."""
-    from .export import write_meshes
+    """Report, figures and cutting sheets (also from a saved result: no solving)."""
+    from .fabrication import write_fabrication
+    from .plots import write_figures
+    from .report import write_report as write_report_files
 
-    write_meshes(result, directory / "meshes")
+    write_report_files(result, directory)
+    write_figures(result, directory / "figures")
+    write_fabrication(result, directory / "fabrication")

@@ -22,9 +22,10 @@ STAGE_TITLES = {"I": "planar elastica", "II": "twisted elastica", "III": "interl
 UTILISATION_RULE = {
     "bending": "max over the panel's interior vertices of (σ_weak + σ_strong) / f_m: the two "
     "extreme-fibre bending stresses of a section add up at a corner of the rectangle; this is "
-    "EN 1995-1-1 eq. 6.11 with k_m = 1 instead of 0.7 (conservative) and without axial stress",
+    "EN 1995-1-1 eq. 6.11 with k_m = 1 instead of 0.7 (conservative) and without axial stress; "
+    "against the characteristic strength f_m as given (no k_mod, no γ_M)",
     "torsion": "max over the panel's interior vertices of τ_tor / f_v, with k_shape = 1 "
-    "(EN 1995-1-1 eq. 6.14 allows up to 2; conservative)",
+    "(EN 1995-1-1 eq. 6.14 allows up to 2; conservative), against the characteristic f_v as given",
 }
 
 
@@ -63,7 +64,7 @@ def _panel_row(panel: Panel, state: PanelState, saved: dict[str, Any], reaction:
             "bending": float(ub.max(initial=0.0)),
             "torsion": float(ut.max(initial=0.0)),
             # Interior vertex k is centreline vertex k + 1.
-            "bending_vertex": int(np.argmax(ub)) + 1 if len(ub) else None,
+            "bending_vertex": int(np.argmax(ub)) + 1,
         },
         "energy": saved["energy"],
         "reactions": {"start": _end(reaction["start"]), "end": _end(reaction["end"])},
@@ -75,12 +76,10 @@ def shell_displacements(result: Result) -> list[float] | None:
     or None when the shell did not run or its centrelines are not the rods' vertices."""
     if not result.shell or "panels" not in result.shell:
         return None
-    out = []
-    for rod, final in zip(result.final.panels, result.final_vertices(), strict=False):
-        if final.shape != rod.vertices.shape:
-            return None
-        out.append(float(np.linalg.norm(final - rod.vertices, axis=1).max()))
-    return out if len(out) == len(result.final.panels) else None
+    rods, finals = [p.vertices for p in result.final.panels], result.final_vertices()
+    if [v.shape for v in rods] != [v.shape for v in finals]:
+        return None
+    return [float(np.linalg.norm(f - r, axis=1).max()) for r, f in zip(rods, finals, strict=True)]
 
 
 def build_report(result: Result) -> dict[str, Any]:
@@ -284,8 +283,15 @@ def _shell_markdown(shell: dict[str, Any] | None) -> list[str]:
     lines = ["## Shell stage", ""]
     if shell is None:
         return lines + ["Not run: the rod stages' result is final.", ""]
-    scalars = {k: v for k, v in shell.items() if _scalar(v)}
-    lines += _table(["Quantity (unit)", "Value"], [[_label(k), v] for k, v in scalars.items()])
+    rows = [[_label(k), v] for k, v in shell.items() if _scalar(v)]
+    # A list the shell may give instead of a count (e.g. the intersecting pairs) shows as one.
+    rows += [
+        [f"{k.replace('_', ' ')} (count)", len(v)]
+        for k, v in shell.items()
+        if isinstance(v, list) and k != "overlaps"
+    ]
+    if rows:
+        lines += _table(["Quantity (unit)", "Value"], rows)
     overlaps = [o for o in shell.get("overlaps") or [] if isinstance(o, dict)]
     if overlaps:
         keys = list(dict.fromkeys(k for o in overlaps for k, v in o.items() if _scalar(v)))

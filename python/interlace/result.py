@@ -116,7 +116,6 @@ class Result:
     design: Design
     stages: dict[str, StageResult]
     shell: dict[str, Any] | None = None
-    meshes: dict[str, Any] = field(default_factory=dict)  # stage -> list of (vertices, faces)
     timings: dict[str, float] = field(default_factory=dict)
 
     @property

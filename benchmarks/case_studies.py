@@ -1,0 +1,59 @@
+"""Runs each shipped case study end to end and prints median wall time per stage,
+in total, and the peak memory of the process that ran it.
+
+    .venv/bin/python benchmarks/case_studies.py [--repeat 3] [names ...]
+
+Each run happens in a fresh subprocess so that peak memory (ru_maxrss) is its own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+CASES = ["trefoil", "pentafoil", "gridshell", "twisted-truss", "fig2-zero-twist"]
+
+CHILD = r"""
+import json, resource, sys, time, tempfile
+import interlace
+from interlace.output import write_outputs
+t = time.perf_counter()
+design = interlace.load(sys.argv[1])
+result = interlace.solve(design)
+solved = time.perf_counter()
+with tempfile.TemporaryDirectory() as d:
+    write_outputs(result, d + "/out")
+timings = dict(result.timings)
+timings["outputs"] = time.perf_counter() - solved
+timings["wall"] = time.perf_counter() - t
+print(json.dumps({"timings": timings, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("names", nargs="*", default=CASES)
+    args = ap.parse_args()
+    for name in args.names:
+        runs = []
+        for _ in range(args.repeat):
+            out = subprocess.run(
+                [sys.executable, "-c", CHILD, str(ROOT / "examples" / f"{name}.json")],
+                capture_output=True, text=True, check=True,
+            )
+            runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+        keys = list(runs[0]["timings"])
+        med = {k: statistics.median(r["timings"].get(k, 0.0) for r in runs) for k in keys}
+        peak = max(r["peak_mb"] for r in runs)
+        parts = "  ".join(f"{k} {v:.2f}s" for k, v in med.items() if k not in ("wall", "total"))
+        print(f"{name:<16} total {med['wall']:.2f} s  ({parts})  peak {peak:.0f} MB")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,277 @@
+"""The report, figures and cutting sheets of a run agree with result.json and the physics."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from conftest import design, panel
+from matplotlib.image import imread
+
+import interlace
+from interlace import fabrication, plots, report
+from interlace.result import Result
+
+SVG = "{http://www.w3.org/2000/svg}"
+# Columns that hold names or words, not quantities: the only ones without a unit.
+WORD_COLUMNS = {"Panel", "End", "Order", "Kind", "Stage", "IPOPT message", "Order holds", "#", "Value"}
+
+
+def weave(edges: int = 20):
+    """Four 8 m panels over 6 m on a 2 m grid, woven: each passes over one and under one."""
+    return design(
+        [
+            panel("A1", 8.0, (-3, -1, 0), (3, -1, 0), edges, (10, 10)),
+            panel("A2", 8.0, (-3, 1, 0), (3, 1, 0), edges, (-10, -10)),
+            panel("B1", 8.0, (-1, -3, 0), (-1, 3, 0), edges, (10, 10)),
+            panel("B2", 8.0, (1, -3, 0), (1, 3, 0), edges, (-10, -10)),
+        ],
+        [
+            {"over": "A1", "under": "B1", "handle": [-1, -1, 2.0], "offset": 0.1},
+            {"over": "B2", "under": "A1", "handle": [1, -1, 2.0], "offset": 0.1},
+            {"over": "B1", "under": "A2", "handle": [-1, 1, 2.0], "offset": 0.1},
+            {"over": "A2", "under": "B2", "handle": [1, 1, 2.0], "offset": 0.1},
+        ],
+        name="weave",
+    )
+
+
+@pytest.fixture(scope="module")
+def result():
+    return interlace.solve(weave())
+
+
+@pytest.fixture(scope="module")
+def out(result, tmp_path_factory):
+    d = tmp_path_factory.mktemp("run")
+    result.save(d)
+    report.write_report(result, d)
+    plots.write_figures(result, d / "figures")
+    fabrication.write_fabrication(result, d / "fabrication")
+    return d
+
+
+@pytest.fixture(scope="module")
+def saved(out):
+    return json.loads((out / "result.json").read_text(encoding="utf-8"))
+
+
+@pytest.fixture(scope="module")
+def rep(out):
+    return json.loads((out / "report.json").read_text(encoding="utf-8"))
+
+
+def with_shell(result: Result, shift: float, **keys) -> Result:
+    """The result as if a shell stage had lifted every panel by ``shift`` (m)."""
+    panels = [{"vertices": (p.vertices + [0.0, 0.0, shift]).tolist()} for p in result.final.panels]
+    return dataclasses.replace(result, shell=dict(keys, panels=panels))
+
+
+# -- report ------------------------------------------------------------------------------
+
+
+def test_report_numbers_are_those_of_result_json(result, saved, rep):
+    assert rep["final_stage"] == "III"
+    final = saved["stages"]["III"]
+    for k, row in enumerate(rep["panels"]):
+        sp, sr = final["panels"][k], final["reactions"][k]
+        assert row["name"] == sp["name"]
+        assert row["apex_height"] == sp["apex_height"]
+        assert row["max_stress"] == sp["max_stress"]
+        assert row["energy"] == sp["energy"]
+        for end in ("start", "end"):
+            assert row["reactions"][end]["force"] == sr[end]["force"]
+            assert row["reactions"][end]["moment"] == sr[end]["moment"]
+            assert row["reactions"][end]["force_magnitude"] == pytest.approx(np.linalg.norm(sr[end]["force"]))
+        assert row["length"] == saved["design"]["panels"][k]["length"]
+    assert len(rep["overlaps"]) == 4
+    for ro, so in zip(rep["overlaps"], final["overlaps"], strict=True):
+        for key in ("over", "under", "offset", "distance", "clearance", "order_ok", "connector_force"):
+            assert ro[key] == so[key]
+    for name in ("I", "II", "III"):
+        st, ss = rep["stages"][name], saved["stages"][name]
+        assert st["ipopt"]["status"] == ss["ipopt"]["status"] == 0
+        assert st["ipopt"] == ss["ipopt"]
+        assert st["max_constraint_violation"] == ss["max_constraint_violation"]
+        assert st["energy"] == ss["energy"]
+        assert st["wall_seconds"] == saved["timings"][name]
+    assert rep["timings"] == saved["timings"]
+    assert rep["shell"] is None
+
+
+def test_utilisation_is_stress_over_strength_from_the_physics(saved, rep):
+    m = saved["design"]["material"]
+    G = m["E"] / (2 * (1 + m["nu"]))
+    for row, dp, sp in zip(
+        rep["panels"], saved["design"]["panels"], saved["stages"]["III"]["panels"], strict=True
+    ):
+        kappa = np.abs(np.asarray(sp["curvature"]))  # (strong κ1, weak κ2) per interior vertex
+        weak = m["E"] * dp["thickness"] * kappa[:, 1] / 2
+        strong = m["E"] * dp["width"] * kappa[:, 0] / 2
+        shear = G * dp["thickness"] * np.abs(sp["twist_rate"])
+        assert row["utilisation"]["bending"] == pytest.approx((weak + strong).max() / m["f_m"], rel=1e-12)
+        assert row["utilisation"]["torsion"] == pytest.approx(shear.max() / m["f_v"], rel=1e-12)
+        assert row["max_stress"]["weak_axis_bending"] == pytest.approx(weak.max(), rel=1e-12)
+        # The corner rule is between the larger stress alone and the sum of both maxima.
+        assert max(weak.max(), strong.max()) <= row["utilisation"]["bending"] * m["f_m"] * (1 + 1e-12)
+        assert row["utilisation"]["bending"] * m["f_m"] <= (weak.max() + strong.max()) * (1 + 1e-12)
+
+
+def test_report_md_has_a_row_per_panel_and_units_in_headers(out, result):
+    md = (out / "report.md").read_text(encoding="utf-8")
+    panels_table = md.split("## Panels")[1].split("###")[0]
+    for p in result.design.panels:
+        assert sum(line.startswith(f"| {p.name} |") for line in panels_table.splitlines()) == 1
+        assert sum(line.startswith(f"| {p.name} | start |") for line in md.splitlines()) == 1
+    for o in result.design.overlaps:
+        assert f"| {o.over} > {o.under} |" in md
+    lines = md.splitlines()
+    headers = [lines[i - 1] for i, line in enumerate(lines) if line.startswith("|---")]
+    assert len(headers) >= 5
+    for h in headers:
+        for col in (c.strip() for c in h.strip("|").split(" | ")):
+            assert col in WORD_COLUMNS or col.endswith(")"), f"column {col!r} has no unit"
+
+
+def test_report_of_a_loaded_result_is_the_same(out, rep):
+    again = report.build_report(Result.load(out))
+    assert json.loads(json.dumps(again)) == rep
+
+
+def test_report_writes_whatever_the_shell_stage_left(result, tmp_path):
+    shelled = with_shell(
+        result,
+        0.03,
+        intersections=0,
+        steps=250,
+        min_clearance=0.004,
+        overlaps=[{"over": "A1", "under": "B1", "clearance": 0.07}, {"pair": [0, 2], "gap": 0.01}],
+    )
+    report.write_report(shelled, tmp_path)
+    rep = json.loads((tmp_path / "report.json").read_text(encoding="utf-8"))
+    assert rep["shell"]["intersections"] == 0 and rep["shell"]["steps"] == 250
+    assert rep["shell"]["overlaps"] == shelled.shell["overlaps"]
+    assert "panels" not in rep["shell"]  # the vertices live in result.json
+    assert [p["shell_max_displacement"] for p in rep["panels"]] == pytest.approx([0.03] * 4)
+    md = (tmp_path / "report.md").read_text(encoding="utf-8")
+    shell_part = md.split("## Shell stage")[1]
+    assert "| intersections (–) | 0 |" in shell_part
+    assert "| min clearance (m) | 0.004 |" in shell_part
+    assert "0.07" in shell_part
+    # A list where a count was expected is counted; keys may be missing altogether.
+    report.write_report(with_shell(result, 0.0, intersections=[[0, 1]]), tmp_path / "list")
+    assert "| intersections (count) | 1 |" in (tmp_path / "list" / "report.md").read_text(encoding="utf-8")
+    report.write_report(dataclasses.replace(result, shell={}), tmp_path / "empty")
+    assert "## Shell stage" in (tmp_path / "empty" / "report.md").read_text(encoding="utf-8")
+
+
+# -- figures -----------------------------------------------------------------------------
+
+
+def test_figures_are_valid_images_of_a_sane_size(out):
+    names = {"diagram", "stage_I", "stage_II", "stage_III", "final", "utilisation"}
+    assert {p.stem for p in (out / "figures").glob("*.png")} == names
+    sizes = {}
+    for name in names:
+        img = imread(out / "figures" / f"{name}.png")
+        assert img.ndim == 3 and img.shape[2] in (3, 4)
+        assert 500 <= img.shape[0] <= 3000 and 500 <= img.shape[1] <= 3000
+        assert img[..., :3].std() > 0.02, f"{name}.png is blank"
+        sizes[name] = img.shape
+    # One camera: the stage renders can be flipped through.
+    assert len({sizes[n] for n in names - {"diagram"}}) == 1
+
+
+def test_diagram_numbers_each_panel_at_both_ends_and_labels_each_crossing(result):
+    fig = plots.diagram(result)
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    for k in range(len(result.design.panels)):
+        assert texts.count(str(k + 1)) == 2
+    for o in result.design.overlaps:
+        assert texts.count(f"{o.over} > {o.under}") == 1
+
+
+def test_figures_of_one_stage_and_of_a_shell_run(result, tmp_path):
+    one = interlace.solve(weave(), stages=("I",))
+    plots.write_figures(one, tmp_path / "one")
+    assert {p.stem for p in (tmp_path / "one").glob("*.png")} == {
+        "diagram",
+        "stage_I",
+        "final",
+        "utilisation",
+    }
+    plots.write_figures(with_shell(result, 0.05, intersections=0), tmp_path / "shell")
+    scene, caption = plots.final_scene(with_shell(result, 0.05))
+    assert caption == "after the shell stage"
+    assert scene[0][3][:, 2] == pytest.approx(result.final.panels[0].vertices[:, 2] + 0.05)
+    assert (
+        imread(tmp_path / "shell" / "final.png").shape == imread(tmp_path / "shell" / "stage_III.png").shape
+    )
+
+
+# -- fabrication -------------------------------------------------------------------------
+
+
+def coupled_positions(saved, name: str) -> list[tuple[str, float]]:
+    """(id, s) of every stage III coupling on a panel, from result.json alone."""
+    dp = next(p for p in saved["design"]["panels"] if p["name"] == name)
+    out = []
+    for j, o in enumerate(saved["stages"]["III"]["overlaps"]):
+        for role in ("over", "under"):
+            if o[role] == name:
+                out.append((f"connector-{j}-{role}", o[f"{role}_vertex"] * dp["length"] / dp["edges"]))
+    return sorted(out, key=lambda t: t[1])
+
+
+def test_svg_outline_is_the_panel_to_scale_with_its_connectors(out, saved):
+    mm = 1000.0 / fabrication.SCALE  # sheet mm per metre of timber
+    for dp in saved["design"]["panels"]:
+        root = ET.parse(out / "fabrication" / f"{dp['name']}.svg").getroot()
+        assert root.tag == f"{SVG}svg"
+        _, _, w, h = map(float, root.get("viewBox").split())
+        assert root.get("width") == f"{w:g}mm" and root.get("height") == f"{h:g}mm"
+        outline = root.find(f".//{SVG}rect[@id='outline']")
+        x0 = float(outline.get("x"))
+        assert float(outline.get("width")) == pytest.approx(dp["length"] * mm, abs=1e-3)
+        assert float(outline.get("height")) == pytest.approx(dp["width"] * mm, abs=1e-3)
+        assert x0 + float(outline.get("width")) <= w
+        supports = sorted(
+            float(e.get("x1")) - x0 for e in root.iter(f"{SVG}line") if e.get("class") == "support"
+        )
+        assert supports == pytest.approx([0.0, dp["length"] * mm], abs=1e-3)
+        ticks = {
+            e.get("id"): float(e.get("x1")) - x0
+            for e in root.iter(f"{SVG}line")
+            if e.get("class") == "connector"
+        }
+        expected = coupled_positions(saved, dp["name"])
+        assert len(expected) == 2  # every panel of the weave passes over one and under one
+        assert sorted(ticks) == sorted(i for i, _ in expected)
+        for tick, s in expected:
+            assert ticks[tick] == pytest.approx(s * mm, abs=1e-3)
+        assert f"cut length {dp['length']:.3f} m" in "".join(root.itertext())
+
+
+def test_cut_list_lengths_and_connector_positions(out, saved, result):
+    with open(out / "fabrication" / "cut_list.csv", newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["panel"] for r in rows] == [p.name for p in result.design.panels]
+    for r, p in zip(rows, result.design.panels, strict=True):
+        assert float(r["length_m"]) == p.length
+        assert float(r["width_m"]) == p.width and float(r["thickness_m"]) == p.thickness
+        volume = p.length * p.width * p.thickness
+        assert float(r["volume_m3"]) == pytest.approx(volume, rel=1e-5)
+        assert float(r["mass_kg"]) == pytest.approx(volume * p.material.rho, rel=1e-3)
+        got = [float(s) for s in r["connector_positions_m"].split(";")]
+        assert got == pytest.approx([s for _, s in coupled_positions(saved, p.name)], abs=5e-5)
+        assert (out / "fabrication" / r["sheet"]).is_file()
+
+
+def test_sheet_names_are_safe_and_unique():
+    d = design([panel("a/b", 8.0, (0, 0, 0), (6, 0, 0)), panel("a_b", 8.0, (0, 2, 0), (6, 2, 0))])
+    names = fabrication.sheet_names(Result(design=d, stages={}))
+    assert names == {"a/b": "a_b", "a_b": "a_b_"}
