@@ -1,0 +1,74 @@
+"""The paper's case studies end to end: physical sanity of every shipped example.
+
+The default run uses a coarser rod resolution; ``-m slow`` (run by .ci/run through
+the README's test command) runs the shipped files as they are.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import interlace
+from interlace.output import write_outputs
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+CASES = ["trefoil", "pentafoil", "gridshell", "twisted-truss"]
+
+
+def solved(name: str, edges: int | None):
+    d = interlace.load(EXAMPLES / f"{name}.json")
+    if edges is not None:
+        d = d.with_edges(edges)
+    return d, interlace.solve(d)
+
+
+@pytest.fixture(scope="module", params=CASES)
+def coarse(request):
+    return (request.param, *solved(request.param, 30))
+
+
+def check_physics(name, d, res):
+    st = res.stages["III"]
+    assert st.ipopt["status"] in (0, 1)
+    assert st.max_constraint_violation < 1e-8
+    for p, s in zip(d.panels, st.panels, strict=True):
+        lengths = np.linalg.norm(np.diff(s.vertices, axis=0), axis=1)
+        assert np.allclose(lengths, p.edge_length, atol=1e-8), p.name  # inextensible
+        assert np.allclose(s.vertices[0], p.start, atol=1e-12) and np.allclose(s.vertices[-1], p.end, atol=1e-12)
+        # clamped: the end edges are where Stage II put them
+        s2 = res.stages["II"].panels[d.panel_index(p.name)]
+        assert np.allclose(s.vertices[[1, -2]], s2.vertices[[1, -2]], atol=1e-12)
+    for ov in st.overlaps:
+        assert ov["order_ok"], ov
+        assert ov["distance"] == pytest.approx(ov["offset"], abs=1e-8)
+    # no gravity in the paper's case studies: the supports' forces balance
+    total = sum(np.add(r["start"]["force"], r["end"]["force"]) for r in st.reactions)
+    scale = max(np.linalg.norm(r["start"]["force"]) for r in st.reactions)
+    assert np.linalg.norm(total) < 1e-6 * scale
+    apex = max(s.vertices[:, 2].max() for s in st.panels)
+    if name == "trefoil":
+        assert abs(apex - 4.8) < 0.3
+    if name == "gridshell":
+        assert apex <= 3.3
+
+
+def test_case_study_physics(coarse):
+    check_physics(*coarse)
+
+
+def test_case_study_outputs(coarse, tmp_path):
+    name, d, res = coarse
+    out = write_outputs(res, tmp_path / name)
+    for f in ("result.json", "report.md", "report.json", "meshes/III.glb", "figures/diagram.png",
+              "fabrication/cut_list.csv"):
+        assert (out / f).is_file(), f
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", CASES)
+def test_case_study_at_full_resolution(name):
+    d, res = solved(name, None)
+    check_physics(name, d, res)
