@@ -23,7 +23,8 @@ fn unit(rng: &mut StdRng) -> Vector3<f64> {
 /// `rods` curved timber panels, and a point with tangents ~40° from the sources.
 fn setup(rods: usize) -> (System, Vec<f64>) {
     let mut rng = StdRng::seed_from_u64(rods as u64);
-    let stiffness = Stiffness::from_section(8e9, 0.3, 0.24, 0.015, TorsionModel::ThinStrip, false).unwrap();
+    let stiffness =
+        Stiffness::from_section(8e9, 0.3, 0.24, 0.015, TorsionModel::ThinStrip, false).unwrap();
     let mut sys = System::new();
     for r in 0..rods {
         let mut t = Vector3::x();
@@ -53,7 +54,9 @@ fn setup(rods: usize) -> (System, Vec<f64>) {
         let rot = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.7);
         for v in 0..=EDGES {
             let i = sys.position_index(r, v);
-            let q = rot * Vector3::new(x[i], x[i + 1], x[i + 2]) * (1.0 + 0.3 * v as f64 / EDGES as f64);
+            let q = rot
+                * Vector3::new(x[i], x[i + 1], x[i + 2])
+                * (1.0 + 0.3 * v as f64 / EDGES as f64);
             x[i..i + 3].copy_from_slice(&[q.x, q.y, q.z]);
         }
         for j in 0..EDGES {
@@ -71,9 +74,16 @@ fn bench(c: &mut Criterion) {
         let (sys, x) = setup(rods);
         let mut g = vec![0.0; sys.n_vars()];
         group.throughput(Throughput::Elements((rods * (EDGES + 1)) as u64));
-        group.bench_with_input(BenchmarkId::from_parameter(format!("{rods}x{EDGES}")), &rods, |b, _| {
-            b.iter(|| sys.energy_gradient(black_box(&x), black_box(&mut g)).unwrap())
-        });
+        group.bench_with_input(
+            BenchmarkId::from_parameter(format!("{rods}x{EDGES}")),
+            &rods,
+            |b, _| {
+                b.iter(|| {
+                    sys.energy_gradient(black_box(&x), black_box(&mut g))
+                        .unwrap()
+                })
+            },
+        );
     }
     group.finish();
 }
@@ -87,7 +97,10 @@ fn report_ns_per_vertex() {
             .map(|_| {
                 let t0 = Instant::now();
                 for _ in 0..reps {
-                    black_box(sys.energy_gradient(black_box(&x), black_box(&mut g)).unwrap());
+                    black_box(
+                        sys.energy_gradient(black_box(&x), black_box(&mut g))
+                            .unwrap(),
+                    );
                 }
                 t0.elapsed().as_secs_f64() / reps as f64
             })

@@ -35,7 +35,11 @@ pub enum RodError {
         got: usize,
     },
     /// An edge has (nearly) zero length.
-    ZeroLengthEdge { rod: usize, edge: usize, length: f64 },
+    ZeroLengthEdge {
+        rod: usize,
+        edge: usize,
+        length: f64,
+    },
     /// A rest length is not strictly positive.
     NonPositiveRestLength { rod: usize, edge: usize, value: f64 },
     /// A reference director is (nearly) parallel to its edge.
@@ -158,7 +162,10 @@ impl fmt::Display for RodError {
                 "rod {rod}: stiffness `{field}` = {value} is invalid: must be finite and >= 0"
             ),
             RodOutOfRange { rod, n_rods } => {
-                write!(f, "rod index {rod} out of range: the system has {n_rods} rods")
+                write!(
+                    f,
+                    "rod index {rod} out of range: the system has {n_rods} rods"
+                )
             }
             VertexOutOfRange {
                 rod,

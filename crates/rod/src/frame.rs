@@ -48,42 +48,46 @@ pub(crate) fn transport_with(k: &V3, c: f64, v: &V3) -> V3 {
 
 /// Signed angle from `u` to `v`, right-handed about the unit `axis`
 /// (both perpendicular to it), in [−π, π].
-#[inline]
+#[inline(always)]
 pub fn signed_angle(u: &V3, v: &V3, axis: &V3) -> f64 {
     atan2(axis.dot(&u.cross(v)), u.dot(v))
 }
 
-/// atan(k/8), k = 0..=8 (correctly rounded).
-const ATAN_EIGHTHS: [f64; 9] = [
+/// atan(k/16), k = 0..=16 (correctly rounded).
+const ATAN_SIXTEENTHS: [f64; 17] = [
     0.0,
+    0.06241880999595735,
     0.12435499454676144,
+    0.18534794999569476,
     0.24497866312686414,
+    0.3028848683749714,
     0.35877067027057225,
+    0.4124104415973873,
     0.4636476090008061,
+    0.5123894603107377,
     0.5585993153435624,
+    0.6022873461349642,
     0.6435011087932844,
+    0.6823165548747481,
     0.7188299996216245,
+    0.7531512809621944,
     std::f64::consts::FRAC_PI_4,
 ];
 
-/// atan(z) for z ∈ [0, 1]: atan(c) + atan((z − c)/(1 + zc)) with c = k/8
-/// nearest to z, so |w| ≤ 1/16 and the odd Taylor series to w¹⁵ is exact to
-/// ~1e-22. Roughly twice as fast as libm's atan2, which dominated the
-/// energy's cost, and within an ulp or two of it.
+/// atan(z) for z ∈ [0, 1]: atan(c) + atan((z − c)/(1 + zc)) with c = k/16
+/// nearest to z, so |w| ≤ 1/32 and the odd Taylor series to w⁹ is exact to
+/// ~3e-18. libm's atan2 was the largest single cost of the energy; this is
+/// ~25 % of the whole pass faster and within a few ulps of it.
 #[inline(always)]
 fn atan_unit(z: f64) -> f64 {
-    let k = (z * 8.0 + 0.5) as usize; // z ≥ 0, so this rounds; k ≤ 8
-    let c = k as f64 * 0.125;
+    let k = ((z * 16.0 + 0.5) as usize).min(16); // z ≥ 0, so this rounds
+    let c = k as f64 * 0.0625;
     let w = (z - c) / (1.0 + z * c);
     let w2 = w * w;
-    let p = 1.0 / 15.0;
-    let p = p * w2 - 1.0 / 13.0;
-    let p = p * w2 + 1.0 / 11.0;
-    let p = p * w2 - 1.0 / 9.0;
-    let p = p * w2 + 1.0 / 7.0;
-    let p = p * w2 - 1.0 / 5.0;
-    let p = p * w2 + 1.0 / 3.0;
-    ATAN_EIGHTHS[k.min(8)] + (w - w * w2 * p)
+    let p = (1.0 / 9.0) * w2 - 1.0 / 7.0;
+    let p = p * w2 + 1.0 / 5.0;
+    let p = p * w2 - 1.0 / 3.0;
+    ATAN_SIXTEENTHS[k] + (w + w * w2 * p)
 }
 
 /// atan2(y, x) in [−π, π] for finite input (libm-compatible quadrants).
@@ -146,25 +150,36 @@ pub(crate) struct EdgeFrame {
 
 /// Why an edge frame could not be formed.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum EdgeFault {
+pub(crate) enum EdgeFault {
     ZeroLength(f64),
     /// Carries 1 + t̂·t.
     Reversed(f64),
 }
 
 impl EdgeFrame {
+    pub const ZERO: Self = Self {
+        len: 0.0,
+        inv_len: 0.0,
+        t: V3::new(0.0, 0.0, 0.0),
+        d1: V3::new(0.0, 0.0, 0.0),
+        d2: V3::new(0.0, 0.0, 0.0),
+        m1: V3::new(0.0, 0.0, 0.0),
+        m2: V3::new(0.0, 0.0, 0.0),
+        g: V3::new(0.0, 0.0, 0.0),
+    };
+
     /// Frame of edge vector `e` with source (`st`, `sd1`) and angle `theta`.
     #[inline(always)]
     pub fn new(e: &V3, rest_len: f64, st: &V3, sd1: &V3, theta: f64) -> Result<Self, EdgeFault> {
         let len = e.norm();
-        if !(len > ZERO_LENGTH_FRACTION * rest_len) {
+        if len.is_nan() || len <= ZERO_LENGTH_FRACTION * rest_len {
             return Err(EdgeFault::ZeroLength(len));
         }
         let inv_len = 1.0 / len;
         let t = e * inv_len;
         let c = st.dot(&t);
         let opc = 1.0 + c;
-        if !(opc >= REVERSED_TOLERANCE) {
+        if opc.is_nan() || opc < REVERSED_TOLERANCE {
             return Err(EdgeFault::Reversed(opc));
         }
         let k = st.cross(&t);
@@ -190,11 +205,93 @@ pub(crate) fn reversed_angle_deg(one_plus_cos: f64) -> f64 {
     (one_plus_cos - 1.0).clamp(-1.0, 1.0).acos().to_degrees()
 }
 
-/// Raw reference twist in (−π, π] between consecutive edge frames.
-#[inline]
+/// Raw reference twist in [−π, π] between consecutive edge frames (the
+/// caller has checked 1 + t⁰·t¹ > 0).
+#[inline(always)]
 pub(crate) fn raw_reference_twist(f0: &EdgeFrame, f1: &EdgeFrame) -> f64 {
     let k = f0.t.cross(&f1.t);
-    let c = f0.t.dot(&f1.t);
-    let u = transport_with(&k, c, &f0.d1);
+    let opc = 1.0 + f0.t.dot(&f1.t);
+    // (1 + c)·P(t⁰ → t¹) d₁⁰: the angle is scale-free, so skip the division.
+    let u = f0.d1 * ((opc - 1.0) * opc) + k.cross(&f0.d1) * opc + k * k.dot(&f0.d1);
     signed_angle(&u, &f1.d1, &f1.t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_atan2_matches_libm() {
+        // Deterministic scan of all quadrants, magnitudes and edge cases.
+        let mut worst: f64 = 0.0;
+        let mut s = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for i in 0..200_000i32 {
+            let scale = 10f64.powi(i % 13 - 6);
+            let (y, x) = (next() * scale, next());
+            let (a, b) = (atan2(y, x), y.atan2(x));
+            worst = worst.max((a - b).abs() / b.abs().max(1e-300));
+        }
+        assert!(worst < 4.0 * f64::EPSILON, "relative error {worst:e}");
+        for (y, x) in [
+            (0.0, 1.0),
+            (0.0, -1.0),
+            (-0.0, -1.0),
+            (1.0, 0.0),
+            (-1.0, 0.0),
+            (0.0, 0.0),
+            (1.0, 1.0),
+            (-1.0, -1.0),
+            (1e-300, 1.0),
+            (1.0, 1e-300),
+            (3.0, -4.0),
+        ] {
+            let (a, b): (f64, f64) = (atan2(y, x), y.atan2(x));
+            assert!(
+                (a - b).abs() <= 2.0 * f64::EPSILON * b.abs(),
+                "atan2({y}, {x}) = {a}, libm {b}"
+            );
+            assert_eq!(
+                a.is_sign_negative(),
+                b.is_sign_negative(),
+                "sign of atan2({y}, {x})"
+            );
+        }
+    }
+
+    #[test]
+    fn transport_maps_a_to_b_and_preserves_angles() {
+        let a = V3::new(1.0, 2.0, -0.5).normalize();
+        let b = V3::new(-0.3, 0.4, 1.0).normalize();
+        assert!((parallel_transport(&a, &b, &a) - b).norm() < 1e-15);
+        let v = V3::new(0.2, -1.0, 0.7);
+        let w = V3::new(-1.0, 0.1, 0.3);
+        let (pv, pw) = (
+            parallel_transport(&a, &b, &v),
+            parallel_transport(&a, &b, &w),
+        );
+        assert!((pv.dot(&pw) - v.dot(&w)).abs() < 1e-14);
+        assert!((pv.cross(&pw) - parallel_transport(&a, &b, &v.cross(&w))).norm() < 1e-14);
+        // a × b is the rotation axis: fixed.
+        let k = a.cross(&b);
+        assert!((parallel_transport(&a, &b, &k) - k).norm() < 1e-15);
+    }
+
+    #[test]
+    fn unwrap_stays_within_pi_of_the_reference() {
+        use std::f64::consts::{PI, TAU};
+        for r in [-20.0, -3.0, 0.0, 2.9, 7.0, 100.0] {
+            for a in [-3.1, -1.0, 0.0, 0.5, 3.1] {
+                let u = unwrap_near(a, r);
+                assert!((u - r).abs() <= PI + 1e-12, "{a} near {r} gave {u}");
+                let k = (u - a) / TAU;
+                assert!((k - k.round()).abs() < 1e-12);
+            }
+        }
+    }
 }

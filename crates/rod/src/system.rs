@@ -100,6 +100,22 @@ pub(crate) struct Rod {
     init_theta: Vec<f64>,
 }
 
+impl Rod {
+    /// Frame of edge j from the rod's block `xr` (θ's start at `np`).
+    #[inline(always)]
+    fn frame_at(&self, xr: &[f64], np: usize, j: usize) -> Result<EdgeFrame, EdgeFault> {
+        let p = &xr[3 * j..3 * j + 6];
+        let e = V3::new(p[3] - p[0], p[4] - p[1], p[5] - p[2]);
+        EdgeFrame::new(
+            &e,
+            self.rest_len[j],
+            &self.src_t[j],
+            &self.src_d1[j],
+            xr[np + j],
+        )
+    }
+}
+
 /// A set of rods, their energy, and the constraint rows posed on them.
 #[derive(Clone, Debug, Default)]
 pub struct System {
@@ -117,6 +133,9 @@ pub struct System {
 fn v3(a: &[f64; 3]) -> V3 {
     V3::new(a[0], a[1], a[2])
 }
+
+/// Edges per chunk of the energy pass (a stack buffer, no allocation).
+const CHUNK: usize = 32;
 
 #[inline]
 fn add3(g: &mut [f64], v: usize, d: &V3) {
@@ -162,6 +181,7 @@ fn check_finite<'a>(
     Ok(())
 }
 
+#[cold]
 pub(crate) fn edge_error(rod: usize, edge: usize, fault: EdgeFault) -> RodError {
     match fault {
         EdgeFault::ZeroLength(length) => RodError::ZeroLengthEdge { rod, edge, length },
@@ -236,7 +256,7 @@ impl System {
         for j in 0..n {
             let e = v3(&spec.positions[j + 1]) - v3(&spec.positions[j]);
             let len = e.norm();
-            if !(len > frame::ZERO_LENGTH_FRACTION * spec.rest_lengths[j]) {
+            if len.is_nan() || len <= frame::ZERO_LENGTH_FRACTION * spec.rest_lengths[j] {
                 return Err(RodError::ZeroLengthEdge {
                     rod: r,
                     edge: j,
@@ -253,7 +273,8 @@ impl System {
             Some(v) => v.clone(),
             None => (1..n)
                 .map(|i| {
-                    let f0 = EdgeFrame::new(&(src_t[i - 1]), 1.0, &src_t[i - 1], &src_d1[i - 1], 0.0);
+                    let f0 =
+                        EdgeFrame::new(&(src_t[i - 1]), 1.0, &src_t[i - 1], &src_d1[i - 1], 0.0);
                     let f1 = EdgeFrame::new(&(src_t[i]), 1.0, &src_t[i], &src_d1[i], 0.0);
                     match (f0, f1) {
                         (Ok(f0), Ok(f1)) => frame::raw_reference_twist(&f0, &f1),
@@ -364,11 +385,7 @@ impl System {
     }
 
     fn locate_nonfinite(&self, k: usize, value: f64) -> RodError {
-        let r = self
-            .rods
-            .iter()
-            .rposition(|r| r.offset <= k)
-            .unwrap_or(0);
+        let r = self.rods.iter().rposition(|r| r.offset <= k).unwrap_or(0);
         let rod = &self.rods[r];
         let local = k - rod.offset;
         let np = 3 * (rod.n + 1);
@@ -397,7 +414,12 @@ impl System {
     }
 
     /// Frame of one edge at x (x already length-checked).
-    pub(crate) fn edge_frame(&self, x: &[f64], rod: usize, edge: usize) -> Result<EdgeFrame, RodError> {
+    pub(crate) fn edge_frame(
+        &self,
+        x: &[f64],
+        rod: usize,
+        edge: usize,
+    ) -> Result<EdgeFrame, RodError> {
         let r = &self.rods[rod];
         let e = self.pos(x, rod, edge + 1) - self.pos(x, rod, edge);
         let th = x[self.theta_index(rod, edge)];
@@ -450,7 +472,12 @@ impl System {
     }
 
     /// One rod's energy; with GRAD, writes its gradient block `g` (4n+3).
-    fn eval_rod<const GRAD: bool>(&self, r: usize, x: &[f64], g: &mut [f64]) -> Result<EnergyTerms, RodError> {
+    fn eval_rod<const GRAD: bool>(
+        &self,
+        r: usize,
+        x: &[f64],
+        g: &mut [f64],
+    ) -> Result<EnergyTerms, RodError> {
         let rod = &self.rods[r];
         let n = rod.n;
         let xr = &x[rod.offset..rod.offset + 4 * n + 3];
@@ -462,15 +489,9 @@ impl System {
             stretch: ea,
         } = rod.stiffness;
         let pos = |v: usize| V3::new(xr[3 * v], xr[3 * v + 1], xr[3 * v + 2]);
-        let frame_of = |j: usize| {
-            EdgeFrame::new(
-                &(pos(j + 1) - pos(j)),
-                rod.rest_len[j],
-                &rod.src_t[j],
-                &rod.src_d1[j],
-                xr[np + j],
-            )
-            .map_err(|f| edge_error(r, j, f))
+        let frame_of = |j: usize| match rod.frame_at(xr, np, j) {
+            Ok(f) => Ok(f),
+            Err(f) => Err(edge_error(r, j, f)),
         };
         if GRAD {
             g.fill(0.0);
@@ -478,66 +499,85 @@ impl System {
         let zero4 = [0.0; 4];
         let mut terms = EnergyTerms::default();
 
-        let mut f0 = frame_of(0)?;
+        // Frames are computed a chunk of edges at a time, then the vertices
+        // of the chunk: independent iterations pipeline far better than one
+        // long dependency chain per vertex. buf[0] is the previous chunk's last.
+        let mut buf = [EdgeFrame::ZERO; CHUNK + 1];
+        buf[0] = frame_of(0)?;
         // Accumulated dE/de and rate coefficient of the window's two edges.
         let mut ge0 = V3::zeros();
         let mut c0 = 0.0;
         if ea > 0.0 {
-            let (e, de) = stretch::edge(f0.len, rod.rest_len[0], ea);
+            let (e, de) = stretch::edge(buf[0].len, rod.rest_len[0], ea);
             terms.stretch += e;
-            ge0 += f0.t * de;
+            ge0 += buf[0].t * de;
         }
         let mut gpos: [V3; 2] = [V3::zeros(); 2]; // pending gradient of vertices i−1, i
-        for i in 1..n {
-            let f1 = frame_of(i)?;
-            let mut ge1 = V3::zeros();
-            let mut c1 = 0.0;
-            if ea > 0.0 {
-                let (e, de) = stretch::edge(f1.len, rod.rest_len[i], ea);
-                terms.stretch += e;
-                ge1 += f1.t * de;
+        let mut start = 1;
+        while start < n {
+            let end = (start + CHUNK).min(n);
+            for j in start..end {
+                buf[j - start + 1] = frame_of(j)?;
             }
-            let c = f0.t.dot(&f1.t);
-            let opc = 1.0 + c;
-            if !(opc > frame::FOLD_TOLERANCE) {
-                return Err(RodError::FoldedBack { rod: r, vertex: i });
-            }
-            let k = f0.t.cross(&f1.t);
-            let inv_opc = 1.0 / opc;
-            let kb = energy::curvature_binormal(&k, inv_opc);
-            let il = rod.inv_lbar[i - 1];
-            let rest = rod.rest_curvature.as_ref().map_or(&zero4, |v| &v[i - 1]);
-            let bv = bend::vertex(&kb, &f0, &f1, rest, il, b11, b22);
-            terms.bend += bv.energy;
-            let mut tau = 0.0;
+            // Reference twists of the chunk's vertices, in their own loop for
+            // the same reason (atan2 is a long chain).
+            let mut mref = [0.0; CHUNK];
             if beta != 0.0 {
-                let u = f0.d1 * c + k.cross(&f0.d1) + k * (k.dot(&f0.d1) * inv_opc);
-                let raw = frame::signed_angle(&u, &f1.d1, &f1.t);
-                let mref = frame::unwrap_near(raw, rod.twist_ref[i - 1]);
-                let m = twist::twist(xr[np + i - 1], xr[np + i], mref);
-                let rest = rod.rest_twist.as_ref().map_or(0.0, |v| v[i - 1]);
-                let (e, t) = twist::vertex(m, rest, il, beta);
-                terms.twist += e;
-                tau = t;
+                for i in start..end {
+                    let raw = frame::raw_reference_twist(&buf[i - start], &buf[i - start + 1]);
+                    mref[i - start] = frame::unwrap_near(raw, rod.twist_ref[i - 1]);
+                }
             }
-            if GRAD {
-                let (a0, a1) = energy::kb_pullback(&f0, &f1, &kb, inv_opc, &bv.gkb);
-                ge0 += a0 + kb * (0.5 * tau * f0.inv_len);
-                ge1 += a1 + kb * (0.5 * tau * f1.inv_len);
-                c0 += bv.c0 - tau;
-                c1 += bv.c1 + tau;
-                // Edge i−1 is complete: θ gradient, finite transport, scatter.
-                g[np + i - 1] = c0;
-                let ge = ge0 + f0.g * c0;
-                gpos[0] -= ge;
-                gpos[1] += ge;
-                add3(g, i - 1, &gpos[0]);
-                gpos = [gpos[1], V3::zeros()];
+            for i in start..end {
+                let (f0, f1) = (&buf[i - start], &buf[i - start + 1]);
+                let mut ge1 = V3::zeros();
+                let mut c1 = 0.0;
+                if ea > 0.0 {
+                    let (e, de) = stretch::edge(f1.len, rod.rest_len[i], ea);
+                    terms.stretch += e;
+                    ge1 += f1.t * de;
+                }
+                let c = f0.t.dot(&f1.t);
+                let opc = 1.0 + c;
+                if opc.is_nan() || opc <= frame::FOLD_TOLERANCE {
+                    return Err(RodError::FoldedBack { rod: r, vertex: i });
+                }
+                let k = f0.t.cross(&f1.t);
+                let inv_opc = 1.0 / opc;
+                let kb = energy::curvature_binormal(&k, inv_opc);
+                let il = rod.inv_lbar[i - 1];
+                let rest = rod.rest_curvature.as_ref().map_or(&zero4, |v| &v[i - 1]);
+                let bv = bend::vertex(&kb, f0, f1, rest, il, b11, b22);
+                terms.bend += bv.energy;
+                let mut tau = 0.0;
+                if beta != 0.0 {
+                    let m = twist::twist(xr[np + i - 1], xr[np + i], mref[i - start]);
+                    let rest = rod.rest_twist.as_ref().map_or(0.0, |v| v[i - 1]);
+                    let (e, t) = twist::vertex(m, rest, il, beta);
+                    terms.twist += e;
+                    tau = t;
+                }
+                if GRAD {
+                    let (a0, a1) = energy::kb_pullback(f0, f1, &kb, inv_opc, &bv.gkb);
+                    ge0 += a0 + kb * (0.5 * tau * f0.inv_len);
+                    ge1 += a1 + kb * (0.5 * tau * f1.inv_len);
+                    c0 += bv.c0 - tau;
+                    c1 += bv.c1 + tau;
+                    // Edge i−1 is complete: θ gradient, finite transport, scatter.
+                    g[np + i - 1] = c0;
+                    let ge = ge0 + f0.g * c0;
+                    gpos[0] -= ge;
+                    gpos[1] += ge;
+                    add3(g, i - 1, &gpos[0]);
+                    gpos = [gpos[1], V3::zeros()];
+                }
+                ge0 = ge1;
+                c0 = c1;
             }
-            f0 = f1;
-            ge0 = ge1;
-            c0 = c1;
+            buf[0] = buf[end - start];
+            start = end;
         }
+        let f0 = &buf[0];
         if GRAD {
             g[np + n - 1] = c0;
             let ge = ge0 + f0.g * c0;
@@ -580,7 +620,7 @@ impl System {
         for i in 1..n {
             let (f0, f1) = (&fr[i - 1], &fr[i]);
             let opc = 1.0 + f0.t.dot(&f1.t);
-            if !(opc > frame::FOLD_TOLERANCE) {
+            if opc.is_nan() || opc <= frame::FOLD_TOLERANCE {
                 return Err(RodError::FoldedBack { rod, vertex: i });
             }
             let kb = energy::curvature_binormal(&f0.t.cross(&f1.t), 1.0 / opc);
@@ -619,8 +659,8 @@ impl System {
         for (r, rod) in self.rods.iter().enumerate() {
             for j in 0..rod.n {
                 let e = self.pos(x, r, j + 1) - self.pos(x, r, j);
-                let c = rod.src_t[j].dot(&e) / e.norm();
-                // atan2 form stays accurate near 0° and 180°.
+                let c = rod.src_t[j].dot(&e) / e.norm(); // NaN for a zero-length edge
+                                                         // atan2 form stays accurate near 0° and 180°.
                 let a = rod.src_t[j].cross(&e).norm().atan2(rod.src_t[j].dot(&e));
                 if c.is_nan() || a.is_nan() {
                     return f64::NAN;
@@ -696,13 +736,23 @@ impl System {
     }
 
     /// Row normal·(x_b − x_a) = 0 (normal normalised); returns the row.
-    pub fn add_plane(&mut self, rod: usize, a: usize, b: usize, normal: [f64; 3]) -> Result<usize, RodError> {
+    pub fn add_plane(
+        &mut self,
+        rod: usize,
+        a: usize,
+        b: usize,
+        normal: [f64; 3],
+    ) -> Result<usize, RodError> {
         let item = constraints::plane::Plane::new(self, rod, a, b, normal)?;
         Ok(self.push_item(Item::Plane(item)).start)
     }
 
     /// Overlap coupling between (rod, vertex) `over` and `under`, with
-    /// v = x_over − x_under and offset d > 0 (see [`OverlapKind`](crate::OverlapKind)).
+    /// v = x_over − x_under and offset d > 0: Stacked gives 3 rows
+    /// v − d·m₂ with m₂ the panel normal of the over rod at edge
+    /// e = vertex (e = n − 1 for the last vertex), Vertical 3 rows v − d·ẑ,
+    /// Proximity 1 row |v|² − d². Errors for a bad index, d ≤ 0 or a vertex
+    /// coupled with itself.
     pub fn add_overlap(
         &mut self,
         kind: crate::OverlapKind,

@@ -1,5 +1,6 @@
 //! Constraint values and sparse Jacobians: finite differences per family at
 //! configurations far from the sources, structure checks, and errors.
+#![allow(clippy::needless_range_loop)] // index loops read like the formulas
 
 mod common;
 use common::*;
@@ -12,8 +13,15 @@ fn two_rods(seed: u64) -> (System, Vec<f64>) {
     let mut rng = rng(seed);
     let mut sys = System::new();
     for n in [10, 8] {
-        sys.add_rod(random_rod(&mut rng, n, 0.25, 0.5, 3.0, stiff(1.0, 1.0, 1.0, 0.0)))
-            .unwrap();
+        sys.add_rod(random_rod(
+            &mut rng,
+            n,
+            0.25,
+            0.5,
+            3.0,
+            stiff(1.0, 1.0, 1.0, 0.0),
+        ))
+        .unwrap();
     }
     let x0 = sys.initial_x();
     let x = perturb(&sys, &x0, &mut rng, 100.0, 2.0);
@@ -82,10 +90,10 @@ fn plane_jacobian_matches_finite_differences() {
 
 fn overlap_pairs() -> Vec<((usize, usize), (usize, usize))> {
     vec![
-        ((0, 3), (1, 4)), // interior
+        ((0, 3), (1, 4)),  // interior
         ((0, 10), (1, 0)), // over the last vertex: m₂ of the last edge
-        ((1, 0), (0, 2)), // over the first vertex
-        ((0, 5), (0, 6)), // same rod, under vertex on the over edge
+        ((1, 0), (0, 2)),  // over the first vertex
+        ((0, 5), (0, 6)),  // same rod, under vertex on the over edge
         ((0, 5), (0, 5 + 3)),
     ]
 }
@@ -120,7 +128,8 @@ fn proximity_overlap_jacobian_matches_finite_differences() {
 fn check_fails_for_a_frozen_frame_stacked_jacobian() {
     // Treating m₂ as a constant (only the ±identity blocks) must be caught.
     let (mut sys, x) = two_rods(6);
-    sys.add_overlap(OverlapKind::Stacked, (0, 3), (1, 4), 0.2).unwrap();
+    sys.add_overlap(OverlapKind::Stacked, (0, 3), (1, 4), 0.2)
+        .unwrap();
     let n = sys.n_vars();
     let mut wrong = vec![0.0; 3 * n];
     for k in 0..3 {
@@ -128,14 +137,22 @@ fn check_fails_for_a_frozen_frame_stacked_jacobian() {
         wrong[k * n + sys.position_index(1, 4) + k] = -1.0;
     }
     let r = fd_check_jacobian(|y| values(&sys, y), &x, &wrong, 3);
-    assert!(r.rel_err > 1e-2, "frozen-frame Jacobian went unnoticed: {:e}", r.rel_err);
+    assert!(
+        r.rel_err > 1e-2,
+        "frozen-frame Jacobian went unnoticed: {:e}",
+        r.rel_err
+    );
     // And a single flipped sign in the true one.
     let mut j = dense_jacobian(&sys, &x);
     let th = sys.theta_index(0, 3);
     j[th] *= -1.0;
     assert!(j[th] != 0.0);
     let r = fd_check_jacobian(|y| values(&sys, y), &x, &j, 3);
-    assert!(r.rel_err > 1e-3, "sign flip went unnoticed: {:e}", r.rel_err);
+    assert!(
+        r.rel_err > 1e-3,
+        "sign flip went unnoticed: {:e}",
+        r.rel_err
+    );
 }
 
 #[test]
@@ -143,8 +160,12 @@ fn mixed_constraints_keep_their_row_order_and_structure() {
     let (mut sys, x) = two_rods(7);
     let a = sys.add_edge_lengths(0, 1..9).unwrap();
     let p = sys.add_plane(0, 0, 1, [0.0, 1.0, 0.0]).unwrap();
-    let s = sys.add_overlap(OverlapKind::Stacked, (0, 4), (1, 4), 0.2).unwrap();
-    let q = sys.add_overlap(OverlapKind::Proximity, (1, 2), (0, 7), 0.2).unwrap();
+    let s = sys
+        .add_overlap(OverlapKind::Stacked, (0, 4), (1, 4), 0.2)
+        .unwrap();
+    let q = sys
+        .add_overlap(OverlapKind::Proximity, (1, 2), (0, 7), 0.2)
+        .unwrap();
     assert_eq!((a, p, s, q), (0..8, 8, 9..12, 12..13));
     let before = sys.jacobian_structure();
     check_family(&sys, &x, "mixed");
@@ -159,9 +180,12 @@ fn constraint_values_are_the_documented_residuals() {
     let (mut sys, x) = two_rods(8);
     sys.add_edge_lengths(1, 3..4).unwrap();
     sys.add_plane(1, 2, 5, [0.0, 0.0, 2.0]).unwrap();
-    sys.add_overlap(OverlapKind::Vertical, (0, 2), (1, 6), 0.3).unwrap();
-    sys.add_overlap(OverlapKind::Proximity, (0, 2), (1, 6), 0.3).unwrap();
-    sys.add_overlap(OverlapKind::Stacked, (0, 10), (1, 6), 0.3).unwrap();
+    sys.add_overlap(OverlapKind::Vertical, (0, 2), (1, 6), 0.3)
+        .unwrap();
+    sys.add_overlap(OverlapKind::Proximity, (0, 2), (1, 6), 0.3)
+        .unwrap();
+    sys.add_overlap(OverlapKind::Stacked, (0, 10), (1, 6), 0.3)
+        .unwrap();
     let p = |r: usize, v: usize| V3::from_column_slice(&x[sys.position_index(r, v)..][..3]);
     let c = values(&sys, &x);
     let v = p(0, 2) - p(1, 6);
@@ -181,7 +205,9 @@ fn constraint_values_are_the_documented_residuals() {
     let mut spec = random_rod(&mut rng, 4, 0.3, 0.3, 1.0, stiff(1.0, 1.0, 1.0, 0.0));
     spec.rest_lengths = (0..4)
         .map(|j| {
-            (V3::from_column_slice(&spec.positions[j + 1]) - V3::from_column_slice(&spec.positions[j])).norm()
+            (V3::from_column_slice(&spec.positions[j + 1])
+                - V3::from_column_slice(&spec.positions[j]))
+            .norm()
         })
         .collect();
     s2.add_rod(spec).unwrap();
@@ -220,7 +246,11 @@ fn constraint_errors_are_values() {
         .add_overlap(OverlapKind::Vertical, (1, 9), (0, 3), 0.2)
         .unwrap_err();
     assert!(e.to_string().contains("vertex 9"), "{e}");
-    assert_eq!(sys.n_constraints(), 0, "a failed add must not leave rows behind");
+    assert_eq!(
+        sys.n_constraints(),
+        0,
+        "a failed add must not leave rows behind"
+    );
     // Wrong buffer sizes and bad x.
     sys.add_edge_lengths(0, 0..2).unwrap();
     let mut out = vec![0.0; 3];
@@ -240,7 +270,8 @@ fn constraint_errors_are_values() {
 #[test]
 fn stacked_overlap_errors_on_reversed_tangent() {
     let (mut sys, _) = two_rods(11);
-    sys.add_overlap(OverlapKind::Stacked, (0, 3), (1, 4), 0.2).unwrap();
+    sys.add_overlap(OverlapKind::Stacked, (0, 3), (1, 4), 0.2)
+        .unwrap();
     let mut x = sys.initial_x();
     // Reverse edge 3 of rod 0 by swapping its end points.
     let a = sys.position_index(0, 3);

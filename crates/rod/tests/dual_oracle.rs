@@ -2,6 +2,7 @@
 //! and generically, straight from physics.md §2, and differentiated in
 //! forward mode with num-dual. It must agree with System's value and
 //! analytic gradient to rounding.
+#![allow(clippy::needless_range_loop)] // index loops read like the formulas
 
 mod common;
 use common::*;
@@ -110,7 +111,10 @@ impl Oracle {
             let lbar = s.rest_lengths[i - 1] + s.rest_lengths[i];
             let e0 = sub(x(i), x(i - 1));
             let e1 = sub(x(i + 1), x(i));
-            let kb = scale(cross(e0, e1), c::<T>(2.0) / (len[i - 1] * len[i] + dot(e0, e1)));
+            let kb = scale(
+                cross(e0, e1),
+                c::<T>(2.0) / (len[i - 1] * len[i] + dot(e0, e1)),
+            );
             let rest = s.rest_curvature.as_ref().map_or([0.0; 4], |v| v[i - 1]);
             for (q, j) in [i - 1, i].into_iter().enumerate() {
                 let w1 = dot(kb, m2[j]) - c::<T>(rest[2 * q]);
@@ -186,9 +190,23 @@ fn forward_mode_dual_numbers_agree_with_the_analytic_gradient() {
                 g_or[off + k] = o.energy(&xd).eps;
             }
         }
-        assert!(rel(e.total, e_or) < 1e-12, "energy {} vs oracle {}", e.total, e_or);
-        let num: f64 = g.iter().zip(&g_or).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+        assert!(
+            rel(e.total, e_or) < 1e-12,
+            "energy {} vs oracle {}",
+            e.total,
+            e_or
+        );
+        let num: f64 = g
+            .iter()
+            .zip(&g_or)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
         let den: f64 = g_or.iter().map(|a| a * a).sum::<f64>().sqrt();
-        assert!(num / den < 1e-11, "gradient differs from the dual-number oracle: {:e}", num / den);
+        assert!(
+            num / den < 1e-11,
+            "gradient differs from the dual-number oracle: {:e}",
+            num / den
+        );
     }
 }

@@ -1,5 +1,6 @@
 //! Bad input gives errors with useful messages, never panics or NaN; and
 //! the section stiffnesses against hand computation.
+#![allow(clippy::needless_range_loop)] // index loops read like the formulas
 
 mod common;
 use common::*;
@@ -39,7 +40,14 @@ fn spec_errors() {
     s.theta.pop();
     let (_, m) = add_err(s);
     assert!(m.contains("`theta` has 3 entries, expected 4"), "{m}");
-    for field in ["directors", "rest_lengths", "rest_curvature", "rest_twist", "vertex_loads", "reference_twist"] {
+    for field in [
+        "directors",
+        "rest_lengths",
+        "rest_curvature",
+        "rest_twist",
+        "vertex_loads",
+        "reference_twist",
+    ] {
         let mut s = straight(4);
         match field {
             "directors" => s.directors.push([1.0, 0.0, 0.0]),
@@ -56,7 +64,10 @@ fn spec_errors() {
     let mut s = straight(4);
     s.positions[2][1] = f64::NAN;
     let (_, m) = add_err(s);
-    assert!(m.contains("positions") && m.contains("entry 2") && m.contains("not finite"), "{m}");
+    assert!(
+        m.contains("positions") && m.contains("entry 2") && m.contains("not finite"),
+        "{m}"
+    );
     let mut s = straight(4);
     s.theta[3] = f64::INFINITY;
     let (_, m) = add_err(s);
@@ -65,7 +76,14 @@ fn spec_errors() {
     let mut s = straight(4);
     s.positions[3] = s.positions[2];
     let (e, m) = add_err(s);
-    assert!(matches!(e, RodError::ZeroLengthEdge { rod: 1, edge: 2, .. }));
+    assert!(matches!(
+        e,
+        RodError::ZeroLengthEdge {
+            rod: 1,
+            edge: 2,
+            ..
+        }
+    ));
     assert!(m.contains("edge 2 has zero length"), "{m}");
 
     let mut s = straight(4);
@@ -114,7 +132,10 @@ fn nan_variable_is_an_error_naming_rod_and_vertex() {
     let (sys, mut x) = sys2();
     x[sys.position_index(1, 3) + 2] = f64::NAN;
     for m in all_evaluations_fail(&sys, &x) {
-        assert!(m.contains("rod 1") && m.contains("vertex 3") && m.contains("not finite"), "{m}");
+        assert!(
+            m.contains("rod 1") && m.contains("vertex 3") && m.contains("not finite"),
+            "{m}"
+        );
     }
     let (sys, mut x) = sys2();
     x[sys.theta_index(0, 2)] = f64::NEG_INFINITY;
@@ -133,7 +154,10 @@ fn zero_length_edge_at_evaluation() {
         x[b + k] = x[a + k];
     }
     for m in all_evaluations_fail(&sys, &x) {
-        assert!(m.contains("rod 1") && m.contains("edge 2 has zero length"), "{m}");
+        assert!(
+            m.contains("rod 1") && m.contains("edge 2 has zero length"),
+            "{m}"
+        );
     }
 }
 
@@ -147,7 +171,10 @@ fn reversed_tangent_asks_for_reanchoring() {
         x[i + 1] += 1e-5 * v as f64; // not exactly antiparallel to keep it generic
     }
     for m in all_evaluations_fail(&sys, &x) {
-        assert!(m.contains("rod 1") && m.contains("re-anchor") && m.contains("continuation"), "{m}");
+        assert!(
+            m.contains("rod 1") && m.contains("re-anchor") && m.contains("continuation"),
+            "{m}"
+        );
     }
     assert!(sys.max_source_angle(&x) > 179f64.to_radians());
     // Re-anchoring cannot pass through the singularity either…
@@ -174,23 +201,39 @@ fn folded_back_edges_are_an_error() {
     // Edge 2 doubles back onto edge 1: infinite curvature at vertex 2.
     let (mut sys, _) = sys2();
     let mut s = straight(4);
-    s.positions = vec![[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [1.0, 1e-9, 0.0], [0.0, 1e-9, 0.0]];
+    s.positions = vec![
+        [0.0; 3],
+        [1.0, 0.0, 0.0],
+        [2.0, 0.0, 0.0],
+        [1.0, 1e-9, 0.0],
+        [0.0, 1e-9, 0.0],
+    ];
     s.rest_lengths = vec![1.0; 4];
     sys.add_rod(s).unwrap();
     let x = sys.initial_x();
     let m = sys.energy(&x).unwrap_err().to_string();
-    assert!(m.contains("rod 2") && m.contains("vertex 2") && m.contains("fold back"), "{m}");
+    assert!(
+        m.contains("rod 2") && m.contains("vertex 2") && m.contains("fold back"),
+        "{m}"
+    );
 }
 
 #[test]
 fn wrong_lengths_and_indices() {
     let (sys, x) = sys2();
     let m = sys.energy(&x[1..]).unwrap_err().to_string();
-    assert!(m.contains("x has length") && m.contains(&format!("expected {}", sys.n_vars())), "{m}");
+    assert!(
+        m.contains("x has length") && m.contains(&format!("expected {}", sys.n_vars())),
+        "{m}"
+    );
     let mut g = vec![0.0; 3];
     let m = sys.energy_gradient(&x, &mut g).unwrap_err().to_string();
     assert!(m.contains("gradient buffer"), "{m}");
-    assert!(sys.rod_energy(&x, 2).unwrap_err().to_string().contains("rod index 2"));
+    assert!(sys
+        .rod_energy(&x, 2)
+        .unwrap_err()
+        .to_string()
+        .contains("rod index 2"));
     assert!(sys.frames(&x, 5).is_err());
     assert!(sys.max_source_angle(&x[1..]).is_nan());
 }
@@ -227,7 +270,8 @@ fn stiffness_from_section_by_hand() {
 #[test]
 fn stiffness_errors_name_the_quantity() {
     let tm = TorsionModel::ThinStrip;
-    let cases: [((f64, f64, f64, f64), &str); 10] = [
+    type Section = (f64, f64, f64, f64);
+    let cases: [(Section, &str); 10] = [
         ((0.0, 0.3, 0.2, 0.01), "Young's modulus"),
         ((-1.0, 0.3, 0.2, 0.01), "Young's modulus"),
         ((f64::NAN, 0.3, 0.2, 0.01), "Young's modulus"),
@@ -240,7 +284,9 @@ fn stiffness_errors_name_the_quantity() {
         ((8e9, 0.3, 0.2, 0.0), "thickness"),
     ];
     for ((e, nu, w, t), q) in cases {
-        let m = Stiffness::from_section(e, nu, w, t, tm, false).unwrap_err().to_string();
+        let m = Stiffness::from_section(e, nu, w, t, tm, false)
+            .unwrap_err()
+            .to_string();
         assert!(m.contains(q) && m.contains("invalid"), "{m}");
     }
     let m = Stiffness::from_section(8e9, 0.3, 0.01, 0.02, TorsionModel::SaintVenant, false)

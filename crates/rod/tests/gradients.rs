@@ -1,6 +1,7 @@
 //! Finite-difference tests of the gradient of each energy term, at seeded
 //! random configurations far from the source frames, and proof that the
 //! check fails for a wrong gradient.
+#![allow(clippy::needless_range_loop)] // index loops read like the formulas
 
 mod common;
 use common::*;
@@ -69,7 +70,10 @@ fn setup(term: Term, seed: u64) -> (System, Vec<f64>) {
 fn check_term(term: Term, seed: u64) -> FdReport {
     let (sys, x) = setup(term, seed);
     let angle = sys.max_source_angle(&x).to_degrees();
-    assert!(angle > 85.0 && angle < 150.0, "tangents turned {angle}° from their sources");
+    assert!(
+        angle > 85.0 && angle < 150.0,
+        "tangents turned {angle}° from their sources"
+    );
     let mut g = vec![0.0; sys.n_vars()];
     let e = sys.energy_gradient(&x, &mut g).unwrap();
     let e2 = sys.energy(&x).unwrap();
@@ -81,7 +85,10 @@ fn check_term(term: Term, seed: u64) -> FdReport {
 fn assert_term(term: Term, name: &str) {
     for seed in [1, 2, 3] {
         let r = check_term(term, seed);
-        eprintln!("{name} seed {seed}: rel err {:.2e} at h = {:e}", r.rel_err, r.step);
+        eprintln!(
+            "{name} seed {seed}: rel err {:.2e} at h = {:e}",
+            r.rel_err, r.step
+        );
         assert!(
             r.rel_err <= TOL,
             "{name} gradient, seed {seed}: relative error {:e} at h = {:e}",
@@ -179,7 +186,11 @@ fn finite_transport_terms_vanish_at_the_source() {
     let mut g = vec![0.0; sys.n_vars()];
     sys.energy_gradient(&x, &mut g).unwrap();
     let w = without_finite_transport(&sys, &x, &g);
-    let d: f64 = g.iter().zip(&w).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let d: f64 = g
+        .iter()
+        .zip(&w)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
     assert!(d < 1e-12 * g.iter().fold(0.0_f64, |m, v| m.max(v.abs())));
 }
 
@@ -200,7 +211,11 @@ fn check_fails_for_a_sign_flip_in_one_component() {
     let mut wrong = g.clone();
     wrong[sys.theta_index(r, j)] *= -1.0;
     let rep = fd_check(|y| sys.energy(y).unwrap().total, &x, &wrong);
-    assert!(rep.rel_err > 1e-3, "sign flip went unnoticed: {:e}", rep.rel_err);
+    assert!(
+        rep.rel_err > 1e-3,
+        "sign flip went unnoticed: {:e}",
+        rep.rel_err
+    );
 }
 
 #[test]
@@ -221,7 +236,8 @@ fn single_straight_rod_gradient_at_rest_is_zero() {
         theta: vec![0.3; n],
         directors: vec![[0.0, 1.0, 0.0]; n],
         rest_lengths: vec![0.2; n],
-        stiffness: Stiffness::from_section(8e9, 0.3, 0.24, 0.015, Default::default(), true).unwrap(),
+        stiffness: Stiffness::from_section(8e9, 0.3, 0.24, 0.015, Default::default(), true)
+            .unwrap(),
         rest_curvature: None,
         rest_twist: None,
         vertex_loads: None,
@@ -234,4 +250,48 @@ fn single_straight_rod_gradient_at_rest_is_zero() {
     let e = sys.energy_gradient(&x, &mut g).unwrap();
     assert!(e.total.abs() < 1e-9);
     assert!(g.iter().all(|v| v.abs() < 1e-6), "{g:?}");
+}
+
+#[test]
+fn long_rods_across_chunk_boundaries() {
+    // The energy pass works in chunks of 32 edges; rods of 34 and 66 edges
+    // put vertices on every side of a chunk boundary.
+    let mut rng = rng(9);
+    let mut sys = System::new();
+    for n in [34, 66] {
+        let mut spec = random_rod(&mut rng, n, 0.1, 0.3, 3.0, stiff(3.0, 0.5, 0.8, 50.0));
+        spec.rest_twist = Some((0..n - 1).map(|_| rng.gen_range(-0.5..0.5)).collect());
+        sys.add_rod(spec).unwrap();
+    }
+    let x = perturb(&sys, &sys.initial_x(), &mut rng, 100.0, 2.0);
+    let mut g = vec![0.0; sys.n_vars()];
+    sys.energy_gradient(&x, &mut g).unwrap();
+    let r = fd_check(|y| sys.energy(y).unwrap().total, &x, &g);
+    assert!(
+        r.rel_err <= TOL,
+        "relative error {:e} at h = {:e}",
+        r.rel_err,
+        r.step
+    );
+    // Per-rod energies must not depend on the chunking either.
+    for rod in 0..sys.n_rods() {
+        let f = sys.frames(&x, rod).unwrap();
+        let e = sys.rod_energy(&x, rod).unwrap();
+        let s = stiff(3.0, 0.5, 0.8, 50.0);
+        let bend: f64 = f
+            .curvature
+            .iter()
+            .zip(&f.voronoi_lengths)
+            .map(|(w, l)| {
+                (s.b11 * (w[0] * w[0] + w[2] * w[2]) + s.b22 * (w[1] * w[1] + w[3] * w[3]))
+                    / (2.0 * l)
+            })
+            .sum();
+        assert!(
+            rel(bend, e.bend) < 1e-12,
+            "rod {rod}: bend {} vs frames {}",
+            e.bend,
+            bend
+        );
+    }
 }

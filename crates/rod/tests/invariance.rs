@@ -1,5 +1,6 @@
 //! Rigid-motion invariance, re-anchoring, and 2π unwrapping of the
 //! reference twist along a continuation.
+#![allow(clippy::needless_range_loop)] // index loops read like the formulas
 
 mod common;
 use common::*;
@@ -79,7 +80,12 @@ fn assert_frames_equal(f: &rod::RodFrames, g: &rod::RodFrames, tol: f64) {
     for (p, q) in f.twist.iter().zip(&g.twist) {
         assert!((p - q).abs() < tol, "twist {p} vs {q}");
     }
-    for (p, q) in f.curvature.iter().flatten().zip(g.curvature.iter().flatten()) {
+    for (p, q) in f
+        .curvature
+        .iter()
+        .flatten()
+        .zip(g.curvature.iter().flatten())
+    {
         assert!((p - q).abs() < tol);
     }
 }
@@ -89,8 +95,15 @@ fn reanchor_keeps_energy_and_material_frames() {
     let mut rng = rng(32);
     let mut sys = System::new();
     for n in [10, 6] {
-        sys.add_rod(random_rod(&mut rng, n, 0.3, 0.5, 3.0, stiff(2.0, 0.4, 0.9, 30.0)))
-            .unwrap();
+        sys.add_rod(random_rod(
+            &mut rng,
+            n,
+            0.3,
+            0.5,
+            3.0,
+            stiff(2.0, 0.4, 0.9, 30.0),
+        ))
+        .unwrap();
     }
     let x = perturb(&sys, &sys.initial_x(), &mut rng, 110.0, 3.0);
     assert!(sys.max_source_angle(&x) > 90f64.to_radians());
@@ -121,16 +134,27 @@ fn reanchor_keeps_energy_and_material_frames() {
 /// A 4-edge rod whose edges 1..3 sweep a cone at angle α about edge 0,
 /// packed in the documented layout [x₀ … x₄, θ₀ … θ₃].
 fn cone_x(alpha: f64, phi: f64, theta: &[f64]) -> Vec<f64> {
-    let c = V3::new(alpha.cos(), alpha.sin() * phi.cos(), alpha.sin() * phi.sin()) * 0.5;
+    let c = V3::new(
+        alpha.cos(),
+        alpha.sin() * phi.cos(),
+        alpha.sin() * phi.sin(),
+    ) * 0.5;
     let p = [V3::new(-0.5, 0.0, 0.0), V3::zeros(), c, c * 2.0, c * 3.0];
-    let mut x: Vec<f64> = p.iter().flat_map(|q| arr(q)).collect();
+    let mut x: Vec<f64> = p.iter().flat_map(arr).collect();
     x.extend_from_slice(theta);
     x
 }
 
-fn cone_spec(x: &[f64], theta: &[f64], directors: Vec<[f64; 3]>, refs: Option<Vec<f64>>) -> RodSpec {
+fn cone_spec(
+    x: &[f64],
+    theta: &[f64],
+    directors: Vec<[f64; 3]>,
+    refs: Option<Vec<f64>>,
+) -> RodSpec {
     RodSpec {
-        positions: (0..5).map(|v| [x[3 * v], x[3 * v + 1], x[3 * v + 2]]).collect(),
+        positions: (0..5)
+            .map(|v| [x[3 * v], x[3 * v + 1], x[3 * v + 2]])
+            .collect(),
         theta: theta.to_vec(),
         directors,
         rest_lengths: vec![0.5; 4],
@@ -160,14 +184,21 @@ fn reference_twist_unwraps_beyond_2pi_along_a_continuation() {
     let steps = 720;
     let mut x = x0.clone();
     for s in 1..=steps {
-        x = cone_x(alpha, std::f64::consts::TAU * s as f64 / steps as f64, &theta);
+        x = cone_x(
+            alpha,
+            std::f64::consts::TAU * s as f64 / steps as f64,
+            &theta,
+        );
         sys.reanchor(&x).unwrap();
     }
     let end = sys.frames(&x, 0).unwrap();
     let expected = std::f64::consts::TAU * (1.0 - alpha.cos());
     assert!(expected > std::f64::consts::TAU);
     let dm = end.reference_twist[0] - start[0];
-    assert!((dm - expected).abs() < 1e-3, "reference twist changed by {dm}, expected {expected}");
+    assert!(
+        (dm - expected).abs() < 1e-3,
+        "reference twist changed by {dm}, expected {expected}"
+    );
     // Vertices 2, 3 join parallel edges that moved together: no change.
     for i in 1..3 {
         assert!((end.reference_twist[i] - start[i]).abs() < 1e-9);
@@ -183,11 +214,15 @@ fn reference_twist_unwraps_beyond_2pi_along_a_continuation() {
     // A new System built from the saved sources and references agrees.
     let saved = Some(sys.twist_references(0).to_vec());
     let mut again = System::new();
-    again.add_rod(cone_spec(&x, &theta, f_before.d1.clone(), saved)).unwrap();
+    again
+        .add_rod(cone_spec(&x, &theta, f_before.d1.clone(), saved))
+        .unwrap();
     assert!(rel(again.energy(&x).unwrap().total, e.total) < 1e-12);
     // Without the saved references the twist folds back by 2π: the energy differs.
     let mut folded = System::new();
-    folded.add_rod(cone_spec(&x, &theta, f_before.d1.clone(), None)).unwrap();
+    folded
+        .add_rod(cone_spec(&x, &theta, f_before.d1.clone(), None))
+        .unwrap();
     assert!(rel(folded.energy(&x).unwrap().twist, e.twist) > 1e-2);
 }
 
@@ -202,7 +237,11 @@ fn gradient_is_exact_with_accumulated_reference_twist() {
         .unwrap();
     let mut x = sys.initial_x();
     for s in 1..=200 {
-        x = cone_x(alpha, 1.5 * std::f64::consts::TAU * s as f64 / 200.0, &theta);
+        x = cone_x(
+            alpha,
+            1.5 * std::f64::consts::TAU * s as f64 / 200.0,
+            &theta,
+        );
         sys.reanchor(&x).unwrap();
     }
     let mut rng = rng(33);

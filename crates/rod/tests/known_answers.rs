@@ -1,4 +1,5 @@
 //! Known answers that converge as the number of edges grows.
+#![allow(clippy::needless_range_loop)] // index loops read like the formulas
 
 mod common;
 use common::*;
@@ -28,11 +29,18 @@ fn spec(positions: Vec<[f64; 3]>, theta: Vec<f64>, directors: Vec<[f64; 3]>) -> 
 
 fn assert_converges(name: &str, errs: &[(usize, f64)], at_200: f64) {
     for w in errs.windows(2) {
-        assert!(w[1].1 < w[0].1, "{name}: error does not decrease with n: {errs:?}");
+        assert!(
+            w[1].1 < w[0].1,
+            "{name}: error does not decrease with n: {errs:?}"
+        );
     }
     let last = errs.last().unwrap();
     assert_eq!(last.0, 200);
-    assert!(last.1 < at_200, "{name}: relative error {} at n = 200", last.1);
+    assert!(
+        last.1 < at_200,
+        "{name}: relative error {} at n = 200",
+        last.1
+    );
 }
 
 #[test]
@@ -43,10 +51,13 @@ fn uniform_twist_energy_and_moment() {
     let exact = beta * phi * phi / (2.0 * len);
     let mut errs = vec![];
     for n in [10, 25, 50, 100, 200] {
-        let pos = (0..=n).map(|i| [len * i as f64 / n as f64, 0.0, 0.0]).collect();
+        let pos = (0..=n)
+            .map(|i| [len * i as f64 / n as f64, 0.0, 0.0])
+            .collect();
         let theta = (0..n).map(|j| phi * j as f64 / (n - 1) as f64).collect();
         let mut sys = System::new();
-        sys.add_rod(spec(pos, theta, vec![[0.0, 1.0, 0.0]; n])).unwrap();
+        sys.add_rod(spec(pos, theta, vec![[0.0, 1.0, 0.0]; n]))
+            .unwrap();
         let x = sys.initial_x();
         let mut g = vec![0.0; sys.n_vars()];
         let e = sys.energy_gradient(&x, &mut g).unwrap();
@@ -82,7 +93,11 @@ fn arc_errors(strong: bool, directors_in_plane: bool) -> Vec<(usize, f64)> {
         // In-plane directors: ẑ × e per edge plus a bit of e (add_rod projects it away).
         let in_plane: Vec<[f64; 3]> = pos
             .windows(2)
-            .map(|w| arr(&(V3::z().cross(&(V3::from_column_slice(&w[1]) - V3::from_column_slice(&w[0]))) + (V3::from_column_slice(&w[1]) - V3::from_column_slice(&w[0])) * 0.5)))
+            .map(|w| {
+                arr(&(V3::z()
+                    .cross(&(V3::from_column_slice(&w[1]) - V3::from_column_slice(&w[0])))
+                    + (V3::from_column_slice(&w[1]) - V3::from_column_slice(&w[0])) * 0.5))
+            })
             .collect();
         let (d, theta) = match (strong, directors_in_plane) {
             (false, false) => (vec![[0.0, 0.0, 1.0]; n], 0.0),
@@ -93,7 +108,11 @@ fn arc_errors(strong: bool, directors_in_plane: bool) -> Vec<(usize, f64)> {
         let mut sys = System::new();
         sys.add_rod(spec(pos, vec![theta; n], d)).unwrap();
         let e = sys.energy(&sys.initial_x()).unwrap();
-        assert!(e.twist.abs() < 1e-12 * exact, "an arc has no twist: {}", e.twist);
+        assert!(
+            e.twist.abs() < 1e-12 * exact,
+            "an arc has no twist: {}",
+            e.twist
+        );
         errs.push((n, rel(e.bend, exact)));
     }
     errs
@@ -117,8 +136,12 @@ fn frames_report_the_arc_curvature_and_panel_normal() {
     // material curvature per unit length 2ω/l̄ tends to (0, ∓κ).
     let (radius, len, n) = (1.7, 4.0, 200);
     let mut sys = System::new();
-    sys.add_rod(spec(arc(n, radius, len), vec![0.0; n], vec![[0.0, 0.0, 1.0]; n]))
-        .unwrap();
+    sys.add_rod(spec(
+        arc(n, radius, len),
+        vec![0.0; n],
+        vec![[0.0, 0.0, 1.0]; n],
+    ))
+    .unwrap();
     let f = sys.frames(&sys.initial_x(), 0).unwrap();
     for j in 0..n {
         assert!(f.m2[j][2].abs() < 1e-12 && (f.m1[j][2] - 1.0).abs() < 1e-12);

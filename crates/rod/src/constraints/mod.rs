@@ -48,7 +48,12 @@ impl Item {
     }
 
     /// Emits raw Jacobian values in the order of `jac_cols`.
-    pub fn jac_values(&self, sys: &System, x: &[f64], push: &mut impl FnMut(f64)) -> Result<(), RodError> {
+    pub fn jac_values(
+        &self,
+        sys: &System,
+        x: &[f64],
+        push: &mut impl FnMut(f64),
+    ) -> Result<(), RodError> {
         match self {
             Item::EdgeLength(c) => {
                 c.jac_values(sys, x, push);

@@ -142,7 +142,12 @@ impl Overlap {
         }
     }
 
-    pub fn jac_values(&self, sys: &System, x: &[f64], push: &mut impl FnMut(f64)) -> Result<(), RodError> {
+    pub fn jac_values(
+        &self,
+        sys: &System,
+        x: &[f64],
+        push: &mut impl FnMut(f64),
+    ) -> Result<(), RodError> {
         match self.kind {
             OverlapKind::Stacked => {
                 let f = sys.edge_frame(x, self.over.0, self.edge)?;
@@ -153,11 +158,11 @@ impl Overlap {
                     // ∂m₂ₖ/∂e_c = −tₖ m₂_c/|e| − m₁ₖ g_c ; ∂m₂ₖ/∂θ = −m₁ₖ
                     let dm: [f64; 3] =
                         std::array::from_fn(|c| -f.t[k] * f.m2[c] / f.len - f.m1[k] * f.g[c]);
-                    for c in 0..3 {
-                        push(-d * dm[c]);
+                    for v in dm {
+                        push(-d * v);
                     }
-                    for c in 0..3 {
-                        push(d * dm[c]);
+                    for v in dm {
+                        push(d * v);
                     }
                     push(d * f.m1[k]);
                 }

@@ -12,7 +12,13 @@ pub(crate) struct Plane {
 }
 
 impl Plane {
-    pub fn new(sys: &System, rod: usize, a: usize, b: usize, normal: [f64; 3]) -> Result<Self, RodError> {
+    pub fn new(
+        sys: &System,
+        rod: usize,
+        a: usize,
+        b: usize,
+        normal: [f64; 3],
+    ) -> Result<Self, RodError> {
         let n = sys.check_rod(rod)?.n;
         for v in [a, b] {
             if v > n {
@@ -25,13 +31,17 @@ impl Plane {
         }
         if a == b {
             return Err(RodError::InvalidConstraint {
-                message: format!("plane constraint on rod {rod} needs two different vertices, got {a} twice"),
+                message: format!(
+                    "plane constraint on rod {rod} needs two different vertices, got {a} twice"
+                ),
             });
         }
         let len = normal.iter().map(|v| v * v).sum::<f64>().sqrt();
         if !(len.is_finite() && len > 1e-300) {
             return Err(RodError::InvalidConstraint {
-                message: format!("plane constraint on rod {rod}: normal {normal:?} is zero or not finite"),
+                message: format!(
+                    "plane constraint on rod {rod}: normal {normal:?} is zero or not finite"
+                ),
             });
         }
         Ok(Self {

@@ -39,8 +39,14 @@ pub(crate) fn vertex(
     b22: f64,
 ) -> BendVertex {
     let w = curvatures(kb, f0, f1);
-    let d = [w[0] - rest[0], w[1] - rest[1], w[2] - rest[2], w[3] - rest[3]];
-    let energy = 0.5 * inv_lbar * (b11 * (d[0] * d[0] + d[2] * d[2]) + b22 * (d[1] * d[1] + d[3] * d[3]));
+    let d = [
+        w[0] - rest[0],
+        w[1] - rest[1],
+        w[2] - rest[2],
+        w[3] - rest[3],
+    ];
+    let energy =
+        0.5 * inv_lbar * (b11 * (d[0] * d[0] + d[2] * d[2]) + b22 * (d[1] * d[1] + d[3] * d[3]));
     // dE/dω
     let a = [
         b11 * d[0] * inv_lbar,

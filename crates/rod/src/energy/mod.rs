@@ -23,7 +23,13 @@ pub(crate) fn curvature_binormal(k: &V3, inv_opc: f64) -> V3 {
 /// Pulls dE/dκb = `gk` back to the two edge vectors: (dE/de⁰, dE/de¹).
 /// `inv_opc` = 1/(1 + t⁰·t¹).
 #[inline(always)]
-pub(crate) fn kb_pullback(f0: &EdgeFrame, f1: &EdgeFrame, kb: &V3, inv_opc: f64, gk: &V3) -> (V3, V3) {
+pub(crate) fn kb_pullback(
+    f0: &EdgeFrame,
+    f1: &EdgeFrame,
+    kb: &V3,
+    inv_opc: f64,
+    gk: &V3,
+) -> (V3, V3) {
     let kg = kb.dot(gk);
     let s = (f0.t + f1.t) * kg;
     let ge0 = (f1.t.cross(gk) * 2.0 - s) * (f0.inv_len * inv_opc);

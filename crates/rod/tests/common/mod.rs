@@ -84,12 +84,19 @@ pub fn random_rod(
 /// Moves x far from the sources: edge j of each rod is turned by up to
 /// `max_turn_deg` (growing along the rod, about a random axis) plus noise,
 /// lengths change by ±10 %, and θ moves by up to ±`dtheta`.
-pub fn perturb(sys: &System, x: &[f64], rng: &mut StdRng, max_turn_deg: f64, dtheta: f64) -> Vec<f64> {
+pub fn perturb(
+    sys: &System,
+    x: &[f64],
+    rng: &mut StdRng,
+    max_turn_deg: f64,
+    dtheta: f64,
+) -> Vec<f64> {
     let mut y = x.to_vec();
     for r in 0..sys.n_rods() {
         let n = sys.n_edges(r);
         let pi = |v: usize| sys.position_index(r, v);
-        let chord = V3::from_column_slice(&x[pi(n)..pi(n) + 3]) - V3::from_column_slice(&x[pi(0)..pi(0) + 3]);
+        let chord = V3::from_column_slice(&x[pi(n)..pi(n) + 3])
+            - V3::from_column_slice(&x[pi(0)..pi(0) + 3]);
         // ⟂ the chord, so that most tangents really turn by about the full angle
         let axis = chord.cross(&unit(rng)).normalize();
         let mut p = V3::new(x[pi(0)], x[pi(0) + 1], x[pi(0) + 2]) + unit(rng) * 0.1;
@@ -119,13 +126,18 @@ pub struct FdReport {
     pub step: f64,
 }
 
-pub const STEPS: [f64; 11] = [1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8, 1e-8];
+pub const STEPS: [f64; 11] = [
+    1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8, 1e-8,
+];
 
 /// Central differences of `f` at `x` for every variable, for each step of
 /// [`STEPS`]; returns the best relative error against `grad`.
 pub fn fd_check(f: impl Fn(&[f64]) -> f64, x: &[f64], grad: &[f64]) -> FdReport {
     let gn = grad.iter().map(|v| v * v).sum::<f64>().sqrt();
-    assert!(gn > 0.0, "gradient under test is zero: the check would be vacuous");
+    assert!(
+        gn > 0.0,
+        "gradient under test is zero: the check would be vacuous"
+    );
     let mut best = FdReport {
         rel_err: f64::INFINITY,
         step: 0.0,
@@ -144,7 +156,10 @@ pub fn fd_check(f: impl Fn(&[f64]) -> f64, x: &[f64], grad: &[f64]) -> FdReport 
         }
         let e = err2.sqrt() / gn;
         if e < best.rel_err {
-            best = FdReport { rel_err: e, step: h };
+            best = FdReport {
+                rel_err: e,
+                step: h,
+            };
         }
     }
     best
@@ -181,7 +196,10 @@ pub fn fd_check_jacobian(
         }
         let e = err2.sqrt() / jn;
         if e < best.rel_err {
-            best = FdReport { rel_err: e, step: h };
+            best = FdReport {
+                rel_err: e,
+                step: h,
+            };
         }
     }
     best
