@@ -133,3 +133,19 @@ def test_ipopt_derivative_checker_through_the_cli(pair_file, tmp_path):
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("Starting derivative checker for first derivatives") == 3
     assert r.stdout.count("No errors detected by derivative checker.") == 3
+
+
+def test_report_rerenders_without_solving(pair_file, tmp_path):
+    out = tmp_path / "o"
+    assert run("run", pair_file, "--out", out, "--quiet").returncode == 0
+    before = (out / "report.json").read_text()
+    (out / "report.md").unlink()
+    import shutil
+
+    shutil.rmtree(out / "figures")
+    r = run("report", out)
+    assert r.returncode == 0, r.stderr
+    assert (out / "report.md").is_file() and (out / "figures" / "diagram.png").is_file()
+    assert (out / "report.json").read_text() == before
+    r = run("report", tmp_path / "empty")
+    assert r.returncode == 2 and "has no result.json" in r.stderr
