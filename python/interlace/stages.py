@@ -46,7 +46,7 @@ DEFAULT_IPOPT: dict[str, Any] = {
 }
 # Stage II turns the end frames at most this much per continuation step.
 TWIST_STEP = math.radians(30.0)
-# Re-anchor and re-solve while a tangent has turned this far from its source frame.
+# A failed solve is continued, re-anchored, when a tangent turned this far from its source.
 REANCHOR_ANGLE = math.radians(60.0)
 MAX_REANCHORS = 4
 
@@ -424,7 +424,8 @@ class _Problem:
 def ipopt_solve(
     asm: Assembly, stage: str, lb, ub, options: dict[str, Any] | None, progress: Progress | None
 ) -> StageResult:
-    """Solves one stage from ``asm.x``; re-anchors and re-solves while frames turned far."""
+    """Solves one stage from ``asm.x``; a failed solve whose frames turned far from
+    their sources is continued from its last iterate with re-anchored frames."""
     import cyipopt
 
     opts = dict(DEFAULT_IPOPT)
@@ -482,18 +483,21 @@ def ipopt_solve(
         message = message.decode() if isinstance(message, bytes) else str(message)
         x = np.asarray(x_new, dtype=float)
         ipopt_info = dict(total, status=status, message=message)
-        if status not in (0, 1):
-            asm.x = x
-            try:
-                last = asm.stage_result(stage, x, info.get("mult_g"), lb, ub, ipopt_info)
-            except Exception:  # the last iterate may be unusable; the error still stands
-                last = None
-            raise SolveError(
-                stage, status, message, _HINTS.get(status, "Try other IPOPT options (--ipopt)."), last
-            )
-        turned = s.max_source_angle(x)
-        if turned < REANCHOR_ANGLE or attempt == MAX_REANCHORS:
+        if status in (0, 1):
             break
+        # Frames turned far from their sources near the transport's singularity can
+        # stall a solve: carry on from the last iterate with fresh sources.
+        finite = bool(np.all(np.isfinite(x)))
+        if finite and attempt < MAX_REANCHORS and s.max_source_angle(x) > REANCHOR_ANGLE:
+            continue
+        asm.x = x
+        try:
+            last = asm.stage_result(stage, x, info.get("mult_g"), lb, ub, ipopt_info)
+        except Exception:  # the last iterate may be unusable; the error still stands
+            last = None
+        raise SolveError(
+            stage, status, message, _HINTS.get(status, "Try other IPOPT options (--ipopt)."), last
+        )
     asm.x = x
     s.reanchor(x)
     return asm.stage_result(stage, x, info["mult_g"], lb, ub, ipopt_info)

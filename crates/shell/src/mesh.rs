@@ -37,9 +37,10 @@ pub struct RodStrip<'a> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StripOptions {
     /// Target mesh edge length h (m). Default: the rod's rest edge length
-    /// L/n. The number of rows across the width is chosen so the triangles
-    /// stay near-equilateral; h is then shrunk (never grown) to match the row
-    /// spacing and to divide L evenly, so the mesh is never coarser than asked.
+    /// L/n. The number of rows across the width is the smallest that keeps
+    /// equilateral triangles no longer than h; h is then set by the row
+    /// spacing (rows √3/2·h apart) and rounded to divide L evenly, so the
+    /// mesh is never (noticeably) coarser than asked.
     pub edge_length: Option<f64>,
     /// Rest length L of the flat panel (m). Default: the length of the
     /// centreline polyline (the rods keep their edge lengths, so both agree).
@@ -387,16 +388,19 @@ fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, Shel
     let w = rod.width;
     // k row intervals on each side of the centreline, spacing w/(2k) ≈ √3/2·h.
     let min_half = (opts.min_rows.max(3) - 1).div_ceil(2);
-    let k = ((w / (3f64.sqrt() * target)).round() as usize).max(min_half);
+    // Smallest k whose equilateral edge w/(k√3) is not longer than the target.
+    let k = ((w / (3f64.sqrt() * target) - 1e-9).ceil().max(1.0) as usize).max(min_half);
     if k > 10_000 {
         return Err(ShellError::InvalidInput(format!(
             "edge length {target} is too small for width {w}"
         )));
     }
     let row_spacing = w / (2 * k) as f64;
+    // Equilateral: rows √3/2·h apart. (Isosceles meshes are markedly too
+    // soft in bending: a 3-row strip with h = row spacing deflects ~30 % more
+    // than beam theory under its own weight.)
     let h_rows = 2.0 * row_spacing / 3f64.sqrt();
-    let h_goal = h_rows.min(target);
-    let segments = ((length / h_goal).round() as usize).max(1);
+    let segments = ((length / h_rows).round() as usize).max(1);
     if segments > 10_000_000 {
         return Err(ShellError::InvalidInput(format!(
             "edge length {target} is too small for length {length}"

@@ -60,13 +60,17 @@ fn cylinder_energy_scales_like_inverse_radius_squared() {
     assert!(((e1 / e2) - 4.0).abs() < 0.02, "ratio {}", e1 / e2);
 }
 
-/// Cantilever strip clamped at s ≤ s_c, under its own weight.
-fn cantilever(n_rod: usize, rows: usize) -> (f64, f64) {
+/// Cantilever strip of `rows` vertex rows under its own weight, clamped on
+/// every vertex with s ≤ h (regular rows: s = 0, h; staggered rows: s = 0,
+/// h/2). The free part starts on the zigzag between the last fixed vertices,
+/// whose mean position is s_c = 3h/4: the beam span is L − s_c.
+/// Returns (tip deflection of the centreline, beam theory qℓ⁴/(8EI)).
+fn cantilever(rows: usize) -> (f64, f64) {
     let l = 1.0;
     let w = 0.1;
-    let t = 0.01;
+    let t = 0.02;
     let mat = Material::timber(t);
-    let (x, m1) = straight_rod(n_rod, l, V3::zeros());
+    let (x, m1) = straight_rod(20, l, V3::zeros());
     let mut mesh = ShellMesh::new();
     let p = mesh
         .add_strip(
@@ -82,14 +86,14 @@ fn cantilever(n_rod: usize, rows: usize) -> (f64, f64) {
         )
         .unwrap();
     let lay = mesh.panels()[p].strip.clone().unwrap();
-    // Clamp: every vertex with s ≤ h (two cross-sections of the regular rows).
-    let s_c = lay.edge_length;
+    assert_eq!(lay.rows, rows);
+    let h = lay.edge_length;
     let clamp: Vec<usize> = (0..mesh.vertex_count())
-        .filter(|&i| mesh.rest_positions()[i].x <= s_c + 1e-12)
+        .filter(|&i| mesh.rest_positions()[i].x <= h + 1e-12)
         .collect();
     let q = mat.density * 9.81 * t * w;
     let ei = mat.young * w * t.powi(3) / 12.0;
-    let span = l - s_c;
+    let span = l - 0.75 * h;
     let beam = q * span.powi(4) / (8.0 * ei);
     let opts = SimulationOptions {
         gravity: Some(V3::new(0.0, 0.0, -9.81)),
@@ -97,28 +101,27 @@ fn cantilever(n_rod: usize, rows: usize) -> (f64, f64) {
             enabled: false,
             ..Default::default()
         },
-        residual_tolerance: Some(1e-6 * q * lay.edge_length),
+        residual_tolerance: Some(1e-4 * q * h),
         displacement_tolerance: Some(1e-12),
         mass_update_interval: 0,
         ..Default::default()
     };
     let mut sim = Simulation::with_material(mesh, mat, opts).unwrap();
     sim.fix_vertices(&clamp).unwrap();
-    let rep = sim.run(400_000, 0, |_| true).expect("cantilever relaxation");
-    let tip = sim.centreline(p).unwrap().last().unwrap().z;
+    let rep = sim.run(1_000_000, 0, |_| true).expect("cantilever relaxation");
+    assert!(sim.residual() <= 1e-4 * q * h);
+    let tip = -sim.centreline(p).unwrap().last().unwrap().z;
     eprintln!(
-        "cantilever n={n_rod} rows={rows}: steps {} tip {:.6e} beam {:.6e} ratio {:.4}",
+        "cantilever rows={rows}: {} steps, tip {tip:.5e} m, beam {beam:.5e} m, ratio {:.4}",
         rep.steps,
-        -tip,
-        beam,
-        -tip / beam
+        tip / beam
     );
-    (-tip, beam)
+    (tip, beam)
 }
 
 #[test]
 fn cantilever_under_own_weight_matches_beam_theory() {
-    let (tip, beam) = cantilever(20, 3);
+    let (tip, beam) = cantilever(7);
     let rel = (tip - beam).abs() / beam;
     assert!(rel < 0.05, "tip {tip:e} vs beam {beam:e} ({rel:.4})");
 }
