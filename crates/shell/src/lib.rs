@@ -23,6 +23,7 @@ pub mod material;
 pub mod mesh;
 pub mod newmark;
 pub mod simulation;
+pub mod vec3;
 
 pub use contact::{Crossing, IntersectionPair};
 pub use coupling::{Coupling, CouplingKind};

@@ -23,6 +23,7 @@ use crate::error::{IntersectionSite, ShellError};
 use crate::material::Material;
 use crate::mesh::{ShellMesh, Topology, V3};
 use crate::newmark::{Newmark, NewmarkOptions};
+use crate::vec3::{to_raw, P3};
 
 /// Contact handling.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -157,6 +158,14 @@ pub struct Simulation {
     crossings: Vec<Crossing>,
     push: Vec<V3>,
     force: Vec<V3>,
+    scratch: Scratch,
+}
+
+/// Scratch buffers of the force evaluation (plain arrays).
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    x: Vec<P3>,
+    g: Vec<P3>,
 }
 
 /// Net force at `x`: −∇E − ∇E_c + weights, zero on fixed vertices.
@@ -170,9 +179,15 @@ fn net_force(
     fixed: &[bool],
     x: &[V3],
     f: &mut [V3],
+    scratch: &mut Scratch,
 ) -> (EnergyBreakdown, f64, f64) {
-    f.iter_mut().for_each(|v| *v = V3::zeros());
-    let e = energy.add_gradient(x, f);
+    to_raw(x, &mut scratch.x);
+    scratch.g.clear();
+    scratch.g.resize(x.len(), [0.0; 3]);
+    let e = energy.add_gradient_raw(&scratch.x, &mut scratch.g);
+    for (fi, g) in f.iter_mut().zip(&scratch.g) {
+        *fi = V3::new(g[0], g[1], g[2]);
+    }
     let mut ec = 0.0;
     for (c, &k) in couplings.iter().zip(coupling_k) {
         ec += c.add_gradient(x, k, f);
@@ -307,6 +322,7 @@ impl Simulation {
             crossings: Vec::new(),
             push: vec![V3::zeros(); n],
             force: vec![V3::zeros(); n],
+            scratch: Scratch::default(),
         })
     }
 
@@ -545,6 +561,7 @@ impl Simulation {
             &self.fixed,
             &self.integrator.x,
             &mut f,
+            &mut Scratch::default(),
         );
         f
     }
@@ -609,9 +626,10 @@ impl Simulation {
         let coupling_k = &self.coupling_k;
         let fixed = &self.fixed;
         let weight = self.options.gravity.map(|g| (&self.physical_mass[..], g));
+        let scratch = &mut self.scratch;
         let mut out = (EnergyBreakdown::default(), 0.0, 0.0);
         let nm = self.integrator.step(&mut self.force, |x, f| {
-            out = net_force(energy, couplings, coupling_k, weight, fixed, x, f);
+            out = net_force(energy, couplings, coupling_k, weight, fixed, x, f, scratch);
             Ok(())
         })?;
         self.steps += 1;

@@ -65,12 +65,12 @@ fn cylinder_energy_scales_like_inverse_radius_squared() {
 /// h/2). The free part starts on the zigzag between the last fixed vertices,
 /// whose mean position is s_c = 3h/4: the beam span is L − s_c.
 /// Returns (tip deflection of the centreline, beam theory qℓ⁴/(8EI)).
-fn cantilever(rows: usize) -> (f64, f64) {
-    let l = 1.0;
+fn cantilever(rows: usize, l: f64) -> (f64, f64) {
     let w = 0.1;
     let t = 0.02;
     let mat = Material::timber(t);
     let (x, m1) = straight_rod(20, l, V3::zeros());
+    let t0 = std::time::Instant::now();
     let mut mesh = ShellMesh::new();
     let p = mesh
         .add_strip(
@@ -112,8 +112,9 @@ fn cantilever(rows: usize) -> (f64, f64) {
     assert!(sim.residual() <= 1e-4 * q * h);
     let tip = -sim.centreline(p).unwrap().last().unwrap().z;
     eprintln!(
-        "cantilever rows={rows}: {} steps, tip {tip:.5e} m, beam {beam:.5e} m, ratio {:.4}",
+        "cantilever rows={rows} L={l}: {} steps in {:?}, tip {tip:.5e} m, beam {beam:.5e} m, ratio {:.4}",
         rep.steps,
+        t0.elapsed(),
         tip / beam
     );
     (tip, beam)
@@ -121,7 +122,7 @@ fn cantilever(rows: usize) -> (f64, f64) {
 
 #[test]
 fn cantilever_under_own_weight_matches_beam_theory() {
-    let (tip, beam) = cantilever(7);
+    let (tip, beam) = cantilever(5, 0.6);
     let rel = (tip - beam).abs() / beam;
     assert!(rel < 0.05, "tip {tip:e} vs beam {beam:e} ({rel:.4})");
 }

@@ -56,6 +56,18 @@ pub fn saturate(g: &V3, opts: &ContourOptions) -> V3 {
 /// The push G of one crossing (summed over the faces of its edge), or
 /// `None` if a normal is undefined.
 pub fn crossing_push(x: &[V3], tris: &[[usize; 3]], c: &Crossing, faces: [usize; 2]) -> Option<V3> {
+    crossing_push_with_k(x, tris, c, faces, 2.0)
+}
+
+/// G = Σ_F R − k (ê·R)/(ê·N) N for any k (k = 1 is Volino's original,
+/// kept to show in tests that it is not a gradient; use k = 2).
+pub fn crossing_push_with_k(
+    x: &[V3],
+    tris: &[[usize; 3]],
+    c: &Crossing,
+    faces: [usize; 2],
+    k: f64,
+) -> Option<V3> {
     let t = tris[c.triangle];
     let n = (x[t[1]] - x[t[0]]).cross(&(x[t[2]] - x[t[0]]));
     let nn = n.norm();
@@ -91,7 +103,7 @@ pub fn crossing_push(x: &[V3], tris: &[[usize; 3]], c: &Crossing, faces: [usize;
         if r.dot(&w) * (x[r_vertex] - x[c.p]).dot(&w) < 0.0 {
             r = -r;
         }
-        g += r - n * (2.0 * e.dot(&r) / e_n);
+        g += r - n * (k * e.dot(&r) / e_n);
     }
     Some(g)
 }

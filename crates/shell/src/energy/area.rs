@@ -8,6 +8,7 @@
 use super::EnergyTerm;
 use crate::error::ShellError;
 use crate::mesh::V3;
+use crate::vec3::{axpy, cross, norm, norm2, sub, P3};
 
 /// Area springs of all triangles.
 #[derive(Debug, Clone)]
@@ -17,8 +18,9 @@ pub struct AreaEnergy {
     k: f64,
 }
 
-fn area_normal(x0: &V3, x1: &V3, x2: &V3) -> V3 {
-    (x1 - x0).cross(&(x2 - x0))
+#[inline(always)]
+fn area_normal(x0: P3, x1: P3, x2: P3) -> P3 {
+    cross(sub(x1, x0), sub(x2, x0))
 }
 
 impl AreaEnergy {
@@ -26,7 +28,7 @@ impl AreaEnergy {
     pub fn new(rest: &[V3], tris: &[[usize; 3]], k: f64) -> Result<Self, ShellError> {
         let mut areas = Vec::with_capacity(tris.len());
         for (t, tri) in tris.iter().enumerate() {
-            let a = 0.5 * area_normal(&rest[tri[0]], &rest[tri[1]], &rest[tri[2]]).norm();
+            let a = 0.5 * (rest[tri[1]] - rest[tri[0]]).cross(&(rest[tri[2]] - rest[tri[0]])).norm();
             if !(a.is_finite() && a > 0.0) {
                 return Err(ShellError::DegenerateTriangle { triangle: t });
             }
@@ -45,42 +47,42 @@ impl EnergyTerm for AreaEnergy {
         "area"
     }
 
-    fn energy(&self, x: &[V3]) -> f64 {
+    fn energy_raw(&self, x: &[P3]) -> f64 {
         self.tris
             .iter()
             .zip(&self.rest)
             .map(|(t, &a0)| {
-                let d = 0.5 * area_normal(&x[t[0]], &x[t[1]], &x[t[2]]).norm() - a0;
+                let d = 0.5 * norm(area_normal(x[t[0]], x[t[1]], x[t[2]])) - a0;
                 self.k * d * d / a0
             })
             .sum()
     }
 
-    fn add_gradient(&self, x: &[V3], grad: &mut [V3]) -> f64 {
+    fn add_gradient_raw(&self, x: &[P3], grad: &mut [P3]) -> f64 {
         let mut total = 0.0;
         for (t, &a0) in self.tris.iter().zip(&self.rest) {
             let (x0, x1, x2) = (x[t[0]], x[t[1]], x[t[2]]);
-            let n = area_normal(&x0, &x1, &x2);
-            let nn = n.norm();
+            let n = area_normal(x0, x1, x2);
+            let nn = norm(n);
             let d = 0.5 * nn - a0;
             total += self.k * d * d / a0;
             if nn > 0.0 {
                 // dA/dx_a = ½ n̂ × (opposite edge, counter-clockwise).
                 let c = self.k * d / a0 / nn; // 2k d/a0 · ½ · 1/|n|
-                grad[t[0]] += n.cross(&(x2 - x1)) * c;
-                grad[t[1]] += n.cross(&(x0 - x2)) * c;
-                grad[t[2]] += n.cross(&(x1 - x0)) * c;
+                axpy(&mut grad[t[0]], cross(n, sub(x2, x1)), c);
+                axpy(&mut grad[t[1]], cross(n, sub(x0, x2)), c);
+                axpy(&mut grad[t[2]], cross(n, sub(x1, x0)), c);
             }
         }
         total
     }
 
-    fn add_stiffness_bound(&self, x: &[V3], bound: &mut [f64]) {
+    fn add_stiffness_bound_raw(&self, x: &[P3], bound: &mut [f64]) {
         // 2k/Ā ∇A∇Aᵀ with |∇A|² = ¼ Σ l_a², plus (A−Ā) ∇²A, |∇²A| ≤ 1.
         for (t, &a0) in self.tris.iter().zip(&self.rest) {
             let (x0, x1, x2) = (x[t[0]], x[t[1]], x[t[2]]);
-            let l2 = (x1 - x0).norm_squared() + (x2 - x1).norm_squared() + (x0 - x2).norm_squared();
-            let a = 0.5 * area_normal(&x0, &x1, &x2).norm();
+            let l2 = norm2(sub(x1, x0)) + norm2(sub(x2, x1)) + norm2(sub(x0, x2));
+            let a = 0.5 * norm(area_normal(x0, x1, x2));
             let k = 2.0 * self.k / a0 * (0.25 * l2 + (a - a0).abs());
             for &v in t {
                 bound[v] += k;

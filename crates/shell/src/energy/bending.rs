@@ -16,46 +16,76 @@ use super::membrane::rest_frame;
 use super::EnergyTerm;
 use crate::error::ShellError;
 use crate::mesh::V3;
+use crate::vec3::{axpy, cross, dot, norm, norm2, scale, sub, P3};
 
-/// Signed dihedral angle of hinge (x₀, x₁, x₂, x₃), in (−π, π].
-pub fn dihedral_angle(x0: &V3, x1: &V3, x2: &V3, x3: &V3) -> f64 {
-    let e0 = x1 - x0;
-    let n0 = (x2 - x0).cross(&(x2 - x1));
-    let n1 = (x3 - x1).cross(&(x3 - x0));
-    let en = e0.norm();
+#[inline(always)]
+fn raw(v: &V3) -> P3 {
+    [v.x, v.y, v.z]
+}
+
+#[inline(always)]
+fn angle_raw(x0: P3, x1: P3, x2: P3, x3: P3) -> f64 {
+    let e0 = sub(x1, x0);
+    let n0 = cross(sub(x2, x0), sub(x2, x1));
+    let n1 = cross(sub(x3, x1), sub(x3, x0));
+    let en = norm(e0);
     if en == 0.0 {
         return 0.0;
     }
-    n0.cross(&n1).dot(&e0).atan2(n0.dot(&n1) * en)
+    dot(cross(n0, n1), e0).atan2(dot(n0, n1) * en)
 }
 
-/// θ and ∂θ/∂(x₀, x₁, x₂, x₃); `None` when a triangle is degenerate (the
-/// angle is then undefined and so is its gradient).
-pub fn dihedral_angle_gradient(x0: &V3, x1: &V3, x2: &V3, x3: &V3) -> Option<(f64, [V3; 4])> {
-    let e0 = x1 - x0;
-    let e1 = x2 - x0;
-    let e2 = x3 - x0;
-    let e3 = x2 - x1;
-    let e4 = x3 - x1;
-    let n0 = e1.cross(&e3);
-    let n1 = e4.cross(&e2);
-    let l0 = e0.norm();
-    let a0 = n0.norm_squared();
-    let a1 = n1.norm_squared();
-    let scale = e1.norm_squared().max(e2.norm_squared()).max(l0 * l0);
-    let tiny = 1e-24 * scale * scale;
+#[inline(always)]
+fn angle_gradient_raw(x0: P3, x1: P3, x2: P3, x3: P3) -> Option<(f64, [P3; 4])> {
+    let e0 = sub(x1, x0);
+    let e1 = sub(x2, x0);
+    let e2 = sub(x3, x0);
+    let e3 = sub(x2, x1);
+    let e4 = sub(x3, x1);
+    let n0 = cross(e1, e3);
+    let n1 = cross(e4, e2);
+    let l0 = norm(e0);
+    let a0 = norm2(n0);
+    let a1 = norm2(n1);
+    let sc = norm2(e1).max(norm2(e2)).max(l0 * l0);
+    let tiny = 1e-24 * sc * sc;
     if !(l0 > 0.0 && a0 > tiny && a1 > tiny) {
         return None;
     }
-    let theta = n0.cross(&n1).dot(&e0).atan2(n0.dot(&n1) * l0);
-    let u = e0 / l0;
-    let p0 = n0 / a0;
-    let p1 = n1 / a1;
-    let g2 = p0 * (-l0);
-    let g3 = p1 * (-l0);
-    let g0 = -(p0 * u.dot(&e3) + p1 * u.dot(&e4));
-    let g1 = p0 * u.dot(&e1) + p1 * u.dot(&e2);
+    let theta = dot(cross(n0, n1), e0).atan2(dot(n0, n1) * l0);
+    let u = scale(e0, 1.0 / l0);
+    let p0 = scale(n0, 1.0 / a0);
+    let p1 = scale(n1, 1.0 / a1);
+    let g2 = scale(p0, -l0);
+    let g3 = scale(p1, -l0);
+    let (u3, u4, u1, u2) = (dot(u, e3), dot(u, e4), dot(u, e1), dot(u, e2));
+    let g0 = [
+        -(p0[0] * u3 + p1[0] * u4),
+        -(p0[1] * u3 + p1[1] * u4),
+        -(p0[2] * u3 + p1[2] * u4),
+    ];
+    let g1 = [
+        p0[0] * u1 + p1[0] * u2,
+        p0[1] * u1 + p1[1] * u2,
+        p0[2] * u1 + p1[2] * u2,
+    ];
     Some((theta, [g0, g1, g2, g3]))
+}
+
+/// Signed dihedral angle of hinge (x₀, x₁, x₂, x₃), in (−π, π].
+pub fn dihedral_angle(x0: &V3, x1: &V3, x2: &V3, x3: &V3) -> f64 {
+    angle_raw(raw(x0), raw(x1), raw(x2), raw(x3))
+}
+
+/// θ and ∂θ/∂(x₀, x₁, x₂, x₃):
+///   ∂θ/∂x₂ = −|e₀| n₀/|n₀|², ∂θ/∂x₃ = −|e₀| n₁/|n₁|²,
+///   ∂θ/∂x₀ = −[(ê₀·e₃) n₀/|n₀|² + (ê₀·e₄) n₁/|n₁|²],
+///   ∂θ/∂x₁ = (ê₀·e₁) n₀/|n₀|² + (ê₀·e₂) n₁/|n₁|²;
+/// `None` when a triangle is degenerate (the angle and its gradient are
+/// then undefined).
+pub fn dihedral_angle_gradient(x0: &V3, x1: &V3, x2: &V3, x3: &V3) -> Option<(f64, [V3; 4])> {
+    angle_gradient_raw(raw(x0), raw(x1), raw(x2), raw(x3))
+        .map(|(t, g)| (t, g.map(|v| V3::new(v[0], v[1], v[2]))))
 }
 
 /// Hinge bending of all interior edges.
@@ -109,7 +139,7 @@ impl BendingEnergy {
 }
 
 /// θ − θ̄ wrapped to (−π, π] so a hinge folded through ±π stays continuous.
-#[inline]
+#[inline(always)]
 fn angle_diff(theta: f64, rest: f64) -> f64 {
     let mut d = theta - rest;
     if d > std::f64::consts::PI {
@@ -125,48 +155,40 @@ impl EnergyTerm for BendingEnergy {
         "bending"
     }
 
-    fn energy(&self, x: &[V3]) -> f64 {
-        self.hinges
-            .iter()
-            .zip(self.rest_angle.iter().zip(&self.stiffness))
-            .map(|(h, (&t0, &k))| {
-                let th = dihedral_angle(&x[h[0]], &x[h[1]], &x[h[2]], &x[h[3]]);
-                let d = angle_diff(th, t0);
-                k * d * d
-            })
-            .sum()
+    fn energy_raw(&self, x: &[P3]) -> f64 {
+        let mut total = 0.0;
+        for (i, h) in self.hinges.iter().enumerate() {
+            let th = angle_raw(x[h[0]], x[h[1]], x[h[2]], x[h[3]]);
+            let d = angle_diff(th, self.rest_angle[i]);
+            total += self.stiffness[i] * d * d;
+        }
+        total
     }
 
-    fn add_gradient(&self, x: &[V3], grad: &mut [V3]) -> f64 {
+    fn add_gradient_raw(&self, x: &[P3], grad: &mut [P3]) -> f64 {
         let mut total = 0.0;
-        for (h, (&t0, &k)) in self
-            .hinges
-            .iter()
-            .zip(self.rest_angle.iter().zip(&self.stiffness))
-        {
-            if let Some((th, g)) = dihedral_angle_gradient(&x[h[0]], &x[h[1]], &x[h[2]], &x[h[3]]) {
-                let d = angle_diff(th, t0);
+        for (i, h) in self.hinges.iter().enumerate() {
+            if let Some((th, g)) = angle_gradient_raw(x[h[0]], x[h[1]], x[h[2]], x[h[3]]) {
+                let k = self.stiffness[i];
+                let d = angle_diff(th, self.rest_angle[i]);
                 total += k * d * d;
                 let c = 2.0 * k * d;
-                for (v, gv) in h.iter().zip(g.iter()) {
-                    grad[*v] += gv * c;
+                for j in 0..4 {
+                    axpy(&mut grad[h[j]], g[j], c);
                 }
             }
         }
         total
     }
 
-    fn add_stiffness_bound(&self, x: &[V3], bound: &mut [f64]) {
+    fn add_stiffness_bound_raw(&self, x: &[P3], bound: &mut [f64]) {
         // Hessian 2k ∇θ∇θᵀ + 2k(θ−θ̄)∇²θ; the first has λ = 2k|∇θ|², and
         // |∇²θ| is of the same order |∇θ|², so (2 + 2|θ−θ̄|) k |∇θ|² bounds it.
-        for (h, (&t0, &k)) in self
-            .hinges
-            .iter()
-            .zip(self.rest_angle.iter().zip(&self.stiffness))
-        {
-            if let Some((th, g)) = dihedral_angle_gradient(&x[h[0]], &x[h[1]], &x[h[2]], &x[h[3]]) {
-                let n2: f64 = g.iter().map(|v| v.norm_squared()).sum();
-                let b = (2.0 + 2.0 * angle_diff(th, t0).abs()) * k * n2;
+        for (i, h) in self.hinges.iter().enumerate() {
+            if let Some((th, g)) = angle_gradient_raw(x[h[0]], x[h[1]], x[h[2]], x[h[3]]) {
+                let n2: f64 = g.iter().map(|v| norm2(*v)).sum();
+                let d = angle_diff(th, self.rest_angle[i]).abs();
+                let b = (2.0 + 2.0 * d) * self.stiffness[i] * n2;
                 for &v in h {
                     bound[v] += b;
                 }

@@ -23,19 +23,43 @@ pub use stretch::EdgeLengthEnergy;
 use crate::error::ShellError;
 use crate::material::Material;
 use crate::mesh::{Topology, V3};
+use crate::vec3::{add_from_raw, to_raw, P3};
 
-/// One energy term: E(x) and ∂E/∂x.
+/// One energy term: E(x) and ∂E/∂x. Implementations work on plain arrays
+/// (`*_raw`); the nalgebra versions convert.
 pub trait EnergyTerm {
     /// Short name for reports.
     fn name(&self) -> &'static str;
     /// E(x) (J).
-    fn energy(&self, x: &[V3]) -> f64;
+    fn energy_raw(&self, x: &[P3]) -> f64;
     /// Adds ∂E/∂x to `grad` and returns E(x).
-    fn add_gradient(&self, x: &[V3], grad: &mut [V3]) -> f64;
+    fn add_gradient_raw(&self, x: &[P3], grad: &mut [P3]) -> f64;
     /// Adds, for every element, an upper bound of the largest eigenvalue of
     /// its Hessian at `x` to each of its vertices. The sum is a per-vertex
     /// bound k_i with K ⪯ diag(k_i), used to scale the pseudo-dynamic masses.
-    fn add_stiffness_bound(&self, x: &[V3], bound: &mut [f64]);
+    fn add_stiffness_bound_raw(&self, x: &[P3], bound: &mut [f64]);
+
+    /// E(x) (J).
+    fn energy(&self, x: &[V3]) -> f64 {
+        let mut xr = Vec::new();
+        to_raw(x, &mut xr);
+        self.energy_raw(&xr)
+    }
+    /// Adds ∂E/∂x to `grad` and returns E(x).
+    fn add_gradient(&self, x: &[V3], grad: &mut [V3]) -> f64 {
+        let mut xr = Vec::new();
+        to_raw(x, &mut xr);
+        let mut g = vec![[0.0; 3]; x.len()];
+        let e = self.add_gradient_raw(&xr, &mut g);
+        add_from_raw(&g, grad);
+        e
+    }
+    /// See [`EnergyTerm::add_stiffness_bound_raw`].
+    fn add_stiffness_bound(&self, x: &[V3], bound: &mut [f64]) {
+        let mut xr = Vec::new();
+        to_raw(x, &mut xr);
+        self.add_stiffness_bound_raw(&xr, bound)
+    }
 }
 
 /// Which terms to build and with what coefficients.
@@ -181,7 +205,14 @@ impl ShellEnergy {
 
     /// Energies by term.
     pub fn energy(&self, x: &[V3]) -> EnergyBreakdown {
-        let e = |t: Option<&dyn EnergyTerm>| t.map_or(0.0, |t| t.energy(x));
+        let mut xr = Vec::new();
+        to_raw(x, &mut xr);
+        self.energy_raw(&xr)
+    }
+
+    /// Energies by term, plain arrays.
+    pub fn energy_raw(&self, x: &[P3]) -> EnergyBreakdown {
+        let e = |t: Option<&dyn EnergyTerm>| t.map_or(0.0, |t| t.energy_raw(x));
         let [m, l, a, b] = self.terms();
         EnergyBreakdown {
             membrane: e(m),
@@ -193,7 +224,17 @@ impl ShellEnergy {
 
     /// Adds ∂E/∂x of all terms to `grad`; returns the energies.
     pub fn add_gradient(&self, x: &[V3], grad: &mut [V3]) -> EnergyBreakdown {
-        let mut g = |t: Option<&dyn EnergyTerm>| t.map_or(0.0, |t| t.add_gradient(x, grad));
+        let mut xr = Vec::new();
+        to_raw(x, &mut xr);
+        let mut g = vec![[0.0; 3]; x.len()];
+        let e = self.add_gradient_raw(&xr, &mut g);
+        add_from_raw(&g, grad);
+        e
+    }
+
+    /// Adds ∂E/∂x of all terms to `grad` (plain arrays); returns the energies.
+    pub fn add_gradient_raw(&self, x: &[P3], grad: &mut [P3]) -> EnergyBreakdown {
+        let mut g = |t: Option<&dyn EnergyTerm>| t.map_or(0.0, |t| t.add_gradient_raw(x, grad));
         let [m, l, a, b] = self.terms();
         EnergyBreakdown {
             membrane: g(m),
@@ -205,8 +246,10 @@ impl ShellEnergy {
 
     /// Per-vertex Hessian bound of all terms.
     pub fn add_stiffness_bound(&self, x: &[V3], bound: &mut [f64]) {
+        let mut xr = Vec::new();
+        to_raw(x, &mut xr);
         for t in self.terms().into_iter().flatten() {
-            t.add_stiffness_bound(x, bound);
+            t.add_stiffness_bound_raw(&xr, bound);
         }
     }
 }

@@ -8,6 +8,7 @@
 use super::EnergyTerm;
 use crate::error::ShellError;
 use crate::mesh::V3;
+use crate::vec3::{axpy, norm, sub, P3};
 
 /// Edge-length springs of all edges.
 #[derive(Debug, Clone)]
@@ -44,38 +45,38 @@ impl EnergyTerm for EdgeLengthEnergy {
         "length"
     }
 
-    fn energy(&self, x: &[V3]) -> f64 {
+    fn energy_raw(&self, x: &[P3]) -> f64 {
         self.edges
             .iter()
             .zip(&self.rest)
             .map(|(e, &l0)| {
-                let d = (x[e[1]] - x[e[0]]).norm() - l0;
+                let d = norm(sub(x[e[1]], x[e[0]])) - l0;
                 self.k * d * d / l0
             })
             .sum()
     }
 
-    fn add_gradient(&self, x: &[V3], grad: &mut [V3]) -> f64 {
+    fn add_gradient_raw(&self, x: &[P3], grad: &mut [P3]) -> f64 {
         let mut total = 0.0;
         for (e, &l0) in self.edges.iter().zip(&self.rest) {
-            let v = x[e[1]] - x[e[0]];
-            let l = v.norm();
+            let v = sub(x[e[1]], x[e[0]]);
+            let l = norm(v);
             let d = l - l0;
             total += self.k * d * d / l0;
             if l > 0.0 {
-                let g = v * (2.0 * self.k * d / (l0 * l));
-                grad[e[1]] += g;
-                grad[e[0]] -= g;
+                let c = 2.0 * self.k * d / (l0 * l);
+                axpy(&mut grad[e[1]], v, c);
+                axpy(&mut grad[e[0]], v, -c);
             }
         }
         total
     }
 
-    fn add_stiffness_bound(&self, x: &[V3], bound: &mut [f64]) {
+    fn add_stiffness_bound_raw(&self, x: &[P3], bound: &mut [f64]) {
         // Hessian of k(l−l0)²/l0: 2k/l0 along ê, 2k(l−l0)/(l0 l) across;
         // the pair block doubles it.
         for (e, &l0) in self.edges.iter().zip(&self.rest) {
-            let l = (x[e[1]] - x[e[0]]).norm();
+            let l = norm(sub(x[e[1]], x[e[0]]));
             let across = if l > 0.0 { ((l - l0) / l).abs() } else { 0.0 };
             let k = 4.0 * self.k / l0 * (1.0 + across);
             bound[e[0]] += k;
