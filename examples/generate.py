@@ -30,16 +30,28 @@ def closest_points(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float]:
     return 0.5 * (a[i] + b[j]), float(d[i, j])
 
 
-def with_handles(doc: dict, crossings: list[tuple[str, str, float, str]], at_midspan: bool = False) -> dict:
+def plan_crossing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Midpoint of the two vertices nearest the crossing of two centrelines seen in plan."""
+    d = np.linalg.norm(a[:, None, :2] - b[None, :, :2], axis=2)
+    i, j = np.unravel_index(np.argmin(d), d.shape)
+    return 0.5 * (a[i] + b[j])
+
+
+def with_handles(doc: dict, crossings: list[tuple[str, str, float, str]], where: str = "closest") -> dict:
     """Adds overlaps (over, under, offset, kind) with handles from the Stage II shapes:
-    where the two pass closest, or (``at_midspan``) between their midspan vertices."""
+    where the two pass closest, where they cross in plan, or between their midspans."""
     base = dict(doc, overlaps=[])
     res = interlace.solve(from_dict(base), stages=("I", "II"))
     shapes = {p.name: p.vertices for p in res.stages["II"].panels}
     doc = dict(doc, overlaps=[])
     for over, under, offset, kind in crossings:
         a, b = shapes[over], shapes[under]
-        h = 0.5 * (a[len(a) // 2] + b[len(b) // 2]) if at_midspan else closest_points(a, b)[0]
+        if where == "midspan":
+            h = 0.5 * (a[len(a) // 2] + b[len(b) // 2])
+        elif where == "plan":
+            h = plan_crossing(a, b)
+        else:
+            h = closest_points(a, b)[0]
         doc["overlaps"].append(
             {
                 "over": over,
@@ -96,11 +108,11 @@ def trefoil(edges=60) -> dict:
 
 
 def pentafoil(edges=60) -> dict:
-    # A pentagram {5/2} of chords on a circle of 6.3 m; each end turned 2.45° toward
-    # the other so that the span is the paper's 11.8 m (the exact pentagram gives 11.98 m).
-    R, s = 6.3, 11.8
-    half = math.asin(s / (2 * R))
-    shift = math.radians(72.0) - half
+    # A pentagram {5/2} of chords on a circle of 6.3 m. The two panel ends at each of
+    # the five supports sit side by side, 0.8 m apart on the circle (a 0.65 m panel
+    # each, plus room to rise): the span is then 11.72 m, against the paper's 11.8 m.
+    R = 6.3
+    shift = math.asin(0.4 / R)
     panels = []
     for k in range(5):
         a0 = math.radians(90 + 72 * k) + shift
@@ -113,8 +125,8 @@ def pentafoil(edges=60) -> dict:
         "description": (
             "Paper §3.3 / Fig. 8: five 14 m panels 0.65 x 0.03 m spanning 11.8 m, supports on a circle of radius "
             "6.3 m, twists (34, 34) deg. Our choices: the panels form a pentagram {5/2} (panel k from support k to "
-            "support k+2, five supports 72 deg apart, each end shifted 2.45 deg toward the other to make the span "
-            "11.8 m); the five crossings alternate over/under (a pentafoil knot diagram); stacked overlaps with a "
+            "support k+2, five supports 72 deg apart); the two panel ends at a support sit side by side 0.8 m apart "
+            "on the circle, which makes the span 11.72 m instead of 11.8 m; the five crossings alternate over/under (a pentafoil knot diagram); stacked overlaps with a "
             "0.12 m offset, small against the 0.65 m width, so the shell stage has work to do."
         ),
         "material": TIMBER,
@@ -143,34 +155,30 @@ def gridshell(edges=50) -> dict:
             "Paper §3.1 / Fig. 6: 10 m panels 0.24 x 0.015 m spanning 6.25-8.46 m, a 90 deg twist at the start of "
             "every panel, offset 0.2 m, stacked (aligned) overlaps. Our choices: two families of four panels, 1.5 m "
             "apart, on an elliptic plan (spans 6.25 and 8.24 m); the X family passes over the Y family at all 16 "
-            "crossings."
+            "crossings, each handle where the two panels cross in plan."
         ),
         "material": TIMBER,
         "panels": panels,
     }
     crossings = [(f"X{i + 1}", f"Y{j + 1}", 0.2, "stacked") for i in range(4) for j in range(4)]
-    return with_handles(doc, crossings)
+    return with_handles(doc, crossings, where="plan")
 
 
 def twisted_truss(edges=40) -> dict:
     panels = [
         panel("E1", 6.8, (0, -0.35, 0), (6, -0.35, 0), 0.2, 0.01, (30, 30), edges),
         panel("E2", 6.8, (0, 0.35, 0), (6, 0.35, 0), 0.2, 0.01, (-30, -30), edges),
-        panel("I1", 6.3, (0, -0.35, 0), (6, -0.35, 0), 0.2, 0.01, (-30, -30), edges),
-        panel("I2", 6.3, (0, 0.35, 0), (6, 0.35, 0), 0.2, 0.01, (30, 30), edges),
+        panel("I1", 6.3, (0, -0.1, 0), (6, -0.1, 0), 0.2, 0.01, (-30, -30), edges),
+        panel("I2", 6.3, (0, 0.1, 0), (6, 0.1, 0), 0.2, 0.01, (30, 30), edges),
     ]
-    # The supports of exterior and interior panels coincide in plan; set them 0.05 m apart in height
-    # so each panel has its own support.
-    for p in panels[2:]:
-        p["start"][2] = p["end"][2] = -0.05
     doc = {
         "name": "twisted-truss",
         "description": (
             "Paper §3.4 / Fig. 9: exterior panels 6.8 m, interior 6.3 m, span 6 m, 0.2 x 0.01 m, beam width 0.7 m "
             "axis to axis, proximity couplings only (no alignment): 0.7 m in the middle (between the two exterior "
             "panels) and 0.4 m at the two tops (each exterior panel to the interior one below it). Our choices: "
-            "twists of +-30 deg at both ends, opposite on neighbouring panels; interior supports 0.05 m below the "
-            "exterior ones."
+            "twists of +-30 deg at both ends, opposite on neighbouring panels; the interior panels stand inside, "
+            "0.1 m either side of the axis; the couplings act at midspan."
         ),
         "material": TIMBER,
         "panels": panels,
@@ -180,7 +188,7 @@ def twisted_truss(edges=40) -> dict:
         ("E1", "I1", 0.4, "proximity"),
         ("E2", "I2", 0.4, "proximity"),
     ]
-    return with_handles(doc, couplings, at_midspan=True)
+    return with_handles(doc, couplings, where="midspan")
 
 
 def main() -> None:

@@ -1,5 +1,623 @@
-use pyo3::prelude::*;
+//! `ShellMesh` and `ShellSimulation`: thin handles over the `shell` kernel
+//! (crates/shell). No physics here: numpy in/out, errors and panics become
+//! Python exceptions, the GIL is released while the kernel steps.
 
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use ::shell::{
+    ContactOptions, Coupling, CouplingKind, EnergyBreakdown, EnergyOptions, Material,
+    NewmarkOptions, RodStrip, ShellError, ShellMesh, Simulation, SimulationOptions, StepReport,
+    StripOptions, V3,
+};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyList};
+
+pyo3::create_exception!(
+    interlace._core,
+    ShellNotConverged,
+    PyRuntimeError,
+    "The shell relaxation reached its step limit (or was stopped) with intersections left or not at rest."
+);
+
+/// ShellError → Python: non-convergence → `ShellNotConverged` (a
+/// RuntimeError), everything else → ValueError; the Rust message either way.
+fn shell_err(e: ShellError) -> PyErr {
+    match e {
+        ShellError::NotConverged { .. } => ShellNotConverged::new_err(e.to_string()),
+        other => PyValueError::new_err(other.to_string()),
+    }
+}
+
+/// Runs kernel code; a panic becomes RuntimeError instead of unwinding into Python.
+fn guard<T>(f: impl FnOnce() -> Result<T, ShellError>) -> PyResult<T> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r.map_err(shell_err),
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(PyRuntimeError::new_err(format!(
+                "internal error in the interlace shell kernel (please report): {msg}"
+            )))
+        }
+    }
+}
+
+fn points(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<V3>> {
+    let v = a.as_array();
+    if v.ncols() != 3 {
+        return Err(PyValueError::new_err(format!(
+            "{what}: expected shape (k, 3), got {:?}",
+            v.shape()
+        )));
+    }
+    Ok(v.rows()
+        .into_iter()
+        .map(|r| V3::new(r[0], r[1], r[2]))
+        .collect())
+}
+
+fn triangles(a: &PyReadonlyArray2<'_, i64>) -> PyResult<Vec<[usize; 3]>> {
+    let v = a.as_array();
+    if v.ncols() != 3 {
+        return Err(PyValueError::new_err(format!(
+            "triangles: expected shape (m, 3), got {:?}",
+            v.shape()
+        )));
+    }
+    v.rows()
+        .into_iter()
+        .map(|r| {
+            let mut t = [0usize; 3];
+            for k in 0..3 {
+                t[k] = usize::try_from(r[k]).map_err(|_| {
+                    PyValueError::new_err(format!("triangles: negative vertex id {}", r[k]))
+                })?;
+            }
+            Ok(t)
+        })
+        .collect()
+}
+
+fn array3<'py>(py: Python<'py>, v: &[V3]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let flat: Vec<f64> = v.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    PyArray1::from_vec(py, flat).reshape([v.len(), 3])
+}
+
+fn array_tris<'py>(py: Python<'py>, t: &[[usize; 3]]) -> PyResult<Bound<'py, PyArray2<i64>>> {
+    let flat: Vec<i64> = t.iter().flatten().map(|&v| v as i64).collect();
+    PyArray1::from_vec(py, flat).reshape([t.len(), 3])
+}
+
+fn ids<'py>(py: Python<'py>, v: &[usize]) -> Bound<'py, PyArray1<i64>> {
+    PyArray1::from_vec(py, v.iter().map(|&i| i as i64).collect())
+}
+
+fn energy_dict<'py>(py: Python<'py>, e: &EnergyBreakdown) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("membrane", e.membrane)?;
+    d.set_item("length", e.length)?;
+    d.set_item("area", e.area)?;
+    d.set_item("bending", e.bending)?;
+    d.set_item("total", e.total())?;
+    Ok(d)
+}
+
+fn report_dict<'py>(py: Python<'py>, r: &StepReport) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("step", r.step)?;
+    d.set_item("crossing_pairs", r.crossing_pairs)?;
+    d.set_item("crossings", r.crossings)?;
+    d.set_item("candidate_pairs", r.candidate_pairs)?;
+    d.set_item("residual", r.residual)?;
+    d.set_item("kinetic_energy", r.kinetic_energy)?;
+    d.set_item("max_displacement", r.max_displacement)?;
+    d.set_item("max_push", r.max_push)?;
+    d.set_item("energy", energy_dict(py, &r.energy)?)?;
+    d.set_item("coupling_energy", r.coupling_energy)?;
+    d.set_item("kinetic_reset", r.kinetic_reset)?;
+    Ok(d)
+}
+
+/// Panel meshes of one shell simulation (concatenated vertex arrays, a panel
+/// id per triangle).
+#[pyclass(name = "ShellMesh", module = "interlace._core", from_py_object)]
+#[derive(Clone)]
+pub struct PyShellMesh {
+    inner: ShellMesh,
+}
+
+#[pymethods]
+impl PyShellMesh {
+    #[new]
+    fn new() -> Self {
+        PyShellMesh {
+            inner: ShellMesh::new(),
+        }
+    }
+
+    /// Adds the mid-surface strip of a rod (centreline (n+1, 3), m1 (n, 3),
+    /// width); returns the panel id.
+    #[pyo3(signature = (centreline, m1, width, edge_length=None, rest_length=None, clamp_edges=1, min_rows=5))]
+    #[allow(clippy::too_many_arguments)]
+    fn add_strip(
+        &mut self,
+        centreline: PyReadonlyArray2<'_, f64>,
+        m1: PyReadonlyArray2<'_, f64>,
+        width: f64,
+        edge_length: Option<f64>,
+        rest_length: Option<f64>,
+        clamp_edges: usize,
+        min_rows: usize,
+    ) -> PyResult<usize> {
+        let x = points(&centreline, "centreline")?;
+        let m = points(&m1, "m1")?;
+        let opts = StripOptions {
+            edge_length,
+            rest_length,
+            clamp_edges,
+            min_rows,
+        };
+        let mesh = &mut self.inner;
+        guard(|| {
+            mesh.add_strip(
+                RodStrip {
+                    centreline: &x,
+                    m1: &m,
+                    width,
+                },
+                &opts,
+            )
+        })
+    }
+
+    /// Adds a caller mesh as one panel: vertices (k, 3), triangles (m, 3)
+    /// with panel-local ids, rest (k, 3) defaulting to the vertices.
+    #[pyo3(signature = (vertices, triangles, rest=None))]
+    fn add_mesh(
+        &mut self,
+        vertices: PyReadonlyArray2<'_, f64>,
+        triangles: PyReadonlyArray2<'_, i64>,
+        rest: Option<PyReadonlyArray2<'_, f64>>,
+    ) -> PyResult<usize> {
+        let v = points(&vertices, "vertices")?;
+        let t = self::triangles(&triangles)?;
+        let r = rest.as_ref().map(|r| points(r, "rest")).transpose()?;
+        let mesh = &mut self.inner;
+        guard(|| mesh.add_mesh(&v, r.as_deref(), &t))
+    }
+
+    #[getter]
+    fn n_panels(&self) -> usize {
+        self.inner.panels().len()
+    }
+    #[getter]
+    fn n_vertices(&self) -> usize {
+        self.inner.vertex_count()
+    }
+    #[getter]
+    fn n_triangles(&self) -> usize {
+        self.inner.triangle_count()
+    }
+    #[getter]
+    fn vertices<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array3(py, self.inner.positions())
+    }
+    #[getter]
+    fn rest_vertices<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array3(py, self.inner.rest_positions())
+    }
+    #[getter]
+    fn triangles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        array_tris(py, self.inner.triangles())
+    }
+    #[getter]
+    fn triangle_panels<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        ids(py, self.inner.triangle_panels())
+    }
+    #[getter]
+    fn vertex_panels<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        ids(py, &self.inner.vertex_panels())
+    }
+    /// All support vertices of all strip panels.
+    #[getter]
+    fn supports<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        ids(py, &self.inner.support_vertices())
+    }
+
+    /// Bookkeeping of panel `panel`: vertex/triangle ranges, centreline and
+    /// support vertex ids, and the strip layout (None for caller meshes).
+    fn panel<'py>(&self, py: Python<'py>, panel: usize) -> PyResult<Bound<'py, PyDict>> {
+        let p = self
+            .inner
+            .panels()
+            .get(panel)
+            .ok_or_else(|| PyValueError::new_err(format!("no panel {panel}")))?;
+        let d = PyDict::new(py);
+        d.set_item("vertex_offset", p.vertex_offset)?;
+        d.set_item("vertex_count", p.vertex_count)?;
+        d.set_item("triangle_offset", p.triangle_offset)?;
+        d.set_item("triangle_count", p.triangle_count)?;
+        d.set_item("centreline", ids(py, &p.centreline))?;
+        d.set_item("supports", ids(py, &p.supports))?;
+        match &p.strip {
+            Some(s) => {
+                let l = PyDict::new(py);
+                l.set_item("rest_length", s.rest_length)?;
+                l.set_item("width", s.width)?;
+                l.set_item("rows", s.rows)?;
+                l.set_item("segments", s.segments)?;
+                l.set_item("edge_length", s.edge_length)?;
+                l.set_item("rod_edges", s.rod_edges)?;
+                d.set_item("strip", l)?;
+            }
+            None => d.set_item("strip", py.None())?,
+        }
+        Ok(d)
+    }
+
+    /// Mesh vertex (global id) nearest rod vertex `rod_vertex` of strip `panel`.
+    fn centreline_vertex(&self, panel: usize, rod_vertex: usize) -> PyResult<usize> {
+        guard(|| self.inner.centreline_vertex(panel, rod_vertex))
+    }
+
+    /// Vertex nearest `point` (restricted to `panel` if given).
+    #[pyo3(signature = (point, panel=None))]
+    fn nearest_vertex(&self, point: [f64; 3], panel: Option<usize>) -> PyResult<usize> {
+        self.inner
+            .nearest_vertex(&V3::new(point[0], point[1], point[2]), panel)
+            .ok_or_else(|| {
+                PyValueError::new_err("no vertex to search (empty mesh or unknown panel)")
+            })
+    }
+}
+
+/// A shell relaxation: Newmark pseudo-dynamics with intersection-contour
+/// pushes (see the `shell` crate docs).
+#[pyclass(name = "ShellSimulation", module = "interlace._core")]
+pub struct PyShellSimulation {
+    inner: Simulation,
+}
+
+#[pymethods]
+impl PyShellSimulation {
+    /// `materials`: one (E, nu, t, rho) per panel, or a single one for all.
+    #[new]
+    #[pyo3(signature = (mesh, materials, *, dt=1.0, stability=1.0, corrector_iterations=1,
+        corrector_tolerance=1e-3, viscous_damping=0.0, kinetic_damping=true, gravity=None,
+        contact=true, self_contact=true, h0=None, g0=1.0, coupling_stiffness=None,
+        residual_tolerance=None, displacement_tolerance=None, require_rest=true,
+        mass_update_interval=200, membrane=true, bending=true, length_coefficient=0.0,
+        area_coefficient=0.0, bending_coefficient=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        mesh: &PyShellMesh,
+        materials: Vec<(f64, f64, f64, f64)>,
+        dt: f64,
+        stability: f64,
+        corrector_iterations: usize,
+        corrector_tolerance: f64,
+        viscous_damping: f64,
+        kinetic_damping: bool,
+        gravity: Option<[f64; 3]>,
+        contact: bool,
+        self_contact: bool,
+        h0: Option<f64>,
+        g0: f64,
+        coupling_stiffness: Option<f64>,
+        residual_tolerance: Option<f64>,
+        displacement_tolerance: Option<f64>,
+        require_rest: bool,
+        mass_update_interval: usize,
+        membrane: bool,
+        bending: bool,
+        length_coefficient: f64,
+        area_coefficient: f64,
+        bending_coefficient: Option<f64>,
+    ) -> PyResult<Self> {
+        let panels = mesh.inner.panels().len();
+        let mats: Vec<Material> = materials
+            .iter()
+            .map(|&(young, poisson, thickness, density)| Material {
+                young,
+                poisson,
+                thickness,
+                density,
+            })
+            .collect();
+        let mats = match mats.len() {
+            1 => vec![mats[0]; panels],
+            n if n == panels => mats,
+            n => {
+                return Err(PyValueError::new_err(format!(
+                    "materials: {n} given for {panels} panels (give one per panel or one for all)"
+                )))
+            }
+        };
+        let options = SimulationOptions {
+            newmark: NewmarkOptions {
+                dt,
+                stability,
+                corrector_iterations,
+                corrector_tolerance,
+                viscous_damping,
+                kinetic_damping,
+            },
+            energy: EnergyOptions {
+                membrane,
+                bending,
+                length_coefficient,
+                area_coefficient,
+                bending_coefficient,
+            },
+            contact: ContactOptions {
+                enabled: contact,
+                self_contact,
+                h0,
+                g0,
+            },
+            gravity: gravity.map(|g| V3::new(g[0], g[1], g[2])),
+            coupling_stiffness,
+            residual_tolerance,
+            displacement_tolerance,
+            require_rest,
+            mass_update_interval,
+        };
+        let m = mesh.inner.clone();
+        let inner = py.detach(|| guard(|| Simulation::new(m, &mats, options)))?;
+        Ok(PyShellSimulation { inner })
+    }
+
+    /// Fixes vertices (global ids) where they are.
+    fn fix_vertices(&mut self, vertices: Vec<usize>) -> PyResult<()> {
+        guard(|| self.inner.fix_vertices(&vertices))
+    }
+
+    /// Fixes the support vertices of every strip panel.
+    fn fix_supports(&mut self) -> PyResult<()> {
+        guard(|| self.inner.fix_supports())
+    }
+
+    /// Frees every vertex.
+    fn release_all(&mut self) {
+        self.inner.release_all()
+    }
+
+    /// Adds a coupling spring between vertices a and b holding either the
+    /// vector x_a − x_b = vector or the distance |x_a − x_b| = distance;
+    /// returns its index.
+    #[pyo3(signature = (a, b, *, vector=None, distance=None, stiffness=None))]
+    fn add_coupling(
+        &mut self,
+        a: usize,
+        b: usize,
+        vector: Option<[f64; 3]>,
+        distance: Option<f64>,
+        stiffness: Option<f64>,
+    ) -> PyResult<usize> {
+        let kind = match (vector, distance) {
+            (Some(v), None) => CouplingKind::Vector(V3::new(v[0], v[1], v[2])),
+            (None, Some(d)) => CouplingKind::Distance(d),
+            _ => {
+                return Err(PyValueError::new_err(
+                    "add_coupling: give exactly one of vector= or distance=",
+                ))
+            }
+        };
+        guard(|| {
+            self.inner.add_coupling(Coupling {
+                a,
+                b,
+                kind,
+                stiffness,
+            })
+        })
+    }
+
+    /// One step; returns its report.
+    fn step<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let sim = &mut self.inner;
+        let r = py.detach(|| guard(|| sim.step()))?;
+        report_dict(py, &r)
+    }
+
+    /// Steps until intersection-free (exhaustive check) and at rest, or
+    /// `max_steps` more steps. `callback(report)` is called every
+    /// `progress_every` steps with the GIL held; returning False stops the
+    /// run. Raises ShellNotConverged at the limit (the geometry reached is
+    /// kept: read `positions`).
+    #[pyo3(signature = (max_steps, progress_every=0, callback=None))]
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        max_steps: usize,
+        progress_every: usize,
+        callback: Option<Py<PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let sim = &mut self.inner;
+        let mut cb_err: Option<PyErr> = None;
+        let every = if callback.is_some() {
+            progress_every
+        } else {
+            0
+        };
+        let result = py.detach(|| {
+            guard(|| {
+                sim.run(max_steps, every, |r| {
+                    Python::attach(|py| {
+                        if let Err(e) = py.check_signals() {
+                            cb_err = Some(e);
+                            return false;
+                        }
+                        let Some(cb) = callback.as_ref() else {
+                            return true;
+                        };
+                        let out = report_dict(py, r).and_then(|d| cb.call1(py, (d,)));
+                        match out {
+                            Ok(v) => v.bind(py).cast::<PyBool>().map_or(true, |b| b.is_true()),
+                            Err(e) => {
+                                cb_err = Some(e);
+                                false
+                            }
+                        }
+                    })
+                })
+            })
+        });
+        if let Some(e) = cb_err {
+            return Err(e);
+        }
+        let rep = result?;
+        let d = PyDict::new(py);
+        d.set_item("steps", rep.steps)?;
+        d.set_item("intersections", rep.intersections)?;
+        d.set_item("last", report_dict(py, &rep.last)?)?;
+        Ok(d)
+    }
+
+    /// Every intersecting triangle pair (exhaustive exact check): a list of
+    /// dicts {triangles: (i, j), panels: (a, b), point: (x, y, z)}.
+    fn intersections<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let sim = &self.inner;
+        let pairs = py.detach(|| guard(|| Ok(sim.intersections())))?;
+        let out = PyList::empty(py);
+        for p in pairs {
+            let d = PyDict::new(py);
+            d.set_item("triangles", (p.triangles[0], p.triangles[1]))?;
+            d.set_item("panels", (p.panels[0], p.panels[1]))?;
+            d.set_item("point", (p.point.x, p.point.y, p.point.z))?;
+            out.append(d)?;
+        }
+        Ok(out)
+    }
+
+    /// Number of intersecting triangle pairs (exhaustive exact check).
+    fn intersection_count(&self, py: Python<'_>) -> PyResult<usize> {
+        let sim = &self.inner;
+        py.detach(|| guard(|| Ok(sim.intersections().len())))
+    }
+
+    /// Elastic energies by term (J).
+    fn energy<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let e = guard(|| Ok(self.inner.energy()))?;
+        energy_dict(py, &e)
+    }
+
+    /// Max norm of the net force on free vertices (N).
+    fn residual(&self) -> PyResult<f64> {
+        guard(|| Ok(self.inner.residual()))
+    }
+
+    /// Net force (n, 3), zero on fixed vertices (N).
+    fn forces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let f = guard(|| Ok(self.inner.forces()))?;
+        array3(py, &f)
+    }
+
+    /// Support reactions (n, 3): force of the supports on each fixed vertex (N).
+    fn reactions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let f = guard(|| Ok(self.inner.reactions()))?;
+        array3(py, &f)
+    }
+
+    /// Violation of every coupling (m).
+    fn coupling_violations<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.inner.coupling_violations())
+    }
+
+    /// Current centreline (middle row) of strip `panel` (k, 3).
+    fn centreline<'py>(
+        &self,
+        py: Python<'py>,
+        panel: usize,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let c = guard(|| self.inner.centreline(panel))?;
+        array3(py, &c)
+    }
+
+    /// Replaces the positions (velocities reset).
+    fn set_positions(&mut self, positions: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+        let x = points(&positions, "positions")?;
+        guard(|| self.inner.set_positions(&x))
+    }
+
+    /// The mesh with the current positions.
+    fn current_mesh(&self) -> PyShellMesh {
+        PyShellMesh {
+            inner: self.inner.current_mesh(),
+        }
+    }
+
+    #[getter]
+    fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array3(py, self.inner.positions())
+    }
+    #[getter]
+    fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array3(py, self.inner.velocities())
+    }
+    #[getter]
+    fn triangles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        array_tris(py, self.inner.mesh().triangles())
+    }
+    #[getter]
+    fn triangle_panels<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        ids(py, self.inner.mesh().triangle_panels())
+    }
+    #[getter]
+    fn fixed<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        PyArray1::from_vec(py, self.inner.fixed().to_vec())
+    }
+    #[getter]
+    fn steps(&self) -> usize {
+        self.inner.steps()
+    }
+    #[getter]
+    fn n_vertices(&self) -> usize {
+        self.inner.mesh().vertex_count()
+    }
+    #[getter]
+    fn n_triangles(&self) -> usize {
+        self.inner.mesh().triangle_count()
+    }
+    #[getter]
+    fn last_report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        report_dict(py, self.inner.last_report())
+    }
+    #[getter]
+    fn physical_masses<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.inner.physical_masses().to_vec())
+    }
+    #[getter]
+    fn residual_tolerance(&self) -> f64 {
+        self.inner.residual_tolerance()
+    }
+    #[getter]
+    fn displacement_tolerance(&self) -> f64 {
+        self.inner.displacement_tolerance()
+    }
+    #[getter]
+    fn push_limit(&self) -> f64 {
+        self.inner.push_limit()
+    }
+    #[getter]
+    fn mean_edge_length(&self) -> f64 {
+        self.inner.mean_edge_length()
+    }
+    #[getter]
+    fn default_coupling_stiffness(&self) -> f64 {
+        self.inner.default_coupling_stiffness()
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyShellMesh>()?;
+    m.add_class::<PyShellSimulation>()?;
+    m.add("ShellNotConverged", m.py().get_type::<ShellNotConverged>())?;
     Ok(())
 }

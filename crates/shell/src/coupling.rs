@@ -68,7 +68,11 @@ impl Coupling {
             CouplingKind::Distance(d) => {
                 let l = v.norm();
                 let s = l - d;
-                let g = if l > 0.0 { v * (k * s / l) } else { V3::zeros() };
+                let g = if l > 0.0 {
+                    v * (k * s / l)
+                } else {
+                    V3::zeros()
+                };
                 (g, 0.5 * k * s * s)
             }
         };

@@ -52,7 +52,10 @@ impl fmt::Display for ShellError {
             ShellError::EmptyMesh => write!(f, "empty mesh: no vertices or no triangles"),
             ShellError::InvalidInput(msg) => write!(f, "invalid input: {msg}"),
             ShellError::IndexOutOfRange { index, len } => {
-                write!(f, "vertex index {index} out of range (mesh has {len} vertices)")
+                write!(
+                    f,
+                    "vertex index {index} out of range (mesh has {len} vertices)"
+                )
             }
             ShellError::DegenerateTriangle { triangle } => write!(
                 f,

@@ -3,15 +3,15 @@
 //! Pure Rust: nalgebra for the small linear algebra, parry3d-f64's BVH for
 //! the broad phase. The pipeline:
 //!
-//! 1. [`mesh`]: panel mid-surface strips from rod results (or caller meshes),
+//! 1. [`mesh`] — panel mid-surface strips from rod results (or caller meshes),
 //!    several panels in one [`ShellMesh`].
-//! 2. [`energy`]: membrane (StVK, plus optional Grinspun length/area terms)
+//! 2. [`energy`] — membrane (StVK, plus optional Grinspun length/area terms)
 //!    and hinge bending, with exact gradients.
-//! 3. [`newmark`]: Newmark (γ = ½, β = ¼) predictor–corrector pseudo-dynamics
+//! 3. [`newmark`] — Newmark (γ = ½, β = ¼) predictor–corrector pseudo-dynamics
 //!    with lumped, stability-scaled masses and damping.
-//! 4. [`contact`]: BVH broad phase, exact edge–triangle crossings, and the
+//! 4. [`contact`] — BVH broad phase, exact edge–triangle crossings, and the
 //!    intersection-contour push (Volino & Magnenat-Thalmann 2006, k = 2).
-//! 5. [`simulation`]: supports, couplings, gravity, and the run loop that
+//! 5. [`simulation`] — supports, couplings, gravity, and the run loop that
 //!    ends when the panels are intersection-free (exhaustive exact check)
 //!    and at rest.
 

@@ -50,7 +50,9 @@ pub struct StripOptions {
     /// support vertex. 1 (default) matches the rod stages, which fix vertices
     /// 0, 1, n−1, n and the end frames. 0 keeps only the end cross-sections.
     pub clamp_edges: usize,
-    /// Minimum number of vertex rows across the width (odd, ≥ 3; default 3).
+    /// Minimum number of vertex rows across the width (odd, ≥ 3; default 5).
+    /// Bending accuracy depends on it: a cantilever strip of 3 rows deflects
+    /// ~13 % more than beam theory, 5 rows ~3 %, 7 rows ~2 %.
     pub min_rows: usize,
 }
 
@@ -60,7 +62,7 @@ impl Default for StripOptions {
             edge_length: None,
             rest_length: None,
             clamp_edges: 1,
-            min_rows: 3,
+            min_rows: 5,
         }
     }
 }
@@ -234,8 +236,11 @@ impl ShellMesh {
         let panel = self.panels.len();
         self.positions.extend_from_slice(positions);
         self.rest.extend_from_slice(rest);
-        self.triangles
-            .extend(triangles.iter().map(|t| [t[0] + voff, t[1] + voff, t[2] + voff]));
+        self.triangles.extend(
+            triangles
+                .iter()
+                .map(|t| [t[0] + voff, t[1] + voff, t[2] + voff]),
+        );
         self.triangle_panel
             .extend(std::iter::repeat_n(panel, triangles.len()));
         self.panels.push(PanelInfo {
@@ -251,7 +256,11 @@ impl ShellMesh {
     }
 
     /// Adds the mid-surface strip of a rod result as one panel; returns its id.
-    pub fn add_strip(&mut self, rod: RodStrip<'_>, opts: &StripOptions) -> Result<usize, ShellError> {
+    pub fn add_strip(
+        &mut self,
+        rod: RodStrip<'_>,
+        opts: &StripOptions,
+    ) -> Result<usize, ShellError> {
         let strip = build_strip(rod, opts)?;
         let voff = self.positions.len();
         let panel = self.add_mesh(&strip.positions, Some(&strip.rest), &strip.triangles)?;
@@ -563,8 +572,16 @@ impl Topology {
             let t1 = triangles[tris[1]];
             let [lo, hi] = topo.edges[e];
             let (x0, x1) = if first_dir[e] { (lo, hi) } else { (hi, lo) };
-            let x2 = t0.iter().copied().find(|&v| v != lo && v != hi).unwrap_or(lo);
-            let x3 = t1.iter().copied().find(|&v| v != lo && v != hi).unwrap_or(lo);
+            let x2 = t0
+                .iter()
+                .copied()
+                .find(|&v| v != lo && v != hi)
+                .unwrap_or(lo);
+            let x3 = t1
+                .iter()
+                .copied()
+                .find(|&v| v != lo && v != hi)
+                .unwrap_or(lo);
             topo.hinges.push([x0, x1, x2, x3]);
             topo.hinge_triangles.push([tris[0], tris[1]]);
         }

@@ -151,7 +151,11 @@ impl Newmark {
     /// Sets the (scaled) masses; non-positive entries become 1.
     pub fn set_masses(&mut self, m: &[f64]) {
         for (dst, &src) in self.mass.iter_mut().zip(m) {
-            *dst = if src > 0.0 && src.is_finite() { src } else { 1.0 };
+            *dst = if src > 0.0 && src.is_finite() {
+                src
+            } else {
+                1.0
+            };
         }
     }
 
@@ -189,6 +193,7 @@ impl Newmark {
     }
 
     /// One step. `force(x, f)` must overwrite `f` with the net force at `x`.
+    #[allow(clippy::needless_range_loop)] // i indexes seven per-vertex arrays
     pub fn step<F>(&mut self, f_buf: &mut [V3], mut force: F) -> Result<NewmarkStep, ShellError>
     where
         F: FnMut(&[V3], &mut [V3]) -> Result<(), ShellError>,

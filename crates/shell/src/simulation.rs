@@ -212,7 +212,11 @@ fn net_force(
 
 impl Simulation {
     /// A simulation of `mesh` with one material per panel.
-    pub fn new(mesh: ShellMesh, materials: &[Material], options: SimulationOptions) -> Result<Self, ShellError> {
+    pub fn new(
+        mesh: ShellMesh,
+        materials: &[Material],
+        options: SimulationOptions,
+    ) -> Result<Self, ShellError> {
         if mesh.vertex_count() == 0 || mesh.triangle_count() == 0 {
             return Err(ShellError::EmptyMesh);
         }
@@ -226,7 +230,9 @@ impl Simulation {
         options.newmark.validate()?;
         if let Some(g) = options.gravity {
             if !(g.x.is_finite() && g.y.is_finite() && g.z.is_finite()) {
-                return Err(ShellError::NonFinite { what: "gravity".into() });
+                return Err(ShellError::NonFinite {
+                    what: "gravity".into(),
+                });
             }
         }
         for (name, v) in [
@@ -237,7 +243,9 @@ impl Simulation {
         ] {
             if let Some(v) = v {
                 if !(v.is_finite() && v >= 0.0) {
-                    return Err(ShellError::InvalidInput(format!("{name} must be finite and >= 0, got {v}")));
+                    return Err(ShellError::InvalidInput(format!(
+                        "{name} must be finite and >= 0, got {v}"
+                    )));
                 }
             }
         }
@@ -248,7 +256,11 @@ impl Simulation {
             )));
         }
         let topology = Topology::build(mesh.vertex_count(), mesh.triangles())?;
-        let tri_mat: Vec<Material> = mesh.triangle_panels().iter().map(|&p| materials[p]).collect();
+        let tri_mat: Vec<Material> = mesh
+            .triangle_panels()
+            .iter()
+            .map(|&p| materials[p])
+            .collect();
         let energy = ShellEnergy::new(
             mesh.rest_positions(),
             mesh.triangles(),
@@ -266,17 +278,23 @@ impl Simulation {
         let mut physical_mass = vec![0.0; mesh.vertex_count()];
         let mut referenced = vec![false; mesh.vertex_count()];
         for (t, tri) in mesh.triangles().iter().enumerate() {
-            let a = 0.5 * (rest[tri[1]] - rest[tri[0]]).cross(&(rest[tri[2]] - rest[tri[0]])).norm();
+            let a = 0.5
+                * (rest[tri[1]] - rest[tri[0]])
+                    .cross(&(rest[tri[2]] - rest[tri[0]]))
+                    .norm();
             let m = tri_mat[t].areal_density() * a / 3.0;
             for &v in tri {
                 physical_mass[v] += m;
                 referenced[v] = true;
             }
         }
-        let d_max = materials.iter().map(Material::flexural_rigidity).fold(0.0, f64::max);
-        let w_max = options
-            .gravity
-            .map_or(0.0, |g| g.norm() * physical_mass.iter().copied().fold(0.0, f64::max));
+        let d_max = materials
+            .iter()
+            .map(Material::flexural_rigidity)
+            .fold(0.0, f64::max);
+        let w_max = options.gravity.map_or(0.0, |g| {
+            g.norm() * physical_mass.iter().copied().fold(0.0, f64::max)
+        });
         let residual_tol = options
             .residual_tolerance
             .unwrap_or(1e-6 * d_max / mean_edge + 1e-3 * w_max);
@@ -327,7 +345,11 @@ impl Simulation {
     }
 
     /// A simulation with one material for every panel.
-    pub fn with_material(mesh: ShellMesh, material: Material, options: SimulationOptions) -> Result<Self, ShellError> {
+    pub fn with_material(
+        mesh: ShellMesh,
+        material: Material,
+        options: SimulationOptions,
+    ) -> Result<Self, ShellError> {
         let m = vec![material; mesh.panels().len()];
         Self::new(mesh, &m, options)
     }
@@ -468,7 +490,10 @@ impl Simulation {
         self.check_vertex(c.a)?;
         self.check_vertex(c.b)?;
         if c.a == c.b {
-            return Err(ShellError::InvalidInput(format!("coupling of vertex {} with itself", c.a)));
+            return Err(ShellError::InvalidInput(format!(
+                "coupling of vertex {} with itself",
+                c.a
+            )));
         }
         match c.kind {
             CouplingKind::Vector(v) if !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite()) => {
@@ -477,13 +502,17 @@ impl Simulation {
                 })
             }
             CouplingKind::Distance(d) if !(d.is_finite() && d >= 0.0) => {
-                return Err(ShellError::InvalidInput(format!("coupling distance must be >= 0, got {d}")))
+                return Err(ShellError::InvalidInput(format!(
+                    "coupling distance must be >= 0, got {d}"
+                )))
             }
             _ => {}
         }
         let k = c.stiffness.unwrap_or(self.default_coupling_k);
         if !(k.is_finite() && k >= 0.0) {
-            return Err(ShellError::InvalidInput(format!("coupling stiffness must be >= 0, got {k}")));
+            return Err(ShellError::InvalidInput(format!(
+                "coupling stiffness must be >= 0, got {k}"
+            )));
         }
         self.couplings.push(c);
         self.coupling_k.push(k);
@@ -493,7 +522,10 @@ impl Simulation {
 
     /// Violation of every coupling (m).
     pub fn coupling_violations(&self) -> Vec<f64> {
-        self.couplings.iter().map(|c| c.violation(&self.integrator.x)).collect()
+        self.couplings
+            .iter()
+            .map(|c| c.violation(&self.integrator.x))
+            .collect()
     }
 
     /// Replaces the current positions (velocities reset).
@@ -505,7 +537,10 @@ impl Simulation {
                 x.len()
             )));
         }
-        if !x.iter().all(|v| v.x.is_finite() && v.y.is_finite() && v.z.is_finite()) {
+        if !x
+            .iter()
+            .all(|v| v.x.is_finite() && v.y.is_finite() && v.z.is_finite())
+        {
             return Err(ShellError::NonFinite {
                 what: "positions".into(),
             });
@@ -583,7 +618,10 @@ impl Simulation {
         (0..n)
             .map(|i| {
                 if self.fixed[i] {
-                    let w = self.options.gravity.map_or(V3::zeros(), |g| g * self.physical_mass[i]);
+                    let w = self
+                        .options
+                        .gravity
+                        .map_or(V3::zeros(), |g| g * self.physical_mass[i]);
                     grad[i] - w
                 } else {
                     V3::zeros()
@@ -617,7 +655,8 @@ impl Simulation {
     /// One step (see the module docs).
     pub fn step(&mut self) -> Result<StepReport, ShellError> {
         if self.masses_dirty
-            || (self.options.mass_update_interval > 0 && self.steps_since_masses >= self.options.mass_update_interval)
+            || (self.options.mass_update_interval > 0
+                && self.steps_since_masses >= self.options.mass_update_interval)
         {
             self.update_masses();
         }
@@ -657,7 +696,9 @@ impl Simulation {
         if self.options.contact.enabled {
             report.candidate_pairs = self.contact.broad_phase(&self.integrator.x);
             self.crossings.clear();
-            report.crossing_pairs = self.contact.narrow_phase(&self.integrator.x, &mut self.crossings);
+            report.crossing_pairs = self
+                .contact
+                .narrow_phase(&self.integrator.x, &mut self.crossings);
             report.crossings = self.crossings.len();
             if !self.crossings.is_empty() {
                 report.max_push = self.apply_push();
@@ -712,7 +753,11 @@ impl Simulation {
                 break;
             }
             if r.crossing_pairs == 0 && (!require_rest || self.at_rest(&r)) {
-                let remaining = if contact { self.intersections().len() } else { 0 };
+                let remaining = if contact {
+                    self.intersections().len()
+                } else {
+                    0
+                };
                 if remaining == 0 {
                     return Ok(RunReport {
                         steps: self.steps,
@@ -722,7 +767,11 @@ impl Simulation {
                 }
             }
         }
-        let pairs = if contact { self.intersections() } else { Vec::new() };
+        let pairs = if contact {
+            self.intersections()
+        } else {
+            Vec::new()
+        };
         let r = self.last;
         if pairs.is_empty() && (!require_rest || self.at_rest(&r)) && self.steps > 0 {
             return Ok(RunReport {

@@ -4,15 +4,20 @@ mod common;
 
 use common::*;
 use shell::{
-    ContactOptions, Material, RodStrip, ShellEnergy, ShellMesh, Simulation, SimulationOptions, StripOptions,
-    Topology, V3,
+    ContactOptions, Material, RodStrip, ShellEnergy, ShellMesh, Simulation, SimulationOptions,
+    StripOptions, Topology, V3,
 };
 
 #[test]
 fn cylinder_bending_energy_matches_plate_theory() {
     let mat = Material::timber(0.002);
     let d = mat.flexural_rigidity();
-    for (angle, r) in [(0.0, 0.5), (0.3, 0.5), (std::f64::consts::FRAC_PI_2, 0.8), (1.0, 2.0)] {
+    for (angle, r) in [
+        (0.0, 0.5),
+        (0.3, 0.5),
+        (std::f64::consts::FRAC_PI_2, 0.8),
+        (1.0, 2.0),
+    ] {
         let (rest, tris) = equilateral_lattice(90, 90, 0.004, angle);
         let topo = Topology::build(rest.len(), &tris).unwrap();
         let e = ShellEnergy::new(
@@ -43,7 +48,10 @@ fn cylinder_bending_energy_matches_plate_theory() {
         let eb = e.energy(&x).bending;
         let plate = d * area / (2.0 * r * r);
         let rel = (eb - plate).abs() / plate;
-        assert!(rel < 0.02, "angle {angle} R {r}: E_B {eb:e} vs D·A/(2R²) {plate:e} ({rel:.4})");
+        assert!(
+            rel < 0.02,
+            "angle {angle} R {r}: E_B {eb:e} vs D·A/(2R²) {plate:e} ({rel:.4})"
+        );
         // The membrane is unstrained by an isometric roll (up to chords).
         assert!(e.energy(&x).membrane < 1e-3 * eb);
     }
@@ -54,7 +62,14 @@ fn cylinder_energy_scales_like_inverse_radius_squared() {
     let mat = Material::timber(0.002);
     let (rest, tris) = equilateral_lattice(40, 40, 0.01, 0.2);
     let topo = Topology::build(rest.len(), &tris).unwrap();
-    let e = ShellEnergy::new(&rest, &tris, &topo, &vec![mat; tris.len()], &Default::default()).unwrap();
+    let e = ShellEnergy::new(
+        &rest,
+        &tris,
+        &topo,
+        &vec![mat; tris.len()],
+        &Default::default(),
+    )
+    .unwrap();
     let e1 = e.energy(&roll(&rest, 1.0)).bending;
     let e2 = e.energy(&roll(&rest, 2.0)).bending;
     assert!(((e1 / e2) - 4.0).abs() < 0.02, "ratio {}", e1 / e2);
@@ -108,7 +123,9 @@ fn cantilever(rows: usize, l: f64) -> (f64, f64) {
     };
     let mut sim = Simulation::with_material(mesh, mat, opts).unwrap();
     sim.fix_vertices(&clamp).unwrap();
-    let rep = sim.run(1_000_000, 0, |_| true).expect("cantilever relaxation");
+    let rep = sim
+        .run(1_000_000, 0, |_| true)
+        .expect("cantilever relaxation");
     assert!(sim.residual() <= 1e-4 * q * h);
     let tip = -sim.centreline(p).unwrap().last().unwrap().z;
     eprintln!(

@@ -4,8 +4,8 @@ mod common;
 
 use common::*;
 use shell::energy::{
-    dihedral_angle, dihedral_angle_gradient, AreaEnergy, BendingEnergy, EdgeLengthEnergy, EnergyTerm,
-    MembraneEnergy,
+    dihedral_angle, dihedral_angle_gradient, AreaEnergy, BendingEnergy, EdgeLengthEnergy,
+    EnergyTerm, MembraneEnergy,
 };
 use shell::{Coupling, EnergyOptions, Material, ShellEnergy, Topology, V3};
 
@@ -83,7 +83,14 @@ fn area_gradient_matches_finite_differences() {
 fn bending_gradient_matches_finite_differences() {
     for c in cases() {
         let kb = vec![3.0; c.topo.hinges.len()];
-        let t = BendingEnergy::new(&c.rest, &c.tris, &c.topo.hinges, &c.topo.hinge_triangles, &kb).unwrap();
+        let t = BendingEnergy::new(
+            &c.rest,
+            &c.tris,
+            &c.topo.hinges,
+            &c.topo.hinge_triangles,
+            &kb,
+        )
+        .unwrap();
         let err = check(&t, &c.x);
         assert!(err <= TOL, "bending FD error {err:e}");
     }
@@ -98,7 +105,14 @@ fn bending_gradient_with_curved_rest_state() {
     let x = deform(mesh.rest_positions(), &mut r, -0.5, 2.0, 0.02);
     let topo = Topology::build(rest.len(), mesh.triangles()).unwrap();
     let kb = vec![1.0; topo.hinges.len()];
-    let t = BendingEnergy::new(&rest, mesh.triangles(), &topo.hinges, &topo.hinge_triangles, &kb).unwrap();
+    let t = BendingEnergy::new(
+        &rest,
+        mesh.triangles(),
+        &topo.hinges,
+        &topo.hinge_triangles,
+        &kb,
+    )
+    .unwrap();
     assert!(t.energy(&rest).abs() < 1e-20);
     let err = check(&t, &x);
     assert!(err <= TOL, "bending (curved rest) FD error {err:e}");
@@ -142,7 +156,14 @@ fn a_wrong_gradient_fails_the_check() {
     // and drop one hinge vertex's contribution.
     let c = &cases()[3];
     let kb = vec![3.0; c.topo.hinges.len()];
-    let t = BendingEnergy::new(&c.rest, &c.tris, &c.topo.hinges, &c.topo.hinge_triangles, &kb).unwrap();
+    let t = BendingEnergy::new(
+        &c.rest,
+        &c.tris,
+        &c.topo.hinges,
+        &c.topo.hinge_triangles,
+        &kb,
+    )
+    .unwrap();
     let mut g = vec![V3::zeros(); c.x.len()];
     t.add_gradient(&c.x, &mut g);
     let mut scaled = g.clone();
@@ -153,7 +174,12 @@ fn a_wrong_gradient_fails_the_check() {
     assert!(fd_gradient_error(&c.x, &shifted, &|y| t.energy(y), 1.0) > TOL);
     // The membrane without the thickness factor is a wrong term too.
     let m = MembraneEnergy::new(&c.rest, &c.tris, &mats(c.tris.len())).unwrap();
-    let thick = MembraneEnergy::new(&c.rest, &c.tris, &vec![Material::timber(0.0101); c.tris.len()]).unwrap();
+    let thick = MembraneEnergy::new(
+        &c.rest,
+        &c.tris,
+        &vec![Material::timber(0.0101); c.tris.len()],
+    )
+    .unwrap();
     let mut gm = vec![V3::zeros(); c.x.len()];
     thick.add_gradient(&c.x, &mut gm);
     assert!(fd_gradient_error(&c.x, &gm, &|y| m.energy(y), 1.0) > TOL);
@@ -196,7 +222,17 @@ fn dihedral_angle_value_and_sign() {
 #[test]
 fn dihedral_gradient_near_flat_and_near_folded() {
     let mut r = rng(9);
-    for phi in [0.0, 1e-7, -1e-6, 1e-3, 0.5, -1.3, 3.0, -3.0, std::f64::consts::PI - 1e-3] {
+    for phi in [
+        0.0,
+        1e-7,
+        -1e-6,
+        1e-3,
+        0.5,
+        -1.3,
+        3.0,
+        -3.0,
+        std::f64::consts::PI - 1e-3,
+    ] {
         for _ in 0..3 {
             let eps = [
                 random_v3(&mut r, 0.05),

@@ -48,7 +48,11 @@ pub fn saturate(g: &V3, opts: &ContourOptions) -> V3 {
             g.z.clamp(-1.0, 1.0),
         );
         let dn = d.norm();
-        return if dn > 0.0 && dn.is_finite() { d * (opts.h0 / dn) } else { V3::zeros() };
+        return if dn > 0.0 && dn.is_finite() {
+            d * (opts.h0 / dn)
+        } else {
+            V3::zeros()
+        };
     }
     g * (opts.h0 / (n2 + opts.g0 * opts.g0).sqrt())
 }
@@ -109,7 +113,13 @@ pub fn crossing_push_with_k(
 }
 
 /// Adds the push of crossing `c` to its edge (+) and triangle (−) vertices.
-pub fn add_crossing_push(x: &[V3], tris: &[[usize; 3]], c: &Crossing, faces: [usize; 2], push: &mut [V3]) {
+pub fn add_crossing_push(
+    x: &[V3],
+    tris: &[[usize; 3]],
+    c: &Crossing,
+    faces: [usize; 2],
+    push: &mut [V3],
+) {
     if let Some(g) = crossing_push(x, tris, c, faces) {
         let t = c.hit.t;
         push[c.p] += g * (1.0 - t);

@@ -61,7 +61,13 @@ impl ContactModel {
     /// Contact data for triangles `tris` (panel ids `tri_panel`) at `x`.
     /// `self_contact = false` ignores pairs within one panel everywhere
     /// (detection, push and the exhaustive check).
-    pub fn new(x: &[V3], tris: &[[usize; 3]], tri_panel: &[usize], topo: &Topology, self_contact: bool) -> Self {
+    pub fn new(
+        x: &[V3],
+        tris: &[[usize; 3]],
+        tri_panel: &[usize],
+        topo: &Topology,
+        self_contact: bool,
+    ) -> Self {
         ContactModel {
             tris: tris.to_vec(),
             tri_panel: tri_panel.to_vec(),
@@ -119,7 +125,8 @@ impl ContactModel {
     /// Pairs never tested: sharing a vertex, or within a panel without self contact.
     #[inline]
     fn skipped(&self, i: usize, j: usize) -> bool {
-        share_vertex(self.tris[i], self.tris[j]) || (!self.self_contact && self.tri_panel[i] == self.tri_panel[j])
+        share_vertex(self.tris[i], self.tris[j])
+            || (!self.self_contact && self.tri_panel[i] == self.tri_panel[j])
     }
 
     /// Whether edge `e` of triangle `t` is recorded in the pair (t, other).
@@ -131,14 +138,28 @@ impl ContactModel {
     }
 
     /// Tests pair (i, j); pushes recorded crossings into `out` if given.
-    fn pair_crossings(&self, x: &[V3], i: usize, j: usize, mut out: Option<&mut Vec<Crossing>>) -> bool {
+    fn pair_crossings(
+        &self,
+        x: &[V3],
+        i: usize,
+        j: usize,
+        mut out: Option<&mut Vec<Crossing>>,
+    ) -> bool {
         let (ti, tj) = (self.tris[i], self.tris[j]);
-        let si = [orient_face(x, tj, ti[0]), orient_face(x, tj, ti[1]), orient_face(x, tj, ti[2])];
+        let si = [
+            orient_face(x, tj, ti[0]),
+            orient_face(x, tj, ti[1]),
+            orient_face(x, tj, ti[2]),
+        ];
         let pi = si.iter().filter(|v| **v > 0.0).count();
         if pi == 0 || pi == 3 {
             return false;
         }
-        let sj = [orient_face(x, ti, tj[0]), orient_face(x, ti, tj[1]), orient_face(x, ti, tj[2])];
+        let sj = [
+            orient_face(x, ti, tj[0]),
+            orient_face(x, ti, tj[1]),
+            orient_face(x, ti, tj[2]),
+        ];
         let pj = sj.iter().filter(|v| **v > 0.0).count();
         if pj == 0 || pj == 3 {
             return false;

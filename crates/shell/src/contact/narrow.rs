@@ -8,14 +8,15 @@
 //!
 //! Signs come from Shewchuk's adaptive exact `orient3d` (the `robust`
 //! crate), so they are the true signs of the determinants of the f64
-//! coordinates. Every predicate is evaluated on its arguments sorted by
-//! vertex id, with the permutation parity applied afterwards, and an exact
-//! zero is broken as "+" in that canonical order. This is a consistent
-//! symbolic perturbation: the value used for (edge, edge) or (vertex, face)
-//! never depends on which triangle asked, so an edge passing exactly through
-//! a mesh edge or vertex is counted in exactly one of the triangles around
-//! it, and the crossings of a contour always chain up. Exactly coplanar
-//! pairs (both ends of an edge on the plane) count as not crossing.
+//! coordinates. Every predicate is evaluated on its four vertices sorted by
+//! id, with the permutation parity applied afterwards, so the value never
+//! depends on which triangle asked. An exact zero is replaced by the sign
+//! the determinant takes when every vertex i moves by ε·dᵢ (dᵢ a fixed
+//! pseudo-random direction per id): one perturbed geometry for all
+//! predicates, so an edge passing exactly through a mesh edge or vertex is
+//! counted in exactly one of the triangles around it and the crossings of a
+//! contour chain up. (If the first-order term vanishes too — parallel
+//! degenerate edges — the sign is taken as +.)
 //!
 //! Magnitudes (for the crossing point and its barycentric weights) are the
 //! determinant values returned by the same calls: the crossing parameter is
@@ -34,69 +35,77 @@ fn c3(v: &V3) -> Coord3D<f64> {
     }
 }
 
-/// A nonzero determinant value with the sign of the perturbed predicate.
+/// A fixed pseudo-random direction per vertex id (splitmix64), components
+/// in (−1, 1): the direction of the symbolic perturbation of that vertex.
 #[inline]
-fn tie(v: f64) -> f64 {
-    if v == 0.0 {
-        f64::MIN_POSITIVE
+fn perturbation(id: usize) -> V3 {
+    let mut z = (id as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut next = || {
+        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut v = z;
+        v = (v ^ (v >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        v = (v ^ (v >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        v ^= v >> 31;
+        (v >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    V3::new(next(), next(), next())
+}
+
+/// orient3d of four vertices given by id, evaluated in ascending id order
+/// (so the value never depends on who asks), with an exact zero replaced by
+/// the sign of the first-order change under the symbolic perturbation
+/// xᵢ → xᵢ + ε dᵢ of every vertex. Sign flips with odd permutations.
+#[inline]
+fn orient_ids(x: &[V3], ids: [usize; 4]) -> f64 {
+    let mut v = ids;
+    let mut flip = false;
+    // sorting network for 4, tracking parity
+    for (i, j) in [(0, 1), (2, 3), (0, 2), (1, 3), (1, 2)] {
+        if v[i] > v[j] {
+            v.swap(i, j);
+            flip = !flip;
+        }
+    }
+    let (a, b, c, d) = (&x[v[0]], &x[v[1]], &x[v[2]], &x[v[3]]);
+    let mut r = orient3d(c3(a), c3(b), c3(c), c3(d));
+    if r == 0.0 {
+        // det = (a−d)·((b−d)×(c−d)); ∇_a = (b−d)×(c−d), ∇_b = (c−d)×(a−d),
+        // ∇_c = (a−d)×(b−d), ∇_d = −(∇_a + ∇_b + ∇_c).
+        let (ad, bd, cd) = (a - d, b - d, c - d);
+        let ga = bd.cross(&cd);
+        let gb = cd.cross(&ad);
+        let gc = ad.cross(&bd);
+        let gd = -(ga + gb + gc);
+        let s = perturbation(v[0]).dot(&ga)
+            + perturbation(v[1]).dot(&gb)
+            + perturbation(v[2]).dot(&gc)
+            + perturbation(v[3]).dot(&gd);
+        r = if s < 0.0 {
+            -f64::MIN_POSITIVE
+        } else {
+            f64::MIN_POSITIVE
+        };
+    }
+    if flip {
+        -r
     } else {
-        v
+        r
     }
 }
 
-/// Orientation of vertex `d` against the plane of triangle (a, b, c), in
-/// canonical vertex order, ties broken to +. Sign flips with odd
-/// permutations of (a, b, c).
+/// Orientation of vertex `d` against the plane of triangle (a, b, c)
+/// (symbolically perturbed, never zero). Sign flips with odd permutations
+/// of (a, b, c).
 #[inline]
 pub fn orient_face(x: &[V3], tri: [usize; 3], d: usize) -> f64 {
-    let mut t = tri;
-    let mut flip = false;
-    if t[0] > t[1] {
-        t.swap(0, 1);
-        flip = !flip;
-    }
-    if t[1] > t[2] {
-        t.swap(1, 2);
-        flip = !flip;
-    }
-    if t[0] > t[1] {
-        t.swap(0, 1);
-        flip = !flip;
-    }
-    let v = tie(orient3d(c3(&x[t[0]]), c3(&x[t[1]]), c3(&x[t[2]]), c3(&x[d])));
-    if flip {
-        -v
-    } else {
-        v
-    }
+    orient_ids(x, [tri[0], tri[1], tri[2], d])
 }
 
-/// Orientation of edge (p, q) against edge (a, b): the sign of the volume
-/// of tetrahedron pqab, in canonical order, ties broken to +. Antisymmetric
-/// in (p, q) and in (a, b), symmetric under swapping the two edges.
+/// Orientation of edge (p, q) against edge (a, b): the signed volume of
+/// tetrahedron pqab (symbolically perturbed, never zero).
 #[inline]
 pub fn orient_edges(x: &[V3], p: usize, q: usize, a: usize, b: usize) -> f64 {
-    let mut flip = false;
-    let (p, q) = if p < q {
-        (p, q)
-    } else {
-        flip = !flip;
-        (q, p)
-    };
-    let (a, b) = if a < b {
-        (a, b)
-    } else {
-        flip = !flip;
-        (b, a)
-    };
-    // orient(p,q,a,b) = orient(a,b,p,q): order the two edges canonically too.
-    let (p, q, a, b) = if (p, q) <= (a, b) { (p, q, a, b) } else { (a, b, p, q) };
-    let v = tie(orient3d(c3(&x[p]), c3(&x[q]), c3(&x[a]), c3(&x[b])));
-    if flip {
-        -v
-    } else {
-        v
-    }
+    orient_ids(x, [p, q, a, b])
 }
 
 /// Where an edge crosses a triangle.
@@ -113,7 +122,14 @@ pub struct EdgeHit {
 /// Crossing of edge (p, q) with triangle `tri` given the plane orientations
 /// `sp`, `sq` of p and q (from [`orient_face`]).
 #[inline]
-pub fn edge_hit_with_sides(x: &[V3], p: usize, q: usize, tri: [usize; 3], sp: f64, sq: f64) -> Option<EdgeHit> {
+pub fn edge_hit_with_sides(
+    x: &[V3],
+    p: usize,
+    q: usize,
+    tri: [usize; 3],
+    sp: f64,
+    sq: f64,
+) -> Option<EdgeHit> {
     if (sp > 0.0) == (sq > 0.0) {
         return None;
     }
@@ -182,6 +198,7 @@ pub fn triangles_intersect(x: &[V3], t1: [usize; 3], t2: [usize; 3]) -> bool {
 /// Cheap AABB overlap of two triangles (closed boxes): a necessary
 /// condition for intersection, exact in floating point.
 #[inline]
+#[allow(clippy::needless_range_loop)] // d indexes six points per axis
 pub fn boxes_overlap(x: &[V3], t1: [usize; 3], t2: [usize; 3]) -> bool {
     for d in 0..3 {
         let (a0, a1, a2) = (x[t1[0]][d], x[t1[1]][d], x[t1[2]][d]);

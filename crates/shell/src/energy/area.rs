@@ -28,7 +28,10 @@ impl AreaEnergy {
     pub fn new(rest: &[V3], tris: &[[usize; 3]], k: f64) -> Result<Self, ShellError> {
         let mut areas = Vec::with_capacity(tris.len());
         for (t, tri) in tris.iter().enumerate() {
-            let a = 0.5 * (rest[tri[1]] - rest[tri[0]]).cross(&(rest[tri[2]] - rest[tri[0]])).norm();
+            let a = 0.5
+                * (rest[tri[1]] - rest[tri[0]])
+                    .cross(&(rest[tri[2]] - rest[tri[0]]))
+                    .norm();
             if !(a.is_finite() && a > 0.0) {
                 return Err(ShellError::DegenerateTriangle { triangle: t });
             }

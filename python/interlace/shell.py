@@ -1,0 +1,328 @@
+"""The shell stage: discrete shells relaxed pseudo-dynamically until intersection-free.
+
+The physics lives in Rust (``crates/shell``, exposed as ``interlace._core.ShellMesh`` and
+``interlace._core.ShellSimulation``); this module is the numpy-in/numpy-out driver:
+
+* :func:`strip_mesh` / :func:`build_mesh` mesh panel mid-surfaces from rod centrelines, the
+  per-edge width direction m1 and the width (rest state = the flat panel);
+* :func:`relax` runs the Newmark relaxation with intersection-contour pushes on meshes built
+  here or brought by the caller, with supports, coupling springs, optional gravity and a
+  progress callback every N steps, and returns a :class:`ShellResult`.
+
+>>> import numpy as np
+>>> x = np.c_[np.linspace(0, 1, 11), np.zeros(11), np.zeros(11)]
+>>> m1 = np.tile([0.0, 1.0, 0.0], (10, 1))
+>>> mesh = build_mesh([StripPanel(x, m1, 0.1)])
+>>> result = relax(mesh, ShellMaterial(thickness=0.01), max_steps=10)
+>>> result.intersections
+0
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from .errors import InterlaceError
+
+__all__ = [
+    "Coupling",
+    "MeshPanel",
+    "ShellMaterial",
+    "ShellNotConvergedError",
+    "ShellResult",
+    "StripPanel",
+    "build_mesh",
+    "relax",
+    "strip_mesh",
+]
+
+
+@dataclass(frozen=True)
+class ShellMaterial:
+    """Plate material of a panel (SI): E (Pa), nu, thickness t (m), density rho (kg/m³)."""
+
+    young: float = 8.0e9
+    poisson: float = 0.3
+    thickness: float = 0.015
+    density: float = 500.0
+
+    def as_tuple(self) -> tuple[float, float, float, float]:
+        return (float(self.young), float(self.poisson), float(self.thickness), float(self.density))
+
+
+@dataclass(frozen=True)
+class StripPanel:
+    """A panel meshed from a rod: centreline (n+1, 3), m1 (n, 3), width (m).
+
+    ``edge_length`` is the target mesh edge (default: the rod's rest edge length);
+    ``rest_length`` the flat panel's length (default: the centreline's length);
+    ``clamp_edges`` the rod edges clamped at each end (their mesh vertices are the supports);
+    ``min_rows`` the minimum number of vertex rows across the width (odd, >= 3; bending
+    accuracy: 3 rows ~13 % too soft in a cantilever, 5 rows ~3 %, 7 rows ~2 %)."""
+
+    centreline: Any
+    m1: Any
+    width: float
+    edge_length: float | None = None
+    rest_length: float | None = None
+    clamp_edges: int = 1
+    min_rows: int = 5
+
+
+@dataclass(frozen=True)
+class MeshPanel:
+    """A caller mesh as one panel: vertices (k, 3), triangles (m, 3) with panel-local ids,
+    rest vertices (k, 3) defaulting to the vertices (then the input shape is stress-free)."""
+
+    vertices: Any
+    triangles: Any
+    rest: Any = None
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """A stiff spring between global vertex ids a and b holding x_a − x_b = ``vector`` or
+    |x_a − x_b| = ``distance`` (exactly one), stiffness in N/m (default: the simulation's)."""
+
+    a: int
+    b: int
+    vector: tuple[float, float, float] | None = None
+    distance: float | None = None
+    stiffness: float | None = None
+
+
+@dataclass
+class ShellResult:
+    """Geometry and diagnostics of a relaxation (also attached, partial, to
+    :class:`ShellNotConvergedError`)."""
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+    triangle_panels: np.ndarray
+    vertex_panels: np.ndarray
+    centrelines: list[np.ndarray]
+    centreline_ids: list[np.ndarray]
+    intersections: int
+    intersection_sites: list[dict[str, Any]]
+    steps: int
+    seconds: float
+    converged: bool
+    residual: float
+    energy: dict[str, float]
+    reactions: np.ndarray
+    coupling_violations: np.ndarray
+    last_report: dict[str, Any] = field(default_factory=dict)
+
+    def panel_vertices(self, panel: int) -> np.ndarray:
+        """Vertices of one panel (k, 3)."""
+        return self.vertices[self.vertex_panels == panel]
+
+    def panel_triangles(self, panel: int) -> np.ndarray:
+        """Triangles of one panel with panel-local vertex ids (m, 3)."""
+        first = int(np.flatnonzero(self.vertex_panels == panel)[0])
+        return self.triangles[self.triangle_panels == panel] - first
+
+
+class ShellNotConvergedError(InterlaceError, RuntimeError):
+    """The relaxation reached its step limit (or was stopped) with crossing triangle pairs
+    left or not at rest. ``result`` holds the partial geometry, ``remaining`` the number of
+    crossing pairs and ``sites`` where they are."""
+
+    def __init__(self, message: str, result: ShellResult):
+        self.result = result
+        self.remaining = result.intersections
+        self.sites = result.intersection_sites
+        super().__init__(message)
+
+
+def _points(a: Any, what: str, rows: int | None = None) -> np.ndarray:
+    arr = np.ascontiguousarray(np.asarray(a, dtype=np.float64))
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{what}: expected shape (k, 3), got {arr.shape}")
+    if rows is not None and arr.shape[0] != rows:
+        raise ValueError(f"{what}: expected {rows} rows, got {arr.shape[0]}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what}: non-finite values")
+    return arr
+
+
+def _triangles(a: Any) -> np.ndarray:
+    arr = np.asarray(a)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"triangles: expected shape (m, 3), got {arr.shape}")
+    if arr.size and not np.issubdtype(arr.dtype, np.integer):
+        if not np.all(np.equal(np.mod(arr, 1), 0)):
+            raise ValueError("triangles: vertex ids must be integers")
+    return np.ascontiguousarray(arr, dtype=np.int64)
+
+
+def build_mesh(panels: Sequence[StripPanel | MeshPanel]) -> _core.ShellMesh:
+    """All panels in one mesh (panel ids in the given order)."""
+    mesh = _core.ShellMesh()
+    for p in panels:
+        if isinstance(p, StripPanel):
+            x = _points(p.centreline, "centreline")
+            m1 = _points(p.m1, "m1", rows=len(x) - 1)
+            mesh.add_strip(
+                x,
+                m1,
+                float(p.width),
+                edge_length=p.edge_length,
+                rest_length=p.rest_length,
+                clamp_edges=int(p.clamp_edges),
+                min_rows=int(p.min_rows),
+            )
+        elif isinstance(p, MeshPanel):
+            v = _points(p.vertices, "vertices")
+            rest = None if p.rest is None else _points(p.rest, "rest", rows=len(v))
+            mesh.add_mesh(v, _triangles(p.triangles), rest)
+        else:
+            raise TypeError(f"panels must be StripPanel or MeshPanel, got {type(p).__name__}")
+    return mesh
+
+
+def strip_mesh(centreline: Any, m1: Any, width: float, **options: Any) -> dict[str, Any]:
+    """Mesh one strip; returns vertices, rest vertices, triangles, the centreline (middle row)
+    and support vertex ids and the layout (rows, segments, edge_length, ...)."""
+    mesh = build_mesh([StripPanel(centreline, m1, width, **options)])
+    info = mesh.panel(0)
+    return {
+        "vertices": mesh.vertices,
+        "rest_vertices": mesh.rest_vertices,
+        "triangles": mesh.triangles,
+        "centreline": info["centreline"],
+        "supports": info["supports"],
+        "layout": info["strip"],
+    }
+
+
+def _materials(material: Any, n_panels: int) -> list[tuple[float, float, float, float]]:
+    items = material if isinstance(material, (list, tuple)) and not _is_tuple4(material) else [material]
+    out = []
+    for m in items:
+        if isinstance(m, ShellMaterial):
+            out.append(m.as_tuple())
+        elif _is_tuple4(m):
+            out.append(tuple(float(v) for v in m))
+        else:
+            raise TypeError(f"material must be a ShellMaterial or (E, nu, t, rho), got {m!r}")
+    if len(out) not in (1, n_panels):
+        raise ValueError(f"{len(out)} materials for {n_panels} panels (give one per panel or one for all)")
+    return out
+
+
+def _is_tuple4(m: Any) -> bool:
+    return isinstance(m, (list, tuple)) and len(m) == 4 and all(isinstance(v, (int, float)) for v in m)
+
+
+def _result(
+    sim: _core.ShellSimulation, mesh: _core.ShellMesh, seconds: float, converged: bool
+) -> ShellResult:
+    sites = sim.intersections()
+    ids = [mesh.panel(k)["centreline"] for k in range(mesh.n_panels)]
+    x = sim.positions
+    return ShellResult(
+        vertices=x,
+        triangles=sim.triangles,
+        triangle_panels=sim.triangle_panels,
+        vertex_panels=mesh.vertex_panels,
+        centrelines=[x[i] for i in ids],
+        centreline_ids=ids,
+        intersections=len(sites),
+        intersection_sites=sites,
+        steps=sim.steps,
+        seconds=seconds,
+        converged=converged,
+        residual=sim.residual(),
+        energy=sim.energy(),
+        reactions=sim.reactions(),
+        coupling_violations=sim.coupling_violations(),
+        last_report=sim.last_report,
+    )
+
+
+def simulation(
+    mesh: _core.ShellMesh | Sequence[StripPanel | MeshPanel],
+    material: Any = ShellMaterial(),
+    *,
+    fix_supports: bool = True,
+    fixed: Sequence[int] | None = None,
+    couplings: Sequence[Coupling] = (),
+    gravity: Sequence[float] | None = None,
+    **options: Any,
+) -> _core.ShellSimulation:
+    """A ready :class:`interlace._core.ShellSimulation` (for stepping by hand); ``options`` are
+    the keyword options of ``ShellSimulation`` (dt, stability, h0, residual_tolerance, ...)."""
+    if not isinstance(mesh, _core.ShellMesh):
+        mesh = build_mesh(mesh)
+    if gravity is not None:
+        options["gravity"] = tuple(float(g) for g in gravity)
+    sim = _core.ShellSimulation(mesh, _materials(material, mesh.n_panels), **options)
+    if fix_supports:
+        sim.fix_supports()
+    if fixed is not None:
+        sim.fix_vertices([int(i) for i in np.asarray(fixed, dtype=np.int64).ravel()])
+    for c in couplings:
+        vec = None if c.vector is None else tuple(float(v) for v in c.vector)
+        sim.add_coupling(int(c.a), int(c.b), vector=vec, distance=c.distance, stiffness=c.stiffness)
+    return sim
+
+
+def relax(
+    mesh: _core.ShellMesh | Sequence[StripPanel | MeshPanel],
+    material: Any = ShellMaterial(),
+    *,
+    fix_supports: bool = True,
+    fixed: Sequence[int] | None = None,
+    couplings: Sequence[Coupling] = (),
+    gravity: Sequence[float] | None = None,
+    max_steps: int = 20000,
+    progress: Callable[[dict[str, Any]], Any] | None = None,
+    progress_every: int = 100,
+    raise_on_failure: bool = True,
+    **options: Any,
+) -> ShellResult:
+    """Relax panel meshes until intersection-free (exact check over all triangle pairs) and,
+    unless ``require_rest=False``, at rest.
+
+    ``mesh``: a :class:`interlace._core.ShellMesh` or a sequence of :class:`StripPanel` /
+    :class:`MeshPanel`. ``material``: one :class:`ShellMaterial` (or (E, nu, t, rho)) for all
+    panels or one per panel. ``fix_supports`` fixes the strips' support vertices; ``fixed``
+    adds global vertex ids; ``couplings`` are :class:`Coupling` springs; ``gravity`` e.g.
+    (0, 0, -9.81). ``progress(report)`` is called every ``progress_every`` steps with the step
+    report (step, crossing_pairs, residual, energy, ...); returning False stops the run.
+    Other keywords go to ``ShellSimulation`` (dt, stability, corrector_iterations,
+    viscous_damping, kinetic_damping, contact, self_contact, h0, g0, coupling_stiffness,
+    residual_tolerance, displacement_tolerance, require_rest, mass_update_interval, membrane,
+    bending, length_coefficient, area_coefficient, bending_coefficient).
+
+    Raises :class:`ShellNotConvergedError` (with the partial result) when the step limit is
+    reached first, unless ``raise_on_failure=False`` (then ``result.converged`` is False)."""
+    if not isinstance(mesh, _core.ShellMesh):
+        mesh = build_mesh(mesh)
+    if max_steps < 0:
+        raise ValueError(f"max_steps must be >= 0, got {max_steps}")
+    sim = simulation(
+        mesh,
+        material,
+        fix_supports=fix_supports,
+        fixed=fixed,
+        couplings=couplings,
+        gravity=gravity,
+        **options,
+    )
+    start = time.perf_counter()
+    try:
+        sim.run(int(max_steps), int(progress_every) if progress else 0, progress)
+    except _core.ShellNotConverged as e:
+        result = _result(sim, mesh, time.perf_counter() - start, converged=False)
+        if raise_on_failure:
+            raise ShellNotConvergedError(str(e), result) from None
+        return result
+    return _result(sim, mesh, time.perf_counter() - start, converged=True)
