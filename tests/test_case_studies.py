@@ -1,8 +1,5 @@
-"""The paper's case studies end to end: physical sanity of every shipped example.
-
-The default run uses a coarser rod resolution; ``-m slow`` (run by .ci/run through
-the README's test command) runs the shipped files as they are.
-"""
+"""The paper's case studies end to end, at the shipped resolution: physical sanity,
+outputs, and no intersection left in the final geometry."""
 
 from __future__ import annotations
 
@@ -26,8 +23,8 @@ def solved(name: str, edges: int | None):
 
 
 @pytest.fixture(scope="module", params=CASES)
-def coarse(request):
-    return (request.param, *solved(request.param, 30))
+def case(request):
+    return (request.param, *solved(request.param, None))
 
 
 def check_physics(name, d, res):
@@ -37,7 +34,9 @@ def check_physics(name, d, res):
     for p, s in zip(d.panels, st.panels, strict=True):
         lengths = np.linalg.norm(np.diff(s.vertices, axis=0), axis=1)
         assert np.allclose(lengths, p.edge_length, atol=1e-8), p.name  # inextensible
-        assert np.allclose(s.vertices[0], p.start, atol=1e-12) and np.allclose(s.vertices[-1], p.end, atol=1e-12)
+        assert np.allclose(s.vertices[0], p.start, atol=1e-12) and np.allclose(
+            s.vertices[-1], p.end, atol=1e-12
+        )
         # clamped: the end edges are where Stage II put them
         s2 = res.stages["II"].panels[d.panel_index(p.name)]
         assert np.allclose(s.vertices[[1, -2]], s2.vertices[[1, -2]], atol=1e-12)
@@ -55,20 +54,31 @@ def check_physics(name, d, res):
         assert apex <= 3.3
 
 
-def test_case_study_physics(coarse):
-    check_physics(*coarse)
+def test_case_study_physics(case):
+    check_physics(*case)
 
 
-def test_case_study_outputs(coarse, tmp_path):
-    name, d, res = coarse
+def test_case_study_final_geometry_is_intersection_free(case):
+    name, d, res = case
+    sh = res.shell
+    assert sh["intersections"] == 0
+    assert all(o["order_ok"] for o in sh["overlaps"])
+    if name in ("trefoil", "pentafoil"):  # the paper needs the shell stage for these
+        assert sh["ran"] and sh["initial_intersections"] > 0
+    if name == "trefoil" and sh["ran"]:
+        apex = max(np.asarray(p["vertices"])[:, 2].max() for p in sh["panels"])
+        assert abs(apex - 4.8) < 0.3
+
+
+def test_case_study_outputs(case, tmp_path):
+    name, d, res = case
     out = write_outputs(res, tmp_path / name)
-    for f in ("result.json", "report.md", "report.json", "meshes/III.glb", "figures/diagram.png",
-              "fabrication/cut_list.csv"):
+    for f in (
+        "result.json",
+        "report.md",
+        "report.json",
+        "meshes/III.glb",
+        "figures/diagram.png",
+        "fabrication/cut_list.csv",
+    ):
         assert (out / f).is_file(), f
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("name", CASES)
-def test_case_study_at_full_resolution(name):
-    d, res = solved(name, None)
-    check_physics(name, d, res)

@@ -42,7 +42,9 @@ def weave(edges: int = 20):
 
 @pytest.fixture(scope="module")
 def result():
-    return interlace.solve(weave())
+    # Rod stages only: the shell stage's report paths are tested with shell dicts below
+    # and end to end in test_case_studies.
+    return interlace.solve(weave(), shell="never")
 
 
 @pytest.fixture(scope="module")

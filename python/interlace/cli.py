@@ -116,7 +116,7 @@ def _cmd_run(args) -> int:
     progress = ConsoleProgress(quiet=args.quiet)
     out = Path(args.out)
     try:
-        result = solve(design, stages=stages, ipopt_options=options, progress=progress)
+        result = solve(design, stages=stages, ipopt_options=options, progress=progress, shell=args.shell)
     except SolveError as e:
         path = _save_last_iterate(out, e)
         print(f"error: {e}", file=sys.stderr)
@@ -142,7 +142,7 @@ def _save_last_iterate(out: Path, e: SolveError) -> Path | None:
         "status": e.status,
         "message": e.ipopt_message,
         "hint": e.hint,
-        "last_iterate": e.last_iterate.to_dict(),
+        "last_iterate": e.last_iterate.to_dict() if hasattr(e.last_iterate, "to_dict") else e.last_iterate,
     }
     write_atomic(path, json.dumps(doc, indent=1))
     return path
@@ -176,6 +176,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ipopt", action="append", metavar="KEY=VALUE", help="any IPOPT option (repeatable)")
     p.add_argument("--edges", type=int, help="override every panel's number of edges")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument(
+        "--shell",
+        choices=("auto", "always", "never"),
+        help="shell stage after III: where panels cross (auto, the default), always, or never",
+    )
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("validate", help="check a design file without solving")

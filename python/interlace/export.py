@@ -36,18 +36,52 @@ def stage_meshes(result: Result, stage: str):
     return out
 
 
-def write_meshes(result: Result, directory: Path) -> None:
+def shell_meshes(result: Result):
+    """(name, vertices, faces) per panel of the shell stage's mesh, or None if it did not run."""
+    mesh = (result.shell or {}).get("mesh")
+    if not mesh:
+        return None
+    v = np.asarray(mesh["vertices"], dtype=float)
+    f = np.asarray(mesh["triangles"], dtype=np.int64)
+    tp = np.asarray(mesh["triangle_panels"], dtype=np.int64)
+    out = []
+    for k, panel in enumerate(result.design.panels):
+        faces = f[tp == k]
+        used = np.unique(faces)
+        remap = np.full(len(v), -1, dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        out.append((panel.name, v[used], remap[faces]))
+    return out
+
+
+def final_meshes(result: Result):
+    """The final geometry: the shell stage's meshes when it ran, else the last rod stage's."""
+    return shell_meshes(result) or stage_meshes(result, result.final.name)
+
+
+def _write(directory: Path, name: str, meshes) -> None:
     import trimesh
 
+    scene = trimesh.Scene()
+    for panel, v, f in meshes:
+        scene.add_geometry(trimesh.Trimesh(v, f, process=False), node_name=panel, geom_name=panel)
+    scene.export(directory / f"{name}.glb")
+    trimesh.util.concatenate([trimesh.Trimesh(v, f, process=False) for _, v, f in meshes]).export(
+        directory / f"{name}.ply"
+    )
+
+
+def write_meshes(result: Result, directory: Path) -> None:
+    """<stage>.glb/.ply per rod stage (and shell), final.glb/.ply, centrelines as JSON;
+    one named node per panel in each glb."""
     directory.mkdir(parents=True, exist_ok=True)
     for stage in result.stages:
-        meshes = stage_meshes(result, stage)
-        scene = trimesh.Scene()
-        for name, v, f in meshes:
-            scene.add_geometry(trimesh.Trimesh(v, f, process=False), node_name=name, geom_name=name)
-        scene.export(directory / f"{stage}.glb")
-        trimesh.util.concatenate([trimesh.Trimesh(v, f, process=False) for _, v, f in meshes]).export(
-            directory / f"{stage}.ply"
-        )
+        _write(directory, stage, stage_meshes(result, stage))
         lines = {p.name: p.vertices.tolist() for p in result.stages[stage].panels}
         (directory / f"{stage}_centrelines.json").write_text(json.dumps(lines))
+    shell = shell_meshes(result)
+    if shell:
+        _write(directory, "shell", shell)
+        lines = {p["name"]: p["vertices"] for p in result.shell["panels"]}
+        (directory / "shell_centrelines.json").write_text(json.dumps(lines))
+    _write(directory, "final", final_meshes(result))

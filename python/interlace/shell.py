@@ -326,3 +326,172 @@ def relax(
             raise ShellNotConvergedError(str(e), result) from None
         return result
     return _result(sim, mesh, time.perf_counter() - start, converged=True)
+
+
+# -- the pipeline's shell stage -------------------------------------------------------
+
+SETTLE_STEPS = 500  # relaxation steps after the last crossing is gone
+
+
+def rod_panels(design, stage) -> list[StripPanel]:
+    """Mid-surface strips of a rod stage's panels (rest state: the flat panels)."""
+    return [
+        StripPanel(state.vertices, state.m1, p.width, rest_length=p.length)
+        for p, state in zip(design.panels, stage.panels, strict=True)
+    ]
+
+
+def rod_couplings(design, stage, mesh: _core.ShellMesh) -> list[Coupling]:
+    """Stage III's overlaps as stiff springs between the coupled centreline vertices: a
+    fixed vector (the Stage III offset) for stacked/vertical, a distance for proximity."""
+    out = []
+    for ov in stage.overlaps:
+        ko, ku = design.panel_index(ov["over"]), design.panel_index(ov["under"])
+        a = mesh.centreline_vertex(ko, ov["over_vertex"])
+        b = mesh.centreline_vertex(ku, ov["under_vertex"])
+        if ov["kind"] == "proximity":
+            out.append(Coupling(a, b, distance=ov["offset"]))
+        else:
+            v = stage.panels[ko].vertices[ov["over_vertex"]] - stage.panels[ku].vertices[ov["under_vertex"]]
+            out.append(Coupling(a, b, vector=tuple(float(c) for c in v)))
+    return out
+
+
+def min_clearance(vertices: np.ndarray, triangles: np.ndarray, tri_panels: np.ndarray, thickness) -> float:
+    """Smallest gap (m) between the faces of two different panels: the mid-surface
+    distance of every vertex to the nearby triangles of the other panels, minus half of
+    each thickness. Negative where panels overlap within their thickness."""
+    from scipy.spatial import cKDTree
+
+    centroids = vertices[triangles].mean(axis=1)
+    radius = float(np.linalg.norm(vertices[triangles[:, 0]] - vertices[triangles[:, 1]], axis=1).max())
+    tree = cKDTree(centroids)
+    vert_panel = np.full(len(vertices), -1)
+    vert_panel[triangles.ravel()] = np.repeat(tri_panels, 3)
+    best = np.inf
+    for i, cands in enumerate(tree.query_ball_point(vertices, 2 * radius)):
+        cands = np.asarray(cands, dtype=np.int64)
+        cands = cands[tri_panels[cands] != vert_panel[i]]
+        if len(cands) == 0:
+            continue
+        d = _point_triangle_distance(vertices[i], vertices[triangles[cands]])
+        k = int(np.argmin(d))
+        gap = d[k] - 0.5 * (thickness[vert_panel[i]] + thickness[tri_panels[cands[k]]])
+        best = min(best, float(gap))
+    return best
+
+
+def _point_triangle_distance(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Distances from p to each triangle (m, 3, 3), exactly (Ericson's region tests)."""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    bp, cp = p - b, p - c
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = va + vb + vc
+        v, w = vb / denom, vc / denom
+        closest = a + ab * v[:, None] + ac * w[:, None]  # inside the face
+        t_ab = np.clip(d1 / (d1 - d3), 0, 1)
+        t_ac = np.clip(d2 / (d2 - d6), 0, 1)
+        t_bc = np.clip((d4 - d3) / ((d4 - d3) + (d5 - d6)), 0, 1)
+    cases = [
+        ((d1 <= 0) & (d2 <= 0), a),
+        ((d3 >= 0) & (d4 <= d3), b),
+        ((d6 >= 0) & (d5 <= d6), c),
+        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[:, None]),
+        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[:, None]),
+        ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), b + (c - b) * t_bc[:, None]),
+    ]
+    out = closest
+    for mask, point in reversed(cases):
+        out = np.where(mask[:, None], point, out)
+    return np.linalg.norm(p - out, axis=1)
+
+
+def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps: int | None = None):
+    """The pipeline's shell stage after Stage III: mesh the rods, and where panels cross
+    (or with ``mode="always"``) relax the shells until no crossing pair is left, then
+    settle for :data:`SETTLE_STEPS` more steps, keeping the last intersection-free state.
+
+    Returns the ``stages.shell`` dict of result.json, or raises ShellNotConvergedError."""
+    mesh = build_mesh(rod_panels(design, stage))
+    materials = [
+        ShellMaterial(p.material.E, p.material.nu, p.thickness, p.material.rho) for p in design.panels
+    ]
+    gravity = (0.0, 0.0, -9.81) if design.gravity else None
+    sim = simulation(
+        mesh, materials, couplings=rod_couplings(design, stage, mesh), gravity=gravity, require_rest=False
+    )
+    initial = sim.intersection_count()
+    if initial == 0 and mode != "always":
+        return _stage_dict(design, stage, mesh, _result(sim, mesh, 0.0, converged=True), initial, ran=False)
+    limit = int(max_steps or design.shell.max_steps or 20000)
+    start = time.perf_counter()
+
+    def report(rep):
+        if progress is not None:
+            return progress({"stage": "shell", "step": rep["step"], "intersections": rep["crossing_pairs"]})
+        return True
+
+    try:
+        sim.run(limit, 50 if progress else 0, report if progress else None)
+    except _core.ShellNotConverged as e:
+        result = _result(sim, mesh, time.perf_counter() - start, converged=False)
+        raise ShellNotConvergedError(str(e), result) from None
+    clean = sim.positions.copy()
+    for _ in range(SETTLE_STEPS):
+        if sim.step()["crossing_pairs"] == 0:
+            clean = sim.positions.copy()
+    sim.set_positions(clean)
+    result = _result(sim, mesh, time.perf_counter() - start, converged=True)
+    if result.intersections:
+        raise ShellNotConvergedError(f"{result.intersections} crossing pairs remain after settling", result)
+    return _stage_dict(design, stage, mesh, result, initial, ran=True)
+
+
+def _stage_dict(design, stage, mesh, result: ShellResult, initial: int, ran: bool) -> dict[str, Any]:
+    """stages.shell of result.json; without ``ran`` only the check of the Stage III meshes."""
+    thickness = np.array([p.thickness for p in design.panels])
+    overlaps = []
+    x = result.vertices
+    for ov in stage.overlaps:
+        ko, ku = design.panel_index(ov["over"]), design.panel_index(ov["under"])
+        a = mesh.centreline_vertex(ko, ov["over_vertex"])
+        b = mesh.centreline_vertex(ku, ov["under_vertex"])
+        v = x[a] - x[b]
+        m2 = stage.panels[ko].m2[min(ov["over_vertex"], len(stage.panels[ko].m2) - 1)]
+        side = v[2] if ov["kind"] == "vertical" else v @ m2
+        dist = float(np.linalg.norm(v))
+        overlaps.append(
+            {
+                "over": ov["over"],
+                "under": ov["under"],
+                "distance": dist,
+                "clearance": dist - 0.5 * (thickness[ko] + thickness[ku]),
+                "order_ok": bool(side > 0) if ov["kind"] != "proximity" else True,
+            }
+        )
+    out = {
+        "ran": ran,
+        "initial_intersections": int(initial),
+        "intersections": int(result.intersections),
+        "steps": int(result.steps),
+        "seconds": float(result.seconds),
+        "residual": float(result.residual),
+        "min_clearance": min_clearance(x, result.triangles, result.triangle_panels, thickness),
+        "overlaps": overlaps,
+    }
+    if ran:
+        out["panels"] = [
+            {"name": p.name, "vertices": c.tolist()}
+            for p, c in zip(design.panels, result.centrelines, strict=True)
+        ]
+        out["mesh"] = {
+            "vertices": x.tolist(),
+            "triangles": result.triangles.tolist(),
+            "triangle_panels": result.triangle_panels.tolist(),
+        }
+    return out

@@ -1,0 +1,87 @@
+"""The shell stage joined to the pipeline: colliding Stage III strips come out
+intersection-free with their overlap order kept."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+import interlace
+from interlace import shell as S
+from interlace.output import write_outputs
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def exhaustive_crossings(meshes) -> int:
+    """Crossing triangle pairs of meshes read back from files, by the kernel's exact check."""
+    mesh = S.build_mesh([S.MeshPanel(m.vertices, m.faces) for m in meshes])
+    return S.simulation(mesh, fix_supports=False).intersection_count()
+
+
+@pytest.fixture(scope="module")
+def trefoil(tmp_path_factory):
+    d = interlace.load(EXAMPLES / "trefoil.json")
+    res = interlace.solve(d)
+    out = write_outputs(res, tmp_path_factory.mktemp("trefoil") / "out")
+    return d, res, out
+
+
+def test_colliding_trefoil_comes_out_intersection_free(trefoil):
+    d, res, out = trefoil
+    sh = res.shell
+    assert sh["ran"] and sh["initial_intersections"] > 0
+    assert sh["intersections"] == 0
+    assert all(o["order_ok"] for o in sh["overlaps"])
+    # the final meshes, read back from the glb, have no crossing pair
+    scene = trimesh.load(out / "meshes" / "final.glb")
+    assert sorted(scene.geometry) == sorted(p.name for p in d.panels)
+    assert exhaustive_crossings(list(scene.geometry.values())) == 0
+    # while the Stage III meshes did cross
+    stage3 = trimesh.load(out / "meshes" / "III.glb")
+    assert exhaustive_crossings(list(stage3.geometry.values())) > 0
+
+
+def test_shell_result_fields_and_supports(trefoil):
+    d, res, out = trefoil
+    doc = json.loads((out / "result.json").read_text())["stages"]["shell"]
+    for key in ("panels", "intersections", "steps", "seconds", "min_clearance", "overlaps"):
+        assert key in doc
+    for p, sp in zip(d.panels, doc["panels"], strict=True):
+        v = np.asarray(sp["vertices"])
+        assert np.allclose(v[0], p.start, atol=1e-9) and np.allclose(v[-1], p.end, atol=1e-9)
+        # the shell stays close to the rod solution it started from
+        rod = res.stages["III"].panels[d.panel_index(p.name)].vertices
+        assert abs(v[:, 2].max() - rod[:, 2].max()) < 0.3
+    assert abs(max(np.asarray(p["vertices"])[:, 2].max() for p in doc["panels"]) - 4.8) < 0.3
+
+
+def test_shell_modes():
+    d = interlace.load(EXAMPLES / "twisted-truss.json").with_edges(20)
+    auto = interlace.solve(d)
+    assert auto.shell["ran"] is False and auto.shell["initial_intersections"] == 0
+    always = interlace.solve(d, shell="always")
+    assert always.shell["ran"] is True and always.shell["intersections"] == 0
+    never = interlace.solve(d, shell="never")
+    assert never.shell is None
+    with pytest.raises(interlace.DesignError, match="'sometimes' is not one of auto, always, never"):
+        interlace.solve(d, shell="sometimes")
+
+
+def test_shell_failure_is_a_solve_error_with_the_partial_geometry():
+    d = interlace.load(EXAMPLES / "trefoil.json").with_edges(30)
+    from dataclasses import replace
+
+    d = replace(d, shell=replace(d.shell, max_steps=1))
+    with pytest.raises(interlace.SolveError) as err:
+        interlace.solve(d)
+    e = err.value
+    assert e.stage == "shell"
+    assert "crossing triangle pairs remain after 1 steps" in str(e)
+    assert "P1/P2" in str(e) or "P2/P3" in str(e) or "P1/P3" in str(e) or "P3/P1" in str(e)
+    assert e.last_iterate["intersections"] > 0 and len(e.last_iterate["panels"]) == 3
+    assert set(e.partial) == {"I", "II", "III"}
