@@ -206,10 +206,12 @@ def test_figures_of_one_stage_and_of_a_shell_run(result, tmp_path):
         "final",
         "utilisation",
     }
-    plots.write_figures(with_shell(result, 0.05, intersections=0), tmp_path / "shell")
-    scene, caption = plots.final_scene(with_shell(result, 0.05))
+    shelled = interlace.solve(weave(), shell="always")
+    plots.write_figures(shelled, tmp_path / "shell")
+    scene, caption = plots.final_scene(shelled)
     assert caption == "after the shell stage"
-    assert scene[0][3][:, 2] == pytest.approx(result.final.panels[0].vertices[:, 2] + 0.05)
+    # the final render draws the shell stage's own meshes
+    assert len(scene[0][2]) == sum(k == 0 for k in shelled.shell["mesh"]["triangle_panels"])
     assert (
         imread(tmp_path / "shell" / "final.png").shape == imread(tmp_path / "shell" / "stage_III.png").shape
     )

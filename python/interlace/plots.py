@@ -16,9 +16,10 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from scipy.spatial import cKDTree
 
-from .export import panel_surface, stage_meshes
-from .report import STAGE_TITLES, bending_utilisation, shell_displacements
+from .export import shell_meshes, stage_meshes
+from .report import STAGE_TITLES, bending_utilisation
 from .result import Result
 
 DPI = 150
@@ -128,17 +129,13 @@ def _rod_scene(result: Result, stage: str) -> Scene:
 
 
 def final_scene(result: Result) -> tuple[Scene, str]:
-    """The final geometry and a caption: the shell's centrelines with the last rod stage's
-    width directions when the shell ran (and matches the rods), else the last rod stage."""
+    """The final geometry and a caption: the shell stage's meshes when it ran, else the
+    last rod stage."""
     last = result.final.name
-    if shell_displacements(result) is None:
+    meshes = shell_meshes(result)
+    if meshes is None:
         return _rod_scene(result, last), f"= stage {last}"
-    scene = []
-    for panel, state, verts in zip(
-        result.design.panels, result.final.panels, result.final_vertices(), strict=True
-    ):
-        pts, faces = panel_surface(verts, state.m1, panel.width)
-        scene.append((panel.name, pts, faces, verts))
+    scene = [(name, v, f, c) for (name, v, f), c in zip(meshes, result.final_vertices(), strict=True)]
     return scene, "after the shell stage"
 
 
@@ -236,11 +233,11 @@ def utilisation_figure(result: Result, scene: Scene, limits: np.ndarray, caption
     norm = Normalize(0.0, max(1.0, top))
     cmap = colormaps[UTILISATION_CMAP]
     face_rgb = []
-    for (_, _, faces, line), u in zip(scene, per_vertex, strict=True):
-        # Surface points are rows of centreline vertices (point j at vertex j mod (n + 1)), so a
-        # face's lowest vertex is its edge; both triangles of an edge get the edge's mean.
-        edge = (faces % len(line)).min(axis=1)
-        face_rgb.append(cmap(norm(0.5 * (u[edge] + u[edge + 1])))[:, :3])
+    for (_, pts, faces, _), state, u in zip(scene, result.final.panels, per_vertex, strict=True):
+        # A face takes the utilisation of the rod vertex nearest its centroid: this holds
+        # for the rod stages' strips and the shell stage's meshes alike.
+        near = cKDTree(state.vertices).query(pts[faces].mean(axis=1))[1]
+        face_rgb.append(cmap(norm(u[near]))[:, :3])
     fig = Figure(figsize=RENDER_SIZE, dpi=DPI)
     ax = _axes(fig, limits)
     _draw(ax, scene, face_rgb, ambient=0.6)

@@ -72,14 +72,22 @@ def _panel_row(panel: Panel, state: PanelState, saved: dict[str, Any], reaction:
 
 
 def shell_displacements(result: Result) -> list[float] | None:
-    """Per panel, how far (m) the shell stage moved the centreline from the last rod stage,
-    or None when the shell did not run or its centrelines are not the rods' vertices."""
+    """Per panel, how far (m) the shell stage moved the centreline from the last rod stage
+    (compared at equal arc-length fractions), or None when the shell did not run."""
     if not result.shell or "panels" not in result.shell:
         return None
     rods, finals = [p.vertices for p in result.final.panels], result.final_vertices()
-    if [v.shape for v in rods] != [v.shape for v in finals]:
-        return None
-    return [float(np.linalg.norm(f - r, axis=1).max()) for r, f in zip(rods, finals, strict=True)]
+    return [
+        float(np.linalg.norm(f - _resample(r, len(f)), axis=1).max())
+        for r, f in zip(rods, finals, strict=True)
+    ]
+
+
+def _resample(poly: np.ndarray, count: int) -> np.ndarray:
+    """``count`` points at equal arc-length fractions along a polyline."""
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
+    t = np.linspace(0.0, s[-1], count)
+    return np.stack([np.interp(t, s, poly[:, i]) for i in range(3)], axis=1)
 
 
 def build_report(result: Result) -> dict[str, Any]:
