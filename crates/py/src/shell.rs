@@ -289,7 +289,7 @@ impl PyShellSimulation {
     #[new]
     #[pyo3(signature = (mesh, materials, *, dt=1.0, stability=1.0, corrector_iterations=1,
         corrector_tolerance=1e-3, viscous_damping=0.0, kinetic_damping=true, gravity=None,
-        contact=true, self_contact=true, h0=None, g0=1.0, coupling_stiffness=None,
+        contact=true, self_contact=true, h0=None, g0=1.0, repulsion=true, coupling_stiffness=None,
         residual_tolerance=None, displacement_tolerance=None, require_rest=true,
         mass_update_interval=200, membrane=true, bending=true, length_coefficient=0.0,
         area_coefficient=0.0, bending_coefficient=None))]
@@ -309,6 +309,7 @@ impl PyShellSimulation {
         self_contact: bool,
         h0: Option<f64>,
         g0: f64,
+        repulsion: bool,
         coupling_stiffness: Option<f64>,
         residual_tolerance: Option<f64>,
         displacement_tolerance: Option<f64>,
@@ -360,6 +361,8 @@ impl PyShellSimulation {
                 self_contact,
                 h0,
                 g0,
+                repulsion,
+                ..ContactOptions::default()
             },
             gravity: gravity.map(|g| V3::new(g[0], g[1], g[2])),
             coupling_stiffness,

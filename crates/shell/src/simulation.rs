@@ -9,6 +9,13 @@
 //! 3. the contact push of every crossing, saturated per vertex and applied
 //!    as a displacement of the free vertices (history-free, no velocity).
 //!
+//! With `ContactOptions::repulsion` (default on) the net force of step 1
+//! also carries the thickness-aware repulsion between panels
+//! (contact/repulsion.rs) over the vertex–triangle candidates of the last
+//! broad phase (BVH boxes inflated by the repulsion range), except near the
+//! crossings of the last narrow phase, which stay with the contour push.
+//! Its stiffness enters the mass scaling like every other term.
+//!
 //! [`Simulation::run`] stops with `Ok` when a step found no crossing, the
 //! exhaustive exact check over all triangle pairs finds none either, and the
 //! panels are at rest (residual and step displacement under tolerance);
@@ -16,7 +23,9 @@
 //! with the remaining pairs and where they are. The simulation keeps its
 //! partial geometry in both cases.
 
-use crate::contact::{saturate, ContactModel, ContourOptions, Crossing, IntersectionPair};
+use crate::contact::{
+    saturate, ContactModel, ContourOptions, Crossing, IntersectionPair, Repulsion,
+};
 use crate::coupling::{Coupling, CouplingKind};
 use crate::energy::{EnergyBreakdown, EnergyOptions, ShellEnergy};
 use crate::error::{IntersectionSite, ShellError};
@@ -24,6 +33,15 @@ use crate::material::Material;
 use crate::mesh::{ShellMesh, Topology, V3};
 use crate::newmark::{Newmark, NewmarkOptions};
 use crate::vec3::{to_raw, P3};
+
+/// Default repulsion stiffness as a multiple of the largest per-vertex
+/// stiffness bound of the elastic energies (contact/repulsion.rs docs).
+pub const REPULSION_STIFFNESS_FACTOR: f64 = 0.1;
+
+/// Range of the proximity query and of the repulsion's mass bound, in units
+/// of the largest δ: the slack over δ covers the motion between two broad
+/// phases.
+pub const PROXIMITY_RANGE: f64 = 1.5;
 
 /// Contact handling.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,6 +56,15 @@ pub struct ContactOptions {
     pub h0: Option<f64>,
     /// Saturation g₀ of the push (dimensionless; default 1).
     pub g0: f64,
+    /// Thickness-aware repulsion between panels whose mid-surfaces do not
+    /// cross (default on; see contact/repulsion.rs). Only with `enabled`.
+    pub repulsion: bool,
+    /// Repulsion stiffness k (N/m). Default: 0.1 × the largest vertex
+    /// stiffness bound of the elastic energies at the start.
+    pub repulsion_stiffness: Option<f64>,
+    /// Margin added to (t_a + t_b)/2 (m). Default: 10 % of the larger
+    /// thickness of each panel pair.
+    pub repulsion_margin: Option<f64>,
 }
 
 impl Default for ContactOptions {
@@ -47,6 +74,9 @@ impl Default for ContactOptions {
             self_contact: true,
             h0: None,
             g0: 1.0,
+            repulsion: true,
+            repulsion_stiffness: None,
+            repulsion_margin: None,
         }
     }
 }
@@ -116,6 +146,8 @@ pub struct StepReport {
     pub max_push: f64,
     /// Elastic energies by term (J).
     pub energy: EnergyBreakdown,
+    /// Energy of the proximity repulsion (J).
+    pub repulsion_energy: f64,
     /// Energy of the coupling springs (J).
     pub coupling_energy: f64,
     /// Kinetic damping reset the velocities in this step.
@@ -140,6 +172,9 @@ pub struct Simulation {
     topology: Topology,
     energy: ShellEnergy,
     contact: ContactModel,
+    repulsion: Option<Repulsion>,
+    /// The contact candidates were not computed at the current positions.
+    contact_stale: bool,
     integrator: Newmark,
     options: SimulationOptions,
     h0: f64,
@@ -168,19 +203,33 @@ struct Scratch {
     g: Vec<P3>,
 }
 
-/// Net force at `x`: −∇E − ∇E_c + weights, zero on fixed vertices.
-/// Returns (energies, coupling energy, residual).
+/// The repulsion and its candidate pairs, for [`net_force`].
+type RepulsionTerm<'a> = Option<(&'a Repulsion, &'a [(usize, usize)])>;
+
+/// What [`net_force`] found besides the force.
+#[derive(Debug, Clone, Copy, Default)]
+struct ForceInfo {
+    energy: EnergyBreakdown,
+    coupling: f64,
+    repulsion: f64,
+    residual: f64,
+    /// An active repulsion pair met a vertex whose mass lacks its bound.
+    uncovered: bool,
+}
+
+/// Net force at `x`: −∇E − ∇E_c − ∇E_r + weights, zero on fixed vertices.
 #[allow(clippy::too_many_arguments)]
 fn net_force(
     energy: &ShellEnergy,
     couplings: &[Coupling],
     coupling_k: &[f64],
+    repulsion: RepulsionTerm<'_>,
     weight: Option<(&[f64], V3)>,
     fixed: &[bool],
     x: &[V3],
     f: &mut [V3],
     scratch: &mut Scratch,
-) -> (EnergyBreakdown, f64, f64) {
+) -> ForceInfo {
     to_raw(x, &mut scratch.x);
     scratch.g.clear();
     scratch.g.resize(x.len(), [0.0; 3]);
@@ -192,6 +241,7 @@ fn net_force(
     for (c, &k) in couplings.iter().zip(coupling_k) {
         ec += c.add_gradient(x, k, f);
     }
+    let (er, uncovered) = repulsion.map_or((0.0, false), |(r, pairs)| r.add_gradient(x, pairs, f));
     let mut residual: f64 = 0.0;
     for i in 0..x.len() {
         if fixed[i] {
@@ -207,7 +257,13 @@ fn net_force(
     if !residual.is_finite() {
         residual = f64::INFINITY;
     }
-    (e, ec, residual)
+    ForceInfo {
+        energy: e,
+        coupling: ec,
+        repulsion: er,
+        residual,
+        uncovered,
+    }
 }
 
 impl Simulation {
@@ -240,6 +296,18 @@ impl Simulation {
             ("residual_tolerance", options.residual_tolerance),
             ("displacement_tolerance", options.displacement_tolerance),
             ("contact h0", options.contact.h0),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(ShellError::InvalidInput(format!(
+                        "{name} must be finite and >= 0, got {v}"
+                    )));
+                }
+            }
+        }
+        for (name, v) in [
+            ("repulsion_stiffness", options.contact.repulsion_stiffness),
+            ("repulsion_margin", options.contact.repulsion_margin),
         ] {
             if let Some(v) = v {
                 if !(v.is_finite() && v >= 0.0) {
@@ -313,15 +381,34 @@ impl Simulation {
         integrator.set_free(&fixed.iter().map(|f| !f).collect::<Vec<_>>());
         let mut bound = vec![0.0; mesh.vertex_count()];
         energy.add_stiffness_bound(mesh.positions(), &mut bound);
-        let default_coupling_k = options
-            .coupling_stiffness
-            .unwrap_or(100.0 * bound.iter().copied().fold(0.0, f64::max));
+        let bound_max = bound.iter().copied().fold(0.0, f64::max);
+        let default_coupling_k = options.coupling_stiffness.unwrap_or(100.0 * bound_max);
+        let repulsion = (options.contact.enabled && options.contact.repulsion).then(|| {
+            let thickness: Vec<f64> = materials.iter().map(|m| m.thickness).collect();
+            Repulsion::new(
+                mesh.vertex_count(),
+                mesh.triangles(),
+                mesh.triangle_panels(),
+                &thickness,
+                options
+                    .contact
+                    .repulsion_stiffness
+                    .unwrap_or(REPULSION_STIFFNESS_FACTOR * bound_max),
+                options.contact.repulsion_margin,
+            )
+        });
+        let contact = match &repulsion {
+            Some(r) => contact.with_proximity(mesh.positions(), PROXIMITY_RANGE * r.max_delta()),
+            None => contact,
+        };
         let n = mesh.vertex_count();
         Ok(Simulation {
             mesh,
             topology,
             energy,
             contact,
+            repulsion,
+            contact_stale: true,
             integrator,
             options,
             h0,
@@ -548,6 +635,7 @@ impl Simulation {
         self.integrator.x.copy_from_slice(x);
         self.integrator.halt();
         self.masses_dirty = true;
+        self.contact_stale = true;
         Ok(())
     }
 
@@ -572,6 +660,14 @@ impl Simulation {
             bound[c.a] += b;
             bound[c.b] += b;
         }
+        if let Some(r) = self.repulsion.as_mut() {
+            r.add_stiffness_bound(
+                x,
+                self.contact.proximity_pairs(),
+                PROXIMITY_RANGE,
+                &mut bound,
+            );
+        }
         let opts = self.integrator.options();
         let s = opts.dt * opts.dt / (opts.stability * opts.stability);
         let m: Vec<f64> = bound
@@ -584,6 +680,25 @@ impl Simulation {
         self.steps_since_masses = 0;
     }
 
+    /// The repulsion and its current candidates.
+    fn repulsion_term(&self) -> RepulsionTerm<'_> {
+        self.repulsion
+            .as_ref()
+            .map(|r| (r, self.contact.proximity_pairs()))
+    }
+
+    /// The proximity repulsion, if on.
+    pub fn repulsion(&self) -> Option<&Repulsion> {
+        self.repulsion.as_ref()
+    }
+
+    /// Energy of the proximity repulsion at the current positions, over the
+    /// candidates of the last broad phase (J).
+    pub fn repulsion_energy(&self) -> f64 {
+        self.repulsion_term()
+            .map_or(0.0, |(r, p)| r.energy(&self.integrator.x, p))
+    }
+
     /// Net force at the current positions (zero on fixed vertices).
     pub fn forces(&self) -> Vec<V3> {
         let mut f = vec![V3::zeros(); self.integrator.x.len()];
@@ -592,6 +707,7 @@ impl Simulation {
             &self.energy,
             &self.couplings,
             &self.coupling_k,
+            self.repulsion_term(),
             g,
             &self.fixed,
             &self.integrator.x,
@@ -614,6 +730,9 @@ impl Simulation {
         self.energy.add_gradient(&self.integrator.x, &mut grad);
         for (c, &k) in self.couplings.iter().zip(&self.coupling_k) {
             c.add_gradient(&self.integrator.x, k, &mut grad);
+        }
+        if let Some((r, p)) = self.repulsion_term() {
+            r.add_gradient(&self.integrator.x, p, &mut grad);
         }
         (0..n)
             .map(|i| {
@@ -649,11 +768,20 @@ impl Simulation {
     /// Broad + narrow phase at the current positions (no push): number of
     /// intersecting pairs; the crossings replace [`Simulation::last_crossings`].
     pub fn detect(&mut self) -> usize {
-        self.contact.detect(&self.integrator.x, &mut self.crossings)
+        let n = self.contact.detect(&self.integrator.x, &mut self.crossings);
+        if let Some(r) = self.repulsion.as_mut() {
+            r.set_crossings(&self.crossings, self.contact.edge_triangles());
+        }
+        self.contact_stale = false;
+        n
     }
 
     /// One step (see the module docs).
     pub fn step(&mut self) -> Result<StepReport, ShellError> {
+        if self.contact_stale && self.repulsion.is_some() {
+            // The repulsion needs candidates at the current positions.
+            self.detect();
+        }
         if self.masses_dirty
             || (self.options.mass_update_interval > 0
                 && self.steps_since_masses >= self.options.mass_update_interval)
@@ -665,19 +793,32 @@ impl Simulation {
         let coupling_k = &self.coupling_k;
         let fixed = &self.fixed;
         let weight = self.options.gravity.map(|g| (&self.physical_mass[..], g));
+        let repulsion = self
+            .repulsion
+            .as_ref()
+            .map(|r| (r, self.contact.proximity_pairs()));
         let scratch = &mut self.scratch;
-        let mut out = (EnergyBreakdown::default(), 0.0, 0.0);
+        let mut out = ForceInfo::default();
+        let mut uncovered = false;
         let nm = self.integrator.step(&mut self.force, |x, f| {
-            out = net_force(energy, couplings, coupling_k, weight, fixed, x, f, scratch);
+            out = net_force(
+                energy, couplings, coupling_k, repulsion, weight, fixed, x, f, scratch,
+            );
+            uncovered |= out.uncovered;
             Ok(())
         })?;
+        if uncovered {
+            // A new contact: fold its stiffness into the masses next step.
+            self.masses_dirty = true;
+        }
         self.steps += 1;
         self.steps_since_masses += 1;
         let mut report = StepReport {
             step: self.steps,
-            residual: out.2,
-            energy: out.0,
-            coupling_energy: out.1,
+            residual: out.residual,
+            energy: out.energy,
+            coupling_energy: out.coupling,
+            repulsion_energy: out.repulsion,
             kinetic_energy: nm.kinetic_energy,
             kinetic_reset: nm.reset,
             max_displacement: nm.max_displacement,
@@ -700,6 +841,10 @@ impl Simulation {
                 .contact
                 .narrow_phase(&self.integrator.x, &mut self.crossings);
             report.crossings = self.crossings.len();
+            if let Some(r) = self.repulsion.as_mut() {
+                r.set_crossings(&self.crossings, self.contact.edge_triangles());
+            }
+            self.contact_stale = false;
             if !self.crossings.is_empty() {
                 report.max_push = self.apply_push();
             }

@@ -4,6 +4,10 @@
 //! * [`narrow`]: exact edge–triangle crossings (robust orientation signs).
 //! * [`contour`]: the intersection-contour push (Volino & Magnenat-Thalmann
 //!   2006 with the k = 2 correction), saturated, history-free.
+//! * [`repulsion`]: thickness-aware vertex–triangle repulsion between panels
+//!   whose mid-surfaces do not cross; its candidates come from the same BVH
+//!   with boxes inflated for the proximity query
+//!   ([`ContactModel::with_proximity`]).
 //!
 //! Triangle pairs that share a vertex (neighbours within a panel) are
 //! skipped; panels never share vertices, so every pair between panels is
@@ -14,10 +18,12 @@
 pub mod broad;
 pub mod contour;
 pub mod narrow;
+pub mod repulsion;
 
 pub use broad::BroadPhase;
 pub use contour::{saturate, ContourOptions};
 pub use narrow::{edge_triangle_crossing, triangles_intersect, EdgeHit};
+pub use repulsion::Repulsion;
 
 use crate::mesh::{Topology, NO_TRIANGLE, V3};
 use narrow::{boxes_overlap, edge_hit_with_sides, orient_face, share_vertex};
@@ -55,6 +61,13 @@ pub struct ContactModel {
     broad: BroadPhase,
     pairs: Vec<(usize, usize)>,
     self_contact: bool,
+    /// Range of the proximity query (m; 0 = none).
+    proximity_range: f64,
+    /// Lowest-id triangle of every vertex (each vertex–triangle candidate
+    /// is collected once, from the pair of the vertex's owner).
+    vertex_owner: Vec<usize>,
+    /// Vertex–triangle candidates of different panels (proximity query).
+    proximity: Vec<(usize, usize)>,
 }
 
 impl ContactModel {
@@ -76,7 +89,43 @@ impl ContactModel {
             broad: BroadPhase::new(x, tris, 0.0),
             pairs: Vec::new(),
             self_contact,
+            proximity_range: 0.0,
+            vertex_owner: Vec::new(),
+            proximity: Vec::new(),
         }
+    }
+
+    /// Also collects, in every broad phase, the vertex–triangle pairs of
+    /// different panels whose boxes are within `range` (m) of each other
+    /// ([`ContactModel::proximity_pairs`]). The BVH boxes are inflated by
+    /// range/2 for this; the crossing candidates are still those whose exact
+    /// (uninflated) boxes overlap, as without proximity.
+    pub fn with_proximity(mut self, x: &[V3], range: f64) -> Self {
+        if !(range.is_finite() && range > 0.0) {
+            return self;
+        }
+        self.proximity_range = range;
+        self.broad = BroadPhase::new(x, &self.tris, 0.5 * range);
+        let n = self.tris.iter().flatten().copied().max().map_or(0, |m| m + 1);
+        let mut owner = vec![usize::MAX; n];
+        for (t, tri) in self.tris.iter().enumerate() {
+            for &v in tri {
+                owner[v] = owner[v].min(t);
+            }
+        }
+        self.vertex_owner = owner;
+        self
+    }
+
+    /// Vertex–triangle candidates (different panels) of the last broad
+    /// phase, each once; empty without [`ContactModel::with_proximity`].
+    pub fn proximity_pairs(&self) -> &[(usize, usize)] {
+        &self.proximity
+    }
+
+    /// Edge → its triangles (second `NO_TRIANGLE` on the boundary).
+    pub fn edge_triangles(&self) -> &[[usize; 2]] {
+        &self.edge_tris
     }
 
     /// Triangles.
@@ -85,16 +134,34 @@ impl ContactModel {
     }
 
     /// Refits the BVH to `x` and collects candidate pairs (boxes overlap,
-    /// no shared vertex). Returns their number.
+    /// no shared vertex). Returns their number. With proximity, also the
+    /// vertex–triangle candidates.
     pub fn broad_phase(&mut self, x: &[V3]) -> usize {
         self.broad.refit(x, &self.tris);
         let tris = &self.tris;
         let panel = &self.tri_panel;
         let self_contact = self.self_contact;
         let pairs = &mut self.pairs;
+        let proximity = &mut self.proximity;
+        let owner = &self.vertex_owner;
+        let inflated = self.proximity_range > 0.0;
         pairs.clear();
+        proximity.clear();
         self.broad.for_each_pair(|i, j| {
-            if !share_vertex(tris[i], tris[j]) && (self_contact || panel[i] != panel[j]) {
+            let (ti, tj) = (tris[i], tris[j]);
+            if inflated && panel[i] != panel[j] {
+                for (a, b) in [(i, j), (j, i)] {
+                    for &v in &tris[a] {
+                        if owner[v] == a {
+                            proximity.push((v, b));
+                        }
+                    }
+                }
+            }
+            if !share_vertex(ti, tj)
+                && (self_contact || panel[i] != panel[j])
+                && (!inflated || boxes_overlap(x, ti, tj))
+            {
                 pairs.push((i.min(j), i.max(j)));
             }
         });
