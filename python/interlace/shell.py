@@ -480,11 +480,11 @@ def _stage_dict(design, stage, mesh, result: ShellResult, initial: int, ran: boo
         "intersections": int(result.intersections),
         "steps": int(result.steps),
         "seconds": float(result.seconds),
-        "residual": float(result.residual),
         "min_clearance": min_clearance(x, result.triangles, result.triangle_panels, thickness),
         "overlaps": overlaps,
     }
     if ran:
+        out["residual"] = float(result.residual)  # N, largest free-vertex force
         out["panels"] = [
             {"name": p.name, "vertices": c.tolist()}
             for p, c in zip(design.panels, result.centrelines, strict=True)
