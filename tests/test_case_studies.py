@@ -62,6 +62,7 @@ def test_case_study_final_geometry_is_intersection_free(case):
     name, d, res = case
     sh = res.shell
     assert sh["intersections"] == 0
+    assert sh["min_clearance"] > 0  # faces apart, not only mid-surfaces
     assert all(o["order_ok"] for o in sh["overlaps"])
     if name in ("trefoil", "pentafoil"):  # the paper needs the shell stage for these
         assert sh["ran"] and sh["initial_intersections"] > 0

@@ -106,7 +106,13 @@ impl ContactModel {
         }
         self.proximity_range = range;
         self.broad = BroadPhase::new(x, &self.tris, 0.5 * range);
-        let n = self.tris.iter().flatten().copied().max().map_or(0, |m| m + 1);
+        let n = self
+            .tris
+            .iter()
+            .flatten()
+            .copied()
+            .max()
+            .map_or(0, |m| m + 1);
         let mut owner = vec![usize::MAX; n];
         for (t, tri) in self.tris.iter().enumerate() {
             for &v in tri {
