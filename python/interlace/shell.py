@@ -298,7 +298,7 @@ def relax(
     (0, 0, -9.81). ``progress(report)`` is called every ``progress_every`` steps with the step
     report (step, crossing_pairs, residual, energy, ...); returning False stops the run.
     Other keywords go to ``ShellSimulation`` (dt, stability, corrector_iterations,
-    viscous_damping, kinetic_damping, contact, self_contact, h0, g0, coupling_stiffness,
+    viscous_damping, kinetic_damping, contact, self_contact, repulsion, h0, g0, coupling_stiffness,
     residual_tolerance, displacement_tolerance, require_rest, mass_update_interval, membrane,
     bending, length_coefficient, area_coefficient, bending_coefficient).
 

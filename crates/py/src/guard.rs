@@ -12,9 +12,17 @@ pub fn to_py_err(e: &impl Display) -> PyErr {
 
 /// Runs a kernel call; its `Err` becomes `ValueError`, a panic becomes `RuntimeError`.
 pub fn guarded<T, E: Display>(f: impl FnOnce() -> Result<T, E>) -> Result<T, PyErr> {
+    guarded_with(f, |e| to_py_err(&e))
+}
+
+/// As `guarded`, with the kernel's errors mapped by `map_err`.
+pub fn guarded_with<T, E>(
+    f: impl FnOnce() -> Result<T, E>,
+    map_err: impl FnOnce(E) -> PyErr,
+) -> Result<T, PyErr> {
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(to_py_err(&e)),
+        Ok(Err(e)) => Err(map_err(e)),
         Err(panic) => {
             let msg = panic
                 .downcast_ref::<&str>()

@@ -2,8 +2,6 @@
 //! (crates/shell). No physics here: numpy in/out, errors and panics become
 //! Python exceptions, the GIL is released while the kernel steps.
 
-use std::panic::{catch_unwind, AssertUnwindSafe};
-
 use ::shell::{
     ContactOptions, Coupling, CouplingKind, EnergyBreakdown, EnergyOptions, Material,
     NewmarkOptions, RodStrip, ShellError, ShellMesh, Simulation, SimulationOptions, StepReport,
@@ -13,6 +11,8 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyList};
+
+use crate::guard::guarded_with;
 
 pyo3::create_exception!(
     interlace._core,
@@ -32,19 +32,7 @@ fn shell_err(e: ShellError) -> PyErr {
 
 /// Runs kernel code; a panic becomes RuntimeError instead of unwinding into Python.
 fn guard<T>(f: impl FnOnce() -> Result<T, ShellError>) -> PyResult<T> {
-    match catch_unwind(AssertUnwindSafe(f)) {
-        Ok(r) => r.map_err(shell_err),
-        Err(panic) => {
-            let msg = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".into());
-            Err(PyRuntimeError::new_err(format!(
-                "internal error in the interlace shell kernel (please report): {msg}"
-            )))
-        }
-    }
+    guarded_with(f, shell_err)
 }
 
 fn points(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<V3>> {
