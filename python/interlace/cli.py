@@ -67,7 +67,14 @@ class ConsoleProgress:
                 f"{time.perf_counter() - self._t0:.2f} s)"
             )
             if "intersections" in ev:
-                line = f"stage {stage:<5} done: {ev['intersections']} intersections left ({ev.get('steps')} steps, {time.perf_counter() - self._t0:.2f} s)"
+                took = time.perf_counter() - self._t0
+                if ev.get("ran") is False:
+                    line = f"stage {stage:<5} done: the Stage III meshes do not cross, nothing to relax ({took:.2f} s)"
+                else:
+                    line = (
+                        f"stage {stage:<5} done: {ev.get('initial_intersections', '?')} crossing triangle pairs "
+                        f"resolved, {ev['intersections']} left ({ev.get('steps')} steps, {took:.2f} s)"
+                    )
             self.stream.write(("\r\x1b[2K" if self.tty else "") + line + "\n")
             self.stream.flush()
             return

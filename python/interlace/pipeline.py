@@ -88,6 +88,8 @@ def _shell_stage(design: Design, results, mode: str, progress: Progress | None) 
             {
                 "stage": "shell",
                 "event": "done",
+                "ran": out["ran"],
+                "initial_intersections": out["initial_intersections"],
                 "intersections": out["intersections"],
                 "steps": out.get("steps", 0),
             }
