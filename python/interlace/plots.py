@@ -190,11 +190,20 @@ def _draw(ax, scene: Scene, face_rgb: list[np.ndarray], ambient: float) -> None:
 def _connectors(ax, result: Result, scene: Scene, stage: str) -> None:
     """Stage II: the vertices Stage III couples (the paper's highlighted vertices);
     later: the connectors as segments between the coupled vertices."""
-    overlaps = result.stages["III"].overlaps if "III" in result.stages else []
+    if "III" not in result.stages:
+        return
+    st = result.stages["III"]
     design = result.design
-    for o in overlaps:
-        a = scene[design.panel_index(o["over"])][3][o["over_vertex"]]
-        b = scene[design.panel_index(o["under"])][3][o["under_vertex"]]
+
+    def at(name: str, vertex: int) -> np.ndarray:
+        # The scene's centreline point nearest the coupled rod vertex: the vertex itself
+        # for rod stages, its place on the shell's (finer) middle row after the shell stage.
+        k = design.panel_index(name)
+        line = scene[k][3]
+        return line[np.argmin(np.linalg.norm(line - st.panels[k].vertices[vertex], axis=1))]
+
+    for o in st.overlaps:
+        a, b = at(o["over"], o["over_vertex"]), at(o["under"], o["under_vertex"])
         if stage == "II":
             ax.scatter(*np.stack([a, b]).T, s=22, color="crimson", depthshade=False, zorder=5)
         else:
