@@ -66,6 +66,10 @@ def test_shell_modes():
     assert auto.shell["ran"] is False and auto.shell["initial_intersections"] == 0
     always = interlace.solve(d, shell="always")
     assert always.shell["ran"] is True and always.shell["intersections"] == 0
+    from dataclasses import replace
+
+    finer = interlace.solve(replace(d, shell=replace(d.shell, rows=9)), shell="always")
+    assert len(finer.shell["mesh"]["triangles"]) > len(always.shell["mesh"]["triangles"])
     never = interlace.solve(d, shell="never")
     assert never.shell is None
     with pytest.raises(interlace.DesignError, match="'sometimes' is not one of auto, always, never"):

@@ -38,7 +38,7 @@ class LagrangianHessian:
             c = np.concatenate([c, *cc])
         pattern = sp.coo_matrix((np.ones(len(r)), (r, c)), shape=(n, n)).tocsr()
         pattern = ((pattern + pattern.T) > 0).astype(np.int8).tocsr()
-        self.colors = _distance2_coloring(pattern)
+        self.colors = distance2_coloring(pattern)
         self.n_colors = int(self.colors.max()) + 1 if n else 0
         coo = sp.tril(pattern).tocoo()
         self.rows = coo.row.astype(np.int64)
@@ -75,19 +75,25 @@ class LagrangianHessian:
 
     def values(self, x, lagrange, obj_factor) -> np.ndarray:
         lagrange = np.asarray(lagrange, dtype=float)
-        diffs = np.empty((self.n_colors, len(x)))
-        for c in range(self.n_colors):
-            d = np.where(self.colors == c, STEP, 0.0)
-            diffs[c] = self._lagrangian_gradient(x + d, lagrange, obj_factor)
-            diffs[c] -= self._lagrangian_gradient(x - d, lagrange, obj_factor)
-        diffs /= 2 * STEP
-        # H[r, c] is the r-th entry of the difference along c's colour; average H and Hᵀ.
-        upper = diffs[self.colors[self.cols], self.rows]
-        lower = diffs[self.colors[self.rows], self.cols]
-        return 0.5 * (upper + lower)
+        return colored_differences(
+            lambda y: self._lagrangian_gradient(y, lagrange, obj_factor), x, self.colors, self.rows, self.cols
+        )
 
 
-def _distance2_coloring(pattern: sp.csr_matrix) -> np.ndarray:
+def colored_differences(gradient, x, colors, rows, cols) -> np.ndarray:
+    """Hessian entries (rows, cols) of ``gradient`` at x by central differences, one pair
+    of gradients per colour; H and Hᵀ averaged."""
+    n_colors = int(colors.max()) + 1 if len(colors) else 0
+    diffs = np.empty((n_colors, len(x)))
+    for c in range(n_colors):
+        d = np.where(colors == c, STEP, 0.0)
+        diffs[c] = gradient(x + d) - gradient(x - d)
+    diffs /= 2 * STEP
+    # H[r, c] is the r-th entry of the difference along c's colour.
+    return 0.5 * (diffs[colors[cols], rows] + diffs[colors[rows], cols])
+
+
+def distance2_coloring(pattern: sp.csr_matrix) -> np.ndarray:
     """Greedy colouring in which columns sharing a row never share a colour."""
     n = pattern.shape[0]
     conflict = (pattern @ pattern).tocsr()

@@ -334,9 +334,11 @@ SETTLE_STEPS = 500  # relaxation steps after the last crossing is gone
 
 
 def rod_panels(design, stage) -> list[StripPanel]:
-    """Mid-surface strips of a rod stage's panels (rest state: the flat panels)."""
+    """Mid-surface strips of a rod stage's panels (rest state: the flat panels), with
+    at least the design's ``shell.rows`` vertex rows across the width."""
+    rows = design.shell.rows or StripPanel.min_rows
     return [
-        StripPanel(state.vertices, state.m1, p.width, rest_length=p.length)
+        StripPanel(state.vertices, state.m1, p.width, rest_length=p.length, min_rows=rows)
         for p, state in zip(design.panels, stage.panels, strict=True)
     ]
 
@@ -411,10 +413,230 @@ def _point_triangle_distance(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return np.linalg.norm(p - out, axis=1)
 
 
+# -- static equilibrium after separation -----------------------------------------------
+
+# IPOPT tol on the forces in units of the largest support reaction F (raised to the
+# round-off floor, see _force_floor).
+STATIC_TOL = 1e-7
+# Residual counted as static equilibrium: 1e-6 F, a millionth of the loads carried, or
+# 10x the round-off floor where that is larger (light panels, stiff couplings).
+AT_REST = 1e-6
+
+
+def _force_floor(sim: _core.ShellSimulation) -> float:
+    """Round-off floor of the net force (N): the stiffest springs (the couplings, 100x
+    the elastic vertex stiffness) times the spacing of doubles at the positions. The
+    solve cannot resolve forces below it (trefoil: reached 0.2x this)."""
+    x = float(np.abs(sim.positions).max(initial=1.0))
+    return float(sim.default_coupling_stiffness) * float(np.finfo(float).eps) * x
+
+
+def at_rest_tolerance(sim: _core.ShellSimulation) -> float:
+    """Residual (N) below which the shell counts as in static equilibrium."""
+    return max(AT_REST * _force_scale(sim), 10.0 * _force_floor(sim))
+
+
+def _force_scale(sim: _core.ShellSimulation) -> float:
+    """Force scale (N) of the statics: the largest support reaction, else the largest
+    free-vertex force, else 1."""
+    r = float(np.linalg.norm(sim.reactions(), axis=1).max(initial=0.0))
+    if r > 0.0 and np.isfinite(r):
+        return r
+    f = float(sim.residual())
+    return f if f > 0.0 and np.isfinite(f) else 1.0
+
+
+def _hessian_pattern(sim: _core.ShellSimulation) -> Any:
+    """Vertex pairs coupled by the potential (symmetric scipy CSR, vertices × vertices):
+    a triangle's vertices, a hinge's four (two triangles sharing an edge), a coupling's
+    two, and the vertex and triangle of every repulsion pair active now."""
+    import scipy.sparse as sp
+
+    tris = np.asarray(sim.triangles, dtype=np.int64)
+    n = sim.n_vertices
+    groups = [tris]
+    # Hinges: the two triangles of each interior edge, as (e0, e1, opposite, opposite).
+    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    opp = np.concatenate([tris[:, 2], tris[:, 0], tris[:, 1]])
+    key = np.sort(e, axis=1)
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    key, opp = key[order], opp[order]
+    same = np.all(key[1:] == key[:-1], axis=1)
+    i = np.flatnonzero(same)
+    if len(i):
+        groups.append(np.column_stack([key[i], opp[i], opp[i + 1]]))
+    rows, cols = [], []
+    for g in groups:
+        k = g.shape[1]
+        rows.append(np.repeat(g, k, axis=1).ravel())
+        cols.append(np.tile(g, (1, k)).ravel())
+    couple = np.asarray(sim.coupling_pairs(), dtype=np.int64).reshape(-1, 2)
+    rep = np.asarray(sim.active_repulsion_pairs(), dtype=np.int64).reshape(-1, 2)
+    if len(rep):
+        g = np.column_stack([rep[:, 0], tris[rep[:, 1]]])
+        rows.append(np.repeat(g, 4, axis=1).ravel())
+        cols.append(np.tile(g, (1, 4)).ravel())
+    if len(couple):
+        rows.append(couple.ravel())
+        cols.append(couple[:, ::-1].ravel())
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    pattern = sp.coo_matrix((np.ones(len(r)), (r, c)), shape=(n, n)).tocsr()
+    pattern = ((pattern + pattern.T + sp.identity(n, format="csr")) > 0).astype(np.int8)
+    return pattern.tocsr()
+
+
+class _StaticProblem:
+    """cyipopt problem: the shell's potential over all coordinates (fixed ones as lb ==
+    ub); a point where panels cross is rejected (CyIpoptEvaluationError), so IPOPT
+    backtracks. Potential and gradient are cached per x; the Hessian is a central
+    difference of the exact gradient, one pair of gradients per colour."""
+
+    def __init__(self, sim: _core.ShellSimulation):
+        import scipy.sparse as sp
+
+        from .hessian import distance2_coloring
+
+        self.sim = sim
+        self.n = sim.n_vertices
+        pattern = _hessian_pattern(sim)
+        vcol = distance2_coloring(pattern)
+        # Coordinate d of a vertex of colour c gets colour 3c + d: the vertex colouring
+        # keeps columns that share a row apart, and so does this.
+        self.colors = (3 * vcol[:, None] + np.arange(3)[None, :]).ravel()
+        self.n_colors = int(self.colors.max()) + 1
+        full = sp.kron(pattern, np.ones((3, 3), dtype=np.int8), format="csr")
+        coo = sp.tril(full).tocoo()
+        self.rows = coo.row.astype(np.int64)
+        self.cols = coo.col.astype(np.int64)
+        self._key = None
+        self._value = None
+        self.evaluations = 0
+        self.rejected = 0
+        self.iterations = 0
+
+    def _eval(self, x):
+        import cyipopt
+
+        key = x.tobytes()
+        if key != self._key:
+            self._key = key
+            self.evaluations += 1
+            self.sim.set_positions(x.reshape(-1, 3))
+            if self.sim.refresh_contact():
+                self._value = None
+            else:
+                self._value = (float(self.sim.potential()), self.sim.gradient().ravel())
+        if self._value is None:
+            self.rejected += 1
+            raise cyipopt.CyIpoptEvaluationError("panels cross")
+        return self._value
+
+    def objective(self, x):
+        return self._eval(x)[0]
+
+    def gradient(self, x):
+        return self._eval(x)[1].copy()
+
+    def hessianstructure(self):
+        return self.rows, self.cols
+
+    def hessian(self, x, lagrange, obj_factor):
+        from .hessian import colored_differences
+
+        self._eval(x)  # the repulsion candidates belong to x
+        grad = self.sim.gradient
+        h = colored_differences(
+            lambda y: grad(y.reshape(-1, 3)).ravel(), x, self.colors, self.rows, self.cols
+        )
+        return obj_factor * h
+
+    def intermediate(self, alg_mod, iter_count, *args):
+        self.iterations = int(iter_count)
+        return True
+
+
+def static_settle(
+    sim: _core.ShellSimulation, mesh: _core.ShellMesh | None = None, *, max_iter: int = 50, **options
+) -> dict[str, Any]:
+    """Minimises the shell's potential (elastic + couplings + repulsion + gravity) over
+    the free vertices from the current, intersection-free positions with IPOPT (Newton
+    steps with a finite-difference Hessian of the exact gradient), rejecting every trial
+    point where panels cross. Leaves ``sim`` at the solution if it is accepted, else at
+    the starting positions. ``options`` go to IPOPT.
+
+    Returns {"ok", "status", "message", "iterations", "evaluations", "rejected",
+    "seconds", "residual_before", "residual", "tolerance", "at_rest"}: ``ok`` when IPOPT
+    succeeded (status 0/1) and the exhaustive check finds no crossing."""
+    import cyipopt
+
+    from .stages import _add_option
+
+    start = time.perf_counter()
+    x0 = np.asarray(sim.positions, dtype=float).copy()
+    sim.set_positions(x0)
+    if sim.refresh_contact():
+        raise ValueError("static_settle needs intersection-free positions")
+    before = float(sim.residual())
+    scale = _force_scale(sim)
+    prob = _StaticProblem(sim)
+    flat = x0.ravel()
+    fixed = np.repeat(np.asarray(sim.fixed, dtype=bool), 3)
+    lb = np.where(fixed, flat, -np.inf)
+    ub = np.where(fixed, flat, np.inf)
+    lb[~fixed], ub[~fixed] = -1e20, 1e20
+    nlp = cyipopt.Problem(n=len(flat), m=0, problem_obj=prob, lb=lb, ub=ub)
+    opts = {
+        "hessian_approximation": "exact",
+        "obj_scaling_factor": 1.0 / scale,  # gradients in units of the reactions
+        "nlp_scaling_method": "none",
+        "tol": max(STATIC_TOL, _force_floor(sim) / scale),
+        "acceptable_tol": 10 * max(STATIC_TOL, _force_floor(sim) / scale),
+        "max_iter": int(max_iter),
+        "print_level": 0,
+        "sb": "yes",
+        **options,
+    }
+    for key, value in opts.items():
+        _add_option(nlp, key, value)
+    try:
+        x, info = nlp.solve(flat)
+        status, message = int(info["status"]), info["status_msg"]
+    except cyipopt.CyIpoptEvaluationError as e:
+        x, status, message = flat, -13, str(e)
+    message = message.decode() if isinstance(message, bytes) else str(message)
+    x = np.asarray(x, dtype=float)
+    ok = status in (0, 1) and bool(np.all(np.isfinite(x)))
+    if ok:
+        sim.set_positions(x.reshape(-1, 3))
+        ok = sim.refresh_contact() == 0 and sim.intersection_count() == 0
+    if not ok:
+        sim.set_positions(x0)
+        sim.refresh_contact()
+    residual = float(sim.residual())
+    tolerance = at_rest_tolerance(sim)
+    return {
+        "ok": ok,
+        "status": status,
+        "message": message,
+        "iterations": prob.iterations,
+        "evaluations": prob.evaluations,
+        "rejected": prob.rejected,
+        "hessian_colors": prob.n_colors,
+        "seconds": time.perf_counter() - start,
+        "residual_before": before,
+        "residual": residual,
+        "tolerance": tolerance,
+        "at_rest": residual <= tolerance,
+    }
+
+
 def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps: int | None = None):
     """The pipeline's shell stage after Stage III: mesh the rods, and where panels cross
     (or with ``mode="always"``) relax the shells until no crossing pair is left, then
-    settle for :data:`SETTLE_STEPS` more steps, keeping the last intersection-free state.
+    settle for :data:`SETTLE_STEPS` more steps, keeping the last intersection-free state,
+    and from there solve for static equilibrium (:func:`static_settle`); its result is
+    kept if IPOPT succeeds and the panels stay intersection-free (``"settle": "newton"``),
+    else the dynamic state (``"settle": "dynamic"``).
 
     Returns the ``stages.shell`` dict of result.json, or raises ShellNotConvergedError."""
     mesh = build_mesh(rod_panels(design, stage))
@@ -441,15 +663,45 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
     except _core.ShellNotConverged as e:
         result = _result(sim, mesh, time.perf_counter() - start, converged=False)
         raise ShellNotConvergedError(str(e), result) from None
+    # Dynamic settle first: right after separation the state is far from equilibrium
+    # (contour pushes, stretched couplings) and its Hessian strongly indefinite.
     clean = sim.positions.copy()
     for _ in range(SETTLE_STEPS):
         if sim.step()["crossing_pairs"] == 0:
             clean = sim.positions.copy()
     sim.set_positions(clean)
+    sim.refresh_contact()  # repulsion candidates at the kept positions
+    before = float(sim.residual())
+    try:
+        static = static_settle(sim, mesh)
+    except Exception as e:  # the dynamic settle still stands
+        sim.set_positions(clean)
+        static = {"ok": False, "status": None, "message": f"{type(e).__name__}: {e}", "iterations": 0}
+    settle = "newton" if static["ok"] else "dynamic"
     result = _result(sim, mesh, time.perf_counter() - start, converged=True)
     if result.intersections:
         raise ShellNotConvergedError(f"{result.intersections} crossing pairs remain after settling", result)
-    return _stage_dict(design, stage, mesh, result, initial, ran=True)
+    out = _stage_dict(design, stage, mesh, result, initial, ran=True)
+    tolerance = at_rest_tolerance(sim)
+    out.update(
+        settle=settle,
+        residual_before=before,  # N, after the dynamic settle
+        residual_tolerance=tolerance,  # N, see at_rest_tolerance
+        at_rest=bool(result.residual <= tolerance),
+        static={
+            k: static.get(k)
+            for k in (
+                "status",
+                "message",
+                "iterations",
+                "evaluations",
+                "rejected",
+                "hessian_colors",
+                "seconds",
+            )
+        },
+    )
+    return out
 
 
 def _stage_dict(design, stage, mesh, result: ShellResult, initial: int, ran: bool) -> dict[str, Any]:

@@ -271,6 +271,25 @@ pub struct PyShellSimulation {
     inner: Simulation,
 }
 
+impl PyShellSimulation {
+    /// Optional (n, 3) positions of a call, checked against the mesh.
+    fn positions_arg(&self, a: Option<PyReadonlyArray2<'_, f64>>) -> PyResult<Option<Vec<V3>>> {
+        let Some(a) = a else { return Ok(None) };
+        let x = points(&a, "positions")?;
+        let n = self.inner.positions().len();
+        if x.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "positions: expected {n} rows, got {}",
+                x.len()
+            )));
+        }
+        if !x.iter().all(|v| v.iter().all(|c| c.is_finite())) {
+            return Err(PyValueError::new_err("positions: non-finite value"));
+        }
+        Ok(Some(x))
+    }
+}
+
 #[pymethods]
 impl PyShellSimulation {
     /// `materials`: one (E, nu, t, rho) per panel, or a single one for all.
@@ -510,10 +529,76 @@ impl PyShellSimulation {
         array3(py, &f)
     }
 
+    /// Total potential (J): elastic + coupling springs + repulsion − Σ m g·x,
+    /// at `positions` (n, 3) if given, else at the current positions, over
+    /// the current repulsion candidates (see `refresh_contact`).
+    #[pyo3(signature = (positions=None))]
+    fn potential(
+        &self,
+        py: Python<'_>,
+        positions: Option<PyReadonlyArray2<'_, f64>>,
+    ) -> PyResult<f64> {
+        let x = self.positions_arg(positions)?;
+        let sim = &self.inner;
+        py.detach(|| {
+            guard(|| {
+                Ok(match &x {
+                    Some(x) => sim.potential_at(x),
+                    None => sim.potential(),
+                })
+            })
+        })
+    }
+
+    /// Gradient of `potential` (n, 3) = −forces, zero on fixed vertices (N),
+    /// at `positions` if given, else at the current positions.
+    #[pyo3(signature = (positions=None))]
+    fn gradient<'py>(
+        &self,
+        py: Python<'py>,
+        positions: Option<PyReadonlyArray2<'_, f64>>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let x = self.positions_arg(positions)?;
+        let sim = &self.inner;
+        let g = py.detach(|| {
+            guard(|| {
+                let f = match &x {
+                    Some(x) => sim.forces_at(x),
+                    None => sim.forces(),
+                };
+                Ok(f.iter().map(|v| -v).collect::<Vec<V3>>())
+            })
+        })?;
+        array3(py, &g)
+    }
+
+    /// Broad + narrow phase at the current positions: refreshes the repulsion
+    /// candidates used by `potential`, `gradient`, `forces`, `residual`;
+    /// returns the number of intersecting triangle pairs it found.
+    fn refresh_contact(&mut self, py: Python<'_>) -> PyResult<usize> {
+        let sim = &mut self.inner;
+        py.detach(|| guard(|| Ok(sim.refresh_contact())))
+    }
+
+    /// Active repulsion pairs (k, 2): (vertex, triangle) closer than δ among
+    /// the current candidates.
+    fn active_repulsion_pairs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        let p = self.inner.active_repulsion_pairs();
+        let flat: Vec<i64> = p.iter().flat_map(|&(v, t)| [v as i64, t as i64]).collect();
+        PyArray1::from_vec(py, flat).reshape([p.len(), 2])
+    }
+
     /// Support reactions (n, 3): force of the supports on each fixed vertex (N).
     fn reactions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let f = guard(|| Ok(self.inner.reactions()))?;
         array3(py, &f)
+    }
+
+    /// The vertex pairs (a, b) of the couplings (k, 2).
+    fn coupling_pairs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        let c = self.inner.couplings();
+        let flat: Vec<i64> = c.iter().flat_map(|c| [c.a as i64, c.b as i64]).collect();
+        PyArray1::from_vec(py, flat).reshape([c.len(), 2])
     }
 
     /// Violation of every coupling (m).

@@ -717,6 +717,88 @@ impl Simulation {
         f
     }
 
+    /// Total potential at the current positions (J): elastic energies +
+    /// coupling springs + proximity repulsion (over the current contact
+    /// candidates) − Σ mᵢ g·xᵢ. [`Simulation::forces`] is exactly −∇ of it
+    /// on the free vertices (for the same candidates; call
+    /// [`Simulation::refresh_contact`] after moving the vertices).
+    pub fn potential(&self) -> f64 {
+        self.potential_at(&self.integrator.x)
+    }
+
+    /// [`Simulation::potential`] at positions `x` (same length as
+    /// [`Simulation::positions`]), with the current contact candidates.
+    ///
+    /// # Panics
+    /// If `x` has the wrong length.
+    pub fn potential_at(&self, x: &[V3]) -> f64 {
+        assert_eq!(x.len(), self.integrator.x.len(), "positions length");
+        let mut e = self.energy.energy(x).total();
+        for (c, &k) in self.couplings.iter().zip(&self.coupling_k) {
+            e += c.energy(x, k);
+        }
+        if let Some((r, p)) = self.repulsion_term() {
+            e += r.energy(x, p);
+        }
+        if let Some(g) = self.options.gravity {
+            e -= x
+                .iter()
+                .zip(&self.physical_mass)
+                .map(|(xi, &m)| m * g.dot(xi))
+                .sum::<f64>();
+        }
+        e
+    }
+
+    /// [`Simulation::forces`] at positions `x`, with the current contact
+    /// candidates (zero on fixed vertices).
+    ///
+    /// # Panics
+    /// If `x` has the wrong length.
+    pub fn forces_at(&self, x: &[V3]) -> Vec<V3> {
+        assert_eq!(x.len(), self.integrator.x.len(), "positions length");
+        let mut f = vec![V3::zeros(); x.len()];
+        let g = self.options.gravity.map(|g| (&self.physical_mass[..], g));
+        net_force(
+            &self.energy,
+            &self.couplings,
+            &self.coupling_k,
+            self.repulsion_term(),
+            g,
+            &self.fixed,
+            x,
+            &mut f,
+            &mut Scratch::default(),
+        );
+        f
+    }
+
+    /// The repulsion pairs (vertex, triangle) among the current candidates
+    /// that are active (closer than δ, not left to the contour push) at the
+    /// current positions.
+    pub fn active_repulsion_pairs(&self) -> Vec<(usize, usize)> {
+        let x = &self.integrator.x;
+        self.repulsion_term().map_or_else(Vec::new, |(r, pairs)| {
+            pairs
+                .iter()
+                .copied()
+                .filter(|&p| r.energy(x, &[p]) > 0.0)
+                .collect()
+        })
+    }
+
+    /// Broad + narrow phase at the current positions (e.g. after
+    /// [`Simulation::set_positions`]), so that the repulsion candidates of
+    /// [`Simulation::potential`] and [`Simulation::forces`] belong to them.
+    /// Returns the number of intersecting pairs of that broad + narrow
+    /// phase (0 with contact off).
+    pub fn refresh_contact(&mut self) -> usize {
+        if !self.options.contact.enabled {
+            return 0;
+        }
+        self.detect()
+    }
+
     /// Max norm of the net force on free vertices at the current positions (N).
     pub fn residual(&self) -> f64 {
         self.forces().iter().map(|f| f.norm()).fold(0.0, f64::max)
