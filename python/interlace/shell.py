@@ -556,13 +556,15 @@ class _StaticProblem:
 
 
 def static_settle(
-    sim: _core.ShellSimulation, mesh: _core.ShellMesh | None = None, *, max_iter: int = 50, **options
+    sim: _core.ShellSimulation, mesh: _core.ShellMesh | None = None, *, max_iter: int = 30, **options
 ) -> dict[str, Any]:
     """Minimises the shell's potential (elastic + couplings + repulsion + gravity) over
     the free vertices from the current, intersection-free positions with IPOPT (Newton
     steps with a finite-difference Hessian of the exact gradient), rejecting every trial
     point where panels cross. Leaves ``sim`` at the solution if it is accepted, else at
-    the starting positions. ``options`` go to IPOPT.
+    the starting positions. ``options`` go to IPOPT. ``max_iter``: the solves that
+    converge take 15–20 Newton iterations; one still going at 30 is not converging
+    (a post-buckled, indefinite state) and is abandoned.
 
     Returns {"ok", "status", "message", "iterations", "evaluations", "rejected",
     "seconds", "residual_before", "residual", "tolerance", "at_rest"}: ``ok`` when IPOPT
