@@ -701,20 +701,7 @@ impl Simulation {
 
     /// Net force at the current positions (zero on fixed vertices).
     pub fn forces(&self) -> Vec<V3> {
-        let mut f = vec![V3::zeros(); self.integrator.x.len()];
-        let g = self.options.gravity.map(|g| (&self.physical_mass[..], g));
-        net_force(
-            &self.energy,
-            &self.couplings,
-            &self.coupling_k,
-            self.repulsion_term(),
-            g,
-            &self.fixed,
-            &self.integrator.x,
-            &mut f,
-            &mut Scratch::default(),
-        );
-        f
+        self.forces_at(&self.integrator.x)
     }
 
     /// Total potential at the current positions (J): elastic energies +
