@@ -12,7 +12,15 @@ import interlace
 from interlace.output import write_outputs
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
-CASES = ["trefoil", "pentafoil", "gridshell", "twisted-truss"]
+CASES = [
+    "trefoil",
+    "pentafoil",
+    "gridshell",
+    "twisted-truss",
+    "fig2-zero-twist",
+    "fig2-single-end-twist",
+    "fig2-symmetric-twist",
+]
 
 
 def solved(name: str, edges: int | None):
