@@ -196,6 +196,35 @@ BAD = [
         lambda d: d["overlaps"][0].update(handle="here"),
         "overlaps[0].handle: 'here' is not of type 'array'",
     ),
+    (
+        "f_m negative",
+        lambda d: d.update(material={"f_m": -1.0}),
+        "material.f_m: -1.0 is not allowed: must be > 0",
+    ),
+    ("f_v zero", lambda d: d.update(material={"f_v": 0}), "material.f_v: 0 is not allowed: must be > 0"),
+    ("rho zero", lambda d: d.update(material={"rho": 0}), "material.rho: 0 is not allowed: must be > 0"),
+    (
+        "handle tolerance",
+        lambda d: d.update(handle_tolerance=0),
+        "handle_tolerance: 0 is not allowed: must be > 0",
+    ),
+    (
+        "shell mode",
+        lambda d: d.update(shell={"mode": "maybe"}),
+        "shell.mode: 'maybe' is not one of auto, always, never",
+    ),
+    ("shell rows", lambda d: d.update(shell={"rows": 1}), "shell.rows: 1 is not allowed: must be ≥ 3"),
+    (
+        "shell steps",
+        lambda d: d.update(shell={"max_steps": 0}),
+        "shell.max_steps: 0 is not allowed: must be ≥ 1",
+    ),
+    ("shell unknown", lambda d: d.update(shell={"steps": 5}), "shell: unknown field 'steps'"),
+    (
+        "panel material",
+        lambda d: d["panels"][1].update(material={"nu": 0.7}),
+        "panels[1].material.nu: 0.7 is not allowed: must be < 0.5",
+    ),
     ("no panels", lambda d: d.update(panels=[]), "panels: [] should be non-empty"),
     ("gravity not bool", lambda d: d.update(gravity="yes"), "gravity: 'yes' is not of type 'boolean'"),
     (

@@ -3,10 +3,27 @@
 mod common;
 
 use common::*;
-use shell::{
-    ContactOptions, Material, RodStrip, ShellEnergy, ShellMesh, Simulation, SimulationOptions,
-    StripOptions, Topology, V3,
-};
+use shell::{ContactOptions, Material, ShellEnergy, Simulation, SimulationOptions, Topology, V3};
+
+/// A flat n × n equilateral lattice (edge h, turned by `angle`) and its energies.
+fn lattice_energy(
+    n: usize,
+    h: f64,
+    angle: f64,
+    mat: Material,
+) -> (Vec<V3>, Vec<[usize; 3]>, Topology, ShellEnergy) {
+    let (rest, tris) = equilateral_lattice(n, n, h, angle);
+    let topo = Topology::build(rest.len(), &tris).unwrap();
+    let e = ShellEnergy::new(
+        &rest,
+        &tris,
+        &topo,
+        &vec![mat; tris.len()],
+        &Default::default(),
+    )
+    .unwrap();
+    (rest, tris, topo, e)
+}
 
 #[test]
 fn cylinder_bending_energy_matches_plate_theory() {
@@ -18,16 +35,7 @@ fn cylinder_bending_energy_matches_plate_theory() {
         (std::f64::consts::FRAC_PI_2, 0.8),
         (1.0, 2.0),
     ] {
-        let (rest, tris) = equilateral_lattice(90, 90, 0.004, angle);
-        let topo = Topology::build(rest.len(), &tris).unwrap();
-        let e = ShellEnergy::new(
-            &rest,
-            &tris,
-            &topo,
-            &vec![mat; tris.len()],
-            &Default::default(),
-        )
-        .unwrap();
+        let (rest, tris, topo, e) = lattice_energy(90, 0.004, angle, mat);
         let x = roll(&rest, r);
         // Area of the triangles (isometric: rest area) and of the interior
         // hinges' stencil: boundary edges carry no hinge, so compare on the
@@ -60,16 +68,7 @@ fn cylinder_bending_energy_matches_plate_theory() {
 #[test]
 fn cylinder_energy_scales_like_inverse_radius_squared() {
     let mat = Material::timber(0.002);
-    let (rest, tris) = equilateral_lattice(40, 40, 0.01, 0.2);
-    let topo = Topology::build(rest.len(), &tris).unwrap();
-    let e = ShellEnergy::new(
-        &rest,
-        &tris,
-        &topo,
-        &vec![mat; tris.len()],
-        &Default::default(),
-    )
-    .unwrap();
+    let (rest, _, _, e) = lattice_energy(40, 0.01, 0.2, mat);
     let e1 = e.energy(&roll(&rest, 1.0)).bending;
     let e2 = e.energy(&roll(&rest, 2.0)).bending;
     assert!(((e1 / e2) - 4.0).abs() < 0.02, "ratio {}", e1 / e2);
@@ -84,22 +83,9 @@ fn cantilever(rows: usize, l: f64) -> (f64, f64) {
     let w = 0.1;
     let t = 0.02;
     let mat = Material::timber(t);
-    let (x, m1) = straight_rod(20, l, V3::zeros());
     let t0 = std::time::Instant::now();
-    let mut mesh = ShellMesh::new();
-    let p = mesh
-        .add_strip(
-            RodStrip {
-                centreline: &x,
-                m1: &m1,
-                width: w,
-            },
-            &StripOptions {
-                min_rows: rows,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+    let mesh = small_strip(20, l, w, rows);
+    let p = 0;
     let lay = mesh.panels()[p].strip.clone().unwrap();
     assert_eq!(lay.rows, rows);
     let h = lay.edge_length;
