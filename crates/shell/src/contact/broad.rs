@@ -1,31 +1,87 @@
-//! Broad phase: parry3d-f64's BVH over triangle AABBs, refit every step.
+//! Broad phase: a cached candidate list (a Verlet list with a skin) over
+//! parry3d-f64 BVHs of triangle boxes, one tree per panel.
 //!
-//! The tree is built once (`Bvh::from_leaves`, binned SAH); each step the
-//! leaf boxes are updated in place (`insert_or_update_partially`) and the
-//! internal boxes refit (`Bvh::refit`) — topology stays, so a step costs
-//! O(n). Candidate pairs come from the tree traversed against itself
-//! (`traverse_bvtt_single_tree`, each unordered pair once), which covers
-//! pairs between panels and within a panel in one pass.
+//! Each panel's tree is built once (`Bvh::from_leaves`, binned SAH). A
+//! *rebuild* sets the leaf boxes to the exact triangle boxes grown by the
+//! `skin` (`insert_or_update_partially`), refits the internal boxes
+//! (`Bvh::refit`, topology kept, O(n)) and stores, sorted, with the
+//! positions:
+//!
+//! * pairs within a panel whose grown boxes overlap and that share no
+//!   vertex (each panel's tree against itself, `traverse_bvtt_single_tree`),
+//!   if asked for — these only ever meet the exact (ungrown) box test, so
+//!   the `margin` is not spent on them: it would add every second ring of
+//!   neighbours;
+//! * pairs of different panels whose grown boxes overlap when grown by
+//!   `margin` more (every two trees, `Bvh::leaf_pairs`).
+//!
+//! Every [`BroadPhase::update`] recomputes the exact triangle boxes and
+//! rebuilds only if some vertex has moved, in any coordinate, more than the
+//! skin since the last rebuild; otherwise the stored list is reused and the
+//! caller filters it with its exact box tests ([`overlap`] on
+//! [`BroadPhase::boxes`]).
+//!
+//! Why the reused list is complete: a box's bounds are minima and maxima of
+//! its vertices' coordinates, so if every coordinate moved by d ≤ skin,
+//! every bound moved by ≤ d, and a triangle's current box grown by g lies
+//! inside its rebuild box grown by skin + g. Two boxes grown by g ≤ `margin`
+//! (g = 0 within a panel) that overlap now therefore overlapped, so grown,
+//! at the rebuild, and the pair was stored. Rounding is monotone, so the
+//! stacked growths only need the skin itself to cover the round-off of the
+//! displacement: the rebuild grows by skin·(1 + 10⁻⁹), whatever the size of
+//! the coordinates. A displacement that is not finite (NaN, ±∞, e.g. after
+//! a teleport to such positions) fails the test and rebuilds.
 
+use super::narrow::share_vertex;
 use crate::mesh::V3;
 use nalgebra::Point3;
-use parry3d_f64::bounding_volume::Aabb;
-use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhWorkspace};
+use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
+use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhNode, BvhWorkspace};
 
-/// BVH over the triangles of a mesh.
+/// Relative slack of the rebuild boxes over the skin (see the module docs).
+const ROUND_OFF_SLACK: f64 = 1.0 + 1e-9;
+
+/// The tree of one panel.
+#[derive(Clone, Default)]
+struct PanelTree {
+    bvh: Bvh,
+    /// Triangle id of each leaf.
+    tris: Vec<usize>,
+    /// Corners of each leaf's triangle (read in leaf order while traversing).
+    corners: Vec<[usize; 3]>,
+}
+
+/// Cached BVH broad phase over the triangles of a mesh.
 #[derive(Clone, Default)]
 pub struct BroadPhase {
-    bvh: Bvh,
+    panels: Vec<PanelTree>,
     workspace: BvhWorkspace,
+    /// Whether pairs within a panel are wanted.
+    within: bool,
+    /// Growth of the boxes the callers test between panels (m).
     margin: f64,
-    leaves: usize,
+    /// Extra growth at a rebuild (m): the list stays complete while no
+    /// vertex coordinate has moved farther.
+    skin: f64,
+    /// Positions at the last rebuild (empty: none yet).
+    x_ref: Vec<V3>,
+    /// Stored pairs (i < j) of the last rebuild, sorted (u32: as parry's
+    /// leaf ids, half the memory to stream every step).
+    pairs: Vec<(u32, u32)>,
+    /// Exact triangle boxes at the last update.
+    boxes: Vec<Aabb>,
+    rebuilds: usize,
 }
 
 impl std::fmt::Debug for BroadPhase {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("BroadPhase")
-            .field("leaves", &self.leaves)
+            .field("panels", &self.panels.len())
+            .field("within", &self.within)
             .field("margin", &self.margin)
+            .field("skin", &self.skin)
+            .field("stored_pairs", &self.pairs.len())
+            .field("rebuilds", &self.rebuilds)
             .finish()
     }
 }
@@ -39,39 +95,160 @@ pub fn triangle_aabb(x: &[V3], t: &[usize; 3], margin: f64) -> Aabb {
     Aabb::new(Point3::from(lo), Point3::from(hi))
 }
 
+/// Whether boxes `a` and `b`, both grown by `grow`, overlap (touching
+/// counts; NaN never overlaps): the same values and test as boxes from
+/// [`triangle_aabb`] with margin `grow` and `Aabb::intersects`.
+#[inline]
+pub fn overlap(a: &Aabb, b: &Aabb, grow: f64) -> bool {
+    (0..3).all(|d| a.mins[d] - grow <= b.maxs[d] + grow && b.mins[d] - grow <= a.maxs[d] + grow)
+}
+
 impl BroadPhase {
-    /// Builds the tree over the triangles at positions `x`. `margin` grows
-    /// every box (0 is exact for crossings; a small positive value guards
-    /// against round-off in the box computation).
-    pub fn new(x: &[V3], tris: &[[usize; 3]], margin: f64) -> Self {
-        let boxes: Vec<Aabb> = tris.iter().map(|t| triangle_aabb(x, t, margin)).collect();
-        BroadPhase {
-            bvh: Bvh::from_leaves(BvhBuildStrategy::Binned, &boxes),
-            workspace: BvhWorkspace::default(),
-            margin,
-            leaves: tris.len(),
-        }
-    }
-
-    /// Updates the leaf boxes to positions `x` and refits the tree.
-    pub fn refit(&mut self, x: &[V3], tris: &[[usize; 3]]) {
-        for (i, t) in tris.iter().enumerate() {
-            self.bvh
-                .insert_or_update_partially(triangle_aabb(x, t, self.margin), i as u32, 0.0);
-        }
-        self.bvh.refit(&mut self.workspace);
-    }
-
-    /// Calls `f(i, j)` (i ≠ j) for every pair of triangles whose boxes overlap.
-    pub fn for_each_pair(&mut self, mut f: impl FnMut(usize, usize)) {
-        if self.leaves < 2 {
-            return;
-        }
-        self.bvh
-            .traverse_bvtt_single_tree::<false>(&mut self.workspace, &mut |a, b| {
-                if a != b {
-                    f(a as usize, b as usize)
+    /// Trees over the triangles `tris` (panel ids `tri_panel`) at positions
+    /// `x`. `within`: also pairs within a panel. Callers test boxes grown by
+    /// up to `margin` between panels and exact boxes within one; `skin` is
+    /// the motion a stored list survives. Invalid margins count as 0.
+    pub fn new(
+        x: &[V3],
+        tris: &[[usize; 3]],
+        tri_panel: &[usize],
+        within: bool,
+        margin: f64,
+        skin: f64,
+    ) -> Self {
+        let mut order: Vec<usize> = (0..tris.len()).collect();
+        order.sort_by_key(|&t| tri_panel[t]);
+        let panels = order
+            .chunk_by(|&a, &b| tri_panel[a] == tri_panel[b])
+            .map(|members| {
+                let boxes: Vec<Aabb> = members
+                    .iter()
+                    .map(|&t| triangle_aabb(x, &tris[t], 0.0))
+                    .collect();
+                PanelTree {
+                    bvh: Bvh::from_leaves(BvhBuildStrategy::Binned, &boxes),
+                    tris: members.to_vec(),
+                    corners: members.iter().map(|&t| tris[t]).collect(),
                 }
-            });
+            })
+            .collect();
+        BroadPhase {
+            panels,
+            within,
+            margin: non_negative(margin),
+            skin: non_negative(skin),
+            ..Default::default()
+        }
+    }
+
+    /// Sets `margin` and `skin` (as in [`BroadPhase::new`]); the next
+    /// update rebuilds.
+    pub fn set_margins(&mut self, margin: f64, skin: f64) {
+        self.margin = non_negative(margin);
+        self.skin = non_negative(skin);
+        self.x_ref.clear();
+    }
+
+    /// The skin (m).
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+
+    /// Number of rebuilds so far.
+    pub fn rebuilds(&self) -> usize {
+        self.rebuilds
+    }
+
+    /// Exact triangle boxes at the positions of the last update.
+    pub fn boxes(&self) -> &[Aabb] {
+        &self.boxes
+    }
+
+    /// Stored pairs (i < j, sorted), a superset of: the pairs of different
+    /// panels whose boxes grown by `margin` overlap at the positions of the
+    /// last update, and (with `within`) the pairs within a panel that share
+    /// no vertex and whose exact boxes overlap there.
+    pub fn pairs(&self) -> &[(u32, u32)] {
+        &self.pairs
+    }
+
+    /// Brings the boxes to positions `x` and rebuilds the stored pairs if
+    /// they may have gone stale. Returns whether it rebuilt.
+    pub fn update(&mut self, x: &[V3], tris: &[[usize; 3]]) -> bool {
+        self.boxes.clear();
+        self.boxes
+            .extend(tris.iter().map(|t| triangle_aabb(x, t, 0.0)));
+        if self.is_valid_at(x) {
+            return false;
+        }
+        let grow = self.skin * ROUND_OFF_SLACK;
+        for panel in &mut self.panels {
+            for (leaf, &t) in panel.tris.iter().enumerate() {
+                let b = self.boxes[t].loosened(grow);
+                panel.bvh.insert_or_update_partially(b, leaf as u32, 0.0);
+            }
+            panel.bvh.refit(&mut self.workspace);
+        }
+        self.pairs.clear();
+        let pairs = &mut self.pairs;
+        let mut push = |i: usize, j: usize| pairs.push((i.min(j) as u32, i.max(j) as u32));
+        if self.within {
+            for panel in &self.panels {
+                let (ids, corners) = (&panel.tris, &panel.corners);
+                panel
+                    .bvh
+                    .traverse_bvtt_single_tree::<false>(&mut self.workspace, &mut |a, b| {
+                        let (a, b) = (a as usize, b as usize);
+                        if a != b && !share_vertex(corners[a], corners[b]) {
+                            push(ids[a], ids[b]);
+                        }
+                    });
+            }
+        }
+        let margin = self.margin;
+        let check = |a: &BvhNode, b: &BvhNode| overlap(&node_aabb(a), &node_aabb(b), margin);
+        for (k, p) in self.panels.iter().enumerate() {
+            for q in &self.panels[k + 1..] {
+                for (a, b) in p.bvh.leaf_pairs(&q.bvh, check) {
+                    // `leaf_pairs` does not check the roots' children.
+                    let (na, nb) = (p.bvh.leaf_node(a), q.bvh.leaf_node(b));
+                    if na.zip(nb).is_some_and(|(na, nb)| check(na, nb)) {
+                        push(p.tris[a as usize], q.tris[b as usize]);
+                    }
+                }
+            }
+        }
+        self.pairs
+            .sort_unstable_by_key(|&(i, j)| (u64::from(i) << 32) | u64::from(j));
+        self.x_ref.clear();
+        self.x_ref.extend_from_slice(x);
+        self.rebuilds += 1;
+        true
+    }
+
+    /// Whether no coordinate has moved more than the skin since the last
+    /// rebuild (false without one, or if a displacement is not finite).
+    fn is_valid_at(&self, x: &[V3]) -> bool {
+        let skin = self.skin;
+        self.x_ref.len() == x.len()
+            && !x.is_empty()
+            && x.iter().zip(&self.x_ref).all(|(a, b)| {
+                let d = a - b;
+                // written out so that NaN fails
+                d.x.abs() <= skin && d.y.abs() <= skin && d.z.abs() <= skin
+            })
+    }
+}
+
+#[inline]
+fn node_aabb(n: &BvhNode) -> Aabb {
+    Aabb::new(n.mins(), n.maxs())
+}
+
+fn non_negative(v: f64) -> f64 {
+    if v.is_finite() && v > 0.0 {
+        v
+    } else {
+        0.0
     }
 }

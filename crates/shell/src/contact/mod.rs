@@ -1,6 +1,8 @@
 //! Intersections between and within panels.
 //!
-//! * [`broad`]: parry3d-f64 BVH over triangle boxes, refit every step.
+//! * [`broad`]: parry3d-f64 BVH over triangle boxes, traversed only when a
+//!   vertex has moved more than a skin since the last traversal; the cached
+//!   candidate list is filtered by the exact box tests every step.
 //! * [`narrow`]: exact edge–triangle crossings (robust orientation signs).
 //! * [`contour`]: the intersection-contour push (Volino & Magnenat-Thalmann
 //!   2006 with the k = 2 correction), saturated, history-free.
@@ -20,6 +22,7 @@ pub mod contour;
 pub mod narrow;
 pub mod repulsion;
 
+use broad::overlap;
 pub use broad::BroadPhase;
 pub use contour::{saturate, ContourOptions};
 pub use narrow::{edge_triangle_crossing, triangles_intersect, EdgeHit};
@@ -27,6 +30,16 @@ pub use repulsion::Repulsion;
 
 use crate::mesh::{Topology, NO_TRIANGLE, V3};
 use narrow::{boxes_overlap, edge_hit_with_sides, orient_face, share_vertex};
+
+/// Default skin of the cached broad phase, in mean edge lengths ℓ (see
+/// [`ContactModel::with_skin_margin`]). It trades the rebuilds (a BVH
+/// traversal) against the stored list filtered every step, mostly the
+/// non-neighbours within a panel whose boxes come within the skin, which
+/// grows fast with it (bench scene, 10k triangles: 7k pairs at ℓ/10, 28k at
+/// ℓ/4, 135k at ℓ/2). ℓ/4 is also five steps of the contour push's default
+/// largest move per step (h₀ = ℓ/20). On the bench scene's relaxation it
+/// rebuilds every 6–7 steps, and 0.2–0.3 ℓ are equally fast.
+pub const SKIN_FRACTION: f64 = 0.25;
 
 /// Edge `edge` = (p, q) of one surface crossing triangle `triangle`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,7 +86,8 @@ pub struct ContactModel {
 impl ContactModel {
     /// Contact data for triangles `tris` (panel ids `tri_panel`) at `x`.
     /// `self_contact = false` ignores pairs within one panel everywhere
-    /// (detection, push and the exhaustive check).
+    /// (detection, push and the exhaustive check). The broad phase's skin
+    /// defaults to [`SKIN_FRACTION`] of the mean edge length at `x`.
     pub fn new(
         x: &[V3],
         tris: &[[usize; 3]],
@@ -86,7 +100,14 @@ impl ContactModel {
             tri_panel: tri_panel.to_vec(),
             tri_edges: topo.triangle_edges.clone(),
             edge_tris: topo.edge_triangles.clone(),
-            broad: BroadPhase::new(x, tris, 0.0),
+            broad: BroadPhase::new(
+                x,
+                tris,
+                tri_panel,
+                self_contact,
+                0.0,
+                SKIN_FRACTION * mean_edge(x, &topo.edges),
+            ),
             pairs: Vec::new(),
             self_contact,
             proximity_range: 0.0,
@@ -99,13 +120,15 @@ impl ContactModel {
     /// different panels whose boxes are within `range` (m) of each other
     /// ([`ContactModel::proximity_pairs`]). The BVH boxes are inflated by
     /// range/2 for this; the crossing candidates are still those whose exact
-    /// (uninflated) boxes overlap, as without proximity.
-    pub fn with_proximity(mut self, x: &[V3], range: f64) -> Self {
+    /// (uninflated) boxes overlap, as without proximity. (`_x` is unused:
+    /// the boxes are computed in every broad phase.)
+    pub fn with_proximity(mut self, _x: &[V3], range: f64) -> Self {
         if !(range.is_finite() && range > 0.0) {
             return self;
         }
         self.proximity_range = range;
-        self.broad = BroadPhase::new(x, &self.tris, 0.5 * range);
+        let skin = self.broad.skin();
+        self.broad.set_margins(0.5 * range, skin);
         let n = self
             .tris
             .iter()
@@ -121,6 +144,30 @@ impl ContactModel {
         }
         self.vertex_owner = owner;
         self
+    }
+
+    /// Sets the skin of the cached broad phase (m; ≥ 0, other values count
+    /// as 0 = a traversal whenever anything moved). Candidates do not depend
+    /// on it, only the cost does: a larger skin traverses the tree less often
+    /// but filters a longer list every step.
+    pub fn with_skin_margin(mut self, skin: f64) -> Self {
+        self.broad.set_margins(0.5 * self.proximity_range, skin);
+        self
+    }
+
+    /// The skin of the cached broad phase (m).
+    pub fn skin_margin(&self) -> f64 {
+        self.broad.skin()
+    }
+
+    /// Number of BVH traversals (candidate list rebuilds) so far.
+    pub fn rebuilds(&self) -> usize {
+        self.broad.rebuilds()
+    }
+
+    /// Candidate triangle pairs (i < j, sorted) of the last broad phase.
+    pub fn candidate_pairs(&self) -> &[(usize, usize)] {
+        &self.pairs
     }
 
     /// Vertex–triangle candidates (different panels) of the last broad
@@ -139,39 +186,42 @@ impl ContactModel {
         &self.tris
     }
 
-    /// Refits the BVH to `x` and collects candidate pairs (boxes overlap,
-    /// no shared vertex). Returns their number. With proximity, also the
-    /// vertex–triangle candidates.
+    /// Candidate pairs at `x` (exact boxes overlap, no shared vertex, and
+    /// different panels unless self contact). Returns their number. With
+    /// proximity, also the vertex–triangle candidates. The BVH is traversed
+    /// only when the cached list may be stale (see [`broad`]); the
+    /// candidates are the same either way, sorted.
     pub fn broad_phase(&mut self, x: &[V3]) -> usize {
-        self.broad.refit(x, &self.tris);
+        self.broad.update(x, &self.tris);
         let tris = &self.tris;
         let panel = &self.tri_panel;
         let self_contact = self.self_contact;
-        let pairs = &mut self.pairs;
-        let proximity = &mut self.proximity;
+        let boxes = self.broad.boxes();
         let owner = &self.vertex_owner;
         let inflated = self.proximity_range > 0.0;
-        pairs.clear();
-        proximity.clear();
-        self.broad.for_each_pair(|i, j| {
-            let (ti, tj) = (tris[i], tris[j]);
-            if inflated && panel[i] != panel[j] {
+        let grow = 0.5 * self.proximity_range;
+        self.pairs.clear();
+        self.proximity.clear();
+        for &(i, j) in self.broad.pairs() {
+            let (i, j) = (i as usize, j as usize);
+            let between = panel[i] != panel[j];
+            if inflated && between && overlap(&boxes[i], &boxes[j], grow) {
                 for (a, b) in [(i, j), (j, i)] {
                     for &v in &tris[a] {
                         if owner[v] == a {
-                            proximity.push((v, b));
+                            self.proximity.push((v, b));
                         }
                     }
                 }
             }
-            if !share_vertex(ti, tj)
-                && (self_contact || panel[i] != panel[j])
-                && (!inflated || boxes_overlap(x, ti, tj))
+            if (self_contact || between)
+                && overlap(&boxes[i], &boxes[j], 0.0)
+                && !share_vertex(tris[i], tris[j])
             {
-                pairs.push((i.min(j), i.max(j)));
+                self.pairs.push((i, j));
             }
-        });
-        pairs.len()
+        }
+        self.pairs.len()
     }
 
     /// Narrow phase on the last broad phase's candidates: appends the
@@ -369,4 +419,10 @@ impl ContactModel {
             contour::add_crossing_push(x, &self.tris, c, faces, push);
         }
     }
+}
+
+/// Mean length of `edges` at `x` (0 without edges).
+fn mean_edge(x: &[V3], edges: &[[usize; 2]]) -> f64 {
+    let total: f64 = edges.iter().map(|&[a, b]| (x[a] - x[b]).norm()).sum();
+    total / edges.len().max(1) as f64
 }
