@@ -82,3 +82,42 @@ def test_static_settle_finds_equilibrium_of_two_strips():
     assert out["at_rest"]
     assert sim.intersection_count() == 0
     assert float(sim.residual()) == pytest.approx(out["residual"])
+
+
+def test_static_hessian_is_the_elastic_hessian_plus_the_repulsion_gauss_newton_part():
+    """The Newton solve's Hessian on the strips in contact: a dense central difference
+    of the gradient without the repulsion plus Σ u uᵀ over the active repulsion pairs
+    (u = √k∇d), on the lower triangle; and the repulsion's u agree with its gradient."""
+    import scipy.sparse as sp
+
+    sim, _ = _two_strips()
+    assert sim.refresh_contact() == 0
+    ids, u = sim.repulsion_gauss_newton()
+    assert len(ids) > 0 and u.shape == (len(ids), 4, 3)
+    # Each pair's forces on its four vertices sum to zero, so its u do.
+    assert np.allclose(u.sum(axis=1), 0.0, atol=1e-9 * np.abs(u).max())
+    prob = S._StaticProblem(sim)
+    x = sim.positions.ravel().copy()
+    got = sp.coo_matrix((prob.hessian(x, None, 1.0), (prob.rows, prob.cols)), shape=(len(x),) * 2).toarray()
+    h = 1e-6
+    want = np.zeros((len(x), len(x)))
+    for j in range(len(x)):
+        e = np.zeros(len(x))
+        e[j] = h
+        gp = sim.gradient((x + e).reshape(-1, 3), repulsion=False).ravel()
+        gm = sim.gradient((x - e).reshape(-1, 3), repulsion=False).ravel()
+        want[:, j] = (gp - gm) / (2 * h)
+    want = 0.5 * (want + want.T)
+    for vs, us in zip(ids, u, strict=True):
+        dof = (3 * vs[:, None] + np.arange(3)[None, :]).ravel()
+        want[np.ix_(dof, dof)] += np.outer(us.ravel(), us.ravel())
+    free = ~np.repeat(sim.fixed, 3)
+    lower = np.tril(np.ones_like(want, dtype=bool)) & np.outer(free, free)
+    scale = np.abs(want[lower]).max()
+    assert np.abs(got[lower] - want[lower]).max() <= 1e-5 * scale
+    # the repulsion's gradient is -√k(δ - d)·u: without it the gradient changes there
+    g_all, g_el = sim.gradient().ravel(), sim.gradient(repulsion=False).ravel()
+    touched = np.unique((3 * ids[:, :, None] + np.arange(3)).ravel())
+    assert np.abs(g_all - g_el)[touched].max() > 0
+    untouched = np.setdiff1d(np.arange(len(x)), touched)
+    assert np.array_equal(g_all[untouched], g_el[untouched])

@@ -446,14 +446,25 @@ def _force_scale(sim: _core.ShellSimulation) -> float:
     return f if f > 0.0 and np.isfinite(f) else 1.0
 
 
-def _hessian_pattern(sim: _core.ShellSimulation) -> Any:
-    """Vertex pairs coupled by the potential (symmetric scipy CSR, vertices × vertices):
-    a triangle's vertices, a hinge's four (two triangles sharing an edge), a coupling's
-    two, and the vertex and triangle of every repulsion pair active now."""
+def _vertex_pairs(groups: list[np.ndarray], n: int) -> Any:
+    """Symmetric vertex × vertex pattern (scipy CSR, int8, with the diagonal) in which
+    the vertices of every row of every group are coupled."""
     import scipy.sparse as sp
 
+    rows, cols = [np.arange(n)], [np.arange(n)]
+    for g in groups:
+        k = g.shape[1]
+        rows.append(np.repeat(g, k, axis=1).ravel())
+        cols.append(np.tile(g, (1, k)).ravel())
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    pattern = sp.coo_matrix((np.ones(len(r)), (r, c)), shape=(n, n)).tocsr()
+    return ((pattern + pattern.T) > 0).astype(np.int8).tocsr()
+
+
+def _elastic_groups(sim: _core.ShellSimulation) -> list[np.ndarray]:
+    """Vertex groups coupled by the potential without the repulsion: a triangle's
+    vertices, a hinge's four (two triangles sharing an edge), a coupling's two."""
     tris = np.asarray(sim.triangles, dtype=np.int64)
-    n = sim.n_vertices
     groups = [tris]
     # Hinges: the two triangles of each interior edge, as (e0, e1, opposite, opposite).
     e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
@@ -461,35 +472,27 @@ def _hessian_pattern(sim: _core.ShellSimulation) -> Any:
     key = np.sort(e, axis=1)
     order = np.lexsort((key[:, 1], key[:, 0]))
     key, opp = key[order], opp[order]
-    same = np.all(key[1:] == key[:-1], axis=1)
-    i = np.flatnonzero(same)
+    i = np.flatnonzero(np.all(key[1:] == key[:-1], axis=1))
     if len(i):
         groups.append(np.column_stack([key[i], opp[i], opp[i + 1]]))
-    rows, cols = [], []
-    for g in groups:
-        k = g.shape[1]
-        rows.append(np.repeat(g, k, axis=1).ravel())
-        cols.append(np.tile(g, (1, k)).ravel())
     couple = np.asarray(sim.coupling_pairs(), dtype=np.int64).reshape(-1, 2)
-    rep = np.asarray(sim.active_repulsion_pairs(), dtype=np.int64).reshape(-1, 2)
-    if len(rep):
-        g = np.column_stack([rep[:, 0], tris[rep[:, 1]]])
-        rows.append(np.repeat(g, 4, axis=1).ravel())
-        cols.append(np.tile(g, (1, 4)).ravel())
     if len(couple):
-        rows.append(couple.ravel())
-        cols.append(couple[:, ::-1].ravel())
-    r, c = np.concatenate(rows), np.concatenate(cols)
-    pattern = sp.coo_matrix((np.ones(len(r)), (r, c)), shape=(n, n)).tocsr()
-    pattern = ((pattern + pattern.T + sp.identity(n, format="csr")) > 0).astype(np.int8)
-    return pattern.tocsr()
+        groups.append(couple)
+    return groups
 
 
 class _StaticProblem:
     """cyipopt problem: the shell's potential over all coordinates (fixed ones as lb ==
     ub); a point where panels cross is rejected (CyIpoptEvaluationError), so IPOPT
-    backtracks. Potential and gradient are cached per x; the Hessian is a central
-    difference of the exact gradient, one pair of gradients per colour."""
+    backtracks. Potential and gradient are cached per x.
+
+    The Hessian is a central difference of the exact gradient *without* the repulsion
+    (one pair of gradients per colour) plus the repulsion's Gauss–Newton part Σ u uᵀ
+    (u = √k∇d per active pair). The full repulsion Hessian adds −k(δ − d)∇²d, which is
+    indefinite at every contact; with it IPOPT regularised the whole Hessian by ~10³
+    reactions/m and crawled (gridshell: 80 iterations of 10 µm steps). The structure
+    holds the pairs active at the start; a pair that becomes active later enters through
+    its gradient only."""
 
     def __init__(self, sim: _core.ShellSimulation):
         import scipy.sparse as sp
@@ -497,17 +500,25 @@ class _StaticProblem:
         from .hessian import distance2_coloring
 
         self.sim = sim
-        self.n = sim.n_vertices
-        pattern = _hessian_pattern(sim)
-        vcol = distance2_coloring(pattern)
+        self.n = n = sim.n_vertices
+        elastic = _vertex_pairs(_elastic_groups(sim), n)
+        vcol = distance2_coloring(elastic)
         # Coordinate d of a vertex of colour c gets colour 3c + d: the vertex colouring
         # keeps columns that share a row apart, and so does this.
         self.colors = (3 * vcol[:, None] + np.arange(3)[None, :]).ravel()
         self.n_colors = int(self.colors.max()) + 1
-        full = sp.kron(pattern, np.ones((3, 3), dtype=np.int8), format="csr")
-        coo = sp.tril(full).tocoo()
+        ids, _ = sim.repulsion_gauss_newton()
+        pattern = elastic if len(ids) == 0 else _vertex_pairs([np.asarray(ids, dtype=np.int64)], n)
+        if len(ids):
+            pattern = ((pattern + elastic) > 0).astype(np.int8)
+        full = sp.tril(sp.kron(pattern, np.ones((3, 3), dtype=np.int8), format="csr")).tocsr()
+        full.sort_indices()
+        coo = full.tocoo()
         self.rows = coo.row.astype(np.int64)
         self.cols = coo.col.astype(np.int64)
+        self._structure = full  # entry k of (rows, cols) is full.data's k-th slot
+        in_elastic = sp.tril(sp.kron(elastic, np.ones((3, 3), dtype=np.int8), format="csr")).tocsr()
+        self._fd = np.flatnonzero(np.asarray(in_elastic[self.rows, self.cols]).ravel() != 0)
         self._key = None
         self._value = None
         self.evaluations = 0
@@ -540,13 +551,44 @@ class _StaticProblem:
     def hessianstructure(self):
         return self.rows, self.cols
 
+    def _entry_slots(self, r: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Positions in (rows, cols) of lower-triangle entries (r ≥ c), -1 if absent."""
+        s = self._structure
+        out = np.full(len(r), -1, dtype=np.int64)
+        for k, (i, j) in enumerate(zip(r.tolist(), c.tolist(), strict=True)):
+            lo, hi = s.indptr[i], s.indptr[i + 1]
+            pos = lo + int(np.searchsorted(s.indices[lo:hi], j))
+            if pos < hi and s.indices[pos] == j:
+                out[k] = pos
+        return out
+
+    def _gauss_newton(self) -> np.ndarray:
+        """The repulsion's Σ u uᵀ on the structure (pairs outside it are left out whole,
+        which keeps the sum positive semi-definite)."""
+        h = np.zeros(len(self.rows))
+        ids, u = self.sim.repulsion_gauss_newton()
+        for vs, us in zip(np.asarray(ids), np.asarray(u), strict=True):
+            dof = (3 * vs[:, None] + np.arange(3)[None, :]).ravel()
+            block = np.outer(us.ravel(), us.ravel())
+            r, c = np.meshgrid(dof, dof, indexing="ij")
+            lower = r >= c
+            slots = self._entry_slots(r[lower], c[lower])
+            if np.all(slots >= 0):
+                np.add.at(h, slots, block[lower])
+        return h
+
     def hessian(self, x, lagrange, obj_factor):
         from .hessian import colored_differences
 
         self._eval(x)  # the repulsion candidates belong to x
         grad = self.sim.gradient
-        h = colored_differences(
-            lambda y: grad(y.reshape(-1, 3)).ravel(), x, self.colors, self.rows, self.cols
+        h = self._gauss_newton()
+        h[self._fd] += colored_differences(
+            lambda y: grad(y.reshape(-1, 3), repulsion=False).ravel(),
+            x,
+            self.colors,
+            self.rows[self._fd],
+            self.cols[self._fd],
         )
         return obj_factor * h
 
@@ -560,11 +602,11 @@ def static_settle(
 ) -> dict[str, Any]:
     """Minimises the shell's potential (elastic + couplings + repulsion + gravity) over
     the free vertices from the current, intersection-free positions with IPOPT (Newton
-    steps with a finite-difference Hessian of the exact gradient), rejecting every trial
-    point where panels cross. Leaves ``sim`` at the solution if it is accepted, else at
-    the starting positions. ``options`` go to IPOPT. ``max_iter``: the solves that
-    converge take 15–20 Newton iterations; one still going at 30 is not converging
-    (a post-buckled, indefinite state) and is abandoned.
+    steps, Hessian as in :class:`_StaticProblem`), rejecting every trial point where
+    panels cross. Leaves ``sim`` at the solution if it is accepted, else at the starting
+    positions. ``options`` go to IPOPT. ``max_iter``: the solves that converge take
+    15–25 Newton iterations; one still going at 30 started too far from equilibrium
+    (its steps cut back ~10³-fold by the line search) and is abandoned.
 
     Returns {"ok", "status", "message", "iterations", "evaluations", "rejected",
     "seconds", "residual_before", "residual", "tolerance", "at_rest"}: ``ok`` when IPOPT

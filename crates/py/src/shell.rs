@@ -7,7 +7,7 @@ use ::shell::{
     NewmarkOptions, RodStrip, ShellError, ShellMesh, Simulation, SimulationOptions, StepReport,
     StripOptions, V3,
 };
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyList};
@@ -23,6 +23,9 @@ pyo3::create_exception!(
 
 /// ShellError → Python: non-convergence → `ShellNotConverged` (a
 /// RuntimeError), everything else → ValueError; the Rust message either way.
+/// (vertices (m, 4), u (m, 4, 3)) of `repulsion_gauss_newton`.
+type GaussNewtonArrays<'py> = (Bound<'py, PyArray2<i64>>, Bound<'py, PyArray3<f64>>);
+
 fn shell_err(e: ShellError) -> PyErr {
     match e {
         ShellError::NotConverged { .. } => ShellNotConverged::new_err(e.to_string()),
@@ -551,20 +554,24 @@ impl PyShellSimulation {
     }
 
     /// Gradient of `potential` (n, 3) = −forces, zero on fixed vertices (N),
-    /// at `positions` if given, else at the current positions.
-    #[pyo3(signature = (positions=None))]
+    /// at `positions` if given, else at the current positions; without the
+    /// proximity repulsion's part if `repulsion` is false.
+    #[pyo3(signature = (positions=None, repulsion=true))]
     fn gradient<'py>(
         &self,
         py: Python<'py>,
         positions: Option<PyReadonlyArray2<'_, f64>>,
+        repulsion: bool,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let x = self.positions_arg(positions)?;
         let sim = &self.inner;
         let g = py.detach(|| {
             guard(|| {
-                let f = match &x {
-                    Some(x) => sim.forces_at(x),
-                    None => sim.forces(),
+                let x = x.as_deref().unwrap_or(sim.positions());
+                let f = if repulsion {
+                    sim.forces_at(x)
+                } else {
+                    sim.forces_without_repulsion_at(x)
                 };
                 Ok(f.iter().map(|v| -v).collect::<Vec<V3>>())
             })
@@ -586,6 +593,26 @@ impl PyShellSimulation {
         let p = self.inner.active_repulsion_pairs();
         let flat: Vec<i64> = p.iter().flat_map(|&(v, t)| [v as i64, t as i64]).collect();
         PyArray1::from_vec(py, flat).reshape([p.len(), 2])
+    }
+
+    /// Gauss–Newton factors of the repulsion at the current positions:
+    /// (vertices (m, 4), u (m, 4, 3)) with u = √k∇d of each active pair, so
+    /// that Σ u uᵀ is the repulsion's Hessian without its −k(δ − d)∇²d part.
+    fn repulsion_gauss_newton<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<GaussNewtonArrays<'py>> {
+        let gn = guard(|| Ok(self.inner.repulsion_gauss_newton()))?;
+        let m = gn.len();
+        let ids: Vec<i64> = gn.iter().flat_map(|(v, _)| v.map(|i| i as i64)).collect();
+        let u: Vec<f64> = gn
+            .iter()
+            .flat_map(|(_, u)| u.iter().flat_map(|v| [v.x, v.y, v.z]).collect::<Vec<_>>())
+            .collect();
+        Ok((
+            PyArray1::from_vec(py, ids).reshape([m, 4])?,
+            PyArray1::from_vec(py, u).reshape([m, 4, 3])?,
+        ))
     }
 
     /// Support reactions (n, 3): force of the supports on each fixed vertex (N).

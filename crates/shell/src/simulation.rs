@@ -743,6 +743,20 @@ impl Simulation {
     /// # Panics
     /// If `x` has the wrong length.
     pub fn forces_at(&self, x: &[V3]) -> Vec<V3> {
+        self.forces_at_with(x, self.repulsion_term())
+    }
+
+    /// [`Simulation::forces_at`] without the proximity repulsion: the
+    /// forces a Newton solve differentiates numerically, its repulsion
+    /// Hessian coming from [`Simulation::repulsion_gauss_newton`] instead.
+    ///
+    /// # Panics
+    /// If `x` has the wrong length.
+    pub fn forces_without_repulsion_at(&self, x: &[V3]) -> Vec<V3> {
+        self.forces_at_with(x, None)
+    }
+
+    fn forces_at_with(&self, x: &[V3], repulsion: RepulsionTerm<'_>) -> Vec<V3> {
         assert_eq!(x.len(), self.integrator.x.len(), "positions length");
         let mut f = vec![V3::zeros(); x.len()];
         let g = self.options.gravity.map(|g| (&self.physical_mass[..], g));
@@ -750,7 +764,7 @@ impl Simulation {
             &self.energy,
             &self.couplings,
             &self.coupling_k,
-            self.repulsion_term(),
+            repulsion,
             g,
             &self.fixed,
             x,
@@ -758,6 +772,15 @@ impl Simulation {
             &mut Scratch::default(),
         );
         f
+    }
+
+    /// Gauss–Newton factors of the repulsion at the current positions over
+    /// the current candidates: per active pair its four vertices and
+    /// u = √k∇d, the pair's Hessian being u uᵀ without the −k(δ − d)∇²d
+    /// part ([`crate::contact::repulsion::pair_gauss_newton`]).
+    pub fn repulsion_gauss_newton(&self) -> Vec<([usize; 4], [V3; 4])> {
+        self.repulsion_term()
+            .map_or_else(Vec::new, |(r, p)| r.gauss_newton(&self.integrator.x, p))
     }
 
     /// The repulsion pairs (vertex, triangle) among the current candidates

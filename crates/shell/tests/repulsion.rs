@@ -8,7 +8,8 @@ mod common;
 use common::*;
 use rand::Rng;
 use shell::contact::repulsion::{
-    closest_point_triangle, pair_energy, pair_gradient, point_triangle_distance, Region,
+    closest_point_triangle, pair_energy, pair_gauss_newton, pair_gradient, point_triangle_distance,
+    Region,
 };
 use shell::contact::{ContactModel, Repulsion};
 use shell::{
@@ -151,6 +152,82 @@ fn pair_gradient_matches_finite_differences_in_the_vertex_region() {
         let err = pair_fd_error(p, &t);
         assert!(err <= 1e-6, "vertex region: relative FD error {err:e}");
     }
+}
+
+/// Checks the Gauss–Newton factor u of the pair at p: the exact Hessian (FD
+/// of the gradient) must equal u uᵀ − k(δ − d)∇²d, with ∇d = u/√k and ∇²d
+/// an FD of it, and the gradient must be −√k(δ − d) u. A wrong weight, sign
+/// or scale in u fails one of the two.
+fn check_gauss_newton(p: V3, t: &[V3; 3]) {
+    let x = [p, t[0], t[1], t[2]];
+    let u = pair_gauss_newton(&x[0], [&x[1], &x[2], &x[3]], K, DELTA).expect("active");
+    let d = point_triangle_distance(&p, &t[0], &t[1], &t[2]);
+    let gap = DELTA - d;
+    let (_, gp, gt, _) = pair_gradient(&x[0], [&x[1], &x[2], &x[3]], K, DELTA).unwrap();
+    for (g, ui) in [gp, gt[0], gt[1], gt[2]].iter().zip(&u) {
+        assert!((g + ui * (K.sqrt() * gap)).norm() <= 1e-12 * (1.0 + g.norm()));
+    }
+    let flat = |y: &[V3; 4], f: &dyn Fn(&[V3; 4]) -> [V3; 4]| -> Vec<f64> {
+        f(y).iter().flat_map(|v| [v.x, v.y, v.z]).collect()
+    };
+    let grad = |y: &[V3; 4]| {
+        let (_, gp, gt, _) = pair_gradient(&y[0], [&y[1], &y[2], &y[3]], K, DELTA).unwrap();
+        [gp, gt[0], gt[1], gt[2]]
+    };
+    let grad_d = |y: &[V3; 4]| {
+        pair_gauss_newton(&y[0], [&y[1], &y[2], &y[3]], K, DELTA)
+            .unwrap()
+            .map(|v| v / K.sqrt())
+    };
+    let h = 1e-6 * DELTA;
+    let mut worst: f64 = 0.0;
+    let mut scale: f64 = 0.0;
+    for col in 0..12 {
+        let (mut a, mut b) = (x, x);
+        a[col / 3][col % 3] += h;
+        b[col / 3][col % 3] -= h;
+        let he: Vec<f64> = flat(&a, &grad)
+            .iter()
+            .zip(flat(&b, &grad))
+            .map(|(ga, gb)| (ga - gb) / (2.0 * h))
+            .collect();
+        let hd: Vec<f64> = flat(&a, &grad_d)
+            .iter()
+            .zip(flat(&b, &grad_d))
+            .map(|(ga, gb)| (ga - gb) / (2.0 * h))
+            .collect();
+        let uc = u[col / 3][col % 3];
+        for row in 0..12 {
+            let model = u[row / 3][row % 3] * uc - K * gap * hd[row];
+            worst = worst.max((he[row] - model).abs());
+            scale = scale.max(he[row].abs());
+        }
+    }
+    assert!(
+        worst <= 1e-5 * scale,
+        "Gauss–Newton split off by {worst:e} (scale {scale:e})"
+    );
+}
+
+#[test]
+fn gauss_newton_factor_is_the_hessian_without_the_curvature_of_d() {
+    let mut r = rng(15);
+    let regions: [&dyn Fn(Region) -> bool; 3] = [
+        &|g| g == Region::Face,
+        &|g| matches!(g, Region::Edge(..)),
+        &|g| matches!(g, Region::Vertex(_)),
+    ];
+    for want in regions {
+        for _ in 0..10 {
+            let t = random_triangle(&mut r);
+            let p = point_in_region(&mut r, &t, want);
+            check_gauss_newton(p, &t);
+        }
+    }
+    let t = random_triangle(&mut r);
+    let c = (t[0] + t[1] + t[2]) / 3.0;
+    let n = (t[1] - t[0]).cross(&(t[2] - t[0])).normalize();
+    assert!(pair_gauss_newton(&(c + n * 1.01 * DELTA), [&t[0], &t[1], &t[2]], K, DELTA).is_none());
 }
 
 #[test]

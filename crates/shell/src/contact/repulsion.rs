@@ -226,6 +226,25 @@ pub fn pair_gradient(
     Some((e, gp, [-gp * w[0], -gp * w[1], -gp * w[2]], cl))
 }
 
+/// Gauss–Newton factor of one pair: the four vertices (p, a, b, c) and
+/// u = √k ∇d = √k (n, −w_a n, −w_b n, −w_c n), so that u uᵀ = k ∇d∇dᵀ is
+/// the pair's Hessian without its −k(δ − d)∇²d part; `None` when d ≥ δ or
+/// d = 0. That dropped part is negative semi-definite in p and of order
+/// k(δ − d)/h elsewhere: it is what makes a Newton step on the full
+/// Hessian indefinite at every contact, and leaving it out keeps the model
+/// convex along the contact normals, where the stiffness is.
+pub fn pair_gauss_newton(p: &V3, tri: [&V3; 3], k: f64, delta: f64) -> Option<[V3; 4]> {
+    let cl = closest_point_triangle(p, tri[0], tri[1], tri[2]);
+    let r = p - cl.point;
+    let d = r.norm();
+    if d >= delta || d <= 0.0 {
+        return None;
+    }
+    let u = r * (k.sqrt() / d);
+    let w = cl.weights;
+    Some([u, -u * w[0], -u * w[1], -u * w[2]])
+}
+
 /// Repulsion between the panels of one mesh.
 #[derive(Debug, Clone)]
 pub struct Repulsion {
@@ -402,6 +421,25 @@ impl Repulsion {
             }
         }
         (e, uncovered)
+    }
+
+    /// Gauss–Newton factors ([`pair_gauss_newton`]) of the active,
+    /// non-excluded pairs of `pairs`: (vertex, triangle's corners) and u.
+    pub fn gauss_newton(&self, x: &[V3], pairs: &[(usize, usize)]) -> Vec<([usize; 4], [V3; 4])> {
+        pairs
+            .iter()
+            .filter(|&&(v, t)| !self.is_excluded(v, t))
+            .filter_map(|&(v, t)| {
+                let tri = self.tris[t];
+                pair_gauss_newton(
+                    &x[v],
+                    [&x[tri[0]], &x[tri[1]], &x[tri[2]]],
+                    self.k,
+                    self.pair_delta(v, t),
+                )
+                .map(|u| ([v, tri[0], tri[1], tri[2]], u))
+            })
+            .collect()
     }
 
     /// Adds the per-vertex Hessian bound (module docs) of every
