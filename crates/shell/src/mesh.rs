@@ -271,8 +271,9 @@ impl ShellMesh {
         Ok(panel)
     }
 
-    /// Global id of the mesh vertex nearest rod vertex `rod_vertex` of
-    /// strip panel `panel` (by rest arc length along the middle row).
+    /// Global id of the centreline vertex at rod vertex `rod_vertex` of
+    /// strip panel `panel` (strips have a whole number of segments per rod
+    /// edge, so it lies on the rod vertex).
     pub fn centreline_vertex(&self, panel: usize, rod_vertex: usize) -> Result<usize, ShellError> {
         let p = self
             .panels
@@ -321,15 +322,38 @@ struct StripMesh {
 }
 
 /// Centreline point and width direction at rod parameter σ ∈ [0, n]
-/// (σ = n·s/L). The centreline is piecewise linear between rod vertices; m₁
-/// lives on edges, so it is interpolated between edge midpoints (σ = j+½)
-/// and held constant on the first and last half edges.
+/// (σ = n·s/L). The centreline is the cubic Hermite (Catmull–Rom) curve
+/// through the rod vertices, with one-sided tangents at the ends: a
+/// polyline would put all of the rod's curvature into the hinges at its
+/// vertices, and the hinge energy of curvature concentrated there is the
+/// smooth value times (rod edge / mesh edge) — 3× on the gridshell, whose
+/// shells then started far from equilibrium. m₁ lives on edges, so it is
+/// interpolated between edge midpoints (σ = j+½), held constant on the
+/// first and last half edges, and made normal to the curve's tangent.
 fn rod_frame_at(x: &[V3], m1: &[V3], sigma: f64) -> (V3, V3) {
     let n = m1.len();
     let sigma = sigma.clamp(0.0, n as f64);
     let j = (sigma.floor() as usize).min(n - 1);
     let f = sigma - j as f64;
-    let c = x[j] * (1.0 - f) + x[j + 1] * f;
+    let tangent_at = |i: usize| -> V3 {
+        if i == 0 {
+            x[1] - x[0]
+        } else if i == n {
+            x[n] - x[n - 1]
+        } else {
+            (x[i + 1] - x[i - 1]) * 0.5
+        }
+    };
+    let (t0, t1) = (tangent_at(j), tangent_at(j + 1));
+    let (f2, f3) = (f * f, f * f * f);
+    let c = x[j] * (2.0 * f3 - 3.0 * f2 + 1.0)
+        + t0 * (f3 - 2.0 * f2 + f)
+        + x[j + 1] * (-2.0 * f3 + 3.0 * f2)
+        + t1 * (f3 - f2);
+    let dc = x[j] * (6.0 * f2 - 6.0 * f)
+        + t0 * (3.0 * f2 - 4.0 * f + 1.0)
+        + x[j + 1] * (-6.0 * f2 + 6.0 * f)
+        + t1 * (3.0 * f2 - 2.0 * f);
     let m = if sigma <= 0.5 || n == 1 {
         m1[0]
     } else if sigma >= n as f64 - 0.5 {
@@ -340,9 +364,18 @@ fn rod_frame_at(x: &[V3], m1: &[V3], sigma: f64) -> (V3, V3) {
         let g = t - i as f64;
         m1[i] * (1.0 - g) + m1[i + 1] * g
     };
+    let dn = dc.norm();
+    let m = if dn > 0.0 {
+        let t = dc / dn;
+        m - t * t.dot(&m)
+    } else {
+        m
+    };
     let nm = m.norm();
-    (c, if nm > 0.0 { m / nm } else { m1[j] })
+    (c, if nm > 1e-12 { m / nm } else { m1[j] })
 }
+
+const EXTRA_ROWS: usize = 3;
 
 fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, ShellError> {
     let x = rod.centreline;
@@ -398,18 +431,39 @@ fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, Shel
     // k row intervals on each side of the centreline, spacing w/(2k) ≈ √3/2·h.
     let min_half = (opts.min_rows.max(3) - 1).div_ceil(2);
     // Smallest k whose equilateral edge w/(k√3) is not longer than the target.
-    let k = ((w / (3f64.sqrt() * target) - 1e-9).ceil().max(1.0) as usize).max(min_half);
-    if k > 10_000 {
+    let k_min = ((w / (3f64.sqrt() * target) - 1e-9).ceil().max(1.0) as usize).max(min_half);
+    if k_min > 10_000 {
         return Err(ShellError::InvalidInput(format!(
             "edge length {target} is too small for width {w}"
         )));
     }
+    // A whole number of mesh segments per rod edge, so that every rod vertex
+    // is a centreline vertex (the couplings sit on rod vertices; a mesh
+    // vertex up to h/2 away would start them violated by centimetres), with
+    // triangles near equilateral: from k_min up, the first k (at most 3
+    // more) whose rounded segment count gives h within 14 % of the
+    // equilateral edge, else the best of those. (Isosceles meshes are
+    // markedly off in bending: a 3-row strip with h = row spacing deflects
+    // ~30 % more than beam theory under its own weight, and an arc meshed at
+    // h/h_eq = 1.44 carries 1.75× its bending energy.)
+    let fit = |k: usize| {
+        let h_eq = w / (k as f64 * 3f64.sqrt());
+        let per_edge = ((rod_edge / h_eq).round() as usize).max(1);
+        (k, per_edge, (rod_edge / per_edge as f64 / h_eq).ln().abs())
+    };
+    let mut best = fit(k_min);
+    for k in k_min + 1..=k_min + EXTRA_ROWS {
+        if best.2 <= 0.13 {
+            break;
+        }
+        let f = fit(k);
+        if f.2 < best.2 {
+            best = f;
+        }
+    }
+    let (k, per_edge, _) = best;
     let row_spacing = w / (2 * k) as f64;
-    // Equilateral: rows √3/2·h apart. (Isosceles meshes are markedly too
-    // soft in bending: a 3-row strip with h = row spacing deflects ~30 % more
-    // than beam theory under its own weight.)
-    let h_rows = 2.0 * row_spacing / 3f64.sqrt();
-    let segments = ((length / h_rows).round() as usize).max(1);
+    let segments = n.saturating_mul(per_edge);
     if segments > 10_000_000 {
         return Err(ShellError::InvalidInput(format!(
             "edge length {target} is too small for length {length}"

@@ -129,3 +129,60 @@ fn cantilever_under_own_weight_matches_beam_theory() {
     let rel = (tip - beam).abs() / beam;
     assert!(rel < 0.05, "tip {tip:e} vs beam {beam:e} ({rel:.4})");
 }
+
+/// A strip meshed from a rod bent into a circular arc of radius R (the rod's
+/// vertices on the arc, any resolution): every rod vertex is a centreline
+/// vertex, and the bending energy is within 10 % of plate theory D·A/(2R²)
+/// (5 rows: the free edges' hinges cost ~7 %). Meshing on the rod's polyline
+/// gave 3.2× at 10 rod edges and 1.18× at 30 (its curvature sits in the
+/// hinges at the rod vertices); segment counts that are not a whole number
+/// per rod edge start the couplings centimetres off.
+#[test]
+fn arc_meshed_from_a_coarse_rod_carries_the_plate_bending_energy() {
+    use shell::{RodStrip, ShellMesh, StripOptions};
+    let mat = Material::timber(0.015);
+    let (w, l, r) = (0.24, 3.0, 2.0);
+    let plate = mat.flexural_rigidity() / (2.0 * r * r) * w * l;
+    for n in [10, 17, 30, 90] {
+        let x: Vec<V3> = (0..=n)
+            .map(|i| {
+                let a = l * i as f64 / n as f64 / r;
+                V3::new(r * a.sin(), 0.0, r * (1.0 - a.cos()))
+            })
+            .collect();
+        let m1 = vec![V3::y(); n];
+        let mut mesh = ShellMesh::new();
+        mesh.add_strip(
+            RodStrip {
+                centreline: &x,
+                m1: &m1,
+                width: w,
+            },
+            &StripOptions {
+                min_rows: 5,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        for (i, xi) in x.iter().enumerate() {
+            let v = mesh.centreline_vertex(0, i).unwrap();
+            assert!(
+                (mesh.positions()[v] - xi).norm() < 1e-12,
+                "rod vertex {i} of {n}"
+            );
+        }
+        let topo = Topology::build(mesh.vertex_count(), mesh.triangles()).unwrap();
+        let e = ShellEnergy::new(
+            mesh.rest_positions(),
+            mesh.triangles(),
+            &topo,
+            &vec![mat; mesh.triangle_count()],
+            &Default::default(),
+        )
+        .unwrap()
+        .energy(mesh.positions());
+        let ratio = e.bending / plate;
+        eprintln!("arc from {n} rod edges: bending / plate = {ratio:.4}");
+        assert!((ratio - 1.0).abs() < 0.10, "{n} rod edges: ratio {ratio}");
+    }
+}

@@ -87,8 +87,9 @@ fn couplings_hold_their_vector_and_distance() {
     .unwrap();
     let a = mesh.centreline_vertex(0, 3).unwrap();
     let b = mesh.centreline_vertex(1, 3).unwrap();
-    let c0 = mesh.centreline_vertex(0, 1).unwrap();
-    let c1 = mesh.centreline_vertex(1, 1).unwrap();
+    // Rod vertex 1 ends the clamp (its centreline vertex is a support).
+    let c0 = mesh.centreline_vertex(0, 2).unwrap();
+    let c1 = mesh.centreline_vertex(1, 2).unwrap();
     let opts = SimulationOptions {
         contact: no_contact(),
         residual_tolerance: Some(1e-4),
