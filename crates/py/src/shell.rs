@@ -598,10 +598,7 @@ impl PyShellSimulation {
     /// Gauss–Newton factors of the repulsion at the current positions:
     /// (vertices (m, 4), u (m, 4, 3)) with u = √k∇d of each active pair, so
     /// that Σ u uᵀ is the repulsion's Hessian without its −k(δ − d)∇²d part.
-    fn repulsion_gauss_newton<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<GaussNewtonArrays<'py>> {
+    fn repulsion_gauss_newton<'py>(&self, py: Python<'py>) -> PyResult<GaussNewtonArrays<'py>> {
         let gn = guard(|| Ok(self.inner.repulsion_gauss_newton()))?;
         let m = gn.len();
         let ids: Vec<i64> = gn.iter().flat_map(|(v, _)| v.map(|i| i as i64)).collect();
