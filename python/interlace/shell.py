@@ -508,9 +508,10 @@ class _StaticProblem:
         self.colors = (3 * vcol[:, None] + np.arange(3)[None, :]).ravel()
         self.n_colors = int(self.colors.max()) + 1
         ids, _ = sim.repulsion_gauss_newton()
-        pattern = elastic if len(ids) == 0 else _vertex_pairs([np.asarray(ids, dtype=np.int64)], n)
+        pattern = elastic
         if len(ids):
-            pattern = ((pattern + elastic) > 0).astype(np.int8)
+            contact = _vertex_pairs([np.asarray(ids, dtype=np.int64)], n)
+            pattern = ((elastic + contact) > 0).astype(np.int8)
         full = sp.tril(sp.kron(pattern, np.ones((3, 3), dtype=np.int8), format="csr")).tocsr()
         full.sort_indices()
         coo = full.tocoo()
