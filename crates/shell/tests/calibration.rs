@@ -139,7 +139,6 @@ fn cantilever_under_own_weight_matches_beam_theory() {
 /// per rod edge start the couplings centimetres off.
 #[test]
 fn arc_meshed_from_a_coarse_rod_carries_the_plate_bending_energy() {
-    use shell::{RodStrip, ShellMesh, StripOptions};
     let mat = Material::timber(0.015);
     let (w, l, r) = (0.24, 3.0, 2.0);
     let plate = mat.flexural_rigidity() / (2.0 * r * r) * w * l;
@@ -150,20 +149,7 @@ fn arc_meshed_from_a_coarse_rod_carries_the_plate_bending_energy() {
                 V3::new(r * a.sin(), 0.0, r * (1.0 - a.cos()))
             })
             .collect();
-        let m1 = vec![V3::y(); n];
-        let mut mesh = ShellMesh::new();
-        mesh.add_strip(
-            RodStrip {
-                centreline: &x,
-                m1: &m1,
-                width: w,
-            },
-            &StripOptions {
-                min_rows: 5,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let mesh = rod_strip(&x, &vec![V3::y(); n], w, 5);
         for (i, xi) in x.iter().enumerate() {
             let v = mesh.centreline_vertex(0, i).unwrap();
             assert!(

@@ -23,11 +23,17 @@ pub fn straight_rod(n: usize, l: f64, origin: V3) -> (Vec<V3>, Vec<V3>) {
 /// A small strip panel (straight, flat at its rest state).
 pub fn small_strip(n: usize, l: f64, w: f64, rows: usize) -> ShellMesh {
     let (x, m1) = straight_rod(n, l, V3::zeros());
+    rod_strip(&x, &m1, w, rows)
+}
+
+/// A strip panel of width `w` with at least `rows` rows meshed from a rod
+/// (centreline `x`, width directions `m1` per edge).
+pub fn rod_strip(x: &[V3], m1: &[V3], w: f64, rows: usize) -> ShellMesh {
     let mut mesh = ShellMesh::new();
     mesh.add_strip(
         RodStrip {
-            centreline: &x,
-            m1: &m1,
+            centreline: x,
+            m1,
             width: w,
         },
         &StripOptions {
