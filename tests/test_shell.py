@@ -106,10 +106,11 @@ def test_relax_without_contact_reaches_equilibrium_under_gravity():
         S.ShellMaterial(thickness=0.02),
         gravity=(0, 0, -9.81),
         contact=False,
-        residual_tolerance=1e-3,
+        # Per-vertex residual; the reactions below sum ~30 free vertices' worth.
+        residual_tolerance=1e-5,
         max_steps=200000,
     )
-    assert result.converged and result.residual <= 1e-3
+    assert result.converged and result.residual <= 1e-5
     mid = result.centrelines[0][len(result.centrelines[0]) // 2]
     assert mid[2] < 0.0  # sags between the clamped ends
     # The supports carry the weight.

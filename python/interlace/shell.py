@@ -300,7 +300,7 @@ def relax(
     Other keywords go to ``ShellSimulation`` (dt, stability, corrector_iterations,
     viscous_damping, kinetic_damping, contact, self_contact, repulsion, h0, g0, coupling_stiffness,
     residual_tolerance, displacement_tolerance, require_rest, mass_update_interval, membrane,
-    bending, length_coefficient, area_coefficient, bending_coefficient).
+    bending, length_coefficient, area_coefficient, bending_coefficient, gauss_curvature).
 
     Raises :class:`ShellNotConvergedError` (with the partial result) when the step limit is
     reached first, unless ``raise_on_failure=False`` (then ``result.converged`` is False)."""

@@ -94,6 +94,7 @@ fn energy_dict<'py>(py: Python<'py>, e: &EnergyBreakdown) -> PyResult<Bound<'py,
     d.set_item("length", e.length)?;
     d.set_item("area", e.area)?;
     d.set_item("bending", e.bending)?;
+    d.set_item("gauss", e.gauss)?;
     d.set_item("total", e.total())?;
     Ok(d)
 }
@@ -302,7 +303,7 @@ impl PyShellSimulation {
         contact=true, self_contact=true, h0=None, g0=1.0, repulsion=true, coupling_stiffness=None,
         residual_tolerance=None, displacement_tolerance=None, require_rest=true,
         mass_update_interval=200, membrane=true, bending=true, length_coefficient=0.0,
-        area_coefficient=0.0, bending_coefficient=None))]
+        area_coefficient=0.0, bending_coefficient=None, gauss_curvature=true))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -330,6 +331,7 @@ impl PyShellSimulation {
         length_coefficient: f64,
         area_coefficient: f64,
         bending_coefficient: Option<f64>,
+        gauss_curvature: bool,
     ) -> PyResult<Self> {
         let panels = mesh.inner.panels().len();
         let mats: Vec<Material> = materials
@@ -365,6 +367,7 @@ impl PyShellSimulation {
                 length_coefficient,
                 area_coefficient,
                 bending_coefficient,
+                gauss_curvature,
             },
             contact: ContactOptions {
                 enabled: contact,

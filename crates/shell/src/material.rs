@@ -70,8 +70,8 @@ impl Material {
     /// equilateral mesh bent onto a cylinder of radius R, Σₑ θₑ² 3|ē|²/(A₁+A₂)
     /// ≈ 3·A/R², whatever the orientation of the mesh on the cylinder, so
     /// E_B = k_B·3A/R² equals the plate value D·A/(2R²) for k_B = D/6.
-    /// (The hinge model then has an effective bending Poisson ratio of about
-    /// 1/3 on such meshes.) Pinned by the cylinder calibration test.
+    /// Its Gaussian modulus is then that of ν = −1/3, which the term of
+    /// energy/gauss.rs corrects. Pinned by the cylinder calibration test.
     pub fn hinge_stiffness(&self) -> f64 {
         self.flexural_rigidity() / 6.0
     }

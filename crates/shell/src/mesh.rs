@@ -442,7 +442,10 @@ fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, Shel
     // vertex up to h/2 away would start them violated by centimetres), with
     // triangles near equilateral: from k_min up, the first k (at most 3
     // more) whose rounded segment count gives h within 14 % of the
-    // equilateral edge, else the best of those. (Isosceles meshes are
+    // equilateral edge, else the best of those. (Hinges are anisotropic on
+    // isosceles meshes: per 1 % of h/h_eq, bending along the panel changes
+    // by +1.3 % and twist by −2.3 %. Tighter would cost up to 6× the
+    // vertices when the width is about two rod edges. Isosceles meshes are
     // markedly off in bending: a 3-row strip with h = row spacing deflects
     // ~30 % more than beam theory under its own weight, and an arc meshed at
     // h/h_eq = 1.44 carries 1.75× its bending energy.)

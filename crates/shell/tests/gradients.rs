@@ -3,9 +3,10 @@
 mod common;
 
 use common::*;
+use shell::energy::gauss::vertex_weights;
 use shell::energy::{
     dihedral_angle, dihedral_angle_gradient, AreaEnergy, BendingEnergy, EdgeLengthEnergy,
-    EnergyTerm, MembraneEnergy,
+    EnergyTerm, GaussCurvatureEnergy, MembraneEnergy,
 };
 use shell::{Coupling, EnergyOptions, Material, ShellEnergy, Topology, V3};
 
@@ -116,6 +117,73 @@ fn bending_gradient_with_curved_rest_state() {
     assert!(t.energy(&rest).abs() < 1e-20);
     let err = check(&t, &x);
     assert!(err <= TOL, "bending (curved rest) FD error {err:e}");
+}
+
+#[test]
+fn gauss_curvature_gradient_matches_finite_differences() {
+    for c in cases() {
+        let k = vec![2.0; c.tris.len()];
+        let t = GaussCurvatureEnergy::new(&c.rest, &c.tris, &c.topo, &k).unwrap();
+        assert!(t.corner_count() > 0);
+        let err = check(&t, &c.x);
+        assert!(err <= TOL, "gauss FD error {err:e}");
+        // A sign slip in one corner's gradient is caught.
+        let mut g = vec![V3::zeros(); c.x.len()];
+        t.add_gradient(&c.x, &mut g);
+        g[4] = -g[4];
+        assert!(fd_gradient_error(&c.x, &g, &|y| t.energy(y), 1.0) > TOL);
+    }
+}
+
+#[test]
+fn gauss_curvature_energy_is_the_interior_angle_defect() {
+    // E_K = c Σ_{interior v} s_v [(2π − Σθ_v) − (2π − Σθ̄_v)], summed here
+    // over every corner of every triangle, including those the term leaves
+    // out; the weights s_v account for the panel area.
+    let mut r = rng(21);
+    let mesh = small_strip(4, 1.0, 0.4, 7);
+    let rest = deform(mesh.rest_positions(), &mut r, 0.7, 1.0, 0.01);
+    let x = deform(mesh.rest_positions(), &mut r, -1.0, 2.5, 0.02);
+    let tris = mesh.triangles();
+    let topo = Topology::build(rest.len(), tris).unwrap();
+    let (boundary, weight) = vertex_weights(&rest, tris, &topo).unwrap();
+    let mut cells = 0.0;
+    let mut area = 0.0;
+    for t in tris {
+        let a = 0.5
+            * (rest[t[1]] - rest[t[0]])
+                .cross(&(rest[t[2]] - rest[t[0]]))
+                .norm();
+        area += a;
+        cells += t.iter().map(|&v| weight[v] * a / 3.0).sum::<f64>();
+    }
+    // All but the cells of the panel corners, which have no interior neighbour.
+    assert!(
+        cells <= area && cells > 0.99 * area,
+        "weights cover {cells} of {area}"
+    );
+    assert!(weight.iter().any(|&s| s > 1.2) && weight.contains(&1.0));
+    let angle = |p: &[V3], a: usize, b: usize, c: usize| {
+        let (u, v) = (p[b] - p[a], p[c] - p[a]);
+        u.cross(&v).norm().atan2(u.dot(&v))
+    };
+    let mut defect = 0.0;
+    for t in tris {
+        for k in 0..3 {
+            let (a, b, c) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+            if !boundary[a] {
+                defect -= weight[a] * (angle(&x, a, b, c) - angle(&rest, a, b, c));
+            }
+        }
+    }
+    assert!(boundary.iter().any(|&b| !b) && defect.abs() > 1e-3);
+    let term = GaussCurvatureEnergy::new(&rest, tris, &topo, &vec![1.5; tris.len()]).unwrap();
+    let e = term.energy(&x);
+    assert!(
+        (e - 1.5 * defect).abs() <= 1e-9 * defect.abs(),
+        "{e} vs {}",
+        1.5 * defect
+    );
 }
 
 #[test]

@@ -15,7 +15,7 @@
 use super::membrane::rest_frame;
 use super::EnergyTerm;
 use crate::error::ShellError;
-use crate::mesh::V3;
+use crate::mesh::{Topology, NO_TRIANGLE, V3};
 use crate::vec3::{axpy, cross, dot, norm, norm2, scale, sub, P3};
 
 #[inline(always)]
@@ -135,6 +135,67 @@ impl BendingEnergy {
     /// Rest dihedral angles θ̄.
     pub fn rest_angles(&self) -> &[f64] {
         &self.rest_angle
+    }
+
+    /// Gives the hinges the bending across a free edge. A hinge stands for
+    /// a third of its two triangles, a third per edge; a triangle with an
+    /// edge on a free boundary has no hinge there, so the curvature normal
+    /// to that edge goes unmeasured over a third of the boundary band
+    /// (a 5-row strip: across-bending 25 % too soft, and the strip's
+    /// anticlastic bending then 12 % too soft). That third is handed to the
+    /// hinges at the triangle's opposite vertex that run parallel to the
+    /// free edge (within 18°), whose weights grow to match. Meshes without
+    /// such hinges keep the plain weights.
+    pub fn cover_free_edges(
+        &mut self,
+        rest: &[V3],
+        tris: &[[usize; 3]],
+        topology: &Topology,
+    ) -> Result<(), ShellError> {
+        let mut at_vertex: Vec<Vec<usize>> = vec![Vec::new(); rest.len()];
+        for (h, hv) in self.hinges.iter().enumerate() {
+            at_vertex[hv[0]].push(h);
+            at_vertex[hv[1]].push(h);
+        }
+        let mut share = vec![0.0; self.hinges.len()];
+        for (e, et) in topology.edges.iter().zip(&topology.edge_triangles) {
+            if et[1] != NO_TRIANGLE {
+                continue;
+            }
+            let tri = tris[et[0]];
+            let apex = tri.iter().copied().find(|&v| v != e[0] && v != e[1]);
+            let Some(apex) = apex else { continue };
+            let (_, area) = rest_frame(&rest[tri[0]], &rest[tri[1]], &rest[tri[2]])
+                .ok_or(ShellError::DegenerateTriangle { triangle: et[0] })?;
+            let dir = (rest[e[1]] - rest[e[0]]).normalize();
+            let parallel: Vec<usize> = at_vertex[apex]
+                .iter()
+                .copied()
+                .filter(|&h| {
+                    let hv = self.hinges[h];
+                    let d = (rest[hv[1]] - rest[hv[0]]).normalize();
+                    d.dot(&dir).abs() > 0.95
+                })
+                .collect();
+            for &h in &parallel {
+                share[h] += area / 3.0 / parallel.len() as f64;
+            }
+        }
+        for (h, ht) in topology.hinge_triangles.iter().enumerate() {
+            if share[h] == 0.0 {
+                continue;
+            }
+            let mut own = 0.0;
+            for &t in ht {
+                let tri = tris[t];
+                own += rest_frame(&rest[tri[0]], &rest[tri[1]], &rest[tri[2]])
+                    .ok_or(ShellError::DegenerateTriangle { triangle: t })?
+                    .1
+                    / 3.0;
+            }
+            self.stiffness[h] *= (own + share[h]) / own;
+        }
+        Ok(())
     }
 }
 

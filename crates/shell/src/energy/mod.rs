@@ -8,15 +8,19 @@
 //! of StVK they double count, so their coefficients default to zero; the
 //! coefficients that make them a membrane *on their own* are given by
 //! [`Material::lattice_edge_coefficient`] and [`Material::area_coefficient`].
-//! Bending is the hinge energy with k_B = D/6, D = E t³/(12(1−ν²)).
+//! Bending is the hinge energy with k_B = D/6, D = E t³/(12(1−ν²)), plus
+//! the Gaussian-curvature term that gives it the plate's twist stiffness
+//! (gauss.rs).
 
 pub mod area;
 pub mod bending;
+pub mod gauss;
 pub mod membrane;
 pub mod stretch;
 
 pub use area::AreaEnergy;
 pub use bending::{dihedral_angle, dihedral_angle_gradient, BendingEnergy};
+pub use gauss::GaussCurvatureEnergy;
 pub use membrane::MembraneEnergy;
 pub use stretch::EdgeLengthEnergy;
 
@@ -75,6 +79,9 @@ pub struct EnergyOptions {
     pub area_coefficient: f64,
     /// k_B (N·m) override; default D/6.
     pub bending_coefficient: Option<f64>,
+    /// The Gaussian-curvature term 6 k_B (ν + ⅓) ∫K (default on with
+    /// bending): without it the hinges are twice too stiff in twist.
+    pub gauss_curvature: bool,
 }
 
 impl Default for EnergyOptions {
@@ -85,6 +92,7 @@ impl Default for EnergyOptions {
             length_coefficient: 0.0,
             area_coefficient: 0.0,
             bending_coefficient: None,
+            gauss_curvature: true,
         }
     }
 }
@@ -96,12 +104,14 @@ pub struct EnergyBreakdown {
     pub length: f64,
     pub area: f64,
     pub bending: f64,
+    /// Gaussian-curvature part of bending (J); negative where K < 0.
+    pub gauss: f64,
 }
 
 impl EnergyBreakdown {
     /// Sum of the terms.
     pub fn total(&self) -> f64 {
-        self.membrane + self.length + self.area + self.bending
+        self.membrane + self.length + self.area + self.bending + self.gauss
     }
 }
 
@@ -112,6 +122,7 @@ pub struct ShellEnergy {
     pub length: Option<EdgeLengthEnergy>,
     pub area: Option<AreaEnergy>,
     pub bending: Option<BendingEnergy>,
+    pub gauss: Option<GaussCurvatureEnergy>,
 }
 
 impl ShellEnergy {
@@ -165,24 +176,38 @@ impl ShellEnergy {
         } else {
             None
         };
+        let triangle_kb: Vec<f64> = triangle_material
+            .iter()
+            .map(|m| {
+                opts.bending_coefficient
+                    .unwrap_or_else(|| m.hinge_stiffness())
+            })
+            .collect();
         let bending = if opts.bending {
             let kb: Vec<f64> = topology
                 .hinge_triangles
                 .iter()
-                .map(|t| {
-                    opts.bending_coefficient.unwrap_or_else(|| {
-                        0.5 * (triangle_material[t[0]].hinge_stiffness()
-                            + triangle_material[t[1]].hinge_stiffness())
-                    })
-                })
+                .map(|t| 0.5 * (triangle_kb[t[0]] + triangle_kb[t[1]]))
                 .collect();
-            Some(BendingEnergy::new(
+            let mut b = BendingEnergy::new(
                 rest,
                 triangles,
                 &topology.hinges,
                 &topology.hinge_triangles,
                 &kb,
-            )?)
+            )?;
+            b.cover_free_edges(rest, triangles, topology)?;
+            Some(b)
+        } else {
+            None
+        };
+        let gauss = if opts.bending && opts.gauss_curvature {
+            let c: Vec<f64> = triangle_kb
+                .iter()
+                .zip(triangle_material)
+                .map(|(kb, m)| 6.0 * kb * (m.poisson + 1.0 / 3.0))
+                .collect();
+            Some(GaussCurvatureEnergy::new(rest, triangles, topology, &c)?)
         } else {
             None
         };
@@ -191,15 +216,17 @@ impl ShellEnergy {
             length,
             area,
             bending,
+            gauss,
         })
     }
 
-    fn terms(&self) -> [Option<&dyn EnergyTerm>; 4] {
+    fn terms(&self) -> [Option<&dyn EnergyTerm>; 5] {
         [
             self.membrane.as_ref().map(|t| t as &dyn EnergyTerm),
             self.length.as_ref().map(|t| t as &dyn EnergyTerm),
             self.area.as_ref().map(|t| t as &dyn EnergyTerm),
             self.bending.as_ref().map(|t| t as &dyn EnergyTerm),
+            self.gauss.as_ref().map(|t| t as &dyn EnergyTerm),
         ]
     }
 
@@ -213,12 +240,13 @@ impl ShellEnergy {
     /// Energies by term, plain arrays.
     pub fn energy_raw(&self, x: &[P3]) -> EnergyBreakdown {
         let e = |t: Option<&dyn EnergyTerm>| t.map_or(0.0, |t| t.energy_raw(x));
-        let [m, l, a, b] = self.terms();
+        let [m, l, a, b, k] = self.terms();
         EnergyBreakdown {
             membrane: e(m),
             length: e(l),
             area: e(a),
             bending: e(b),
+            gauss: e(k),
         }
     }
 
@@ -235,12 +263,13 @@ impl ShellEnergy {
     /// Adds ∂E/∂x of all terms to `grad` (plain arrays); returns the energies.
     pub fn add_gradient_raw(&self, x: &[P3], grad: &mut [P3]) -> EnergyBreakdown {
         let mut g = |t: Option<&dyn EnergyTerm>| t.map_or(0.0, |t| t.add_gradient_raw(x, grad));
-        let [m, l, a, b] = self.terms();
+        let [m, l, a, b, k] = self.terms();
         EnergyBreakdown {
             membrane: g(m),
             length: g(l),
             area: g(a),
             bending: g(b),
+            gauss: g(k),
         }
     }
 
