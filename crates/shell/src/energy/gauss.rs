@@ -137,7 +137,6 @@ impl GaussCurvatureEnergy {
     ) -> Result<Self, ShellError> {
         let (boundary, weight) = vertex_weights(rest, tris, topology)?;
         let raw = |v: usize| [rest[v].x, rest[v].y, rest[v].z];
-        let scale_of = |v: usize| weight[v];
         let mut out = GaussCurvatureEnergy {
             corners: Vec::new(),
             rest_angle: Vec::new(),
@@ -149,7 +148,7 @@ impl GaussCurvatureEnergy {
             }
             // Three interior corners of equal weight sum to π: no energy.
             let interior = tri.iter().all(|&v| !boundary[v]);
-            if interior && tri.iter().all(|&v| scale_of(v) == scale_of(tri[0])) {
+            if interior && tri.iter().all(|&v| weight[v] == weight[tri[0]]) {
                 continue;
             }
             for k in 0..3 {
@@ -162,7 +161,7 @@ impl GaussCurvatureEnergy {
                         .ok_or(ShellError::DegenerateTriangle { triangle: t })?;
                 out.corners.push(corner);
                 out.rest_angle.push(theta);
-                out.coefficient.push(coefficient[t] * scale_of(corner[0]));
+                out.coefficient.push(coefficient[t] * weight[corner[0]]);
             }
         }
         Ok(out)
