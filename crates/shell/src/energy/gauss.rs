@@ -17,6 +17,7 @@
 //!   E_K = −c Σᵥ sᵥ Σ_{corners i at v} (θᵢ − θ̄ᵢ),  c = 6 k_B (ν + ⅓),
 //! over interior vertices v, sᵥ ≥ 1 taking in the free edge's cells.
 
+use super::membrane::rest_frame;
 use super::EnergyTerm;
 use crate::error::ShellError;
 use crate::mesh::{Topology, NO_TRIANGLE, V3};
@@ -68,17 +69,10 @@ pub fn vertex_weights(
             boundary[e[1]] = true;
         }
     }
-    let raw = |v: usize| [rest[v].x, rest[v].y, rest[v].z];
     let mut cell = vec![0.0; n];
     for (t, tri) in tris.iter().enumerate() {
-        let a = 0.5
-            * norm(cross(
-                sub(raw(tri[1]), raw(tri[0])),
-                sub(raw(tri[2]), raw(tri[0])),
-            ));
-        if a.is_nan() || a <= 0.0 {
-            return Err(ShellError::DegenerateTriangle { triangle: t });
-        }
+        let (_, a) = rest_frame(&rest[tri[0]], &rest[tri[1]], &rest[tri[2]])
+            .ok_or(ShellError::DegenerateTriangle { triangle: t })?;
         for &v in tri {
             cell[v] += a / 3.0;
         }
