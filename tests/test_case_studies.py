@@ -74,6 +74,8 @@ def test_case_study_final_geometry_is_intersection_free(case):
     assert all(o["order_ok"] for o in sh["overlaps"])
     if name in ("trefoil", "pentafoil"):  # the paper needs the shell stage for these
         assert sh["ran"] and sh["initial_intersections"] > 0
+    if sh["ran"]:  # and it ends in static equilibrium
+        assert sh["at_rest"] and sh["residual"] <= sh["residual_tolerance"], sh["static"]
     if name == "trefoil" and sh["ran"]:
         apex = max(np.asarray(p["vertices"])[:, 2].max() for p in sh["panels"])
         assert abs(apex - 4.8) < 0.3

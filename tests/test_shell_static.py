@@ -1,6 +1,7 @@
 """The shell stage ends in static equilibrium: after the dynamic separation, a Newton
-solve (IPOPT, finite-difference Hessian of the exact gradient) of the shell's potential
-brings the residual down by orders of magnitude while the panels stay apart."""
+solve (IPOPT, finite-difference Hessian of the exact gradient) of the shell's potential,
+with the faces of nearby panels as contact constraints, brings the residual down by
+orders of magnitude while the panels stay apart."""
 
 from __future__ import annotations
 
@@ -23,8 +24,8 @@ def trefoil_shell():
 def test_trefoil_shell_reaches_static_equilibrium(trefoil_shell):
     sh = trefoil_shell
     assert sh["ran"]
-    assert sh["settle"] == "newton", sh["static"]
     assert sh["static"]["status"] in (0, 1)
+    assert sh["static"]["contact_pairs"] > 0
     assert sh["residual"] < 1e-3 * sh["residual_before"]
     assert sh["residual"] <= sh["residual_tolerance"]
     assert sh["at_rest"] is True
@@ -75,13 +76,72 @@ def test_gradient_is_minus_forces_and_matches_the_potential():
 def test_static_settle_finds_equilibrium_of_two_strips():
     sim, _ = _two_strips(gap=0.05, held=(1, 5, 9))
     sim.refresh_contact()
-    out = S.static_settle(sim)
+    out = S.static_settle(sim, [0.02, 0.02])
     assert out["ok"] and out["status"] in (0, 1), out
+    assert out["contact_pairs"] > 0
     assert out["residual"] <= out["tolerance"]
     assert out["residual"] < 1e-3 * out["residual_before"]
     assert out["at_rest"]
     assert sim.intersection_count() == 0
     assert float(sim.residual()) == pytest.approx(out["residual"])
+
+
+def _sagging(g=9810.0):
+    """Strip B clamped 20 mm above a fixed strip A (both 10 mm thick), under a gravity
+    strong enough to sag B ~0.2 m: it comes to rest on A's face along its middle."""
+    n = 10
+    xa = np.column_stack([np.linspace(0, 1.0, n + 1), np.zeros(n + 1), np.zeros(n + 1)])
+    xb = np.column_stack([np.linspace(0, 1.0, n + 1), np.full(n + 1, 0.013), np.full(n + 1, 0.02)])
+    m1 = np.tile([0.0, 1.0, 0.0], (n, 1))
+    mesh = S.build_mesh([S.StripPanel(xa, m1, 0.2), S.StripPanel(xb, m1, 0.15)])
+    sim = S.simulation(mesh, S.ShellMaterial(thickness=0.01), gravity=(0, 0, -g))
+    sim.fix_vertices(np.flatnonzero(mesh.vertex_panels == 0))
+    sim.refresh_contact()
+    return sim, mesh
+
+
+def test_contact_constraints_bring_a_strip_to_rest_on_another():
+    sim, mesh = _sagging()
+    out = S.static_settle(sim, [0.01, 0.01])
+    assert out["ok"] and out["at_rest"], out
+    assert out["iterations"] < 60
+    x = sim.positions
+    b = mesh.vertex_panels == 1
+    # B lies on A: in contact (repulsion active), faces apart by at most the margin
+    assert len(sim.active_repulsion_pairs()) > 0
+    assert 0.01 <= x[b, 2].min() <= 0.011
+    assert 0 < S.min_clearance(x, sim.triangles, sim.triangle_panels, np.array([0.01, 0.01])) <= 1e-3
+    # Without the constraints Newton's steps run B into A's repulsion and the line
+    # search crawls: the same solve is not at rest in 40 iterations.
+    sim, _ = _sagging()
+    out = S.static_settle(sim, None, max_iter=40)
+    assert not out["at_rest"]
+
+
+def test_contact_pairs_are_every_nearby_vertex_triangle_pair_of_two_panels():
+    sim, mesh = _two_strips(gap=0.03)
+    reach = 0.05
+    pairs, gaps = S.contact_pairs(sim, [0.02, 0.01], reach)
+    x, tris, tp = sim.positions, sim.triangles, sim.triangle_panels
+    vp = mesh.vertex_panels
+    want = {
+        (v, t)
+        for v in range(len(x))
+        for t in range(len(tris))
+        if tp[t] != vp[v] and S._point_triangle_distance(x[v], x[tris[t]][None])[0] < reach
+    }
+    assert len(want) > 0 and set(map(tuple, pairs.tolist())) == want
+    assert np.allclose(gaps, 0.015)
+    d, ids, g = sim.pair_distances(pairs)
+    assert np.allclose(d, [S._point_triangle_distance(x[v], x[tris[t]][None])[0] for v, t in pairs])
+    assert np.array_equal(ids[:, 0], pairs[:, 0]) and np.array_equal(ids[:, 1:], tris[pairs[:, 1]])
+    # ∇d: unit along the vertex, balanced over the four points
+    assert np.allclose(np.linalg.norm(g[:, 0], axis=1), 1.0)
+    assert np.allclose(g.sum(axis=1), 0.0, atol=1e-12)
+    with pytest.raises(ValueError, match="thickness"):
+        S.contact_pairs(sim, [0.02], reach)
+    with pytest.raises(ValueError, match="triangle"):
+        sim.pair_distances(np.array([[0, len(tris)]]))
 
 
 def test_static_hessian_is_the_elastic_hessian_plus_the_repulsion_gauss_newton_part():

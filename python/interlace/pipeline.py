@@ -75,14 +75,19 @@ def _shell_stage(design: Design, results, mode: str, progress: Progress | None) 
                 "triangle_panels": e.result.triangle_panels.tolist(),
             },
         }
-        raise SolveError(
-            "shell",
-            -1,
-            f"{e.remaining} crossing triangle pairs remain after {e.result.steps} steps ({sites})",
-            "Raise shell.max_steps in the design, or give the overlaps at those places a larger offset.",
-            partial,
-            results,
-        ) from None
+        if e.remaining:
+            message = f"{e.remaining} crossing triangle pairs remain after {e.result.steps} steps ({sites})"
+            hint = (
+                "Raise shell.max_steps in the design, or give the overlaps at those places a larger offset."
+            )
+        else:
+            message = str(e)
+            hint = (
+                "The partial geometry is intersection-free but not in equilibrium. Check that no "
+                "panel can move without bending (supports, overlaps), or give the overlaps larger "
+                "offsets so that the panels need less contact to stay apart."
+            )
+        raise SolveError("shell", -1, message, hint, partial, results) from None
     if progress:
         progress(
             {

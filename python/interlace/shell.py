@@ -330,8 +330,6 @@ def relax(
 
 # -- the pipeline's shell stage -------------------------------------------------------
 
-SETTLE_STEPS = 500  # relaxation steps after the last crossing is gone
-
 
 def rod_panels(design, stage) -> list[StripPanel]:
     """Mid-surface strips of a rod stage's panels (rest state: the flat panels), with
@@ -446,6 +444,47 @@ def _force_scale(sim: _core.ShellSimulation) -> float:
     return f if f > 0.0 and np.isfinite(f) else 1.0
 
 
+# Contact constraints of the static solve: (vertex, triangle of another panel) pairs
+# closer than this many mean edge lengths at the start.
+CONTACT_REACH = 2.0
+
+
+def contact_pairs(
+    sim: _core.ShellSimulation, thickness: Sequence[float], reach: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(vertex, triangle) pairs of different panels closer than ``reach`` (m) at the
+    current positions (k, 2), and each pair's contact gap (t_a + t_b)/2 (m) from the
+    panels' ``thickness``: the faces touch where the vertex–triangle distance is the gap."""
+    from scipy.spatial import cKDTree
+
+    x = np.asarray(sim.positions)
+    tris = np.asarray(sim.triangles, dtype=np.int64)
+    tri_panel = np.asarray(sim.triangle_panels, dtype=np.int64)
+    thickness = np.asarray(thickness, dtype=float)
+    if thickness.shape != (int(tri_panel.max(initial=-1)) + 1,):
+        raise ValueError(f"thickness: expected one per panel, got {thickness.shape}")
+    vert_panel = np.full(len(x), -1)
+    vert_panel[tris.ravel()] = np.repeat(tri_panel, 3)
+    centroids = x[tris].mean(axis=1)
+    radius = float(np.linalg.norm(x[tris] - centroids[:, None], axis=2).max(initial=0.0))
+    tree = cKDTree(centroids)
+    vs, ts = [], []
+    for v, cands in enumerate(tree.query_ball_point(x, reach + radius)):
+        cands = np.asarray(cands, dtype=np.int64)
+        cands = cands[tri_panel[cands] != vert_panel[v]]
+        vs.append(np.full(len(cands), v))
+        ts.append(cands)
+    pairs = (
+        np.column_stack([np.concatenate(vs), np.concatenate(ts)]).astype(np.int64)
+        if vs
+        else np.zeros((0, 2), np.int64)
+    )
+    d, _, _ = sim.pair_distances(pairs)
+    pairs = pairs[d < reach]
+    gaps = 0.5 * (thickness[vert_panel[pairs[:, 0]]] + thickness[tri_panel[pairs[:, 1]]])
+    return pairs, gaps
+
+
 def _vertex_pairs(groups: list[np.ndarray], n: int) -> Any:
     """Symmetric vertex × vertex pattern (scipy CSR, int8, with the diagonal) in which
     the vertices of every row of every group are coupled."""
@@ -492,9 +531,16 @@ class _StaticProblem:
     indefinite at every contact; with it IPOPT regularised the whole Hessian by ~10³
     reactions/m and crawled (gridshell: 80 iterations of 10 µm steps). The structure
     holds the pairs active at the start; a pair that becomes active later enters through
-    its gradient only."""
+    its gradient only.
 
-    def __init__(self, sim: _core.ShellSimulation):
+    With ``thickness`` (one per panel) the problem has one constraint per
+    :func:`contact_pairs` pair, d ≥ (t_a + t_b)/2, with the exact Jacobian ∇d and
+    without its curvature in the Hessian (at the solutions found the repulsion holds
+    every pair apart, so the multipliers are only the barrier's μ/slack); the structure
+    then also holds every such pair, so a pair that becomes active in the repulsion is
+    in it."""
+
+    def __init__(self, sim: _core.ShellSimulation, thickness: Sequence[float] | None = None):
         import scipy.sparse as sp
 
         from .hessian import distance2_coloring
@@ -507,10 +553,21 @@ class _StaticProblem:
         # keeps columns that share a row apart, and so does this.
         self.colors = (3 * vcol[:, None] + np.arange(3)[None, :]).ravel()
         self.n_colors = int(self.colors.max()) + 1
+        x = np.asarray(sim.positions)
+        if thickness is None:
+            self.pairs, self.gaps = np.zeros((0, 2), dtype=np.int64), np.zeros(0)
+        else:
+            self.pairs, self.gaps = contact_pairs(sim, thickness, CONTACT_REACH * sim.mean_edge_length)
+        self.m = len(self.pairs)
+        _, pair_ids, _ = sim.pair_distances(self.pairs, x)
+        self._jac_rows = np.repeat(np.arange(self.m), 12)
+        self._jac_cols = (3 * pair_ids[:, :, None] + np.arange(3)).reshape(-1)
+        # The repulsion's Gauss–Newton part may come from any candidate pair.
         ids, _ = sim.repulsion_gauss_newton()
+        groups = [np.asarray(g, dtype=np.int64).reshape(-1, 4) for g in (ids, pair_ids) if len(g)]
         pattern = elastic
-        if len(ids):
-            contact = _vertex_pairs([np.asarray(ids, dtype=np.int64)], n)
+        if groups:
+            contact = _vertex_pairs(groups, n)
             pattern = ((elastic + contact) > 0).astype(np.int8)
         full = sp.tril(sp.kron(pattern, np.ones((3, 3), dtype=np.int8), format="csr")).tocsr()
         full.sort_indices()
@@ -522,6 +579,8 @@ class _StaticProblem:
         self._fd = np.flatnonzero(np.asarray(in_elastic[self.rows, self.cols]).ravel() != 0)
         self._key = None
         self._value = None
+        self._pair_key = None
+        self._pair_value = None
         self.evaluations = 0
         self.rejected = 0
         self.iterations = 0
@@ -545,6 +604,23 @@ class _StaticProblem:
 
     def objective(self, x):
         return self._eval(x)[0]
+
+    def _distances(self, x):
+        key = x.tobytes()
+        if key != self._pair_key:
+            self._pair_key = key
+            d, _, grad = self.sim.pair_distances(self.pairs, x.reshape(-1, 3))
+            self._pair_value = (d, grad.reshape(-1))
+        return self._pair_value
+
+    def constraints(self, x):
+        return self._distances(x)[0].copy()
+
+    def jacobianstructure(self):
+        return self._jac_rows, self._jac_cols
+
+    def jacobian(self, x):
+        return self._distances(x)[1].copy()
 
     def gradient(self, x):
         return self._eval(x)[1].copy()
@@ -598,47 +674,46 @@ class _StaticProblem:
         return True
 
 
-def static_settle(
-    sim: _core.ShellSimulation, mesh: _core.ShellMesh | None = None, *, max_iter: int = 30, **options
-) -> dict[str, Any]:
-    """Minimises the shell's potential (elastic + couplings + repulsion + gravity) over
-    the free vertices from the current, intersection-free positions with IPOPT (Newton
-    steps, Hessian as in :class:`_StaticProblem`), rejecting every trial point where
-    panels cross. Leaves ``sim`` at the solution if it is accepted, else at the starting
-    positions. ``options`` go to IPOPT. ``max_iter``: the solves that converge take
-    15–25 Newton iterations; one still going at 30 started too far from equilibrium
-    (its steps cut back ~10³-fold by the line search) and is abandoned.
+# Initial barrier parameter of the contact phase, in units of the scaled objective
+# (gradients in reactions): each of the ~10⁴ contact constraints adds μ/slack to the
+# forces, and IPOPT's default 0.1 at slacks of ~1 mm outweighed the elastic forces
+# ~10⁴-fold (the pentafoil's energy rose from 52 kJ to 10 MJ in the first step).
+CONTACT_MU_INIT = 1e-6
 
-    Returns {"ok", "status", "message", "iterations", "evaluations", "rejected",
-    "seconds", "residual_before", "residual", "tolerance", "at_rest"}: ``ok`` when IPOPT
-    succeeded (status 0/1) and the exhaustive check finds no crossing."""
+
+def _solve_static(sim: _core.ShellSimulation, thickness, max_iter: int, options) -> dict[str, Any]:
+    """One IPOPT solve of :class:`_StaticProblem` from the current positions; returns
+    the solution x with IPOPT's status and the problem's counters."""
     import cyipopt
 
     from .stages import _add_option
 
-    start = time.perf_counter()
-    x0 = np.asarray(sim.positions, dtype=float).copy()
-    sim.set_positions(x0)
-    if sim.refresh_contact():
-        raise ValueError("static_settle needs intersection-free positions")
-    before = float(sim.residual())
     scale = _force_scale(sim)
-    prob = _StaticProblem(sim)
-    flat = x0.ravel()
+    prob = _StaticProblem(sim, thickness)
+    flat = np.asarray(sim.positions, dtype=float).ravel().copy()
     fixed = np.repeat(np.asarray(sim.fixed, dtype=bool), 3)
-    lb = np.where(fixed, flat, -np.inf)
-    ub = np.where(fixed, flat, np.inf)
-    lb[~fixed], ub[~fixed] = -1e20, 1e20
-    nlp = cyipopt.Problem(n=len(flat), m=0, problem_obj=prob, lb=lb, ub=ub)
+    lb = np.where(fixed, flat, -1e20)
+    ub = np.where(fixed, flat, 1e20)
+    nlp = cyipopt.Problem(
+        n=len(flat),
+        m=prob.m,
+        problem_obj=prob,
+        lb=lb,
+        ub=ub,
+        cl=prob.gaps if prob.m else None,
+        cu=np.full(prob.m, 1e20) if prob.m else None,
+    )
+    tol = max(STATIC_TOL, _force_floor(sim) / scale)
     opts = {
         "hessian_approximation": "exact",
         "obj_scaling_factor": 1.0 / scale,  # gradients in units of the reactions
         "nlp_scaling_method": "none",
-        "tol": max(STATIC_TOL, _force_floor(sim) / scale),
-        "acceptable_tol": 10 * max(STATIC_TOL, _force_floor(sim) / scale),
+        "tol": tol,
+        "acceptable_tol": 10 * tol,
         "max_iter": int(max_iter),
         "print_level": 0,
         "sb": "yes",
+        **({"mu_init": CONTACT_MU_INIT} if prob.m else {}),
         **options,
     }
     for key, value in opts.items():
@@ -649,24 +724,83 @@ def static_settle(
     except cyipopt.CyIpoptEvaluationError as e:
         x, status, message = flat, -13, str(e)
     message = message.decode() if isinstance(message, bytes) else str(message)
-    x = np.asarray(x, dtype=float)
-    ok = status in (0, 1) and bool(np.all(np.isfinite(x)))
-    if ok:
-        sim.set_positions(x.reshape(-1, 3))
-        ok = sim.refresh_contact() == 0 and sim.intersection_count() == 0
-    if not ok:
-        sim.set_positions(x0)
-        sim.refresh_contact()
-    residual = float(sim.residual())
-    tolerance = at_rest_tolerance(sim)
     return {
-        "ok": ok,
+        "x": np.asarray(x, dtype=float),
         "status": status,
         "message": message,
         "iterations": prob.iterations,
         "evaluations": prob.evaluations,
         "rejected": prob.rejected,
+        "contact_pairs": prob.m,
         "hessian_colors": prob.n_colors,
+    }
+
+
+def static_settle(
+    sim: _core.ShellSimulation,
+    thickness: Sequence[float] | None = None,
+    *,
+    max_iter: int = 150,
+    **options,
+) -> dict[str, Any]:
+    """Minimises the shell's potential (elastic + couplings + repulsion + gravity) over
+    the free vertices from the current, intersection-free positions with IPOPT (Newton
+    steps, Hessian as in :class:`_StaticProblem`), rejecting every trial point where
+    panels cross, in two solves:
+
+    1. *contact*: with the panels' ``thickness`` (one per panel), every (vertex,
+       triangle of another panel) pair within :data:`CONTACT_REACH` edge lengths is a
+       constraint d ≥ (t_a + t_b)/2 (faces not overlapping). The potential alone gives
+       Newton no warning of contacts the step is about to make: its steps drove vertices
+       centimetres deep into the stiff repulsion, and the line search cut them ~10³-fold
+       (pentafoil: 200 iterations, not converged). The linearised constraints stop the
+       step at the faces. ``max_iter``: the case studies take 20–70 iterations.
+    2. *polish*: without the constraints (at most 30 iterations), from the first
+       solve's solution. Its barrier leaves forces μ/slack on every pair, above the
+       at-rest tolerance of light structures; without it the solution is the potential's
+       own equilibrium (0–4 iterations).
+
+    Leaves ``sim`` at the solution if it is accepted, else at the starting positions.
+    ``options`` go to IPOPT (both solves).
+
+    Returns {"ok", "status", "message", "iterations", "evaluations", "rejected",
+    "contact_pairs", "hessian_colors", "seconds", "residual_before", "residual",
+    "tolerance", "at_rest"} (counts summed over both solves, status and message of the
+    last): ``ok`` when both IPOPT solves succeeded (status 0/1) and the exhaustive check
+    finds no crossing."""
+    start = time.perf_counter()
+    x0 = np.asarray(sim.positions, dtype=float).copy()
+    sim.set_positions(x0)
+    if sim.refresh_contact():
+        raise ValueError("static_settle needs intersection-free positions")
+    before = float(sim.residual())
+    solves = []
+    ok = True
+    for phase_thickness, limit in ((thickness, max_iter), (None, 30)):
+        if phase_thickness is None and solves and solves[-1]["contact_pairs"] == 0:
+            break  # the first solve had no constraints: it was the polish
+        out = _solve_static(sim, phase_thickness, limit, options)
+        solves.append(out)
+        x = out["x"]
+        ok = out["status"] in (0, 1) and bool(np.all(np.isfinite(x)))
+        if ok:
+            sim.set_positions(x.reshape(-1, 3))
+            ok = sim.refresh_contact() == 0 and sim.intersection_count() == 0
+        if not ok:
+            break
+    if not ok:
+        sim.set_positions(x0)
+        sim.refresh_contact()
+    residual = float(sim.residual())
+    tolerance = at_rest_tolerance(sim)
+    total = {k: sum(s[k] for s in solves) for k in ("iterations", "evaluations", "rejected")}
+    return {
+        "ok": ok,
+        "status": solves[-1]["status"],
+        "message": solves[-1]["message"],
+        **total,
+        "contact_pairs": solves[0]["contact_pairs"],
+        "hessian_colors": solves[0]["hessian_colors"],
         "seconds": time.perf_counter() - start,
         "residual_before": before,
         "residual": residual,
@@ -678,12 +812,11 @@ def static_settle(
 def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps: int | None = None):
     """The pipeline's shell stage after Stage III: mesh the rods, and where panels cross
     (or with ``mode="always"``) relax the shells until no crossing pair is left, then
-    settle for :data:`SETTLE_STEPS` more steps, keeping the last intersection-free state,
-    and from there solve for static equilibrium (:func:`static_settle`); its result is
-    kept if IPOPT succeeds and the panels stay intersection-free (``"settle": "newton"``),
-    else the dynamic state (``"settle": "dynamic"``).
+    solve for static equilibrium from there (:func:`static_settle`).
 
-    Returns the ``stages.shell`` dict of result.json, or raises ShellNotConvergedError."""
+    Returns the ``stages.shell`` dict of result.json, or raises ShellNotConvergedError
+    (with the partial geometry) when crossings remain after the step limit or the
+    intersection-free shells could not be brought to rest."""
     mesh = build_mesh(rod_panels(design, stage))
     materials = [
         ShellMaterial(p.material.E, p.material.nu, p.thickness, p.material.rho) for p in design.panels
@@ -708,39 +841,31 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
     except _core.ShellNotConverged as e:
         result = _result(sim, mesh, time.perf_counter() - start, converged=False)
         raise ShellNotConvergedError(str(e), result) from None
-    # Dynamic settle first: right after separation the state is far from equilibrium
-    # (contour pushes, stretched couplings) and its Hessian strongly indefinite.
-    clean = sim.positions.copy()
-    for _ in range(SETTLE_STEPS):
-        if sim.step()["crossing_pairs"] == 0:
-            clean = sim.positions.copy()
-    sim.set_positions(clean)
-    sim.refresh_contact()  # repulsion candidates at the kept positions
     before = float(sim.residual())
-    try:
-        static = static_settle(sim, mesh)
-    except Exception as e:  # the dynamic settle still stands
-        sim.set_positions(clean)
-        static = {"ok": False, "status": None, "message": f"{type(e).__name__}: {e}", "iterations": 0}
-    settle = "newton" if static["ok"] else "dynamic"
-    result = _result(sim, mesh, time.perf_counter() - start, converged=True)
-    if result.intersections:
-        raise ShellNotConvergedError(f"{result.intersections} crossing pairs remain after settling", result)
+    static = static_settle(sim, [m.thickness for m in materials])
+    result = _result(sim, mesh, time.perf_counter() - start, converged=static["at_rest"])
+    if not static["at_rest"]:
+        raise ShellNotConvergedError(
+            f"the panels are intersection-free after {result.steps} steps but not at rest: "
+            f"residual {result.residual:.3g} N > {static['tolerance']:.3g} N after the static "
+            f"solve (IPOPT status {static['status']}: {static['message']}, "
+            f"{static['iterations']} iterations)",
+            result,
+        )
     out = _stage_dict(design, stage, mesh, result, initial, ran=True)
-    tolerance = at_rest_tolerance(sim)
     out.update(
-        settle=settle,
-        residual_before=before,  # N, after the dynamic settle
-        residual_tolerance=tolerance,  # N, see at_rest_tolerance
-        at_rest=bool(result.residual <= tolerance),
+        residual_before=before,  # N, at the first intersection-free state
+        residual_tolerance=static["tolerance"],  # N, see at_rest_tolerance
+        at_rest=True,
         static={
-            k: static.get(k)
+            k: static[k]
             for k in (
                 "status",
                 "message",
                 "iterations",
                 "evaluations",
                 "rejected",
+                "contact_pairs",
                 "hessian_colors",
                 "seconds",
             )

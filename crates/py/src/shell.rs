@@ -25,6 +25,12 @@ pyo3::create_exception!(
 /// RuntimeError), everything else → ValueError; the Rust message either way.
 /// (vertices (m, 4), u (m, 4, 3)) of `repulsion_gauss_newton`.
 type GaussNewtonArrays<'py> = (Bound<'py, PyArray2<i64>>, Bound<'py, PyArray3<f64>>);
+/// (d (m,), vertices (m, 4), ∇d (m, 4, 3)) of `pair_distances`.
+type PairDistanceArrays<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray2<i64>>,
+    Bound<'py, PyArray3<f64>>,
+);
 
 fn shell_err(e: ShellError) -> PyErr {
     match e {
@@ -612,6 +618,55 @@ impl PyShellSimulation {
         Ok((
             PyArray1::from_vec(py, ids).reshape([m, 4])?,
             PyArray1::from_vec(py, u).reshape([m, 4, 3])?,
+        ))
+    }
+
+    /// Distances of (vertex, triangle) pairs (m, 2) at `positions` (default:
+    /// the current ones) and their gradients: (d (m,), vertices (m, 4) = the
+    /// vertex and the triangle's corners, ∇d (m, 4, 3)); zero gradient at d = 0.
+    #[pyo3(signature = (pairs, positions=None))]
+    fn pair_distances<'py>(
+        &self,
+        py: Python<'py>,
+        pairs: PyReadonlyArray2<'_, i64>,
+        positions: Option<PyReadonlyArray2<'_, f64>>,
+    ) -> PyResult<PairDistanceArrays<'py>> {
+        let p = pairs.as_array();
+        if p.ncols() != 2 {
+            return Err(PyValueError::new_err(format!(
+                "pairs: expected shape (m, 2), got {:?}",
+                p.shape()
+            )));
+        }
+        let mut list = Vec::with_capacity(p.nrows());
+        for row in p.rows() {
+            if row[0] < 0 || row[1] < 0 {
+                return Err(PyValueError::new_err(format!(
+                    "pairs: negative id in ({}, {})",
+                    row[0], row[1]
+                )));
+            }
+            list.push((row[0] as usize, row[1] as usize));
+        }
+        let x = self.positions_arg(positions)?;
+        let sim = &self.inner;
+        let out = py.detach(|| {
+            guard(|| sim.pair_distances(x.as_deref().unwrap_or(sim.positions()), &list))
+        })?;
+        let m = out.len();
+        let d: Vec<f64> = out.iter().map(|o| o.distance).collect();
+        let ids: Vec<i64> = out
+            .iter()
+            .flat_map(|o| o.vertices.map(|i| i as i64))
+            .collect();
+        let g: Vec<f64> = out
+            .iter()
+            .flat_map(|o| o.gradient.iter().flat_map(|v| [v.x, v.y, v.z]))
+            .collect();
+        Ok((
+            PyArray1::from_vec(py, d),
+            PyArray1::from_vec(py, ids).reshape([m, 4])?,
+            PyArray1::from_vec(py, g).reshape([m, 4, 3])?,
         ))
     }
 

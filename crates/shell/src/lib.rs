@@ -32,4 +32,6 @@ pub use error::{IntersectionSite, ShellError};
 pub use material::Material;
 pub use mesh::{PanelInfo, RodStrip, ShellMesh, StripLayout, StripOptions, Topology, V3};
 pub use newmark::NewmarkOptions;
-pub use simulation::{ContactOptions, RunReport, Simulation, SimulationOptions, StepReport};
+pub use simulation::{
+    ContactOptions, PairDistance, RunReport, Simulation, SimulationOptions, StepReport,
+};

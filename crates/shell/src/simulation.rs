@@ -23,6 +23,7 @@
 //! with the remaining pairs and where they are. The simulation keeps its
 //! partial geometry in both cases.
 
+use crate::contact::repulsion::{distance_gradient, point_triangle_distance};
 use crate::contact::{
     saturate, ContactModel, ContourOptions, Crossing, IntersectionPair, Repulsion,
 };
@@ -163,6 +164,18 @@ pub struct RunReport {
     pub intersections: usize,
     /// The last step.
     pub last: StepReport,
+}
+
+/// Distance of a (vertex, triangle) pair and its gradient
+/// ([`Simulation::pair_distances`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairDistance {
+    /// Distance from the vertex to the triangle (m).
+    pub distance: f64,
+    /// The vertex and the triangle's three corners.
+    pub vertices: [usize; 4],
+    /// ∇d with respect to those four points (zero at d = 0).
+    pub gradient: [V3; 4],
 }
 
 /// A shell relaxation.
@@ -781,6 +794,55 @@ impl Simulation {
     pub fn repulsion_gauss_newton(&self) -> Vec<([usize; 4], [V3; 4])> {
         self.repulsion_term()
             .map_or_else(Vec::new, |(r, p)| r.gauss_newton(&self.integrator.x, p))
+    }
+
+    /// Distance and its gradient ([`crate::contact::repulsion::distance_gradient`])
+    /// of each (vertex, triangle) pair at positions `x`: (d, the vertex and
+    /// the triangle's corners, ∇d over them). A pair at d = 0 gets a zero
+    /// gradient. For contact constraints d ≥ gap in a static solve.
+    pub fn pair_distances(
+        &self,
+        x: &[V3],
+        pairs: &[(usize, usize)],
+    ) -> Result<Vec<PairDistance>, ShellError> {
+        let n = self.integrator.x.len();
+        if x.len() != n {
+            return Err(ShellError::InvalidInput(format!(
+                "positions: {} rows for {n} vertices",
+                x.len()
+            )));
+        }
+        let tris = self.mesh.triangles();
+        pairs
+            .iter()
+            .map(|&(v, t)| {
+                if v >= n {
+                    return Err(ShellError::IndexOutOfRange { index: v, len: n });
+                }
+                let tri = *tris.get(t).ok_or_else(|| {
+                    ShellError::InvalidInput(format!(
+                        "triangle {t} out of range (mesh has {} triangles)",
+                        tris.len()
+                    ))
+                })?;
+                let ids = [v, tri[0], tri[1], tri[2]];
+                let corners = [&x[tri[0]], &x[tri[1]], &x[tri[2]]];
+                Ok(match distance_gradient(&x[v], corners) {
+                    Some((distance, gradient, _)) => PairDistance {
+                        distance,
+                        vertices: ids,
+                        gradient,
+                    },
+                    None => PairDistance {
+                        distance: point_triangle_distance(
+                            &x[v], corners[0], corners[1], corners[2],
+                        ),
+                        vertices: ids,
+                        gradient: [V3::zeros(); 4],
+                    },
+                })
+            })
+            .collect()
     }
 
     /// The repulsion pairs (vertex, triangle) among the current candidates

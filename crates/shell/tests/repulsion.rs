@@ -8,8 +8,8 @@ mod common;
 use common::*;
 use rand::Rng;
 use shell::contact::repulsion::{
-    closest_point_triangle, pair_energy, pair_gauss_newton, pair_gradient, point_triangle_distance,
-    Region,
+    closest_point_triangle, distance_gradient, pair_energy, pair_gauss_newton, pair_gradient,
+    point_triangle_distance, Region,
 };
 use shell::contact::{ContactModel, Repulsion};
 use shell::{
@@ -152,6 +152,37 @@ fn pair_gradient_matches_finite_differences_in_the_vertex_region() {
         let err = pair_fd_error(p, &t);
         assert!(err <= 1e-6, "vertex region: relative FD error {err:e}");
     }
+}
+
+/// The contact constraint's gradient ∇d (distance_gradient) against FD of
+/// the distance, in every region; a wrong weight or a sign slip on one
+/// corner moves the error to O(1).
+#[test]
+fn distance_gradient_matches_finite_differences_in_every_region() {
+    let mut r = rng(14);
+    let regions: [fn(Region) -> bool; 3] = [
+        |g| g == Region::Face,
+        |g| matches!(g, Region::Edge(..)),
+        |g| matches!(g, Region::Vertex(_)),
+    ];
+    for want in regions {
+        for _ in 0..20 {
+            let t = random_triangle(&mut r);
+            let p = point_in_region(&mut r, &t, want);
+            let x = vec![p, t[0], t[1], t[2]];
+            let (d, g, _) = distance_gradient(&x[0], [&x[1], &x[2], &x[3]]).expect("d > 0");
+            assert!((d - point_triangle_distance(&p, &t[0], &t[1], &t[2])).abs() < 1e-15);
+            let dist = |y: &[V3]| point_triangle_distance(&y[0], &y[1], &y[2], &y[3]);
+            let err = fd_gradient_error(&x, &g, &dist, DELTA);
+            assert!(err <= 1e-6, "relative FD error {err:e}");
+            let mut wrong = g;
+            wrong[1] = -wrong[1];
+            assert!(fd_gradient_error(&x, &wrong, &dist, DELTA) > 1e-2 || g[1].norm() < 1e-3);
+        }
+    }
+    // On the triangle (at a corner, exactly): no direction, no gradient.
+    let t = random_triangle(&mut r);
+    assert!(distance_gradient(&t[0], [&t[0], &t[1], &t[2]]).is_none());
 }
 
 /// Checks the Gauss–Newton factor u of the pair at p: the exact Hessian (FD

@@ -202,6 +202,22 @@ pub fn pair_energy(p: &V3, tri: [&V3; 3], k: f64, delta: f64) -> f64 {
     }
 }
 
+/// Distance d from p to triangle (a, b, c) and its gradient with respect
+/// to (p, a, b, c): ∇d = (n, −w_a n, −w_b n, −w_c n), n = (p − q)/d, w
+/// the closest point's weights (module docs); `None` at d = 0, where n is
+/// undefined. Also the gradient of a contact constraint d ≥ gap.
+pub fn distance_gradient(p: &V3, tri: [&V3; 3]) -> Option<(f64, [V3; 4], Closest)> {
+    let cl = closest_point_triangle(p, tri[0], tri[1], tri[2]);
+    let r = p - cl.point;
+    let d = r.norm();
+    if d <= 0.0 || !d.is_finite() {
+        return None;
+    }
+    let n = r / d;
+    let w = cl.weights;
+    Some((d, [n, -n * w[0], -n * w[1], -n * w[2]], cl))
+}
+
 /// Energy and gradient of one pair: returns (E, ∂E/∂p, [∂E/∂a, ∂E/∂b,
 /// ∂E/∂c], closest point data), or `None` when d ≥ δ.
 pub fn pair_gradient(
@@ -210,20 +226,25 @@ pub fn pair_gradient(
     k: f64,
     delta: f64,
 ) -> Option<(f64, V3, [V3; 3], Closest)> {
-    let cl = closest_point_triangle(p, tri[0], tri[1], tri[2]);
-    let r = p - cl.point;
-    let d = r.norm();
+    let Some((d, grad, cl)) = distance_gradient(p, tri) else {
+        // d = 0 (v on T): energy but no direction to push in.
+        let d = point_triangle_distance(p, tri[0], tri[1], tri[2]);
+        return (d < delta).then(|| {
+            let cl = closest_point_triangle(p, tri[0], tri[1], tri[2]);
+            (0.5 * k * delta * delta, V3::zeros(), [V3::zeros(); 3], cl)
+        });
+    };
     if d >= delta {
         return None;
     }
     let gap = delta - d;
-    let e = 0.5 * k * gap * gap;
-    if d <= 0.0 {
-        return Some((e, V3::zeros(), [V3::zeros(); 3], cl));
-    }
-    let gp = r * (-k * gap / d);
-    let w = cl.weights;
-    Some((e, gp, [-gp * w[0], -gp * w[1], -gp * w[2]], cl))
+    let s = -k * gap;
+    Some((
+        0.5 * k * gap * gap,
+        grad[0] * s,
+        [grad[1] * s, grad[2] * s, grad[3] * s],
+        cl,
+    ))
 }
 
 /// Gauss–Newton factor of one pair: the four vertices (p, a, b, c) and
@@ -234,15 +255,8 @@ pub fn pair_gradient(
 /// Hessian indefinite at every contact, and leaving it out keeps the model
 /// convex along the contact normals, where the stiffness is.
 pub fn pair_gauss_newton(p: &V3, tri: [&V3; 3], k: f64, delta: f64) -> Option<[V3; 4]> {
-    let cl = closest_point_triangle(p, tri[0], tri[1], tri[2]);
-    let r = p - cl.point;
-    let d = r.norm();
-    if d >= delta || d <= 0.0 {
-        return None;
-    }
-    let u = r * (k.sqrt() / d);
-    let w = cl.weights;
-    Some([u, -u * w[0], -u * w[1], -u * w[2]])
+    let (d, grad, _) = distance_gradient(p, tri)?;
+    (d < delta).then(|| grad.map(|g| g * k.sqrt()))
 }
 
 /// Repulsion between the panels of one mesh.
