@@ -89,3 +89,19 @@ def test_shell_failure_is_a_solve_error_with_the_partial_geometry():
     assert "P1/P2" in str(e) or "P2/P3" in str(e) or "P1/P3" in str(e) or "P3/P1" in str(e)
     assert e.last_iterate["intersections"] > 0 and len(e.last_iterate["panels"]) == 3
     assert set(e.partial) == {"I", "II", "III"}
+
+
+def test_shell_not_at_rest_is_a_solve_error_with_the_intersection_free_geometry(monkeypatch):
+    """A static solve cut short (2 IPOPT iterations) leaves the shells unbalanced: the
+    stage fails with the residual and IPOPT's status, keeping the separated geometry."""
+    settle = S.static_settle
+    monkeypatch.setattr(S, "static_settle", lambda sim, thickness: settle(sim, thickness, max_iter=2))
+    d = interlace.load(EXAMPLES / "trefoil.json").with_edges(40)
+    with pytest.raises(interlace.SolveError) as err:
+        interlace.solve(d)
+    e = err.value
+    assert e.stage == "shell"
+    assert "intersection-free" in str(e) and "not at rest" in str(e) and "IPOPT status -1" in str(e)
+    assert "Check that no panel can move without bending" in str(e)
+    assert e.last_iterate["intersections"] == 0 and len(e.last_iterate["panels"]) == 3
+    assert len(e.last_iterate["mesh"]["vertices"]) > 0
