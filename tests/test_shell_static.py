@@ -121,23 +121,28 @@ def test_contact_constraints_bring_a_strip_to_rest_on_another():
 def test_contact_pairs_are_every_nearby_vertex_triangle_pair_of_two_panels():
     sim, mesh = _two_strips(gap=0.03)
     reach = 0.05
-    pairs, gaps = S.contact_pairs(sim, [0.02, 0.01], reach)
+    th = np.array([0.02, 0.01])
+    pairs, gaps = S.contact_pairs(sim, th, reach)
     x, tris, tp = sim.positions, sim.triangles, sim.triangle_panels
     vp = mesh.vertex_panels
-    want = {
-        (v, t)
-        for v in range(len(x))
-        for t in range(len(tris))
-        if tp[t] != vp[v] and S._point_triangle_distance(x[v], x[tris[t]][None])[0] < reach
-    }
+    # brute force over every (vertex, triangle of the other panel) pair
+    v, t = (a.ravel() for a in np.meshgrid(np.arange(len(x)), np.arange(len(tris)), indexing="ij"))
+    v, t = v[tp[t] != vp[v]], t[tp[t] != vp[v]]
+    dist = S._point_triangle_distance(x[v], x[tris[t]])
+    want = set(zip(v[dist < reach].tolist(), t[dist < reach].tolist(), strict=True))
     assert len(want) > 0 and set(map(tuple, pairs.tolist())) == want
     assert np.allclose(gaps, 0.015)
     d, ids, g = sim.pair_distances(pairs)
-    assert np.allclose(d, [S._point_triangle_distance(x[v], x[tris[t]][None])[0] for v, t in pairs])
+    assert np.allclose(
+        d, S._point_triangle_distance(x[pairs[:, 0]], x[tris[pairs[:, 1]]]), rtol=0, atol=1e-12
+    )
     assert np.array_equal(ids[:, 0], pairs[:, 0]) and np.array_equal(ids[:, 1:], tris[pairs[:, 1]])
     # ∇d: unit along the vertex, balanced over the four points
     assert np.allclose(np.linalg.norm(g[:, 0], axis=1), 1.0)
     assert np.allclose(g.sum(axis=1), 0.0, atol=1e-12)
+    # the smallest face gap is that of the closest pair
+    brute = (dist - 0.5 * (th[vp[v]] + th[tp[t]])).min()
+    assert S.min_clearance(x, tris, tp, th) == pytest.approx(brute, abs=1e-12)
     with pytest.raises(ValueError, match="thickness"):
         S.contact_pairs(sim, [0.02], reach)
     with pytest.raises(ValueError, match="triangle"):

@@ -357,32 +357,42 @@ def rod_couplings(design, stage, mesh: _core.ShellMesh) -> list[Coupling]:
     return out
 
 
+def _other_panel_pairs(
+    vertices: np.ndarray, triangles: np.ndarray, tri_panels: np.ndarray, reach: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Candidate (vertex, triangle of another panel) pairs (k, 2): every triangle whose
+    centroid is within ``reach`` + the largest circumradius of the vertex (a superset of
+    the pairs closer than ``reach``), and the vertices' panels."""
+    from scipy.spatial import cKDTree
+
+    vert_panel = np.full(len(vertices), -1)
+    vert_panel[triangles.ravel()] = np.repeat(tri_panels, 3)
+    centroids = vertices[triangles].mean(axis=1)
+    radius = float(np.linalg.norm(vertices[triangles] - centroids[:, None], axis=2).max(initial=0.0))
+    near = cKDTree(centroids).query_ball_point(vertices, reach + radius)
+    vs = np.repeat(np.arange(len(vertices)), [len(c) for c in near])
+    ts = np.fromiter((t for c in near for t in c), dtype=np.int64, count=len(vs))
+    keep = tri_panels[ts] != vert_panel[vs]
+    return np.column_stack([vs[keep], ts[keep]]).astype(np.int64), vert_panel
+
+
 def min_clearance(vertices: np.ndarray, triangles: np.ndarray, tri_panels: np.ndarray, thickness) -> float:
     """Smallest gap (m) between the faces of two different panels: the mid-surface
     distance of every vertex to the nearby triangles of the other panels, minus half of
     each thickness. Negative where panels overlap within their thickness."""
-    from scipy.spatial import cKDTree
-
-    centroids = vertices[triangles].mean(axis=1)
-    radius = float(np.linalg.norm(vertices[triangles[:, 0]] - vertices[triangles[:, 1]], axis=1).max())
-    tree = cKDTree(centroids)
-    vert_panel = np.full(len(vertices), -1)
-    vert_panel[triangles.ravel()] = np.repeat(tri_panels, 3)
-    best = np.inf
-    for i, cands in enumerate(tree.query_ball_point(vertices, 2 * radius)):
-        cands = np.asarray(cands, dtype=np.int64)
-        cands = cands[tri_panels[cands] != vert_panel[i]]
-        if len(cands) == 0:
-            continue
-        d = _point_triangle_distance(vertices[i], vertices[triangles[cands]])
-        k = int(np.argmin(d))
-        gap = d[k] - 0.5 * (thickness[vert_panel[i]] + thickness[tri_panels[cands[k]]])
-        best = min(best, float(gap))
-    return best
+    reach = float(np.linalg.norm(vertices[triangles[:, 0]] - vertices[triangles[:, 1]], axis=1).max())
+    pairs, vert_panel = _other_panel_pairs(vertices, triangles, tri_panels, reach)
+    if len(pairs) == 0:
+        return np.inf
+    thickness = np.asarray(thickness, dtype=float)
+    d = _point_triangle_distance(vertices[pairs[:, 0]], vertices[triangles[pairs[:, 1]]])
+    gaps = 0.5 * (thickness[vert_panel[pairs[:, 0]]] + thickness[tri_panels[pairs[:, 1]]])
+    return float((d - gaps).min())
 
 
 def _point_triangle_distance(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Distances from p to each triangle (m, 3, 3), exactly (Ericson's region tests)."""
+    """Distances from p (3,) to each triangle (m, 3, 3), or from each point p (m, 3) to
+    its triangle, exactly (Ericson's region tests)."""
     a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
     ab, ac, ap = b - a, c - a, p - a
     d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
@@ -455,29 +465,12 @@ def contact_pairs(
     """(vertex, triangle) pairs of different panels closer than ``reach`` (m) at the
     current positions (k, 2), and each pair's contact gap (t_a + t_b)/2 (m) from the
     panels' ``thickness``: the faces touch where the vertex–triangle distance is the gap."""
-    from scipy.spatial import cKDTree
-
-    x = np.asarray(sim.positions)
-    tris = np.asarray(sim.triangles, dtype=np.int64)
     tri_panel = np.asarray(sim.triangle_panels, dtype=np.int64)
     thickness = np.asarray(thickness, dtype=float)
     if thickness.shape != (int(tri_panel.max(initial=-1)) + 1,):
         raise ValueError(f"thickness: expected one per panel, got {thickness.shape}")
-    vert_panel = np.full(len(x), -1)
-    vert_panel[tris.ravel()] = np.repeat(tri_panel, 3)
-    centroids = x[tris].mean(axis=1)
-    radius = float(np.linalg.norm(x[tris] - centroids[:, None], axis=2).max(initial=0.0))
-    tree = cKDTree(centroids)
-    vs, ts = [], []
-    for v, cands in enumerate(tree.query_ball_point(x, reach + radius)):
-        cands = np.asarray(cands, dtype=np.int64)
-        cands = cands[tri_panel[cands] != vert_panel[v]]
-        vs.append(np.full(len(cands), v))
-        ts.append(cands)
-    pairs = (
-        np.column_stack([np.concatenate(vs), np.concatenate(ts)]).astype(np.int64)
-        if vs
-        else np.zeros((0, 2), np.int64)
+    pairs, vert_panel = _other_panel_pairs(
+        np.asarray(sim.positions), np.asarray(sim.triangles, dtype=np.int64), tri_panel, reach
     )
     d, _, _ = sim.pair_distances(pairs)
     pairs = pairs[d < reach]
