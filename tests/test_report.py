@@ -151,6 +151,8 @@ def test_report_writes_whatever_the_shell_stage_left(result, tmp_path):
         intersections=0,
         steps=250,
         min_clearance=0.004,
+        residual=0.002,
+        static={"status": 0, "iterations": 12, "contact_pairs": 300, "seconds": 1.5},
         overlaps=[{"over": "A1", "under": "B1", "clearance": 0.07}, {"pair": [0, 2], "gap": 0.01}],
     )
     report.write_report(shelled, tmp_path)
@@ -164,6 +166,9 @@ def test_report_writes_whatever_the_shell_stage_left(result, tmp_path):
     assert "| intersections (–) | 0 |" in shell_part
     assert "| min clearance (m) | 0.004 |" in shell_part
     assert "0.07" in shell_part
+    assert "| residual (N) | 0.002 |" in shell_part
+    assert "| static solve: iterations | 12 |" in shell_part
+    assert "| static solve: seconds (s) | 1.5 |" in shell_part
     # A list where a count was expected is counted; keys may be missing altogether.
     report.write_report(with_shell(result, 0.0, intersections=[[0, 1]]), tmp_path / "list")
     assert "| intersections (count) | 1 |" in (tmp_path / "list" / "report.md").read_text(encoding="utf-8")

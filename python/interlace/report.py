@@ -164,13 +164,25 @@ def _table(header: list[str], rows: list[list[Any]]) -> list[str]:
     return out + [""]
 
 
-_SHELL_UNITS = {"seconds": "s", "wall_seconds": "s", "steps": "–", "intersections": "–"}
+_SHELL_UNITS = {
+    "seconds": "s",
+    "wall_seconds": "s",
+    "steps": "–",
+    "intersections": "–",
+    "initial_intersections": "–",
+}
 
 
 def _shell_unit(key: str) -> str:
     if key in _SHELL_UNITS:
         return _SHELL_UNITS[key]
-    for word, unit in (("clearance", "m"), ("distance", "m"), ("gap", "m"), ("force", "N")):
+    for word, unit in (
+        ("clearance", "m"),
+        ("distance", "m"),
+        ("gap", "m"),
+        ("force", "N"),
+        ("residual", "N"),
+    ):
         if word in key:
             return unit
     return ""
@@ -292,6 +304,10 @@ def _shell_markdown(shell: dict[str, Any] | None) -> list[str]:
     if shell is None:
         return lines + ["Not run: the rod stages' result is final.", ""]
     rows = [[_label(k), v] for k, v in shell.items() if _scalar(v)]
+    # The static solve's IPOPT status, iterations, contact pairs, ...
+    static = shell.get("static")
+    if isinstance(static, dict):
+        rows += [[f"static solve: {_label(k)}", v] for k, v in static.items() if _scalar(v)]
     # A list the shell may give instead of a count (e.g. the intersecting pairs) shows as one.
     rows += [
         [f"{k.replace('_', ' ')} (count)", len(v)]
