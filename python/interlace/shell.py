@@ -669,9 +669,11 @@ class _StaticProblem:
 
 # Initial barrier parameter of the contact phase, in units of the scaled objective
 # (gradients in reactions): each of the ~10⁴ contact constraints adds μ/slack to the
-# forces, and IPOPT's default 0.1 at slacks of ~1 mm outweighed the elastic forces
-# ~10⁴-fold (the pentafoil's energy rose from 52 kJ to 10 MJ in the first step).
-CONTACT_MU_INIT = 1e-6
+# forces. IPOPT's default 0.1, at slacks of ~1 mm, outweighed the elastic forces
+# ~10⁴-fold (the pentafoil's energy rose from 52 kJ to 10 MJ in the first step). The
+# case studies converge from 1e-10 to 1e-6 (1e-4 fails the gridshell, 1e-12 the
+# pentafoil); 1e-8 sits in the middle and took the fewest iterations overall.
+CONTACT_MU_INIT = 1e-8
 
 
 def _solve_static(sim: _core.ShellSimulation, thickness, max_iter: int, options) -> dict[str, Any]:
