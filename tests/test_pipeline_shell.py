@@ -95,7 +95,9 @@ def test_shell_not_at_rest_is_a_solve_error_with_the_intersection_free_geometry(
     """A static solve cut short (2 IPOPT iterations) leaves the shells unbalanced: the
     stage fails with the residual and IPOPT's status, keeping the separated geometry."""
     settle = S.static_settle
-    monkeypatch.setattr(S, "static_settle", lambda sim, thickness: settle(sim, thickness, max_iter=2))
+    monkeypatch.setattr(
+        S, "static_settle", lambda sim, thickness, **kw: settle(sim, thickness, max_iter=2, **kw)
+    )
     d = interlace.load(EXAMPLES / "trefoil.json").with_edges(40)
     with pytest.raises(interlace.SolveError) as err:
         interlace.solve(d)
@@ -105,3 +107,25 @@ def test_shell_not_at_rest_is_a_solve_error_with_the_intersection_free_geometry(
     assert "Check that no panel can move without bending" in str(e)
     assert e.last_iterate["intersections"] == 0 and len(e.last_iterate["panels"]) == 3
     assert len(e.last_iterate["mesh"]["vertices"]) > 0
+
+
+def test_shell_progress_reports_the_static_solve():
+    import io
+
+    from interlace.cli import ConsoleProgress
+
+    events = []
+    d = interlace.load(EXAMPLES / "trefoil.json").with_edges(40)
+    res = interlace.solve(d, progress=events.append)
+    shell = [e for e in events if e.get("stage") == "shell"]
+    newton = [e for e in shell if "iteration" in e]
+    assert len(newton) > 0 and all(e["objective"] > 0 for e in newton)
+    assert newton[-1]["iteration"] <= res.shell["static"]["iterations"]
+    done = shell[-1]
+    assert done["event"] == "done" and done["static_iterations"] == res.shell["static"]["iterations"]
+    assert done["residual"] == res.shell["residual"]
+    out = io.StringIO()
+    console = ConsoleProgress(out)
+    console({"stage": "shell", "event": "start"})
+    console(done)
+    assert f"at rest after {done['static_iterations']} Newton iterations, residual" in out.getvalue()

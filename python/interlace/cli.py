@@ -73,8 +73,14 @@ class ConsoleProgress:
                 else:
                     line = (
                         f"stage {stage:<5} done: {ev.get('initial_intersections', '?')} crossing triangle pairs "
-                        f"resolved, {ev['intersections']} left ({ev.get('steps')} steps, {took:.2f} s)"
+                        f"resolved, {ev['intersections']} left ({ev.get('steps')} steps"
                     )
+                    if ev.get("static_iterations") is not None:
+                        line += (
+                            f"; at rest after {ev['static_iterations']} Newton iterations, "
+                            f"residual {ev['residual']:.2g} N"
+                        )
+                    line += f", {took:.2f} s)"
             self.stream.write(("\r\x1b[2K" if self.tty else "") + line + "\n")
             self.stream.flush()
             return

@@ -97,6 +97,8 @@ def _shell_stage(design: Design, results, mode: str, progress: Progress | None) 
                 "initial_intersections": out["initial_intersections"],
                 "intersections": out["intersections"],
                 "steps": out.get("steps", 0),
+                "residual": out.get("residual"),
+                "static_iterations": out.get("static", {}).get("iterations"),
             }
         )
     return out

@@ -577,6 +577,7 @@ class _StaticProblem:
         self.evaluations = 0
         self.rejected = 0
         self.iterations = 0
+        self.progress = None  # called per IPOPT iteration, as the stages' progress
 
     def _eval(self, x):
         import cyipopt
@@ -662,8 +663,19 @@ class _StaticProblem:
         )
         return obj_factor * h
 
-    def intermediate(self, alg_mod, iter_count, *args):
+    def intermediate(self, alg_mod, iter_count, obj_value, inf_pr, inf_du, *args):
         self.iterations = int(iter_count)
+        if self.progress is not None:
+            keep = self.progress(
+                {
+                    "stage": "shell",
+                    "iteration": int(iter_count),
+                    "objective": float(obj_value),
+                    "infeasibility": float(inf_pr),
+                    "dual_infeasibility": float(inf_du),
+                }
+            )
+            return keep is not False
         return True
 
 
@@ -676,7 +688,9 @@ class _StaticProblem:
 CONTACT_MU_INIT = 1e-8
 
 
-def _solve_static(sim: _core.ShellSimulation, thickness, max_iter: int, options) -> dict[str, Any]:
+def _solve_static(
+    sim: _core.ShellSimulation, thickness, max_iter: int, options, progress=None
+) -> dict[str, Any]:
     """One IPOPT solve of :class:`_StaticProblem` from the current positions; returns
     the solution x with IPOPT's status and the problem's counters."""
     import cyipopt
@@ -685,6 +699,7 @@ def _solve_static(sim: _core.ShellSimulation, thickness, max_iter: int, options)
 
     scale = _force_scale(sim)
     prob = _StaticProblem(sim, thickness)
+    prob.progress = progress
     flat = np.asarray(sim.positions, dtype=float).ravel().copy()
     fixed = np.repeat(np.asarray(sim.fixed, dtype=bool), 3)
     lb = np.where(fixed, flat, -1e20)
@@ -736,6 +751,7 @@ def static_settle(
     thickness: Sequence[float] | None = None,
     *,
     max_iter: int = 150,
+    progress: Callable[[dict[str, Any]], Any] | None = None,
     **options,
 ) -> dict[str, Any]:
     """Minimises the shell's potential (elastic + couplings + repulsion + gravity) over
@@ -756,6 +772,8 @@ def static_settle(
        own equilibrium (0–4 iterations).
 
     Leaves ``sim`` at the solution if it is accepted, else at the starting positions.
+    ``progress`` is called every IPOPT iteration with {"stage": "shell", "iteration",
+    "objective" (J), "infeasibility" (m), "dual_infeasibility"}; returning False stops.
     ``options`` go to IPOPT (both solves).
 
     Returns {"ok", "status", "message", "iterations", "evaluations", "rejected",
@@ -774,7 +792,7 @@ def static_settle(
     for phase_thickness, limit in ((thickness, max_iter), (None, 30)):
         if phase_thickness is None and solves and solves[-1]["contact_pairs"] == 0:
             break  # the first solve had no constraints: it was the polish
-        out = _solve_static(sim, phase_thickness, limit, options)
+        out = _solve_static(sim, phase_thickness, limit, options, progress)
         solves.append(out)
         x = out["x"]
         ok = out["status"] in (0, 1) and bool(np.all(np.isfinite(x)))
@@ -837,7 +855,7 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
         result = _result(sim, mesh, time.perf_counter() - start, converged=False)
         raise ShellNotConvergedError(str(e), result) from None
     before = float(sim.residual())
-    static = static_settle(sim, [m.thickness for m in materials])
+    static = static_settle(sim, [m.thickness for m in materials], progress=progress)
     result = _result(sim, mesh, time.perf_counter() - start, converged=static["at_rest"])
     if not static["at_rest"]:
         raise ShellNotConvergedError(
