@@ -143,6 +143,11 @@ def test_contact_pairs_are_every_nearby_vertex_triangle_pair_of_two_panels():
     # the smallest face gap is that of the closest pair
     brute = (dist - 0.5 * (th[vp[v]] + th[tp[t]])).min()
     assert S.min_clearance(x, tris, tp, th) == pytest.approx(brute, abs=1e-12)
+    # pairs of fixed vertices only are constants, left out
+    sim.fix_vertices(np.flatnonzero(vp == 1))
+    fixed_b = S.contact_pairs(sim, th, reach)[0]
+    assert 0 < len(fixed_b) < len(pairs)
+    assert not np.any(np.asarray(sim.fixed)[sim.pair_distances(fixed_b)[1]].all(axis=1))
     with pytest.raises(ValueError, match="thickness"):
         S.contact_pairs(sim, [0.02], reach)
     with pytest.raises(ValueError, match="triangle"):

@@ -463,8 +463,9 @@ def contact_pairs(
     sim: _core.ShellSimulation, thickness: Sequence[float], reach: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """(vertex, triangle) pairs of different panels closer than ``reach`` (m) at the
-    current positions (k, 2), and each pair's contact gap (t_a + t_b)/2 (m) from the
-    panels' ``thickness``: the faces touch where the vertex–triangle distance is the gap."""
+    current positions (k, 2), not all four of whose vertices are fixed, and each pair's
+    contact gap (t_a + t_b)/2 (m) from the panels' ``thickness``: the faces touch where
+    the vertex–triangle distance is the gap."""
     tri_panel = np.asarray(sim.triangle_panels, dtype=np.int64)
     thickness = np.asarray(thickness, dtype=float)
     if thickness.shape != (int(tri_panel.max(initial=-1)) + 1,):
@@ -472,8 +473,11 @@ def contact_pairs(
     pairs, vert_panel = _other_panel_pairs(
         np.asarray(sim.positions), np.asarray(sim.triangles, dtype=np.int64), tri_panel, reach
     )
-    d, _, _ = sim.pair_distances(pairs)
-    pairs = pairs[d < reach]
+    d, ids, _ = sim.pair_distances(pairs)
+    # A pair of fixed vertices only (two supports side by side) is a constant, which
+    # IPOPT would find infeasible if the supports overlap within the thickness.
+    movable = ~np.asarray(sim.fixed, dtype=bool)[ids].all(axis=1)
+    pairs = pairs[(d < reach) & movable]
     gaps = 0.5 * (thickness[vert_panel[pairs[:, 0]]] + thickness[tri_panel[pairs[:, 1]]])
     return pairs, gaps
 
