@@ -227,12 +227,10 @@ pub fn pair_gradient(
     delta: f64,
 ) -> Option<(f64, V3, [V3; 3], Closest)> {
     let Some((d, grad, cl)) = distance_gradient(p, tri) else {
-        // d = 0 (v on T): energy but no direction to push in.
-        let d = point_triangle_distance(p, tri[0], tri[1], tri[2]);
-        return (d < delta).then(|| {
-            let cl = closest_point_triangle(p, tri[0], tri[1], tri[2]);
-            (0.5 * k * delta * delta, V3::zeros(), [V3::zeros(); 3], cl)
-        });
+        // v on T (d = 0): energy but no direction to push in; NaN: nothing.
+        let cl = closest_point_triangle(p, tri[0], tri[1], tri[2]);
+        let on = (p - cl.point).norm() == 0.0;
+        return on.then(|| (0.5 * k * delta * delta, V3::zeros(), [V3::zeros(); 3], cl));
     };
     if d >= delta {
         return None;
