@@ -240,7 +240,10 @@ def test_bad_input_names_field_and_value(name, mutate, message):
     with pytest.raises(interlace.DesignError) as err:
         from_dict(_mutate(mutate))
     assert message in str(err.value)
-    assert "\n" not in str(err.value)
+    # one line per problem found, each naming its path
+    lines = str(err.value).splitlines()
+    assert all(": " in line and len(line) < 300 for line in lines)
+    assert [f"{p}: {m}" for p, m in err.value.errors] == lines
 
 
 def test_not_an_object():
@@ -260,5 +263,5 @@ def test_unreadable_files(tmp_path):
     with pytest.raises(interlace.DesignError, match="cannot read the file"):
         interlace.load(binary)
     (tmp_path / "dir.json").mkdir()
-    with pytest.raises(interlace.DesignError, match="cannot read the file"):
+    with pytest.raises(interlace.DesignError, match="cannot read the file: a folder"):
         interlace.load(tmp_path / "dir.json")

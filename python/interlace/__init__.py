@@ -1,9 +1,11 @@
 """interlace: form-finding of actively bent, twisted and interlaced timber panels.
 
 >>> import interlace
->>> design = interlace.load("examples/fig2-zero-twist-10m.json")
->>> result = interlace.solve(design)
->>> result.save("out/fig2")
+>>> design = interlace.load("examples/fig2-zero-twist.json")
+>>> result = interlace.solve(design, stages=("I",))
+>>> result.save("out/fig2")  # doctest: +SKIP
+
+See docs/api.md for building designs in code and sweeping parameters.
 """
 
 from importlib.metadata import PackageNotFoundError
@@ -14,21 +16,29 @@ try:
 except PackageNotFoundError:  # running from a source tree without an install
     __version__ = "0.0.0"
 
-from .design import Design, Material, Overlap, Panel, load  # noqa: E402
-from .errors import DesignError, InterlaceError, SolveError  # noqa: E402
+from .design import LIMITS, Design, Material, Overlap, Panel, ShellSettings, from_dict, load, validate  # noqa: E402
+from .errors import DesignError, InterlaceError, Interrupted, SolveError  # noqa: E402
 from .pipeline import solve  # noqa: E402
-from .result import Result  # noqa: E402
+from .result import PanelState, Result, ShellStage, StageResult  # noqa: E402
 
 __all__ = [
+    "LIMITS",
     "Design",
     "DesignError",
     "InterlaceError",
+    "Interrupted",
     "Material",
     "Overlap",
     "Panel",
+    "PanelState",
     "Result",
+    "ShellSettings",
+    "ShellStage",
     "SolveError",
+    "StageResult",
     "__version__",
+    "from_dict",
     "load",
     "solve",
+    "validate",
 ]

@@ -1,19 +1,27 @@
 """The ``interlace`` command.
 
-Exit codes: 0 ok, 2 bad design or arguments, 3 solver failure, 1 anything unexpected.
+Exit codes: 0 ok; 2 bad design, arguments or output folder (nothing solved); 3 a stage
+failed (the last iterate is saved); 130 interrupted (Ctrl-C) or over ``--time-limit``
+(the last iterate is saved); 1 an internal error (a bug: please report it).
+
+New subcommands: add a ``_add_<name>(sub)`` function that builds the subparser and
+sets ``func``, and list it in :data:`SUBCOMMANDS`.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
+import warnings
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from . import __version__
-from .errors import DesignError, SolveError
+from .errors import DesignError, Interrupted, SolveError, short
 
 
 def _typed(value: str) -> Any:
@@ -31,7 +39,7 @@ def parse_ipopt(pairs: list[str]) -> dict[str, Any]:
     for pair in pairs:
         key, sep, value = pair.partition("=")
         if not sep or not key.strip() or not value.strip():
-            raise DesignError("--ipopt", f"{pair!r} is not KEY=VALUE (e.g. --ipopt tol=1e-10)", pair)
+            raise DesignError("--ipopt", f"{short(pair)} is not KEY=VALUE (e.g. --ipopt tol=1e-10)", pair)
         out[key.strip()] = _typed(value.strip())
     return out
 
@@ -39,10 +47,13 @@ def parse_ipopt(pairs: list[str]) -> dict[str, Any]:
 class ConsoleProgress:
     """One line per stage; rewritten in place on a terminal, printed once otherwise."""
 
-    def __init__(self, stream=sys.stderr, quiet: bool = False):
-        self.stream = stream
+    # Off a terminal (a log file, CI), one progress line at most this often (s).
+    LOG_EVERY = 5.0
+
+    def __init__(self, stream: IO[str] | None = None, quiet: bool = False):
+        self.stream: IO[str] = stream if stream is not None else sys.stderr
         self.quiet = quiet
-        self.tty = hasattr(stream, "isatty") and stream.isatty()
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
         self._last = 0.0
         self._t0 = time.perf_counter()
 
@@ -84,28 +95,29 @@ class ConsoleProgress:
             self.stream.write(("\r\x1b[2K" if self.tty else "") + line + "\n")
             self.stream.flush()
             return
-        if not self.tty:
-            return
         now = time.perf_counter()
-        if now - self._last < 0.1:
+        if now - self._last < (0.1 if self.tty else self.LOG_EVERY):
             return
         self._last = now
         if "iteration" in ev:
             text = f"stage {stage:<5} it {ev['iteration']:>5}  E = {ev['objective']:.6e} J  infeasibility {ev['infeasibility']:.1e}"
         else:
             text = f"stage {stage:<5} step {ev.get('step', '?'):>6}  intersections {ev.get('intersections', '?')}"
-        self.stream.write("\r\x1b[2K" + text)
+        if self.tty:
+            self.stream.write("\r\x1b[2K" + text)
+        else:
+            self.stream.write(f"{text}  ({now - self._t0:.0f} s)\n")
         self.stream.flush()
 
 
-def _cmd_schema(args) -> int:
+def _cmd_schema(args: argparse.Namespace) -> int:
     from .design import schema
 
     print(json.dumps(schema(), indent=2))
     return 0
 
 
-def _cmd_validate(args) -> int:
+def _cmd_validate(args: argparse.Namespace) -> int:
     from .design import load
 
     d = load(args.design)
@@ -116,61 +128,103 @@ def _cmd_validate(args) -> int:
     return 0
 
 
-def _cmd_run(args) -> int:
+def parse_stages(text: str) -> tuple[str, ...]:
+    """``"I,II"`` → ``("I", "II")``, checked (names, order) before anything is solved."""
+    from .pipeline import check_stages
+
+    return check_stages(tuple(s.strip() for s in text.split(",") if s.strip()))
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
     from .design import load
-    from .output import write_outputs
+    from .output import default_out, prepare_out, summary, write_failure, write_outputs
     from .pipeline import solve
 
     design = load(args.design)
     if args.edges is not None:
         design = design.with_edges(args.edges)
-    stages = tuple(s.strip() for s in args.stages.split(",") if s.strip())
+    stages = parse_stages(args.stages)
     options = parse_ipopt(args.ipopt or [])
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise DesignError("--time-limit", f"{args.time_limit!r} is not allowed: must be > 0 seconds")
+    out = prepare_out(args.out if args.out is not None else default_out(design.name, args.design))
     progress = ConsoleProgress(quiet=args.quiet)
-    out = Path(args.out)
     try:
-        result = solve(design, stages=stages, ipopt_options=options, progress=progress, shell=args.shell)
+        result = solve(
+            design,
+            stages=stages,
+            ipopt_options=options,
+            progress=progress,
+            shell=args.shell,
+            time_limit=args.time_limit,
+        )
     except SolveError as e:
-        path = _save_last_iterate(out, e)
-        print(f"error: {e}", file=sys.stderr)
+        path = write_failure(e, out)
+        print(f"\nerror: {e}" if isinstance(e, Interrupted) else f"error: {e}", file=sys.stderr)
         if path:
             print(f"the last iterate is in {path}", file=sys.stderr)
-        return 3
+        return 130 if isinstance(e, Interrupted) else 3
     write_outputs(result, out)
     if not args.quiet:
-        print(f"wrote {out}/result.json", file=sys.stderr)
+        print(summary(out), file=sys.stderr)
     return 0
 
 
-def _save_last_iterate(out: Path, e: SolveError) -> Path | None:
-    from .result import write_atomic
-
-    if e.last_iterate is None:
-        return None
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / f"last_iterate_stage_{e.stage}.json"
-    doc = {
-        "error": str(e),
-        "stage": e.stage,
-        "status": e.status,
-        "message": e.ipopt_message,
-        "hint": e.hint,
-        "last_iterate": e.last_iterate.to_dict() if hasattr(e.last_iterate, "to_dict") else e.last_iterate,
-    }
-    write_atomic(path, json.dumps(doc, indent=1))
-    return path
-
-
-def _cmd_report(args) -> int:
-    from .output import write_report
-    from .result import Result
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .output import rewrite_report
 
     path = Path(args.dir)
     if not (path / "result.json").is_file():
         raise DesignError(str(path), "has no result.json (run `interlace run DESIGN --out DIR` first)")
-    write_report(Result.load(path), path)
+    rewrite_report(path)
     print(f"wrote {path}/report.md and figures", file=sys.stderr)
     return 0
+
+
+def _add_run(sub: Any) -> None:
+    p = sub.add_parser("run", help="form-find a design and write results")
+    p.add_argument("design", help="design file (JSON)")
+    p.add_argument(
+        "--out",
+        help="output folder, replaced as a whole (default out/<design name>)",
+    )
+    p.add_argument("--stages", default="I,II,III", help="stages to run, e.g. I or I,II (default I,II,III)")
+    p.add_argument("--ipopt", action="append", metavar="KEY=VALUE", help="any IPOPT option (repeatable)")
+    p.add_argument("--edges", type=int, help="override every panel's number of edges")
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        metavar="SECONDS",
+        help="stop after this much wall-clock time, saving the last iterate (exit 130)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument(
+        "--shell",
+        choices=("auto", "always", "never"),
+        help="shell stage after III: where panels cross (auto, the default), always, or never",
+    )
+    p.set_defaults(func=_cmd_run)
+
+
+def _add_validate(sub: Any) -> None:
+    p = sub.add_parser("validate", help="check a design file without solving")
+    p.add_argument("design")
+    p.set_defaults(func=_cmd_validate)
+
+
+def _add_schema(sub: Any) -> None:
+    p = sub.add_parser("schema", help="print the JSON Schema of design files")
+    p.set_defaults(func=_cmd_schema)
+
+
+def _add_report(sub: Any) -> None:
+    p = sub.add_parser("report", help="re-render report and figures from a saved result")
+    p.add_argument("dir")
+    p.set_defaults(func=_cmd_report)
+
+
+# One function per subcommand: other modules' commands are added to this list.
+SUBCOMMANDS: list[Callable[[Any], None]] = [_add_run, _add_validate, _add_schema, _add_report]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -181,50 +235,50 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--version", action="version", version=f"interlace {__version__}")
     ap.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = ap.add_subparsers(dest="command", required=True)
-
-    p = sub.add_parser("run", help="form-find a design and write results")
-    p.add_argument("design", help="design file (JSON)")
-    p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--stages", default="I,II,III", help="stages to run, e.g. I or I,II (default I,II,III)")
-    p.add_argument("--ipopt", action="append", metavar="KEY=VALUE", help="any IPOPT option (repeatable)")
-    p.add_argument("--edges", type=int, help="override every panel's number of edges")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
-    p.add_argument(
-        "--shell",
-        choices=("auto", "always", "never"),
-        help="shell stage after III: where panels cross (auto, the default), always, or never",
-    )
-    p.set_defaults(func=_cmd_run)
-
-    p = sub.add_parser("validate", help="check a design file without solving")
-    p.add_argument("design")
-    p.set_defaults(func=_cmd_validate)
-
-    p = sub.add_parser("schema", help="print the JSON Schema of design files")
-    p.set_defaults(func=_cmd_schema)
-
-    p = sub.add_parser("report", help="re-render report and figures from a saved result")
-    p.add_argument("dir")
-    p.set_defaults(func=_cmd_report)
+    for add in SUBCOMMANDS:
+        add(sub)
     return ap
+
+
+def _quiet_broken_pipe() -> None:
+    """`interlace schema | head`: the reader left; point stdout at /dev/null so the
+    interpreter's final flush does not fail too."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        with warnings.catch_warnings():
+            if not args.debug:
+                # numpy's RuntimeWarnings on a bad iterate are not for users: the
+                # outcome (an error or a checked result) says what happened.
+                warnings.simplefilter("ignore", RuntimeWarning)
+            code: int = args.func(args)
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:
+        _quiet_broken_pipe()
+        return 0
     except DesignError as e:
         if args.debug:
             raise
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {e}" if "\n" not in str(e) else f"error: {len(e.errors)} problems:\n{e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print("\ninterrupted", file=sys.stderr)
         return 130
     except Exception as e:  # noqa: BLE001 — the last line of defence for users
         if args.debug:
             raise
-        print(f"internal error: {type(e).__name__}: {e} (run with --debug for a traceback)", file=sys.stderr)
+        print(
+            f"internal error: {type(e).__name__}: {short(str(e), 200)} (run with --debug for a traceback)",
+            file=sys.stderr,
+        )
         return 1
 
 

@@ -1,29 +1,202 @@
-"""Writes a run's files: result.json and the exports, all or nothing.
+"""Writes a run's output folder: all of it, or none of it.
 
-Everything goes to a staging directory beside ``out`` first and is moved in when
-complete, so a failed run never leaves a half-written result behind.
+Everything a run writes (result.json and the exports, or a failed run's last iterate)
+goes to a staging folder ``.<name>.staging-<pid>-<random>`` beside the output folder
+first. The complete staging folder then takes the output folder's place in one
+``rename`` (an atomic exchange on Linux), so a reader or a kill at any moment sees
+the old folder or the new one, never a mix, and a failed run never leaves an old
+``result.json`` beside its last iterate (nor a successful one an old last iterate).
+Staging folders left by killed runs are removed by the next run into the same place.
+
+An existing folder is only replaced if it is an interlace output folder (it holds the
+marker ``.interlace-output``, ``result.json`` or a ``last_iterate_*.json``).
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import errno
+import os
 import shutil
 import tempfile
 from pathlib import Path
+from typing import Any
 
-from .result import Result, replace_dir_atomic
+from .errors import DesignError, SolveError, short
+from .result import Result, dumps, write_atomic
+
+MARKER = ".interlace-output"
+_STAGING = ".staging-"
+_OLD = ".old-"
+
+
+def default_out(design_name: str, design_path: str | Path | None = None) -> Path:
+    """``out/<design name>`` (the file's stem when the design has no name), made safe
+    as a folder name."""
+    from .names import safe_stem
+
+    stem = design_name or (Path(design_path).stem if design_path else "") or "design"
+    return Path("out") / safe_stem(stem)
+
+
+def _is_output_folder(path: Path) -> bool:
+    if (path / MARKER).exists() or (path / "result.json").exists():
+        return True
+    return any(path.glob("last_iterate_*.json"))
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def clean_stale(out: Path) -> list[Path]:
+    """Removes staging/old folders beside ``out`` left by runs that no longer live."""
+    removed = []
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        return removed
+    for prefix in (_STAGING, _OLD):
+        for p in parent.glob(f".{out.name}{prefix}*"):
+            pid = p.name[len(f".{out.name}{prefix}") :].split("-", 1)[0]
+            if pid.isdigit() and _pid_alive(int(pid)) and int(pid) != os.getpid():
+                continue  # another run is writing there right now
+            shutil.rmtree(p, ignore_errors=True)
+            removed.append(p)
+    return removed
+
+
+def prepare_out(out: str | Path) -> Path:
+    """Checks, before anything is solved, that ``out`` can become the output folder:
+    raises :class:`DesignError` (exit 2) if it cannot. Creates its parent folders and
+    removes stale staging folders."""
+    text = str(out)
+    if not text.strip():
+        raise DesignError("--out", "'' is not a folder name")
+    path = Path(out)
+    if path.name in ("", ".", ".."):
+        raise DesignError("--out", f"{short(text)} names no folder of its own: give e.g. out/run1")
+    if path.exists() or path.is_symlink():
+        if not path.is_dir() or path.is_symlink():
+            raise DesignError("--out", f"{short(text)} exists and is not a folder")
+        if any(path.iterdir()) and not _is_output_folder(path):
+            raise DesignError(
+                "--out", f"{short(text)} is a folder with other files in it, not an interlace output folder: not replaced"
+            )
+    parent = path.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise DesignError("--out", f"{short(text)}: cannot create the folder {short(str(parent))} ({e.strerror})") from None
+    if not parent.is_dir():
+        raise DesignError("--out", f"{short(text)}: {short(str(parent))} is not a folder")
+    clean_stale(path)
+    try:
+        probe = Path(tempfile.mkdtemp(dir=parent, prefix=f".{path.name}{_STAGING}{os.getpid()}-"))
+    except OSError as e:
+        raise DesignError("--out", f"{short(text)}: cannot write in {short(str(parent))} ({e.strerror})") from None
+    probe.rmdir()
+    return path
+
+
+def _staging(out: Path) -> Path:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}{_STAGING}{os.getpid()}-"))
+
+
+_RENAME_EXCHANGE = 2
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swaps two paths atomically (Linux renameat2 RENAME_EXCHANGE); False if unsupported."""
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError, TypeError):
+        return False
+    AT_FDCWD = -100
+    r = renameat2(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE)
+    if r == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP, errno.EOPNOTSUPP):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def swap_in(staging: Path, out: Path) -> None:
+    """Puts the complete folder ``staging`` where ``out`` is, in one step."""
+    (staging / MARKER).write_text("written by interlace; this whole folder is replaced by the next run\n")
+    if not out.exists():
+        os.rename(staging, out)
+        return
+    if _exchange(staging, out):
+        shutil.rmtree(staging, ignore_errors=True)  # now the old contents
+        return
+    # No atomic exchange here: move the old folder aside first (one rename each way).
+    old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}{_OLD}{os.getpid()}-"))
+    old.rmdir()
+    os.rename(out, old)
+    os.rename(staging, out)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def write_outputs(result: Result, out: str | Path) -> Path:
+    """Writes result.json and every export into ``out``, replacing the whole folder."""
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
+    staging = _staging(out)
     try:
         result.save(staging)
         write_exports(result, staging)
-        replace_dir_atomic(staging, out)
+        swap_in(staging, out)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return out
+
+
+def write_failure(error: SolveError, out: str | Path) -> Path | None:
+    """A failed run's folder: ``last_iterate_stage_<S>.json`` only, replacing the whole
+    folder (so no older result.json stays beside it). Returns the file's path."""
+    if error.last_iterate is None:
+        return None
+    out = Path(out)
+    staging = _staging(out)
+    name = f"last_iterate_stage_{error.stage}.json"
+    last = error.last_iterate
+    doc: dict[str, Any] = {
+        "error": str(error),
+        "stage": error.stage,
+        "status": error.status,
+        "message": error.ipopt_message,
+        "hint": error.hint,
+        "last_iterate": last.to_dict() if hasattr(last, "to_dict") else last,
+    }
+    try:
+        write_atomic(staging / name, dumps(doc, indent=1))
+        swap_in(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return out / name
+
+
+def summary(out: Path) -> str:
+    """A few lines on what a run wrote into ``out``."""
+    files = [p for p in out.rglob("*") if p.is_file() and p.name != MARKER]
+    size = sum(p.stat().st_size for p in files)
+    groups: dict[str, int] = {}
+    for p in files:
+        rel = p.relative_to(out)
+        key = rel.parts[0] + "/" if len(rel.parts) > 1 else rel.name
+        groups[key] = groups.get(key, 0) + 1
+    parts = ", ".join(f"{k} ({n} files)" if k.endswith("/") else k for k, n in sorted(groups.items()))
+    return f"wrote {out}/: {len(files)} files, {size / 1e6:.1f} MB — {parts}"
 
 
 def write_exports(result: Result, directory: Path) -> None:
@@ -43,3 +216,18 @@ def write_report(result: Result, directory: Path) -> None:
     write_report_files(result, directory)
     write_figures(result, directory / "figures")
     write_fabrication(result, directory / "fabrication")
+
+
+def rewrite_report(directory: str | Path) -> Path:
+    """``interlace report``: re-renders report and figures of a saved result into a
+    copy of its folder and swaps the copy in, so that a failure changes nothing."""
+    directory = Path(directory)
+    result = Result.load(directory)  # DesignError if it is not a result
+    staging = _staging(directory)
+    try:
+        shutil.copytree(directory, staging, dirs_exist_ok=True, symlinks=True)
+        write_report(result, staging)
+        swap_in(staging, directory)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return directory

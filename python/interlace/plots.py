@@ -19,6 +19,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from scipy.spatial import cKDTree
 
 from .export import shell_meshes, stage_meshes
+from .names import plot_text
 from .report import STAGE_TITLES, bending_utilisation
 from .result import Result
 
@@ -32,7 +33,7 @@ Scene = list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]  # (name, points, f
 
 
 def _title(result: Result) -> str:
-    return result.design.name or "interlace design"
+    return plot_text(result.design.name) or "interlace design"
 
 
 def _panel_colours(n: int) -> np.ndarray:
@@ -90,7 +91,7 @@ def diagram(result: Result) -> Figure:
             zorder=8,
         )
     handles = [Line2D([], [], color=colours[k], lw=2.5) for k in range(len(design.panels))]
-    labels = [f"{k + 1}  {p.name}" for k, p in enumerate(design.panels)]
+    labels = [f"{k + 1}  {plot_text(p.name)}" for k, p in enumerate(design.panels)]
     ax.legend(handles, labels, title="panel", loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     ax.set_aspect("equal")
     ax.margins(0.1)
@@ -211,7 +212,7 @@ def _connectors(ax, result: Result, scene: Scene, stage: str) -> None:
 
 
 def _legend(ax, result: Result, colours: np.ndarray) -> None:
-    names = [p.name for p in result.design.panels]
+    names = [plot_text(p.name) for p in result.design.panels]
     if len(names) > 20:
         return
     handles = [Line2D([], [], color=c, lw=6) for c in colours]
@@ -262,7 +263,7 @@ def utilisation_figure(result: Result, scene: Scene, limits: np.ndarray, caption
     fig.text(
         0.45,
         0.905,
-        f"stresses of stage {result.final.name}; max {top:.3f} in {result.design.panels[k].name}",
+        f"stresses of stage {result.final.name}; max {top:.3f} in {plot_text(result.design.panels[k].name)}",
         ha="center",
         fontsize=9,
         color="0.3",

@@ -7,18 +7,23 @@ is :meth:`Result.to_dict`; :meth:`Result.load` reads it back (for ``interlace re
 from __future__ import annotations
 
 import json
+import math
 import os
-import shutil
 import tempfile
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from . import __version__
-from .design import Design, Panel
+from .design import Design, Panel, read_text_bounded
 from .design import from_dict as design_from_dict
+from .errors import DesignError
+
+# Largest result.json `interlace report` reads (the pentafoil's is ~20 MB).
+MAX_RESULT_BYTES = 1_000_000_000
 
 STAGES = ("I", "II", "III")
 
@@ -109,24 +114,175 @@ class StageResult:
         )
 
 
+# The keys of stages.shell in result.json, in order; ShellStage keeps any others in `extra`.
+_SHELL_SCALARS = (
+    "ran",
+    "initial_intersections",
+    "intersections",
+    "steps",
+    "seconds",
+    "min_clearance",
+    "residual",
+    "residual_before",
+    "residual_tolerance",
+    "at_rest",
+)
+
+
+@dataclass(eq=False)
+class ShellStage(Mapping[str, Any]):
+    """The shell stage of a result, typed, with numpy arrays.
+
+    Built from (and written back as) the ``stages.shell`` dict of result.json
+    (:meth:`from_dict` / :meth:`to_dict` round-trip); it also reads like that dict
+    (``shell["mesh"]["vertices"]``) for code written against it. ``min_clearance`` is
+    signed (m, < 0: faces overlap) and ``inf`` when no faces of two panels are near
+    each other (``null`` in result.json)."""
+
+    ran: bool = False
+    initial_intersections: int = 0
+    intersections: int = 0
+    steps: int = 0
+    seconds: float = 0.0
+    min_clearance: float = math.inf
+    residual: float | None = None  # N, largest free-vertex force
+    residual_before: float | None = None
+    residual_tolerance: float | None = None
+    at_rest: bool | None = None
+    overlaps: list[dict[str, Any]] = field(default_factory=list)
+    panel_names: list[str] = field(default_factory=list)
+    centrelines: list[np.ndarray] = field(default_factory=list)  # (n+1, 3) m per panel
+    vertices: np.ndarray | None = None  # (V, 3) m, the mesh
+    triangles: np.ndarray | None = None  # (T, 3)
+    triangle_panels: np.ndarray | None = None  # (T,)
+    static: dict[str, Any] | None = None  # the static solve's IPOPT status, iterations, ...
+    energy: dict[str, float] = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)  # keys this version does not know
+    _keys: tuple[str, ...] | None = None  # the keys of the dict it was built from, in order
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ShellStage:
+        if isinstance(d, ShellStage):
+            return d
+        kw: dict[str, Any] = {k: d[k] for k in _SHELL_SCALARS if k in d}
+        if kw.get("min_clearance") is None:
+            kw["min_clearance"] = math.inf
+        panels = d.get("panels") or []
+        mesh = d.get("mesh") or {}
+        known = {*_SHELL_SCALARS, "overlaps", "panels", "mesh", "static", "energy"}
+        return cls(
+            **kw,
+            overlaps=list(d.get("overlaps") or []),
+            panel_names=[str(p.get("name", f"panel {k}")) for k, p in enumerate(panels)],
+            centrelines=[np.asarray(p["vertices"], dtype=float).reshape(-1, 3) for p in panels],
+            vertices=np.asarray(mesh["vertices"], dtype=float).reshape(-1, 3) if mesh else None,
+            triangles=np.asarray(mesh["triangles"], dtype=np.int64).reshape(-1, 3) if mesh else None,
+            triangle_panels=np.asarray(mesh["triangle_panels"], dtype=np.int64) if mesh else None,
+            static=dict(d["static"]) if d.get("static") is not None else None,
+            energy=dict(d.get("energy") or {}),
+            extra={k: v for k, v in d.items() if k not in known},
+            _keys=tuple(d.keys()),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        full: dict[str, Any] = {k: getattr(self, k) for k in _SHELL_SCALARS}
+        full["overlaps"] = self.overlaps
+        if self.centrelines:
+            full["panels"] = [
+                {"name": n, "vertices": c.tolist()} for n, c in zip(self.panel_names, self.centrelines, strict=True)
+            ]
+        if self.vertices is not None:
+            full["mesh"] = {
+                "vertices": self.vertices.tolist(),
+                "triangles": np.asarray(self.triangles).tolist(),
+                "triangle_panels": np.asarray(self.triangle_panels).tolist(),
+            }
+        full["static"] = self.static
+        full["energy"] = self.energy
+        full.update(self.extra)
+        keys = self._keys if self._keys is not None else tuple(k for k, v in full.items() if v is not None and v != {})
+        return {k: full[k] for k in keys if k in full}
+
+    def _view(self) -> dict[str, Any]:
+        view = self.__dict__.get("_cached")
+        if view is None:
+            view = self.to_dict()
+            self.__dict__["_cached"] = view
+        return cast(dict[str, Any], view)
+
+    def __getitem__(self, key: str) -> Any:
+        return self._view()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._view())
+
+    def __len__(self) -> int:
+        return len(self._view())
+
+
 @dataclass
 class Result:
-    """What :func:`interlace.solve` returns: the design and each stage's outcome."""
+    """What :func:`interlace.solve` returns: the design and each stage's outcome.
+
+    ``stages`` maps "I", "II", "III" to :class:`StageResult` (numpy arrays per panel);
+    ``shell`` is the :class:`ShellStage` when the shell check ran (after Stage III)."""
 
     design: Design
     stages: dict[str, StageResult]
-    shell: dict[str, Any] | None = None
+    shell: ShellStage | None = None
     timings: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.shell, Mapping) and not isinstance(self.shell, ShellStage):
+            self.shell = ShellStage.from_dict(self.shell)
 
     @property
     def final(self) -> StageResult:
+        """The last rod stage (the shell stage, when it ran, is :attr:`shell`)."""
         return self.stages[[s for s in STAGES if s in self.stages][-1]]
+
+    @property
+    def final_stage(self) -> str:
+        """Name of the stage the final geometry comes from: "shell" when it ran, else the last rod stage."""
+        return "shell" if self.shell is not None and self.shell.centrelines else self.final.name
 
     def final_vertices(self) -> list[np.ndarray]:
         """Final centrelines: the shell stage's middle rows when it ran, else the last rod stage."""
-        if self.shell and "panels" in self.shell:
-            return [np.asarray(p["vertices"], dtype=float) for p in self.shell["panels"]]
+        if self.shell is not None and self.shell.centrelines:
+            return [np.asarray(c, dtype=float) for c in self.shell.centrelines]
         return [p.vertices for p in self.final.panels]
+
+    def meshes(self, stage: str | None = None) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """``(panel name, vertices (V, 3), triangles (T, 3))`` per panel of a stage ("I",
+        "II", "III", "shell"); default the final geometry (the shell's when it ran)."""
+        from .export import shell_meshes, stage_meshes
+
+        stage = stage or self.final_stage
+        if stage == "shell":
+            meshes = shell_meshes(self)
+            if meshes is None:
+                raise KeyError("the shell stage did not run (no shell meshes)")
+            return list(meshes)
+        if stage not in self.stages:
+            raise KeyError(f"stage {stage!r} is not in this result (stages: {', '.join(self.stages)})")
+        return list(stage_meshes(self, stage))
+
+    def stresses(self, stage: str | None = None) -> dict[str, dict[str, np.ndarray]]:
+        """Per panel name, the extreme-fibre stresses (Pa) at its interior vertices in a rod
+        stage (default the last): ``weak_axis_bending``, ``strong_axis_bending``, ``torsional_shear``."""
+        st = self.stages[stage] if stage else self.final
+        return {p.name: s.stresses(p) for p, s in zip(self.design.panels, st.panels, strict=True)}
+
+    def utilisation(self, stage: str | None = None) -> dict[str, dict[str, np.ndarray]]:
+        """Per panel name, ``bending`` and ``torsion`` utilisations (–) at its interior
+        vertices (the report's rule, :data:`interlace.report.UTILISATION_RULE`)."""
+        from .report import bending_utilisation, torsion_utilisation
+
+        st = self.stages[stage] if stage else self.final
+        return {
+            p.name: {"bending": bending_utilisation(s, p), "torsion": torsion_utilisation(s, p)}
+            for p, s in zip(self.design.panels, st.panels, strict=True)
+        }
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
@@ -137,29 +293,74 @@ class Result:
             "timings": self.timings,
         }
         if self.shell is not None:
-            d["stages"]["shell"] = self.shell
+            d["stages"]["shell"] = self.shell.to_dict()
         return d
 
     def save(self, directory: str | Path) -> Path:
-        """Writes ``result.json`` (and whatever the exporters add) atomically into ``directory``."""
+        """Writes ``result.json`` (strict JSON: infinities as null) atomically into ``directory``."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
-        write_atomic(directory / "result.json", json.dumps(self.to_dict(), indent=1))
+        write_atomic(directory / "result.json", dumps(self.to_dict(), indent=1))
         return directory / "result.json"
 
     @classmethod
     def load(cls, path: str | Path) -> Result:
+        """Reads a result.json (or the folder holding it); a file that is not one raises
+        :class:`DesignError` naming what is wrong."""
         path = Path(path)
         if path.is_dir():
             path = path / "result.json"
-        d = json.loads(path.read_text(encoding="utf-8"))
-        stages = {k: StageResult.from_dict(k, v) for k, v in d["stages"].items() if k in STAGES}
-        return cls(
-            design=design_from_dict(d["design"]),
-            stages=stages,
-            shell=d["stages"].get("shell"),
-            timings=d.get("timings", {}),
-        )
+        text = read_text_bounded(path, MAX_RESULT_BYTES)
+        try:
+            d = json.loads(text)
+        except (json.JSONDecodeError, RecursionError, ValueError) as e:
+            raise DesignError(str(path), f"not a result.json: not valid JSON ({str(e)[:80]})") from None
+        try:
+            stages = {k: StageResult.from_dict(k, v) for k, v in d["stages"].items() if k in STAGES}
+            shell = d["stages"].get("shell")
+            design = design_from_dict(d["design"])
+            timings = dict(d.get("timings", {}))
+        except DesignError as e:
+            raise DesignError(f"{path}: design", str(e).splitlines()[0]) from None
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
+            raise DesignError(
+                str(path), f"not a result.json of interlace: {type(e).__name__} {str(e)[:80]}"
+            ) from None
+        if not stages:
+            raise DesignError(str(path), "not a result.json of interlace: no rod stage in it")
+        try:
+            shell_stage = ShellStage.from_dict(shell) if shell else None
+        except (KeyError, TypeError, ValueError) as e:
+            raise DesignError(f"{path}: stages.shell", f"unreadable ({type(e).__name__} {str(e)[:80]})") from None
+        return cls(design=design, stages=stages, shell=shell_stage, timings=timings)
+
+
+def json_safe(x: Any) -> Any:
+    """``x`` with every non-finite float replaced by None, numpy scalars and arrays as
+    Python numbers and lists: what strict JSON can hold."""
+    if isinstance(x, float | np.floating):
+        f = float(x)
+        return f if math.isfinite(f) else None
+    if isinstance(x, dict):
+        return {str(k): json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_safe(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return json_safe(x.tolist())
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def dumps(x: Any, indent: int | None = 1) -> str:
+    """Strict JSON (no NaN/Infinity tokens, which other languages' parsers reject):
+    non-finite numbers become ``null``."""
+    try:
+        return json.dumps(x, indent=indent, allow_nan=False)
+    except (ValueError, TypeError):
+        return json.dumps(json_safe(x), indent=indent, allow_nan=False)
 
 
 def write_atomic(path: Path, text: str) -> None:
@@ -175,12 +376,8 @@ def write_atomic(path: Path, text: str) -> None:
 
 
 def replace_dir_atomic(staging: Path, target: Path) -> None:
-    """Moves a complete staging directory's contents into ``target``."""
-    target.mkdir(parents=True, exist_ok=True)
-    for item in staging.iterdir():
-        dest = target / item.name
-        if dest.is_dir() and not dest.is_symlink():
-            shutil.rmtree(dest)
-        elif dest.exists():
-            dest.unlink()
-        os.replace(item, dest)
+    """Puts the complete folder ``staging`` in place of ``target`` in one step (see
+    :func:`interlace.output.swap_in`); ``staging`` is gone afterwards."""
+    from .output import swap_in
+
+    swap_in(staging, target)

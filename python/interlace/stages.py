@@ -20,6 +20,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -28,6 +29,7 @@ from . import _core
 from .design import GRAVITY, Design, Panel
 from .errors import DesignError, SolveError
 from .hessian import LagrangianHessian
+from .interrupt import stop_reason
 from .result import PanelState, StageResult
 
 Progress = Callable[[dict[str, Any]], None]
@@ -421,6 +423,9 @@ class _Problem:
         return True
 
 
+_NO_HESSIAN_CALLBACKS = ("objective", "gradient", "constraints", "jacobianstructure", "jacobian", "intermediate")
+
+
 def ipopt_solve(
     asm: Assembly, stage: str, lb, ub, options: dict[str, Any] | None, progress: Progress | None
 ) -> StageResult:
@@ -459,7 +464,11 @@ def ipopt_solve(
         nlp = cyipopt.Problem(
             n=s.n_vars,
             m=s.n_constraints,
-            problem_obj=prob,
+            # Without an exact Hessian (limited-memory) the callbacks must not offer one:
+            # cyipopt asks for its structure whenever the methods exist.
+            problem_obj=prob if hess is not None else SimpleNamespace(
+                **{k: getattr(prob, k) for k in _NO_HESSIAN_CALLBACKS}
+            ),
             lb=lb,
             ub=ub,
             cl=np.zeros(s.n_constraints),
@@ -488,7 +497,8 @@ def ipopt_solve(
         # Frames turned far from their sources near the transport's singularity can
         # stall a solve: carry on from the last iterate with fresh sources.
         finite = bool(np.all(np.isfinite(x)))
-        if finite and attempt < MAX_REANCHORS and s.max_source_angle(x) > REANCHOR_ANGLE:
+        stopping = stop_reason() is not None  # SIGINT or the wall clock: no retry
+        if finite and not stopping and attempt < MAX_REANCHORS and s.max_source_angle(x) > REANCHOR_ANGLE:
             continue
         asm.x = x
         try:
