@@ -22,6 +22,7 @@ import json
 import math
 import numbers
 import os
+import re
 import stat
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -286,7 +287,8 @@ def _did_you_mean(word: Any, choices: Iterable[Any]) -> str:
     options = [c for c in choices if isinstance(c, str)]
     if len(options) > 5000:
         return ""
-    m = difflib.get_close_matches(word, options, n=1, cutoff=0.6)
+    folded = [c for c in options if c.casefold() == word.casefold()]
+    m = folded or difflib.get_close_matches(word, options, n=1, cutoff=0.6)
     return f" (did you mean {m[0]!r}?)" if m else ""
 
 
@@ -443,6 +445,7 @@ class _Errors:
             return
         seen: set[tuple[str, str]] = set()
         lines = []
+        self.items.sort(key=lambda item: _path_key(item[0]))
         for path, message, _ in self.items:
             if (path, message) not in seen:
                 seen.add((path, message))
@@ -452,6 +455,18 @@ class _Errors:
             lines = lines[:MAX_ERRORS_SHOWN] + [("", f"… and {more} more errors")]
         path, message, value = self.items[0]
         raise DesignError(path, message, value, errors=lines)
+
+
+_TOP_ORDER = ("(root)", "name", "description", "material", "gravity", "handle_tolerance", "shell", "panels", "overlaps")
+
+
+def _path_key(path: str) -> tuple[Any, ...]:
+    """Sorts error paths as they appear in a design file: top-level fields in the
+    schema's order, then array indices numerically."""
+    head = path.split(".", 1)[0].split("[", 1)[0]
+    rank = _TOP_ORDER.index(head) if head in _TOP_ORDER else len(_TOP_ORDER)
+    parts = re.split(r"[.\[\]]+", path)
+    return (rank, *((0, int(t), "") if t.isdigit() else (1, 0, t) for t in parts if t))
 
 
 def _real(x: Any) -> bool:
@@ -680,6 +695,7 @@ def _check_overlaps(design: Design, names: dict[str, int], usable: dict[str, Pan
     # Handles in a grid of cells of size tol: the two pair checks below look only at
     # neighbouring cells, so validation stays linear in the number of overlaps.
     cells: dict[tuple[str, str, int, int, int], list[int]] = {}
+    seen: dict[tuple[Any, ...], int] = {}
     bound = LIMITS["coordinate_m"]
     for j, o in enumerate(design.overlaps):
         path = f"overlaps[{j}]"
@@ -724,22 +740,38 @@ def _check_overlaps(design: Design, names: dict[str, int], usable: dict[str, Pan
                 ok = False
         if not ok:
             continue
+        exact = (o.over, o.under, *(round(float(v), 9) for v in h))
+        if exact in seen:
+            errors.add(path, f"duplicates overlaps[{seen[exact]}]")
+            continue
+        seen[exact] = j
         c = np.floor(h / tol).astype(np.int64)
-        for dx in (-1, 0, 1):
-            for dy in (-1, 0, 1):
-                for dz in (-1, 0, 1):
-                    key = (int(c[0] + dx), int(c[1] + dy), int(c[2] + dz))
-                    for i in cells.get((o.under, o.over, *key), ()):
-                        if np.linalg.norm(h - np.asarray(design.overlaps[i].handle)) <= tol:
-                            errors.add(
-                                path,
-                                f"{o.under!r} > {o.over!r} at overlaps[{i}] and {o.over!r} > {o.under!r} at "
-                                f"overlaps[{j}] name the same crossing: one order per crossing",
-                            )
-                    for i in cells.get((o.over, o.under, *key), ()):
-                        if np.linalg.norm(h - np.asarray(design.overlaps[i].handle)) <= 1e-9:
-                            errors.add(path, f"duplicates overlaps[{i}]")
+        crossing = _same_crossing(design, cells, (o.under, o.over), c, h, tol)
+        if crossing is not None:
+            errors.add(
+                path,
+                f"{o.under!r} > {o.over!r} at overlaps[{crossing}] and {o.over!r} > {o.under!r} at "
+                f"overlaps[{j}] name the same crossing: one order per crossing",
+            )
         cells.setdefault((o.over, o.under, int(c[0]), int(c[1]), int(c[2])), []).append(j)
+
+
+def _same_crossing(
+    design: Design,
+    cells: dict[tuple[str, str, int, int, int], list[int]],
+    pair: tuple[str, str],
+    c: np.ndarray,
+    h: np.ndarray,
+    tol: float,
+) -> int | None:
+    """The first overlap of ``pair`` with a handle within ``tol`` of ``h`` (cells around c)."""
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            for dz in (-1, 0, 1):
+                for i in cells.get((*pair, int(c[0] + dx), int(c[1] + dy), int(c[2] + dz)), ()):
+                    if np.linalg.norm(h - np.asarray(design.overlaps[i].handle)) <= tol:
+                        return i
+    return None
 
 
 def _check_material(m: Material, path: str, errors: _Errors) -> bool:
