@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .design import Panel
-from .result import PanelState, Result, write_atomic
+from .result import PanelState, Result, json_safe, write_atomic
 
 STAGE_TITLES = {"I": "planar elastica", "II": "twisted elastica", "III": "interlaced"}
 
@@ -332,5 +332,5 @@ def write_report(result: Result, directory: Path) -> None:
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     rep = build_report(result)
-    write_atomic(directory / "report.json", json.dumps(rep, indent=1, ensure_ascii=False))
+    write_atomic(directory / "report.json", json.dumps(json_safe(rep), indent=1, ensure_ascii=False, allow_nan=False))
     write_atomic(directory / "report.md", render_markdown(rep))
