@@ -115,13 +115,13 @@ class Panel:
     def chord(self) -> np.ndarray:
         """Unit vector start → end."""
         c = np.subtract(self.end, self.start, dtype=float)
-        return c / np.linalg.norm(c)
+        return c / float(np.linalg.norm(c))
 
     @property
     def n0(self) -> np.ndarray:
         """Initial width direction: horizontal, normal to the vertical plane of the supports."""
         n = np.cross([0.0, 0.0, 1.0], self.chord)
-        return n / np.linalg.norm(n)
+        return n / float(np.linalg.norm(n))
 
     @property
     def up(self) -> np.ndarray:

@@ -58,7 +58,7 @@ def _pid_alive(pid: int) -> bool:
 
 def clean_stale(out: Path) -> list[Path]:
     """Removes staging/old folders beside ``out`` left by runs that no longer live."""
-    removed = []
+    removed: list[Path] = []
     parent = out.parent if str(out.parent) else Path(".")
     if not parent.is_dir():
         return removed

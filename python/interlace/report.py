@@ -32,7 +32,7 @@ UTILISATION_RULE = {
 def bending_utilisation(state: PanelState, panel: Panel) -> np.ndarray:
     """(σ_weak + σ_strong) / f_m at each interior vertex (–); see ``UTILISATION_RULE``."""
     s = state.stresses(panel)
-    return (s["weak_axis_bending"] + s["strong_axis_bending"]) / panel.material.f_m
+    return np.asarray((s["weak_axis_bending"] + s["strong_axis_bending"]) / panel.material.f_m, dtype=float)
 
 
 def torsion_utilisation(state: PanelState, panel: Panel) -> np.ndarray:
@@ -48,7 +48,9 @@ def _end(reaction: dict[str, list[float]]) -> dict[str, Any]:
     )
 
 
-def _panel_row(panel: Panel, state: PanelState, saved: dict[str, Any], reaction: dict) -> dict[str, Any]:
+def _panel_row(
+    panel: Panel, state: PanelState, saved: dict[str, Any], reaction: dict[str, Any]
+) -> dict[str, Any]:
     ub, ut = bending_utilisation(state, panel), torsion_utilisation(state, panel)
     return {
         "name": panel.name,
