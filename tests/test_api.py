@@ -1,0 +1,119 @@
+"""The Python API: docs/api.md's code runs as written, and the typed result."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import interlace
+from interlace.result import ShellStage
+
+DOC = Path(__file__).resolve().parent.parent / "docs" / "api.md"
+
+
+def test_the_api_page_runs(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    blocks = re.findall(r"```python\n(.*?)```", DOC.read_text(encoding="utf-8"), flags=re.S)
+    assert len(blocks) >= 4
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, str(DOC), "exec"), namespace)  # noqa: S102 — the documentation's own code
+    out = capsys.readouterr().out
+    assert "panels[0].end: span |end − start| = 6 m must be shorter than length 5 m" in out
+    assert namespace["energies"][30.0] > namespace["energies"][0.0]
+
+
+@pytest.fixture(scope="module")
+def result():
+    a = interlace.Panel("A", 8.0, 0.24, 0.015, (0, 0, 0), (6, 0, 0), edges=14, twist_deg=(20, -10))
+    b = interlace.Panel("B", 8.0, 0.24, 0.015, (3, -3, 0), (3, 3, 0), edges=14, twist_deg=(-20, -10))
+    d = interlace.Design(panels=(a, b), overlaps=(interlace.Overlap("A", "B", (3, 0, 2.3), 0.2),))
+    return interlace.solve(d, shell="always")
+
+
+def test_every_stage_holds_numpy_arrays(result):
+    for stage in result.stages.values():
+        for p in stage.panels:
+            assert isinstance(p.vertices, np.ndarray) and p.vertices.shape == (15, 3)
+    sh = result.shell
+    assert isinstance(sh, ShellStage) and sh.ran
+    assert isinstance(sh.vertices, np.ndarray) and sh.vertices.shape[1] == 3
+    assert all(isinstance(c, np.ndarray) for c in sh.centrelines)
+    assert sh.triangles is not None and sh.triangles.max() < len(sh.vertices)
+    # the final vertices are the shell's; `final` stays the last rod stage, `final_stage` says which
+    assert result.final.name == "III" and result.final_stage == "shell"
+    assert np.array_equal(result.final_vertices()[0], sh.centrelines[0])
+
+
+def test_shell_stage_round_trips_and_reads_like_its_dict(result):
+    d = result.shell.to_dict()
+    again = ShellStage.from_dict(json.loads(json.dumps(d)))
+    assert again.to_dict() == d
+    assert result.shell["intersections"] == sh_int(result) and "mesh" in result.shell
+    assert list(result.shell.keys()) == list(d.keys())
+
+
+def sh_int(result):
+    return result.shell.intersections
+
+
+def test_meshes_stresses_and_utilisation(result):
+    meshes = result.meshes()
+    assert [m[0] for m in meshes] == ["A", "B"]
+    assert all(v.shape[1] == 3 and f.shape[1] == 3 for _, v, f in meshes)
+    rod = result.meshes("III")
+    assert len(rod) == 2
+    with pytest.raises(KeyError, match="not in this result"):
+        result.meshes("IV")
+    s = result.stresses()
+    u = result.utilisation()
+    assert set(s) == set(u) == {"A", "B"}
+    a = result.design.panels[0]
+    assert np.allclose(u["A"]["bending"], (s["A"]["weak_axis_bending"] + s["A"]["strong_axis_bending"]) / a.material.f_m)
+    assert u["A"]["torsion"].max() > 0
+
+
+def test_strict_json_for_infinite_clearance(tmp_path, result):
+    import dataclasses
+
+    far = dataclasses.replace(result, shell=dataclasses.replace(result.shell, min_clearance=math.inf, _keys=None))
+    path = far.save(tmp_path)
+
+    def refuse(name):
+        raise AssertionError(name)
+
+    doc = json.loads(path.read_text(), parse_constant=refuse)
+    assert doc["stages"]["shell"]["min_clearance"] is None
+    assert interlace.Result.load(tmp_path).shell.min_clearance == math.inf
+
+
+def test_validate_is_public_and_checks_a_mutated_design(result):
+    d = result.design
+    assert interlace.validate(d) is d
+    object.__setattr__(d.panels[0], "width", float("nan"))  # bypassing the frozen dataclass
+    try:
+        with pytest.raises(interlace.DesignError, match=r"panels\[0\]\.width: nan"):
+            interlace.solve(d)
+    finally:
+        object.__setattr__(d.panels[0], "width", 0.24)
+
+
+def test_a_shell_failure_is_not_called_an_ipopt_status():
+    e = interlace.SolveError("shell", -1, "3 crossing triangle pairs remain", "Raise shell.max_steps.")
+    assert "IPOPT" not in str(e) and "3 crossing triangle pairs remain" in str(e)
+    assert "IPOPT status 2" in str(interlace.SolveError("III", 2, "Infeasible", ""))
+
+
+def test_faces_through_each_other_are_a_failure_not_a_result():
+    from interlace.pipeline import _check_clearance
+
+    d = interlace.Design(panels=(interlace.Panel("A", 8.0, 0.24, 0.015, (0, 0, 0), (6, 0, 0)),))
+    _check_clearance(d, {"min_clearance": 0.001}, {})
+    _check_clearance(d, {"min_clearance": math.inf}, {})
+    with pytest.raises(interlace.SolveError, match="faces pass through each other by 0.5 mm"):
+        _check_clearance(d, {"min_clearance": -0.0005}, {})
