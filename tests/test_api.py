@@ -117,3 +117,24 @@ def test_faces_through_each_other_are_a_failure_not_a_result():
     _check_clearance(d, {"min_clearance": math.inf}, {})
     with pytest.raises(interlace.SolveError, match="faces pass through each other by 0.5 mm"):
         _check_clearance(d, {"min_clearance": -0.0005}, {})
+
+
+def test_force_balance_is_checked(result):
+    import dataclasses
+
+    a = interlace.Panel("A", 8.0, 0.24, 0.015, (0, 0, 0), (6, 0, 0), edges=14, twist_deg=(20, -10))
+    for gravity in (False, True):
+        r = interlace.solve(interlace.Design(panels=(a,), gravity=gravity), stages=("I", "II"))
+        assert max(r.force_balance().values()) < 1e-6 * max(
+            np.linalg.norm(r.final.reactions[0]["start"]["force"]), 1.0
+        )
+        assert r.balance_warnings() == []
+    # a connector force that does not balance is reported
+    st = result.final
+    bad = dataclasses.replace(
+        st, overlaps=[dict(o, connector_force=list(np.add(o["connector_force"], [50.0, 0, 0]))) for o in st.overlaps]
+    )
+    wrong = dataclasses.replace(result, stages=dict(result.stages, III=bad))
+    # |ΣF| moves by the 50 N added, up to the residual it had (triangle inequality)
+    assert abs(wrong.force_balance()["A"] - 50.0) <= result.force_balance()["A"] + 1e-6
+    assert any("'A'" in w and "do not balance" in w for w in wrong.balance_warnings())

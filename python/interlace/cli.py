@@ -165,6 +165,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(f"the last iterate is in {path}", file=sys.stderr)
         return 130 if isinstance(e, Interrupted) else 3
     write_outputs(result, out)
+    for line in result.balance_warnings():
+        print(f"warning: {line}", file=sys.stderr)
     if not args.quiet:
         print(summary(out), file=sys.stderr)
     return 0

@@ -26,6 +26,9 @@ from .errors import DesignError
 MAX_RESULT_BYTES = 1_000_000_000
 
 STAGES = ("I", "II", "III")
+# Largest |ΣF| on a panel, as a fraction of its largest support reaction, that counts
+# as balanced (solver tolerance, with room).
+BALANCE_TOLERANCE = 1e-3
 
 
 @dataclass
@@ -283,6 +286,47 @@ class Result:
             p.name: {"bending": bending_utilisation(s, p), "torsion": torsion_utilisation(s, p)}
             for p, s in zip(self.design.panels, st.panels, strict=True)
         }
+
+    def force_balance(self, stage: str | None = None) -> dict[str, float]:
+        """Per panel name, |Σ forces| (N) on the panel in a rod stage (default the last):
+        its two support reactions, its connector forces and its weight. At an
+        equilibrium this is round-off; the CLI warns when it is not (see
+        :data:`BALANCE_TOLERANCE`), so that no reported force goes unchecked."""
+        from .design import GRAVITY
+
+        st = self.stages[stage] if stage else self.final
+        out = {}
+        for k, p in enumerate(self.design.panels):
+            f = np.add(st.reactions[k]["start"]["force"], st.reactions[k]["end"]["force"])
+            for o in st.overlaps:
+                c = np.asarray(o.get("connector_force", (0.0, 0.0, 0.0)), dtype=float)
+                if o.get("over") == p.name:
+                    f = f + c
+                if o.get("under") == p.name:
+                    f = f - c
+            if self.design.gravity:
+                m = p.material
+                f = f - np.array([0.0, 0.0, m.rho * GRAVITY * p.width * p.thickness * p.length])
+            out[p.name] = float(np.linalg.norm(f))
+        return out
+
+    def balance_warnings(self, stage: str | None = None) -> list[str]:
+        """One line per panel whose forces do not balance (beyond :data:`BALANCE_TOLERANCE`
+        of the largest force on it)."""
+        st = self.stages[stage] if stage else self.final
+        lines = []
+        for k, (name, residual) in enumerate(self.force_balance(stage).items()):
+            scale = max(
+                float(np.linalg.norm(st.reactions[k]["start"]["force"])),
+                float(np.linalg.norm(st.reactions[k]["end"]["force"])),
+                1e-12,
+            )
+            if residual > BALANCE_TOLERANCE * scale:
+                lines.append(
+                    f"stage {st.name}: the forces on panel {name!r} (reactions, connector forces, "
+                    f"weight) do not balance: |ΣF| = {residual:.3g} N, {residual / scale:.1%} of its largest reaction"
+                )
+        return lines
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
