@@ -87,6 +87,7 @@ def check(argv: list[str], capsys) -> int:
     err = capsys.readouterr().err
     assert code in (0, 2, 3), err
     assert "Traceback" not in err and "internal error" not in err and "panicked" not in err, err
+    assert "Warning" not in err, err  # numpy RuntimeWarnings are not for users
     if code == 2:
         assert err.startswith("error: ") and all(len(line) < 500 for line in err.splitlines())
     return code

@@ -91,7 +91,7 @@ class StageResult:
     energy: dict[str, float]
     max_constraint_violation: float
     ipopt: dict[str, Any]
-    reactions: list[dict[str, list[float]]]
+    reactions: list[dict[str, dict[str, list[float]]]]  # per panel: start/end → force, moment
     overlaps: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self, design: Design | None = None) -> dict[str, Any]:
@@ -295,7 +295,7 @@ class Result:
         from .design import GRAVITY
 
         st = self.stages[stage] if stage else self.final
-        out = {}
+        out: dict[str, float] = {}
         for k, p in enumerate(self.design.panels):
             f = np.add(st.reactions[k]["start"]["force"], st.reactions[k]["end"]["force"])
             for o in st.overlaps:
