@@ -227,3 +227,20 @@ def test_sigint_stops_the_run_with_exit_130(tmp_path, stage):
     assert "interrupted (SIGINT)" in err
     names = [n for n in os.listdir(out) if n != ".interlace-output"]
     assert len(names) == 1 and names[0].startswith("last_iterate_stage_")
+
+
+def test_progress_lines_off_a_terminal_are_throttled_not_dropped():
+    import io
+
+    from interlace.cli import ConsoleProgress
+
+    stream = io.StringIO()
+    progress = ConsoleProgress(stream)
+    progress.LOG_EVERY = 0.0
+    progress({"stage": "shell", "event": "start"})
+    for step in (50, 100):
+        progress({"stage": "shell", "step": step, "intersections": 3})
+        time.sleep(0.01)
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 2 and all(line.startswith("stage shell step") for line in lines)
+    assert "\x1b" not in stream.getvalue()  # no terminal control codes in a log
