@@ -1,13 +1,50 @@
-"""Geometry exports: centrelines and panel surfaces per stage (PLY, GLB, OBJ, JSON)."""
+"""The geometry every exporter shares, read from a :class:`Result` only (nothing re-solved).
+
+One module per file format sits beside this one: :mod:`.gltf` (GLB), :mod:`.ply`,
+:mod:`.rhino` (.3dm) and :mod:`.dxf` (flat cut files). Here live the panel meshes of
+each stage, their vertex normals, a closed thick version (±t/2 along the normal) and
+the utilisation carried by every mesh vertex.
+
+A *view* is one stage's geometry: ``"I"``, ``"II"``, ``"III"`` (the rod stages'
+two-row strips), ``"shell"`` (the shell stage's own meshes, where it ran) and
+``"final"`` (the shell's where it ran, else the last rod stage's).
+
+Utilisation on the shell's geometry: the shell stage reports no stresses, so its
+meshes carry the last rod stage's utilisation, mapped by arc length along each panel.
+Where the shell moved a panel's centreline by more than :data:`SHELL_MOVE_LIMIT` from
+the rod stage, :func:`utilisation_warnings` says so (the figures, the GLB's extras and
+the .3dm's user strings carry that sentence).
+"""
 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .report import bending_utilisation, shell_displacements, torsion_utilisation
 from .result import Result
+
+# m: beyond this the rod stage's stresses no longer describe the shell's shape well
+# enough to act on without a look (5 cm, a fifth of a typical 0.24 m panel width).
+SHELL_MOVE_LIMIT = 0.05
+
+Mesh = tuple[str, np.ndarray, np.ndarray]  # (panel name, vertices (V, 3), triangles (F, 3))
+
+
+@dataclass(frozen=True)
+class PanelMesh:
+    """One panel's mid-surface in one view."""
+
+    name: str
+    vertices: np.ndarray  # (V, 3) m
+    faces: np.ndarray  # (F, 3) vertex indices, one orientation for the whole panel
+    normals: np.ndarray  # (V, 3) unit, area-weighted vertex normals
+    centreline: np.ndarray  # (N, 3) m
+    utilisation: np.ndarray  # (V,) governing utilisation max(bending, torsion) at each vertex (–)
+    thickness: float  # m
 
 
 def panel_surface(vertices: np.ndarray, m1: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray]:
@@ -26,7 +63,7 @@ def panel_surface(vertices: np.ndarray, m1: np.ndarray, width: float) -> tuple[n
     return pts, np.asarray(faces, dtype=np.int64)
 
 
-def stage_meshes(result: Result, stage: str):
+def stage_meshes(result: Result, stage: str) -> list[Mesh]:
     """(name, vertices, faces) per panel for a rod stage."""
     st = result.stages[stage]
     out = []
@@ -36,7 +73,7 @@ def stage_meshes(result: Result, stage: str):
     return out
 
 
-def shell_meshes(result: Result):
+def shell_meshes(result: Result) -> list[Mesh] | None:
     """(name, vertices, faces) per panel of the shell stage's mesh, or None if it did not run."""
     mesh = (result.shell or {}).get("mesh")
     if not mesh:
@@ -54,34 +91,154 @@ def shell_meshes(result: Result):
     return out
 
 
-def final_meshes(result: Result):
+def final_meshes(result: Result) -> list[Mesh]:
     """The final geometry: the shell stage's meshes when it ran, else the last rod stage's."""
     return shell_meshes(result) or stage_meshes(result, result.final.name)
 
 
-def _write(directory: Path, name: str, meshes) -> None:
-    import trimesh
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals, oriented as the faces are."""
+    tri = vertices[faces]
+    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # length = 2 × area
+    n = np.zeros_like(vertices)
+    for c in range(3):
+        np.add.at(n, faces[:, c], fn)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
-    scene = trimesh.Scene()
-    for panel, v, f in meshes:
-        scene.add_geometry(trimesh.Trimesh(v, f, process=False), node_name=panel, geom_name=panel)
-    scene.export(directory / f"{name}.glb")
-    trimesh.util.concatenate([trimesh.Trimesh(v, f, process=False) for _, v, f in meshes]).export(
-        directory / f"{name}.ply"
-    )
+
+def thicken(
+    vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, thickness: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """A closed, outward-oriented solid: the mid-surface offset by ±t/2 along its vertex
+    normals, with a wall along every boundary edge."""
+    nv = len(vertices)
+    top = vertices + 0.5 * thickness * normals
+    bottom = vertices - 0.5 * thickness * normals
+    # Boundary edges are used by one face; keep each in its face's direction.
+    directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    key = np.sort(directed, axis=1)
+    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    boundary = directed[counts[inverse.ravel()] == 1]
+    a, b = boundary[:, 0], boundary[:, 1]
+    walls = np.concatenate([np.stack([a, a + nv, b], axis=1), np.stack([b, a + nv, b + nv], axis=1)])
+    tris = np.concatenate([faces, faces[:, ::-1] + nv, walls])
+    return np.concatenate([top, bottom]), tris
+
+
+def arc_fractions(line: np.ndarray) -> np.ndarray:
+    """Arc length from the first vertex, as a fraction of the whole, per vertex."""
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))])
+    return s / s[-1]
+
+
+def rod_utilisation(result: Result, stage: str) -> list[np.ndarray]:
+    """Per panel, the governing utilisation max(bending, torsion) at every centreline vertex
+    of a rod stage (the ends, which carry no curvature, take their neighbour's)."""
+    out = []
+    for panel, state in zip(result.design.panels, result.stages[stage].panels, strict=True):
+        u = np.maximum(bending_utilisation(state, panel), torsion_utilisation(state, panel))
+        out.append(np.concatenate([u[:1], u, u[-1:]]))
+    return out
+
+
+def _on_mesh(vertices: np.ndarray, centreline: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Utilisation at mesh vertices: each takes the value at the arc-length fraction of the
+    nearest point of its own centreline, so it stays right where the mesh has moved."""
+    from scipy.spatial import cKDTree
+
+    near = cKDTree(centreline).query(vertices)[1]
+    t = arc_fractions(centreline)[near]
+    return np.interp(t, np.linspace(0.0, 1.0, len(u)), u)
+
+
+def views(result: Result) -> list[str]:
+    """The views a result has: the rod stages run, ``shell`` where it ran, and ``final``."""
+    return [*result.stages, *(["shell"] if shell_meshes(result) else []), "final"]
+
+
+def view_stage(result: Result, view: str) -> str:
+    """The rod stage whose stresses a view carries."""
+    if view in result.stages:
+        return view
+    return result.final.name
+
+
+def panel_meshes(result: Result, view: str) -> list[PanelMesh]:
+    """Every panel's mesh, normals and utilisation in one view (see :func:`views`)."""
+    if view in result.stages:
+        meshes = stage_meshes(result, view)
+        lines = [p.vertices for p in result.stages[view].panels]
+    elif view in ("shell", "final"):
+        shell = shell_meshes(result)
+        if view == "shell" and shell is None:
+            raise KeyError("the shell stage did not run: no 'shell' view")
+        meshes = shell or stage_meshes(result, result.final.name)
+        lines = result.final_vertices()
+    else:
+        raise KeyError(f"no view {view!r}; this result has {views(result)}")
+    us = rod_utilisation(result, view_stage(result, view))
+    out = []
+    for (name, v, f), line, u, panel in zip(meshes, lines, us, result.design.panels, strict=True):
+        out.append(
+            PanelMesh(
+                name, v, f, vertex_normals(v, f), np.asarray(line), _on_mesh(v, line, u), panel.thickness
+            )
+        )
+    return out
+
+
+def utilisation_warnings(result: Result, view: str = "final") -> dict[str, str]:
+    """Per panel name, a warning where a view's geometry is the shell's and the shell moved
+    the panel by more than :data:`SHELL_MOVE_LIMIT` from the rod stage whose stresses it carries."""
+    if view in result.stages:
+        return {}
+    moved = shell_displacements(result)
+    if moved is None:
+        return {}
+    stage = result.final.name
+    return {
+        p.name: (
+            f"the shell stage moved {p.name} by up to {d:.3f} m (more than {SHELL_MOVE_LIMIT} m) from "
+            f"stage {stage}; its utilisation is stage {stage}'s and may not hold for this shape"
+        )
+        for p, d in zip(result.design.panels, moved, strict=True)
+        if d > SHELL_MOVE_LIMIT
+    }
 
 
 def write_meshes(result: Result, directory: Path) -> None:
-    """<stage>.glb/.ply per rod stage (and shell), final.glb/.ply, centrelines as JSON;
-    one named node per panel in each glb."""
+    """Per view: ``<view>.glb`` (upright, lit, one node per panel) and ``<view>.ply``;
+    per rod stage and shell, the centrelines as ``<view>_centrelines.json``."""
+    from .gltf import write_glb
+    from .ply import write_ply
+
     directory.mkdir(parents=True, exist_ok=True)
-    for stage in result.stages:
-        _write(directory, stage, stage_meshes(result, stage))
-        lines = {p.name: p.vertices.tolist() for p in result.stages[stage].panels}
-        (directory / f"{stage}_centrelines.json").write_text(json.dumps(lines))
-    shell = shell_meshes(result)
-    if shell:
-        _write(directory, "shell", shell)
-        lines = {p["name"]: p["vertices"] for p in result.shell["panels"]}
-        (directory / "shell_centrelines.json").write_text(json.dumps(lines))
-    _write(directory, "final", final_meshes(result))
+    for view in views(result):
+        meshes = panel_meshes(result, view)
+        write_glb(result, view, meshes, directory / f"{view}.glb")
+        write_ply(meshes, directory / f"{view}.ply")
+        if view != "final":
+            lines = {m.name: m.centreline.tolist() for m in meshes}
+            (directory / f"{view}_centrelines.json").write_text(json.dumps(lines))
+
+
+# The utilisation colour scale of every export and figure: diverging at 1.0, the limit,
+# blue below (0 = dark blue), near-white at 1, red above, saturated at UTILISATION_VMAX.
+UTILISATION_CMAP = "coolwarm"
+UTILISATION_VMAX = 2.0
+
+
+def utilisation_norm(top: float = UTILISATION_VMAX):  # -> matplotlib.colors.TwoSlopeNorm
+    """0 → 1 → max(top, UTILISATION_VMAX): 1.0 is the middle of the scale whatever the peak."""
+    from matplotlib.colors import TwoSlopeNorm
+
+    return TwoSlopeNorm(vmin=0.0, vcenter=1.0, vmax=max(float(top), UTILISATION_VMAX))
+
+
+def utilisation_rgb(u: np.ndarray) -> np.ndarray:
+    """sRGB colours (N, 3) in [0, 1] on the fixed scale 0 → 1 → UTILISATION_VMAX (clipped)."""
+    from matplotlib import colormaps
+
+    return np.asarray(colormaps[UTILISATION_CMAP](utilisation_norm()(np.clip(u, 0.0, UTILISATION_VMAX))))[
+        :, :3
+    ]
