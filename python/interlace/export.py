@@ -131,6 +131,12 @@ def arc_fractions(line: np.ndarray) -> np.ndarray:
     return s / s[-1]
 
 
+def point_at_fraction(line: np.ndarray, t: float) -> np.ndarray:
+    """The point at arc-length fraction ``t`` ∈ [0, 1] along a polyline."""
+    s = arc_fractions(line)
+    return np.array([np.interp(t, s, line[:, i]) for i in range(3)])
+
+
 def rod_utilisation(result: Result, stage: str) -> list[np.ndarray]:
     """Per panel, the governing utilisation max(bending, torsion) at every centreline vertex
     of a rod stage (the ends, which carry no curvature, take their neighbour's)."""
@@ -207,16 +213,18 @@ def utilisation_warnings(result: Result, view: str = "final") -> dict[str, str]:
 
 
 def write_meshes(result: Result, directory: Path) -> None:
-    """Per view: ``<view>.glb`` (upright, lit, one node per panel) and ``<view>.ply``;
-    per rod stage and shell, the centrelines as ``<view>_centrelines.json``."""
+    """Per view: ``<view>.glb`` (upright, lit, one node per panel), ``<view>.3dm`` (Rhino)
+    and ``<view>.ply``; per rod stage and shell, the centrelines as ``<view>_centrelines.json``."""
     from .gltf import write_glb
     from .ply import write_ply
+    from .rhino import write_3dm
 
     directory.mkdir(parents=True, exist_ok=True)
     for view in views(result):
         meshes = panel_meshes(result, view)
         write_glb(result, view, meshes, directory / f"{view}.glb")
         write_ply(meshes, directory / f"{view}.ply")
+        write_3dm(result, view, meshes, directory / f"{view}.3dm")
         if view != "final":
             lines = {m.name: m.centreline.tolist() for m in meshes}
             (directory / f"{view}_centrelines.json").write_text(json.dumps(lines))

@@ -1,0 +1,113 @@
+"""Rhino .3dm export (rhino3dm), one file per view (``I``, ``II``, ``III``, ``shell``,
+``final``; see :mod:`interlace.export`).
+
+Units are metres and z is up, as in ``result.json`` and as Rhino works. Each panel has
+one layer, named as the panel, holding:
+
+* ``<panel> centreline``: the centreline as a polyline curve (the solved vertices);
+* ``<panel> mid-surface``: the mid-surface mesh with vertex normals and utilisation colours;
+* ``<panel> solid``: a closed mesh, the mid-surface offset by ±t/2 along its normals;
+* ``<panel> support start`` / ``<panel> support end``: points at the supports, with the
+  support reactions of the rod stage as user strings (rod views);
+* ``<panel> connector <j> <over|under>``: a point where overlap ``j`` couples the panel
+  (at the coupled vertex's arc length along this view's centreline).
+
+Every object and layer carries the user strings ``panel``, ``stage`` (the view) and
+``utilisation`` (the panel's peak governing utilisation, –); the mid-surface also
+``utilisation_warning`` where the shell moved the panel far (see
+:func:`interlace.export.utilisation_warnings`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import rhino3dm as r3
+
+from .export import PanelMesh, point_at_fraction, shell_meshes, thicken, utilisation_rgb, utilisation_warnings
+from .fabrication import connectors
+from .result import Result
+
+
+def _points(xyz: np.ndarray) -> list[r3.Point3d]:
+    return [r3.Point3d(*map(float, p)) for p in xyz]
+
+
+def _mesh(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None, rgb: np.ndarray | None):
+    m = r3.Mesh()
+    for p in vertices:
+        m.Vertices.Add(*map(float, p))
+    for a, b, c in faces:
+        m.Faces.AddFace(int(a), int(b), int(c))
+    if normals is not None:
+        for n in normals:
+            m.Normals.Add(*map(float, n))
+    else:
+        m.Normals.ComputeNormals()
+    if rgb is not None:
+        for c in np.round(rgb * 255).astype(int):
+            m.VertexColors.Add(*map(int, c))
+    m.Compact()
+    return m
+
+
+def _attributes(layer: int, name: str, strings: dict[str, str]) -> r3.ObjectAttributes:
+    a = r3.ObjectAttributes()
+    a.LayerIndex = layer
+    a.Name = name
+    for k, v in strings.items():
+        a.SetUserString(k, v)
+    return a
+
+
+def build_3dm(result: Result, view: str, meshes: list[PanelMesh]) -> r3.File3dm:
+    """The .3dm model of one view (see the module's docstring)."""
+    f = r3.File3dm()
+    f.Settings.ModelUnitSystem = r3.UnitSystem.Meters
+    f.Settings.ModelAbsoluteTolerance = 1e-4
+    warnings = utilisation_warnings(result, view)
+    marks = connectors(result)
+    # The shell stage reports no reactions; a rod stage's geometry carries its own.
+    rod = view if view in result.stages else None if shell_meshes(result) else result.final.name
+    reactions = result.stages[rod].reactions if rod else None
+    for k, (m, panel) in enumerate(zip(meshes, result.design.panels, strict=True)):
+        strings = {"panel": m.name, "stage": view, "utilisation": f"{float(m.utilisation.max()):.6g}"}
+        layer = r3.Layer()
+        layer.Name = m.name
+        for key, v in strings.items():
+            layer.SetUserString(key, v)
+        li = f.Layers.Add(layer)
+        f.Objects.AddCurve(
+            r3.PolylineCurve(_points(m.centreline)), _attributes(li, f"{m.name} centreline", strings)
+        )
+        mid = dict(strings)
+        if m.name in warnings:
+            mid["utilisation_warning"] = warnings[m.name]
+        f.Objects.AddMesh(
+            _mesh(m.vertices, m.faces, m.normals, utilisation_rgb(m.utilisation)),
+            _attributes(li, f"{m.name} mid-surface", mid),
+        )
+        sv, sf = thicken(m.vertices, m.faces, m.normals, m.thickness)
+        f.Objects.AddMesh(_mesh(sv, sf, None, None), _attributes(li, f"{m.name} solid", strings))
+        for end, point in (("start", m.centreline[0]), ("end", m.centreline[-1])):
+            extra = dict(strings, end=end)
+            if reactions is not None:
+                extra["force_N"] = " ".join(f"{x:.6g}" for x in reactions[k][end]["force"])
+                extra["moment_Nm"] = " ".join(f"{x:.6g}" for x in reactions[k][end]["moment"])
+            f.Objects.AddPoint(
+                r3.Point3d(*map(float, point)), _attributes(li, f"{m.name} support {end}", extra)
+            )
+        for c in marks[m.name]:
+            p = point_at_fraction(m.centreline, c.s / panel.length)
+            extra = dict(strings, overlap=str(c.overlap), role=c.role, partner=c.partner, s_m=f"{c.s:.6g}")
+            f.Objects.AddPoint(
+                r3.Point3d(*map(float, p)), _attributes(li, f"{m.name} connector {c.overlap} {c.role}", extra)
+            )
+    return f
+
+
+def write_3dm(result: Result, view: str, meshes: list[PanelMesh], path: Path) -> None:
+    """Writes one view as a Rhino 7 .3dm file (opens in Rhino 7 and later)."""
+    if not build_3dm(result, view, meshes).Write(str(path), 7):
+        raise OSError(f"rhino3dm could not write {path}")
