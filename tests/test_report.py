@@ -265,19 +265,33 @@ def test_svg_outline_is_the_panel_to_scale_with_its_connectors(out, saved):
         assert f"cut length {dp['length']:.3f} m" in "".join(root.itertext())
 
 
-def test_cut_list_lengths_and_connector_positions(out, saved, result):
+def test_cut_list_has_a_row_per_connector_with_lengths_and_positions(out, saved, result):
     with open(out / "fabrication" / "cut_list.csv", newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
+    assert list(rows[0]) == fabrication.CUT_LIST_COLUMNS
+    # Every panel of the weave has two connectors: two rows each, in design order.
+    assert [r["panel"] for r in rows] == [p.name for p in result.design.panels for _ in range(2)]
+    for p in result.design.panels:
+        mine = [r for r in rows if r["panel"] == p.name]
+        for r in mine:
+            assert float(r["length_m"]) == p.length
+            assert float(r["width_m"]) == p.width and float(r["thickness_m"]) == p.thickness
+            volume = p.length * p.width * p.thickness
+            assert float(r["volume_m3"]) == pytest.approx(volume, rel=1e-5)
+            assert float(r["mass_kg"]) == pytest.approx(volume * p.material.rho, rel=1e-3)
+            assert (out / "fabrication" / r["sheet"]).is_file() and (out / "fabrication" / r["dxf"]).is_file()
+            assert float(r["hole_diameter_m"]) == fabrication.HOLE_DIAMETER
+        got = [(f"connector-{r['overlap']}-{r['role']}", float(r["s_m"])) for r in mine]
+        expected = coupled_positions(saved, p.name)
+        assert [i for i, _ in got] == [i for i, _ in expected]
+        assert [s for _, s in got] == pytest.approx([s for _, s in expected], abs=5e-7)
+
+
+def test_a_panel_without_connectors_has_one_row(result):
+    bare = dataclasses.replace(result, stages={k: v for k, v in result.stages.items() if k != "III"})
+    rows = list(csv.DictReader(fabrication.cut_list(bare).splitlines()))
     assert [r["panel"] for r in rows] == [p.name for p in result.design.panels]
-    for r, p in zip(rows, result.design.panels, strict=True):
-        assert float(r["length_m"]) == p.length
-        assert float(r["width_m"]) == p.width and float(r["thickness_m"]) == p.thickness
-        volume = p.length * p.width * p.thickness
-        assert float(r["volume_m3"]) == pytest.approx(volume, rel=1e-5)
-        assert float(r["mass_kg"]) == pytest.approx(volume * p.material.rho, rel=1e-3)
-        got = [float(s) for s in r["connector_positions_m"].split(";")]
-        assert got == pytest.approx([s for _, s in coupled_positions(saved, p.name)], abs=5e-5)
-        assert (out / "fabrication" / r["sheet"]).is_file()
+    assert all(r["overlap"] == "" and r["s_m"] == "" for r in rows)
 
 
 def test_sheet_names_are_safe_and_unique():

@@ -136,7 +136,7 @@ def _cmd_run(args) -> int:
         if path:
             print(f"the last iterate is in {path}", file=sys.stderr)
         return 3
-    write_outputs(result, out)
+    write_outputs(result, out, scale=args.scale)
     if not args.quiet:
         print(f"wrote {out}/result.json", file=sys.stderr)
     return 0
@@ -168,9 +168,30 @@ def _cmd_report(args) -> int:
     path = Path(args.dir)
     if not (path / "result.json").is_file():
         raise DesignError(str(path), "has no result.json (run `interlace run DESIGN --out DIR` first)")
-    write_report(Result.load(path), path)
+    write_report(Result.load(path), path, scale=args.scale)
     print(f"wrote {path}/report.md and figures", file=sys.stderr)
     return 0
+
+
+def _positive_scale(value: str) -> float:
+    try:
+        x = float(value)
+    except ValueError:
+        x = float("nan")
+    if not (x > 0 and x != float("inf")):
+        raise argparse.ArgumentTypeError(f"{value!r} is not a number > 0 (the SVG sheets are drawn 1:SCALE)")
+    return x
+
+
+def _add_scale(p: argparse.ArgumentParser) -> None:
+    """--scale N: the SVG cutting sheets at 1:N (the DXF cut files are always 1:1)."""
+    p.add_argument(
+        "--scale",
+        type=_positive_scale,
+        default=1.0,
+        metavar="N",
+        help="draw the SVG cutting sheets at 1:N (default 1, full size; the DXF files are always 1:1)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -194,6 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("auto", "always", "never"),
         help="shell stage after III: where panels cross (auto, the default), always, or never",
     )
+    _add_scale(p)
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("validate", help="check a design file without solving")
@@ -205,6 +227,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("report", help="re-render report and figures from a saved result")
     p.add_argument("dir")
+    _add_scale(p)
     p.set_defaults(func=_cmd_report)
     return ap
 

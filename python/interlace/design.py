@@ -96,6 +96,7 @@ class Overlap:
     handle: tuple[float, float, float]
     offset: float
     kind: str = "stacked"
+    connector_diameter: float | None = None  # m, the drilled hole; None: fabrication's default
 
 
 @dataclass(frozen=True)
@@ -201,6 +202,7 @@ def from_dict(data: Any) -> Design:
             handle=tuple(float(v) for v in od["handle"]),
             offset=float(od["offset"]),
             kind=od.get("kind", "stacked"),
+            connector_diameter=od.get("connector_diameter"),
         )
         for od in data.get("overlaps", [])
     )

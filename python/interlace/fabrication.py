@@ -1,24 +1,32 @@
-"""Cutting sheets: one SVG per panel (flat outline, cut length, connector and support
-marks) and a cut list (CSV). Standard library only.
+"""Fabrication: per flat panel a 1:1 DXF cut file (:mod:`interlace.dxf`) and an SVG
+cutting sheet (1:1 by default, ``scale`` for a print), and a cut list (CSV) with one
+row per connector.
 
 A panel is cut flat: a ``length × width`` rectangle of its thickness. Positions along
 it are arc lengths from the start support; the rods are inextensible, so rod vertex
-``i`` sits at ``s = i × edge_length`` in every stage.
+``i`` sits at ``s = i × edge_length`` in every stage. Across the width, a connector's
+hole sits where the partner panel's coupled vertex lies along this panel's width
+direction m1 in Stage III (0 for a ``stacked`` coupling, which is along m2), kept one
+hole diameter inside the panel's edges.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from .design import Panel
 from .result import Result, write_atomic
 
-SCALE = 10  # drawings are 1:SCALE; SVG user units are millimetres on the sheet
+SCALE = 1  # drawings are 1:SCALE (default 1:1); SVG user units are millimetres on the sheet
+HOLE_DIAMETER = 0.012  # m, a connector's hole where the overlap gives no connector_diameter
 SVG_NS = "http://www.w3.org/2000/svg"
 MARGIN = 15.0  # mm on the sheet
 FONT = 3.5  # mm, ISO 3098 lettering
@@ -31,6 +39,14 @@ class Connector:
     role: str  # "over" or "under": this panel's side of the crossing
     partner: str
     s: float  # m from the start support
+    across: float = 0.0  # m from the centreline along the width direction m1
+    diameter: float = HOLE_DIAMETER  # m, the hole
+
+
+def _vertex_m1(m1: np.ndarray, i: int) -> np.ndarray:
+    """The width direction at vertex ``i`` (m1 lives on edges: the mean of its two)."""
+    v = m1[max(i - 1, 0)] + m1[min(i, len(m1) - 1)]
+    return v / np.linalg.norm(v)
 
 
 def connectors(result: Result) -> dict[str, list[Connector]]:
@@ -39,10 +55,16 @@ def connectors(result: Result) -> dict[str, list[Connector]]:
     out: dict[str, list[Connector]] = {p.name: [] for p in design.panels}
     overlaps = result.stages["III"].overlaps if "III" in result.stages else []
     for j, o in enumerate(overlaps):
+        d = design.overlaps[j].connector_diameter if j < len(design.overlaps) else None
+        diameter = HOLE_DIAMETER if d is None else d
         for role, other in (("over", "under"), ("under", "over")):
-            panel = design.panels[design.panel_index(o[role])]
-            s = int(o[f"{role}_vertex"]) * panel.edge_length
-            out[panel.name].append(Connector(j, role, o[other], s))
+            k, kp = design.panel_index(o[role]), design.panel_index(o[other])
+            panel, i, ip = design.panels[k], int(o[f"{role}_vertex"]), int(o[f"{other}_vertex"])
+            state = result.stages["III"].panels[k]
+            gap = result.stages["III"].panels[kp].vertices[ip] - state.vertices[i]
+            room = max(0.5 * panel.width - diameter, 0.0)
+            across = float(np.clip(gap @ _vertex_m1(state.m1, i), -room, room))
+            out[panel.name].append(Connector(j, role, o[other], i * panel.edge_length, across, diameter))
     for items in out.values():
         items.sort(key=lambda c: c.s)
     return out
@@ -76,6 +98,7 @@ text {{ font-family: sans-serif; font-size: {FONT}px; }}
 .axis {{ stroke: #888888; stroke-width: 0.18; stroke-dasharray: 6 1.5 1 1.5; }}
 .support {{ stroke: black; stroke-width: 0.5; }}
 .connector {{ stroke: #c00000; stroke-width: 0.35; }}
+.hole {{ fill: none; stroke: #c00000; stroke-width: 0.35; }}
 text.connector {{ fill: #c00000; stroke: none; }}
 .ruler {{ stroke: black; stroke-width: 0.25; }}
 text.ruler {{ font-size: {0.8 * FONT:g}px; stroke: none; }}
@@ -140,6 +163,17 @@ def panel_svg(panel: Panel, marks: list[Connector], clamped: bool, scale: float 
         x = x0 + _mm(c.s, scale)
         tick = f"connector-{c.overlap}-{c.role}"
         _el(svg, "line", "connector", id=tick, x1=x, y1=y0 - 1.5, x2=x, y2=label_top - 1)
+        # The hole, to scale; +across (along m1) points up the sheet, as +y does in the DXF.
+        hole_y = y0 + width / 2 - _mm(c.across, scale)
+        _el(
+            svg,
+            "circle",
+            "hole",
+            id=f"hole-{c.overlap}-{c.role}",
+            cx=x,
+            cy=hole_y,
+            r=_mm(c.diameter, scale) / 2,
+        )
         # Turned −90° about its anchor, the text's baseline runs along the tick; a third
         # of the letter height to the right centres the letters on it.
         tx = x + FONT / 3
@@ -156,53 +190,66 @@ def panel_svg(panel: Panel, marks: list[Connector], clamped: bool, scale: float 
     return ET.tostring(svg, encoding="unicode", xml_declaration=True) + "\n"
 
 
+CUT_LIST_COLUMNS = [
+    "panel",
+    "dxf",
+    "sheet",
+    "length_m",
+    "width_m",
+    "thickness_m",
+    "volume_m3",
+    "mass_kg",
+    "overlap",
+    "role",
+    "partner",
+    "s_m",
+    "across_m",
+    "hole_diameter_m",
+]
+
+
 def cut_list(result: Result) -> str:
-    """The cut list as CSV text: one row per panel."""
+    """The cut list as CSV text: one row per connector (a panel without one has one row
+    with the connector columns empty); the panel's columns repeat on each of its rows."""
     marks = connectors(result)
     sheets = sheet_names(result)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(
-        [
-            "panel",
-            "sheet",
-            "length_m",
-            "width_m",
-            "thickness_m",
-            "volume_m3",
-            "mass_kg",
-            "connector_positions_m",
-            "connectors",
-        ]
-    )
+    w.writerow(CUT_LIST_COLUMNS)
     for p in result.design.panels:
         volume = p.length * p.width * p.thickness
-        cs = marks[p.name]
-        w.writerow(
-            [
-                p.name,
-                f"{sheets[p.name]}.svg",
-                repr(p.length),
-                repr(p.width),
-                repr(p.thickness),
-                f"{volume:.6g}",
-                f"{volume * p.material.rho:.4g}",
-            ]
-            + [
-                ";".join(f"{c.s:.4f}" for c in cs),
-                "; ".join(f"{c.role} {c.partner} (overlap {c.overlap})" for c in cs),
-            ]
-        )
+        head = [
+            p.name,
+            f"{sheets[p.name]}.dxf",
+            f"{sheets[p.name]}.svg",
+            repr(p.length),
+            repr(p.width),
+            repr(p.thickness),
+            f"{volume:.6g}",
+            f"{volume * p.material.rho:.4g}",
+        ]
+        rows = [
+            [c.overlap, c.role, c.partner, f"{c.s:.6f}", f"{c.across:.6f}", repr(c.diameter)]
+            for c in marks[p.name]
+        ]
+        for row in rows or [[""] * 6]:
+            w.writerow(head + row)
     return buf.getvalue()
 
 
-def write_fabrication(result: Result, directory: Path) -> None:
-    """Writes ``<panel>.svg`` for every panel and ``cut_list.csv`` into ``directory``."""
+def write_fabrication(result: Result, directory: Path, scale: float = SCALE) -> None:
+    """Writes ``<panel>.dxf`` (1:1, mm) and ``<panel>.svg`` (1:``scale``) for every panel
+    and ``cut_list.csv`` into ``directory``."""
+    from .dxf import write_dxf
+
+    if not (math.isfinite(scale) and scale > 0):
+        raise ValueError(f"scale {scale!r} must be a finite number > 0 (the drawing is 1:scale)")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     marks = connectors(result)
     sheets = sheet_names(result)
     clamped = any(s in result.stages for s in ("II", "III"))
     for p in result.design.panels:
-        write_atomic(directory / f"{sheets[p.name]}.svg", panel_svg(p, marks[p.name], clamped))
+        write_atomic(directory / f"{sheets[p.name]}.svg", panel_svg(p, marks[p.name], clamped, scale))
+        write_dxf(p, marks[p.name], clamped, directory / f"{sheets[p.name]}.dxf")
     write_atomic(directory / "cut_list.csv", cut_list(result))
