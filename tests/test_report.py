@@ -181,7 +181,10 @@ def test_report_writes_whatever_the_shell_stage_left(result, tmp_path):
 
 def test_figures_are_valid_images_of_a_sane_size(out):
     names = {"diagram", "stage_I", "stage_II", "stage_III", "final", "utilisation"}
-    assert {p.stem for p in (out / "figures").glob("*.png")} == names
+    panels = {f"panel_{n}" for n in ("A1", "A2", "B1", "B2")}
+    assert {p.stem for p in (out / "figures").glob("*.png")} == names | panels
+    for name in panels:
+        assert imread(out / "figures" / f"{name}.png")[..., :3].std() > 0.02
     sizes = {}
     for name in names:
         img = imread(out / "figures" / f"{name}.png")
@@ -210,6 +213,7 @@ def test_figures_of_one_stage_and_of_a_shell_run(result, tmp_path):
         "stage_I",
         "final",
         "utilisation",
+        *(f"panel_{p.name}" for p in one.design.panels),
     }
     shelled = interlace.solve(weave(), shell="always")
     plots.write_figures(shelled, tmp_path / "shell")
@@ -220,6 +224,48 @@ def test_figures_of_one_stage_and_of_a_shell_run(result, tmp_path):
     assert (
         imread(tmp_path / "shell" / "final.png").shape == imread(tmp_path / "shell" / "stage_III.png").shape
     )
+
+
+def test_panel_figure_plots_the_stage_stresses_against_arc_length(result):
+    fig = plots.panel_figure(result, 2)
+    panel, state = result.design.panels[2], result.final.panels[2]
+    s = state.stresses(panel)
+    curvature, moment, sigma, tau = fig.axes
+    arc = np.arange(1, panel.edges) * panel.edge_length
+    assert np.allclose(sigma.lines[2].get_xdata(), arc)
+    assert np.allclose(sigma.lines[2].get_ydata(), (s["weak_axis_bending"] + s["strong_axis_bending"]) / 1e6)
+    assert np.allclose(tau.lines[0].get_ydata(), s["torsional_shear"] / 1e6)
+    assert np.allclose(curvature.lines[0].get_ydata(), state.curvature[:, 1])
+    E, w, t = panel.material.E, panel.width, panel.thickness
+    assert np.allclose(
+        moment.lines[0].get_ydata(), E * w * t**3 / 12 * state.curvature[:, 1] / 1e3, rtol=1e-9
+    )
+    # the strengths are drawn as the thresholds
+    assert sigma.lines[3].get_ydata()[0] == pytest.approx(panel.material.f_m / 1e6)
+    assert tau.lines[1].get_ydata()[0] == pytest.approx(panel.material.f_v / 1e6)
+    # a dotted line at each connector
+    at = sorted({float(x) for ln in tau.lines[2:] for x in ln.get_xdata()})
+    assert at == pytest.approx([s for _, s in coupled_positions(result.to_dict(), panel.name)])
+
+
+def test_utilisation_figure_diverges_at_one_and_warns_when_the_shell_moved_far(result):
+    scene, caption = plots.final_scene(result)
+    fig = plots.utilisation_figure(result, scene, plots._limits([scene]), caption)
+    bar = fig.axes[-1]
+    # 1.0 sits halfway up the colour bar whatever the peak, and is marked by a line.
+    mid = bar.transAxes.inverted().transform(bar.transData.transform((0.0, 1.0)))[1]
+    assert mid == pytest.approx(0.5, abs=1e-6)
+    assert bar.get_ylim()[0] == 0.0 and bar.get_ylim()[1] >= 2.0
+    assert any(np.allclose(ln.get_ydata(), 1.0) for ln in bar.lines)
+    assert [a.get_title() for a in fig.axes[1:3]] == ["plan", "elevation, looking along +y"]
+    texts = " ".join(t.get_text() for t in fig.texts)
+    assert "warning" not in texts
+    for shift, warned in ((0.2, True), (0.01, False)):
+        moved = with_shell(result, shift)
+        scene, caption = plots.final_scene(moved)
+        fig = plots.utilisation_figure(moved, scene, plots._limits([scene]), caption)
+        texts = " ".join(t.get_text() for t in fig.texts)
+        assert ("warning: the shell stage moved A1, A2, B1, B2 by more than 0.05 m" in texts) is warned
 
 
 # -- fabrication -------------------------------------------------------------------------

@@ -1,4 +1,6 @@
-"""Figures of a run (PNG): the interlaced diagram, one render per stage, utilisation.
+"""Figures of a run (PNG): the interlaced diagram, one render per stage, the utilisation
+of the final geometry (isometric, plan, elevation) and per panel its curvature, moments
+and stresses against arc length.
 
 Drawn with matplotlib's object API (``Figure`` + Agg), never pyplot, so no display or
 global state is touched. All 3D renders share one camera and one set of axis limits,
@@ -12,21 +14,29 @@ from pathlib import Path
 import numpy as np
 from matplotlib import colormaps
 from matplotlib.cm import ScalarMappable
-from matplotlib.colors import Normalize
+from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-from scipy.spatial import cKDTree
 
-from .export import shell_meshes, stage_meshes
-from .report import STAGE_TITLES, bending_utilisation
+from .export import (
+    SHELL_MOVE_LIMIT,
+    UTILISATION_CMAP,
+    PanelMesh,
+    panel_meshes,
+    shell_meshes,
+    stage_meshes,
+    utilisation_norm,
+    utilisation_warnings,
+)
+from .fabrication import connectors, sheet_names
+from .report import STAGE_TITLES
 from .result import Result
 
 DPI = 150
 RENDER_SIZE = (9.0, 6.5)  # in; every 3D render has the same pixel size
 ELEV, AZIM = 24.0, -58.0  # the one camera (degrees)
 LIGHT = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
-UTILISATION_CMAP = "plasma"
 
 Scene = list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]  # (name, points, faces, centreline)
 
@@ -232,46 +242,138 @@ def render(result: Result, scene: Scene, limits: np.ndarray, stage: str, caption
     return fig
 
 
-def utilisation_figure(result: Result, scene: Scene, limits: np.ndarray, caption: str) -> Figure:
-    """The final geometry coloured by the last rod stage's bending utilisation."""
-    per_vertex = []
-    for panel, state in zip(result.design.panels, result.final.panels, strict=True):
-        u = bending_utilisation(state, panel)
-        per_vertex.append(np.concatenate([u[:1], u, u[-1:]]))  # end vertices take their neighbour's
-    top = max(float(u.max()) for u in per_vertex)
-    norm = Normalize(0.0, max(1.0, top))
-    cmap = colormaps[UTILISATION_CMAP]
-    face_rgb = []
-    for (_, pts, faces, _), state, u in zip(scene, result.final.panels, per_vertex, strict=True):
-        # A face takes the utilisation of the rod vertex nearest its centroid: this holds
-        # for the rod stages' strips and the shell stage's meshes alike.
-        near = cKDTree(state.vertices).query(pts[faces].mean(axis=1))[1]
-        face_rgb.append(cmap(norm(u[near]))[:, :3])
-    fig = Figure(figsize=RENDER_SIZE, dpi=DPI)
-    ax = _axes(fig, limits)
-    _draw(ax, scene, face_rgb, ambient=0.6)
-    cax = fig.add_axes((0.885, 0.16, 0.022, 0.6))
-    bar = fig.colorbar(ScalarMappable(norm, cmap), cax=cax)
-    bar.set_label(r"bending utilisation $(\sigma_\mathrm{weak} + \sigma_\mathrm{strong})\,/\,f_m$ (–)")
-    if norm.vmax > 1.0:
-        bar.ax.axhline(1.0, color="k", lw=1.5)
-    k = int(np.argmax([u.max() for u in per_vertex]))
-    fig.suptitle(
-        f"{_title(result)} — bending utilisation, final geometry ({caption})", fontsize=13, x=0.45, y=0.96
+def _utilisation_faces(meshes: list[PanelMesh]) -> tuple[np.ndarray, np.ndarray]:
+    """All triangles (F, 3, 3) of a view and each one's utilisation (its vertices' mean)."""
+    tris = np.concatenate([m.vertices[m.faces] for m in meshes])
+    u = np.concatenate([m.utilisation[m.faces].mean(axis=1) for m in meshes])
+    return tris, u
+
+
+def _projection(ax, tris: np.ndarray, colours: np.ndarray, axes: tuple[int, int], depth: np.ndarray) -> None:
+    """A 2D view: faces drawn far to near (painter's order) in true scale."""
+    order = np.argsort(depth)
+    poly = PolyCollection(
+        tris[order][:, :, list(axes)], facecolors=colours[order], edgecolors=colours[order], lw=0.2
     )
+    ax.add_collection(poly)
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.margins(0.04)
+    ax.grid(True, color="0.92", lw=0.6)
+    ax.set_axisbelow(True)
+
+
+def utilisation_figure(result: Result, scene: Scene, limits: np.ndarray, caption: str) -> Figure:
+    """The final geometry coloured by the governing utilisation max(bending, torsion):
+    isometric, plan and elevation, on a colour scale that diverges at 1.0 (the limit)."""
+    meshes = panel_meshes(result, "final")
+    tris, u = _utilisation_faces(meshes)
+    top = max(float(m.utilisation.max()) for m in meshes)
+    norm = utilisation_norm(top)
+    cmap = colormaps[UTILISATION_CMAP]
+    fig = Figure(figsize=RENDER_SIZE, dpi=DPI)
+    ax = fig.add_axes((0.0, 0.02, 0.58, 0.86), projection="3d", computed_zorder=False)
+    ax.set_xlim(*limits[0])
+    ax.set_ylim(*limits[1])
+    ax.set_zlim(*limits[2])
+    ax.set_box_aspect(np.ptp(limits, axis=1), zoom=0.95)
+    ax.view_init(elev=ELEV, azim=AZIM)
+    for axis, label in zip((ax.xaxis, ax.yaxis, ax.zaxis), ("x (m)", "y (m)", "z (m)"), strict=True):
+        axis.set_pane_color((0.97, 0.97, 0.97, 1.0))
+        axis.set_label_text(label)
+    face_rgb = [cmap(norm(m.utilisation[m.faces].mean(axis=1)))[:, :3] for m in meshes]
+    _draw(ax, scene, face_rgb, ambient=0.6)
+    colours = cmap(norm(u))
+    plan = fig.add_axes((0.58, 0.5, 0.28, 0.36))
+    _projection(plan, tris, colours, (0, 1), tris[:, :, 2].mean(axis=1))  # from above: low faces first
+    plan.set_title("plan", fontsize=9)
+    plan.set_xlabel("x (m)", fontsize=8)
+    plan.set_ylabel("y (m)", fontsize=8)
+    elev = fig.add_axes((0.58, 0.1, 0.28, 0.3))
+    _projection(elev, tris, colours, (0, 2), tris[:, :, 1].mean(axis=1))  # from −y: far (large y) first
+    elev.set_title("elevation, looking along +y", fontsize=9)
+    elev.set_xlabel("x (m)", fontsize=8)
+    elev.set_ylabel("z (m)", fontsize=8)
+    for a in (plan, elev):
+        a.tick_params(labelsize=7)
+    cax = fig.add_axes((0.91, 0.16, 0.018, 0.6))
+    bar = fig.colorbar(ScalarMappable(norm, cmap), cax=cax)
+    bar.set_label("utilisation max(bending, torsion) (–); 1.0 = the strength")
+    bar.set_ticks(sorted({0.0, 0.5, 1.0, *np.linspace(1.0, norm.vmax, 4).round(2).tolist()}))
+    bar.ax.axhline(1.0, color="k", lw=1.5)
+    k = int(np.argmax([m.utilisation.max() for m in meshes]))
+    fig.suptitle(f"{_title(result)} — utilisation, final geometry ({caption})", fontsize=13, x=0.45, y=0.97)
+    warnings = utilisation_warnings(result, "final")
+    note = f"stresses of stage {result.final.name}; max {top:.3f} in {meshes[k].name}"
+    if warnings:
+        moved = ", ".join(warnings)
+        note += f"\nwarning: the shell stage moved {moved} by more than {SHELL_MOVE_LIMIT} m; their utilisation is stage {result.final.name}'s"
     fig.text(
-        0.45,
-        0.905,
-        f"stresses of stage {result.final.name}; max {top:.3f} in {result.design.panels[k].name}",
-        ha="center",
-        fontsize=9,
-        color="0.3",
+        0.45, 0.915, note, ha="center", va="center", fontsize=8.5, color="firebrick" if warnings else "0.3"
     )
     return fig
 
 
+def panel_figure(result: Result, k: int) -> Figure:
+    """One panel's curvature, bending moments, bending stresses and torsional shear against
+    arc length in the last rod stage, with the strengths and the connectors marked."""
+    from ._core import section_stiffness
+
+    panel, state = result.design.panels[k], result.final.panels[k]
+    m = panel.material
+    b11, b22, _, _ = section_stiffness(m.E, m.nu, panel.width, panel.thickness, m.torsion)
+    s = np.arange(1, panel.edges) * panel.edge_length  # interior vertices
+    kappa = state.curvature
+    stress = state.stresses(panel)
+    fig = Figure(figsize=(8.0, 9.0), dpi=DPI)
+    axes = fig.subplots(4, 1, sharex=True)
+    axes[0].plot(s, kappa[:, 1], label="κ₂ weak axis (out of the panel's plane)")
+    axes[0].plot(s, kappa[:, 0], label="κ₁ strong axis (in the panel's plane)")
+    axes[0].plot(s, state.twist_rate, ls="--", label="twist rate τ (rad/m)")
+    axes[0].set_ylabel("curvature (1/m)")
+    axes[1].plot(s, b22 * kappa[:, 1] / 1e3, label="M₂ = E w t³/12 · κ₂")
+    axes[1].plot(s, b11 * kappa[:, 0] / 1e3, label="M₁ = E t w³/12 · κ₁")
+    axes[1].set_ylabel("bending moment (kN·m)")
+    sigma = stress["weak_axis_bending"] + stress["strong_axis_bending"]
+    axes[2].plot(s, stress["weak_axis_bending"] / 1e6, label="σ weak axis")
+    axes[2].plot(s, stress["strong_axis_bending"] / 1e6, label="σ strong axis")
+    axes[2].plot(s, sigma / 1e6, color="k", label="σ weak + σ strong (corner)")
+    axes[2].axhline(m.f_m / 1e6, color="firebrick", lw=1.5, label=f"f_m = {m.f_m / 1e6:g} MPa")
+    axes[2].set_ylabel("σ (MPa)")
+    axes[3].plot(s, stress["torsional_shear"] / 1e6, color="k", label="τ torsional shear")
+    axes[3].axhline(m.f_v / 1e6, color="firebrick", lw=1.5, label=f"f_v = {m.f_v / 1e6:g} MPa")
+    axes[3].set_ylabel("τ (MPa)")
+    axes[3].set_xlabel(f"arc length s from the start support (m), 0 … {panel.length:g}")
+    for c in connectors(result)[panel.name]:
+        for a in axes:
+            a.axvline(c.s, color="0.6", lw=0.8, ls=":")
+        axes[0].annotate(
+            f"{c.role} {c.partner}",
+            (c.s, 1.0),
+            xycoords=("data", "axes fraction"),
+            fontsize=7,
+            rotation=90,
+            va="top",
+            ha="right",
+            color="0.4",
+        )
+    for a in axes:
+        a.grid(True, color="0.92", lw=0.6)
+        a.legend(fontsize=7, loc="upper right")
+        a.set_xlim(0.0, panel.length)
+    ub, ut = sigma.max(initial=0.0) / m.f_m, stress["torsional_shear"].max(initial=0.0) / m.f_v
+    fig.suptitle(
+        f"{_title(result)} — panel {panel.name}, stage {result.final.name}: "
+        f"utilisation bending {ub:.2f}, torsion {ut:.2f}",
+        fontsize=11,
+    )
+    fig.tight_layout()
+    return fig
+
+
 def write_figures(result: Result, directory: Path) -> None:
-    """Writes diagram.png, stage_<S>.png for each rod stage run, final.png, utilisation.png."""
+    """Writes diagram.png, stage_<S>.png for each rod stage run, final.png, utilisation.png
+    and panel_<name>.png per panel."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     diagram(result).savefig(directory / "diagram.png", bbox_inches="tight")  # keeps the legend
@@ -283,3 +385,7 @@ def write_figures(result: Result, directory: Path) -> None:
         fig.savefig(directory / f"stage_{s}.png")
     render(result, final, limits, "final", f"final geometry ({caption})").savefig(directory / "final.png")
     utilisation_figure(result, final, limits, caption).savefig(directory / "utilisation.png")
+    if result.stages:
+        stems = sheet_names(result)
+        for k, p in enumerate(result.design.panels):
+            panel_figure(result, k).savefig(directory / f"panel_{stems[p.name]}.png")
