@@ -173,6 +173,122 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _read_design(source: str) -> Any:
+    """A design from a file, or from standard input for ``-``."""
+    from .design import from_dict, load
+
+    if source != "-":
+        return load(source)
+    text = sys.stdin.read()
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise DesignError(
+            "-", f"not valid JSON on standard input: {e.msg} at line {e.lineno} column {e.colno}"
+        ) from None
+    return from_dict(data)
+
+
+def _cmd_run_json(args: argparse.Namespace) -> int:
+    """``run - [--json] [--out DIR]``: the design from stdin (or a file), the result JSON
+    (result.json's content) on stdout with --json; progress and errors go to stderr."""
+    from .output import write_outputs
+    from .pipeline import solve
+
+    design = _read_design(args.design)
+    if args.edges is not None:
+        design = design.with_edges(args.edges)
+    stages = tuple(s.strip() for s in args.stages.split(",") if s.strip())
+    options = parse_ipopt(args.ipopt or [])
+    try:
+        result = solve(
+            design,
+            stages=stages,
+            ipopt_options=options,
+            progress=ConsoleProgress(quiet=args.quiet),
+            shell=args.shell,
+        )
+    except SolveError as e:
+        path = _save_last_iterate(Path(args.out), e) if args.out else None
+        print(f"error: {e}", file=sys.stderr)
+        if path:
+            print(f"the last iterate is in {path}", file=sys.stderr)
+        if args.json:
+            print(json.dumps({"error": str(e), "stage": e.stage, "status": e.status, "hint": e.hint}))
+        return 3
+    if args.out:
+        write_outputs(result, Path(args.out), scale=args.scale)
+    if args.json:
+        sys.stdout.write(json.dumps(result.to_dict()) + "\n")
+        sys.stdout.flush()
+    return 0
+
+
+def _cmd_run_any(args: argparse.Namespace) -> int:
+    """``run``: to a directory (``_cmd_run``), or with ``-``/``--json`` to and from pipes."""
+    if args.design == "-" or args.json:
+        if not (args.out or args.json):
+            raise DesignError("--out", "is required (or --json to write the result JSON on standard output)")
+        return _cmd_run_json(args)
+    if not args.out:
+        raise DesignError("--out", "is required (or --json to write the result JSON on standard output)")
+    return _cmd_run(args)
+
+
+def _add_json(p: argparse.ArgumentParser) -> None:
+    """``run``'s --json (and DESIGN = ``-`` for standard input)."""
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="write the result JSON (result.json's content) on standard output; DESIGN may be - for stdin",
+    )
+    p.set_defaults(func=_cmd_run_any)
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from .serve import make_server
+
+    server = make_server(args.host, args.port)
+    host, port = server.server_address[:2]
+    print(
+        f"interlace: Hops endpoint on http://{host}:{port}/interlace and /interlace_lines (Ctrl-C stops)",
+        file=sys.stderr,
+    )
+    try:
+        server.serve_forever()
+    finally:
+        server.server_close()
+    return 0
+
+
+def _add_serve(sub: Any) -> None:
+    p = sub.add_parser("serve", help="serve the solve as a Grasshopper Hops endpoint")
+    p.add_argument(
+        "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, this machine only)"
+    )
+    p.add_argument("--port", type=int, default=5000, help="port (default 5000, Hops' usual)")
+    p.set_defaults(func=_cmd_serve)
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .viewer import run_viewer
+
+    return run_viewer(args.design, host=args.host, port=args.port, edges=args.edges)
+
+
+def _add_view(sub: Any) -> None:
+    p = sub.add_parser(
+        "view", help="a live viewer in the browser: turn the twists and offsets, see the result"
+    )
+    p.add_argument("design", help="design file (JSON)")
+    p.add_argument(
+        "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, this machine only)"
+    )
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    p.add_argument("--edges", type=int, help="override every panel's number of edges (coarser is livelier)")
+    p.set_defaults(func=_cmd_view)
+
+
 def _positive_scale(value: str) -> float:
     try:
         x = float(value)
@@ -205,7 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="form-find a design and write results")
     p.add_argument("design", help="design file (JSON)")
-    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--out", help="output directory (required unless --json)")
     p.add_argument("--stages", default="I,II,III", help="stages to run, e.g. I or I,II (default I,II,III)")
     p.add_argument("--ipopt", action="append", metavar="KEY=VALUE", help="any IPOPT option (repeatable)")
     p.add_argument("--edges", type=int, help="override every panel's number of edges")
@@ -217,6 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_scale(p)
     p.set_defaults(func=_cmd_run)
+    _add_json(p)
 
     p = sub.add_parser("validate", help="check a design file without solving")
     p.add_argument("design")
@@ -229,6 +346,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("dir")
     _add_scale(p)
     p.set_defaults(func=_cmd_report)
+
+    _add_serve(sub)
+    # _add_view(sub)
     return ap
 
 
