@@ -136,3 +136,32 @@ def test_a_bad_design_comes_back_as_a_hops_error_naming_the_field(url):
     )
     assert status == 500
     assert any("panels[1].thickness: -1 is not allowed: must be > 0" in e for e in doc["errors"])
+
+
+def test_interlace_serve_answers_on_loopback():
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "interlace", "serve", "--port", str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/interlace", timeout=5) as r:
+                    assert json.loads(r.read())["Name"] == "interlace"
+                    break
+            except OSError:
+                assert proc.poll() is None and time.monotonic() < deadline, "the server did not come up"
+                time.sleep(0.3)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)

@@ -348,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_report)
 
     _add_serve(sub)
-    # _add_view(sub)
+    _add_view(sub)
     return ap
 
 

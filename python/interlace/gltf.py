@@ -63,8 +63,9 @@ class _Buffer:
         return len(self.gltf.accessors) - 1
 
 
-def build_gltf(result: Result, view: str, meshes: list[PanelMesh]) -> g.GLTF2:
-    """The glTF document of one view (see the module's docstring)."""
+def build_gltf(result: Result, view: str, meshes: list[PanelMesh], upright: bool = True) -> g.GLTF2:
+    """The glTF document of one view (see the module's docstring). ``upright=False``
+    leaves out the root rotation, for a z-up host (the live viewer)."""
     warnings = utilisation_warnings(result, view)
     gltf = g.GLTF2(
         asset=g.Asset(
@@ -72,7 +73,7 @@ def build_gltf(result: Result, view: str, meshes: list[PanelMesh]) -> g.GLTF2:
             extras={
                 "units": "m",
                 "source_up_axis": "z",
-                "root_rotation": "-90 deg about x (z-up to glTF's y-up)",
+                "root_rotation": "-90 deg about x (z-up to glTF's y-up)" if upright else "none (z-up)",
                 "view": view,
                 "utilisation_colours": f"{UTILISATION_CMAP}, 0 to 1 (the limit) to {UTILISATION_VMAX}",
             },
@@ -113,12 +114,21 @@ def build_gltf(result: Result, view: str, meshes: list[PanelMesh]) -> g.GLTF2:
         gltf.nodes.append(g.Node(name=m.name, mesh=len(gltf.meshes) - 1, extras=extras))
         children.append(len(gltf.nodes) - 1)
     gltf.nodes.append(
-        g.Node(name=result.design.name or "interlace", rotation=Z_UP_TO_Y_UP, children=children)
+        g.Node(
+            name=result.design.name or "interlace",
+            rotation=Z_UP_TO_Y_UP if upright else None,
+            children=children,
+        )
     )
     gltf.scenes.append(g.Scene(name=view, nodes=[len(gltf.nodes) - 1]))
     gltf.buffers.append(g.Buffer(byteLength=len(buf.data)))
     gltf.set_binary_blob(bytes(buf.data))
     return gltf
+
+
+def glb_bytes(result: Result, view: str, meshes: list[PanelMesh], upright: bool = True) -> bytes:
+    """One view as GLB bytes."""
+    return b"".join(build_gltf(result, view, meshes, upright).save_to_bytes())
 
 
 def write_glb(result: Result, view: str, meshes: list[PanelMesh], path: Path) -> None:
