@@ -248,6 +248,13 @@ def test_panel_figure_plots_the_stage_stresses_against_arc_length(result):
     assert at == pytest.approx([s for _, s in coupled_positions(result.to_dict(), panel.name)])
 
 
+@pytest.mark.parametrize("vmax", [2.0, 2.3354025062365684, 6.16])
+def test_utilisation_ticks_stay_on_the_scale(vmax):
+    ticks = plots.utilisation_ticks(vmax)
+    assert ticks[0] == 0.0 and 1.0 in ticks and ticks[-1] == vmax
+    assert all(0.0 <= t <= vmax for t in ticks) and ticks == sorted(ticks)
+
+
 def test_utilisation_figure_diverges_at_one_and_warns_when_the_shell_moved_far(result):
     scene, caption = plots.final_scene(result)
     fig = plots.utilisation_figure(result, scene, plots._limits([scene]), caption)

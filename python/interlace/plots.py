@@ -263,6 +263,12 @@ def _projection(ax, tris: np.ndarray, colours: np.ndarray, axes: tuple[int, int]
     ax.set_axisbelow(True)
 
 
+def utilisation_ticks(vmax: float) -> list[float]:
+    """Colour-bar ticks: 0, 0.5 and 1 below the limit, three steps above it, the top one
+    the peak itself (a tick outside the scale breaks matplotlib's two-slope axis)."""
+    return [0.0, 0.5, *np.linspace(1.0, vmax, 4).tolist()]
+
+
 def utilisation_figure(result: Result, scene: Scene, limits: np.ndarray, caption: str) -> Figure:
     """The final geometry coloured by the governing utilisation max(bending, torsion):
     isometric, plan and elevation, on a colour scale that diverges at 1.0 (the limit)."""
@@ -284,12 +290,12 @@ def utilisation_figure(result: Result, scene: Scene, limits: np.ndarray, caption
     face_rgb = [cmap(norm(m.utilisation[m.faces].mean(axis=1)))[:, :3] for m in meshes]
     _draw(ax, scene, face_rgb, ambient=0.6)
     colours = cmap(norm(u))
-    plan = fig.add_axes((0.58, 0.5, 0.28, 0.36))
+    plan = fig.add_axes((0.6, 0.55, 0.26, 0.32))
     _projection(plan, tris, colours, (0, 1), tris[:, :, 2].mean(axis=1))  # from above: low faces first
     plan.set_title("plan", fontsize=9)
     plan.set_xlabel("x (m)", fontsize=8)
     plan.set_ylabel("y (m)", fontsize=8)
-    elev = fig.add_axes((0.58, 0.1, 0.28, 0.3))
+    elev = fig.add_axes((0.6, 0.1, 0.26, 0.3))
     _projection(elev, tris, colours, (0, 2), tris[:, :, 1].mean(axis=1))  # from −y: far (large y) first
     elev.set_title("elevation, looking along +y", fontsize=9)
     elev.set_xlabel("x (m)", fontsize=8)
@@ -299,7 +305,8 @@ def utilisation_figure(result: Result, scene: Scene, limits: np.ndarray, caption
     cax = fig.add_axes((0.91, 0.16, 0.018, 0.6))
     bar = fig.colorbar(ScalarMappable(norm, cmap), cax=cax)
     bar.set_label("utilisation max(bending, torsion) (–); 1.0 = the strength")
-    bar.set_ticks(sorted({0.0, 0.5, 1.0, *np.linspace(1.0, norm.vmax, 4).round(2).tolist()}))
+    ticks = utilisation_ticks(norm.vmax)
+    bar.set_ticks(ticks, labels=[f"{t:.2f}" for t in ticks])
     bar.ax.axhline(1.0, color="k", lw=1.5)
     k = int(np.argmax([m.utilisation.max() for m in meshes]))
     fig.suptitle(f"{_title(result)} — utilisation, final geometry ({caption})", fontsize=13, x=0.45, y=0.97)

@@ -156,6 +156,17 @@ class Viewer:
         self.solves = 1  # solves done (for tests and the status line)
         self.server = viser.ViserServer(host=host, port=port, label="interlace", verbose=False)
         self.server.scene.set_up_direction("+z")
+        # Look at the whole structure from the figures' camera direction (south-east, above).
+        pts = np.concatenate([p.vertices for p in self.result.stages["III"].panels])
+        centre, size = 0.5 * (pts.min(0) + pts.max(0)), float(np.ptp(pts, axis=0).max())
+        self.server.initial_camera.look_at = tuple(centre)
+        self.server.initial_camera.position = tuple(centre + size * np.array([0.9, -0.25, 0.6]))
+        self.server.scene.add_grid(
+            "/ground",
+            width=1.3 * size,
+            height=1.3 * size,
+            position=(centre[0], centre[1], float(pts[:, 2].min())),
+        )
         gui = self.server.gui
         self.status = gui.add_markdown("ready")
         self.stage = gui.add_dropdown("stage", options=tuple(views(self.result)), initial_value="final")
