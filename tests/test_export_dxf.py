@@ -1,10 +1,9 @@
 """The 1:1 DXF cut files, read back with ezdxf: the outline is the rest length, the holes
-sit at the connectors' arc lengths and places across the width, of the design's diameter."""
+sit at the connectors' arc lengths on the centreline, of the design's diameter."""
 
 from __future__ import annotations
 
 import csv
-import dataclasses
 import json
 import math
 import xml.etree.ElementTree as ET
@@ -32,8 +31,8 @@ def out(tmp_path_factory) -> Path:
     return d
 
 
-def _vertex_m1(m1: np.ndarray, i: int) -> np.ndarray:
-    v = np.asarray(m1[max(i - 1, 0)]) + np.asarray(m1[min(i, len(m1) - 1)])
+def _at_vertex(d: list, i: int) -> np.ndarray:
+    v = np.asarray(d[max(i - 1, 0)]) + np.asarray(d[min(i, len(d) - 1)])
     return v / np.linalg.norm(v)
 
 
@@ -61,33 +60,47 @@ def test_dxf_layers_units_and_outline_is_the_rest_length(out):
         assert starts == pytest.approx([0.0, length - edge], abs=1e-6)
 
 
-def test_dxf_holes_at_the_connectors_arc_lengths_and_across_positions(out):
+def test_dxf_holes_at_the_connectors_arc_lengths_on_the_centreline(out):
     saved = json.loads((out / "result.json").read_text(encoding="utf-8"))
     st = saved["stages"]["III"]
-    names = [p["name"] for p in saved["design"]["panels"]]
     for dp in saved["design"]["panels"]:
         msp = ezdxf.readfile(out / "fabrication" / f"{dp['name']}.dxf").modelspace()
         holes = sorted(
             (c.dxf.center.x, c.dxf.center.y, 2 * c.dxf.radius) for c in msp.query("CIRCLE[layer=='drill']")
         )
-        expected = []
-        k = names.index(dp["name"])
-        for o in st["overlaps"]:
-            for role, other in (("over", "under"), ("under", "over")):
-                if o[role] != dp["name"]:
-                    continue
-                i, ip = o[f"{role}_vertex"], o[f"{other}_vertex"]
-                me = st["panels"][k]
-                gap = np.subtract(st["panels"][names.index(o[other])]["vertices"][ip], me["vertices"][i])
-                across = gap @ _vertex_m1(me["m1"], i)
-                expected.append(
-                    (1000 * i * dp["length"] / dp["edges"], 1000 * (dp["width"] / 2 + across), 12.0)
-                )
+        expected = [
+            (1000 * o[f"{role}_vertex"] * dp["length"] / dp["edges"], 1000 * dp["width"] / 2, 12.0)
+            for o in st["overlaps"]
+            for role in ("over", "under")
+            if o[role] == dp["name"]
+        ]
         assert len(holes) == len(expected) == 1
         assert np.allclose(holes, sorted(expected), atol=1e-6)
-        # Inside the panel, one diameter from its long edges.
-        for _, y, d in holes:
-            assert d <= y <= 1000 * dp["width"] - d
+
+
+def test_drill_tilt_is_the_connector_axis_against_the_panel_normal(out):
+    saved = json.loads((out / "result.json").read_text(encoding="utf-8"))
+    st = saved["stages"]["III"]
+    names = [p["name"] for p in saved["design"]["panels"]]
+    rows = list(
+        csv.DictReader((out / "fabrication" / "cut_list.csv").read_text(encoding="utf-8").splitlines())
+    )
+    (o,) = st["overlaps"]
+    over, under = (st["panels"][names.index(o[r])] for r in ("over", "under"))
+    axis = np.subtract(over["vertices"][o["over_vertex"]], under["vertices"][o["under_vertex"]])
+    axis /= np.linalg.norm(axis)
+    for panel, vertex, role in ((over, o["over_vertex"], "over"), (under, o["under_vertex"], "under")):
+        expected = np.degrees(np.arccos(abs(axis @ _at_vertex(panel["m2"], vertex))))
+        (row,) = [r for r in rows if r["role"] == role]
+        assert float(row["drill_tilt_deg"]) == pytest.approx(expected, abs=0.006)
+    # A stacked coupling runs along the normal of the over panel's edge that follows the
+    # coupled vertex: the tilt to the vertex's normal is half that edge's turn.
+    m2 = np.asarray(over["m2"])
+    i = o["over_vertex"]
+    half_turn = 0.5 * np.degrees(np.arccos(m2[i - 1] @ m2[i]))
+    assert float(next(r for r in rows if r["role"] == "over")["drill_tilt_deg"]) == pytest.approx(
+        half_turn, abs=0.01
+    )
 
 
 def test_connector_diameter_from_the_design_reaches_dxf_svg_and_cut_list(tmp_path):
@@ -133,14 +146,3 @@ def test_bad_scale_is_refused(tmp_path):
     for scale in (0.0, -1.0, math.inf):
         with pytest.raises(ValueError, match="scale"):
             fabrication.write_fabrication(rods(), tmp_path, scale=scale)
-
-
-def test_hole_across_is_clipped_into_the_panel():
-    result = rods()
-    st = result.stages["III"]
-    far = dataclasses.replace(st.panels[1], vertices=st.panels[1].vertices + st.panels[0].m1[0] * 5.0)
-    moved = dataclasses.replace(
-        result, stages=dict(result.stages, III=dataclasses.replace(st, panels=[st.panels[0], far]))
-    )
-    (c,) = fabrication.connectors(moved)["A"]
-    assert abs(c.across) == pytest.approx(0.5 * 0.24 - fabrication.HOLE_DIAMETER)

@@ -6,8 +6,9 @@ start support at x = 0 and its length along +x (the grain direction), its width 
 Three layers, as a CAM program sorts its operations:
 
 * ``cut`` — the outline: one closed polyline, ``length × width``;
-* ``drill`` — one circle per connector, centred at its arc length along x and its
-  place across the width in y (see :mod:`interlace.fabrication`), of its hole diameter;
+* ``drill`` — one circle per connector, centred at its arc length along x on the
+  centreline (y = w/2), of its hole diameter (see :mod:`interlace.fabrication`; the
+  drill angle is written beside it on ``mark`` and in the cut list);
 * ``mark`` — not cut: the clamp zones at the ends (one rod edge long, where the rod
   stages clamp the panel), the panel's name, the grain direction arrow and a label
   at each hole.
@@ -40,9 +41,9 @@ def panel_dxf(panel: Panel, marks: list[Connector], clamped: bool) -> ezdxf.docu
         [(0, 0), (length, 0), (length, width), (0, width)], close=True, dxfattribs={"layer": "cut"}
     )
     for c in marks:
-        x, y = 1000.0 * c.s, width / 2 + 1000.0 * c.across
+        x, y = 1000.0 * c.s, width / 2
         msp.add_circle((x, y), 500.0 * c.diameter, dxfattribs={"layer": "drill"})
-        label = f"{c.role} {c.partner} ({c.overlap}) s={c.s:.3f}"
+        label = f"{c.role} {c.partner} ({c.overlap}) s={c.s:.3f} tilt {c.tilt_deg:.1f} deg"
         msp.add_text(label, height=0.5 * TEXT, dxfattribs={"layer": "mark"}).set_placement(
             (x + 500.0 * c.diameter + 2.0, y + 2.0)
         )

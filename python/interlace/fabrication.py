@@ -5,9 +5,12 @@ row per connector.
 A panel is cut flat: a ``length × width`` rectangle of its thickness. Positions along
 it are arc lengths from the start support; the rods are inextensible, so rod vertex
 ``i`` sits at ``s = i × edge_length`` in every stage. Across the width, a connector's
-hole sits where the partner panel's coupled vertex lies along this panel's width
-direction m1 in Stage III (0 for a ``stacked`` coupling, which is along m2), kept one
-hole diameter inside the panel's edges.
+hole is on the centreline: Stage III couples centreline vertices, so the connector's
+axis (the line from the under panel's coupled vertex to the over panel's) pierces each
+panel's mid-surface there. That axis need not be square to the panel: ``tilt`` is its
+angle to the panel's normal m2 in Stage III (0° for the over panel of a ``stacked``
+coupling, the angle between the two panels' normals for the under one), the angle to
+drill at.
 """
 
 from __future__ import annotations
@@ -39,13 +42,13 @@ class Connector:
     role: str  # "over" or "under": this panel's side of the crossing
     partner: str
     s: float  # m from the start support
-    across: float = 0.0  # m from the centreline along the width direction m1
+    tilt_deg: float = 0.0  # angle of the connector's axis to the panel normal (drill angle)
     diameter: float = HOLE_DIAMETER  # m, the hole
 
 
-def _vertex_m1(m1: np.ndarray, i: int) -> np.ndarray:
-    """The width direction at vertex ``i`` (m1 lives on edges: the mean of its two)."""
-    v = m1[max(i - 1, 0)] + m1[min(i, len(m1) - 1)]
+def vertex_direction(d: np.ndarray, i: int) -> np.ndarray:
+    """An edge-wise frame direction (m1 or m2) at vertex ``i``: the mean of its edges'."""
+    v = d[max(i - 1, 0)] + d[min(i, len(d) - 1)]
     return v / np.linalg.norm(v)
 
 
@@ -61,10 +64,10 @@ def connectors(result: Result) -> dict[str, list[Connector]]:
             k, kp = design.panel_index(o[role]), design.panel_index(o[other])
             panel, i, ip = design.panels[k], int(o[f"{role}_vertex"]), int(o[f"{other}_vertex"])
             state = result.stages["III"].panels[k]
-            gap = result.stages["III"].panels[kp].vertices[ip] - state.vertices[i]
-            room = max(0.5 * panel.width - diameter, 0.0)
-            across = float(np.clip(gap @ _vertex_m1(state.m1, i), -room, room))
-            out[panel.name].append(Connector(j, role, o[other], i * panel.edge_length, across, diameter))
+            axis = result.stages["III"].panels[kp].vertices[ip] - state.vertices[i]
+            cos = abs(axis @ vertex_direction(state.m2, i)) / max(float(np.linalg.norm(axis)), 1e-300)
+            tilt = float(np.degrees(np.arccos(min(cos, 1.0))))
+            out[panel.name].append(Connector(j, role, o[other], i * panel.edge_length, tilt, diameter))
     for items in out.values():
         items.sort(key=lambda c: c.s)
     return out
@@ -163,8 +166,7 @@ def panel_svg(panel: Panel, marks: list[Connector], clamped: bool, scale: float 
         x = x0 + _mm(c.s, scale)
         tick = f"connector-{c.overlap}-{c.role}"
         _el(svg, "line", "connector", id=tick, x1=x, y1=y0 - 1.5, x2=x, y2=label_top - 1)
-        # The hole, to scale; +across (along m1) points up the sheet, as +y does in the DXF.
-        hole_y = y0 + width / 2 - _mm(c.across, scale)
+        hole_y = y0 + width / 2  # the hole, to scale, on the centreline
         _el(
             svg,
             "circle",
@@ -203,7 +205,7 @@ CUT_LIST_COLUMNS = [
     "role",
     "partner",
     "s_m",
-    "across_m",
+    "drill_tilt_deg",
     "hole_diameter_m",
 ]
 
@@ -229,7 +231,7 @@ def cut_list(result: Result) -> str:
             f"{volume * p.material.rho:.4g}",
         ]
         rows = [
-            [c.overlap, c.role, c.partner, f"{c.s:.6f}", f"{c.across:.6f}", repr(c.diameter)]
+            [c.overlap, c.role, c.partner, f"{c.s:.6f}", f"{c.tilt_deg:.2f}", repr(c.diameter)]
             for c in marks[p.name]
         ]
         for row in rows or [[""] * 6]:
