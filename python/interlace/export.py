@@ -21,11 +21,15 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .report import bending_utilisation, shell_displacements, torsion_utilisation
 from .result import Result
+
+if TYPE_CHECKING:
+    from matplotlib.colors import TwoSlopeNorm
 
 # m: beyond this the rod stage's stresses no longer describe the shell's shape well
 # enough to act on without a look (5 cm, a fifth of a typical 0.24 m panel width).
@@ -103,7 +107,8 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     n = np.zeros_like(vertices)
     for c in range(3):
         np.add.at(n, faces[:, c], fn)
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    out: np.ndarray = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    return out
 
 
 def thicken(
@@ -128,7 +133,8 @@ def thicken(
 def arc_fractions(line: np.ndarray) -> np.ndarray:
     """Arc length from the first vertex, as a fraction of the whole, per vertex."""
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))])
-    return s / s[-1]
+    out: np.ndarray = s / s[-1]
+    return out
 
 
 def point_at_fraction(line: np.ndarray, t: float) -> np.ndarray:
@@ -154,7 +160,7 @@ def _on_mesh(vertices: np.ndarray, centreline: np.ndarray, u: np.ndarray) -> np.
 
     near = cKDTree(centreline).query(vertices)[1]
     t = arc_fractions(centreline)[near]
-    return np.interp(t, np.linspace(0.0, 1.0, len(u)), u)
+    return np.asarray(np.interp(t, np.linspace(0.0, 1.0, len(u)), u))
 
 
 def views(result: Result) -> list[str]:
@@ -236,7 +242,7 @@ UTILISATION_CMAP = "coolwarm"
 UTILISATION_VMAX = 2.0
 
 
-def utilisation_norm(top: float = UTILISATION_VMAX):  # -> matplotlib.colors.TwoSlopeNorm
+def utilisation_norm(top: float = UTILISATION_VMAX) -> TwoSlopeNorm:
     """0 → 1 → max(top, UTILISATION_VMAX): 1.0 is the middle of the scale whatever the peak."""
     from matplotlib.colors import TwoSlopeNorm
 

@@ -305,7 +305,7 @@ def utilisation_figure(result: Result, scene: Scene, limits: np.ndarray, caption
     cax = fig.add_axes((0.91, 0.16, 0.018, 0.6))
     bar = fig.colorbar(ScalarMappable(norm, cmap), cax=cax)
     bar.set_label("utilisation max(bending, torsion) (–); 1.0 = the strength")
-    ticks = utilisation_ticks(norm.vmax)
+    ticks = utilisation_ticks(float(norm.vmax))
     bar.set_ticks(ticks, labels=[f"{t:.2f}" for t in ticks])
     bar.ax.axhline(1.0, color="k", lw=1.5)
     k = int(np.argmax([m.utilisation.max() for m in meshes]))

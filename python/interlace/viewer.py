@@ -78,6 +78,7 @@ class LiveSolver:
                 stage_ii = twist_continuation(asm, lb, ub, self.options, None)
                 x_ii, warm = asm.x.copy(), None
             else:
+                assert self.stage_ii is not None and self.x_ii is not None
                 stage_ii, x_ii, warm = self.stage_ii, self.x_ii, self.x_iii
             t1 = time.perf_counter()
             asm.x = x_ii.copy()
@@ -189,7 +190,7 @@ class Viewer:
                 off = gui.add_slider(
                     f"{j}: {o.over} > {o.under} offset (m)", 0.005, 1.0, 0.005, float(o.offset)
                 )
-                h = gui.add_vector3(f"{j}: handle (m)", tuple(map(float, o.handle)), step=0.05)
+                h = gui.add_vector3(f"{j}: handle (m)", np.asarray(o.handle, dtype=float), step=0.05)
                 off.on_update(self._changed)
                 h.on_update(self._changed)
                 self.offsets.append(off)
@@ -209,7 +210,9 @@ class Viewer:
             for p, (a, b) in zip(d.panels, self.twists, strict=True)
         ]
         overlaps: list[Overlap] = [
-            dataclasses.replace(o, offset=float(off.value), handle=tuple(float(v) for v in h.value))
+            dataclasses.replace(
+                o, offset=float(off.value), handle=(float(h.value[0]), float(h.value[1]), float(h.value[2]))
+            )
             for o, off, h in zip(d.overlaps, self.offsets, self.handles, strict=True)
         ]
         return validate(dataclasses.replace(d, panels=tuple(panels), overlaps=tuple(overlaps)))
