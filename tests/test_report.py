@@ -181,7 +181,10 @@ def test_report_writes_whatever_the_shell_stage_left(result, tmp_path):
 
 def test_figures_are_valid_images_of_a_sane_size(out):
     names = {"diagram", "stage_I", "stage_II", "stage_III", "final", "utilisation"}
-    assert {p.stem for p in (out / "figures").glob("*.png")} == names
+    panels = {f"panel_{n}" for n in ("A1", "A2", "B1", "B2")}
+    assert {p.stem for p in (out / "figures").glob("*.png")} == names | panels
+    for name in panels:
+        assert imread(out / "figures" / f"{name}.png")[..., :3].std() > 0.02
     sizes = {}
     for name in names:
         img = imread(out / "figures" / f"{name}.png")
@@ -210,6 +213,7 @@ def test_figures_of_one_stage_and_of_a_shell_run(result, tmp_path):
         "stage_I",
         "final",
         "utilisation",
+        *(f"panel_{p.name}" for p in one.design.panels),
     }
     shelled = interlace.solve(weave(), shell="always")
     plots.write_figures(shelled, tmp_path / "shell")
@@ -220,6 +224,55 @@ def test_figures_of_one_stage_and_of_a_shell_run(result, tmp_path):
     assert (
         imread(tmp_path / "shell" / "final.png").shape == imread(tmp_path / "shell" / "stage_III.png").shape
     )
+
+
+def test_panel_figure_plots_the_stage_stresses_against_arc_length(result):
+    fig = plots.panel_figure(result, 2)
+    panel, state = result.design.panels[2], result.final.panels[2]
+    s = state.stresses(panel)
+    curvature, moment, sigma, tau = fig.axes
+    arc = np.arange(1, panel.edges) * panel.edge_length
+    assert np.allclose(sigma.lines[2].get_xdata(), arc)
+    assert np.allclose(sigma.lines[2].get_ydata(), (s["weak_axis_bending"] + s["strong_axis_bending"]) / 1e6)
+    assert np.allclose(tau.lines[0].get_ydata(), s["torsional_shear"] / 1e6)
+    assert np.allclose(curvature.lines[0].get_ydata(), state.curvature[:, 1])
+    E, w, t = panel.material.E, panel.width, panel.thickness
+    assert np.allclose(
+        moment.lines[0].get_ydata(), E * w * t**3 / 12 * state.curvature[:, 1] / 1e3, rtol=1e-9
+    )
+    # the strengths are drawn as the thresholds
+    assert sigma.lines[3].get_ydata()[0] == pytest.approx(panel.material.f_m / 1e6)
+    assert tau.lines[1].get_ydata()[0] == pytest.approx(panel.material.f_v / 1e6)
+    # a dotted line at each connector
+    at = sorted({float(x) for ln in tau.lines[2:] for x in ln.get_xdata()})
+    assert at == pytest.approx([s for _, s in coupled_positions(result.to_dict(), panel.name)])
+
+
+@pytest.mark.parametrize("vmax", [2.0, 2.3354025062365684, 6.16])
+def test_utilisation_ticks_stay_on_the_scale(vmax):
+    ticks = plots.utilisation_ticks(vmax)
+    assert ticks[0] == 0.0 and 1.0 in ticks and ticks[-1] == vmax
+    assert all(0.0 <= t <= vmax for t in ticks) and ticks == sorted(ticks)
+
+
+def test_utilisation_figure_diverges_at_one_and_warns_when_the_shell_moved_far(result):
+    scene, caption = plots.final_scene(result)
+    fig = plots.utilisation_figure(result, scene, plots._limits([scene]), caption)
+    bar = fig.axes[-1]
+    # 1.0 sits halfway up the colour bar whatever the peak, and is marked by a line.
+    mid = bar.transAxes.inverted().transform(bar.transData.transform((0.0, 1.0)))[1]
+    assert mid == pytest.approx(0.5, abs=1e-6)
+    assert bar.get_ylim()[0] == 0.0 and bar.get_ylim()[1] >= 2.0
+    assert any(np.allclose(ln.get_ydata(), 1.0) for ln in bar.lines)
+    assert [a.get_title() for a in fig.axes[1:3]] == ["plan", "elevation, looking along +y"]
+    texts = " ".join(t.get_text() for t in fig.texts)
+    assert "warning" not in texts
+    for shift, warned in ((0.2, True), (0.01, False)):
+        moved = with_shell(result, shift)
+        scene, caption = plots.final_scene(moved)
+        fig = plots.utilisation_figure(moved, scene, plots._limits([scene]), caption)
+        texts = " ".join(t.get_text() for t in fig.texts)
+        assert ("warning: the shell stage moved A1, A2, B1, B2 by more than 0.05 m" in texts) is warned
 
 
 # -- fabrication -------------------------------------------------------------------------
@@ -265,19 +318,33 @@ def test_svg_outline_is_the_panel_to_scale_with_its_connectors(out, saved):
         assert f"cut length {dp['length']:.3f} m" in "".join(root.itertext())
 
 
-def test_cut_list_lengths_and_connector_positions(out, saved, result):
+def test_cut_list_has_a_row_per_connector_with_lengths_and_positions(out, saved, result):
     with open(out / "fabrication" / "cut_list.csv", newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
+    assert list(rows[0]) == fabrication.CUT_LIST_COLUMNS
+    # Every panel of the weave has two connectors: two rows each, in design order.
+    assert [r["panel"] for r in rows] == [p.name for p in result.design.panels for _ in range(2)]
+    for p in result.design.panels:
+        mine = [r for r in rows if r["panel"] == p.name]
+        for r in mine:
+            assert float(r["length_m"]) == p.length
+            assert float(r["width_m"]) == p.width and float(r["thickness_m"]) == p.thickness
+            volume = p.length * p.width * p.thickness
+            assert float(r["volume_m3"]) == pytest.approx(volume, rel=1e-5)
+            assert float(r["mass_kg"]) == pytest.approx(volume * p.material.rho, rel=1e-3)
+            assert (out / "fabrication" / r["sheet"]).is_file() and (out / "fabrication" / r["dxf"]).is_file()
+            assert float(r["hole_diameter_m"]) == fabrication.HOLE_DIAMETER
+        got = [(f"connector-{r['overlap']}-{r['role']}", float(r["s_m"])) for r in mine]
+        expected = coupled_positions(saved, p.name)
+        assert [i for i, _ in got] == [i for i, _ in expected]
+        assert [s for _, s in got] == pytest.approx([s for _, s in expected], abs=5e-7)
+
+
+def test_a_panel_without_connectors_has_one_row(result):
+    bare = dataclasses.replace(result, stages={k: v for k, v in result.stages.items() if k != "III"})
+    rows = list(csv.DictReader(fabrication.cut_list(bare).splitlines()))
     assert [r["panel"] for r in rows] == [p.name for p in result.design.panels]
-    for r, p in zip(rows, result.design.panels, strict=True):
-        assert float(r["length_m"]) == p.length
-        assert float(r["width_m"]) == p.width and float(r["thickness_m"]) == p.thickness
-        volume = p.length * p.width * p.thickness
-        assert float(r["volume_m3"]) == pytest.approx(volume, rel=1e-5)
-        assert float(r["mass_kg"]) == pytest.approx(volume * p.material.rho, rel=1e-3)
-        got = [float(s) for s in r["connector_positions_m"].split(";")]
-        assert got == pytest.approx([s for _, s in coupled_positions(saved, p.name)], abs=5e-5)
-        assert (out / "fabrication" / r["sheet"]).is_file()
+    assert all(r["overlap"] == "" and r["s_m"] == "" for r in rows)
 
 
 def test_sheet_names_are_safe_and_unique():

@@ -136,18 +136,24 @@ def parse_stages(text: str) -> tuple[str, ...]:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .design import load
+    """``run DESIGN``: a folder of outputs (``--out``, default out/<design name>); with
+    DESIGN ``-`` the design is read from standard input, and with ``--json`` the result
+    JSON goes to standard output (then a folder is written only if ``--out`` is given)."""
     from .output import default_out, prepare_out, summary, write_failure, write_outputs
     from .pipeline import solve
 
-    design = load(args.design)
+    design = _read_design(args.design)
     if args.edges is not None:
         design = design.with_edges(args.edges)
     stages = parse_stages(args.stages)
     options = parse_ipopt(args.ipopt or [])
     if args.time_limit is not None and not args.time_limit > 0:
         raise DesignError("--time-limit", f"{args.time_limit!r} is not allowed: must be > 0 seconds")
-    out = prepare_out(args.out if args.out is not None else default_out(design.name, args.design))
+    out: Path | None = None
+    if args.out is not None or not args.json:
+        if args.out is None and args.design == "-":
+            raise DesignError("--out", "is required with a design on standard input (or --json)")
+        out = prepare_out(args.out if args.out is not None else default_out(design.name, args.design))
     progress = ConsoleProgress(quiet=args.quiet)
     try:
         result = solve(
@@ -159,15 +165,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
             time_limit=args.time_limit,
         )
     except SolveError as e:
-        path = write_failure(e, out)
+        path = write_failure(e, out) if out is not None else None
         print(f"\nerror: {e}" if isinstance(e, Interrupted) else f"error: {e}", file=sys.stderr)
         if path:
             print(f"the last iterate is in {path}", file=sys.stderr)
+        if args.json:
+            print(json.dumps({"error": str(e), "stage": e.stage, "status": e.status, "hint": e.hint}))
         return 130 if isinstance(e, Interrupted) else 3
-    write_outputs(result, out)
+    if out is not None:
+        write_outputs(result, out, scale=args.scale)
     for line in result.balance_warnings():
         print(f"warning: {line}", file=sys.stderr)
-    if not args.quiet:
+    if args.json:
+        from .result import dumps
+
+        sys.stdout.write(dumps(result.to_dict(), indent=None) + "\n")
+        sys.stdout.flush()
+    if out is not None and not args.quiet:
         print(summary(out), file=sys.stderr)
     return 0
 
@@ -178,14 +192,101 @@ def _cmd_report(args: argparse.Namespace) -> int:
     path = Path(args.dir)
     if not (path / "result.json").is_file():
         raise DesignError(str(path), "has no result.json (run `interlace run DESIGN --out DIR` first)")
-    rewrite_report(path)
+    rewrite_report(path, scale=args.scale)
     print(f"wrote {path}/report.md and figures", file=sys.stderr)
     return 0
 
 
+def _read_design(source: str) -> Any:
+    """A design from a file, or from standard input for ``-`` (same limits as a file)."""
+    from .design import LIMITS, from_dict, load, parse_json
+
+    if source != "-":
+        return load(source)
+    limit = LIMITS["file_bytes"]
+    text = sys.stdin.read(limit + 1)
+    if len(text) > limit:
+        raise DesignError("-", f"standard input holds more than {limit} characters: not a design", None)
+    return from_dict(parse_json(text, "-"))
+
+
+def _add_json(p: argparse.ArgumentParser) -> None:
+    """``run``'s --json (and DESIGN = ``-`` for standard input)."""
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="write the result JSON (result.json's content) on standard output; DESIGN may be - for stdin",
+    )
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from .serve import make_server
+
+    server = make_server(args.host, args.port)
+    host, port = server.server_address[:2]
+    print(
+        f"interlace: Hops endpoint on http://{host}:{port}/interlace and /interlace_lines (Ctrl-C stops)",
+        file=sys.stderr,
+    )
+    try:
+        server.serve_forever()
+    finally:
+        server.server_close()
+    return 0
+
+
+def _add_serve(sub: Any) -> None:
+    p = sub.add_parser("serve", help="serve the solve as a Grasshopper Hops endpoint")
+    p.add_argument(
+        "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, this machine only)"
+    )
+    p.add_argument("--port", type=int, default=5000, help="port (default 5000, Hops' usual)")
+    p.set_defaults(func=_cmd_serve)
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .viewer import run_viewer
+
+    return run_viewer(args.design, host=args.host, port=args.port, edges=args.edges)
+
+
+def _add_view(sub: Any) -> None:
+    p = sub.add_parser(
+        "view", help="a live viewer in the browser: turn the twists and offsets, see the result"
+    )
+    p.add_argument("design", help="design file (JSON)")
+    p.add_argument(
+        "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, this machine only)"
+    )
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    p.add_argument("--edges", type=int, help="override every panel's number of edges (coarser is livelier)")
+    p.set_defaults(func=_cmd_view)
+
+
+def _positive_scale(value: str) -> float:
+    try:
+        x = float(value)
+    except ValueError:
+        x = float("nan")
+    if not (x > 0 and x != float("inf")):
+        raise argparse.ArgumentTypeError(f"{value!r} is not a number > 0 (the SVG sheets are drawn 1:SCALE)")
+    return x
+
+
+def _add_scale(p: argparse.ArgumentParser) -> None:
+    """--scale N: the SVG cutting sheets at 1:N (the DXF cut files are always 1:1)."""
+    p.add_argument(
+        "--scale",
+        type=_positive_scale,
+        default=1.0,
+        metavar="N",
+        help="draw the SVG cutting sheets at 1:N (default 1, full size; the DXF files are always 1:1)",
+    )
+
+
 def _add_run(sub: Any) -> None:
     p = sub.add_parser("run", help="form-find a design and write results")
-    p.add_argument("design", help="design file (JSON)")
+    p.add_argument("design", help="design file (JSON), or - for standard input")
     p.add_argument(
         "--out",
         help="output folder, replaced as a whole (default out/<design name>)",
@@ -205,6 +306,8 @@ def _add_run(sub: Any) -> None:
         choices=("auto", "always", "never"),
         help="shell stage after III: where panels cross (auto, the default), always, or never",
     )
+    _add_scale(p)
+    _add_json(p)
     p.set_defaults(func=_cmd_run)
 
 
@@ -222,11 +325,20 @@ def _add_schema(sub: Any) -> None:
 def _add_report(sub: Any) -> None:
     p = sub.add_parser("report", help="re-render report and figures from a saved result")
     p.add_argument("dir")
+    _add_scale(p)
     p.set_defaults(func=_cmd_report)
 
 
+
 # One function per subcommand: other modules' commands are added to this list.
-SUBCOMMANDS: list[Callable[[Any], None]] = [_add_run, _add_validate, _add_schema, _add_report]
+SUBCOMMANDS: list[Callable[[Any], None]] = [
+    _add_run,
+    _add_validate,
+    _add_schema,
+    _add_report,
+    _add_serve,
+    _add_view,
+]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -144,6 +144,7 @@ class Overlap:
     handle: tuple[float, float, float]
     offset: float
     kind: str = "stacked"
+    connector_diameter: float | None = None  # m, the drilled hole; None: fabrication's default
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "handle", _vec(self.handle))
@@ -412,6 +413,7 @@ def from_dict(data: Any) -> Design:
             handle=tuple(float(v) for v in od["handle"]),  # type: ignore[arg-type]
             offset=float(od["offset"]),
             kind=od.get("kind", "stacked"),
+            connector_diameter=od.get("connector_diameter"),
         )
         for od in d.get("overlaps", [])
     )

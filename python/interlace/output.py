@@ -148,13 +148,14 @@ def swap_in(staging: Path, out: Path) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
-def write_outputs(result: Result, out: str | Path) -> Path:
-    """Writes result.json and every export into ``out``, replacing the whole folder."""
+def write_outputs(result: Result, out: str | Path, scale: float = 1.0) -> Path:
+    """Writes result.json and every export into ``out``, replacing the whole folder;
+    ``scale``: the SVG cutting sheets are 1:scale."""
     out = Path(out)
     staging = _staging(out)
     try:
         result.save(staging)
-        write_exports(result, staging)
+        write_exports(result, staging, scale)
         swap_in(staging, out)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
@@ -199,15 +200,15 @@ def summary(out: Path) -> str:
     return f"wrote {out}/: {len(files)} files, {size / 1e6:.1f} MB — {parts}"
 
 
-def write_exports(result: Result, directory: Path) -> None:
-    """Meshes, report, figures and cutting sheets of a result."""
+def write_exports(result: Result, directory: Path, scale: float = 1.0) -> None:
+    """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result."""
     from .export import write_meshes
 
     write_meshes(result, directory / "meshes")
-    write_report(result, directory)
+    write_report(result, directory, scale)
 
 
-def write_report(result: Result, directory: Path) -> None:
+def write_report(result: Result, directory: Path, scale: float = 1.0) -> None:
     """Report, figures and cutting sheets (also from a saved result: no solving)."""
     from .fabrication import write_fabrication
     from .plots import write_figures
@@ -215,10 +216,10 @@ def write_report(result: Result, directory: Path) -> None:
 
     write_report_files(result, directory)
     write_figures(result, directory / "figures")
-    write_fabrication(result, directory / "fabrication")
+    write_fabrication(result, directory / "fabrication", scale)
 
 
-def rewrite_report(directory: str | Path) -> Path:
+def rewrite_report(directory: str | Path, scale: float = 1.0) -> Path:
     """``interlace report``: re-renders report and figures of a saved result into a
     copy of its folder and swaps the copy in, so that a failure changes nothing."""
     directory = Path(directory)
@@ -226,7 +227,7 @@ def rewrite_report(directory: str | Path) -> Path:
     staging = _staging(directory)
     try:
         shutil.copytree(directory, staging, dirs_exist_ok=True, symlinks=True)
-        write_report(result, staging)
+        write_report(result, staging, scale)
         swap_in(staging, directory)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
