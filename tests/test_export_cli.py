@@ -80,11 +80,11 @@ def test_run_reads_stdin_and_writes_the_result_json_on_stdout(tmp_path):
 def test_run_from_stdin_refuses_bad_json_and_bad_designs_with_exit_2():
     r = run("run", "-", "--json", stdin="{not json")
     assert r.returncode == 2 and r.stdout == ""
-    assert r.stderr.startswith("error: -: not valid JSON on standard input")
+    assert r.stderr.startswith("error: -: not valid JSON")
     bad = json.loads(crossing().to_json())
     bad["panels"][0]["width"] = -1
     r = run("run", "-", "--json", stdin=json.dumps(bad))
     assert r.returncode == 2 and r.stdout == ""
     assert "panels[0].width: -1" in r.stderr
     r = run("run", "-", stdin=crossing().to_json())
-    assert r.returncode == 2 and "--out: is required (or --json" in r.stderr
+    assert r.returncode == 2 and "--out: is required with a design on standard input (or --json)" in r.stderr
