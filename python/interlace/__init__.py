@@ -18,6 +18,7 @@ from .design import Design, Material, Overlap, Panel, load  # noqa: E402
 from .errors import DesignError, InterlaceError, SolveError  # noqa: E402
 from .pipeline import solve  # noqa: E402
 from .result import Result  # noqa: E402
+from .sweep import sweep  # noqa: E402
 
 __all__ = [
     "Design",
@@ -31,4 +32,5 @@ __all__ = [
     "__version__",
     "load",
     "solve",
+    "sweep",
 ]

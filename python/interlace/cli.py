@@ -173,6 +173,58 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    """``interlace sweep SPEC --out DIR`` and ``interlace sweep report DIR``."""
+    if args.spec == "report" and not Path(args.spec).is_file():
+        from .sweep.report import write
+
+        if not args.dir:
+            raise DesignError("sweep report", "needs the sweep's folder: interlace sweep report DIR")
+        path = write(args.dir, best=args.best)
+        print(f"wrote {path}", file=sys.stderr)
+        return 0
+    if args.dir:
+        raise DesignError("sweep", f"unexpected argument {args.dir!r} (did you mean --out {args.dir}?)", args.dir)
+    if not args.out:
+        raise DesignError("--out", "a sweep needs its result folder: interlace sweep SPEC --out DIR")
+    from .sweep import sweep
+
+    df = sweep(
+        args.spec,
+        args.out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        memory_limit=args.memory_limit,
+        timeout=args.timeout,
+        warm_start=False if args.no_warm_start else None,
+        retry_failed=args.retry_failed,
+        progress=None if args.quiet else sys.stderr,
+    )
+    ok = int((df["status"] == "ok").sum())
+    if not args.quiet:
+        print(f"{ok} of {len(df)} variants ok; table in {args.out}/table.parquet and table.csv", file=sys.stderr)
+    return 0
+
+
+def _add_sweep_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="solve variants of a design on Dask (interlace sweep SPEC --out DIR; interlace sweep report DIR)",
+    )
+    p.add_argument("spec", help="sweep file (JSON), or 'report' followed by a sweep folder")
+    p.add_argument("dir", nargs="?", help=argparse.SUPPRESS)
+    p.add_argument("--out", help="result folder (rerun with the same folder to resume)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler (default: a LocalCluster)")
+    p.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core)")
+    p.add_argument("--memory-limit", help="memory per LocalCluster worker, e.g. 2GB (default: RAM / workers)")
+    p.add_argument("--timeout", type=float, help="seconds per variant (default: the sweep file's, else 900)")
+    p.add_argument("--no-warm-start", action="store_true", help="solve every variant from scratch")
+    p.add_argument("--retry-failed", action="store_true", help="solve failed variants again")
+    p.add_argument("--best", type=int, default=6, help="report: variants in the ranking and the gallery")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=_cmd_sweep)
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="interlace",
@@ -206,6 +258,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("report", help="re-render report and figures from a saved result")
     p.add_argument("dir")
     p.set_defaults(func=_cmd_report)
+
+    _add_sweep_parser(sub)
     return ap
 
 

@@ -121,7 +121,7 @@ def plan_symmetries(design: dict[str, Any], proper_only: bool) -> list[Symmetry]
     tol = 1e-3 * scale
     out: list[Symmetry] = []
     a0, b0 = seg[0]
-    for q, (a, b) in enumerate(seg):
+    for a, b in seg:
         for src, dst in (((a0, b0), (a, b)), ((a0, b0), (b, a))):
             for proper in (True, False) if not proper_only else (True,):
                 R = _isometry(src, dst, proper)
@@ -143,6 +143,7 @@ def plan_symmetries(design: dict[str, Any], proper_only: bool) -> list[Symmetry]
                             or (np.linalg.norm(fs - e2) < tol and np.linalg.norm(fe - s2) < tol)
                         )
                         and sorted(heights[m]) == sorted(heights[k])
+                        and _same_panel(design["panels"][k], design["panels"][m])
                     ]
                     if not hit:
                         break
@@ -165,14 +166,24 @@ def plan_symmetries(design: dict[str, Any], proper_only: bool) -> list[Symmetry]
                     sym = (tuple(perm), tuple(omap), proper)
                     if sym not in out:
                         out.append(sym)
-                _ = q
     return out
+
+
+def _same_panel(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Equal sections, lengths, resolution, material and end twists (in either order):
+    a symmetry of the plan is a symmetry of the structure only between equal panels."""
+    keys = ("length", "width", "thickness", "edges")
+    return (
+        all(a[k] == b[k] for k in keys)
+        and a.get("material") == b.get("material")
+        and sorted(a["twist_deg"]) == sorted(b["twist_deg"])
+    )
 
 
 def _isometry(src: tuple[np.ndarray, np.ndarray], dst: tuple[np.ndarray, np.ndarray], proper: bool):
     """The plane isometry (rotation, or reflection when not proper) taking segment src to dst."""
     u, v = src[1] - src[0], dst[1] - dst[0]
-    if abs(np.linalg.norm(u) - np.linalg.norm(v)) > 1e-6 * np.linalg.norm(u):
+    if abs(np.linalg.norm(u) - np.linalg.norm(v)) > 1e-3 * np.linalg.norm(u):  # files round to mm
         return None
     au, av = math.atan2(u[1], u[0]), math.atan2(v[1], v[0])
     if proper:
@@ -275,6 +286,8 @@ def crossing_orders(
 
 def _range_values(r: dict[str, Any], where: str) -> list[float]:
     start, stop = float(r["start"]), float(r["stop"])
+    if ("num" in r) == ("step" in r):
+        raise DesignError(where, "needs exactly one of 'num' (evenly spaced values) or 'step'", r)
     if "num" in r:
         return [float(v) for v in np.linspace(start, stop, int(r["num"]))]
     step = float(r["step"])

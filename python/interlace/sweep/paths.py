@@ -80,7 +80,11 @@ def resolve(path: str, design: dict[str, Any], where: str) -> list[Concrete]:
                 options = list(node)
                 if at == ("material",) or (len(at) == 3 and at[0] == "panels" and at[2] == "material"):
                     options = sorted(set(options) | set(_MATERIAL_FIELDS))
-                if tok in options:  # a material field left at its default
+                if len(at) == 2 and at[0] == "panels":  # a panel inherits the design's material
+                    options = sorted(set(options) | {"material"})
+                if tok == "material":
+                    node = dict(node, material=dict(design.get("material", {})))
+                elif tok in options:  # a material field left at its default
                     node = dict(node, **{tok: 0.0})
                 else:
                     raise DesignError(
@@ -88,8 +92,6 @@ def resolve(path: str, design: dict[str, Any], where: str) -> list[Concrete]:
                         f"{path!r}: no field {tok!r} in {shown or 'the design'} {_suggest(tok, options)}",
                         path,
                     )
-            if tok == "material" and not isinstance(node.get(tok), dict):
-                node = dict(node, material={})
             walk(node[tok], tail, (*at, tok), f"{shown}.{tok}" if shown else tok)
             return
         if not isinstance(node, list):
