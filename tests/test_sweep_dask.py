@@ -39,8 +39,9 @@ def test_trefoil_orders_by_twists_on_a_local_cluster(trefoil_sweep):
     assert len(df) == 24 and df["key"].is_unique
     assert (df["status"] == "ok").all(), df[df["status"] != "ok"][["variant", "error"]]
     assert sorted(df["order"].unique()) == [f"{i:03b}" for i in range(8)]
-    # Each layout (end twist) solved Stages I and II once; its other 7 orders reused them.
-    assert df.groupby("panels[*].twist_deg[1]")["warm_start"].sum().tolist() == [7, 7, 7]
+    # Each layout (end twist) solved Stages I and II once, and its other orders reused
+    # them (one may solve them too, on a worker that would otherwise wait: same bits).
+    assert all(n >= 6 for n in df.groupby("panels[*].twist_deg[1]")["warm_start"].sum())
     assert df.groupby("panels[*].twist_deg[1]")["energy_II"].nunique().tolist() == [1, 1, 1]
     # The crossing order changes Stage III, and the 120° rotations of the layout map
     # 001 → 100 → 010 onto each other: equal energies up to the solver's tolerance.

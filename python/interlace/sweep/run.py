@@ -106,6 +106,8 @@ def _client(scheduler: str | None, workers: int | None, memory_limit: str | None
         memory_limit=memory_limit or "auto",
         dashboard_address=None,
         host="127.0.0.1",
+        # Import the solver when a worker starts, not in its first variant.
+        preload=["interlace.sweep.worker"],
     )
     return Client(cluster), cluster
 
@@ -187,7 +189,8 @@ def run(
         return df
 
     # Warm starts: the first variant of each layout solves Stages I and II; the others
-    # of that layout wait for it, then start from its Stage II shapes.
+    # of that layout wait for it (while there is other work), then start from its
+    # Stage II shapes.
     ready: deque[Variant] = deque()
     waiting: dict[str, list[Variant]] = {}
     if warm:
@@ -204,14 +207,21 @@ def run(
     else:
         ready.extend(todo)
 
+    t_cluster = time.perf_counter()
     client, cluster = _client(scheduler, workers, memory_limit)
     try:
         slots = max(1, sum(client.nthreads().values()))
+        t_run = time.perf_counter()
+        t_cluster = t_run - t_cluster
         flight: dict[Any, Variant] = {}
         last_table = time.monotonic()
         dirty = False
-        while ready or flight:
-            while ready and len(flight) < slots:
+        while ready or flight or any(waiting.values()):
+            while len(flight) < slots and (ready or any(waiting.values())):
+                if not ready:
+                    # Nothing else to run: rather than leave a worker idle, a waiting
+                    # variant solves Stages I and II itself (to the same bits).
+                    ready.append(next(vs for vs in waiting.values() if vs).pop(0))
                 v = ready.popleft()
                 fut = client.submit(
                     run_variant,
@@ -252,12 +262,23 @@ def run(
                     detail += f": {row.get('error')}"
                 prog.event(f"variant {v.index} [{v.key}] {detail}")
                 if warm and v.rod_key in waiting:
-                    ready.extendleft(reversed(waiting.pop(v.rod_key)))
+                    ready.extend(waiting.pop(v.rod_key))
                 dirty = True
             if dirty and time.monotonic() - last_table > TABLE_EVERY:
                 df = flush_table()
                 last_table, dirty = time.monotonic(), False
         df = flush_table()
+        t_run = time.perf_counter() - t_run
+        prog.event(
+            f"ran {len(todo)} variants in {t_run:.1f} s on {slots} worker threads "
+            f"({60 * len(todo) / max(t_run, 1e-9):.1f} variants/min; cluster start {t_cluster:.1f} s)"
+        )
+        df.attrs["sweep"] = {
+            "variants_run": len(todo),
+            "run_seconds": t_run,
+            "cluster_seconds": t_cluster,
+            "worker_threads": slots,
+        }
     finally:
         client.close()
         if cluster is not None:

@@ -75,7 +75,9 @@ def write_variant(
         if design is not None:
             (staging / "design.json").write_text(json.dumps(design, indent=1), encoding="utf-8")
         if result is not None:
-            result.save(staging)
+            # Result.save indents, which takes Python's slow JSON encoder: 40 % of a
+            # warm-started variant at 60 edges. The compact file loads the same.
+            (staging / "result.json").write_text(json.dumps(result.to_dict()), encoding="utf-8")
         (staging / "summary.json").write_text(json.dumps(_clean(row), indent=1), encoding="utf-8")
         try:
             os.rename(staging, final)

@@ -121,3 +121,12 @@ def run_variant(task: dict[str, Any]) -> dict[str, Any]:
     row["seconds"] = time.perf_counter() - t0
     store.write_variant(out, task["key"], row, result, task["design"])
     return row
+
+
+def dask_setup(worker: Any) -> None:
+    """Dask's preload hook (``dask worker … --preload interlace.sweep.worker``): imports
+    what the stages import lazily (cyipopt takes ~1 s) when the worker starts, so that
+    its first variant's time is the variant's."""
+    import cyipopt  # noqa: F401
+
+    from .. import report, shell  # noqa: F401
