@@ -130,7 +130,7 @@ def plan_symmetries(design: dict[str, Any], proper_only: bool) -> list[Symmetry]
                 M, t = R
 
                 def f(p: np.ndarray, M: np.ndarray = M, t: np.ndarray = t) -> np.ndarray:
-                    return M @ p + t
+                    return np.asarray(M @ p + t)
 
                 perm = []
                 for k, (s, e) in enumerate(seg):
@@ -180,7 +180,9 @@ def _same_panel(a: dict[str, Any], b: dict[str, Any]) -> bool:
     )
 
 
-def _isometry(src: tuple[np.ndarray, np.ndarray], dst: tuple[np.ndarray, np.ndarray], proper: bool):
+def _isometry(
+    src: tuple[np.ndarray, np.ndarray], dst: tuple[np.ndarray, np.ndarray], proper: bool
+) -> tuple[np.ndarray, np.ndarray] | None:
     """The plane isometry (rotation, or reflection when not proper) taking segment src to dst."""
     u, v = src[1] - src[0], dst[1] - dst[0]
     if abs(np.linalg.norm(u) - np.linalg.norm(v)) > 1e-3 * np.linalg.norm(u):  # files round to mm
@@ -369,7 +371,7 @@ def combine(axes: list[Axis], how: Any) -> list[list[int]]:
     if n >= total:
         return [list(t) for t in itertools.product(*(range(s) for s in sizes))]
     flat = sorted(int(v) for v in rng.choice(total, size=n, replace=False))
-    return [list(np.unravel_index(f, sizes)) for f in flat]
+    return [[int(i) for i in np.unravel_index(f, sizes)] for f in flat]
 
 
 def variant_design(

@@ -165,12 +165,11 @@ def _gallery(rank: pd.DataFrame, directory: Path, out: Path, best: int) -> list[
         scene, caption = plots.final_scene(result)
         fig = plots.render(result, scene, plots._limits([scene]), "final", f"#{i}, variant {r['variant']}")
         fig.set_size_inches(*GALLERY_SIZE)
-        # The full-size render's captions, scaled to the thumbnail.
-        if fig._suptitle is not None:
-            fig._suptitle.set_fontsize(8)
-        for t in fig.texts:
-            t.set_fontsize(6)
-            t.set_y(0.88)
+        # The full-size render's captions (title first), scaled to the thumbnail.
+        for j, t in enumerate(fig.texts):
+            t.set_fontsize(8 if j == 0 else 6)
+            if j:
+                t.set_y(0.88)
         target = out / f"{i:02d}_variant_{r['variant']}.png"
         fig.savefig(target, dpi=GALLERY_DPI)
         written.append(target)

@@ -140,9 +140,9 @@ def table(rows: list[dict[str, Any]], input_columns: list[str]) -> pd.DataFrame:
     ):
         df[c] = pd.to_numeric(df[c], errors="coerce").astype("float64")
     for c in ("variant", "intersections"):
-        df[c] = pd.array(df[c], dtype="Int64")
+        df[c] = df[c].astype("Int64")
     for c in ("shell_ran", "order_ok", "warm_start"):
-        df[c] = pd.array(df[c], dtype="boolean")
+        df[c] = df[c].astype("boolean")
     for c in ("status", "error", "stage", "key", "worker"):
         df[c] = df[c].astype("string")
     return df

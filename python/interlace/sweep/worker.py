@@ -14,11 +14,12 @@ import threading
 import time
 import traceback
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from ..design import from_dict as design_from_dict
 from ..errors import InterlaceError
 from ..result import Result
+from ..stages import Progress
 from . import store
 
 # IPOPT's MUMPS is not thread-safe: never two solves at once in one process, even on a
@@ -83,7 +84,9 @@ def run_variant(task: dict[str, Any]) -> dict[str, Any]:
         "warm_start": False,
     }
     result: Result | None = None
-    deadline = _Deadline(float(task["timeout"]))
+    # The stages stop when their progress callback returns False (their Progress type
+    # says None; the pipeline's docstring and code honour False).
+    deadline = cast("Progress", _Deadline(float(task["timeout"])))
     settings = task["settings"]
     with _SOLVE_LOCK:
         try:
@@ -107,7 +110,7 @@ def run_variant(task: dict[str, Any]) -> dict[str, Any]:
             row.update(summarise(result))
             row.update(status="ok", error=None, stage=None)
         except Exception as e:  # noqa: BLE001 — every failure is a row of the table
-            if deadline.hit:
+            if cast(_Deadline, deadline).hit:
                 row.update(
                     status="timeout",
                     error=f"exceeded --timeout {task['timeout']} s",
