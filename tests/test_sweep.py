@@ -214,7 +214,7 @@ def test_warm_started_stage_three_matches_the_pipeline(tmp_path):
     again = run_variant(_task(s.variants[0], tmp_path / "again"))
     for c, w in zip(cold, (first, second), strict=True):
         assert w["status"] == c["status"] == "ok"
-        assert w["energy_III"] == pytest.approx(c["energy_III"], rel=1e-7)
+        assert w["energy_III"] == pytest.approx(c["energy_III"], rel=1e-10)
         assert w["max_bending_utilisation"] == pytest.approx(c["max_bending_utilisation"], rel=1e-5)
     # The rebuilt state carries the material frames: a wrong frame (m2 for m1) lands elsewhere.
     design = interlace.design.from_dict(s.variants[0].design)

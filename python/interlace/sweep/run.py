@@ -257,7 +257,9 @@ def run(
                 else:
                     prog.failed += 1
                 prog.running = len(flight)
-                detail = f"{row.get('status')} in {row.get('seconds', math.nan):.2f} s"
+                detail = str(row.get("status"))
+                if row.get("seconds") is not None:
+                    detail += f" in {row['seconds']:.2f} s"
                 if row.get("status") != "ok":
                     detail += f": {row.get('error')}"
                 prog.event(f"variant {v.index} [{v.key}] {detail}")
