@@ -3,7 +3,7 @@ warm starts (Stages I and II solved once per layout) save.
 
     .venv/bin/python benchmarks/sweep.py [--edges 60] [--shell never] [--workers 1,2]
 
-The sweep is examples/sweep-trefoil.json (8 crossing orders x 3 end twists) at the
+The sweep is examples/sweeps/trefoil.json (8 crossing orders x 3 end twists) at the
 given resolution, run into a fresh temporary store each time. "run" is the time from
 the first task submitted to the last variant stored; the cluster's start is reported
 apart. Per variant: the median of the tasks' own wall times.
@@ -28,7 +28,7 @@ def main() -> None:
     ap.add_argument("--shell", default="never", choices=("auto", "always", "never"))
     ap.add_argument("--workers", default="1,2")
     args = ap.parse_args()
-    spec = json.loads((ROOT / "examples" / "sweep-trefoil.json").read_text())
+    spec = json.loads((ROOT / "examples" / "sweeps" / "trefoil.json").read_text())
     spec.update(base=str(ROOT / "examples" / "trefoil.json"), edges=args.edges, shell=args.shell)
     print(f"trefoil, 8 orders x 3 twists, {args.edges} edges, shell {args.shell}")
     for n in (int(w) for w in args.workers.split(",")):

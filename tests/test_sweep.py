@@ -76,7 +76,7 @@ def test_bad_sweep_files_name_the_path_and_value(data, message):
 
 
 def test_the_shipped_example_is_valid_and_spans_8_orders_by_3_twists():
-    s = load(ROOT / "examples" / "sweep-trefoil.json")
+    s = load(ROOT / "examples" / "sweeps" / "trefoil.json")
     assert len(s.variants) == 24
     assert {v.columns["order"] for v in s.variants} == {f"{i:03b}" for i in range(8)}
     assert {v.columns["panels[*].twist_deg[1]"] for v in s.variants} == {-30.0, -15.0, 0.0}

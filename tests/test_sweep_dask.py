@@ -19,7 +19,7 @@ import interlace
 from interlace.sweep import store
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "examples" / "sweep-trefoil.json"
+EXAMPLE = ROOT / "examples" / "sweeps" / "trefoil.json"
 
 
 def _compare(df: pd.DataFrame) -> pd.DataFrame:

@@ -1,7 +1,7 @@
 """Sweeps over crossing orders and design parameters, on Dask.
 
 >>> import interlace
->>> table = interlace.sweep("examples/sweep-trefoil.json", "out/sweep")   # pandas DataFrame
+>>> table = interlace.sweep("examples/sweeps/trefoil.json", "out/sweep")   # pandas DataFrame
 
 Submodules: :mod:`.spec` (the sweep file), :mod:`.axes` (crossing orders, parameter
 axes), :mod:`.paths` (design fields by path), :mod:`.run` (Dask execution, progress),

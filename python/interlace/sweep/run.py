@@ -17,6 +17,7 @@ from collections import deque
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
+from ..errors import DesignError
 from . import store
 from .spec import Spec, Variant
 from .worker import run_variant
@@ -74,10 +75,9 @@ class Progress:
 
     def tick(self, force: bool = False) -> None:
         now = time.monotonic()
-        if force or now - self._last_log > LOG_EVERY:
-            if now - self._last_log > LOG_EVERY:
-                self.write("progress " + self.line())
-                self._last_log = now
+        if now - self._last_log > LOG_EVERY:
+            self.write("progress " + self.line())
+            self._last_log = now
         if self.tty and self.stream is not None and (force or now - self._last_tty > 0.5):
             self.stream.write("\r\x1b[2K" + self.line())
             self.stream.flush()
@@ -95,7 +95,10 @@ def _client(scheduler: str | None, workers: int | None, memory_limit: str | None
     from distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler, timeout="30s"), None
+        try:
+            return Client(scheduler, timeout="30s"), None
+        except (OSError, TimeoutError) as e:
+            raise DesignError("--scheduler", f"cannot reach {scheduler!r}: {e}", scheduler) from None
     # A task whose worker dies (e.g. at its memory limit) is a failed variant, not retried.
     dask.config.set({"distributed.scheduler.allowed-failures": 0})
     n = workers or os.cpu_count() or 1
@@ -208,7 +211,11 @@ def run(
         ready.extend(todo)
 
     t_cluster = time.perf_counter()
-    client, cluster = _client(scheduler, workers, memory_limit)
+    try:
+        client, cluster = _client(scheduler, workers, memory_limit)
+    except BaseException:
+        prog.close()
+        raise
     try:
         slots = max(1, sum(client.nthreads().values()))
         t_run = time.perf_counter()
