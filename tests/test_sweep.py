@@ -241,3 +241,24 @@ def test_store_writes_a_variant_once(tmp_path):
     (tmp_path / "variants" / ".staging-x-1").mkdir()
     assert store.clean_staging(tmp_path) == 1
     assert sorted(p.name for p in (tmp_path / "variants").iterdir()) == ["k"]
+
+
+def test_cli_prints_the_sweep_schema_and_rejects_a_bad_file(tmp_path):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "interlace", "sweep", "schema"], capture_output=True, text=True)
+    assert r.returncode == 0 and json.loads(r.stdout)["title"] == "interlace sweep"
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"base": TREFOIL, "axes": [{"param": "overlaps[0].ofset", "values": [0.1]}]}))
+    r = subprocess.run(
+        [sys.executable, "-m", "interlace", "sweep", str(bad), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        "error: axes[0].param: 'overlaps[0].ofset': no field 'ofset' in overlaps[0] "
+        "(fields here: handle, kind, offset, over, under); did you mean 'offset'?"
+    ]
+    assert not (tmp_path / "o").exists()

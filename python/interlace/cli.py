@@ -174,7 +174,12 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    """``interlace sweep SPEC --out DIR`` and ``interlace sweep report DIR``."""
+    """``interlace sweep SPEC --out DIR``, ``interlace sweep report DIR``, ``interlace sweep schema``."""
+    if args.spec == "schema" and not Path(args.spec).is_file():
+        from .sweep.spec import schema as sweep_schema
+
+        print(json.dumps(sweep_schema(), indent=2))
+        return 0
     if args.spec == "report" and not Path(args.spec).is_file():
         from .sweep.report import write
 
@@ -184,7 +189,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print(f"wrote {path}", file=sys.stderr)
         return 0
     if args.dir:
-        raise DesignError("sweep", f"unexpected argument {args.dir!r} (did you mean --out {args.dir}?)", args.dir)
+        raise DesignError(
+            "sweep", f"unexpected argument {args.dir!r} (did you mean --out {args.dir}?)", args.dir
+        )
     if not args.out:
         raise DesignError("--out", "a sweep needs its result folder: interlace sweep SPEC --out DIR")
     from .sweep import sweep
@@ -202,19 +209,26 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     )
     ok = int((df["status"] == "ok").sum())
     if not args.quiet:
-        print(f"{ok} of {len(df)} variants ok; table in {args.out}/table.parquet and table.csv", file=sys.stderr)
+        print(
+            f"{ok} of {len(df)} variants ok; table in {args.out}/table.parquet and table.csv", file=sys.stderr
+        )
     return 0
 
 
 def _add_sweep_parser(sub: Any) -> None:
     p = sub.add_parser(
         "sweep",
-        help="solve variants of a design on Dask (interlace sweep SPEC --out DIR; interlace sweep report DIR)",
+        help="solve variants of a design on Dask (interlace sweep SPEC --out DIR; sweep report DIR; sweep schema)",
     )
-    p.add_argument("spec", help="sweep file (JSON), or 'report' followed by a sweep folder")
+    p.add_argument(
+        "spec",
+        help="sweep file (JSON); or 'report' followed by a sweep folder; or 'schema' (prints the JSON Schema)",
+    )
     p.add_argument("dir", nargs="?", help=argparse.SUPPRESS)
     p.add_argument("--out", help="result folder (rerun with the same folder to resume)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler (default: a LocalCluster)")
+    p.add_argument(
+        "--scheduler", metavar="ADDRESS", help="a running Dask scheduler (default: a LocalCluster)"
+    )
     p.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core)")
     p.add_argument("--memory-limit", help="memory per LocalCluster worker, e.g. 2GB (default: RAM / workers)")
     p.add_argument("--timeout", type=float, help="seconds per variant (default: the sweep file's, else 900)")
