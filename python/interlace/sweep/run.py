@@ -66,10 +66,12 @@ class Progress:
         self.log.write(f"{time.strftime('%Y-%m-%dT%H:%M:%S')} {text}\n")
         self.log.flush()
 
-    def event(self, text: str) -> None:
+    def event(self, text: str, notable: bool = True) -> None:
+        """A line for the log; on a terminal only the notable ones (a start, a failure,
+        the end) scroll up above the status line."""
         self.write(text)
-        if self.stream is not None and not self.tty:
-            self.stream.write(text + "\n")
+        if self.stream is not None and (not self.tty or notable):
+            self.stream.write(("\r\x1b[2K" if self.tty else "") + text + "\n")
             self.stream.flush()
         self.tick(force=True)
 
@@ -269,7 +271,7 @@ def run(
                     detail += f" in {row['seconds']:.2f} s"
                 if row.get("status") != "ok":
                     detail += f": {row.get('error')}"
-                prog.event(f"variant {v.index} [{v.key}] {detail}")
+                prog.event(f"variant {v.index} [{v.key}] {detail}", notable=row.get("status") != "ok")
                 if warm and v.rod_key in waiting:
                     ready.extend(waiting.pop(v.rod_key))
                 dirty = True
