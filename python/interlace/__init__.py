@@ -20,6 +20,7 @@ from .design import LIMITS, Design, Material, Overlap, Panel, ShellSettings, fro
 from .errors import DesignError, InterlaceError, Interrupted, SolveError  # noqa: E402
 from .pipeline import solve  # noqa: E402
 from .result import PanelState, Result, ShellStage, StageResult  # noqa: E402
+from .sweep import sweep  # noqa: E402
 
 __all__ = [
     "LIMITS",
@@ -40,5 +41,6 @@ __all__ = [
     "from_dict",
     "load",
     "solve",
+    "sweep",
     "validate",
 ]
