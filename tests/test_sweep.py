@@ -259,6 +259,6 @@ def test_cli_prints_the_sweep_schema_and_rejects_a_bad_file(tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip().splitlines() == [
         "error: axes[0].param: 'overlaps[0].ofset': no field 'ofset' in overlaps[0] "
-        "(fields here: handle, kind, offset, over, under); did you mean 'offset'?"
+        "(fields here: connector_diameter, handle, kind, offset, over, under); did you mean 'offset'?"
     ]
     assert not (tmp_path / "o").exists()
