@@ -224,6 +224,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
 
     server = make_server(args.host, args.port)
     host, port = server.server_address[:2]
+    host = host.decode() if isinstance(host, bytes) else host
     print(
         f"interlace: Hops endpoint on http://{host}:{port}/interlace and /interlace_lines (Ctrl-C stops)",
         file=sys.stderr,

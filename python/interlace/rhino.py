@@ -34,7 +34,7 @@ def _points(xyz: np.ndarray) -> list[r3.Point3d]:
     return [r3.Point3d(*map(float, p)) for p in xyz]
 
 
-def _mesh(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None, rgb: np.ndarray | None):
+def _mesh(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None, rgb: np.ndarray | None) -> r3.Mesh:
     m = r3.Mesh()
     for p in vertices:
         m.Vertices.Add(*map(float, p))

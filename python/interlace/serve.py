@@ -32,7 +32,7 @@ from ghhops_server.middlewares.hopsdefault import _HopsHTTPHandler
 
 from .design import Design, from_dict
 from .export import panel_meshes, utilisation_rgb
-from .result import Result
+from .result import Result, dumps
 
 DEFAULT_PORT = 5000
 
@@ -54,7 +54,7 @@ def _mesh(vertices: Any, faces: Any, colours: Any) -> r3.Mesh:
     return m
 
 
-def outputs(result: Result) -> tuple[list, list, list[float], list, list[float], str]:
+def outputs(result: Result) -> tuple[list[Any], list[Any], list[float], list[Any], list[float], str]:
     """What both components answer, from a Result (nothing re-solved)."""
     meshes = panel_meshes(result, "final")
     curves = [_polyline(m.centreline) for m in meshes]
@@ -64,10 +64,10 @@ def outputs(result: Result) -> tuple[list, list, list[float], list, list[float],
         r3.Vector3d(*map(float, r[end]["force"])) for r in result.final.reactions for end in ("start", "end")
     ]
     utilisation = [float(m.utilisation.max()) for m in meshes]
-    return curves, surfaces, energies, reactions, utilisation, json.dumps(result.to_dict())
+    return curves, surfaces, energies, reactions, utilisation, dumps(result.to_dict(), indent=None)
 
 
-def _solve(design: Design, stages: str, shell: str) -> tuple:
+def _solve(design: Design, stages: str, shell: str) -> tuple[Any, ...]:
     from .pipeline import solve
 
     names = tuple(s.strip() for s in stages.split(",") if s.strip())
@@ -108,7 +108,7 @@ def build_hops() -> hs.base.HopsBase:
         ],
         outputs=OUTPUTS,
     )
-    def interlace(design: str, stages: str = "I,II,III", shell: str = "auto") -> tuple:
+    def interlace(design: str, stages: str = "I,II,III", shell: str = "auto") -> tuple[Any, ...]:
         return _solve(_design(design), stages, shell)
 
     @hops.component(
@@ -134,7 +134,7 @@ def build_hops() -> hs.base.HopsBase:
         outputs=OUTPUTS,
     )
     def interlace_lines(
-        lines: list,
+        lines: list[Any],
         length_ratio: float = 1.2,
         width: float = 0.24,
         thickness: float = 0.015,
@@ -143,7 +143,7 @@ def build_hops() -> hs.base.HopsBase:
         twist_end: float = 0.0,
         overlaps: str = "[]",
         shell: str = "auto",
-    ) -> tuple:
+    ) -> tuple[Any, ...]:
         panels = []
         for k, line in enumerate(lines):
             a, b = line.From, line.To

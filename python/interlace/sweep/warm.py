@@ -27,7 +27,7 @@ from .. import _core
 from ..design import Design
 from ..errors import SolveError
 from ..pipeline import _shell_stage
-from ..result import Result, StageResult, write_atomic
+from ..result import Result, ShellStage, StageResult, write_atomic
 from ..stages import Assembly, Progress, ipopt_solve, run_stages, vertex_weights
 
 
@@ -104,4 +104,5 @@ def solve_from_rod_stages(
         shell_result = _shell_stage(design, results, mode, progress)
         timings["shell"] = shell_result["seconds"]
     timings["total"] = time.perf_counter() - t0
-    return Result(design=design, stages=results, shell=shell_result, timings=timings)
+    typed = ShellStage.from_dict(shell_result) if shell_result is not None else None
+    return Result(design=design, stages=results, shell=typed, timings=timings)
