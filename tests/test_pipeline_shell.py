@@ -129,3 +129,31 @@ def test_shell_progress_reports_the_static_solve():
     console({"stage": "shell", "event": "start"})
     console(done)
     assert f"at rest after {done['static_iterations']} Newton iterations, residual" in out.getvalue()
+
+
+def test_shell_energies_are_in_the_result_and_the_report(trefoil):
+    d, res, out = trefoil
+    doc = json.loads((out / "result.json").read_text())["stages"]["shell"]
+    e = doc["energy"]
+    assert set(e) == {"bend", "membrane", "gauss", "contact", "coupling", "total"}
+    assert e["total"] == pytest.approx(sum(e[k] for k in e if k != "total"))
+    assert e["bend"] > 0 and e["membrane"] >= 0 and e["contact"] >= 0
+    elastic = e["bend"] + e["membrane"] + e["gauss"]
+    assert doc["rod_energy"] == pytest.approx(res.stages["III"].energy["total"])
+    assert doc["rod_to_shell"] == pytest.approx(doc["rod_energy"] / elastic)
+    # The relaxed shells store about the plate energy of the rod shape they started from,
+    # plus what parting the panels that Stage III left through each other costs (1.2×).
+    assert 0.9 < doc["shell_to_plate_reference"] < 1.3
+    md = (out / "report.md").read_text()
+    for k in ("shell energy: bend (J)", "shell energy: total (J)", "rod to shell", "rod energy (J)"):
+        assert k in md, k
+
+
+def test_shell_energies_of_a_skipped_stage_are_those_of_the_rod_shape():
+    d = interlace.load(EXAMPLES / "twisted-truss.json")
+    res = interlace.solve(d)
+    sh = res.shell
+    assert not sh["ran"]
+    # No relaxation: the meshed Stage III shape, within 5 % of its plate reference.
+    assert sh["shell_to_plate_reference"] == pytest.approx(1.0, abs=0.05)
+    assert sh["energy"]["contact"] == 0.0

@@ -37,7 +37,9 @@ def test_strip_mesh_follows_the_rod():
     assert np.allclose(m["rest_vertices"][:, 2], 0.0)  # flat rest state
     assert m["triangles"].dtype == np.int64 and m["triangles"].max() < len(v)
     s = m["rest_vertices"][m["supports"], 0]
-    assert np.all((s <= 0.2 + 1e-9) | (s >= 1.8 - 1e-9))
+    h = lay["edge_length"]  # the clamped edge ends at the column nearest its vertex
+    assert np.all((s <= 0.2 + h / 2) | (s >= 1.8 - h / 2)) and s.min() == 0.0 and s.max() == 2.0
+    assert 0.95 < lay["min_aspect"] <= lay["max_aspect"] < 1.05
     assert abs(np.ptp(v[:, 1]) - 0.24) < 1e-12
 
 

@@ -93,6 +93,7 @@ class ShellMesh:
         rest_length: float | None = None,
         clamp_edges: int = 1,
         min_rows: int = 5,
+        anchors: list[int] | tuple[int, ...] = (),
     ) -> int: ...
     def add_mesh(self, vertices: F64, triangles: I64, rest: F64 | None = None) -> int: ...
     @property

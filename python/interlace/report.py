@@ -170,6 +170,10 @@ _SHELL_UNITS = {
     "steps": "–",
     "intersections": "–",
     "initial_intersections": "–",
+    "rod_energy": "J",
+    "plate_reference": "J",
+    "rod_to_shell": "–",
+    "shell_to_plate_reference": "–",
 }
 
 
@@ -308,6 +312,10 @@ def _shell_markdown(shell: dict[str, Any] | None) -> list[str]:
     static = shell.get("static")
     if isinstance(static, dict):
         rows += [[f"static solve: {_label(k)}", v] for k, v in static.items() if _scalar(v)]
+    # The shell's energies (bend, membrane, gauss, contact, coupling, total).
+    energy = shell.get("energy")
+    if isinstance(energy, dict):
+        rows += [[f"shell energy: {k} (J)", v] for k, v in energy.items() if _scalar(v)]
     # A list the shell may give instead of a count (e.g. the intersecting pairs) shows as one.
     rows += [
         [f"{k.replace('_', ' ')} (count)", len(v)]

@@ -64,7 +64,8 @@ class StripPanel:
     ``rest_length`` the flat panel's length (default: the centreline's length);
     ``clamp_edges`` the rod edges clamped at each end (their mesh vertices are the supports);
     ``min_rows`` the minimum number of vertex rows across the width (odd, >= 3; bending
-    accuracy: 3 rows ~13 % too soft in a cantilever, 5 rows ~3 %, 7 rows ~2 %)."""
+    accuracy: 3 rows ~13 % too soft in a cantilever, 5 rows ~3 %, 7 rows ~2 %);
+    ``anchors`` the rod vertices that must be mesh vertices (e.g. coupled ones)."""
 
     centreline: Any
     m1: Any
@@ -73,6 +74,7 @@ class StripPanel:
     rest_length: float | None = None
     clamp_edges: int = 1
     min_rows: int = 5
+    anchors: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -177,6 +179,7 @@ def build_mesh(panels: Sequence[StripPanel | MeshPanel]) -> _core.ShellMesh:
                 rest_length=p.rest_length,
                 clamp_edges=int(p.clamp_edges),
                 min_rows=int(p.min_rows),
+                anchors=[int(a) for a in p.anchors],
             )
         elif isinstance(p, MeshPanel):
             v = _points(p.vertices, "vertices")
@@ -332,13 +335,44 @@ def relax(
 
 
 def rod_panels(design, stage) -> list[StripPanel]:
-    """Mid-surface strips of a rod stage's panels (rest state: the flat panels), with
-    at least the design's ``shell.rows`` vertex rows across the width."""
+    """Mid-surface strips of a rod stage's panels on the ruled surfaces through the rods'
+    own vertices and material frames (rest state: the flat panels, unstrained by a
+    developable rod shape), with at least the design's ``shell.rows`` vertex rows across the
+    width and every coupled vertex of an overlap a mesh vertex."""
     rows = design.shell.rows or StripPanel.min_rows
+    anchors: list[set[int]] = [set() for _ in design.panels]
+    for ov in getattr(stage, "overlaps", None) or []:
+        anchors[design.panel_index(ov["over"])].add(int(ov["over_vertex"]))
+        anchors[design.panel_index(ov["under"])].add(int(ov["under_vertex"]))
     return [
-        StripPanel(state.vertices, state.m1, p.width, rest_length=p.length, min_rows=rows)
-        for p, state in zip(design.panels, stage.panels, strict=True)
+        StripPanel(state.vertices, state.m1, p.width, min_rows=rows, anchors=tuple(sorted(a)))
+        for p, state, a in zip(design.panels, stage.panels, anchors, strict=True)
     ]
+
+
+def rod_plate_energy(design, stage) -> float:
+    """The energy (J) a plate has on a rod stage's shape meshed by :func:`rod_panels`: the
+    shell's counterpart of the rod energy, against which the mesh is calibrated
+    (docs/shell-calibration.md). The ruled mesh has straight rulings across the width, so
+
+    * bending (both axes) is the plate's cylindrical bending, D = Et³/12(1−ν²) per width
+      instead of the beam's Et³/12: the rod's bending energy times 1/(1−ν²) (the strong
+      axis goes into the membrane under the same plane-strain factor);
+    * twist is the plate's D(1−ν)τ²·w = GJτ²/2 with J = w t³/3: the rod's twist energy;
+    * the helicoid of twist τ stretches the row at u by u²τ²/2, which the rod does not
+      store: E t τ⁴ w⁵ / (640(1−ν²)) per length (rulings straight, centreline unstretched).
+
+    The relaxed shell may store less where the panels are free to curl across the width
+    (anticlastic curvature; Searle's parameter w²/(R t) of the case studies is 0.3–10)."""
+    total = 0.0
+    for p, st in zip(design.panels, stage.panels, strict=True):
+        m = p.material
+        plate = 1.0 / (1.0 - m.nu**2)
+        ds = p.length / p.edges  # Voronoi length of an interior vertex
+        tau = np.asarray(st.twist_rate, dtype=float)
+        helicoid = m.E * p.thickness * p.width**5 * plate / 640.0 * float(np.sum(tau**4)) * ds
+        total += plate * st.energy["bend"] + st.energy["twist"] + helicoid
+    return total
 
 
 def rod_couplings(design, stage, mesh: _core.ShellMesh) -> list[Coupling]:
@@ -844,7 +878,9 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
     )
     initial = sim.intersection_count()
     if initial == 0 and mode != "always":
-        return _stage_dict(design, stage, mesh, _result(sim, mesh, 0.0, converged=True), initial, ran=False)
+        return _stage_dict(
+            design, stage, mesh, _result(sim, mesh, 0.0, converged=True), initial, ran=False, sim=sim
+        )
     limit = int(max_steps or design.shell.max_steps or 20000)
     start = time.perf_counter()
 
@@ -869,7 +905,7 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
             f"{static['iterations']} iterations)",
             result,
         )
-    out = _stage_dict(design, stage, mesh, result, initial, ran=True)
+    out = _stage_dict(design, stage, mesh, result, initial, ran=True, sim=sim)
     out.update(
         residual_before=before,  # N, at the first intersection-free state
         residual_tolerance=static["tolerance"],  # N, see at_rest_tolerance
@@ -891,8 +927,51 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
     return out
 
 
-def _stage_dict(design, stage, mesh, result: ShellResult, initial: int, ran: bool) -> dict[str, Any]:
-    """stages.shell of result.json; without ``ran`` only the check of the Stage III meshes."""
+def _energies(design, stage, sim: _core.ShellSimulation) -> dict[str, Any]:
+    """The shell's energies (J) at its current positions and their ratios to the rod's:
+    ``energy.{bend, membrane, gauss, contact, coupling, total}`` (membrane includes the
+    optional edge-length and area terms; contact is the thickness-aware repulsion; coupling
+    the overlap springs), ``rod_energy`` (Stage III), ``rod_to_shell`` = rod_energy /
+    (bend + membrane + gauss), and ``plate_reference`` = :func:`rod_plate_energy` with
+    ``shell_to_plate_reference`` = (bend + membrane + gauss) / plate_reference."""
+    e = sim.energy()
+    sim.refresh_contact()
+    x = np.asarray(sim.positions)
+    k = sim.default_coupling_stiffness
+    coupling = 0.5 * k * float(np.sum(np.asarray(sim.coupling_violations()) ** 2))
+    g = np.array([0.0, 0.0, -9.81]) if design.gravity else np.zeros(3)
+    gravity = -float(np.asarray(sim.physical_masses) @ (x @ g))
+    contact = max(float(sim.potential()) - e["total"] - coupling - gravity, 0.0)
+    elastic = e["bending"] + e["membrane"] + e["length"] + e["area"] + e["gauss"]
+    rod = float(stage.energy["total"])
+    reference = rod_plate_energy(design, stage)
+    return {
+        "energy": {
+            "bend": float(e["bending"]),
+            "membrane": float(e["membrane"] + e["length"] + e["area"]),
+            "gauss": float(e["gauss"]),
+            "contact": contact,
+            "coupling": coupling,
+            "total": elastic + contact + coupling,
+        },
+        "rod_energy": rod,
+        "rod_to_shell": rod / elastic if elastic > 0 else None,
+        "plate_reference": reference,
+        "shell_to_plate_reference": elastic / reference if reference > 0 else None,
+    }
+
+
+def _stage_dict(
+    design,
+    stage,
+    mesh,
+    result: ShellResult,
+    initial: int,
+    ran: bool,
+    sim: _core.ShellSimulation | None = None,
+) -> dict[str, Any]:
+    """stages.shell of result.json; without ``ran`` only the check of the Stage III meshes.
+    With ``sim``, the energies at its current positions (see :func:`_energies`)."""
     thickness = np.array([p.thickness for p in design.panels])
     overlaps = []
     x = result.vertices
@@ -922,6 +1001,8 @@ def _stage_dict(design, stage, mesh, result: ShellResult, initial: int, ran: boo
         "min_clearance": min_clearance(x, result.triangles, result.triangle_panels, thickness),
         "overlaps": overlaps,
     }
+    if sim is not None:
+        out.update(_energies(design, stage, sim))
     if ran:
         out["residual"] = float(result.residual)  # N, largest free-vertex force
         out["panels"] = [

@@ -140,7 +140,7 @@ impl PyShellMesh {
 
     /// Adds the mid-surface strip of a rod (centreline (n+1, 3), m1 (n, 3),
     /// width); returns the panel id.
-    #[pyo3(signature = (centreline, m1, width, edge_length=None, rest_length=None, clamp_edges=1, min_rows=5))]
+    #[pyo3(signature = (centreline, m1, width, edge_length=None, rest_length=None, clamp_edges=1, min_rows=5, anchors=Vec::new()))]
     #[allow(clippy::too_many_arguments)]
     fn add_strip(
         &mut self,
@@ -151,6 +151,7 @@ impl PyShellMesh {
         rest_length: Option<f64>,
         clamp_edges: usize,
         min_rows: usize,
+        anchors: Vec<usize>,
     ) -> PyResult<usize> {
         let x = points(&centreline, "centreline")?;
         let m = points(&m1, "m1")?;
@@ -159,6 +160,7 @@ impl PyShellMesh {
             rest_length,
             clamp_edges,
             min_rows,
+            anchors,
         };
         let mesh = &mut self.inner;
         guard(|| {
@@ -251,6 +253,8 @@ impl PyShellMesh {
                 l.set_item("segments", s.segments)?;
                 l.set_item("edge_length", s.edge_length)?;
                 l.set_item("rod_edges", s.rod_edges)?;
+                l.set_item("min_aspect", s.min_aspect)?;
+                l.set_item("max_aspect", s.max_aspect)?;
                 d.set_item("strip", l)?;
             }
             None => d.set_item("strip", py.None())?,

@@ -1,18 +1,21 @@
 //! Panel mid-surface meshes.
 //!
-//! A panel is a strip of width `w` around a rod centreline. Its mesh has
+//! A panel is a strip of width `w` around a rod centreline. Its mesh lies on
+//! the ruled surface through the rod's own vertices, x(s) + u·m₁(s), and has
 //! `2k+1` rows of vertices running along the panel, evenly spaced across the
-//! width; the middle row (row `k`) is the centreline. Rows alternate between
-//! *regular* rows (vertices at s = j·h) and *staggered* rows (vertices at
-//! s = (j+½)·h, plus one vertex at each end so the panel ends are straight
-//! cross-sections). Neighbouring rows are √3/2·h apart, so the triangles are
-//! near-equilateral: the hinge energy is isotropic on such meshes, while a
-//! quad split grid is ~3× too stiff in twist (physics.md §4).
+//! width; the middle row (row `k`) is the centreline, through every rod
+//! vertex. Rows alternate between *regular* rows (vertices at s = j·h) and
+//! *staggered* rows (vertices at s = (j+½)·h, plus one vertex at each end so
+//! the panel ends are straight cross-sections), s being arc length. Rows are
+//! w/(2k) ≈ √3/2·h apart, so the triangles are near-equilateral: the hinge
+//! energy is isotropic on such meshes, while a quad split grid is ~3× too
+//! stiff in twist.
 //!
 //! Several panels live in one [`ShellMesh`]: vertex arrays are concatenated
 //! and each triangle carries its panel id. The rest state of a strip is the
-//! flat panel of the rod's rest length, laid in the plane z = 0 with
-//! rest coordinates (s, u, 0), s along the panel and u across.
+//! flat panel, laid in the plane z = 0 with rest coordinates (s, u, 0): s is
+//! the arc length of the meshed centreline (so a developable rod shape is
+//! unstrained), u the distance across.
 
 use crate::error::ShellError;
 use nalgebra::Vector3;
@@ -34,7 +37,7 @@ pub struct RodStrip<'a> {
 }
 
 /// Resolution and bookkeeping options of [`ShellMesh::add_strip`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct StripOptions {
     /// Target mesh edge length h (m). Default: the rod's rest edge length
     /// L/n. The number of rows across the width is the smallest that keeps
@@ -42,11 +45,13 @@ pub struct StripOptions {
     /// spacing (rows √3/2·h apart) and rounded to divide L evenly, so the
     /// mesh is never (noticeably) coarser than asked.
     pub edge_length: Option<f64>,
-    /// Rest length L of the flat panel (m). Default: the length of the
-    /// centreline polyline (the rods keep their edge lengths, so both agree).
+    /// Rest length L of the flat panel (m). Default: the arc length of the
+    /// smooth centreline through the rod's vertices (which then carries no
+    /// membrane strain; it exceeds the polyline's length by O(φ²/24) per rod
+    /// edge turning by φ). Another value scales the rest state uniformly.
     pub rest_length: Option<f64>,
-    /// How many rod edges at each end are clamped: every mesh vertex with
-    /// rest arc length s ≤ clamp_edges·L/n (or ≥ L − clamp_edges·L/n) is a
+    /// How many rod edges at each end are clamped: every mesh vertex up to
+    /// the column nearest rod vertex `clamp_edges` (from either end) is a
     /// support vertex. 1 (default) matches the rod stages, which fix vertices
     /// 0, 1, n−1, n and the end frames. 0 keeps only the end cross-sections.
     pub clamp_edges: usize,
@@ -54,6 +59,12 @@ pub struct StripOptions {
     /// Bending accuracy depends on it: a cantilever strip of 3 rows deflects
     /// ~13 % more than beam theory, 5 rows ~3 %, 7 rows ~2 %.
     pub min_rows: usize,
+    /// Rod vertices that must be mesh vertices of the centreline (e.g. the
+    /// coupled vertices of overlaps). The panel ends and the ends of the
+    /// clamped edges always are; between these anchors the mesh segments
+    /// are equal, as near the equilateral edge as a whole number of them
+    /// allows, so the triangles' aspect stays within h_eq/(2·span) of 1.
+    pub anchors: Vec<usize>,
 }
 
 impl Default for StripOptions {
@@ -63,6 +74,7 @@ impl Default for StripOptions {
             rest_length: None,
             clamp_edges: 1,
             min_rows: 5,
+            anchors: Vec::new(),
         }
     }
 }
@@ -82,6 +94,12 @@ pub struct StripLayout {
     pub edge_length: f64,
     /// Number of edges n of the rod the strip was built from.
     pub rod_edges: usize,
+    /// Rest arc length s of every rod vertex along the panel (m), n+1 of them.
+    pub rod_vertex_s: Vec<f64>,
+    /// Aspect h/h_eq of the longest interior segment (1 = equilateral).
+    pub max_aspect: f64,
+    /// Aspect h/h_eq of the shortest interior segment.
+    pub min_aspect: f64,
 }
 
 /// Bookkeeping of one panel inside a [`ShellMesh`].
@@ -272,8 +290,8 @@ impl ShellMesh {
     }
 
     /// Global id of the centreline vertex at rod vertex `rod_vertex` of
-    /// strip panel `panel` (strips have a whole number of segments per rod
-    /// edge, so it lies on the rod vertex).
+    /// strip panel `panel`: the rod vertex itself if it was an anchor (see
+    /// [`StripOptions::anchors`]), else the nearest one along the panel.
     pub fn centreline_vertex(&self, panel: usize, rod_vertex: usize) -> Result<usize, ShellError> {
         let p = self
             .panels
@@ -289,9 +307,19 @@ impl ShellMesh {
                 len: lay.rod_edges + 1,
             });
         }
-        let s = rod_vertex as f64 * lay.rest_length / lay.rod_edges as f64;
-        let j = ((s / lay.edge_length).round() as usize).min(lay.segments);
-        Ok(p.centreline[j])
+        // The centreline vertex nearest in rest arc length (exact at anchors).
+        let s = lay.rod_vertex_s[rod_vertex];
+        let rest = &self.rest;
+        let j = p.centreline.partition_point(|&v| rest[v].x < s);
+        let best = [j.saturating_sub(1), j.min(lay.segments)]
+            .into_iter()
+            .min_by(|&a, &b| {
+                (rest[p.centreline[a]].x - s)
+                    .abs()
+                    .total_cmp(&(rest[p.centreline[b]].x - s).abs())
+            })
+            .unwrap_or(0);
+        Ok(p.centreline[best])
     }
 
     /// Global id of the vertex nearest `point` in the current positions,
@@ -321,61 +349,163 @@ struct StripMesh {
     layout: StripLayout,
 }
 
-/// Centreline point and width direction at rod parameter σ ∈ [0, n]
-/// (σ = n·s/L). The centreline is the cubic Hermite (Catmull–Rom) curve
-/// through the rod vertices, with one-sided tangents at the ends: a
-/// polyline would put all of the rod's curvature into the hinges at its
-/// vertices, and the hinge energy of curvature concentrated there is the
-/// smooth value times (rod edge / mesh edge) — 3× on the gridshell, whose
-/// shells then started far from equilibrium. m₁ lives on edges, so it is
-/// interpolated between edge midpoints (σ = j+½), held constant on the
-/// first and last half edges, and made normal to the curve's tangent.
-fn rod_frame_at(x: &[V3], m1: &[V3], sigma: f64) -> (V3, V3) {
-    let n = m1.len();
-    let sigma = sigma.clamp(0.0, n as f64);
-    let j = (sigma.floor() as usize).min(n - 1);
-    let f = sigma - j as f64;
-    let tangent_at = |i: usize| -> V3 {
-        if i == 0 {
-            x[1] - x[0]
-        } else if i == n {
-            x[n] - x[n - 1]
-        } else {
-            (x[i + 1] - x[i - 1]) * 0.5
-        }
-    };
-    let (t0, t1) = (tangent_at(j), tangent_at(j + 1));
-    let (f2, f3) = (f * f, f * f * f);
-    let c = x[j] * (2.0 * f3 - 3.0 * f2 + 1.0)
-        + t0 * (f3 - 2.0 * f2 + f)
-        + x[j + 1] * (-2.0 * f3 + 3.0 * f2)
-        + t1 * (f3 - f2);
-    let dc = x[j] * (6.0 * f2 - 6.0 * f)
-        + t0 * (3.0 * f2 - 4.0 * f + 1.0)
-        + x[j + 1] * (-6.0 * f2 + 6.0 * f)
-        + t1 * (3.0 * f2 - 2.0 * f);
-    let m = if sigma <= 0.5 || n == 1 {
-        m1[0]
-    } else if sigma >= n as f64 - 0.5 {
-        m1[n - 1]
-    } else {
-        let t = sigma - 0.5;
-        let i = (t.floor() as usize).min(n - 2);
-        let g = t - i as f64;
-        m1[i] * (1.0 - g) + m1[i + 1] * g
-    };
-    let dn = dc.norm();
-    let m = if dn > 0.0 {
-        let t = dc / dn;
-        m - t * t.dot(&m)
-    } else {
-        m
-    };
-    let nm = m.norm();
-    (c, if nm > 1e-12 { m / nm } else { m1[j] })
+/// The smooth centreline through the rod's own vertices and its width
+/// direction: the cubic Hermite (Catmull–Rom) curve through x₀…xₙ with
+/// one-sided tangents at the ends, and m₁ blended between edge midpoints
+/// (where it is the rod's material frame of that edge), so that at a rod
+/// vertex it is the mean of the two adjacent edges' m₁, made normal to the
+/// tangent. A polyline would put all of the rod's curvature into the hinges
+/// at its vertices, whose hinge energy is then the smooth value times (rod
+/// edge / mesh edge). The mesh samples this ruled surface at equal *arc
+/// length* and takes that arc length as the flat rest state, so a
+/// developable rod shape (planar elastica: a cylinder) is meshed with no
+/// membrane strain; sampling at equal curve parameter, with the polyline's
+/// length as rest length, stretched the planar elastica by up to 16 % of its
+/// bending energy.
+struct RodCurve<'a> {
+    x: &'a [V3],
+    m1: &'a [V3],
+    tangent: Vec<V3>,
 }
 
-const EXTRA_ROWS: usize = 3;
+/// 4-point Gauss–Legendre nodes and weights on [0, 1].
+const GAUSS4: [(f64, f64); 4] = [
+    (0.069_431_844_202_973_71, 0.173_927_422_568_726_93),
+    (0.330_009_478_207_571_9, 0.326_072_577_431_273_07),
+    (0.669_990_521_792_428_1, 0.326_072_577_431_273_07),
+    (0.930_568_155_797_026_3, 0.173_927_422_568_726_93),
+];
+
+impl<'a> RodCurve<'a> {
+    fn new(x: &'a [V3], m1: &'a [V3]) -> Self {
+        let n = m1.len();
+        // Clamped C² cubic spline: end tangents along the end edges (the
+        // rods clamp them), interior tangents from the tridiagonal system
+        // T₍ᵢ₋₁₎ + 4Tᵢ + T₍ᵢ₊₁₎ = 3(x₍ᵢ₊₁₎ − x₍ᵢ₋₁₎) (Thomas algorithm). A
+        // Catmull–Rom curve is only C¹: its curvature jumps at the vertices,
+        // and where the rod's weak-axis curvature changes fast under strong
+        // twist the jumps tilt it into the width direction, straining the
+        // panel's edges in-plane (up to 2 % on the gridshell).
+        let mut tangent = vec![V3::zeros(); n + 1];
+        tangent[0] = x[1] - x[0];
+        tangent[n] = x[n] - x[n - 1];
+        if n >= 2 {
+            let m = n - 1; // unknowns T₁ … Tₙ₋₁
+            let mut c = vec![0.0; m];
+            let mut d = vec![V3::zeros(); m];
+            for r in 0..m {
+                let i = r + 1;
+                let mut rhs = (x[i + 1] - x[i - 1]) * 3.0;
+                if i == 1 {
+                    rhs -= tangent[0];
+                }
+                if i == n - 1 {
+                    rhs -= tangent[n];
+                }
+                let (cp, dp) = if r == 0 {
+                    (0.0, V3::zeros())
+                } else {
+                    (c[r - 1], d[r - 1])
+                };
+                let denom = 4.0 - cp;
+                c[r] = 1.0 / denom;
+                d[r] = (rhs - dp) / denom;
+            }
+            for r in (0..m).rev() {
+                let next = if r + 1 < m {
+                    tangent[r + 2]
+                } else {
+                    V3::zeros()
+                };
+                tangent[r + 1] = d[r] - next * c[r];
+            }
+        }
+        RodCurve { x, m1, tangent }
+    }
+
+    /// Point and derivative d/df on rod edge j at local parameter f ∈ [0, 1].
+    fn eval(&self, j: usize, f: f64) -> (V3, V3) {
+        let (x0, x1) = (self.x[j], self.x[j + 1]);
+        let (t0, t1) = (self.tangent[j], self.tangent[j + 1]);
+        let (f2, f3) = (f * f, f * f * f);
+        let c = x0 * (2.0 * f3 - 3.0 * f2 + 1.0)
+            + t0 * (f3 - 2.0 * f2 + f)
+            + x1 * (-2.0 * f3 + 3.0 * f2)
+            + t1 * (f3 - f2);
+        let dc = x0 * (6.0 * f2 - 6.0 * f)
+            + t0 * (3.0 * f2 - 4.0 * f + 1.0)
+            + x1 * (-6.0 * f2 + 6.0 * f)
+            + t1 * (3.0 * f2 - 2.0 * f);
+        (c, dc)
+    }
+
+    /// Arc length of edge j from f = 0 to f = b (composite Gauss–Legendre;
+    /// the speed of a cubic is smooth, so 8 panels of 4 points are exact to
+    /// round-off at mesh scale).
+    fn arc(&self, j: usize, b: f64) -> f64 {
+        const PANELS: usize = 8;
+        let w = b / PANELS as f64;
+        let mut s = 0.0;
+        for p in 0..PANELS {
+            for (g, wt) in GAUSS4 {
+                s += wt * w * self.eval(j, (p as f64 + g) * w).1.norm();
+            }
+        }
+        s
+    }
+
+    /// Local parameter f on edge j at arc length `target` from the edge's
+    /// start (Newton steps safeguarded by bisection; the speed is positive).
+    fn param_at(&self, j: usize, target: f64, total: f64) -> f64 {
+        let (mut lo, mut hi) = (0.0, 1.0);
+        let mut f = (target / total).clamp(0.0, 1.0);
+        for _ in 0..60 {
+            let r = self.arc(j, f) - target;
+            if r.abs() <= 1e-14 * total {
+                break;
+            }
+            if r > 0.0 {
+                hi = f;
+            } else {
+                lo = f;
+            }
+            let speed = self.eval(j, f).1.norm();
+            let newton = f - r / speed;
+            f = if speed > 0.0 && newton > lo && newton < hi {
+                newton
+            } else {
+                0.5 * (lo + hi)
+            };
+        }
+        f
+    }
+
+    /// Point and unit width direction on edge j at local parameter f.
+    fn frame(&self, j: usize, f: f64) -> (V3, V3) {
+        let n = self.m1.len();
+        let sigma = j as f64 + f;
+        let (c, dc) = self.eval(j, f);
+        let m = if sigma <= 0.5 || n == 1 {
+            self.m1[0]
+        } else if sigma >= n as f64 - 0.5 {
+            self.m1[n - 1]
+        } else {
+            let t = sigma - 0.5;
+            let i = (t.floor() as usize).min(n - 2);
+            let g = t - i as f64;
+            self.m1[i] * (1.0 - g) + self.m1[i + 1] * g
+        };
+        let dn = dc.norm();
+        let m = if dn > 0.0 {
+            let t = dc / dn;
+            m - t * t.dot(&m)
+        } else {
+            m
+        };
+        let nm = m.norm();
+        (c, if nm > 1e-12 { m / nm } else { self.m1[j] })
+    }
+}
 
 fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, ShellError> {
     let x = rod.centreline;
@@ -413,13 +543,27 @@ fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, Shel
         }
         m1.push(m / nm);
     }
-    let polyline: f64 = x.windows(2).map(|e| (e[1] - e[0]).norm()).sum();
-    let length = opts.rest_length.unwrap_or(polyline);
-    if !(length.is_finite() && length > 0.0) {
-        return Err(ShellError::InvalidInput(format!(
-            "rest length must be positive, got {length}"
-        )));
+    for (j, e) in x.windows(2).enumerate() {
+        if (e[1] - e[0]).norm() <= 0.0 {
+            return Err(ShellError::InvalidInput(format!(
+                "centreline edge {j} has zero length"
+            )));
+        }
     }
+    if let Some(l) = opts.rest_length {
+        if !(l.is_finite() && l > 0.0) {
+            return Err(ShellError::InvalidInput(format!(
+                "rest length must be positive, got {l}"
+            )));
+        }
+    }
+    let curve = RodCurve::new(x, &m1);
+    let edge_arc: Vec<f64> = (0..n).map(|j| curve.arc(j, 1.0)).collect();
+    let arc_length: f64 = edge_arc.iter().sum();
+    // Rest arc lengths are the curve's own (scaled to `rest_length` if the
+    // caller asks for another flat length, e.g. a pre-stressed panel).
+    let scale = opts.rest_length.map_or(1.0, |l| l / arc_length);
+    let length = arc_length * scale;
     let rod_edge = length / n as f64;
     let target = opts.edge_length.unwrap_or(rod_edge);
     if !(target.is_finite() && target > 0.0) {
@@ -437,63 +581,116 @@ fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, Shel
             "edge length {target} is too small for width {w}"
         )));
     }
-    // A whole number of mesh segments per rod edge, so that every rod vertex
-    // is a centreline vertex (the couplings sit on rod vertices; a mesh
-    // vertex up to h/2 away would start them violated by centimetres), with
-    // triangles near equilateral: from k_min up, the first k (at most 3
-    // more) whose rounded segment count gives h within 14 % of the
-    // equilateral edge, else the best of those. (Hinges are anisotropic on
-    // isosceles meshes: per 1 % of h/h_eq, bending along the panel changes
-    // by +1.3 % and twist by −2.3 %. Tighter would cost up to 6× the
-    // vertices when the width is about two rod edges. Isosceles meshes are
-    // markedly off in bending: a 3-row strip with h = row spacing deflects
-    // ~30 % more than beam theory under its own weight, and an arc meshed at
-    // h/h_eq = 1.44 carries 1.75× its bending energy.)
-    let fit = |k: usize| {
-        let h_eq = w / (k as f64 * 3f64.sqrt());
-        let per_edge = ((rod_edge / h_eq).round() as usize).max(1);
-        (k, per_edge, (rod_edge / per_edge as f64 / h_eq).ln().abs())
-    };
-    let mut best = fit(k_min);
-    for k in k_min + 1..=k_min + EXTRA_ROWS {
-        if best.2 <= 0.13 {
-            break;
-        }
-        let f = fit(k);
-        if f.2 < best.2 {
-            best = f;
-        }
-    }
-    let (k, per_edge, _) = best;
+    let k = k_min;
+    let h_eq = w / (k as f64 * 3f64.sqrt());
     let row_spacing = w / (2 * k) as f64;
-    let segments = n.saturating_mul(per_edge);
-    if segments > 10_000_000 {
-        return Err(ShellError::InvalidInput(format!(
-            "edge length {target} is too small for length {length}"
-        )));
-    }
-    let h = length / segments as f64;
     let rows = 2 * k + 1;
+    // Anchors: rod vertices that are mesh columns. Between two of them the
+    // segments are equal and as near h_eq as a whole number allows: the
+    // hinges are anisotropic on isosceles meshes (per 1 % of h/h_eq,
+    // bending along the panel moves by about +1.3 % and twist by −2.3 %),
+    // so the aspect is what the calibration (docs/shell-calibration.md)
+    // holds at 1, instead of a whole number of segments per rod edge, which
+    // left up to 14 % (or up to 6× the vertices to do better).
+    let clamp = opts.clamp_edges.min(n);
+    let mut anchors = vec![0, n];
+    for &a in &opts.anchors {
+        if a > n {
+            return Err(ShellError::InvalidInput(format!(
+                "anchor {a} is not a rod vertex (0..={n})"
+            )));
+        }
+        anchors.push(a);
+    }
+    anchors.sort_unstable();
+    anchors.dedup();
+    let mut vertex_s = Vec::with_capacity(n + 1);
+    vertex_s.push(0.0);
+    for &arc in &edge_arc {
+        vertex_s.push(vertex_s.last().copied().unwrap_or(0.0) + arc);
+    }
+    // Half-columns (curve arc length): regular rows take the even ones,
+    // staggered rows the odd ones; each is a ruling of the surface.
+    let mut half_s = vec![0.0];
+    let (mut max_aspect, mut min_aspect) = (0.0f64, f64::INFINITY);
+    for pair in anchors.windows(2) {
+        let (sa, sb) = (vertex_s[pair[0]], vertex_s[pair[1]]);
+        let m = (((sb - sa) * scale / h_eq).round() as usize).max(1);
+        if half_s.len() + 2 * m > 20_000_001 {
+            return Err(ShellError::InvalidInput(format!(
+                "edge length {target} is too small for length {length}"
+            )));
+        }
+        let aspect = (sb - sa) * scale / (m as f64 * h_eq);
+        max_aspect = max_aspect.max(aspect);
+        min_aspect = min_aspect.min(aspect);
+        for q in 1..=2 * m {
+            half_s.push(sa + (sb - sa) * q as f64 / (2 * m) as f64);
+        }
+    }
+    let segments = (half_s.len() - 1) / 2;
+    let mut edge = 0;
+    let col_frame: Vec<(V3, V3)> = half_s
+        .iter()
+        .map(|&sc| {
+            while edge + 1 < n && vertex_s[edge + 1] <= sc {
+                edge += 1;
+            }
+            let local = sc - vertex_s[edge];
+            let f = if local <= 0.0 {
+                0.0
+            } else {
+                curve.param_at(edge, local, edge_arc[edge])
+            };
+            curve.frame(edge, f)
+        })
+        .collect();
+    let col_s: Vec<f64> = half_s.iter().map(|v| v * scale).collect();
+    let last = col_s.len() - 1;
+    // The clamped rod edges end at the column nearest to their end vertex
+    // (not an anchor: a one-edge span would hold an isosceles row of
+    // triangles at each support).
+    let nearest_col = |target: f64| {
+        (0..=segments)
+            .map(|j| col_s[2 * j])
+            .min_by(|a, b| (a - target).abs().total_cmp(&(b - target).abs()))
+            .unwrap_or(0.0)
+    };
+    let (clamp_lo, clamp_hi) = if clamp == 0 {
+        (0.0, length)
+    } else {
+        (
+            nearest_col(vertex_s[clamp] * scale),
+            nearest_col(vertex_s[n - clamp] * scale),
+        )
+    };
 
-    // Row layouts.
-    let mut rest = Vec::new();
+    // Row layouts: (half-column, u) of each vertex.
+    let mut place: Vec<(usize, f64)> = Vec::new();
     let mut row_start = Vec::with_capacity(rows);
     for r in 0..rows {
-        row_start.push(rest.len());
+        row_start.push(place.len());
         let u = -w / 2.0 + r as f64 * row_spacing;
         let regular = (r as isize - k as isize) % 2 == 0;
         if regular {
-            for j in 0..=segments {
-                rest.push(V3::new(j as f64 * h, u, 0.0));
-            }
+            place.extend((0..=segments).map(|j| (2 * j, u)));
         } else {
-            rest.push(V3::new(0.0, u, 0.0));
-            for j in 0..segments {
-                rest.push(V3::new((j as f64 + 0.5) * h, u, 0.0));
-            }
-            rest.push(V3::new(length, u, 0.0));
+            place.push((0, u));
+            place.extend((0..segments).map(|j| (2 * j + 1, u)));
+            place.push((last, u));
         }
     }
+    let rest: Vec<V3> = place
+        .iter()
+        .map(|&(c, u)| V3::new(col_s[c], u, 0.0))
+        .collect();
+    let positions: Vec<V3> = place
+        .iter()
+        .map(|&(c, u)| {
+            let (p, m) = col_frame[c];
+            p + m * u
+        })
+        .collect();
     let mut triangles = Vec::new();
     let mut push_ccw = |a: usize, b: usize, c: usize, rest: &[V3]| {
         let e1 = rest[b] - rest[a];
@@ -518,20 +715,13 @@ fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, Shel
             push_ccw(reg + j, stag + j, stag + j + 1, &rest);
         }
     }
-    let positions: Vec<V3> = rest
-        .iter()
-        .map(|p| {
-            let (c, m) = rod_frame_at(x, &m1, p.x / length * n as f64);
-            c + m * p.y
-        })
-        .collect();
     let centreline: Vec<usize> = (0..=segments).map(|j| row_start[k] + j).collect();
-    let clamp = opts.clamp_edges as f64 * rod_edge;
+    // Supports: the vertices over the first and last `clamp_edges` rod edges.
     let tol = 1e-9 * length;
-    let supports: Vec<usize> = rest
+    let supports: Vec<usize> = place
         .iter()
         .enumerate()
-        .filter(|(_, p)| p.x <= clamp + tol || p.x >= length - clamp - tol)
+        .filter(|(_, &(c, _))| col_s[c] <= clamp_lo + tol || col_s[c] >= clamp_hi - tol)
         .map(|(i, _)| i)
         .collect();
     Ok(StripMesh {
@@ -545,8 +735,11 @@ fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, Shel
             width: w,
             rows,
             segments,
-            edge_length: h,
+            edge_length: length / segments as f64,
             rod_edges: n,
+            rod_vertex_s: vertex_s.iter().map(|v| v * scale).collect(),
+            max_aspect,
+            min_aspect,
         },
     })
 }

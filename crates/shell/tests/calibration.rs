@@ -3,7 +3,10 @@
 mod common;
 
 use common::*;
-use shell::{ContactOptions, Material, ShellEnergy, Simulation, SimulationOptions, Topology, V3};
+use shell::{
+    ContactOptions, Material, RodStrip, ShellEnergy, ShellMesh, Simulation, SimulationOptions,
+    StripOptions, Topology, V3,
+};
 
 /// A flat n × n equilateral lattice (edge h, turned by `angle`) and its energies.
 fn lattice_energy(
@@ -130,13 +133,62 @@ fn cantilever_under_own_weight_matches_beam_theory() {
     assert!(rel < 0.05, "tip {tip:e} vs beam {beam:e} ({rel:.4})");
 }
 
+/// Energies of a strip meshed from a rod (centreline `x`, width directions
+/// `m1`) at the rod's own shape, with anchored rod vertices.
+fn rod_shape_energy(
+    x: &[V3],
+    m1: &[V3],
+    w: f64,
+    rows: usize,
+    anchors: &[usize],
+    mat: Material,
+) -> (ShellMesh, shell::EnergyBreakdown) {
+    let mut mesh = ShellMesh::new();
+    mesh.add_strip(
+        RodStrip {
+            centreline: x,
+            m1,
+            width: w,
+        },
+        &StripOptions {
+            min_rows: rows,
+            anchors: anchors.to_vec(),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let topo = Topology::build(mesh.vertex_count(), mesh.triangles()).unwrap();
+    let e = ShellEnergy::new(
+        mesh.rest_positions(),
+        mesh.triangles(),
+        &topo,
+        &vec![mat; mesh.triangle_count()],
+        &Default::default(),
+    )
+    .unwrap()
+    .energy(mesh.positions());
+    (mesh, e)
+}
+
+/// Largest relative length change of a mesh edge from rest to current.
+fn max_edge_strain(mesh: &ShellMesh) -> f64 {
+    let (x, r) = (mesh.positions(), mesh.rest_positions());
+    mesh.triangles()
+        .iter()
+        .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+        .map(|(a, b)| ((x[a] - x[b]).norm() / (r[a] - r[b]).norm() - 1.0).abs())
+        .fold(0.0, f64::max)
+}
+
 /// A strip meshed from a rod bent into a circular arc of radius R (the rod's
-/// vertices on the arc, any resolution): every rod vertex is a centreline
-/// vertex, and the bending energy is within 12 % of plate theory D·A/(2R²)
-/// (5 rows: the free edges' hinges cost ~7 %). Meshing on the rod's polyline
-/// gave 3.2× at 10 rod edges and 1.18× at 30 (its curvature sits in the
-/// hinges at the rod vertices); segment counts that are not a whole number
-/// per rod edge start the couplings centimetres off.
+/// vertices on the arc, any resolution): the anchored rod vertices are
+/// centreline vertices, every other one lies on the meshed centreline, the
+/// membrane is unstrained (the arc is developable) and the bending energy is
+/// plate theory D·A/(2R²), i.e. 1/(1−ν²) times the rod's EI/(2R²) per length.
+/// Meshing on the rod's polyline gave 3.2× at 10 rod edges and 1.18× at 30;
+/// the Catmull–Rom mesher sampled at equal curve parameter with the
+/// polyline's length at rest put membrane strain into this arc, and its
+/// h/h_eq up to 1.14 moved bending by up to 18 %.
 #[test]
 fn arc_meshed_from_a_coarse_rod_carries_the_plate_bending_energy() {
     let mat = Material::timber(0.015);
@@ -149,29 +201,163 @@ fn arc_meshed_from_a_coarse_rod_carries_the_plate_bending_energy() {
                 V3::new(r * a.sin(), 0.0, r * (1.0 - a.cos()))
             })
             .collect();
-        let mesh = rod_strip(&x, &vec![V3::y(); n], w, 5);
-        for (i, xi) in x.iter().enumerate() {
+        let anchors = [n / 3, 2 * n / 3];
+        let (mesh, e) = rod_shape_energy(&x, &vec![V3::y(); n], w, 5, &anchors, mat);
+        let info = &mesh.panels()[0];
+        let lay = info.strip.clone().unwrap();
+        let pos = mesh.positions();
+        for &i in &anchors {
             let v = mesh.centreline_vertex(0, i).unwrap();
+            assert!((pos[v] - x[i]).norm() < 1e-12, "anchor {i} of {n}");
+        }
+        // Other rod vertices: on the centreline polyline to within twice its
+        // sagitta (the end tangents along the clamped end edges bend the
+        // curve a little more near the ends).
+        let sag = lay.edge_length.powi(2) / (4.0 * r) + 1e-12;
+        for (i, xi) in x.iter().enumerate() {
+            let d = info
+                .centreline
+                .windows(2)
+                .map(|s| {
+                    let (a, b) = (pos[s[0]], pos[s[1]]);
+                    let t = ((xi - a).dot(&(b - a)) / (b - a).norm_squared()).clamp(0.0, 1.0);
+                    (a + (b - a) * t - xi).norm()
+                })
+                .fold(f64::INFINITY, f64::min);
             assert!(
-                (mesh.positions()[v] - xi).norm() < 1e-12,
-                "rod vertex {i} of {n}"
+                d <= sag,
+                "rod vertex {i} of {n}: {d:e} m off the centreline"
             );
         }
-        let topo = Topology::build(mesh.vertex_count(), mesh.triangles()).unwrap();
-        let e = ShellEnergy::new(
-            mesh.rest_positions(),
-            mesh.triangles(),
-            &topo,
-            &vec![mat; mesh.triangle_count()],
-            &Default::default(),
-        )
-        .unwrap()
-        .energy(mesh.positions());
         let ratio = e.bending / plate;
-        eprintln!("arc from {n} rod edges: bending / plate = {ratio:.4}");
-        // The mesher's h within 14 % of equilateral moves bending by 1.3 %
-        // per 1 %.
-        assert!((ratio - 1.0).abs() < 0.12, "{n} rod edges: ratio {ratio}");
+        eprintln!(
+            "arc from {n} rod edges: bending / plate = {ratio:.4}, membrane / bending {:.2e}, aspect {:.3}..{:.3}",
+            e.membrane / e.bending,
+            lay.min_aspect,
+            lay.max_aspect
+        );
+        assert!((ratio - 1.0).abs() < 0.03, "{n} rod edges: ratio {ratio}");
+        assert!(e.membrane < 1e-3 * e.bending, "membrane {:e}", e.membrane);
+        assert!(max_edge_strain(&mesh) < 2e-4);
+    }
+}
+
+/// A planar elastica-like rod (curvature varying along it, equal edges, the
+/// shape of the rod stages' Stage I): developable, so its mesh carries no
+/// membrane strain, and its bending energy is 1/(1−ν²) times the rod's
+/// discrete Σ EI(2 tan(φ/2))²/(2l) (the plate's cylindrical bending: the
+/// rulings across the width are straight).
+#[test]
+fn planar_elastica_is_meshed_without_membrane_strain() {
+    let mat = Material::timber(0.015);
+    let (w, l) = (0.24, 8.0);
+    let ei = mat.young * w * mat.thickness.powi(3) / 12.0;
+    // The smooth centreline's ∫κ² converges to the rod's discrete sum as the
+    // turning angles shrink (0.24, 0.11, 0.06 rad at most here).
+    for (n, tol) in [(20, 0.08), (45, 0.04), (80, 0.01)] {
+        let le = l / n as f64;
+        // Turning angles of a buckled strip: curvature ∝ cos(πs/L), both signs.
+        let phi: Vec<f64> = (1..n)
+            .map(|i| 0.6 * le * (std::f64::consts::PI * i as f64 / n as f64).cos())
+            .collect();
+        let mut x = vec![V3::zeros()];
+        let mut ang = 0.3f64;
+        for j in 0..n {
+            if j > 0 {
+                ang += phi[j - 1];
+            }
+            let last = x[j];
+            x.push(last + V3::new(ang.cos(), 0.0, ang.sin()) * le);
+        }
+        let rod: f64 = phi
+            .iter()
+            .map(|p| ei * (2.0 * (p / 2.0).tan()).powi(2) / (2.0 * le))
+            .sum();
+        let (mesh, e) = rod_shape_energy(&x, &vec![V3::y(); n], w, 5, &[n / 2], mat);
+        let nu = mat.poisson;
+        let ratio = e.bending / (rod / (1.0 - nu * nu));
+        let strain = max_edge_strain(&mesh);
+        eprintln!(
+            "elastica {n} edges: bending / (rod/(1−ν²)) {ratio:.4}, membrane / bending {:.2e}, max strain {strain:.2e}",
+            e.membrane / e.bending
+        );
+        assert!((ratio - 1.0).abs() < tol, "{n}: {ratio}");
+        assert!(
+            e.membrane < 1e-3 * e.bending,
+            "{n}: membrane {:e}",
+            e.membrane
+        );
+        assert!(strain < 2e-4, "{n}: strain {strain}");
+    }
+}
+
+/// A straight rod twisted at rate τ: the mesh through its vertices and
+/// material frame is the helicoid, whose bending + Gaussian term is the
+/// plate's D(1−ν)τ²A = the rod's GJτ²/2 per length (thin strip), and whose
+/// only membrane strain is the helicoid's own stretch of the rows at u,
+/// u²τ²/2 (energy E t τ⁴ w⁵/(640(1−ν²)) per length with the rulings
+/// straight), approached from above as rows are added (the rows sample u⁴).
+#[test]
+fn twisted_rod_is_meshed_as_its_helicoid() {
+    let mat = Material::timber(0.015);
+    let (w, l, n, tau) = (0.24, 6.0, 40, 0.5);
+    let g = mat.young / (2.0 * (1.0 + mat.poisson));
+    let rod_twist = 0.5 * g * w * mat.thickness.powi(3) / 3.0 * tau * tau * l;
+    let helicoid = mat.young * mat.thickness * tau.powi(4) * w.powi(5)
+        / (640.0 * (1.0 - mat.poisson.powi(2)))
+        * l;
+    let x: Vec<V3> = (0..=n)
+        .map(|i| V3::new(l * i as f64 / n as f64, 0.0, 0.0))
+        .collect();
+    let m1: Vec<V3> = (0..n)
+        .map(|j| {
+            let a = tau * l * (j as f64 + 0.5) / n as f64;
+            V3::new(0.0, a.cos(), a.sin())
+        })
+        .collect();
+    let mut last = f64::INFINITY;
+    for rows in [5, 9, 17] {
+        let (mesh, e) = rod_shape_energy(&x, &m1, w, rows, &[], mat);
+        let twist = (e.bending + e.gauss) / rod_twist;
+        let stretch = e.membrane / helicoid;
+        eprintln!(
+            "twisted rod, {rows} rows (h {:.4}): (bending+gauss)/rod twist {twist:.4}, membrane / helicoid stretch {stretch:.3}",
+            mesh.panels()[0].strip.as_ref().unwrap().edge_length
+        );
+        assert!((twist - 1.0).abs() < 0.04, "{rows} rows: {twist}");
+        assert!(stretch > 0.97 && stretch < last, "{rows} rows: {stretch}");
+        last = stretch;
+    }
+    assert!(last < 1.1, "17 rows: {last}");
+}
+
+/// The aspect h/h_eq between anchors is within 1/(2m) of 1 for m segments
+/// between them, whatever the rod's edge, and the rows are √3/2·h_eq apart.
+#[test]
+fn aspect_is_held_near_equilateral_between_anchors() {
+    for (w, l, n) in [
+        (0.24, 14.0, 30),
+        (0.24, 14.0, 120),
+        (0.65, 14.0, 60),
+        (0.2, 6.8, 80),
+    ] {
+        let (x, m1) = straight_rod(n, l, V3::zeros());
+        let anchors = [n / 4, n / 2, 3 * n / 4];
+        let (mesh, _) = rod_shape_energy(&x, &m1, w, 5, &anchors, Material::timber(0.015));
+        let lay = mesh.panels()[0].strip.clone().unwrap();
+        let k = (lay.rows - 1) / 2;
+        let h_eq = w / (k as f64 * 3f64.sqrt());
+        let m_min = (l / 4.0 / h_eq).round();
+        let bound = 0.5 / m_min + 1e-9;
+        eprintln!(
+            "w {w} n {n}: {} rows, aspect {:.4}..{:.4} (bound ±{bound:.4})",
+            lay.rows, lay.min_aspect, lay.max_aspect
+        );
+        assert!(lay.max_aspect - 1.0 <= bound && 1.0 - lay.min_aspect <= bound);
+        for &a in &anchors {
+            let v = mesh.centreline_vertex(0, a).unwrap();
+            assert!((mesh.positions()[v] - x[a]).norm() < 1e-12);
+        }
     }
 }
 

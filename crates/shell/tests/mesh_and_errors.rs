@@ -67,14 +67,25 @@ fn strip_mesh_is_near_equilateral_with_centreline_and_supports() {
     assert!(interior > 50);
     // The centreline is the middle row and follows the rod.
     assert_eq!(info.centreline.len(), lay.segments + 1);
-    for (j, &v) in info.centreline.iter().enumerate() {
+    // On a straight rod the current positions are the rest ones: s along x.
+    for &v in &info.centreline {
         let p = mesh.positions()[v];
-        assert!((p - V3::new(j as f64 * h, 0.0, 0.0)).norm() < 1e-12);
+        assert!((p - V3::new(rest[v].x, 0.0, 0.0)).norm() < 1e-12);
     }
-    // Supports: every vertex with s ≤ L/n or s ≥ L − L/n, and only those.
+    // Supports: every vertex up to the centreline column nearest s = L/n
+    // (from either end), and only those.
+    let col = |target: f64| {
+        info.centreline
+            .iter()
+            .map(|&v| rest[v].x)
+            .min_by(|a, b| (a - target).abs().total_cmp(&(b - target).abs()))
+            .unwrap()
+    };
+    let (lo, hi) = (col(0.2), col(1.8));
+    assert!((lo - 0.2).abs() <= h / 2.0 && (hi - 1.8).abs() <= h / 2.0);
     for (i, r) in rest.iter().enumerate() {
         let s = r.x;
-        let want = s <= 0.2 + 1e-9 || s >= 1.8 - 1e-9;
+        let want = s <= lo + 1e-9 || s >= hi - 1e-9;
         assert_eq!(info.supports.contains(&i), want, "vertex {i} at s {s}");
     }
     // Rod vertex → nearest centreline mesh vertex.
@@ -172,11 +183,11 @@ fn bad_strip_inputs_are_errors() {
         }
     }
     let cases: Vec<(Vec<V3>, Vec<V3>, f64, StripOptions)> = vec![
-        (vec![], vec![], 0.1, opts),
-        (x.clone(), m1[..3].to_vec(), 0.1, opts),
-        (x.clone(), m1.clone(), 0.0, opts),
-        (x.clone(), m1.clone(), f64::NAN, opts),
-        (x.clone(), vec![V3::zeros(); 4], 0.1, opts),
+        (vec![], vec![], 0.1, opts.clone()),
+        (x.clone(), m1[..3].to_vec(), 0.1, opts.clone()),
+        (x.clone(), m1.clone(), 0.0, opts.clone()),
+        (x.clone(), m1.clone(), f64::NAN, opts.clone()),
+        (x.clone(), vec![V3::zeros(); 4], 0.1, opts.clone()),
         (
             {
                 let mut y = x.clone();
@@ -185,7 +196,7 @@ fn bad_strip_inputs_are_errors() {
             },
             m1.clone(),
             0.1,
-            opts,
+            opts.clone(),
         ),
         (
             x.clone(),
@@ -193,7 +204,7 @@ fn bad_strip_inputs_are_errors() {
             0.1,
             StripOptions {
                 edge_length: Some(-1.0),
-                ..opts
+                ..opts.clone()
             },
         ),
         (
@@ -202,7 +213,7 @@ fn bad_strip_inputs_are_errors() {
             0.1,
             StripOptions {
                 edge_length: Some(1e-12),
-                ..opts
+                ..opts.clone()
             },
         ),
         (
@@ -211,7 +222,7 @@ fn bad_strip_inputs_are_errors() {
             0.1,
             StripOptions {
                 rest_length: Some(0.0),
-                ..opts
+                ..opts.clone()
             },
         ),
     ];

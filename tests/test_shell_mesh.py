@@ -1,0 +1,112 @@
+"""The shell mesh is the rod's own shape: calibration of the shell energy of the Stage III
+rod shape against the rod energy for every case study at 0.5×–2× its edges
+(docs/shell-calibration.md), and the mesh's bookkeeping for the couplings."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import interlace
+from interlace import shell as S
+from interlace.design import Design, validate
+from interlace.result import StageResult
+from interlace.stages import run_stages
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+EDGES = {"trefoil": 60, "pentafoil": 60, "gridshell": 50, "twisted-truss": 40}
+FACTORS = (0.5, 0.75, 1.0, 1.5, 2.0)
+
+
+@cache
+def stage_three(name: str, factor: float) -> tuple[Design, StageResult]:
+    d = interlace.load(EXAMPLES / f"{name}.json").with_edges(round(EDGES[name] * factor))
+    if name == "gridshell" and factor == 0.5:
+        # At 25 edges one handle is 1.002 m from its panel's nearest free vertex.
+        d = validate(replace(d, handle_tolerance=1.05))
+    _, results = run_stages(d)
+    return d, results["III"]
+
+
+def rod_shape_energy(d: Design, st: StageResult) -> dict[str, Any]:
+    mesh = S.build_mesh(S.rod_panels(d, st))
+    mats = [S.ShellMaterial(p.material.E, p.material.nu, p.thickness, p.material.rho) for p in d.panels]
+    sim = S.simulation(mesh, mats, couplings=S.rod_couplings(d, st, mesh), require_rest=False)
+    return {"mesh": mesh, "sim": sim, **S._energies(d, st, sim)}
+
+
+def max_turning(d: Design, st: StageResult) -> float:
+    """Largest turning angle (rad) of a panel's centreline at one rod vertex."""
+    return max(
+        float(np.abs(s.curvature).max() * p.edge_length) for p, s in zip(d.panels, st.panels, strict=True)
+    )
+
+
+# The gridshell at 25 edges is the one variant whose rod is under-resolved: its
+# centrelines turn by up to 0.94 rad at a vertex (the others at most 0.6), where the
+# rod's discrete curvature 2 tan(φ/2)/l and any smooth surface through its vertices
+# part ways; its shell energy is 1.18× the plate reference (docs/shell-calibration.md).
+RESOLVED = [(n, f) for n in EDGES for f in FACTORS if (n, f) != ("gridshell", 0.5)]
+
+
+@pytest.mark.parametrize(("name", "factor"), RESOLVED)
+def test_shell_energy_of_the_rod_shape_is_the_plate_energy_of_the_rod(name, factor):
+    d, st = stage_three(name, factor)
+    assert max_turning(d, st) < 0.65
+    out = rod_shape_energy(d, st)
+    e = out["energy"]
+    elastic = e["bend"] + e["membrane"] + e["gauss"]
+    # Within 5 % of the rod's energy after the plate factor (S.rod_plate_energy).
+    assert out["shell_to_plate_reference"] == pytest.approx(1.0, abs=0.05), (e, out)
+    # The raw ratio is the plate factor's doing: 1/(1−ν²) on bending = 1.099 at most.
+    assert 0.95 < elastic / st.energy["total"] < 1.25
+    # The couplings start satisfied: every coupled rod vertex is a mesh vertex.
+    assert np.max(out["sim"].coupling_violations(), initial=0.0) < 1e-9
+    for k in range(out["mesh"].n_panels):
+        lay = out["mesh"].panel(k)["strip"]
+        assert 0.9 < lay["min_aspect"] <= lay["max_aspect"] < 1.12, lay
+
+
+def test_the_under_resolved_gridshell_is_the_exception():
+    d, st = stage_three("gridshell", 0.5)
+    assert max_turning(d, st) > 0.8
+    out = rod_shape_energy(d, st)
+    assert 1.05 < out["shell_to_plate_reference"] < 1.25
+
+
+@pytest.mark.parametrize("name", ["trefoil", "gridshell"])
+def test_coupled_and_clamped_rod_vertices_are_mesh_vertices(name):
+    d, st = stage_three(name, 1.0)
+    panels = S.rod_panels(d, st)
+    mesh = S.build_mesh(panels)
+    x = mesh.vertices
+    for k, (p, state) in enumerate(zip(panels, st.panels, strict=True)):
+        assert p.anchors  # every panel of these designs is coupled somewhere
+        for i in p.anchors:
+            assert np.linalg.norm(x[mesh.centreline_vertex(k, i)] - state.vertices[i]) < 1e-9
+        c = x[mesh.panel(k)["centreline"]]
+        assert np.allclose(c[[0, -1]], state.vertices[[0, -1]], atol=1e-12)
+        # The supports reach the column nearest rod vertex 1 (the rods clamp edge 0).
+        lay = mesh.panel(k)["strip"]
+        s = mesh.rest_vertices[mesh.panel(k)["supports"], 0]
+        assert abs(s[s < lay["rest_length"] / 2].max() - d.panels[k].edge_length) <= lay["edge_length"] / 2
+
+
+def test_plate_reference_is_the_rod_energy_with_the_stated_factors():
+    d, st = stage_three("trefoil", 1.0)
+    nu = d.panels[0].material.nu
+    ref = S.rod_plate_energy(d, st)
+    plain = st.energy["bend"] / (1 - nu**2) + st.energy["twist"]
+    # The helicoid's stretch is small on the trefoil's narrow panels, not zero.
+    assert plain < ref < 1.01 * plain
+    # A panel without twist: only the bending factor.
+    p = st.panels[0]
+    flat = replace(p, twist_rate=np.zeros_like(p.twist_rate), energy={**p.energy, "twist": 0.0})
+    one = replace(st, panels=[flat], energy=dict(p.energy))
+    one_design = replace(d, panels=d.panels[:1], overlaps=())
+    assert S.rod_plate_energy(one_design, one) == pytest.approx(p.energy["bend"] / (1 - nu**2))
