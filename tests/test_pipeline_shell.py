@@ -4,6 +4,7 @@ intersection-free with their overlap order kept."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -85,8 +86,11 @@ def test_shell_failure_is_a_solve_error_with_the_partial_geometry():
         interlace.solve(d)
     e = err.value
     assert e.stage == "shell"
-    assert "crossing triangle pairs remain after 1 steps" in str(e)
-    assert "P1/P2" in str(e) or "P2/P3" in str(e) or "P1/P3" in str(e) or "P3/P1" in str(e)
+    assert "crossing triangle pairs remain after 1 steps (the step budget of 1 steps)" in str(e)
+    # the places: panel pairs, the nearest overlap, positions; and what to change
+    assert re.search(r"\d+ between P\d and P\d around \(-?\d", str(e)), str(e)
+    assert re.search(r"m from overlaps\[\d\] \(P\d over P\d\)", str(e)), str(e)
+    assert "larger offset" in str(e)
     assert e.last_iterate["intersections"] > 0 and len(e.last_iterate["panels"]) == 3
     assert set(e.partial) == {"I", "II", "III"}
 
@@ -157,3 +161,38 @@ def test_shell_energies_of_a_skipped_stage_are_those_of_the_rod_shape():
     # No relaxation: the meshed Stage III shape, within 5 % of its plate reference.
     assert sh["shell_to_plate_reference"] == pytest.approx(1.0, abs=0.05)
     assert sh["energy"]["contact"] == 0.0
+
+
+def test_faces_closer_than_the_half_thicknesses_go_to_the_shell_stage_or_fail():
+    """The twisted truss at 1.6× its offsets: no mid-surfaces cross, but Stage III leaves the
+    interior panels' faces through each other near their clamped ends (min_clearance was
+    −2.4 mm, reported as success). Now the shell stage runs and, as the clamps hold the
+    faces there together, fails naming the panels and the place."""
+    from dataclasses import replace
+
+    from interlace.design import validate
+
+    d = interlace.load(EXAMPLES / "twisted-truss.json")
+    d = validate(replace(d, overlaps=tuple(replace(o, offset=1.6 * o.offset) for o in d.overlaps)))
+    with pytest.raises(interlace.SolveError) as err:
+        interlace.solve(d)
+    msg = str(err.value)
+    assert err.value.stage == "shell"
+    assert "closer than the panels' half-thicknesses" in msg and "I1/I2" in msg, msg
+    assert "min_clearance must be positive" in msg
+    # The shipped offsets leave the faces apart and skip the stage.
+    ok = interlace.solve(interlace.load(EXAMPLES / "twisted-truss.json"))
+    assert not ok.shell["ran"] and ok.shell["min_clearance"] > 0
+
+
+def test_thin_places_are_found_where_faces_overlap_within_the_thickness():
+    x = np.column_stack([np.linspace(0, 1, 11), np.zeros(11), np.zeros(11)])
+    m1 = np.tile([0.0, 1.0, 0.0], (10, 1))
+    for gap, thin in ((0.015, True), (0.025, False)):
+        mesh = S.build_mesh([S.StripPanel(x, m1, 0.2), S.StripPanel(x + [0, 0, gap], m1, 0.2)])
+        d = type("D", (), {"panels": [type("P", (), {"name": n}) for n in ("A", "B")]})
+        places = S._thin_places(d, mesh.vertices, mesh.triangles, mesh.triangle_panels, [0.02, 0.02])
+        assert bool(places) == thin
+        if thin:
+            assert places[0]["panels"] == ["A", "B"]
+            assert places[0]["gap"] == pytest.approx(gap - 0.02)

@@ -75,7 +75,9 @@ def _shell_stage(design: Design, results, mode: str, progress: Progress | None) 
                 "triangle_panels": e.result.triangle_panels.tolist(),
             },
         }
-        if e.remaining:
+        if e.hint:
+            message, hint = str(e), e.hint
+        elif e.remaining:
             message = f"{e.remaining} crossing triangle pairs remain after {e.result.steps} steps ({sites})"
             hint = (
                 "Raise shell.max_steps in the design, or give the overlaps at those places a larger offset."

@@ -136,10 +136,11 @@ class ShellNotConvergedError(InterlaceError, RuntimeError):
     left or not at rest. ``result`` holds the partial geometry, ``remaining`` the number of
     crossing pairs and ``sites`` where they are."""
 
-    def __init__(self, message: str, result: ShellResult):
+    def __init__(self, message: str, result: ShellResult, hint: str | None = None):
         self.result = result
         self.remaining = result.intersections
         self.sites = result.intersection_sites
+        self.hint = hint  # what to change, when the stage knows better than the pipeline
         super().__init__(message)
 
 
@@ -876,27 +877,69 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
     sim = simulation(
         mesh, materials, couplings=rod_couplings(design, stage, mesh), gravity=gravity, require_rest=False
     )
+    thickness = [m.thickness for m in materials]
     initial = sim.intersection_count()
-    if initial == 0 and mode != "always":
+    # Faces, not mid-surfaces: panels closer than their half-thicknesses go to the shell
+    # stage too (its thickness-aware repulsion and contact constraints part the faces).
+    thin = _thin_places(design, mesh.vertices, mesh.triangles, mesh.triangle_panels, thickness)
+    if initial == 0 and not thin and mode != "always":
         return _stage_dict(
             design, stage, mesh, _result(sim, mesh, 0.0, converged=True), initial, ran=False, sim=sim
         )
-    limit = int(max_steps or design.shell.max_steps or 20000)
+    limit = int(max_steps or design.shell.max_steps or step_budget(mesh))
     start = time.perf_counter()
 
+    # Bounded time: the run stops at the step budget, or earlier once the number of
+    # crossing pairs has not fallen for a fifth of it (the pushes are then held by the
+    # elastic forces and the couplings, and more steps do not help).
+    stall = max(1000, limit // 5)
+    track = {"best": initial, "at": 0, "stalled": False}
+
     def report(rep):
+        n, step = rep["crossing_pairs"], rep["step"]
+        if n < track["best"]:
+            track.update(best=n, at=step)
+        elif n > 0 and step - track["at"] >= stall:
+            track["stalled"] = True
+            return False
         if progress is not None:
-            return progress({"stage": "shell", "step": rep["step"], "intersections": rep["crossing_pairs"]})
+            return progress({"stage": "shell", "step": step, "intersections": n})
         return True
 
     try:
-        sim.run(limit, 50 if progress else 0, report if progress else None)
-    except _core.ShellNotConverged as e:
+        sim.run(limit, 50, report)
+        failed = sim.intersection_count() > 0
+    except _core.ShellNotConverged:
+        failed = True
+    if failed:
         result = _result(sim, mesh, time.perf_counter() - start, converged=False)
-        raise ShellNotConvergedError(str(e), result) from None
+        why = (
+            f"no fewer for the last {result.steps - track['at']} steps"
+            if track["stalled"]
+            else f"the step budget of {limit} steps"
+        )
+        raise ShellNotConvergedError(
+            f"{result.intersections} crossing triangle pairs remain after {result.steps} steps "
+            f"({why}): {_describe_sites(design, stage, result.intersection_sites)}",
+            result,
+            hint="Stage III leaves these panels through each other across their width, further "
+            "than the contour pushes can part them against the panels' stiffness and the "
+            "couplings. Give the overlaps named a larger offset, move their handles (or the "
+            "supports) so that the panels meet less steeply, or change the edge count; "
+            "shell.max_steps raises the budget.",
+        ) from None
     before = float(sim.residual())
-    static = static_settle(sim, [m.thickness for m in materials], progress=progress)
+    static = static_settle(sim, thickness, progress=progress)
     result = _result(sim, mesh, time.perf_counter() - start, converged=static["at_rest"])
+    thin = _thin_places(design, result.vertices, result.triangles, result.triangle_panels, thickness)
+    if thin:
+        raise ShellNotConvergedError(
+            f"the shells are intersection-free after {result.steps} steps but the faces of "
+            f"{_places(thin)} are closer than the panels' half-thicknesses",
+            result,
+            hint="Give the overlaps at those places a larger offset, or make the panels there "
+            "thinner; stages.shell.min_clearance must be positive.",
+        )
     if not static["at_rest"]:
         raise ShellNotConvergedError(
             f"the panels are intersection-free after {result.steps} steps but not at rest: "
@@ -925,6 +968,81 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
         },
     )
     return out
+
+
+def step_budget(mesh: _core.ShellMesh) -> int:
+    """Newmark steps the resolution phase may take: 20 per vertex of the mesh's longest
+    panel (a contour push moves a vertex by at most h₀ per step, so parting panels takes
+    a number of steps that grows with the length to clear in mesh edges), at least 2000
+    and at most 20000 (the former fixed limit)."""
+    longest = max(mesh.panel(k)["vertex_count"] for k in range(mesh.n_panels))
+    return int(min(max(20 * longest, 2000), 20000))
+
+
+def _thin_places(
+    design, vertices: np.ndarray, triangles: np.ndarray, tri_panels: np.ndarray, thickness: Sequence[float]
+) -> list[dict[str, Any]]:
+    """Where the faces of two panels are closer than their half-thicknesses (mid-surface
+    distance < (t_a + t_b)/2): per pair of panels, the deepest place, its gap (m, negative)
+    and position, deepest first."""
+    x = np.asarray(vertices)
+    tris = np.asarray(triangles)
+    tp = np.asarray(tri_panels)
+    reach = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max())
+    pairs, vert_panel = _other_panel_pairs(x, tris, tp, reach)
+    if len(pairs) == 0:
+        return []
+    t = np.asarray(thickness, dtype=float)
+    d = _point_triangle_distance(x[pairs[:, 0]], x[tris[pairs[:, 1]]])
+    gap = d - 0.5 * (t[vert_panel[pairs[:, 0]]] + t[tp[pairs[:, 1]]])
+    out: dict[tuple[int, int], dict[str, Any]] = {}
+    for j in np.flatnonzero(gap < 0):
+        a, b = int(vert_panel[pairs[j, 0]]), int(tp[pairs[j, 1]])
+        key = (min(a, b), max(a, b))
+        if key not in out or gap[j] < out[key]["gap"]:
+            out[key] = {
+                "panels": [design.panels[key[0]].name, design.panels[key[1]].name],
+                "gap": float(gap[j]),
+                "point": x[pairs[j, 0]].tolist(),
+            }
+    return sorted(out.values(), key=lambda p: p["gap"])
+
+
+def _describe_sites(design, stage, sites: list[dict[str, Any]], most: int = 3) -> str:
+    """Crossing sites grouped by panel pair, each with the nearest overlap between those
+    panels (its index, order and distance from its Stage III position) and the number of
+    pairs there."""
+    groups: dict[tuple[int, int], list[np.ndarray]] = {}
+    for site in sites:
+        a, b = (int(v) for v in site["panels"])
+        groups.setdefault((min(a, b), max(a, b)), []).append(np.asarray(site["point"], dtype=float))
+    parts = []
+    for (a, b), points in sorted(groups.items(), key=lambda g: -len(g[1]))[:most]:
+        centre = np.mean(points, axis=0)
+        names = {design.panels[a].name, design.panels[b].name}
+        near = ""
+        best = np.inf
+        for j, ov in enumerate(stage.overlaps):
+            if {ov["over"], ov["under"]} != names:
+                continue
+            ko = design.panel_index(ov["over"])
+            dist = float(np.linalg.norm(np.asarray(stage.panels[ko].vertices[ov["over_vertex"]]) - centre))
+            if dist < best:
+                best = dist
+                near = f", {dist:.2f} m from overlaps[{j}] ({ov['over']} over {ov['under']})"
+        parts.append(
+            f"{len(points)} between {design.panels[a].name} and {design.panels[b].name} around "
+            f"({centre[0]:.2f}, {centre[1]:.2f}, {centre[2]:.2f}){near}"
+        )
+    return "; ".join(parts)
+
+
+def _places(thin: list[dict[str, Any]]) -> str:
+    return "; ".join(
+        f"{p['panels'][0]}/{p['panels'][1]} ({1e3 * -p['gap']:.1f} mm too close at "
+        f"({p['point'][0]:.2f}, {p['point'][1]:.2f}, {p['point'][2]:.2f}))"
+        for p in thin[:3]
+    )
 
 
 def _energies(design, stage, sim: _core.ShellSimulation) -> dict[str, Any]:
