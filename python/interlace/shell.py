@@ -1008,30 +1008,40 @@ def _thin_places(
     return sorted(out.values(), key=lambda p: p["gap"])
 
 
-def _describe_sites(design, stage, sites: list[dict[str, Any]], most: int = 3) -> str:
-    """Crossing sites grouped by panel pair, each with the nearest overlap between those
-    panels (its index, order and distance from its Stage III position) and the number of
-    pairs there."""
-    groups: dict[tuple[int, int], list[np.ndarray]] = {}
+def _describe_sites(design, stage, sites: list[dict[str, Any]], most: int = 4) -> str:
+    """Crossing sites grouped by panel pair and place (within 1 m), largest groups first,
+    each with its centre and the nearest overlap between those panels (index, order,
+    distance from its Stage III position) or support, whichever is nearer."""
+    groups: list[tuple[tuple[int, int], list[np.ndarray]]] = []
     for site in sites:
         a, b = (int(v) for v in site["panels"])
-        groups.setdefault((min(a, b), max(a, b)), []).append(np.asarray(site["point"], dtype=float))
+        key = (min(a, b), max(a, b))
+        point = np.asarray(site["point"], dtype=float)
+        for k, points in groups:
+            if k == key and np.linalg.norm(points[0] - point) < 1.0:
+                points.append(point)
+                break
+        else:
+            groups.append((key, [point]))
     parts = []
-    for (a, b), points in sorted(groups.items(), key=lambda g: -len(g[1]))[:most]:
+    for (a, b), points in sorted(groups, key=lambda g: -len(g[1]))[:most]:
         centre = np.mean(points, axis=0)
-        names = {design.panels[a].name, design.panels[b].name}
-        near = ""
-        best = np.inf
+        pa, pb = design.panels[a], design.panels[b]
+        near, best = "", np.inf
         for j, ov in enumerate(stage.overlaps):
-            if {ov["over"], ov["under"]} != names:
+            if {ov["over"], ov["under"]} != {pa.name, pb.name}:
                 continue
             ko = design.panel_index(ov["over"])
             dist = float(np.linalg.norm(np.asarray(stage.panels[ko].vertices[ov["over_vertex"]]) - centre))
             if dist < best:
-                best = dist
-                near = f", {dist:.2f} m from overlaps[{j}] ({ov['over']} over {ov['under']})"
+                best, near = dist, f", {dist:.2f} m from overlaps[{j}] ({ov['over']} over {ov['under']})"
+        for p in (pa, pb):
+            for end, where in ((p.start, "start"), (p.end, "end")):
+                dist = float(np.linalg.norm(np.asarray(end) - centre))
+                if dist < best:
+                    best, near = dist, f", {dist:.2f} m from the {where} support of {p.name}"
         parts.append(
-            f"{len(points)} between {design.panels[a].name} and {design.panels[b].name} around "
+            f"{len(points)} between {pa.name} and {pb.name} around "
             f"({centre[0]:.2f}, {centre[1]:.2f}, {centre[2]:.2f}){near}"
         )
     return "; ".join(parts)

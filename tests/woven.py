@@ -1,0 +1,73 @@
+"""Woven designs built in code (not shipped): a 3 × 3 basket weave with alternating order
+and two strips braided with three inversions. Handles sit on the panels' Stage II shapes
+at each crossing, so the rod stages pair the vertices there."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from interlace.design import Design, from_dict
+from interlace.stages import run_stages
+
+MATERIAL = {"E": 8.0e9, "nu": 0.3, "rho": 500.0}
+
+
+def _handles(panels: list[dict[str, Any]], crossings: list[tuple[str, str, float]]) -> list[dict[str, Any]]:
+    """Stacked overlaps (over, under, offset) with the handle midway between the two panels'
+    Stage II centrelines where they come closest."""
+    d = from_dict({"material": MATERIAL, "panels": panels})
+    _, res = run_stages(d, ("I", "II"))
+    shape = {p.name: s.vertices for p, s in zip(d.panels, res["II"].panels, strict=True)}
+    out = []
+    for over, under, offset in crossings:
+        a, b = shape[over], shape[under]
+        # closest pair in plan (the panels cross or run side by side there)
+        dist = np.linalg.norm(a[:, None, :2] - b[None, :, :2], axis=2)
+        i, j = np.unravel_index(np.argmin(dist), dist.shape)
+        h = 0.5 * (a[i] + b[j])
+        out.append({"over": over, "under": under, "handle": [float(c) for c in h], "offset": offset})
+    return out
+
+
+def basket_weave(edges: int = 30) -> Design:
+    """Three panels along x and three along y over a 5 m square, crossing at 9 places with
+    alternating order (X_i over Y_j where i + j is even)."""
+    panels = []
+    for k, c in enumerate((-0.9, 0.0, 0.9)):
+        common = {"length": 6.0, "width": 0.2, "thickness": 0.01, "edges": edges}
+        panels.append({"name": f"X{k}", "start": [-2.5, c, 0.0], "end": [2.5, c, 0.0], **common})
+        panels.append({"name": f"Y{k}", "start": [c, -2.5, 0.0], "end": [c, 2.5, 0.0], **common})
+    crossings = []
+    for i in range(3):
+        for j in range(3):
+            x, y = f"X{i}", f"Y{j}"
+            crossings.append((x, y, 0.03) if (i + j) % 2 == 0 else (y, x, 0.03))
+    return _crossings(panels, crossings, "basket-weave")
+
+
+def braided_strips(edges: int = 40, spacing: float = 0.1) -> Design:
+    """Two strips side by side over a 6 m span (their widths overlap in plan), coupled at
+    x = 1.5, 3, 4.5 m with the order A > B, B > A, A > B: between the couplings each must pass
+    through the other's width, which Stage III does not see and the shell stage resolves."""
+    common = {"length": 7.0, "width": 0.2, "thickness": 0.01, "edges": edges}
+    panels = [
+        {"name": "A", "start": [0.0, -spacing / 2, 0.0], "end": [6.0, -spacing / 2, 0.0], **common},
+        {"name": "B", "start": [0.0, spacing / 2, 0.0], "end": [6.0, spacing / 2, 0.0], **common},
+    ]
+    d = from_dict({"material": MATERIAL, "panels": panels})
+    _, res = run_stages(d, ("I", "II"))
+    a, b = (s.vertices for s in res["II"].panels)
+    overlaps = []
+    for x, (over, under) in zip((1.5, 3.0, 4.5), (("A", "B"), ("B", "A"), ("A", "B")), strict=True):
+        i, j = np.argmin(np.abs(a[:, 0] - x)), np.argmin(np.abs(b[:, 0] - x))
+        h = 0.5 * (a[i] + b[j])
+        overlaps.append({"over": over, "under": under, "handle": [float(c) for c in h], "offset": 0.03})
+    return from_dict({"name": "braided-strips", "material": MATERIAL, "panels": panels, "overlaps": overlaps})
+
+
+def _crossings(panels: list[dict[str, Any]], crossings: list[tuple[str, str, float]], name: str) -> Design:
+    return from_dict(
+        {"name": name, "material": MATERIAL, "panels": panels, "overlaps": _handles(panels, crossings)}
+    )
