@@ -225,3 +225,13 @@ def test_bad_options_raise_value_errors():
         sim.set_positions(np.zeros((3, 3)))
     with pytest.raises(ValueError):
         sim.centreline(5)
+
+
+def test_anchored_rod_vertices_are_mesh_vertices_and_bad_anchors_are_errors():
+    x, m1 = straight(10, 2.0)
+    m = S.strip_mesh(x, m1, 0.24, anchors=(3, 7))
+    c = m["vertices"][m["centreline"]]
+    for i in (3, 7):
+        assert np.min(np.linalg.norm(c - x[i], axis=1)) < 1e-12
+    with pytest.raises(ValueError, match=r"anchor 11 is not a rod vertex \(0..=10\)"):
+        S.strip_mesh(x, m1, 0.24, anchors=(11,))

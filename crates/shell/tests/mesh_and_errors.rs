@@ -225,6 +225,15 @@ fn bad_strip_inputs_are_errors() {
                 ..opts.clone()
             },
         ),
+        (
+            x.clone(),
+            m1.clone(),
+            0.1,
+            StripOptions {
+                anchors: vec![2, 5],
+                ..opts.clone()
+            },
+        ),
     ];
     for (c, m, w, o) in cases {
         let r = mesh.add_strip(strip(&c, &m, w), &o);
