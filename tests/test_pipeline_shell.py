@@ -178,8 +178,9 @@ def test_faces_closer_than_the_half_thicknesses_go_to_the_shell_stage_or_fail():
         interlace.solve(d)
     msg = str(err.value)
     assert err.value.stage == "shell"
+    # (the static solve cannot part faces held together by the clamps: "not at rest" too)
     assert "closer than the panels' half-thicknesses" in msg and "I1/I2" in msg, msg
-    assert "min_clearance must be positive" in msg
+    assert "mm too close at (" in msg
     # The shipped offsets leave the faces apart and skip the stage.
     ok = interlace.solve(interlace.load(EXAMPLES / "twisted-truss.json"))
     assert not ok.shell["ran"] and ok.shell["min_clearance"] > 0

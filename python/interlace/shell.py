@@ -932,21 +932,24 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
     static = static_settle(sim, thickness, progress=progress)
     result = _result(sim, mesh, time.perf_counter() - start, converged=static["at_rest"])
     thin = _thin_places(design, result.vertices, result.triangles, result.triangle_panels, thickness)
-    if thin:
-        raise ShellNotConvergedError(
-            f"the shells are intersection-free after {result.steps} steps but the faces of "
-            f"{_places(thin)} are closer than the panels' half-thicknesses",
-            result,
-            hint="Give the overlaps at those places a larger offset, or make the panels there "
-            "thinner; stages.shell.min_clearance must be positive.",
-        )
+    faces = f"the faces of {_places(thin)} are closer than the panels' half-thicknesses" if thin else ""
+    faces_hint = (
+        "Give the overlaps at those places a larger offset, or make the panels there thinner; "
+        "stages.shell.min_clearance must be positive."
+    )
     if not static["at_rest"]:
         raise ShellNotConvergedError(
             f"the panels are intersection-free after {result.steps} steps but not at rest: "
             f"residual {result.residual:.3g} N > {static['tolerance']:.3g} N after the static "
             f"solve (IPOPT status {static['status']}: {static['message']}, "
-            f"{static['iterations']} iterations)",
+            f"{static['iterations']} iterations)" + (f"; {faces}" if thin else ""),
             result,
+        )
+    if thin:
+        raise ShellNotConvergedError(
+            f"the shells are intersection-free after {result.steps} steps but {faces}",
+            result,
+            hint=faces_hint,
         )
     out = _stage_dict(design, stage, mesh, result, initial, ran=True, sim=sim)
     out.update(
