@@ -98,6 +98,7 @@ class ShellMesh:
         rest_length: float | None = None,
         clamp_edges: int = 1,
         min_rows: int = 5,
+        anchors: list[int] | tuple[int, ...] = (),
     ) -> int: ...
     def add_mesh(self, vertices: _F64, triangles: _I64, rest: _F64 | None = None) -> int: ...
     @property

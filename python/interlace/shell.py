@@ -64,7 +64,8 @@ class StripPanel:
     ``rest_length`` the flat panel's length (default: the centreline's length);
     ``clamp_edges`` the rod edges clamped at each end (their mesh vertices are the supports);
     ``min_rows`` the minimum number of vertex rows across the width (odd, >= 3; bending
-    accuracy: 3 rows ~13 % too soft in a cantilever, 5 rows ~3 %, 7 rows ~2 %)."""
+    accuracy: 3 rows ~13 % too soft in a cantilever, 5 rows ~3 %, 7 rows ~2 %);
+    ``anchors`` the rod vertices that must be mesh vertices (e.g. coupled ones)."""
 
     centreline: Any
     m1: Any
@@ -73,6 +74,7 @@ class StripPanel:
     rest_length: float | None = None
     clamp_edges: int = 1
     min_rows: int = 5
+    anchors: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -134,10 +136,11 @@ class ShellNotConvergedError(InterlaceError, RuntimeError):
     left or not at rest. ``result`` holds the partial geometry, ``remaining`` the number of
     crossing pairs and ``sites`` where they are."""
 
-    def __init__(self, message: str, result: ShellResult):
+    def __init__(self, message: str, result: ShellResult, hint: str | None = None):
         self.result = result
         self.remaining = result.intersections
         self.sites = result.intersection_sites
+        self.hint = hint  # what to change, when the stage knows better than the pipeline
         super().__init__(message)
 
 
@@ -177,6 +180,7 @@ def build_mesh(panels: Sequence[StripPanel | MeshPanel]) -> _core.ShellMesh:
                 rest_length=p.rest_length,
                 clamp_edges=int(p.clamp_edges),
                 min_rows=int(p.min_rows),
+                anchors=[int(a) for a in p.anchors],
             )
         elif isinstance(p, MeshPanel):
             v = _points(p.vertices, "vertices")
@@ -332,13 +336,44 @@ def relax(
 
 
 def rod_panels(design, stage) -> list[StripPanel]:
-    """Mid-surface strips of a rod stage's panels (rest state: the flat panels), with
-    at least the design's ``shell.rows`` vertex rows across the width."""
+    """Mid-surface strips of a rod stage's panels on the ruled surfaces through the rods'
+    own vertices and material frames (rest state: the flat panels, unstrained by a
+    developable rod shape), with at least the design's ``shell.rows`` vertex rows across the
+    width and every coupled vertex of an overlap a mesh vertex."""
     rows = design.shell.rows or StripPanel.min_rows
+    anchors: list[set[int]] = [set() for _ in design.panels]
+    for ov in getattr(stage, "overlaps", None) or []:
+        anchors[design.panel_index(ov["over"])].add(int(ov["over_vertex"]))
+        anchors[design.panel_index(ov["under"])].add(int(ov["under_vertex"]))
     return [
-        StripPanel(state.vertices, state.m1, p.width, rest_length=p.length, min_rows=rows)
-        for p, state in zip(design.panels, stage.panels, strict=True)
+        StripPanel(state.vertices, state.m1, p.width, min_rows=rows, anchors=tuple(sorted(a)))
+        for p, state, a in zip(design.panels, stage.panels, anchors, strict=True)
     ]
+
+
+def rod_plate_energy(design, stage) -> float:
+    """The energy (J) a plate has on a rod stage's shape meshed by :func:`rod_panels`: the
+    shell's counterpart of the rod energy, against which the mesh is calibrated
+    (docs/shell-calibration.md). The ruled mesh has straight rulings across the width, so
+
+    * bending (both axes) is the plate's cylindrical bending, D = Et³/12(1−ν²) per width
+      instead of the beam's Et³/12: the rod's bending energy times 1/(1−ν²) (the strong
+      axis goes into the membrane under the same plane-strain factor);
+    * twist is the plate's D(1−ν)τ²·w = GJτ²/2 with J = w t³/3: the rod's twist energy;
+    * the helicoid of twist τ stretches the row at u by u²τ²/2, which the rod does not
+      store: E t τ⁴ w⁵ / (640(1−ν²)) per length (rulings straight, centreline unstretched).
+
+    The relaxed shell may store less where the panels are free to curl across the width
+    (anticlastic curvature; Searle's parameter w²/(R t) of the case studies is 0.3–10)."""
+    total = 0.0
+    for p, st in zip(design.panels, stage.panels, strict=True):
+        m = p.material
+        plate = 1.0 / (1.0 - m.nu**2)
+        ds = p.length / p.edges  # Voronoi length of an interior vertex
+        tau = np.asarray(st.twist_rate, dtype=float)
+        helicoid = m.E * p.thickness * p.width**5 * plate / 640.0 * float(np.sum(tau**4)) * ds
+        total += plate * st.energy["bend"] + st.energy["twist"] + helicoid
+    return total
 
 
 def rod_couplings(design, stage, mesh: _core.ShellMesh) -> list[Coupling]:
@@ -842,34 +877,81 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
     sim = simulation(
         mesh, materials, couplings=rod_couplings(design, stage, mesh), gravity=gravity, require_rest=False
     )
+    thickness = [m.thickness for m in materials]
     initial = sim.intersection_count()
-    if initial == 0 and mode != "always":
-        return _stage_dict(design, stage, mesh, _result(sim, mesh, 0.0, converged=True), initial, ran=False)
-    limit = int(max_steps or design.shell.max_steps or 20000)
+    # Faces, not mid-surfaces: panels closer than their half-thicknesses go to the shell
+    # stage too (its thickness-aware repulsion and contact constraints part the faces).
+    thin = _thin_places(design, mesh.vertices, mesh.triangles, mesh.triangle_panels, thickness)
+    if initial == 0 and not thin and mode != "always":
+        return _stage_dict(
+            design, stage, mesh, _result(sim, mesh, 0.0, converged=True), initial, ran=False, sim=sim
+        )
+    limit = int(max_steps or design.shell.max_steps or step_budget(mesh))
     start = time.perf_counter()
 
+    # Bounded time: the run stops at the step budget, or earlier once the number of
+    # crossing pairs has not fallen for a fifth of it (the pushes are then held by the
+    # elastic forces and the couplings, and more steps do not help).
+    stall = max(1000, limit // 5)
+    track = {"best": initial, "at": 0, "stalled": False}
+
     def report(rep):
+        n, step = rep["crossing_pairs"], rep["step"]
+        if n < track["best"]:
+            track.update(best=n, at=step)
+        elif n > 0 and step - track["at"] >= stall:
+            track["stalled"] = True
+            return False
         if progress is not None:
-            return progress({"stage": "shell", "step": rep["step"], "intersections": rep["crossing_pairs"]})
+            return progress({"stage": "shell", "step": step, "intersections": n})
         return True
 
     try:
-        sim.run(limit, 50 if progress else 0, report if progress else None)
-    except _core.ShellNotConverged as e:
+        sim.run(limit, 50, report)
+        failed = sim.intersection_count() > 0
+    except _core.ShellNotConverged:
+        failed = True
+    if failed:
         result = _result(sim, mesh, time.perf_counter() - start, converged=False)
-        raise ShellNotConvergedError(str(e), result) from None
+        why = (
+            f"no fewer for the last {result.steps - track['at']} steps"
+            if track["stalled"]
+            else f"the step budget of {limit} steps"
+        )
+        raise ShellNotConvergedError(
+            f"{result.intersections} crossing triangle pairs remain after {result.steps} steps "
+            f"({why}): {_describe_sites(design, stage, result.intersection_sites)}",
+            result,
+            hint="Stage III leaves these panels through each other across their width, further "
+            "than the contour pushes can part them against the panels' stiffness and the "
+            "couplings. Give the overlaps named a larger offset, move their handles (or the "
+            "supports) so that the panels meet less steeply, or change the edge count; "
+            "shell.max_steps raises the budget.",
+        ) from None
     before = float(sim.residual())
-    static = static_settle(sim, [m.thickness for m in materials], progress=progress)
+    static = static_settle(sim, thickness, progress=progress)
     result = _result(sim, mesh, time.perf_counter() - start, converged=static["at_rest"])
+    thin = _thin_places(design, result.vertices, result.triangles, result.triangle_panels, thickness)
+    faces = f"the faces of {_places(thin)} are closer than the panels' half-thicknesses" if thin else ""
+    faces_hint = (
+        "Give the overlaps at those places a larger offset, or make the panels there thinner; "
+        "stages.shell.min_clearance must be positive."
+    )
     if not static["at_rest"]:
         raise ShellNotConvergedError(
             f"the panels are intersection-free after {result.steps} steps but not at rest: "
             f"residual {result.residual:.3g} N > {static['tolerance']:.3g} N after the static "
             f"solve (IPOPT status {static['status']}: {static['message']}, "
-            f"{static['iterations']} iterations)",
+            f"{static['iterations']} iterations)" + (f"; {faces}" if thin else ""),
             result,
         )
-    out = _stage_dict(design, stage, mesh, result, initial, ran=True)
+    if thin:
+        raise ShellNotConvergedError(
+            f"the shells are intersection-free after {result.steps} steps but {faces}",
+            result,
+            hint=faces_hint,
+        )
+    out = _stage_dict(design, stage, mesh, result, initial, ran=True, sim=sim)
     out.update(
         residual_before=before,  # N, at the first intersection-free state
         residual_tolerance=static["tolerance"],  # N, see at_rest_tolerance
@@ -891,8 +973,136 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
     return out
 
 
-def _stage_dict(design, stage, mesh, result: ShellResult, initial: int, ran: bool) -> dict[str, Any]:
-    """stages.shell of result.json; without ``ran`` only the check of the Stage III meshes."""
+def step_budget(mesh: _core.ShellMesh) -> int:
+    """Newmark steps the resolution phase may take: 20 per vertex of the mesh's longest
+    panel (a contour push moves a vertex by at most h₀ per step, so parting panels takes
+    a number of steps that grows with the length to clear in mesh edges), at least 2000
+    and at most 20000 (the former fixed limit)."""
+    longest = max(mesh.panel(k)["vertex_count"] for k in range(mesh.n_panels))
+    return int(min(max(20 * longest, 2000), 20000))
+
+
+def _thin_places(
+    design, vertices: np.ndarray, triangles: np.ndarray, tri_panels: np.ndarray, thickness: Sequence[float]
+) -> list[dict[str, Any]]:
+    """Where the faces of two panels are closer than their half-thicknesses (mid-surface
+    distance < (t_a + t_b)/2): per pair of panels, the deepest place, its gap (m, negative)
+    and position, deepest first."""
+    x = np.asarray(vertices)
+    tris = np.asarray(triangles)
+    tp = np.asarray(tri_panels)
+    reach = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max())
+    pairs, vert_panel = _other_panel_pairs(x, tris, tp, reach)
+    if len(pairs) == 0:
+        return []
+    t = np.asarray(thickness, dtype=float)
+    d = _point_triangle_distance(x[pairs[:, 0]], x[tris[pairs[:, 1]]])
+    gap = d - 0.5 * (t[vert_panel[pairs[:, 0]]] + t[tp[pairs[:, 1]]])
+    out: dict[tuple[int, int], dict[str, Any]] = {}
+    for j in np.flatnonzero(gap < 0):
+        a, b = int(vert_panel[pairs[j, 0]]), int(tp[pairs[j, 1]])
+        key = (min(a, b), max(a, b))
+        if key not in out or gap[j] < out[key]["gap"]:
+            out[key] = {
+                "panels": [design.panels[key[0]].name, design.panels[key[1]].name],
+                "gap": float(gap[j]),
+                "point": x[pairs[j, 0]].tolist(),
+            }
+    return sorted(out.values(), key=lambda p: p["gap"])
+
+
+def _describe_sites(design, stage, sites: list[dict[str, Any]], most: int = 4) -> str:
+    """Crossing sites grouped by panel pair and place (within 1 m), largest groups first,
+    each with its centre and the nearest overlap between those panels (index, order,
+    distance from its Stage III position) or support, whichever is nearer."""
+    groups: list[tuple[tuple[int, int], list[np.ndarray]]] = []
+    for site in sites:
+        a, b = (int(v) for v in site["panels"])
+        key = (min(a, b), max(a, b))
+        point = np.asarray(site["point"], dtype=float)
+        for k, points in groups:
+            if k == key and np.linalg.norm(points[0] - point) < 1.0:
+                points.append(point)
+                break
+        else:
+            groups.append((key, [point]))
+    parts = []
+    for (a, b), points in sorted(groups, key=lambda g: -len(g[1]))[:most]:
+        centre = np.mean(points, axis=0)
+        pa, pb = design.panels[a], design.panels[b]
+        near, best = "", np.inf
+        for j, ov in enumerate(stage.overlaps):
+            if {ov["over"], ov["under"]} != {pa.name, pb.name}:
+                continue
+            ko = design.panel_index(ov["over"])
+            dist = float(np.linalg.norm(np.asarray(stage.panels[ko].vertices[ov["over_vertex"]]) - centre))
+            if dist < best:
+                best, near = dist, f", {dist:.2f} m from overlaps[{j}] ({ov['over']} over {ov['under']})"
+        for p in (pa, pb):
+            for end, where in ((p.start, "start"), (p.end, "end")):
+                dist = float(np.linalg.norm(np.asarray(end) - centre))
+                if dist < best:
+                    best, near = dist, f", {dist:.2f} m from the {where} support of {p.name}"
+        parts.append(
+            f"{len(points)} between {pa.name} and {pb.name} around "
+            f"({centre[0]:.2f}, {centre[1]:.2f}, {centre[2]:.2f}){near}"
+        )
+    return "; ".join(parts)
+
+
+def _places(thin: list[dict[str, Any]]) -> str:
+    return "; ".join(
+        f"{p['panels'][0]}/{p['panels'][1]} ({1e3 * -p['gap']:.1f} mm too close at "
+        f"({p['point'][0]:.2f}, {p['point'][1]:.2f}, {p['point'][2]:.2f}))"
+        for p in thin[:3]
+    )
+
+
+def _energies(design, stage, sim: _core.ShellSimulation) -> dict[str, Any]:
+    """The shell's energies (J) at its current positions and their ratios to the rod's:
+    ``energy.{bend, membrane, gauss, contact, coupling, total}`` (membrane includes the
+    optional edge-length and area terms; contact is the thickness-aware repulsion; coupling
+    the overlap springs), ``rod_energy`` (Stage III), ``rod_to_shell`` = rod_energy /
+    (bend + membrane + gauss), and ``plate_reference`` = :func:`rod_plate_energy` with
+    ``shell_to_plate_reference`` = (bend + membrane + gauss) / plate_reference."""
+    e = sim.energy()
+    sim.refresh_contact()
+    x = np.asarray(sim.positions)
+    k = sim.default_coupling_stiffness
+    coupling = 0.5 * k * float(np.sum(np.asarray(sim.coupling_violations()) ** 2))
+    g = np.array([0.0, 0.0, -9.81]) if design.gravity else np.zeros(3)
+    gravity = -float(np.asarray(sim.physical_masses) @ (x @ g))
+    contact = max(float(sim.potential()) - e["total"] - coupling - gravity, 0.0)
+    elastic = e["bending"] + e["membrane"] + e["length"] + e["area"] + e["gauss"]
+    rod = float(stage.energy["total"])
+    reference = rod_plate_energy(design, stage)
+    return {
+        "energy": {
+            "bend": float(e["bending"]),
+            "membrane": float(e["membrane"] + e["length"] + e["area"]),
+            "gauss": float(e["gauss"]),
+            "contact": contact,
+            "coupling": coupling,
+            "total": elastic + contact + coupling,
+        },
+        "rod_energy": rod,
+        "rod_to_shell": rod / elastic if elastic > 0 else None,
+        "plate_reference": reference,
+        "shell_to_plate_reference": elastic / reference if reference > 0 else None,
+    }
+
+
+def _stage_dict(
+    design,
+    stage,
+    mesh,
+    result: ShellResult,
+    initial: int,
+    ran: bool,
+    sim: _core.ShellSimulation | None = None,
+) -> dict[str, Any]:
+    """stages.shell of result.json; without ``ran`` only the check of the Stage III meshes.
+    With ``sim``, the energies at its current positions (see :func:`_energies`)."""
     thickness = np.array([p.thickness for p in design.panels])
     overlaps = []
     x = result.vertices
@@ -922,6 +1132,8 @@ def _stage_dict(design, stage, mesh, result: ShellResult, initial: int, ran: boo
         "min_clearance": min_clearance(x, result.triangles, result.triangle_panels, thickness),
         "overlaps": overlaps,
     }
+    if sim is not None:
+        out.update(_energies(design, stage, sim))
     if ran:
         out["residual"] = float(result.residual)  # N, largest free-vertex force
         out["panels"] = [
