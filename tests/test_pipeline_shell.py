@@ -163,24 +163,22 @@ def test_shell_energies_of_a_skipped_stage_are_those_of_the_rod_shape():
     assert sh["energy"]["contact"] == 0.0
 
 
-def test_faces_closer_than_the_half_thicknesses_go_to_the_shell_stage_or_fail():
+def test_faces_closer_than_the_half_thicknesses_go_to_the_shell_stage():
     """The twisted truss at 1.6× its offsets: no mid-surfaces cross, but Stage III leaves the
     interior panels' faces through each other near their clamped ends (min_clearance was
-    −2.4 mm, reported as success). Now the shell stage runs and, as the clamps hold the
-    faces there together, fails naming the panels and the place."""
+    −2.4 mm, reported as success, with the shell stage skipped). Now the shell stage runs
+    and parts the faces."""
     from dataclasses import replace
 
     from interlace.design import validate
 
     d = interlace.load(EXAMPLES / "twisted-truss.json")
     d = validate(replace(d, overlaps=tuple(replace(o, offset=1.6 * o.offset) for o in d.overlaps)))
-    with pytest.raises(interlace.SolveError) as err:
-        interlace.solve(d)
-    msg = str(err.value)
-    assert err.value.stage == "shell"
-    # (the static solve cannot part faces held together by the clamps: "not at rest" too)
-    assert "closer than the panels' half-thicknesses" in msg and "I1/I2" in msg, msg
-    assert "mm too close at (" in msg
+    res = interlace.solve(d)
+    sh = res.shell
+    assert sh["ran"] and sh["initial_intersections"] == 0
+    assert sh["at_rest"] and sh["min_clearance"] > 0
+    assert all(o["order_ok"] for o in sh["overlaps"])
     # The shipped offsets leave the faces apart and skip the stage.
     ok = interlace.solve(interlace.load(EXAMPLES / "twisted-truss.json"))
     assert not ok.shell["ran"] and ok.shell["min_clearance"] > 0
