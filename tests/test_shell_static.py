@@ -1,5 +1,5 @@
 """The shell stage ends in static equilibrium: after the dynamic separation, a Newton
-solve (IPOPT, finite-difference Hessian of the exact gradient) of the shell's potential,
+solve (IPOPT, exact Hessian from Rust) of the shell's potential,
 with the faces of nearby panels as contact constraints, brings the residual down by
 orders of magnitude while the panels stay apart."""
 
@@ -154,40 +154,59 @@ def test_contact_pairs_are_every_nearby_vertex_triangle_pair_of_two_panels():
         sim.pair_distances(np.array([[0, len(tris)]]))
 
 
-def test_static_hessian_is_the_elastic_hessian_plus_the_repulsion_gauss_newton_part():
-    """The Newton solve's Hessian on the strips in contact: a dense central difference
-    of the gradient without the repulsion plus Σ u uᵀ over the active repulsion pairs
-    (u = √k∇d), on the lower triangle; and the repulsion's u agree with its gradient."""
+def _dense_lower(prob, values, n):
     import scipy.sparse as sp
 
+    return sp.coo_matrix((values, (prob.rows, prob.cols)), shape=(n, n)).toarray()
+
+
+def test_static_hessian_is_the_exact_hessian_of_the_lagrangian():
+    """The Newton solve's Hessian on the strips in contact, with contact constraints:
+    σ∇²Π + Σ λᵢ∇²dᵢ from Rust against a central difference of σ∇Π + Σ λᵢ∇dᵢ (exact
+    gradients), on the free lower triangle; without the repulsion's curvature (or with
+    the multipliers dropped) the same check fails."""
     sim, _ = _two_strips()
+    rng = np.random.default_rng(1)
+    # off the region borders of the closest points (the strips' grids line up)
+    sim.set_positions(sim.positions + rng.uniform(-1e-3, 1e-3, sim.positions.shape))
     assert sim.refresh_contact() == 0
-    ids, u = sim.repulsion_gauss_newton()
-    assert len(ids) > 0 and u.shape == (len(ids), 4, 3)
-    # Each pair's forces on its four vertices sum to zero, so its u do.
-    assert np.allclose(u.sum(axis=1), 0.0, atol=1e-9 * np.abs(u).max())
-    prob = S._StaticProblem(sim)
+    assert len(sim.active_repulsion_pairs()) > 0
+    prob = S._StaticProblem(sim, [0.02, 0.02], repulsion_curvature=True, constraint_curvature=True)
+    assert prob.m > 0
+    lam = rng.uniform(1e3, 1e4, prob.m)
+    sigma = 0.7
     x = sim.positions.ravel().copy()
-    got = sp.coo_matrix((prob.hessian(x, None, 1.0), (prob.rows, prob.cols)), shape=(len(x),) * 2).toarray()
-    h = 1e-6
-    want = np.zeros((len(x), len(x)))
-    for j in range(len(x)):
-        e = np.zeros(len(x))
+    n = len(x)
+
+    def lagrangian_gradient(y):
+        g = sigma * sim.gradient(y.reshape(-1, 3)).ravel()
+        _, ids, grad = sim.pair_distances(prob.pairs, y.reshape(-1, 3))
+        np.add.at(g, (3 * ids[:, :, None] + np.arange(3)).ravel(), (lam[:, None, None] * grad).ravel())
+        return g
+
+    # 200 random free columns (of ~1700), both triangles of the symmetric matrix
+    free = np.flatnonzero(~np.repeat(sim.fixed, 3))
+    cols = rng.choice(free, 200, replace=False)
+    h = 1e-7
+    want = np.zeros((n, len(cols)))
+    for k, j in enumerate(cols):
+        e = np.zeros(n)
         e[j] = h
-        gp = sim.gradient((x + e).reshape(-1, 3), repulsion=False).ravel()
-        gm = sim.gradient((x - e).reshape(-1, 3), repulsion=False).ravel()
-        want[:, j] = (gp - gm) / (2 * h)
-    want = 0.5 * (want + want.T)
-    for vs, us in zip(ids, u, strict=True):
-        dof = (3 * vs[:, None] + np.arange(3)[None, :]).ravel()
-        want[np.ix_(dof, dof)] += np.outer(us.ravel(), us.ravel())
-    free = ~np.repeat(sim.fixed, 3)
-    lower = np.tril(np.ones_like(want, dtype=bool)) & np.outer(free, free)
-    scale = np.abs(want[lower]).max()
-    assert np.abs(got[lower] - want[lower]).max() <= 1e-5 * scale
-    # the repulsion's gradient is -√k(δ - d)·u: without it the gradient changes there
-    g_all, g_el = sim.gradient().ravel(), sim.gradient(repulsion=False).ravel()
-    touched = np.unique((3 * ids[:, :, None] + np.arange(3)).ravel())
-    assert np.abs(g_all - g_el)[touched].max() > 0
-    untouched = np.setdiff1d(np.arange(len(x)), touched)
-    assert np.array_equal(g_all[untouched], g_el[untouched])
+        want[:, k] = (lagrangian_gradient(x + e) - lagrangian_gradient(x - e)) / (2 * h)
+    want = want[free]
+    scale = np.abs(want).max()
+
+    def error(values):
+        full = _dense_lower(prob, values, n)
+        full = full + np.tril(full, -1).T
+        return np.abs(full[np.ix_(free, cols)] - want).max() / scale
+
+    assert error(prob.hessian(x, lam, sigma)) <= 1e-5
+    assert prob.dropped == 0
+    assert error(prob.hessian(x, np.zeros(prob.m), sigma)) > 1e-3
+    for rep, con in ((False, True), (True, False)):
+        part = S._StaticProblem(sim, [0.02, 0.02], repulsion_curvature=rep, constraint_curvature=con)
+        assert np.array_equal(part.rows, prob.rows)
+        assert error(part.hessian(x, lam, sigma)) > 1e-3
+    with pytest.raises(ValueError, match="lagrange"):
+        sim.hessian_values(None, np.zeros(prob.m + 1))

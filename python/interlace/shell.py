@@ -482,39 +482,15 @@ def contact_pairs(
     return pairs, gaps
 
 
-def _vertex_pairs(groups: list[np.ndarray], n: int) -> Any:
-    """Symmetric vertex × vertex pattern (scipy CSR, int8, with the diagonal) in which
-    the vertices of every row of every group are coupled."""
-    import scipy.sparse as sp
-
-    rows, cols = [np.arange(n)], [np.arange(n)]
-    for g in groups:
-        k = g.shape[1]
-        rows.append(np.repeat(g, k, axis=1).ravel())
-        cols.append(np.tile(g, (1, k)).ravel())
-    r, c = np.concatenate(rows), np.concatenate(cols)
-    pattern = sp.coo_matrix((np.ones(len(r)), (r, c)), shape=(n, n)).tocsr()
-    return ((pattern + pattern.T) > 0).astype(np.int8).tocsr()
-
-
-def _elastic_groups(sim: _core.ShellSimulation) -> list[np.ndarray]:
-    """Vertex groups coupled by the potential without the repulsion: a triangle's
-    vertices, a hinge's four (two triangles sharing an edge), a coupling's two."""
-    tris = np.asarray(sim.triangles, dtype=np.int64)
-    groups = [tris]
-    # Hinges: the two triangles of each interior edge, as (e0, e1, opposite, opposite).
-    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
-    opp = np.concatenate([tris[:, 2], tris[:, 0], tris[:, 1]])
-    key = np.sort(e, axis=1)
-    order = np.lexsort((key[:, 1], key[:, 0]))
-    key, opp = key[order], opp[order]
-    i = np.flatnonzero(np.all(key[1:] == key[:-1], axis=1))
-    if len(i):
-        groups.append(np.column_stack([key[i], opp[i], opp[i + 1]]))
-    couple = np.asarray(sim.coupling_pairs(), dtype=np.int64).reshape(-1, 2)
-    if len(couple):
-        groups.append(couple)
-    return groups
+# Whether the static solve's Hessian carries the repulsion's −k(δ − d)∇²d part and the
+# contact constraints' curvature Σ λᵢ∇²dᵢ. Both are exact (Rust, tested) but indefinite
+# at contacts, and IPOPT then regularises the whole Hessian: on the pentafoil, with both
+# it added δ_w ~ 10⁶ per iteration and made 4 iterations in 100 s; with the constraint
+# curvature only it took 64 iterations (22 s in IPOPT); with neither 31 (9.4 s), to the
+# same minimum (23509.422 J). Trefoil: 23 / 24 / 23 iterations. Off by default, so the
+# contact part of the Hessian is the Gauss–Newton k∇d∇dᵀ (docs/shell-solver.md).
+REPULSION_CURVATURE = False
+CONSTRAINT_CURVATURE = False
 
 
 class _StaticProblem:
@@ -522,34 +498,32 @@ class _StaticProblem:
     ub); a point where panels cross is rejected (CyIpoptEvaluationError), so IPOPT
     backtracks. Potential and gradient are cached per x.
 
-    The Hessian is a central difference of the exact gradient *without* the repulsion
-    (one pair of gradients per colour) plus the repulsion's Gauss–Newton part Σ u uᵀ
-    (u = √k∇d per active pair). The full repulsion Hessian adds −k(δ − d)∇²d, which is
-    indefinite at every contact; with it IPOPT regularised the whole Hessian by ~10³
-    reactions/m and crawled (gridshell: 80 iterations of 10 µm steps). The structure
-    holds the pairs active at the start; a pair that becomes active later enters through
-    its gradient only.
+    The Hessian is the exact one from Rust (``hessian_structure`` / ``hessian_values``):
+    every elastic term, the couplings, the repulsion over its current candidates and,
+    with ``thickness``, the curvature Σ λᵢ∇²dᵢ of the contact constraints, on a
+    structure fixed at the start (the elastic elements, the couplings, the repulsion
+    candidates and every constraint pair). A repulsion pair that becomes active later
+    and lies outside it enters through its gradient only. ``repulsion_curvature`` /
+    ``constraint_curvature``: whether the repulsion's −k(δ − d)∇²d part and the
+    constraints' Σ λᵢ∇²dᵢ are in (default :data:`REPULSION_CURVATURE`,
+    :data:`CONSTRAINT_CURVATURE`: off, see there).
 
     With ``thickness`` (one per panel) the problem has one constraint per
-    :func:`contact_pairs` pair, d ≥ (t_a + t_b)/2, with the exact Jacobian ∇d and
-    without its curvature in the Hessian (at the solutions found the repulsion holds
-    every pair apart, so the multipliers are only the barrier's μ/slack); the structure
-    then also holds every such pair, so a pair that becomes active in the repulsion is
-    in it."""
+    :func:`contact_pairs` pair, d ≥ (t_a + t_b)/2, with the exact Jacobian ∇d."""
 
-    def __init__(self, sim: _core.ShellSimulation, thickness: Sequence[float] | None = None):
-        import scipy.sparse as sp
-
-        from .hessian import distance2_coloring
-
+    def __init__(
+        self,
+        sim: _core.ShellSimulation,
+        thickness: Sequence[float] | None = None,
+        repulsion_curvature: bool | None = None,
+        constraint_curvature: bool | None = None,
+    ) -> None:
         self.sim = sim
-        self.n = n = sim.n_vertices
-        elastic = _vertex_pairs(_elastic_groups(sim), n)
-        vcol = distance2_coloring(elastic)
-        # Coordinate d of a vertex of colour c gets colour 3c + d: the vertex colouring
-        # keeps columns that share a row apart, and so does this.
-        self.colors = (3 * vcol[:, None] + np.arange(3)[None, :]).ravel()
-        self.n_colors = int(self.colors.max()) + 1
+        self.n = sim.n_vertices
+        self.curvature = REPULSION_CURVATURE if repulsion_curvature is None else repulsion_curvature
+        self.constraint_curvature = (
+            CONSTRAINT_CURVATURE if constraint_curvature is None else constraint_curvature
+        )
         x = np.asarray(sim.positions)
         if thickness is None:
             self.pairs, self.gaps = np.zeros((0, 2), dtype=np.int64), np.zeros(0)
@@ -559,31 +533,18 @@ class _StaticProblem:
         _, pair_ids, _ = sim.pair_distances(self.pairs, x)
         self._jac_rows = np.repeat(np.arange(self.m), 12)
         self._jac_cols = (3 * pair_ids[:, :, None] + np.arange(3)).reshape(-1)
-        # The repulsion's Gauss–Newton part may come from any candidate pair.
-        ids, _ = sim.repulsion_gauss_newton()
-        groups = [np.asarray(g, dtype=np.int64).reshape(-1, 4) for g in (ids, pair_ids) if len(g)]
-        pattern = elastic
-        if groups:
-            contact = _vertex_pairs(groups, n)
-            pattern = ((elastic + contact) > 0).astype(np.int8)
-        full = sp.tril(sp.kron(pattern, np.ones((3, 3), dtype=np.int8), format="csr")).tocsr()
-        full.sort_indices()
-        coo = full.tocoo()
-        self.rows = coo.row.astype(np.int64)
-        self.cols = coo.col.astype(np.int64)
-        self._structure = full  # entry k of (rows, cols) is full.data's k-th slot
-        in_elastic = sp.tril(sp.kron(elastic, np.ones((3, 3), dtype=np.int8), format="csr")).tocsr()
-        self._fd = np.flatnonzero(np.asarray(in_elastic[self.rows, self.cols]).ravel() != 0)
-        self._key = None
-        self._value = None
-        self._pair_key = None
-        self._pair_value = None
+        self.rows, self.cols = sim.hessian_structure(self.pairs)
+        self._key: bytes | None = None
+        self._value: tuple[float, np.ndarray] | None = None
+        self._pair_key: bytes | None = None
+        self._pair_value: tuple[np.ndarray, np.ndarray] | None = None
         self.evaluations = 0
         self.rejected = 0
         self.iterations = 0
-        self.progress = None  # called per IPOPT iteration, as the stages' progress
+        self.dropped = 0  # most active repulsion pairs outside the structure at once
+        self.progress: Callable[[dict[str, Any]], Any] | None = None
 
-    def _eval(self, x):
+    def _eval(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         import cyipopt
 
         key = x.tobytes()
@@ -600,74 +561,51 @@ class _StaticProblem:
             raise cyipopt.CyIpoptEvaluationError("panels cross")
         return self._value
 
-    def objective(self, x):
+    def objective(self, x: np.ndarray) -> float:
         return self._eval(x)[0]
 
-    def _distances(self, x):
+    def _distances(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         key = x.tobytes()
-        if key != self._pair_key:
+        if key != self._pair_key or self._pair_value is None:
             self._pair_key = key
             d, _, grad = self.sim.pair_distances(self.pairs, x.reshape(-1, 3))
             self._pair_value = (d, grad.reshape(-1))
         return self._pair_value
 
-    def constraints(self, x):
+    def constraints(self, x: np.ndarray) -> np.ndarray:
         return self._distances(x)[0].copy()
 
-    def jacobianstructure(self):
+    def jacobianstructure(self) -> tuple[np.ndarray, np.ndarray]:
         return self._jac_rows, self._jac_cols
 
-    def jacobian(self, x):
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
         return self._distances(x)[1].copy()
 
-    def gradient(self, x):
+    def gradient(self, x: np.ndarray) -> np.ndarray:
         return self._eval(x)[1].copy()
 
-    def hessianstructure(self):
+    def hessianstructure(self) -> tuple[np.ndarray, np.ndarray]:
         return self.rows, self.cols
 
-    def _entry_slots(self, r: np.ndarray, c: np.ndarray) -> np.ndarray:
-        """Positions in (rows, cols) of lower-triangle entries (r ≥ c), -1 if absent."""
-        s = self._structure
-        out = np.full(len(r), -1, dtype=np.int64)
-        for k, (i, j) in enumerate(zip(r.tolist(), c.tolist(), strict=True)):
-            lo, hi = s.indptr[i], s.indptr[i + 1]
-            pos = lo + int(np.searchsorted(s.indices[lo:hi], j))
-            if pos < hi and s.indices[pos] == j:
-                out[k] = pos
-        return out
-
-    def _gauss_newton(self) -> np.ndarray:
-        """The repulsion's Σ u uᵀ on the structure (pairs outside it are left out whole,
-        which keeps the sum positive semi-definite)."""
-        h = np.zeros(len(self.rows))
-        ids, u = self.sim.repulsion_gauss_newton()
-        for vs, us in zip(np.asarray(ids), np.asarray(u), strict=True):
-            dof = (3 * vs[:, None] + np.arange(3)[None, :]).ravel()
-            block = np.outer(us.ravel(), us.ravel())
-            r, c = np.meshgrid(dof, dof, indexing="ij")
-            lower = r >= c
-            slots = self._entry_slots(r[lower], c[lower])
-            if np.all(slots >= 0):
-                np.add.at(h, slots, block[lower])
-        return h
-
-    def hessian(self, x, lagrange, obj_factor):
-        from .hessian import colored_differences
-
+    def hessian(self, x: np.ndarray, lagrange: np.ndarray | None, obj_factor: float) -> np.ndarray:
         self._eval(x)  # the repulsion candidates belong to x
-        grad = self.sim.gradient
-        h = self._gauss_newton()
-        h[self._fd] += colored_differences(
-            lambda y: grad(y.reshape(-1, 3), repulsion=False).ravel(),
-            x,
-            self.colors,
-            self.rows[self._fd],
-            self.cols[self._fd],
+        use = self.m and lagrange is not None and self.constraint_curvature
+        lam = np.asarray(lagrange, dtype=float) if use else None
+        values, dropped = self.sim.hessian_values(
+            x.reshape(-1, 3), lam, float(obj_factor), self.curvature
         )
-        return obj_factor * h
+        self.dropped = max(self.dropped, int(dropped))
+        return values
 
-    def intermediate(self, alg_mod, iter_count, obj_value, inf_pr, inf_du, *args):
+    def intermediate(
+        self,
+        alg_mod: int,
+        iter_count: int,
+        obj_value: float,
+        inf_pr: float,
+        inf_du: float,
+        *args: Any,
+    ) -> bool:
         self.iterations = int(iter_count)
         if self.progress is not None:
             keep = self.progress(
@@ -746,7 +684,8 @@ def _solve_static(
         "evaluations": prob.evaluations,
         "rejected": prob.rejected,
         "contact_pairs": prob.m,
-        "hessian_colors": prob.n_colors,
+        "hessian_nonzeros": len(prob.rows),
+        "hessian_dropped": prob.dropped,
     }
 
 
@@ -781,7 +720,7 @@ def static_settle(
     ``options`` go to IPOPT (both solves).
 
     Returns {"ok", "status", "message", "iterations", "evaluations", "rejected",
-    "contact_pairs", "hessian_colors", "seconds", "residual_before", "residual",
+    "contact_pairs", "hessian_nonzeros", "hessian_dropped", "seconds", "residual_before", "residual",
     "tolerance", "at_rest"} (counts summed over both solves, status and message of the
     last): ``ok`` when both IPOPT solves succeeded (status 0/1) and the exhaustive check
     finds no crossing."""
@@ -817,7 +756,8 @@ def static_settle(
         "message": solves[-1]["message"],
         **total,
         "contact_pairs": solves[0]["contact_pairs"],
-        "hessian_colors": solves[0]["hessian_colors"],
+        "hessian_nonzeros": solves[0]["hessian_nonzeros"],
+        "hessian_dropped": max(s["hessian_dropped"] for s in solves),
         "seconds": time.perf_counter() - start,
         "residual_before": before,
         "residual": residual,
@@ -883,7 +823,7 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
                 "evaluations",
                 "rejected",
                 "contact_pairs",
-                "hessian_colors",
+                "hessian_nonzeros",
                 "seconds",
             )
         },

@@ -3,9 +3,9 @@
 //! Python exceptions, the GIL is released while the kernel steps.
 
 use ::shell::{
-    ContactOptions, Coupling, CouplingKind, EnergyBreakdown, EnergyOptions, Material,
-    NewmarkOptions, RodStrip, ShellError, ShellMesh, Simulation, SimulationOptions, StepReport,
-    StripOptions, V3,
+    ContactOptions, Coupling, CouplingKind, EnergyBreakdown, EnergyOptions, HessianStructure,
+    Material, NewmarkOptions, RodStrip, ShellError, ShellMesh, Simulation, SimulationOptions,
+    StepReport, StripOptions, V3,
 };
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -276,9 +276,36 @@ impl PyShellMesh {
 
 /// A shell relaxation: Newmark pseudo-dynamics with intersection-contour
 /// pushes (see the `shell` crate docs).
+/// (vertex, triangle) pairs from an (m, 2) array.
+fn pair_list(pairs: &PyReadonlyArray2<'_, i64>) -> PyResult<Vec<(usize, usize)>> {
+    let p = pairs.as_array();
+    if p.ncols() != 2 {
+        return Err(PyValueError::new_err(format!(
+            "pairs: expected shape (m, 2), got {:?}",
+            p.shape()
+        )));
+    }
+    let mut list = Vec::with_capacity(p.nrows());
+    for row in p.rows() {
+        if row[0] < 0 || row[1] < 0 {
+            return Err(PyValueError::new_err(format!(
+                "pairs: negative id in ({}, {})",
+                row[0], row[1]
+            )));
+        }
+        list.push((row[0] as usize, row[1] as usize));
+    }
+    Ok(list)
+}
+
+/// (rows (nnz,), cols (nnz,)) of `hessian_structure`.
+type HessianEntries<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>);
+
 #[pyclass(name = "ShellSimulation", module = "interlace._core")]
 pub struct PyShellSimulation {
     inner: Simulation,
+    /// The structure of `hessian_structure` and its constraint pairs.
+    hessian: Option<(HessianStructure, Vec<(usize, usize)>)>,
 }
 
 impl PyShellSimulation {
@@ -392,7 +419,10 @@ impl PyShellSimulation {
         };
         let m = mesh.inner.clone();
         let inner = py.detach(|| guard(|| Simulation::new(m, &mats, options)))?;
-        Ok(PyShellSimulation { inner })
+        Ok(PyShellSimulation {
+            inner,
+            hessian: None,
+        })
     }
 
     /// Fixes vertices (global ids) where they are.
@@ -631,23 +661,7 @@ impl PyShellSimulation {
         pairs: PyReadonlyArray2<'_, i64>,
         positions: Option<PyReadonlyArray2<'_, f64>>,
     ) -> PyResult<PairDistanceArrays<'py>> {
-        let p = pairs.as_array();
-        if p.ncols() != 2 {
-            return Err(PyValueError::new_err(format!(
-                "pairs: expected shape (m, 2), got {:?}",
-                p.shape()
-            )));
-        }
-        let mut list = Vec::with_capacity(p.nrows());
-        for row in p.rows() {
-            if row[0] < 0 || row[1] < 0 {
-                return Err(PyValueError::new_err(format!(
-                    "pairs: negative id in ({}, {})",
-                    row[0], row[1]
-                )));
-            }
-            list.push((row[0] as usize, row[1] as usize));
-        }
+        let list = pair_list(&pairs)?;
         let x = self.positions_arg(positions)?;
         let sim = &self.inner;
         let out = py.detach(|| {
@@ -668,6 +682,89 @@ impl PyShellSimulation {
             PyArray1::from_vec(py, ids).reshape([m, 4])?,
             PyArray1::from_vec(py, g).reshape([m, 4, 3])?,
         ))
+    }
+
+    // -- exact Hessian (static solve) ------------------------------------
+
+    /// Builds the fixed sparsity structure of `hessian_values` and keeps it:
+    /// the elastic elements, the couplings, the current repulsion candidates
+    /// and the constraint pairs `pairs` (m, 2) (vertex, triangle), whose
+    /// multipliers `hessian_values` takes. Returns (rows, cols) (nnz,) of the
+    /// lower triangle over the 3n coordinates (row ≥ col).
+    #[pyo3(signature = (pairs=None))]
+    fn hessian_structure<'py>(
+        &mut self,
+        py: Python<'py>,
+        pairs: Option<PyReadonlyArray2<'_, i64>>,
+    ) -> PyResult<HessianEntries<'py>> {
+        let list = pairs
+            .as_ref()
+            .map(pair_list)
+            .transpose()?
+            .unwrap_or_default();
+        let sim = &self.inner;
+        let s = py.detach(|| guard(|| sim.hessian_structure(&list)))?;
+        let (r, c) = s.entries();
+        self.hessian = Some((s, list));
+        let to = |v: Vec<usize>| PyArray1::from_vec(py, v.into_iter().map(|i| i as i64).collect());
+        Ok((to(r), to(c)))
+    }
+
+    /// Values (nnz,) on the structure of the last `hessian_structure` of the
+    /// Lagrangian's Hessian obj_factor·∇²Π + Σ λᵢ∇²dᵢ at `positions`
+    /// (default: the current ones): Π the potential (elastic terms, couplings,
+    /// repulsion over the current candidates), dᵢ the distance of constraint
+    /// pair i with multiplier `lagrange[i]` (default 0). The repulsion's
+    /// −k(δ − d)∇²d part only if `repulsion_curvature`. Returns (values, the
+    /// number of active repulsion pairs left out as outside the structure).
+    #[pyo3(signature = (positions=None, lagrange=None, obj_factor=1.0, repulsion_curvature=true))]
+    fn hessian_values<'py>(
+        &self,
+        py: Python<'py>,
+        positions: Option<PyReadonlyArray2<'_, f64>>,
+        lagrange: Option<numpy::PyReadonlyArray1<'_, f64>>,
+        obj_factor: f64,
+        repulsion_curvature: bool,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, usize)> {
+        let Some((s, pairs)) = self.hessian.as_ref() else {
+            return Err(PyValueError::new_err(
+                "hessian_values: call hessian_structure first",
+            ));
+        };
+        let lambda: Vec<f64> = match lagrange {
+            Some(l) => l.as_slice()?.to_vec(),
+            None => vec![0.0; pairs.len()],
+        };
+        if lambda.len() != pairs.len() || !lambda.iter().all(|l| l.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "lagrange: expected {} finite multipliers, got {}",
+                pairs.len(),
+                lambda.len()
+            )));
+        }
+        if !obj_factor.is_finite() {
+            return Err(PyValueError::new_err(format!(
+                "obj_factor must be finite, got {obj_factor}"
+            )));
+        }
+        let x = self.positions_arg(positions)?;
+        let sim = &self.inner;
+        let (values, dropped) = py.detach(|| {
+            guard(|| {
+                let mut v = vec![0.0; s.nnz()];
+                let d = sim.hessian_values(
+                    x.as_deref().unwrap_or(sim.positions()),
+                    s,
+                    obj_factor,
+                    pairs,
+                    &lambda,
+                    repulsion_curvature,
+                    &mut v,
+                )?;
+                Ok((v, d))
+            })
+        })?;
+        Ok((PyArray1::from_vec(py, values), dropped))
     }
 
     /// Support reactions (n, 3): force of the supports on each fixed vertex (N).

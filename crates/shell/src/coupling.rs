@@ -2,6 +2,9 @@
 //! kept in the shell stage (without them the panels spring apart).
 
 use crate::mesh::V3;
+use crate::real::{element_hessian, Real};
+type S1 = crate::real::Dual<6>;
+use crate::vec3::{cst3, norm, norm2, scale, sub, P3};
 
 /// What a coupling holds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,40 +48,56 @@ impl Coupling {
         }
     }
 
-    /// Energy with stiffness `k`.
-    pub fn energy(&self, x: &[V3], k: f64) -> f64 {
-        let v = x[self.a] - x[self.b];
+    /// E and ∂E/∂x_a (∂E/∂x_b is its negative) with stiffness `k`, the
+    /// points as plain arrays.
+    #[inline(always)]
+    fn gradient_raw<S: Real>(&self, xa: [S; 3], xb: [S; 3], k: f64) -> (S, [S; 3]) {
+        let v = sub(xa, xb);
         match self.kind {
-            CouplingKind::Vector(r) => 0.5 * k * (v - r).norm_squared(),
+            CouplingKind::Vector(r) => {
+                let d = sub(v, cst3([r.x, r.y, r.z]));
+                (norm2(d) * (0.5 * k), scale(d, S::cst(k)))
+            }
             CouplingKind::Distance(d) => {
-                let s = v.norm() - d;
-                0.5 * k * s * s
+                let l = norm(v);
+                let s = l - d;
+                let g = if l.val() > 0.0 {
+                    scale(v, s * k / l)
+                } else {
+                    [S::cst(0.0); 3]
+                };
+                (s * s * (0.5 * k), g)
             }
         }
     }
 
+    /// Energy with stiffness `k`.
+    pub fn energy(&self, x: &[V3], k: f64) -> f64 {
+        let (a, b) = (x[self.a], x[self.b]);
+        self.gradient_raw([a.x, a.y, a.z], [b.x, b.y, b.z], k).0
+    }
+
     /// Adds ∂E/∂x with stiffness `k`; returns E.
     pub fn add_gradient(&self, x: &[V3], k: f64, grad: &mut [V3]) -> f64 {
-        let v = x[self.a] - x[self.b];
-        let (g, e) = match self.kind {
-            CouplingKind::Vector(r) => {
-                let d = v - r;
-                (d * k, 0.5 * k * d.norm_squared())
-            }
-            CouplingKind::Distance(d) => {
-                let l = v.norm();
-                let s = l - d;
-                let g = if l > 0.0 {
-                    v * (k * s / l)
-                } else {
-                    V3::zeros()
-                };
-                (g, 0.5 * k * s * s)
-            }
-        };
+        let (a, b) = (x[self.a], x[self.b]);
+        let (e, g) = self.gradient_raw([a.x, a.y, a.z], [b.x, b.y, b.z], k);
+        let g = V3::new(g[0], g[1], g[2]);
         grad[self.a] += g;
         grad[self.b] -= g;
         e
+    }
+
+    /// Hessian of E over (x_a, x_b) with stiffness `k` (6 × 6); `None` for
+    /// a distance coupling at zero length.
+    pub fn hessian(&self, x: &[V3], k: f64) -> Option<[[f64; 6]; 6]> {
+        let p = |v: V3| -> P3 { [v.x, v.y, v.z] };
+        if matches!(self.kind, CouplingKind::Distance(_)) && (x[self.a] - x[self.b]).norm() == 0.0 {
+            return None;
+        }
+        element_hessian::<2, 6>(&[p(x[self.a]), p(x[self.b])], |y| {
+            let (_, g) = self.gradient_raw(y[0], y[1], k);
+            Some([g, scale(g, S1::cst(-1.0))])
+        })
     }
 
     /// Constraint violation (m): |x_a − x_b − v| or ||x_a − x_b| − d|.

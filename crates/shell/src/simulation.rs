@@ -23,6 +23,7 @@
 //! with the remaining pairs and where they are. The simulation keeps its
 //! partial geometry in both cases.
 
+use crate::contact::point_triangle::distance_hessian;
 use crate::contact::repulsion::{distance_gradient, point_triangle_distance};
 use crate::contact::{
     saturate, ContactModel, ContourOptions, Crossing, IntersectionPair, Repulsion,
@@ -30,6 +31,7 @@ use crate::contact::{
 use crate::coupling::{Coupling, CouplingKind};
 use crate::energy::{EnergyBreakdown, EnergyOptions, ShellEnergy};
 use crate::error::{IntersectionSite, ShellError};
+use crate::hessian::HessianStructure;
 use crate::material::Material;
 use crate::mesh::{ShellMesh, Topology, V3};
 use crate::newmark::{Newmark, NewmarkOptions};
@@ -794,6 +796,107 @@ impl Simulation {
     pub fn repulsion_gauss_newton(&self) -> Vec<([usize; 4], [V3; 4])> {
         self.repulsion_term()
             .map_or_else(Vec::new, |(r, p)| r.gauss_newton(&self.integrator.x, p))
+    }
+
+    /// The structure of [`Simulation::add_hessian`] for this mesh: the
+    /// elastic elements, the couplings, the current repulsion candidates
+    /// and the (vertex, triangle) pairs `pairs` (e.g. contact constraints).
+    pub fn hessian_structure(
+        &self,
+        pairs: &[(usize, usize)],
+    ) -> Result<HessianStructure, ShellError> {
+        let tris = self.mesh.triangles();
+        let n = self.integrator.x.len();
+        let mut stencils: Vec<Vec<usize>> = Vec::new();
+        self.energy.stencils(&mut |s| stencils.push(s.to_vec()));
+        stencils.extend(self.couplings.iter().map(|c| vec![c.a, c.b]));
+        let candidates = self.repulsion_term().map_or(&[][..], |(_, p)| p);
+        for &(v, t) in pairs.iter().chain(candidates) {
+            let tri = *tris.get(t).ok_or_else(|| {
+                ShellError::InvalidInput(format!(
+                    "triangle {t} out of range (mesh has {} triangles)",
+                    tris.len()
+                ))
+            })?;
+            stencils.push(vec![v, tri[0], tri[1], tri[2]]);
+        }
+        HessianStructure::new(n, stencils.iter().map(|s| &s[..]))
+    }
+
+    /// Writes into `values` (laid out by `s`, from
+    /// [`Simulation::hessian_structure`]) the Hessian of the Lagrangian
+    /// `obj_factor`·∇²Π(x) + Σᵢ λᵢ ∇²dᵢ(x): Π the potential of
+    /// [`Simulation::potential_at`] (elastic terms, couplings, repulsion over
+    /// the current candidates; gravity is linear), dᵢ the distance of
+    /// constraint pair i of `constraints` with multiplier λᵢ. The repulsion
+    /// enters with its full Hessian k∇d∇dᵀ − k(δ − d)∇²d, or without the
+    /// second part if `repulsion_curvature` is false. Rows of fixed vertices
+    /// are included (a solver holding them fixed ignores them). Returns the
+    /// number of active repulsion pairs outside the structure (left out).
+    #[allow(clippy::too_many_arguments)]
+    pub fn hessian_values(
+        &self,
+        x: &[V3],
+        s: &HessianStructure,
+        obj_factor: f64,
+        constraints: &[(usize, usize)],
+        lambda: &[f64],
+        repulsion_curvature: bool,
+        values: &mut [f64],
+    ) -> Result<usize, ShellError> {
+        let n = self.integrator.x.len();
+        if x.len() != n || s.vertex_count() != n {
+            return Err(ShellError::InvalidInput(format!(
+                "positions: {} rows, structure for {} vertices, mesh has {n}",
+                x.len(),
+                s.vertex_count()
+            )));
+        }
+        if values.len() != s.nnz() || constraints.len() != lambda.len() {
+            return Err(ShellError::InvalidInput(format!(
+                "hessian values: {} slots for {} entries, {} multipliers for {} pairs",
+                values.len(),
+                s.nnz(),
+                lambda.len(),
+                constraints.len()
+            )));
+        }
+        values.iter_mut().for_each(|v| *v = 0.0);
+        let mut xr = Vec::new();
+        to_raw(x, &mut xr);
+        self.energy.add_hessian_raw(&xr, s, values);
+        for (c, &k) in self.couplings.iter().zip(&self.coupling_k) {
+            if let Some(h) = c.hessian(x, k) {
+                s.add_element(&[c.a, c.b], &h, 1.0, values);
+            }
+        }
+        let dropped = self.repulsion_term().map_or(0, |(r, p)| {
+            r.add_hessian(x, p, repulsion_curvature, s, values)
+        });
+        if obj_factor != 1.0 {
+            values.iter_mut().for_each(|v| *v *= obj_factor);
+        }
+        let tris = self.mesh.triangles();
+        for (&(v, t), &l) in constraints.iter().zip(lambda) {
+            if l == 0.0 {
+                continue;
+            }
+            let tri = *tris
+                .get(t)
+                .ok_or_else(|| ShellError::InvalidInput(format!("triangle {t} out of range")))?;
+            if v >= n {
+                return Err(ShellError::IndexOutOfRange { index: v, len: n });
+            }
+            let ids = [v, tri[0], tri[1], tri[2]];
+            if let Some(h) = distance_hessian(&ids.map(|i| xr[i])) {
+                if !s.add_element(&ids, &h, l, values) {
+                    return Err(ShellError::InvalidInput(format!(
+                        "constraint pair ({v}, {t}) is not in the Hessian structure"
+                    )));
+                }
+            }
+        }
+        Ok(dropped)
     }
 
     /// Distance and its gradient ([`crate::contact::repulsion::distance_gradient`])

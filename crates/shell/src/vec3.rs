@@ -1,28 +1,30 @@
-//! Plain `[f64; 3]` arithmetic for the hot loops. `#[inline(always)]` is
+//! Plain `[S; 3]` arithmetic for the hot loops (S = f64, or a dual for
+//! the Hessians). `#[inline(always)]` is
 //! honoured at every optimisation level, so these are as fast as hand
 //! written scalar code even in debug builds (nalgebra's generic operators
 //! are not, which made the test suite slow).
 
 use crate::mesh::V3;
+use crate::real::Real;
 
 /// A point or vector as a plain array.
 pub type P3 = [f64; 3];
 
 #[inline(always)]
-pub fn sub(a: P3, b: P3) -> P3 {
+pub fn sub<S: Real>(a: [S; 3], b: [S; 3]) -> [S; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 #[inline(always)]
-pub fn add(a: P3, b: P3) -> P3 {
+pub fn add<S: Real>(a: [S; 3], b: [S; 3]) -> [S; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 #[inline(always)]
-pub fn scale(a: P3, s: f64) -> P3 {
+pub fn scale<S: Real>(a: [S; 3], s: S) -> [S; 3] {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 /// a·s + b·t
 #[inline(always)]
-pub fn lin2(a: P3, s: f64, b: P3, t: f64) -> P3 {
+pub fn lin2<S: Real>(a: [S; 3], s: S, b: [S; 3], t: S) -> [S; 3] {
     [
         a[0] * s + b[0] * t,
         a[1] * s + b[1] * t,
@@ -30,11 +32,11 @@ pub fn lin2(a: P3, s: f64, b: P3, t: f64) -> P3 {
     ]
 }
 #[inline(always)]
-pub fn dot(a: P3, b: P3) -> f64 {
+pub fn dot<S: Real>(a: [S; 3], b: [S; 3]) -> S {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 #[inline(always)]
-pub fn cross(a: P3, b: P3) -> P3 {
+pub fn cross<S: Real>(a: [S; 3], b: [S; 3]) -> [S; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
         a[2] * b[0] - a[0] * b[2],
@@ -42,19 +44,24 @@ pub fn cross(a: P3, b: P3) -> P3 {
     ]
 }
 #[inline(always)]
-pub fn norm2(a: P3) -> f64 {
+pub fn norm2<S: Real>(a: [S; 3]) -> S {
     dot(a, a)
 }
 #[inline(always)]
-pub fn norm(a: P3) -> f64 {
+pub fn norm<S: Real>(a: [S; 3]) -> S {
     dot(a, a).sqrt()
 }
 /// acc += a·s
 #[inline(always)]
-pub fn axpy(acc: &mut P3, a: P3, s: f64) {
+pub fn axpy<S: Real>(acc: &mut [S; 3], a: [S; 3], s: S) {
     acc[0] += a[0] * s;
     acc[1] += a[1] * s;
     acc[2] += a[2] * s;
+}
+/// The constant point p as S.
+#[inline(always)]
+pub fn cst3<S: Real>(p: P3) -> [S; 3] {
+    [S::cst(p[0]), S::cst(p[1]), S::cst(p[2])]
 }
 
 /// Copies nalgebra vectors into plain arrays.

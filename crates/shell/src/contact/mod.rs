@@ -20,6 +20,7 @@
 pub mod broad;
 pub mod contour;
 pub mod narrow;
+pub mod point_triangle;
 pub mod repulsion;
 
 use broad::overlap;

@@ -57,19 +57,12 @@
 
 use std::collections::HashSet;
 
+use super::point_triangle::{closest_weights, distance_hessian};
 use super::Crossing;
+use crate::hessian::HessianStructure;
 use crate::mesh::{NO_TRIANGLE, V3};
 
-/// Which feature of the triangle is closest to the point.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Region {
-    /// The interior of the face.
-    Face,
-    /// An edge, given by its corner indices (0..3) (i, j), i < j.
-    Edge(usize, usize),
-    /// A corner (0..3).
-    Vertex(usize),
-}
+pub use super::point_triangle::Region;
 
 /// Closest point of triangle (a, b, c) to p.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -82,109 +75,16 @@ pub struct Closest {
     pub region: Region,
 }
 
-/// Closest point of triangle (a, b, c) to p (Ericson, Real-Time Collision
-/// Detection §5.1.5: Voronoi regions of the corners, then the edges, then
-/// the face). Degenerate triangles fall back to their closest edge.
+/// Closest point of triangle (a, b, c) to p
+/// ([`super::point_triangle::closest_weights`]).
 pub fn closest_point_triangle(p: &V3, a: &V3, b: &V3, c: &V3) -> Closest {
-    let ab = b - a;
-    let ac = c - a;
-    let ap = p - a;
-    let d1 = ab.dot(&ap);
-    let d2 = ac.dot(&ap);
-    if d1 <= 0.0 && d2 <= 0.0 {
-        return corner(*a, 0);
-    }
-    let bp = p - b;
-    let d3 = ab.dot(&bp);
-    let d4 = ac.dot(&bp);
-    if d3 >= 0.0 && d4 <= d3 {
-        return corner(*b, 1);
-    }
-    let vc = d1 * d4 - d3 * d2;
-    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        let v = d1 / (d1 - d3);
-        return Closest {
-            point: a + ab * v,
-            weights: [1.0 - v, v, 0.0],
-            region: Region::Edge(0, 1),
-        };
-    }
-    let cp = p - c;
-    let d5 = ab.dot(&cp);
-    let d6 = ac.dot(&cp);
-    if d6 >= 0.0 && d5 <= d6 {
-        return corner(*c, 2);
-    }
-    let vb = d5 * d2 - d1 * d6;
-    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        let w = d2 / (d2 - d6);
-        return Closest {
-            point: a + ac * w,
-            weights: [1.0 - w, 0.0, w],
-            region: Region::Edge(0, 2),
-        };
-    }
-    let va = d3 * d6 - d5 * d4;
-    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-        return Closest {
-            point: b + (c - b) * w,
-            weights: [0.0, 1.0 - w, w],
-            region: Region::Edge(1, 2),
-        };
-    }
-    let denom = va + vb + vc;
-    if !(denom > 0.0 && denom.is_finite()) {
-        // Degenerate (zero-area) triangle: the best of its three edges.
-        return degenerate(p, a, b, c);
-    }
-    let v = vb / denom;
-    let w = vc / denom;
+    let r = |v: &V3| [v.x, v.y, v.z];
+    let (weights, region) = closest_weights(r(p), r(a), r(b), r(c));
     Closest {
-        point: a + ab * v + ac * w,
-        weights: [1.0 - v - w, v, w],
-        region: Region::Face,
-    }
-}
-
-fn corner(x: V3, k: usize) -> Closest {
-    let mut weights = [0.0; 3];
-    weights[k] = 1.0;
-    Closest {
-        point: x,
+        point: a * weights[0] + b * weights[1] + c * weights[2],
         weights,
-        region: Region::Vertex(k),
+        region,
     }
-}
-
-fn degenerate(p: &V3, a: &V3, b: &V3, c: &V3) -> Closest {
-    let pts = [*a, *b, *c];
-    let mut best: Option<(f64, Closest)> = None;
-    for (i, j) in [(0, 1), (0, 2), (1, 2)] {
-        let e = pts[j] - pts[i];
-        let l2 = e.norm_squared();
-        let s = if l2 > 0.0 {
-            ((p - pts[i]).dot(&e) / l2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let q = pts[i] + e * s;
-        let mut weights = [0.0; 3];
-        weights[i] = 1.0 - s;
-        weights[j] = s;
-        let d = (p - q).norm_squared();
-        if best.as_ref().is_none_or(|(bd, _)| d < *bd) {
-            best = Some((
-                d,
-                Closest {
-                    point: q,
-                    weights,
-                    region: Region::Edge(i, j),
-                },
-            ));
-        }
-    }
-    best.map(|b| b.1).unwrap_or_else(|| corner(*a, 0))
 }
 
 /// Unsigned distance from p to triangle (a, b, c).
@@ -255,6 +155,36 @@ pub fn pair_gradient(
 pub fn pair_gauss_newton(p: &V3, tri: [&V3; 3], k: f64, delta: f64) -> Option<[V3; 4]> {
     let (d, grad, _) = distance_gradient(p, tri)?;
     (d < delta).then(|| grad.map(|g| g * k.sqrt()))
+}
+
+/// Hessian of one pair's ½k(δ − d)² over (p, a, b, c):
+/// k ∇d∇dᵀ − k(δ − d)∇²d, the second part only with `curvature`; `None`
+/// when d ≥ δ or d = 0.
+pub fn pair_hessian(
+    p: &V3,
+    tri: [&V3; 3],
+    k: f64,
+    delta: f64,
+    curvature: bool,
+) -> Option<[[f64; 12]; 12]> {
+    let (d, g, _) = distance_gradient(p, tri)?;
+    if d >= delta {
+        return None;
+    }
+    let mut h = if curvature {
+        let r = |v: &V3| [v.x, v.y, v.z];
+        let mut h = distance_hessian(&[r(p), r(tri[0]), r(tri[1]), r(tri[2])])?;
+        h.iter_mut().flatten().for_each(|v| *v *= -k * (delta - d));
+        h
+    } else {
+        [[0.0; 12]; 12]
+    };
+    for i in 0..12 {
+        for j in 0..12 {
+            h[i][j] += k * g[i / 3][i % 3] * g[j / 3][j % 3];
+        }
+    }
+    Some(h)
 }
 
 /// Repulsion between the panels of one mesh.
@@ -452,6 +382,39 @@ impl Repulsion {
                 .map(|u| ([v, tri[0], tri[1], tri[2]], u))
             })
             .collect()
+    }
+
+    /// Adds the Hessian ([`pair_hessian`]) of every active, non-excluded
+    /// pair of `pairs` into `values` (layout `s`); returns how many active
+    /// pairs had a block outside the structure and were left out.
+    pub fn add_hessian(
+        &self,
+        x: &[V3],
+        pairs: &[(usize, usize)],
+        curvature: bool,
+        s: &HessianStructure,
+        values: &mut [f64],
+    ) -> usize {
+        let mut dropped = 0;
+        for &(v, t) in pairs {
+            if self.is_excluded(v, t) {
+                continue;
+            }
+            let tri = self.tris[t];
+            let h = pair_hessian(
+                &x[v],
+                [&x[tri[0]], &x[tri[1]], &x[tri[2]]],
+                self.k,
+                self.pair_delta(v, t),
+                curvature,
+            );
+            if let Some(h) = h {
+                if !s.add_element(&[v, tri[0], tri[1], tri[2]], &h, 1.0, values) {
+                    dropped += 1;
+                }
+            }
+        }
+        dropped
     }
 
     /// Adds the per-vertex Hessian bound (module docs) of every

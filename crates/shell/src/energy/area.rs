@@ -7,8 +7,10 @@
 
 use super::EnergyTerm;
 use crate::error::ShellError;
+use crate::hessian::HessianStructure;
 use crate::mesh::V3;
-use crate::vec3::{axpy, cross, norm, norm2, sub, P3};
+use crate::real::{element_hessian, Real};
+use crate::vec3::{axpy, cross, norm, norm2, scale, sub, P3};
 
 /// Area springs of all triangles.
 #[derive(Debug, Clone)]
@@ -19,8 +21,28 @@ pub struct AreaEnergy {
 }
 
 #[inline(always)]
-fn area_normal(x0: P3, x1: P3, x2: P3) -> P3 {
+fn area_normal<S: Real>(x0: [S; 3], x1: [S; 3], x2: [S; 3]) -> [S; 3] {
     cross(sub(x1, x0), sub(x2, x0))
+}
+
+/// E and ∂E/∂(x₀, x₁, x₂) of one triangle; no gradient when degenerate.
+#[inline(always)]
+fn triangle_gradient<S: Real>(x: &[[S; 3]; 3], a0: f64, k: f64) -> (S, Option<[[S; 3]; 3]>) {
+    let n = area_normal(x[0], x[1], x[2]);
+    let nn = norm(n);
+    let d = nn * 0.5 - a0;
+    let e = d * d * (k / a0);
+    if nn.val() <= 0.0 {
+        return (e, None);
+    }
+    // dA/dx_a = ½ n̂ × (opposite edge, counter-clockwise).
+    let c = d * (k / a0) / nn; // 2k d/a0 · ½ · 1/|n|
+    let g = [
+        scale(cross(n, sub(x[2], x[1])), c),
+        scale(cross(n, sub(x[0], x[2])), c),
+        scale(cross(n, sub(x[1], x[0])), c),
+    ];
+    (e, Some(g))
 }
 
 impl AreaEnergy {
@@ -64,20 +86,30 @@ impl EnergyTerm for AreaEnergy {
     fn add_gradient_raw(&self, x: &[P3], grad: &mut [P3]) -> f64 {
         let mut total = 0.0;
         for (t, &a0) in self.tris.iter().zip(&self.rest) {
-            let (x0, x1, x2) = (x[t[0]], x[t[1]], x[t[2]]);
-            let n = area_normal(x0, x1, x2);
-            let nn = norm(n);
-            let d = 0.5 * nn - a0;
-            total += self.k * d * d / a0;
-            if nn > 0.0 {
-                // dA/dx_a = ½ n̂ × (opposite edge, counter-clockwise).
-                let c = self.k * d / a0 / nn; // 2k d/a0 · ½ · 1/|n|
-                axpy(&mut grad[t[0]], cross(n, sub(x2, x1)), c);
-                axpy(&mut grad[t[1]], cross(n, sub(x0, x2)), c);
-                axpy(&mut grad[t[2]], cross(n, sub(x1, x0)), c);
+            let (e, g) = triangle_gradient(&[x[t[0]], x[t[1]], x[t[2]]], a0, self.k);
+            total += e;
+            if let Some(g) = g {
+                for (j, gj) in t.iter().zip(g) {
+                    axpy(&mut grad[*j], gj, 1.0);
+                }
             }
         }
         total
+    }
+
+    fn stencils(&self, f: &mut dyn FnMut(&[usize])) {
+        self.tris.iter().for_each(|t| f(t));
+    }
+
+    fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]) {
+        for (t, &a0) in self.tris.iter().zip(&self.rest) {
+            let h = element_hessian::<3, 9>(&[x[t[0]], x[t[1]], x[t[2]]], |y| {
+                triangle_gradient(y, a0, self.k).1
+            });
+            if let Some(h) = h {
+                s.add_element(t, &h, 1.0, values);
+            }
+        }
     }
 
     fn add_stiffness_bound_raw(&self, x: &[P3], bound: &mut [f64]) {

@@ -15,8 +15,10 @@
 use super::membrane::rest_frame;
 use super::EnergyTerm;
 use crate::error::ShellError;
+use crate::hessian::HessianStructure;
 use crate::mesh::{Topology, NO_TRIANGLE, V3};
-use crate::vec3::{axpy, cross, dot, norm, norm2, scale, sub, P3};
+use crate::real::{element_hessian, Real};
+use crate::vec3::{axpy, cross, dot, lin2, norm, norm2, scale, sub, P3};
 
 #[inline(always)]
 fn raw(v: &V3) -> P3 {
@@ -36,7 +38,12 @@ fn angle_raw(x0: P3, x1: P3, x2: P3, x3: P3) -> f64 {
 }
 
 #[inline(always)]
-fn angle_gradient_raw(x0: P3, x1: P3, x2: P3, x3: P3) -> Option<(f64, [P3; 4])> {
+fn angle_gradient_raw<S: Real>(
+    x0: [S; 3],
+    x1: [S; 3],
+    x2: [S; 3],
+    x3: [S; 3],
+) -> Option<(S, [[S; 3]; 4])> {
     let e0 = sub(x1, x0);
     let e1 = sub(x2, x0);
     let e2 = sub(x3, x0);
@@ -47,29 +54,33 @@ fn angle_gradient_raw(x0: P3, x1: P3, x2: P3, x3: P3) -> Option<(f64, [P3; 4])> 
     let l0 = norm(e0);
     let a0 = norm2(n0);
     let a1 = norm2(n1);
-    let sc = norm2(e1).max(norm2(e2)).max(l0 * l0);
+    let sc = norm2(e1)
+        .val()
+        .max(norm2(e2).val())
+        .max(l0.val() * l0.val());
     let tiny = 1e-24 * sc * sc;
-    if !(l0 > 0.0 && a0 > tiny && a1 > tiny) {
+    if !(l0.val() > 0.0 && a0.val() > tiny && a1.val() > tiny) {
         return None;
     }
     let theta = dot(cross(n0, n1), e0).atan2(dot(n0, n1) * l0);
-    let u = scale(e0, 1.0 / l0);
-    let p0 = scale(n0, 1.0 / a0);
-    let p1 = scale(n1, 1.0 / a1);
+    let u = scale(e0, l0.recip());
+    let p0 = scale(n0, a0.recip());
+    let p1 = scale(n1, a1.recip());
     let g2 = scale(p0, -l0);
     let g3 = scale(p1, -l0);
     let (u3, u4, u1, u2) = (dot(u, e3), dot(u, e4), dot(u, e1), dot(u, e2));
-    let g0 = [
-        -(p0[0] * u3 + p1[0] * u4),
-        -(p0[1] * u3 + p1[1] * u4),
-        -(p0[2] * u3 + p1[2] * u4),
-    ];
-    let g1 = [
-        p0[0] * u1 + p1[0] * u2,
-        p0[1] * u1 + p1[1] * u2,
-        p0[2] * u1 + p1[2] * u2,
-    ];
+    let g0 = scale(lin2(p0, u3, p1, u4), S::cst(-1.0));
+    let g1 = lin2(p0, u1, p1, u2);
     Some((theta, [g0, g1, g2, g3]))
+}
+
+/// E = k(θ − θ̄)² of one hinge and its gradient.
+#[inline(always)]
+fn hinge_gradient<S: Real>(x: &[[S; 3]; 4], rest: f64, k: f64) -> Option<(S, [[S; 3]; 4])> {
+    let (th, g) = angle_gradient_raw(x[0], x[1], x[2], x[3])?;
+    let d = angle_diff(th, rest);
+    let c = d * (2.0 * k);
+    Some((d * d * k, g.map(|gj| scale(gj, c))))
 }
 
 /// Signed dihedral angle of hinge (x₀, x₁, x₂, x₃), in (−π, π].
@@ -201,14 +212,23 @@ impl BendingEnergy {
 
 /// θ − θ̄ wrapped to (−π, π] so a hinge folded through ±π stays continuous.
 #[inline(always)]
-fn angle_diff(theta: f64, rest: f64) -> f64 {
-    let mut d = theta - rest;
-    if d > std::f64::consts::PI {
-        d -= 2.0 * std::f64::consts::PI;
-    } else if d <= -std::f64::consts::PI {
-        d += 2.0 * std::f64::consts::PI;
+fn angle_diff<S: Real>(theta: S, rest: f64) -> S {
+    let d = theta - rest;
+    if d.val() > std::f64::consts::PI {
+        d - 2.0 * std::f64::consts::PI
+    } else if d.val() <= -std::f64::consts::PI {
+        d + 2.0 * std::f64::consts::PI
+    } else {
+        d
     }
-    d
+}
+
+impl BendingEnergy {
+    #[inline(always)]
+    fn points(&self, x: &[P3], i: usize) -> [P3; 4] {
+        let h = &self.hinges[i];
+        [x[h[0]], x[h[1]], x[h[2]], x[h[3]]]
+    }
 }
 
 impl EnergyTerm for BendingEnergy {
@@ -229,17 +249,31 @@ impl EnergyTerm for BendingEnergy {
     fn add_gradient_raw(&self, x: &[P3], grad: &mut [P3]) -> f64 {
         let mut total = 0.0;
         for (i, h) in self.hinges.iter().enumerate() {
-            if let Some((th, g)) = angle_gradient_raw(x[h[0]], x[h[1]], x[h[2]], x[h[3]]) {
-                let k = self.stiffness[i];
-                let d = angle_diff(th, self.rest_angle[i]);
-                total += k * d * d;
-                let c = 2.0 * k * d;
-                for j in 0..4 {
-                    axpy(&mut grad[h[j]], g[j], c);
+            let g = hinge_gradient(&self.points(x, i), self.rest_angle[i], self.stiffness[i]);
+            if let Some((e, g)) = g {
+                total += e;
+                for (j, gj) in h.iter().zip(g) {
+                    axpy(&mut grad[*j], gj, 1.0);
                 }
             }
         }
         total
+    }
+
+    fn stencils(&self, f: &mut dyn FnMut(&[usize])) {
+        self.hinges.iter().for_each(|h| f(h));
+    }
+
+    fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]) {
+        for (i, hv) in self.hinges.iter().enumerate() {
+            let (rest, k) = (self.rest_angle[i], self.stiffness[i]);
+            let h = element_hessian::<4, 12>(&self.points(x, i), |y| {
+                hinge_gradient(y, rest, k).map(|(_, g)| g)
+            });
+            if let Some(h) = h {
+                s.add_element(hv, &h, 1.0, values);
+            }
+        }
     }
 
     fn add_stiffness_bound_raw(&self, x: &[P3], bound: &mut [f64]) {

@@ -20,8 +20,10 @@
 use super::membrane::rest_frame;
 use super::EnergyTerm;
 use crate::error::ShellError;
+use crate::hessian::HessianStructure;
 use crate::mesh::{Topology, NO_TRIANGLE, V3};
-use crate::vec3::{axpy, cross, dot, norm, norm2, scale, sub, P3};
+use crate::real::{element_hessian, Real};
+use crate::vec3::{add, axpy, cross, dot, norm, norm2, scale, sub, P3};
 
 /// Interior angle at corner a of triangle (a, b, c).
 #[inline(always)]
@@ -35,21 +37,22 @@ fn corner_angle(a: P3, b: P3, c: P3) -> f64 {
 /// degenerate corner. Moving b normal to u = b − a, in the plane and towards
 /// c, closes the angle at the rate 1/|u|.
 #[inline(always)]
-fn corner_angle_gradient(a: P3, b: P3, c: P3) -> Option<(f64, [P3; 3])> {
+fn corner_angle_gradient<S: Real>(a: [S; 3], b: [S; 3], c: [S; 3]) -> Option<(S, [[S; 3]; 3])> {
     let u = sub(b, a);
     let v = sub(c, a);
     let (lu, lv) = (norm2(u), norm2(v));
     let s = norm(cross(u, v));
-    if s.is_nan() || s <= 1e-12 * lu.max(lv) {
+    if s.val().is_nan() || s.val() <= 1e-12 * lu.val().max(lv.val()) {
         return None;
     }
-    let theta = s.atan2(dot(u, v));
+    let uv = dot(u, v);
+    let theta = s.atan2(uv);
     // v minus its part along u, and u minus its part along v.
-    let pv = sub(v, scale(u, dot(u, v) / lu));
-    let pu = sub(u, scale(v, dot(u, v) / lv));
-    let gb = scale(pv, -1.0 / (lu.sqrt() * norm(pv)));
-    let gc = scale(pu, -1.0 / (lv.sqrt() * norm(pu)));
-    let ga = [-(gb[0] + gc[0]), -(gb[1] + gc[1]), -(gb[2] + gc[2])];
+    let pv = sub(v, scale(u, uv / lu));
+    let pu = sub(u, scale(v, uv / lv));
+    let gb = scale(pv, -(lu.sqrt() * norm(pv)).recip());
+    let gc = scale(pu, -(lv.sqrt() * norm(pu)).recip());
+    let ga = scale(add(gb, gc), S::cst(-1.0));
     Some((theta, [ga, gb, gc]))
 }
 
@@ -197,6 +200,22 @@ impl EnergyTerm for GaussCurvatureEnergy {
             }
         }
         total
+    }
+
+    fn stencils(&self, f: &mut dyn FnMut(&[usize])) {
+        self.corners.iter().for_each(|c| f(c));
+    }
+
+    fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]) {
+        for (i, c) in self.corners.iter().enumerate() {
+            let h = element_hessian::<3, 9>(&[x[c[0]], x[c[1]], x[c[2]]], |y| {
+                corner_angle_gradient(y[0], y[1], y[2]).map(|(_, g)| g)
+            });
+            // E = −k(θ − θ̄): the Hessian is −k ∇²θ.
+            if let Some(h) = h {
+                s.add_element(c, &h, -self.coefficient[i], values);
+            }
+        }
     }
 
     fn add_stiffness_bound_raw(&self, x: &[P3], bound: &mut [f64]) {

@@ -13,9 +13,11 @@
 
 use super::EnergyTerm;
 use crate::error::ShellError;
+use crate::hessian::HessianStructure;
 use crate::material::Material;
 use crate::mesh::V3;
-use crate::vec3::{add, axpy, dot, lin2, sub, P3};
+use crate::real::{element_hessian, Real};
+use crate::vec3::{add, axpy, dot, lin2, scale, sub, P3};
 
 /// StVK membrane of all triangles.
 #[derive(Debug, Clone)]
@@ -47,19 +49,54 @@ pub(crate) fn rest_frame(x0: &V3, x1: &V3, x2: &V3) -> Option<([f64; 4], f64)> {
 
 /// Green strain (E00, E01, E11) and the columns of F.
 #[inline(always)]
-fn strain(x: &[P3], tri: &[usize; 3], inv: &[f64; 4]) -> (P3, P3, f64, f64, f64) {
-    let x0 = x[tri[0]];
-    let e1 = sub(x[tri[1]], x0);
-    let e2 = sub(x[tri[2]], x0);
-    let f0 = lin2(e1, inv[0], e2, inv[2]);
-    let f1 = lin2(e1, inv[1], e2, inv[3]);
-    let e00 = 0.5 * (dot(f0, f0) - 1.0);
-    let e01 = 0.5 * dot(f0, f1);
-    let e11 = 0.5 * (dot(f1, f1) - 1.0);
+fn strain<S: Real>(x: &[[S; 3]; 3], inv: &[f64; 4]) -> ([S; 3], [S; 3], S, S, S) {
+    let e1 = sub(x[1], x[0]);
+    let e2 = sub(x[2], x[0]);
+    let (i0, i1, i2, i3) = (
+        S::cst(inv[0]),
+        S::cst(inv[1]),
+        S::cst(inv[2]),
+        S::cst(inv[3]),
+    );
+    let f0 = lin2(e1, i0, e2, i2);
+    let f1 = lin2(e1, i1, e2, i3);
+    let e00 = (dot(f0, f0) - 1.0) * 0.5;
+    let e01 = dot(f0, f1) * 0.5;
+    let e11 = (dot(f1, f1) - 1.0) * 0.5;
     (f0, f1, e00, e01, e11)
 }
 
+/// Ψ and ∂Ψ/∂(x₀, x₁, x₂) of one triangle.
+#[inline(always)]
+fn triangle_gradient<S: Real>(
+    x: &[[S; 3]; 3],
+    inv: &[f64; 4],
+    lam: f64,
+    mu: f64,
+    vol: f64,
+) -> (S, [[S; 3]; 3]) {
+    let (f0, f1, e00, e01, e11) = strain(x, inv);
+    let tr = e00 + e11;
+    let ee = e00 * e00 + e01 * e01 * 2.0 + e11 * e11;
+    let energy = (ee * mu + tr * tr * (0.5 * lam)) * vol;
+    // S = 2μE + λ tr(E) I, P = F S, H = tĀ P Dₘ⁻ᵀ.
+    let s00 = e00 * (2.0 * mu) + tr * lam;
+    let s01 = e01 * (2.0 * mu);
+    let s11 = e11 * (2.0 * mu) + tr * lam;
+    let p0 = lin2(f0, s00, f1, s01);
+    let p1 = lin2(f0, s01, f1, s11);
+    let g1 = lin2(p0, S::cst(inv[0] * vol), p1, S::cst(inv[1] * vol));
+    let g2 = lin2(p0, S::cst(inv[2] * vol), p1, S::cst(inv[3] * vol));
+    (energy, [scale(add(g1, g2), S::cst(-1.0)), g1, g2])
+}
+
 impl MembraneEnergy {
+    #[inline(always)]
+    fn points(&self, x: &[P3], t: usize) -> [P3; 3] {
+        let tri = &self.tris[t];
+        [x[tri[0]], x[tri[1]], x[tri[2]]]
+    }
+
     /// Rest data from the rest positions.
     pub fn new(rest: &[V3], tris: &[[usize; 3]], mat: &[Material]) -> Result<Self, ShellError> {
         let mut dm_inv = Vec::with_capacity(tris.len());
@@ -88,7 +125,7 @@ impl EnergyTerm for MembraneEnergy {
     fn energy_raw(&self, x: &[P3]) -> f64 {
         let mut total = 0.0;
         for t in 0..self.tris.len() {
-            let (_, _, e00, e01, e11) = strain(x, &self.tris[t], &self.dm_inv[t]);
+            let (_, _, e00, e01, e11) = strain(&self.points(x, t), &self.dm_inv[t]);
             let tr = e00 + e11;
             let ee = e00 * e00 + 2.0 * e01 * e01 + e11 * e11;
             total += self.vol[t] * (self.mu[t] * ee + 0.5 * self.lambda[t] * tr * tr);
@@ -99,26 +136,35 @@ impl EnergyTerm for MembraneEnergy {
     fn add_gradient_raw(&self, x: &[P3], grad: &mut [P3]) -> f64 {
         let mut total = 0.0;
         for t in 0..self.tris.len() {
-            let inv = &self.dm_inv[t];
-            let tri = &self.tris[t];
-            let (f0, f1, e00, e01, e11) = strain(x, tri, inv);
-            let (lam, mu, vol) = (self.lambda[t], self.mu[t], self.vol[t]);
-            let tr = e00 + e11;
-            let ee = e00 * e00 + 2.0 * e01 * e01 + e11 * e11;
-            total += vol * (mu * ee + 0.5 * lam * tr * tr);
-            // S = 2μE + λ tr(E) I, P = F S, H = tĀ P Dₘ⁻ᵀ.
-            let s00 = 2.0 * mu * e00 + lam * tr;
-            let s01 = 2.0 * mu * e01;
-            let s11 = 2.0 * mu * e11 + lam * tr;
-            let p0 = lin2(f0, s00, f1, s01);
-            let p1 = lin2(f0, s01, f1, s11);
-            let g1 = lin2(p0, inv[0] * vol, p1, inv[1] * vol);
-            let g2 = lin2(p0, inv[2] * vol, p1, inv[3] * vol);
-            axpy(&mut grad[tri[1]], g1, 1.0);
-            axpy(&mut grad[tri[2]], g2, 1.0);
-            axpy(&mut grad[tri[0]], add(g1, g2), -1.0);
+            let (e, g) = triangle_gradient(
+                &self.points(x, t),
+                &self.dm_inv[t],
+                self.lambda[t],
+                self.mu[t],
+                self.vol[t],
+            );
+            total += e;
+            for (j, gj) in self.tris[t].iter().zip(g) {
+                axpy(&mut grad[*j], gj, 1.0);
+            }
         }
         total
+    }
+
+    fn stencils(&self, f: &mut dyn FnMut(&[usize])) {
+        self.tris.iter().for_each(|t| f(t));
+    }
+
+    fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]) {
+        for t in 0..self.tris.len() {
+            let (inv, lam, mu, vol) = (&self.dm_inv[t], self.lambda[t], self.mu[t], self.vol[t]);
+            let h = element_hessian::<3, 9>(&self.points(x, t), |y| {
+                Some(triangle_gradient(y, inv, lam, mu, vol).1)
+            });
+            if let Some(h) = h {
+                s.add_element(&self.tris[t], &h, 1.0, values);
+            }
+        }
     }
 
     fn add_stiffness_bound_raw(&self, x: &[P3], bound: &mut [f64]) {
@@ -131,7 +177,7 @@ impl EnergyTerm for MembraneEnergy {
             let g1 = inv[0] * inv[0] + inv[1] * inv[1];
             let g2 = inv[2] * inv[2] + inv[3] * inv[3];
             let g0 = (inv[0] + inv[2]).powi(2) + (inv[1] + inv[3]).powi(2);
-            let (_, _, e00, e01, e11) = strain(x, &self.tris[t], inv);
+            let (_, _, e00, e01, e11) = strain(&self.points(x, t), inv);
             let (lam, mu) = (self.lambda[t], self.mu[t]);
             let tr = e00 + e11;
             let s00 = 2.0 * mu * e00 + lam * tr;

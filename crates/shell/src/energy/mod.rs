@@ -25,6 +25,7 @@ pub use membrane::MembraneEnergy;
 pub use stretch::EdgeLengthEnergy;
 
 use crate::error::ShellError;
+use crate::hessian::HessianStructure;
 use crate::material::Material;
 use crate::mesh::{Topology, V3};
 use crate::vec3::{add_from_raw, to_raw, P3};
@@ -42,6 +43,12 @@ pub trait EnergyTerm {
     /// its Hessian at `x` to each of its vertices. The sum is a per-vertex
     /// bound k_i with K ⪯ diag(k_i), used to scale the pseudo-dynamic masses.
     fn add_stiffness_bound_raw(&self, x: &[P3], bound: &mut [f64]);
+    /// Calls `f` with the vertices of every element (the Hessian's blocks).
+    fn stencils(&self, f: &mut dyn FnMut(&[usize]));
+    /// Adds ∂²E/∂x² at `x` into `values` laid out by `s` (which must hold
+    /// [`EnergyTerm::stencils`]): each element's exact Hessian, the
+    /// forward derivative of its analytic gradient.
+    fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]);
 
     /// E(x) (J).
     fn energy(&self, x: &[V3]) -> f64 {
@@ -270,6 +277,20 @@ impl ShellEnergy {
             area: g(a),
             bending: g(b),
             gauss: g(k),
+        }
+    }
+
+    /// Calls `f` with every element's vertices, all terms.
+    pub fn stencils(&self, f: &mut dyn FnMut(&[usize])) {
+        for t in self.terms().into_iter().flatten() {
+            t.stencils(f);
+        }
+    }
+
+    /// Adds the exact Hessian of all terms at `x` into `values` (layout `s`).
+    pub fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]) {
+        for t in self.terms().into_iter().flatten() {
+            t.add_hessian_raw(x, s, values);
         }
     }
 

@@ -7,8 +7,24 @@
 
 use super::EnergyTerm;
 use crate::error::ShellError;
+use crate::hessian::HessianStructure;
 use crate::mesh::V3;
-use crate::vec3::{axpy, norm, sub, P3};
+use crate::real::{element_hessian, Real};
+use crate::vec3::{norm, scale, sub, P3};
+
+/// E and ∂E/∂(x₀, x₁) of one edge spring; `None` at zero length.
+#[inline(always)]
+fn edge_gradient<S: Real>(x: &[[S; 3]; 2], l0: f64, k: f64) -> (S, Option<[[S; 3]; 2]>) {
+    let v = sub(x[1], x[0]);
+    let l = norm(v);
+    let d = l - l0;
+    let e = d * d * (k / l0);
+    if l.val() <= 0.0 {
+        return (e, None);
+    }
+    let g = scale(v, d * (2.0 * k / l0) / l);
+    (e, Some([scale(g, S::cst(-1.0)), g]))
+}
 
 /// Edge-length springs of all edges.
 #[derive(Debug, Clone)]
@@ -59,17 +75,29 @@ impl EnergyTerm for EdgeLengthEnergy {
     fn add_gradient_raw(&self, x: &[P3], grad: &mut [P3]) -> f64 {
         let mut total = 0.0;
         for (e, &l0) in self.edges.iter().zip(&self.rest) {
-            let v = sub(x[e[1]], x[e[0]]);
-            let l = norm(v);
-            let d = l - l0;
-            total += self.k * d * d / l0;
-            if l > 0.0 {
-                let c = 2.0 * self.k * d / (l0 * l);
-                axpy(&mut grad[e[1]], v, c);
-                axpy(&mut grad[e[0]], v, -c);
+            let (en, g) = edge_gradient(&[x[e[0]], x[e[1]]], l0, self.k);
+            total += en;
+            if let Some(g) = g {
+                for (j, gj) in e.iter().zip(g) {
+                    crate::vec3::axpy(&mut grad[*j], gj, 1.0);
+                }
             }
         }
         total
+    }
+
+    fn stencils(&self, f: &mut dyn FnMut(&[usize])) {
+        self.edges.iter().for_each(|e| f(e));
+    }
+
+    fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]) {
+        for (e, &l0) in self.edges.iter().zip(&self.rest) {
+            let h =
+                element_hessian::<2, 6>(&[x[e[0]], x[e[1]]], |y| edge_gradient(y, l0, self.k).1);
+            if let Some(h) = h {
+                s.add_element(e, &h, 1.0, values);
+            }
+        }
     }
 
     fn add_stiffness_bound_raw(&self, x: &[P3], bound: &mut [f64]) {

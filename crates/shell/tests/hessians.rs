@@ -1,0 +1,370 @@
+//! Exact Hessians of every term against central differences of its
+//! analytic gradient, at random non-flat configurations; and that a dropped
+//! term or a wrong sign fails the same check.
+
+mod common;
+
+use common::*;
+use rand::Rng;
+use shell::contact::point_triangle::{distance_gradient, distance_hessian};
+use shell::contact::repulsion::{pair_gradient, pair_hessian};
+use shell::energy::{EnergyTerm, GaussCurvatureEnergy};
+use shell::{
+    Coupling, EnergyOptions, HessianStructure, Material, RodStrip, ShellEnergy, ShellMesh,
+    Simulation, SimulationOptions, StripOptions, Topology, V3,
+};
+
+const TOL: f64 = 1e-6;
+
+/// Best relative Frobenius error, over a sweep of steps, between the dense
+/// Hessian `h` (3n × 3n) and central differences of `grad` at `x`, over the
+/// rows `rows` (all if empty).
+#[allow(clippy::needless_range_loop)]
+fn fd_hessian_error(x: &[V3], h: &[Vec<f64>], grad: &dyn Fn(&[V3]) -> Vec<V3>, scale: f64) -> f64 {
+    let m = 3 * x.len();
+    let hn: f64 = h.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+    assert!(hn > 0.0, "zero Hessian: nothing to check");
+    let mut best = f64::INFINITY;
+    for k in 3..7 {
+        let step = scale * 10f64.powi(-k);
+        let mut err2 = 0.0;
+        let mut xp = x.to_vec();
+        for j in 0..m {
+            let (v, d) = (j / 3, j % 3);
+            let orig = xp[v][d];
+            xp[v][d] = orig + step;
+            let gp = grad(&xp);
+            xp[v][d] = orig - step;
+            let gm = grad(&xp);
+            xp[v][d] = orig;
+            for i in 0..m {
+                let fd = (gp[i / 3][i % 3] - gm[i / 3][i % 3]) / (2.0 * step);
+                err2 += (fd - h[i][j]).powi(2);
+            }
+        }
+        best = best.min(err2.sqrt() / hn);
+    }
+    best
+}
+
+struct Case {
+    rest: Vec<V3>,
+    tris: Vec<[usize; 3]>,
+    topo: Topology,
+    x: Vec<V3>,
+}
+
+fn cases() -> Vec<Case> {
+    [
+        (1u64, 0.5, 0.0, 0.02),
+        (2, 1.5, 0.8, 0.01),
+        (4, 2.0, -3.0, 0.03),
+    ]
+    .into_iter()
+    .map(|(seed, bend, twist, noise)| {
+        let mesh = small_strip(3, 1.0, 0.4, 5);
+        let mut r = rng(seed);
+        let rest = mesh.rest_positions().to_vec();
+        let x = deform(&rest, &mut r, bend, twist, noise);
+        let topo = Topology::build(rest.len(), mesh.triangles()).unwrap();
+        Case {
+            rest,
+            tris: mesh.triangles().to_vec(),
+            topo,
+            x,
+        }
+    })
+    .collect()
+}
+
+fn raw(x: &[V3]) -> Vec<[f64; 3]> {
+    x.iter().map(|v| [v.x, v.y, v.z]).collect()
+}
+
+/// Dense Hessian of one term through its structure.
+fn term_hessian(t: &dyn EnergyTerm, x: &[V3]) -> Vec<Vec<f64>> {
+    let mut st: Vec<Vec<usize>> = Vec::new();
+    t.stencils(&mut |s| st.push(s.to_vec()));
+    let s = HessianStructure::new(x.len(), st.iter().map(|v| &v[..])).unwrap();
+    let mut values = vec![0.0; s.nnz()];
+    t.add_hessian_raw(&raw(x), &s, &mut values);
+    s.to_dense(&values)
+}
+
+fn term_grad(t: &dyn EnergyTerm) -> impl Fn(&[V3]) -> Vec<V3> + '_ {
+    move |y: &[V3]| {
+        let mut g = vec![V3::zeros(); y.len()];
+        t.add_gradient(y, &mut g);
+        g
+    }
+}
+
+fn all_terms(c: &Case) -> ShellEnergy {
+    let opts = EnergyOptions {
+        length_coefficient: 1.0e6,
+        area_coefficient: 1.0e6,
+        ..Default::default()
+    };
+    let mats = vec![Material::timber(0.01); c.tris.len()];
+    ShellEnergy::new(&c.rest, &c.tris, &c.topo, &mats, &opts).unwrap()
+}
+
+#[test]
+fn every_elastic_term_hessian_matches_differences_of_its_gradient() {
+    for c in cases() {
+        let e = all_terms(&c);
+        // bending comes with cover_free_edges applied (ShellEnergy::new).
+        let terms: [(&str, &dyn EnergyTerm); 5] = [
+            ("membrane", e.membrane.as_ref().unwrap()),
+            ("length", e.length.as_ref().unwrap()),
+            ("area", e.area.as_ref().unwrap()),
+            ("bending", e.bending.as_ref().unwrap()),
+            ("gauss", e.gauss.as_ref().unwrap()),
+        ];
+        for (name, t) in terms {
+            let h = term_hessian(t, &c.x);
+            let err = fd_hessian_error(&c.x, &h, &term_grad(t), 1.0);
+            assert!(err <= TOL, "{name}: relative FD error {err:e}");
+        }
+    }
+}
+
+#[test]
+fn gauss_term_with_weighted_corners_matches() {
+    // Uneven coefficients so that no corner drops out.
+    for c in cases() {
+        let k: Vec<f64> = (0..c.tris.len()).map(|t| 1.0 + t as f64 * 0.1).collect();
+        let t = GaussCurvatureEnergy::new(&c.rest, &c.tris, &c.topo, &k).unwrap();
+        let h = term_hessian(&t, &c.x);
+        let err = fd_hessian_error(&c.x, &h, &term_grad(&t), 1.0);
+        assert!(err <= TOL, "gauss: relative FD error {err:e}");
+    }
+}
+
+#[test]
+fn the_total_hessian_fails_with_a_term_dropped_or_a_sign_flipped() {
+    let c = &cases()[1];
+    let e = all_terms(c);
+    let mut st: Vec<Vec<usize>> = Vec::new();
+    e.stencils(&mut |s| st.push(s.to_vec()));
+    let s = HessianStructure::new(c.x.len(), st.iter().map(|v| &v[..])).unwrap();
+    let grad = |y: &[V3]| {
+        let mut g = vec![V3::zeros(); y.len()];
+        e.add_gradient(y, &mut g);
+        g
+    };
+    let mut full = vec![0.0; s.nnz()];
+    e.add_hessian_raw(&raw(&c.x), &s, &mut full);
+    let ok = fd_hessian_error(&c.x, &s.to_dense(&full), &grad, 1.0);
+    assert!(ok <= TOL, "total: {ok:e}");
+    // Without the bending term (small next to the membrane, yet caught).
+    let mut part = vec![0.0; s.nnz()];
+    for t in [
+        e.membrane.as_ref().map(|t| t as &dyn EnergyTerm),
+        e.length.as_ref().map(|t| t as &dyn EnergyTerm),
+        e.area.as_ref().map(|t| t as &dyn EnergyTerm),
+        e.gauss.as_ref().map(|t| t as &dyn EnergyTerm),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        t.add_hessian_raw(&raw(&c.x), &s, &mut part);
+    }
+    let dropped = fd_hessian_error(&c.x, &s.to_dense(&part), &grad, 1.0);
+    assert!(dropped > 100.0 * TOL, "bending dropped: {dropped:e}");
+    // One wrong-signed slot.
+    let k = full
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+        .unwrap()
+        .0;
+    full[k] = -full[k];
+    assert!(fd_hessian_error(&c.x, &s.to_dense(&full), &grad, 1.0) > 1e-3);
+}
+
+#[test]
+fn coupling_hessians_match() {
+    let mut r = rng(5);
+    for c in [
+        Coupling::vector(0, 1, V3::new(0.1, -0.2, 0.05)),
+        Coupling::distance(0, 1, 0.3),
+    ] {
+        let x = vec![random_v3(&mut r, 0.5), random_v3(&mut r, 0.5)];
+        let k = 7.0;
+        let h6 = c.hessian(&x, k).unwrap();
+        let h: Vec<Vec<f64>> = h6.iter().map(|r| r.to_vec()).collect();
+        let grad = |y: &[V3]| {
+            let mut g = vec![V3::zeros(); 2];
+            c.add_gradient(y, k, &mut g);
+            g
+        };
+        let err = fd_hessian_error(&x, &h, &grad, 1.0);
+        assert!(err <= TOL, "{c:?}: {err:e}");
+    }
+}
+
+fn random_pair(r: &mut Rng64) -> Vec<V3> {
+    loop {
+        let t = [random_v3(r, 0.1), random_v3(r, 0.1), random_v3(r, 0.1)];
+        let n = (t[1] - t[0]).cross(&(t[2] - t[0]));
+        if n.norm() < 4e-3 {
+            continue;
+        }
+        let p = (t[0] + t[1] + t[2]) / 3.0
+            + V3::new(
+                r.gen_range(-0.15..0.15),
+                r.gen_range(-0.15..0.15),
+                r.gen_range(-0.15..0.15),
+            ) * 0.5
+            + n.normalize() * r.gen_range(0.005..0.02);
+        return vec![p, t[0], t[1], t[2]];
+    }
+}
+
+fn dense12(h: &[[f64; 12]; 12]) -> Vec<Vec<f64>> {
+    h.iter().map(|r| r.to_vec()).collect()
+}
+
+#[test]
+fn distance_and_repulsion_hessians_match_in_every_region() {
+    let mut r = rng(9);
+    let mut regions = std::collections::HashSet::new();
+    let mut curved = 0;
+    for _ in 0..60 {
+        let x = random_pair(&mut r);
+        let cl = shell::contact::repulsion::closest_point_triangle(&x[0], &x[1], &x[2], &x[3]);
+        regions.insert(format!("{:?}", cl.region).chars().next().unwrap());
+        let rx: [[f64; 3]; 4] = std::array::from_fn(|i| [x[i].x, x[i].y, x[i].z]);
+        let h = distance_hessian(&rx).unwrap();
+        let grad = |y: &[V3]| {
+            let ry: [[f64; 3]; 4] = std::array::from_fn(|i| [y[i].x, y[i].y, y[i].z]);
+            distance_gradient(&ry)
+                .unwrap()
+                .1
+                .iter()
+                .map(|g| V3::new(g[0], g[1], g[2]))
+                .collect()
+        };
+        let err = fd_hessian_error(&x, &dense12(&h), &grad, 0.01);
+        assert!(err <= 1e-5, "{:?}: ∇²d error {err:e}", cl.region);
+        // Repulsion pair with δ beyond d: full Hessian matches, Gauss–Newton
+        // (no curvature) does not.
+        let (k, delta) = (3.0, 0.5);
+        let hp = pair_hessian(&x[0], [&x[1], &x[2], &x[3]], k, delta, true).unwrap();
+        let pgrad = |y: &[V3]| {
+            let (_, gp, gt, _) = pair_gradient(&y[0], [&y[1], &y[2], &y[3]], k, delta).unwrap();
+            vec![gp, gt[0], gt[1], gt[2]]
+        };
+        let err = fd_hessian_error(&x, &dense12(&hp), &pgrad, 0.01);
+        assert!(err <= 1e-5, "{:?}: repulsion error {err:e}", cl.region);
+        let gn = pair_hessian(&x[0], [&x[1], &x[2], &x[3]], k, delta, false).unwrap();
+        if fd_hessian_error(&x, &dense12(&gn), &pgrad, 0.01) > 1e-2 {
+            curved += 1;
+        }
+    }
+    assert_eq!(regions.len(), 3, "regions sampled: {regions:?}");
+    assert!(curved > 30, "the curvature part matters in {curved} of 60");
+}
+
+/// The simulation's assembled Hessian (elastic + couplings + repulsion +
+/// constraint curvature) against differences of its forces.
+#[test]
+fn simulation_hessian_matches_differences_of_the_forces() {
+    let n = 10;
+    let mut mesh = ShellMesh::new();
+    let (xa, ma) = straight_rod(n, 1.0, V3::zeros());
+    fn strip<'a>(x: &'a [V3], m: &'a [V3], w: f64) -> RodStrip<'a> {
+        RodStrip {
+            centreline: x,
+            m1: m,
+            width: w,
+        }
+    }
+    mesh.add_strip(strip(&xa, &ma, 0.2), &StripOptions::default())
+        .unwrap();
+    let (xb, mb) = straight_rod(n, 0.8, V3::new(0.1, 0.013, 0.006));
+    mesh.add_strip(strip(&xb, &mb, 0.15), &StripOptions::default())
+        .unwrap();
+    let nb = mesh.panels()[1].vertex_offset;
+    let mut sim =
+        Simulation::with_material(mesh, Material::timber(0.01), SimulationOptions::default())
+            .unwrap();
+    let supports = sim.mesh().panels()[0].supports.clone();
+    sim.fix_vertices(&supports).unwrap();
+    sim.add_coupling(Coupling::distance(3, nb + 4, 0.02))
+        .unwrap();
+    sim.add_coupling(Coupling::vector(7, nb + 8, V3::new(0.0, 0.0, -0.01)))
+        .unwrap();
+    let mut r = rng(3);
+    // A smooth sag (the same on both strips, so the gap stays) plus noise.
+    let x: Vec<V3> = sim
+        .positions()
+        .iter()
+        .map(|p| {
+            p + V3::new(0.0, 0.0, 0.05 * (3.0 * p.x).sin() + 0.02 * p.y * p.x)
+                + random_v3(&mut r, 4e-4)
+        })
+        .collect();
+    sim.set_positions(&x).unwrap();
+    assert_eq!(sim.refresh_contact(), 0);
+    let active = sim.active_repulsion_pairs();
+    assert!(!active.is_empty(), "the strips should be in contact");
+    let constraints: Vec<(usize, usize)> = active.iter().take(5).copied().collect();
+    let lambda: Vec<f64> = (0..constraints.len()).map(|i| 10.0 + i as f64).collect();
+    let s = sim.hessian_structure(&constraints).unwrap();
+    let mut values = vec![0.0; s.nnz()];
+    let dropped = sim
+        .hessian_values(&x, &s, 1.0, &constraints, &lambda, true, &mut values)
+        .unwrap();
+    assert_eq!(dropped, 0);
+    // Free rows only: forces are zero on fixed vertices.
+    let fixed = sim.fixed().to_vec();
+    let mut h = s.to_dense(&values);
+    for (i, row) in h.iter_mut().enumerate() {
+        if fixed[i / 3] {
+            row.iter_mut().for_each(|v| *v = 0.0);
+        }
+    }
+    let sim_ref = &sim;
+    let grad = |y: &[V3]| {
+        // −forces + Σ λ ∇d on free rows.
+        let mut g: Vec<V3> = sim_ref.forces_at(y).iter().map(|f| -f).collect();
+        let pd = sim_ref.pair_distances(y, &constraints).unwrap();
+        for (p, l) in pd.iter().zip(&lambda) {
+            for (v, gv) in p.vertices.iter().zip(p.gradient) {
+                if !fixed[*v] {
+                    g[*v] += gv * *l;
+                }
+            }
+        }
+        g
+    };
+    let err = fd_hessian_error(&x, &h, &grad, 1e-3);
+    assert!(err <= TOL, "simulation Hessian error {err:e}");
+    // The constraint part alone (obj_factor 0) against differences of
+    // Σ λ∇d, and with the multipliers' sign flipped it fails.
+    let cgrad = |y: &[V3]| {
+        let mut g = vec![V3::zeros(); y.len()];
+        for (p, l) in sim_ref
+            .pair_distances(y, &constraints)
+            .unwrap()
+            .iter()
+            .zip(&lambda)
+        {
+            for (v, gv) in p.vertices.iter().zip(p.gradient) {
+                g[*v] += gv * *l;
+            }
+        }
+        g
+    };
+    sim.hessian_values(&x, &s, 0.0, &constraints, &lambda, true, &mut values)
+        .unwrap();
+    let hc = s.to_dense(&values);
+    let err = fd_hessian_error(&x, &hc, &cgrad, 1e-3);
+    assert!(err <= TOL, "constraint curvature error {err:e}");
+    let flipped: Vec<f64> = lambda.iter().map(|l| -l).collect();
+    sim.hessian_values(&x, &s, 0.0, &constraints, &flipped, true, &mut values)
+        .unwrap();
+    assert!(fd_hessian_error(&x, &s.to_dense(&values), &cgrad, 1e-3) > 1.0);
+}
