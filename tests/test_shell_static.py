@@ -210,3 +210,27 @@ def test_static_hessian_is_the_exact_hessian_of_the_lagrangian():
         assert error(part.hessian(x, lam, sigma)) > 1e-3
     with pytest.raises(ValueError, match="lagrange"):
         sim.hessian_values(None, np.zeros(prob.m + 1))
+
+
+def test_a_bounded_broad_phase_fails_with_a_clear_message():
+    """The broad phase's candidate list is bounded (256 pairs per triangle by default):
+    past the bound a step or a contact refresh raises, saying what to change, instead of
+    allocating without limit."""
+    sim, _ = _two_strips()
+    sim.set_candidate_limit(10)
+    with pytest.raises(ValueError, match="candidate triangle pairs.*dt"):
+        sim.refresh_contact()
+    with pytest.raises(ValueError, match="candidate triangle pairs"):
+        sim.run(5)
+    sim.set_candidate_limit(10**6)
+    assert sim.refresh_contact() == 0
+
+
+def test_static_settle_names_the_bound_it_hit():
+    sim, _ = _two_strips(gap=0.05, held=(1, 5, 9))
+    sim.refresh_contact()
+    x0 = sim.positions.copy()
+    out = S.static_settle(sim, [0.02, 0.02], max_iter=1)
+    assert not out["ok"] and out["status"] == -1
+    assert "max_iter=1" in out["message"]
+    assert np.array_equal(sim.positions, x0)  # left at the start

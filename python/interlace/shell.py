@@ -552,7 +552,11 @@ class _StaticProblem:
             self._key = key
             self.evaluations += 1
             self.sim.set_positions(x.reshape(-1, 3))
-            if self.sim.refresh_contact():
+            try:
+                crossing = self.sim.refresh_contact() > 0
+            except ValueError:  # the broad phase's bounded list overflowed: far off
+                crossing = True
+            if crossing:
                 self._value = None
             else:
                 self._value = (float(self.sim.potential()), self.sim.gradient().ravel())
@@ -621,6 +625,24 @@ class _StaticProblem:
         return True
 
 
+# Bound on each IPOPT solve of the static phase (CPU seconds, IPOPT's max_cpu_time; the
+# case studies take 1-15 s).
+STATIC_MAX_SECONDS = 300.0
+
+
+def _static_message(status: int, message: str, max_iter: int, max_seconds: float) -> str:
+    """IPOPT's message, with what to change where the solve hit one of its bounds."""
+    hint = {
+        -1: f"iteration limit max_iter={max_iter} reached: raise it (static_settle(max_iter=...))"
+        " or check the supports and couplings (a nearly free mechanism converges slowly)",
+        -4: f"time limit of {max_seconds:g} CPU s reached: raise it (static_settle(max_seconds=...))"
+        " or use a coarser mesh",
+        -13: "every trial point crossed another panel: the start is too close to a crossing;"
+        " a larger overlap offset or more relaxation steps (shell.max_steps) give it room",
+    }.get(status)
+    return f"{message} ({hint})" if hint else message
+
+
 # Initial barrier parameter of the contact phase, in units of the scaled objective
 # (gradients in reactions): each of the ~10⁴ contact constraints adds μ/slack to the
 # forces. IPOPT's default 0.1, at slacks of ~1 mm, outweighed the elastic forces
@@ -631,7 +653,12 @@ CONTACT_MU_INIT = 1e-8
 
 
 def _solve_static(
-    sim: _core.ShellSimulation, thickness, max_iter: int, options, progress=None
+    sim: _core.ShellSimulation,
+    thickness: Sequence[float] | None,
+    max_iter: int,
+    options: dict[str, Any],
+    progress: Callable[[dict[str, Any]], Any] | None = None,
+    max_seconds: float = STATIC_MAX_SECONDS,
 ) -> dict[str, Any]:
     """One IPOPT solve of :class:`_StaticProblem` from the current positions; returns
     the solution x with IPOPT's status and the problem's counters."""
@@ -663,6 +690,7 @@ def _solve_static(
         "tol": tol,
         "acceptable_tol": 10 * tol,
         "max_iter": int(max_iter),
+        "max_cpu_time": float(max_seconds),
         "print_level": 0,
         "sb": "yes",
         **({"mu_init": CONTACT_MU_INIT} if prob.m else {}),
@@ -676,6 +704,7 @@ def _solve_static(
     except cyipopt.CyIpoptEvaluationError as e:
         x, status, message = flat, -13, str(e)
     message = message.decode() if isinstance(message, bytes) else str(message)
+    message = _static_message(status, message, int(max_iter), float(max_seconds))
     return {
         "x": np.asarray(x, dtype=float),
         "status": status,
@@ -694,8 +723,9 @@ def static_settle(
     thickness: Sequence[float] | None = None,
     *,
     max_iter: int = 150,
+    max_seconds: float = STATIC_MAX_SECONDS,
     progress: Callable[[dict[str, Any]], Any] | None = None,
-    **options,
+    **options: Any,
 ) -> dict[str, Any]:
     """Minimises the shell's potential (elastic + couplings + repulsion + gravity) over
     the free vertices from the current, intersection-free positions with IPOPT (Newton
@@ -717,7 +747,8 @@ def static_settle(
     Leaves ``sim`` at the solution if it is accepted, else at the starting positions.
     ``progress`` is called every IPOPT iteration with {"stage": "shell", "iteration",
     "objective" (J), "infeasibility" (m), "dual_infeasibility"}; returning False stops.
-    ``options`` go to IPOPT (both solves).
+    ``max_seconds`` bounds each solve's CPU time (IPOPT's max_cpu_time); at either bound
+    the message says which and what to change. ``options`` go to IPOPT (both solves).
 
     Returns {"ok", "status", "message", "iterations", "evaluations", "rejected",
     "contact_pairs", "hessian_nonzeros", "hessian_dropped", "seconds", "residual_before", "residual",
@@ -735,7 +766,7 @@ def static_settle(
     for phase_thickness, limit in ((thickness, max_iter), (None, 30)):
         if phase_thickness is None and solves and solves[-1]["contact_pairs"] == 0:
             break  # the first solve had no constraints: it was the polish
-        out = _solve_static(sim, phase_thickness, limit, options, progress)
+        out = _solve_static(sim, phase_thickness, limit, options, progress, max_seconds)
         solves.append(out)
         x = out["x"]
         ok = out["status"] in (0, 1) and bool(np.all(np.isfinite(x)))

@@ -620,10 +620,19 @@ impl PyShellSimulation {
 
     /// Broad + narrow phase at the current positions: refreshes the repulsion
     /// candidates used by `potential`, `gradient`, `forces`, `residual`;
-    /// returns the number of intersecting triangle pairs it found.
+    /// returns the number of intersecting triangle pairs it found. Raises
+    /// ValueError ("contact broad phase: more than N candidate triangle
+    /// pairs ...") where the broad phase's bounded list overflows.
     fn refresh_contact(&mut self, py: Python<'_>) -> PyResult<usize> {
         let sim = &mut self.inner;
-        py.detach(|| guard(|| Ok(sim.refresh_contact())))
+        py.detach(|| guard(|| sim.refresh_contact()))
+    }
+
+    /// Sets the most candidate triangle pairs the broad phase may store
+    /// (default 256 per triangle, at least 2²⁰); beyond it a step or
+    /// `refresh_contact` fails with a clear error instead of exhausting memory.
+    fn set_candidate_limit(&mut self, limit: usize) {
+        self.inner.set_candidate_limit(limit);
     }
 
     /// Active repulsion pairs (k, 2): (vertex, triangle) closer than δ among

@@ -29,7 +29,7 @@ fn alternating(
     let mut k = 0;
     let mut call = || {
         k += 1;
-        black_box(cm.broad_phase(x[k % 2]))
+        black_box(cm.broad_phase(x[k % 2]).unwrap())
     };
     group.bench_function(BenchmarkId::new(id, name), |b| b.iter(&mut call));
     scene::median_secs(51, || {
@@ -90,7 +90,7 @@ fn main() {
         );
 
         let mut crossings = Vec::new();
-        let candidates = cm.broad_phase(&x);
+        let candidates = cm.broad_phase(&x).unwrap();
         let pairs = cm.narrow_phase(&x, &mut crossings);
         group.bench_function(BenchmarkId::new("narrow_phase", name), |b| {
             b.iter(|| {
@@ -129,7 +129,7 @@ fn main() {
             let mut cm = model(skin);
             let start = std::time::Instant::now();
             for xs in &trajectory {
-                black_box(cm.broad_phase(xs));
+                black_box(cm.broad_phase(xs).unwrap());
             }
             let t = start.elapsed().as_secs_f64() / TRAJECTORY as f64;
             lines.push(format!(

@@ -31,6 +31,14 @@ pub enum ShellError {
     NonManifold { edge: [usize; 2] },
     /// NaN or infinity in the input or in the state (the relaxation blew up).
     NonFinite { what: String },
+    /// The broad phase found more overlapping triangle boxes than its limit
+    /// (the positions have blown up, or panels overlap over large areas).
+    TooManyCandidates {
+        limit: usize,
+        triangles: usize,
+        /// Largest extent of a triangle's box at those positions (m).
+        largest_triangle_box: f64,
+    },
     /// The step limit was reached before the panels were intersection-free and
     /// at rest. The simulation keeps the partial geometry.
     NotConverged {
@@ -67,6 +75,18 @@ impl fmt::Display for ShellError {
                 edge[0], edge[1]
             ),
             ShellError::NonFinite { what } => write!(f, "non-finite value in {what}"),
+            ShellError::TooManyCandidates {
+                limit,
+                triangles,
+                largest_triangle_box,
+            } => write!(
+                f,
+                "contact broad phase: more than {limit} candidate triangle pairs for \
+                 {triangles} triangles (the largest triangle now spans \
+                 {largest_triangle_box:.3e} m): the relaxation has blown up or panels \
+                 overlap over large areas; lower the time step (dt), the loads or the \
+                 coupling stiffness, or start from positions closer to equilibrium"
+            ),
             ShellError::NotConverged {
                 steps,
                 remaining_pairs,

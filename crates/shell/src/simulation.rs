@@ -966,12 +966,18 @@ impl Simulation {
     /// [`Simulation::set_positions`]), so that the repulsion candidates of
     /// [`Simulation::potential`] and [`Simulation::forces`] belong to them.
     /// Returns the number of intersecting pairs of that broad + narrow
-    /// phase (0 with contact off).
-    pub fn refresh_contact(&mut self) -> usize {
+    /// phase (0 with contact off), or [`ShellError::TooManyCandidates`].
+    pub fn refresh_contact(&mut self) -> Result<usize, ShellError> {
         if !self.options.contact.enabled {
-            return 0;
+            return Ok(0);
         }
         self.detect()
+    }
+
+    /// Sets the broad phase's limit on stored candidate pairs (default
+    /// [`crate::contact::broad::MAX_PAIRS_PER_TRIANGLE`] per triangle).
+    pub fn set_candidate_limit(&mut self, limit: usize) {
+        self.contact.set_pair_limit(limit);
     }
 
     /// Max norm of the net force on free vertices at the current positions (N).
@@ -1024,12 +1030,12 @@ impl Simulation {
 
     /// Broad + narrow phase at the current positions (no push): number of
     /// intersecting pairs; the crossings replace [`Simulation::last_crossings`].
-    pub fn detect(&mut self) -> usize {
+    pub fn detect(&mut self) -> Result<usize, ShellError> {
         let n = self.contact.detect(&self.integrator.x, &mut self.crossings);
         if let Some(r) = self.repulsion.as_mut() {
             r.set_crossings(&self.crossings, self.contact.edge_triangles());
         }
-        self.contact_stale = false;
+        self.contact_stale = n.is_err();
         n
     }
 
@@ -1037,7 +1043,7 @@ impl Simulation {
     pub fn step(&mut self) -> Result<StepReport, ShellError> {
         if self.contact_stale && self.repulsion.is_some() {
             // The repulsion needs candidates at the current positions.
-            self.detect();
+            self.detect()?;
         }
         if self.masses_dirty
             || (self.options.mass_update_interval > 0
@@ -1092,7 +1098,7 @@ impl Simulation {
             });
         }
         if self.options.contact.enabled {
-            report.candidate_pairs = self.contact.broad_phase(&self.integrator.x);
+            report.candidate_pairs = self.contact.broad_phase(&self.integrator.x)?;
             self.crossings.clear();
             report.crossing_pairs = self
                 .contact

@@ -128,7 +128,7 @@ fn check(
     what: &str,
 ) -> Outcome {
     let before = cm.rebuilds();
-    let n = cm.broad_phase(x);
+    let n = cm.broad_phase(x).unwrap();
     let (crossing, proximity) = reference(
         x,
         mesh.triangles(),
@@ -281,7 +281,7 @@ fn candidates_and_their_order_do_not_depend_on_the_skin() {
         let got: Vec<(Pairs, Pairs)> = models
             .iter_mut()
             .map(|cm| {
-                cm.broad_phase(x);
+                cm.broad_phase(x).unwrap();
                 (cm.candidate_pairs().to_vec(), cm.proximity_pairs().to_vec())
             })
             .collect();
@@ -306,7 +306,7 @@ fn non_finite_positions_rebuild_without_panicking() {
     bad[301] = V3::new(0.0, f64::NEG_INFINITY, 0.0);
     // Built at non-finite positions, then used at finite ones.
     let mut cm = model(&mesh, &bad, true, range);
-    cm.broad_phase(&bad);
+    cm.broad_phase(&bad).unwrap();
     check(
         &mut cm,
         &mesh,
@@ -318,7 +318,7 @@ fn non_finite_positions_rebuild_without_panicking() {
     // Non-finite positions between finite ones: every call rebuilds.
     let before = cm.rebuilds();
     for _ in 0..2 {
-        cm.broad_phase(&bad);
+        cm.broad_phase(&bad).unwrap();
     }
     assert_eq!(
         cm.rebuilds(),
@@ -328,4 +328,35 @@ fn non_finite_positions_rebuild_without_panicking() {
     let o = check(&mut cm, &mesh, &x, true, range, "finite again");
     assert!(o.rebuilt);
     assert!(!check(&mut cm, &mesh, &x, true, range, "unmoved").rebuilt);
+}
+
+/// The stored list is bounded: positions that blow up (every box overlapping
+/// every other) give `TooManyCandidates` with a message saying what to
+/// change, not an unbounded allocation; the model recovers at sane positions.
+#[test]
+fn a_blown_up_state_fails_clearly_instead_of_growing_the_list() {
+    let (mesh, _) = scene(0.1);
+    let range = 0.03;
+    let x = mesh.positions().to_vec();
+    let mut cm = model(&mesh, &x, true, range);
+    let sane = cm.broad_phase(&x).unwrap();
+    // Every vertex of every panel scattered over one small ball: all boxes
+    // overlap, ~n²/2 pairs.
+    let mut r = rng(77);
+    let blown: Vec<V3> = x.iter().map(|_| random_v3(&mut r, 0.05)).collect();
+    let n = mesh.triangle_count();
+    cm.set_pair_limit(20 * n);
+    let err = cm.broad_phase(&blown).unwrap_err();
+    assert!(
+        matches!(err, shell::ShellError::TooManyCandidates { limit, .. } if limit == 20 * n),
+        "{err:?}"
+    );
+    let msg = err.to_string();
+    assert!(
+        msg.contains("candidate triangle pairs") && msg.contains("dt"),
+        "{msg}"
+    );
+    assert!(cm.candidate_pairs().is_empty());
+    // Back at the sane positions: the same list as before.
+    assert_eq!(cm.broad_phase(&x).unwrap(), sane);
 }

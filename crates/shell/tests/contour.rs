@@ -184,7 +184,7 @@ fn bvh_broad_phase_finds_every_intersecting_pair() {
     assert!(brute.len() > 30, "only {} pairs", brute.len());
     assert_eq!(cm.exhaustive_pairs(&pts), brute);
     let mut crossings = Vec::new();
-    let n = cm.detect(&pts, &mut crossings);
+    let n = cm.detect(&pts, &mut crossings).unwrap();
     assert_eq!(n, brute.len());
     // Move everything and refit: still exact.
     let moved: Vec<V3> = pts
@@ -192,7 +192,7 @@ fn bvh_broad_phase_finds_every_intersecting_pair() {
         .map(|p| p * 1.3 + V3::new(0.5, 0.0, 0.0) + random_v3(&mut r, 0.02))
         .collect();
     let brute2 = cm.brute_force_pairs(&moved);
-    assert_eq!(cm.detect(&moved, &mut crossings), brute2.len());
+    assert_eq!(cm.detect(&moved, &mut crossings).unwrap(), brute2.len());
     assert_eq!(cm.exhaustive_pairs(&moved), brute2);
 }
 
@@ -200,7 +200,7 @@ fn bvh_broad_phase_finds_every_intersecting_pair() {
 fn net_push(mesh: &ShellMesh, x: &[V3], na: usize, k: f64) -> (V3, usize) {
     let (topo, mut cm) = model(mesh);
     let mut crossings = Vec::new();
-    let pairs = cm.detect(x, &mut crossings);
+    let pairs = cm.detect(x, &mut crossings).unwrap();
     let mut push = vec![V3::zeros(); x.len()];
     for c in &crossings {
         if let Some(g) =
@@ -302,10 +302,10 @@ fn crossing_patches_separate_under_the_push_alone() {
     let mut x = mesh.positions().to_vec();
     let opts = ContourOptions { h0: 0.004, g0: 1.0 };
     let mut crossings = Vec::new();
-    let start = cm.detect(&x, &mut crossings);
+    let start = cm.detect(&x, &mut crossings).unwrap();
     assert!(start > 10);
     let mut iterations = 0;
-    while cm.detect(&x, &mut crossings) > 0 {
+    while cm.detect(&x, &mut crossings).unwrap() > 0 {
         iterations += 1;
         assert!(iterations < 2000, "still intersecting");
         let mut push = vec![V3::zeros(); x.len()];

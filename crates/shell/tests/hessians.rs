@@ -307,7 +307,7 @@ fn simulation_hessian_matches_differences_of_the_forces() {
         })
         .collect();
     sim.set_positions(&x).unwrap();
-    assert_eq!(sim.refresh_contact(), 0);
+    assert_eq!(sim.refresh_contact().unwrap(), 0);
     let active = sim.active_repulsion_pairs();
     assert!(!active.is_empty(), "the strips should be in contact");
     let constraints: Vec<(usize, usize)> = active.iter().take(5).copied().collect();

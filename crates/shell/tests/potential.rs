@@ -71,7 +71,11 @@ fn simulation(seed: u64) -> Simulation {
         .map(|p| p + random_v3(&mut r, 1e-3))
         .collect();
     sim.set_positions(&x).unwrap();
-    assert_eq!(sim.refresh_contact(), 0, "the strips must not cross");
+    assert_eq!(
+        sim.refresh_contact().unwrap(),
+        0,
+        "the strips must not cross"
+    );
     sim
 }
 
@@ -161,7 +165,7 @@ fn refresh_contact_counts_crossings_and_updates_the_candidates() {
         })
         .collect();
     sim.set_positions(&x).unwrap();
-    assert_eq!(sim.refresh_contact(), 0);
+    assert_eq!(sim.refresh_contact().unwrap(), 0);
     assert_eq!(sim.repulsion_energy(), 0.0);
     assert!(sim.potential().is_finite() && sim.potential() != e0);
     // Push B through A: crossings are counted.
@@ -177,5 +181,5 @@ fn refresh_contact_counts_crossings_and_updates_the_candidates() {
         })
         .collect();
     sim.set_positions(&x).unwrap();
-    assert!(sim.refresh_contact() > 0);
+    assert!(sim.refresh_contact().unwrap() > 0);
 }

@@ -388,7 +388,11 @@ fn mesh_repulsion_gradient_is_exact_and_balanced() {
     assert!((rep.delta(0, 1) - 1.1 * t).abs() < 1e-15);
     let mut cm = contact_model(&mesh, 1.5 * rep.max_delta());
     let mut crossings = Vec::new();
-    assert_eq!(cm.detect(&x, &mut crossings), 0, "strips must not cross");
+    assert_eq!(
+        cm.detect(&x, &mut crossings).unwrap(),
+        0,
+        "strips must not cross"
+    );
     let pairs = cm.proximity_pairs().to_vec();
     assert!(!pairs.is_empty());
     // Each candidate once, always between panels.
@@ -489,7 +493,7 @@ fn pairs_near_a_crossing_are_left_to_the_contour_push() {
     );
     let mut cm = contact_model(&mesh, 1.5 * rep.max_delta());
     let mut crossings = Vec::new();
-    assert!(cm.detect(&x, &mut crossings) > 0, "must cross");
+    assert!(cm.detect(&x, &mut crossings).unwrap() > 0, "must cross");
     let pairs = cm.proximity_pairs().to_vec();
     let mut g0 = vec![V3::zeros(); x.len()];
     let (e0, _) = rep.add_gradient(&x, &pairs, &mut g0);
@@ -627,7 +631,7 @@ fn repulsion_is_off_beyond_delta_and_options_are_checked() {
     // 1.2 δ apart: the forces with and without repulsion agree exactly.
     let (mut on, _) = strips_sim(1.2 * 1.1 * t, t, true, false);
     let (off, _) = strips_sim(1.2 * 1.1 * t, t, false, false);
-    on.detect();
+    on.detect().unwrap();
     assert!(on.repulsion().is_some() && off.repulsion().is_none());
     assert_eq!(on.repulsion_energy(), 0.0);
     assert_eq!(on.forces(), off.forces());

@@ -33,6 +33,7 @@
 //! a teleport to such positions) fails the test and rebuilds.
 
 use super::narrow::share_vertex;
+use crate::error::ShellError;
 use crate::mesh::V3;
 use nalgebra::Point3;
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
@@ -40,6 +41,15 @@ use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhNode, BvhWorkspace};
 
 /// Relative slack of the rebuild boxes over the skin (see the module docs).
 const ROUND_OFF_SLACK: f64 = 1.0 + 1e-9;
+
+/// Most stored pairs per triangle. A rebuild that finds more fails with
+/// [`ShellError::TooManyCandidates`] instead of growing the list without
+/// bound (a relaxation that blows up makes every box overlap every other:
+/// 76 k pairs grew to 148 M in five steps and the process died on a 4 GB
+/// allocation). Meshes at rest store a few to ~10 per triangle.
+pub const MAX_PAIRS_PER_TRIANGLE: usize = 256;
+/// The limit never falls below this many pairs (8 MB), for small meshes.
+pub const MIN_PAIR_LIMIT: usize = 1 << 20;
 
 /// The tree of one panel.
 #[derive(Clone, Default)]
@@ -71,6 +81,8 @@ pub struct BroadPhase {
     /// Exact triangle boxes at the last update.
     boxes: Vec<Aabb>,
     rebuilds: usize,
+    /// Most pairs a rebuild may store.
+    limit: usize,
 }
 
 impl std::fmt::Debug for BroadPhase {
@@ -137,6 +149,7 @@ impl BroadPhase {
             within,
             margin: non_negative(margin),
             skin: non_negative(skin),
+            limit: MIN_PAIR_LIMIT.max(MAX_PAIRS_PER_TRIANGLE.saturating_mul(tris.len())),
             ..Default::default()
         }
     }
@@ -172,14 +185,26 @@ impl BroadPhase {
         &self.pairs
     }
 
+    /// Most pairs a rebuild may store ([`MAX_PAIRS_PER_TRIANGLE`]).
+    pub fn pair_limit(&self) -> usize {
+        self.limit
+    }
+
+    /// Sets the most pairs a rebuild may store (at least 1).
+    pub fn set_pair_limit(&mut self, limit: usize) {
+        self.limit = limit.max(1);
+    }
+
     /// Brings the boxes to positions `x` and rebuilds the stored pairs if
-    /// they may have gone stale. Returns whether it rebuilt.
-    pub fn update(&mut self, x: &[V3], tris: &[[usize; 3]]) -> bool {
+    /// they may have gone stale. Returns whether it rebuilt, or
+    /// [`ShellError::TooManyCandidates`] (storing nothing, the next update
+    /// rebuilds) when more pairs than [`BroadPhase::pair_limit`] overlap.
+    pub fn update(&mut self, x: &[V3], tris: &[[usize; 3]]) -> Result<bool, ShellError> {
         self.boxes.clear();
         self.boxes
             .extend(tris.iter().map(|t| triangle_aabb(x, t, 0.0)));
         if self.is_valid_at(x) {
-            return false;
+            return Ok(false);
         }
         let grow = self.skin * ROUND_OFF_SLACK;
         for panel in &mut self.panels {
@@ -190,8 +215,17 @@ impl BroadPhase {
             panel.bvh.refit(&mut self.workspace);
         }
         self.pairs.clear();
+        self.x_ref.clear();
+        let limit = self.limit;
         let pairs = &mut self.pairs;
-        let mut push = |i: usize, j: usize| pairs.push((i.min(j) as u32, i.max(j) as u32));
+        let full = std::cell::Cell::new(false);
+        let mut push = |i: usize, j: usize| {
+            if pairs.len() >= limit {
+                full.set(true);
+            } else {
+                pairs.push((i.min(j) as u32, i.max(j) as u32));
+            }
+        };
         if self.within {
             for panel in &self.panels {
                 let (ids, corners) = (&panel.tris, &panel.corners);
@@ -207,9 +241,12 @@ impl BroadPhase {
         }
         let margin = self.margin;
         let check = |a: &BvhNode, b: &BvhNode| overlap(&node_aabb(a), &node_aabb(b), margin);
-        for (k, p) in self.panels.iter().enumerate() {
+        'panels: for (k, p) in self.panels.iter().enumerate() {
             for q in &self.panels[k + 1..] {
                 for (a, b) in p.bvh.leaf_pairs(&q.bvh, check) {
+                    if full.get() {
+                        break 'panels;
+                    }
                     // `leaf_pairs` does not check the roots' children.
                     let (na, nb) = (p.bvh.leaf_node(a), q.bvh.leaf_node(b));
                     if na.zip(nb).is_some_and(|(na, nb)| check(na, nb)) {
@@ -218,12 +255,23 @@ impl BroadPhase {
                 }
             }
         }
+        if full.get() {
+            self.pairs = Vec::new();
+            let span = self.boxes.iter().fold(0.0f64, |m, b| {
+                let e = b.maxs - b.mins;
+                m.max(e.x.max(e.y).max(e.z))
+            });
+            return Err(ShellError::TooManyCandidates {
+                limit,
+                triangles: tris.len(),
+                largest_triangle_box: span,
+            });
+        }
         self.pairs
             .sort_unstable_by_key(|&(i, j)| (u64::from(i) << 32) | u64::from(j));
-        self.x_ref.clear();
         self.x_ref.extend_from_slice(x);
         self.rebuilds += 1;
-        true
+        Ok(true)
     }
 
     /// Whether no coordinate has moved more than the skin since the last

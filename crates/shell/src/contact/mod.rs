@@ -29,6 +29,7 @@ pub use contour::{saturate, ContourOptions};
 pub use narrow::{edge_triangle_crossing, triangles_intersect, EdgeHit};
 pub use repulsion::Repulsion;
 
+use crate::error::ShellError;
 use crate::mesh::{Topology, NO_TRIANGLE, V3};
 use narrow::{boxes_overlap, edge_hit_with_sides, orient_face, share_vertex};
 
@@ -192,8 +193,12 @@ impl ContactModel {
     /// proximity, also the vertex–triangle candidates. The BVH is traversed
     /// only when the cached list may be stale (see [`broad`]); the
     /// candidates are the same either way, sorted.
-    pub fn broad_phase(&mut self, x: &[V3]) -> usize {
-        self.broad.update(x, &self.tris);
+    pub fn broad_phase(&mut self, x: &[V3]) -> Result<usize, ShellError> {
+        if let Err(e) = self.broad.update(x, &self.tris) {
+            self.pairs.clear();
+            self.proximity.clear();
+            return Err(e);
+        }
         let tris = &self.tris;
         let panel = &self.tri_panel;
         let self_contact = self.self_contact;
@@ -222,7 +227,7 @@ impl ContactModel {
                 self.pairs.push((i, j));
             }
         }
-        self.pairs.len()
+        Ok(self.pairs.len())
     }
 
     /// Narrow phase on the last broad phase's candidates: appends the
@@ -240,10 +245,15 @@ impl ContactModel {
 
     /// Broad + narrow phase: crossings into `out` (cleared), returns the
     /// number of intersecting pairs.
-    pub fn detect(&mut self, x: &[V3], out: &mut Vec<Crossing>) -> usize {
+    pub fn detect(&mut self, x: &[V3], out: &mut Vec<Crossing>) -> Result<usize, ShellError> {
         out.clear();
-        self.broad_phase(x);
-        self.narrow_phase(x, out)
+        self.broad_phase(x)?;
+        Ok(self.narrow_phase(x, out))
+    }
+
+    /// The broad phase's limit on stored pairs (see [`broad::MAX_PAIRS_PER_TRIANGLE`]).
+    pub fn set_pair_limit(&mut self, limit: usize) {
+        self.broad.set_pair_limit(limit);
     }
 
     /// Pairs never tested: sharing a vertex, or within a panel without self contact.
