@@ -496,7 +496,11 @@ CONSTRAINT_CURVATURE = False
 class _StaticProblem:
     """cyipopt problem: the shell's potential over all coordinates (fixed ones as lb ==
     ub); a point where panels cross is rejected (CyIpoptEvaluationError), so IPOPT
-    backtracks. Potential and gradient are cached per x.
+    backtracks, and so is one whose straight path from the last accepted iterate has a
+    conservative time of impact < 1 (continuous collision detection over every
+    vertex–triangle and edge–edge pair of different panels, contact/ccd.rs): every
+    accepted iterate is reached without anything passing through another panel.
+    Potential and gradient are cached per x.
 
     The Hessian is the exact one from Rust (``hessian_structure`` / ``hessian_values``):
     every elastic term, the couplings, the repulsion over its current candidates and,
@@ -540,7 +544,12 @@ class _StaticProblem:
         self._pair_value: tuple[np.ndarray, np.ndarray] | None = None
         self.evaluations = 0
         self.rejected = 0
+        self.impacts = 0  # trial points rejected by the CCD only
         self.iterations = 0
+        # The last accepted iterate (IPOPT evaluates the accepted trial point last before
+        # calling intermediate) and the last point that passed _eval.
+        self._accepted = x.ravel().copy()
+        self._last_ok = self._accepted
         self.dropped = 0  # most active repulsion pairs outside the structure at once
         self.progress: Callable[[dict[str, Any]], Any] | None = None
 
@@ -556,6 +565,12 @@ class _StaticProblem:
                 crossing = self.sim.refresh_contact() > 0
             except ValueError:  # the broad phase's bounded list overflowed: far off
                 crossing = True
+            if not crossing and key != self._accepted.tobytes():
+                # Intersection-free at x is not enough: the straight path from the
+                # last accepted iterate must not pass through another panel either.
+                toi = self.sim.time_of_impact(self._accepted.reshape(-1, 3), x.reshape(-1, 3))
+                crossing = toi < 1.0
+                self.impacts += int(crossing)
             if crossing:
                 self._value = None
             else:
@@ -563,6 +578,7 @@ class _StaticProblem:
         if self._value is None:
             self.rejected += 1
             raise cyipopt.CyIpoptEvaluationError("panels cross")
+        self._last_ok = x.copy()
         return self._value
 
     def objective(self, x: np.ndarray) -> float:
@@ -611,6 +627,7 @@ class _StaticProblem:
         *args: Any,
     ) -> bool:
         self.iterations = int(iter_count)
+        self._accepted = np.array(self._last_ok, dtype=float)
         if self.progress is not None:
             keep = self.progress(
                 {
@@ -712,6 +729,7 @@ def _solve_static(
         "iterations": prob.iterations,
         "evaluations": prob.evaluations,
         "rejected": prob.rejected,
+        "impacts": prob.impacts,
         "contact_pairs": prob.m,
         "hessian_nonzeros": len(prob.rows),
         "hessian_dropped": prob.dropped,
@@ -750,7 +768,8 @@ def static_settle(
     ``max_seconds`` bounds each solve's CPU time (IPOPT's max_cpu_time); at either bound
     the message says which and what to change. ``options`` go to IPOPT (both solves).
 
-    Returns {"ok", "status", "message", "iterations", "evaluations", "rejected",
+    Returns {"ok", "status", "message", "iterations", "evaluations", "rejected", "impacts"
+    (of the rejected, those whose path from the last iterate had a time of impact < 1),
     "contact_pairs", "hessian_nonzeros", "hessian_dropped", "seconds", "residual_before", "residual",
     "tolerance", "at_rest"} (counts summed over both solves, status and message of the
     last): ``ok`` when both IPOPT solves succeeded (status 0/1) and the exhaustive check
@@ -780,7 +799,7 @@ def static_settle(
         sim.refresh_contact()
     residual = float(sim.residual())
     tolerance = at_rest_tolerance(sim)
-    total = {k: sum(s[k] for s in solves) for k in ("iterations", "evaluations", "rejected")}
+    total = {k: sum(s[k] for s in solves) for k in ("iterations", "evaluations", "rejected", "impacts")}
     return {
         "ok": ok,
         "status": solves[-1]["status"],

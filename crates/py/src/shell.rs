@@ -628,6 +628,21 @@ impl PyShellSimulation {
         py.detach(|| guard(|| sim.refresh_contact()))
     }
 
+    /// Conservative time of impact in [0, 1] of the straight step from
+    /// `start` to `end` (n, 3), over every vertex–triangle and edge–edge pair
+    /// of different panels (additive CCD); 1.0 if nothing comes into contact.
+    fn time_of_impact(
+        &self,
+        py: Python<'_>,
+        start: PyReadonlyArray2<'_, f64>,
+        end: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<f64> {
+        let a = self.positions_arg(Some(start))?.unwrap_or_default();
+        let b = self.positions_arg(Some(end))?.unwrap_or_default();
+        let sim = &self.inner;
+        py.detach(|| guard(|| sim.time_of_impact(&a, &b)))
+    }
+
     /// Sets the most candidate triangle pairs the broad phase may store
     /// (default 256 per triangle, at least 2²⁰); beyond it a step or
     /// `refresh_contact` fails with a clear error instead of exhausting memory.

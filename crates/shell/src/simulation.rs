@@ -974,6 +974,32 @@ impl Simulation {
         self.detect()
     }
 
+    /// Conservative time of impact in [0, 1] of the straight step from `x0`
+    /// to `x1` over every vertex–triangle and edge–edge pair of different
+    /// panels ([`crate::contact::ccd::time_of_impact`]); 1 if nothing comes
+    /// into contact. Past the broad phase's per-triangle limit of swept
+    /// pairs the step counts as impacting (0).
+    pub fn time_of_impact(&self, x0: &[V3], x1: &[V3]) -> Result<f64, ShellError> {
+        let n = self.integrator.x.len();
+        if x0.len() != n || x1.len() != n {
+            return Err(ShellError::InvalidInput(format!(
+                "time_of_impact: {} and {} positions for {n} vertices",
+                x0.len(),
+                x1.len()
+            )));
+        }
+        let tris = self.mesh.triangles();
+        let limit = crate::contact::broad::MIN_PAIR_LIMIT
+            .max(crate::contact::broad::MAX_PAIRS_PER_TRIANGLE.saturating_mul(tris.len()));
+        Ok(crate::contact::ccd::time_of_impact(
+            x0,
+            x1,
+            tris,
+            self.mesh.triangle_panels(),
+            limit,
+        ))
+    }
+
     /// Sets the broad phase's limit on stored candidate pairs (default
     /// [`crate::contact::broad::MAX_PAIRS_PER_TRIANGLE`] per triangle).
     pub fn set_candidate_limit(&mut self, limit: usize) {

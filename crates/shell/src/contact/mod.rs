@@ -18,7 +18,9 @@
 //! triangle when the owner's pair is skipped for sharing a vertex.
 
 pub mod broad;
+pub mod ccd;
 pub mod contour;
+pub mod edge_edge;
 pub mod narrow;
 pub mod point_triangle;
 pub mod repulsion;

@@ -1,0 +1,178 @@
+//! Continuous collision detection over a straight step x(t) = x₀ + t(x₁ − x₀),
+//! t ∈ [0, 1], with a conservative time of impact: additive CCD (Li,
+//! Kaufman and Jiang 2021, "Codimensional Incremental Potential Contact").
+//!
+//! Why our own and not ipctk: the test is ~100 lines over the distance
+//! queries this crate already has (point_triangle.rs, edge_edge.rs) and the
+//! same parry BVH as the broad phase, and it runs inside the static solve's
+//! callbacks without copying the mesh into another library's types at every
+//! trial point; ipctk would add a compiled dependency to CI for it.
+//!
+//! Additive CCD of one pair: with the displacements p made relative (their
+//! mean removed), the distance can shrink at most at the rate
+//! l_p = max|p_a| + max|p_b| over the two primitives, so advancing t by
+//! 0.9·d(t)/l_p never passes a contact. It advances until the distance has
+//! fallen below s·d(0) (s = 0.1) — then the returned t is a time before which
+//! nothing came closer — or until t ≥ 1 (no impact on the step). It never
+//! reports a later time than the true first contact: conservative.
+
+use super::edge_edge::segment_distance;
+use super::point_triangle::{closest_weights, weighted};
+use crate::mesh::V3;
+use crate::vec3::{norm, sub, P3};
+use nalgebra::Point3;
+use parry3d_f64::bounding_volume::Aabb;
+use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy};
+
+/// Fraction of the start distance at which a pair counts as impacting.
+const SEPARATION: f64 = 0.1;
+/// Iterations per pair before giving up with the time reached (conservative).
+const MAX_ITERATIONS: usize = 10_000;
+
+fn point_triangle(x: &[P3; 4]) -> f64 {
+    let (w, _) = closest_weights(x[0], x[1], x[2], x[3]);
+    norm(sub(x[0], weighted(w, x[1], x[2], x[3])))
+}
+
+/// Additive CCD of one pair: points `x` (p, a, b, c for a vertex–triangle
+/// pair; p₁, q₁, p₂, q₂ for two edges) moving by `p` over t ∈ [0, 1];
+/// `split` = how many of the four belong to the first primitive (1 or 2).
+/// Returns the conservative time of impact, 1 if none on the step.
+pub fn additive_ccd(x: &[P3; 4], p: &[P3; 4], split: usize, dist: fn(&[P3; 4]) -> f64) -> f64 {
+    let mut mean = [0.0; 3];
+    for v in p {
+        for k in 0..3 {
+            mean[k] += 0.25 * v[k];
+        }
+    }
+    let rel: Vec<P3> = p.iter().map(|v| sub(*v, mean)).collect();
+    let la = rel[..split].iter().map(|v| norm(*v)).fold(0.0, f64::max);
+    let lb = rel[split..].iter().map(|v| norm(*v)).fold(0.0, f64::max);
+    let lp = la + lb;
+    let d0 = dist(x);
+    if d0.is_nan() || d0 <= 0.0 {
+        return 0.0;
+    }
+    if lp == 0.0 {
+        return 1.0;
+    }
+    let at = |t: f64| -> [P3; 4] {
+        std::array::from_fn(|i| {
+            [
+                x[i][0] + t * p[i][0],
+                x[i][1] + t * p[i][1],
+                x[i][2] + t * p[i][2],
+            ]
+        })
+    };
+    let g = SEPARATION * d0;
+    let mut t = 0.0;
+    let mut step = (1.0 - SEPARATION) * d0 / lp;
+    for _ in 0..MAX_ITERATIONS {
+        let d = dist(&at(t + step));
+        if t > 0.0 && d < g {
+            return t;
+        }
+        t += step;
+        if t >= 1.0 {
+            return 1.0;
+        }
+        step = 0.9 * d / lp;
+        if step.is_nan() || step <= 0.0 {
+            return t;
+        }
+    }
+    t
+}
+
+/// Vertex–triangle time of impact.
+pub fn point_triangle_ccd(x: &[P3; 4], p: &[P3; 4]) -> f64 {
+    additive_ccd(x, p, 1, point_triangle)
+}
+
+/// Edge–edge time of impact.
+pub fn edge_edge_ccd(x: &[P3; 4], p: &[P3; 4]) -> f64 {
+    additive_ccd(x, p, 2, segment_distance)
+}
+
+fn swept_box(x0: &[V3], x1: &[V3], t: &[usize; 3]) -> Aabb {
+    let mut lo = x0[t[0]];
+    let mut hi = lo;
+    for &v in t {
+        for y in [x0[v], x1[v]] {
+            lo = lo.inf(&y);
+            hi = hi.sup(&y);
+        }
+    }
+    Aabb::new(Point3::from(lo), Point3::from(hi))
+}
+
+/// Smallest conservative time of impact in [0, 1] over every vertex–triangle
+/// and edge–edge pair of different panels on the straight step from `x0` to
+/// `x1` (1: nothing comes into contact). Triangle pairs are those whose swept
+/// boxes overlap (a parry BVH per panel); past `limit` of them the step
+/// counts as impacting (0), so the work stays bounded.
+pub fn time_of_impact(
+    x0: &[V3],
+    x1: &[V3],
+    tris: &[[usize; 3]],
+    tri_panel: &[usize],
+    limit: usize,
+) -> f64 {
+    let boxes: Vec<Aabb> = tris.iter().map(|t| swept_box(x0, x1, t)).collect();
+    let panels = tri_panel.iter().copied().max().map_or(0, |m| m + 1);
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); panels];
+    for (t, &p) in tri_panel.iter().enumerate() {
+        members[p].push(t);
+    }
+    let trees: Vec<Bvh> = members
+        .iter()
+        .map(|m| {
+            let b: Vec<Aabb> = m.iter().map(|&t| boxes[t]).collect();
+            Bvh::from_leaves(BvhBuildStrategy::Binned, &b)
+        })
+        .collect();
+    let raw = |v: V3| -> P3 { [v.x, v.y, v.z] };
+    let x = |i: usize| raw(x0[i]);
+    let d = |i: usize| raw(x1[i] - x0[i]);
+    let mut toi: f64 = 1.0;
+    let mut pairs = 0usize;
+    let overlap =
+        |a: &Aabb, b: &Aabb| (0..3).all(|k| a.mins[k] <= b.maxs[k] && b.mins[k] <= a.maxs[k]);
+    for pa in 0..panels {
+        for pb in pa + 1..panels {
+            let check = |a: &parry3d_f64::partitioning::BvhNode,
+                         b: &parry3d_f64::partitioning::BvhNode| {
+                overlap(
+                    &Aabb::new(a.mins(), a.maxs()),
+                    &Aabb::new(b.mins(), b.maxs()),
+                )
+            };
+            for (la, lb) in trees[pa].leaf_pairs(&trees[pb], check) {
+                let (ta, tb) = (members[pa][la as usize], members[pb][lb as usize]);
+                if !overlap(&boxes[ta], &boxes[tb]) {
+                    continue;
+                }
+                pairs += 1;
+                if pairs > limit {
+                    return 0.0;
+                }
+                let (a, b) = (tris[ta], tris[tb]);
+                for (v, t) in a.iter().map(|&v| (v, b)).chain(b.iter().map(|&v| (v, a))) {
+                    let ids = [v, t[0], t[1], t[2]];
+                    toi = toi.min(point_triangle_ccd(&ids.map(x), &ids.map(d)));
+                }
+                for i in 0..3 {
+                    for j in 0..3 {
+                        let ids = [a[i], a[(i + 1) % 3], b[j], b[(j + 1) % 3]];
+                        toi = toi.min(edge_edge_ccd(&ids.map(x), &ids.map(d)));
+                    }
+                }
+                if toi == 0.0 {
+                    return 0.0;
+                }
+            }
+        }
+    }
+    toi
+}

@@ -1,0 +1,200 @@
+//! Edge–edge distance (exact gradient and Hessian against central
+//! differences, in the interior and with an end clamped) and the additive
+//! CCD: conservative against an analytic time of impact, catching a step
+//! that tunnels through a panel (both ends intersection-free), and not
+//! flagging steps that stay clear.
+
+mod common;
+
+use common::*;
+use rand::Rng;
+use shell::contact::ccd::{edge_edge_ccd, point_triangle_ccd, time_of_impact};
+use shell::contact::edge_edge::{
+    closest_parameters, distance_gradient, distance_hessian, segment_distance,
+};
+use shell::V3;
+
+type P3 = [f64; 3];
+
+fn seg_grad(x: &[P3; 4]) -> [P3; 4] {
+    distance_gradient(x).unwrap().1
+}
+
+/// Relative error of the gradient (against differences of d) and of the
+/// Hessian (against differences of the gradient), best over a few steps.
+fn fd_errors(x: &[P3; 4]) -> (f64, f64) {
+    let g = seg_grad(x);
+    let h = distance_hessian(x).unwrap();
+    let gn: f64 = g.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+    let hn: f64 = h
+        .iter()
+        .flatten()
+        .map(|v| v * v)
+        .sum::<f64>()
+        .sqrt()
+        .max(1e-12);
+    let (mut eg, mut eh) = (f64::INFINITY, f64::INFINITY);
+    for k in 3..8 {
+        let step = 10f64.powi(-k);
+        let (mut sg, mut sh) = (0.0, 0.0);
+        for j in 0..12 {
+            let mut xp = *x;
+            let mut xm = *x;
+            xp[j / 3][j % 3] += step;
+            xm[j / 3][j % 3] -= step;
+            let fd = (segment_distance(&xp) - segment_distance(&xm)) / (2.0 * step);
+            sg += (fd - g[j / 3][j % 3]).powi(2);
+            let (gp, gm) = (seg_grad(&xp), seg_grad(&xm));
+            for i in 0..12 {
+                let fd = (gp[i / 3][i % 3] - gm[i / 3][i % 3]) / (2.0 * step);
+                sh += (fd - h[i][j]).powi(2);
+            }
+        }
+        eg = eg.min(sg.sqrt() / gn);
+        eh = eh.min(sh.sqrt() / hn);
+    }
+    (eg, eh)
+}
+
+#[test]
+fn edge_edge_distance_derivatives_match_differences() {
+    let mut r = rng(21);
+    let mut clamped = 0;
+    let mut interior = 0;
+    for _ in 0..200 {
+        let x: [P3; 4] = std::array::from_fn(|_| {
+            let v = random_v3(&mut r, 0.1);
+            [v.x, v.y, v.z]
+        });
+        let (s, t) = closest_parameters(&x);
+        // Away from the clamping borders, where the Hessian jumps.
+        let near = |u: f64| u.abs() < 1e-3 || (u - 1.0).abs() < 1e-3;
+        let inside = |u: f64| u > 1e-3 && u < 1.0 - 1e-3;
+        if !(inside(s) || near(s)) || !(inside(t) || near(t)) || (near(s) && inside(s)) {
+            continue;
+        }
+        if segment_distance(&x) < 1e-3 {
+            continue;
+        }
+        if (s > 0.0 && s < 1.0) && (t > 0.0 && t < 1.0) {
+            interior += 1;
+        } else {
+            clamped += 1;
+        }
+        let (eg, eh) = fd_errors(&x);
+        assert!(eg <= 1e-6, "gradient error {eg:e} at s={s}, t={t}");
+        assert!(eh <= 1e-5, "Hessian error {eh:e} at s={s}, t={t}");
+    }
+    assert!(
+        interior > 10 && clamped > 10,
+        "{interior} interior, {clamped} clamped"
+    );
+    // Brute force: d is the minimum over a parameter grid.
+    for _ in 0..20 {
+        let x: [P3; 4] = std::array::from_fn(|_| {
+            let v = random_v3(&mut r, 0.1);
+            [v.x, v.y, v.z]
+        });
+        let d = segment_distance(&x);
+        let mut best = f64::INFINITY;
+        for i in 0..=200 {
+            for j in 0..=200 {
+                let (s, t) = (i as f64 / 200.0, j as f64 / 200.0);
+                let q: Vec<f64> = (0..3)
+                    .map(|k| x[0][k] + s * (x[1][k] - x[0][k]) - x[2][k] - t * (x[3][k] - x[2][k]))
+                    .collect();
+                best = best.min((q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt());
+            }
+        }
+        assert!(d <= best + 1e-12 && best - d < 2e-3, "{d} vs grid {best}");
+    }
+    // A wrong sign on one end's gradient fails the check.
+    let x = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.5, -0.5, 0.3],
+        [0.5, 0.5, 0.4],
+    ];
+    let g = seg_grad(&x);
+    let step = 1e-6;
+    let mut xp = x;
+    xp[2][2] += step;
+    let mut xm = x;
+    xm[2][2] -= step;
+    let fd = (segment_distance(&xp) - segment_distance(&xm)) / (2.0 * step);
+    assert!((fd - g[2][2]).abs() < 1e-6 && (fd + g[2][2]).abs() > 0.1);
+}
+
+#[test]
+fn point_triangle_ccd_is_conservative_and_catches_tunnelling() {
+    let tri = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+    let mut r = rng(5);
+    for _ in 0..100 {
+        // A vertex above the triangle moving straight through it.
+        let (u, v) = (r.gen_range(0.05..0.45), r.gen_range(0.05..0.45));
+        let z0 = r.gen_range(0.01..0.2);
+        let dz = -r.gen_range(1.01 * z0..5.0 * z0);
+        let x = [[u, v, z0], tri[0], tri[1], tri[2]];
+        let p = [[0.0, 0.0, dz], [0.0; 3], [0.0; 3], [0.0; 3]];
+        let exact = z0 / -dz;
+        let toi = point_triangle_ccd(&x, &p);
+        assert!(toi <= exact && toi >= 0.8 * exact, "toi {toi} vs {exact}");
+        // The same step ending short of the face: no impact.
+        let p = [[0.0, 0.0, -0.5 * z0], [0.0; 3], [0.0; 3], [0.0; 3]];
+        assert_eq!(point_triangle_ccd(&x, &p), 1.0);
+    }
+    // Rigid motion of the whole pair: the distance never changes.
+    let x = [[0.2, 0.2, 0.1], tri[0], tri[1], tri[2]];
+    let p = [[3.0, -1.0, 2.0]; 4];
+    assert_eq!(point_triangle_ccd(&x, &p), 1.0);
+}
+
+#[test]
+fn edge_edge_ccd_catches_crossing_edges() {
+    // Edge A along x at z = 0.1, edge B along y at z = 0, A moving down by 0.3:
+    // they meet at t = 1/3, and neither end pose has a vertex near a face.
+    let x = [
+        [-1.0, 0.0, 0.1],
+        [1.0, 0.0, 0.1],
+        [0.0, -1.0, 0.0],
+        [0.0, 1.0, 0.0],
+    ];
+    let p = [[0.0, 0.0, -0.3], [0.0, 0.0, -0.3], [0.0; 3], [0.0; 3]];
+    let toi = edge_edge_ccd(&x, &p);
+    assert!(toi <= 1.0 / 3.0 && toi > 0.25, "{toi}");
+    let p = [[0.0, 0.0, -0.05], [0.0, 0.0, -0.05], [0.0; 3], [0.0; 3]];
+    assert_eq!(edge_edge_ccd(&x, &p), 1.0);
+}
+
+/// Two flat square panels 2 cm apart: a step that moves the upper one 5 cm
+/// down passes through the lower one although both ends are
+/// intersection-free; the mesh-level CCD reports the impact near t = 0.4.
+#[test]
+fn mesh_ccd_catches_a_panel_tunnelling_through_another() {
+    let (a, ta) = equilateral_lattice(6, 6, 0.1, 0.0);
+    let (b, tb) = equilateral_lattice(6, 6, 0.1, 0.3);
+    let n = a.len();
+    let mut x0: Vec<V3> = a.clone();
+    x0.extend(b.iter().map(|p| p + V3::new(0.05, 0.05, 0.02)));
+    let mut tris = ta.clone();
+    tris.extend(tb.iter().map(|t| [t[0] + n, t[1] + n, t[2] + n]));
+    let panel: Vec<usize> = (0..tris.len())
+        .map(|t| usize::from(t >= ta.len()))
+        .collect();
+    let mut x1 = x0.clone();
+    for p in &mut x1[n..] {
+        p.z -= 0.05;
+    }
+    let toi = time_of_impact(&x0, &x1, &tris, &panel, 1 << 20);
+    assert!(toi <= 0.4 && toi > 0.3, "toi {toi}");
+    // Moving up instead: nothing.
+    for p in &mut x1[n..] {
+        p.z += 0.1;
+    }
+    assert_eq!(time_of_impact(&x0, &x1, &tris, &panel, 1 << 20), 1.0);
+    // Past the pair limit the step counts as impacting.
+    for p in &mut x1[n..] {
+        p.z -= 0.1;
+    }
+    assert_eq!(time_of_impact(&x0, &x1, &tris, &panel, 3), 0.0);
+}
