@@ -234,3 +234,30 @@ def test_static_settle_names_the_bound_it_hit():
     assert not out["ok"] and out["status"] == -1
     assert "max_iter=1" in out["message"]
     assert np.array_equal(sim.positions, x0)  # left at the start
+
+
+def test_a_trial_point_that_tunnels_through_a_panel_is_rejected():
+    """Strip B 50 mm above A moved 90 mm down ends intersection-free below A, but its
+    path passes through A (at t = 5/9): the time of impact of that step is < 1 and the
+    static problem rejects the trial point; 20 mm down (still above A) is accepted."""
+    import cyipopt
+
+    sim, mesh = _two_strips(gap=0.05)
+    assert sim.refresh_contact() == 0
+    prob = S._StaticProblem(sim)
+    x0 = sim.positions.copy()
+    b = mesh.vertex_panels == 1
+    down = x0.copy()
+    down[b, 2] -= 0.09
+    sim.set_positions(down)
+    assert sim.refresh_contact() == 0 and sim.intersection_count() == 0
+    toi = sim.time_of_impact(x0, down)
+    assert 0.4 < toi < 0.56  # contact at 0.05/0.09
+    with pytest.raises(cyipopt.CyIpoptEvaluationError):
+        prob.objective(down.ravel())
+    assert prob.impacts == 1
+    half = x0.copy()
+    half[b, 2] -= 0.02
+    assert sim.time_of_impact(x0, half) == 1.0
+    assert np.isfinite(prob.objective(half.ravel()))
+    assert prob.impacts == 1
