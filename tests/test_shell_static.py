@@ -173,7 +173,7 @@ def test_static_hessian_is_the_exact_hessian_of_the_lagrangian():
     assert len(sim.active_repulsion_pairs()) > 0
     prob = S._StaticProblem(sim, [0.02, 0.02], repulsion_curvature=True, constraint_curvature=True)
     assert prob.m > 0
-    lam = rng.uniform(1e3, 1e4, prob.m)
+    lam = rng.uniform(1e5, 1e6, prob.m)
     sigma = 0.7
     x = sim.positions.ravel().copy()
     n = len(x)
