@@ -265,19 +265,24 @@ def render_markdown(rep: dict[str, Any]) -> str:
         for j, o in enumerate(rep["overlaps"]):
             order = "n/a (proximity)" if o["kind"] == "proximity" else o["order_ok"]
             f = o["connector_force"]
+            m = o.get("connector_moment", [float("nan")] * 3)  # absent in older results
             rows.append(
                 [j, f"{o['over']} > {o['under']}", o["kind"], o["over_vertex"], o["under_vertex"]]
                 + [o["offset"], o["distance"], o["clearance"], order, *f, float(np.linalg.norm(f))]
+                + [float(np.linalg.norm(m))]
             )
         lines += _table(
             ["#", "Order", "Kind", "Over vertex (–)", "Under vertex (–)", "Offset asked (m)"]
             + ["Distance reached (m)", "Clearance (m)", "Order holds"]
-            + ["Connector Fx (N)", "Connector Fy (N)", "Connector Fz (N)", "Connector |F| (N)"],
+            + ["Connector Fx (N)", "Connector Fy (N)", "Connector Fz (N)", "Connector |F| (N)"]
+            + ["Connector |M| (N·m)"],
             rows,
         )
         lines += [
             "Clearance: distance between the coupled centreline vertices minus half of each "
-            "thickness. Connector force: the force the connector exerts on the over panel.",
+            "thickness. Connector force: the net force the connector exerts on the over panel "
+            "(the under panel gets the opposite), from all of the coupling's terms; |M|: its "
+            "moment about the over point (stacked couplings turn with the over panel's normal).",
             "",
         ]
     lines += ["## Solver", ""]

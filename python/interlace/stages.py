@@ -129,6 +129,9 @@ class Assembly:
             )
         self.x = self.system.initial_x()
         self.couplings: list[Coupling] = []
+        # Constraint rows that are part of a support (Stage I's end-edge planes), by
+        # (panel, "start" | "end"): their forces belong to that support's reaction.
+        self.support_rows: dict[tuple[int, str], list[int]] = {}
 
     def vertices(self, x: np.ndarray, k: int) -> np.ndarray:
         n = self.system.n_edges(k)
@@ -167,11 +170,12 @@ class Assembly:
     def setup_stage_one(self):
         s = self.system
         s.clear_constraints()
+        self.support_rows = {}
         for k, p in enumerate(self.design.panels):
             n = p.edges
             s.add_edge_lengths(k, 0, n)
-            s.add_plane(k, 0, 1, p.n0.tolist())
-            s.add_plane(k, n, n - 1, p.n0.tolist())
+            self.support_rows[k, "start"] = [s.add_plane(k, 0, 1, p.n0.tolist())]
+            self.support_rows[k, "end"] = [s.add_plane(k, n, n - 1, p.n0.tolist())]
         return self._bounds(lambda k: [0, self.design.panels[k].edges], {})
 
     def end_angles(self, x: np.ndarray, k: int) -> tuple[float, float]:
@@ -190,6 +194,7 @@ class Assembly:
         (Stage II computes them; Stage III keeps Stage II's)."""
         s = self.system
         s.clear_constraints()
+        self.support_rows = {}
         fixed_theta: dict[int, float] = {}
         for k, p in enumerate(self.design.panels):
             n = p.edges
@@ -252,6 +257,9 @@ class Assembly:
 
     def stage_result(self, name: str, x, mult_g, lb, ub, ipopt_info) -> StageResult:
         s = self.system
+        # Sources at the current tangents: a generalised force on θₑ is then a moment
+        # about tₑ alone (no finite-transport share), which the wrenches below assume.
+        s.reanchor(x)
         grad = s.gradient(x)
         rows, cols = s.jacobian_structure()
         jac = s.jacobian(x)
@@ -263,9 +271,16 @@ class Assembly:
         viol = max(viol, float(np.max(np.maximum(lb - x, 0), initial=0.0)))
         viol = max(viol, float(np.max(np.maximum(x - ub, 0), initial=0.0)))
         fixed = lb == ub
+
+        def row_forces(row_ids: np.ndarray) -> np.ndarray:
+            """−Jᵀλ of the given rows: the generalised forces they exert on the panels."""
+            mask = np.isin(rows, row_ids)
+            return -np.bincount(cols[mask], weights=jac[mask] * mult_g[rows[mask]], minlength=s.n_vars)
+
         panels, reactions = [], []
+        frames = [s.frames(x, k) for k in range(len(self.design.panels))]
         for k, p in enumerate(self.design.panels):
-            f = s.frames(x, k)
+            f = frames[k]
             verts = self.vertices(x, k).copy()
             curv = f["curvature"]
             vl = f["voronoi_lengths"]
@@ -283,18 +298,15 @@ class Assembly:
                     energy=s.rod_energy_terms(x, k),
                 )
             )
+            ends = {"start": ([0, 1], 0, p.start), "end": ([p.edges, p.edges - 1], p.edges - 1, p.end)}
             reactions.append(
                 {
-                    "start": self._support(x, residual, fixed, k, [0, 1], p.start, f["tangents"][0], 0),
-                    "end": self._support(
-                        x, residual, fixed, k, [p.edges, p.edges - 1], p.end, f["tangents"][-1], p.edges - 1
-                    ),
+                    end: self._support(x, residual, fixed, k, vs, e, point, row_forces, frames[k])
+                    for end, (vs, e, point) in ends.items()
                 }
             )
         overlaps = (
-            [self._coupling_report(x, c, cols, rows, jac, mult_g) for c in self.couplings]
-            if name == "III"
-            else []
+            [self._coupling_report(x, c, row_forces, frames) for c in self.couplings] if name == "III" else []
         )
         return StageResult(
             name=name,
@@ -306,31 +318,49 @@ class Assembly:
             overlaps=overlaps,
         )
 
-    def _support(self, x, residual, fixed, k, verts, point, tangent, edge) -> dict[str, list[float]]:
-        force = np.zeros(3)
-        moment = np.zeros(3)
-        for v in verts:
-            idx = self.position_vars(k, v)
-            if not fixed[idx[0]]:
-                continue
-            fv = residual[idx]
-            force += fv
-            moment += np.cross(self.vertices(x, k)[v] - np.asarray(point), fv)
-        ti = self.system.theta_index(k, edge)
-        if fixed[ti]:
-            moment += residual[ti] * np.asarray(tangent)
+    def wrench(
+        self, x: np.ndarray, gen: np.ndarray, k: int, point: np.ndarray, frames: dict[str, Any]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Net force and moment about ``point`` of the generalised forces ``gen`` on
+        panel k: forces at its vertices, and on each θₑ a moment about tₑ (sources at
+        the current tangents)."""
+        n = self.system.n_edges(k)
+        o = self.system.rod_offset(k)
+        fv = gen[o : o + 3 * (n + 1)].reshape(n + 1, 3)
+        ti = self.system.theta_index(k, 0)
+        moment = np.cross(self.vertices(x, k) - np.asarray(point, float), fv).sum(axis=0)
+        moment += gen[ti : ti + n] @ np.asarray(frames["tangents"])
+        return fv.sum(axis=0), moment
+
+    def _support(
+        self, x, residual, fixed, k, verts, edge, point, row_forces, frames
+    ) -> dict[str, list[float]]:
+        """The wrench of one support on panel k: the bound forces at its fixed vertices
+        and end angle, plus the forces of its own constraint rows (Stage I's end-edge
+        plane, which also acts on the free second vertex)."""
+        gen = np.zeros(self.system.n_vars)
+        idx = [i for v in verts for i in self.position_vars(k, v)] + [self.system.theta_index(k, edge)]
+        idx = [i for i in idx if fixed[i]]
+        gen[idx] = residual[idx]
+        end = "start" if verts[0] == 0 else "end"
+        own = self.support_rows.get((k, end), [])
+        if own:
+            gen += row_forces(np.asarray(own))
+        force, moment = self.wrench(x, gen, k, point, frames)
         return {"force": force.tolist(), "moment": moment.tolist()}
 
-    def _coupling_report(self, x, c: Coupling, cols, rows, jac, mult_g) -> dict[str, Any]:
+    def _coupling_report(self, x, c: Coupling, row_forces, frames) -> dict[str, Any]:
         o = self.design.overlaps[c.index]
         po, pu = self.design.panels[c.over], self.design.panels[c.under]
         xo, xu = self.vertices(x, c.over)[c.over_vertex], self.vertices(x, c.under)[c.under_vertex]
         v = xo - xu
         dist = float(np.linalg.norm(v))
-        mask = (rows >= c.rows[0]) & (rows < c.rows[1])
-        jt = np.bincount(cols[mask], weights=jac[mask] * mult_g[rows[mask]], minlength=self.system.n_vars)
-        force_on_over = -jt[self.position_vars(c.over, c.over_vertex)]
-        m2 = self.system.frames(x, c.over)["m2"][min(c.over_vertex, po.edges - 1)]
+        # Every Jacobian term of the coupling's rows (both vertices, and for stacked
+        # the over edge's ends and angle through m₂), summed per panel.
+        gen = row_forces(np.arange(*c.rows))
+        f_over, m_over = self.wrench(x, gen, c.over, xo, frames[c.over])
+        f_under, m_under = self.wrench(x, gen, c.under, xu, frames[c.under])
+        m2 = frames[c.over]["m2"][min(c.over_vertex, po.edges - 1)]
         side = float(v @ (np.array([0.0, 0.0, 1.0]) if o.kind == "vertical" else m2))
         return {
             "over": o.over,
@@ -342,7 +372,12 @@ class Assembly:
             "distance": dist,
             "clearance": dist - 0.5 * (po.thickness + pu.thickness),
             "order_ok": bool(side > 0) if o.kind != "proximity" else True,
-            "connector_force": force_on_over.tolist(),
+            # On the over panel (N), and its moment about the over point (N·m).
+            "connector_force": f_over.tolist(),
+            "connector_moment": m_over.tolist(),
+            # On the under panel, moment about the under point.
+            "connector_force_under": f_under.tolist(),
+            "connector_moment_under": m_under.tolist(),
         }
 
 
