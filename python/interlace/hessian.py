@@ -1,10 +1,9 @@
-"""The Hessian of the Lagrangian by finite differences of its exact gradient.
+"""The Hessian of the Lagrangian by finite differences of its exact gradient: the
+test oracle for the kernel's exact Hessian (``RodSystem.hessian_values``), which the
+stages use.
 
-IPOPT's limited-memory BFGS (the paper's choice) stalls on panels: the strong-axis
-stiffness is (w/t)² = 256 times the weak one, and L-BFGS spends thousands of
-iterations there. Newton steps with this Hessian converge in tens. Central
-differences of the analytic gradient, one pair of gradient evaluations per colour
-of a distance-2 colouring of the sparsity pattern, cost ~20–30 gradients.
+Central differences of the analytic gradient, one pair of gradient evaluations per
+colour of a distance-2 colouring of the sparsity pattern, cost ~20–30 gradients.
 """
 
 from __future__ import annotations

@@ -13,27 +13,23 @@ stages the frames are re-anchored and the constraint rows replaced.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import sys
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from . import _core
+from . import _core, nlp
 from .design import GRAVITY, Design, Panel
 from .errors import DesignError, SolveError
-from .hessian import LagrangianHessian
 from .result import PanelState, StageResult
 
 Progress = Callable[[dict[str, Any]], None]
 
-# Newton steps with a finite-difference Hessian by default (see hessian.py for why
-# not the paper's L-BFGS, which stays available: hessian_approximation=limited-memory).
+# Newton steps with the kernel's exact Hessian by default: the paper's L-BFGS stalls
+# on panels whose strong axis is (w/t)² = 256 times stiffer than the weak one; it
+# stays available (hessian_approximation=limited-memory).
 DEFAULT_IPOPT: dict[str, Any] = {
     "hessian_approximation": "exact",
     "tol": 1e-8,  # on forces relative to the Euler force scale (see ipopt_solve)
@@ -49,20 +45,6 @@ TWIST_STEP = math.radians(30.0)
 # A failed solve is continued, re-anchored, when a tangent turned this far from its source.
 REANCHOR_ANGLE = math.radians(60.0)
 MAX_REANCHORS = 4
-
-_HINTS = {
-    -1: "Raise the iteration limit (--ipopt max_iter=20000), or use fewer edges.",
-    -2: "The restoration phase failed: the constraints may be incompatible; check that "
-    "overlap handles and offsets can be reached by the panels.",
-    -3: "The step became too small: try --ipopt tol=1e-7, or fewer edges.",
-    -4: "The CPU time limit was reached: raise --ipopt max_cpu_time.",
-    2: "The constraints are locally infeasible: an overlap may ask for more than the "
-    "panels can reach; check handles, offsets and the overlap order.",
-    3: "The search direction became too small: try --ipopt tol=1e-7.",
-    4: "The iterates diverged: check the design's scale (metres, pascals).",
-    5: "Stopped by the progress callback.",
-    -13: "A non-finite value appeared: the panels may have folded back on themselves.",
-}
 
 
 def circular_arc(panel: Panel) -> np.ndarray:
@@ -382,50 +364,37 @@ class Assembly:
 
 
 class _Problem:
-    """The cyipopt callback object over a RodSystem; counts time spent in Rust."""
+    """The cyipopt callback object over a RodSystem (nlp.solve times and guards it)."""
 
-    def __init__(self, system, stage: str, progress: Progress | None, hessian=None):
+    def __init__(self, system, stage: str, progress: Progress | None):
         self.s = system
-        self.hess = hessian
         self.stage = stage
         self.progress = progress
         self.rows, self.cols = system.jacobian_structure()
+        self.hrows, self.hcols = system.hessian_structure()
         self.iterations = 0
-        self.seconds = {"kernel": 0.0, "hessian": 0.0}
-        self.calls = 0
-
-    def _timed(self, f, x, kind="kernel"):
-        import cyipopt
-
-        t = time.perf_counter()
-        try:
-            return f(x)
-        except ValueError as e:  # a point the kernel refuses: let IPOPT back off
-            raise cyipopt.CyIpoptEvaluationError(str(e)) from None
-        finally:
-            self.seconds[kind] += time.perf_counter() - t
-            self.calls += 1
 
     def objective(self, x):
-        return self._timed(self.s.energy, x)
+        return self.s.energy(x)
 
     def gradient(self, x):
-        return self._timed(self.s.gradient, x)
+        return self.s.gradient(x)
 
     def constraints(self, x):
-        return self._timed(self.s.constraints, x)
+        return self.s.constraints(x)
 
     def jacobianstructure(self):
         return self.rows, self.cols
 
     def jacobian(self, x):
-        return self._timed(self.s.jacobian, x)
+        return self.s.jacobian(x)
 
     def hessianstructure(self):
-        return self.hess.structure()
+        return self.hrows, self.hcols
 
     def hessian(self, x, lagrange, obj_factor):
-        return self._timed(lambda x: self.hess.values(x, lagrange, obj_factor), x, "hessian")
+        # Exact, from the kernel (second-order dual numbers per stencil).
+        return self.s.hessian_values(x, obj_factor, lagrange)
 
     def intermediate(
         self,
@@ -461,8 +430,6 @@ def ipopt_solve(
 ) -> StageResult:
     """Solves one stage from ``asm.x``; a failed solve whose frames turned far from
     their sources is continued from its last iterate with re-anchored frames."""
-    import cyipopt
-
     opts = dict(DEFAULT_IPOPT)
     # Scale the energy so that its gradient is in units of the panels' Euler force
     # B22/L²: IPOPT's absolute tolerances then mean the same for any section and size.
@@ -477,48 +444,25 @@ def ipopt_solve(
         "iterations": 0,
         "seconds": 0.0,
         "kernel_seconds": 0.0,  # objective, gradient, constraints, Jacobian (Rust, through the handle)
-        "hessian_seconds": 0.0,  # finite-difference Hessian (numpy + kernel gradients)
-        "setup_seconds": 0.0,  # sparsity and colouring of the Hessian
+        "hessian_seconds": 0.0,  # exact Hessian (Rust, through the handle)
         "evaluations": 0,
         "solves": 0,
     }
     x = np.clip(asm.x, lb, ub)
+    zeros = np.zeros(s.n_constraints)
     for attempt in range(MAX_REANCHORS + 1):
         s.reanchor(x)
-        hess = None
-        t_setup = time.perf_counter()
-        if opts["hessian_approximation"] == "exact":
-            hess = LagrangianHessian(s, [p.edges for p in asm.design.panels])
-        total["setup_seconds"] += time.perf_counter() - t_setup
-        prob = _Problem(s, stage, progress, hess)
-        nlp = cyipopt.Problem(
-            n=s.n_vars,
-            m=s.n_constraints,
-            problem_obj=prob,
-            lb=lb,
-            ub=ub,
-            cl=np.zeros(s.n_constraints),
-            cu=np.zeros(s.n_constraints),
-        )
-        for key, value in opts.items():
-            _add_option(nlp, key, value)
-        try:
-            x_new, info = nlp.solve(x)
-        except cyipopt.CyIpoptEvaluationError as e:
-            info = {"status": -13, "status_msg": str(e).encode(), "mult_g": None}
-            x_new = x
-        total["iterations"] += prob.iterations
-        total["seconds"] += time.perf_counter() - t_setup
-        total["kernel_seconds"] += prob.seconds["kernel"]
-        total["hessian_seconds"] += prob.seconds["hessian"]
-        total["evaluations"] += prob.calls
+        prob = _Problem(s, stage, progress)
+        out = nlp.solve(prob, x, lb, ub, zeros, zeros, opts, stage=stage, progress=progress)
+        total["iterations"] += out.iterations
+        total["seconds"] += out.seconds
+        total["kernel_seconds"] += out.kernel_seconds
+        total["hessian_seconds"] += out.hessian_seconds
+        total["evaluations"] += out.evaluations
         total["solves"] += 1
-        status = int(info["status"])
-        message = info["status_msg"]
-        message = message.decode() if isinstance(message, bytes) else str(message)
-        x = np.asarray(x_new, dtype=float)
-        ipopt_info = dict(total, status=status, message=message)
-        if status in (0, 1):
+        x = out.x
+        ipopt_info = dict(total, status=out.status, message=out.message)
+        if out.ok:
             break
         # Frames turned far from their sources near the transport's singularity can
         # stall a solve: carry on from the last iterate with fresh sources.
@@ -527,48 +471,17 @@ def ipopt_solve(
             continue
         asm.x = x
         try:
-            last = asm.stage_result(stage, x, info.get("mult_g"), lb, ub, ipopt_info)
+            last = asm.stage_result(stage, x, out.mult_g, lb, ub, ipopt_info)
         except Exception:  # the last iterate may be unusable; the error still stands
             last = None
-        raise SolveError(
-            stage, status, message, _HINTS.get(status, "Try other IPOPT options (--ipopt)."), last
-        )
+        nlp.raise_for_status(out, stage, last)
     asm.x = x
     s.reanchor(x)
-    return asm.stage_result(stage, x, info["mult_g"], lb, ub, ipopt_info)
+    return asm.stage_result(stage, x, out.mult_g, lb, ub, ipopt_info)
 
 
-@contextlib.contextmanager
-def _silenced_stdout():
-    """Ipopt prints its complaint about a refused option to C stdout; hush it."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-
-
-def _add_option(nlp, key: str, value: Any) -> None:
-    """Sets one IPOPT option; an integer given for a real-valued option is retried as float."""
-    tries = [value]
-    if isinstance(value, int) and not isinstance(value, bool):
-        tries.append(float(value))
-    for v in tries:
-        try:
-            with _silenced_stdout():
-                nlp.add_option(key, v)
-            return
-        except TypeError:
-            pass
-    raise DesignError(
-        f"ipopt option {key!r}",
-        f"{value!r} was refused by IPOPT: unknown option or wrong type (see the Ipopt options reference)",
-        value,
-    )
+# The shell stage sets its options the same way (imported from here).
+_add_option = nlp.add_option
 
 
 def twist_continuation(asm: Assembly, lb, ub, options, progress) -> StageResult:
@@ -589,7 +502,6 @@ def twist_continuation(asm: Assembly, lb, ub, options, progress) -> StageResult:
         "seconds",
         "kernel_seconds",
         "hessian_seconds",
-        "setup_seconds",
         "evaluations",
         "solves",
     ):

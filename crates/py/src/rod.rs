@@ -408,6 +408,47 @@ impl PyRodSystem {
         })?;
         Ok(PyArray1::from_vec(py, out))
     }
+
+    /// (rows, cols) of the Lagrangian Hessian's lower triangle (row ≥ col),
+    /// fixed once rods and constraint rows are added.
+    fn hessian_structure<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>) {
+        let (r, c) = self.inner.hessian_structure();
+        let r: Vec<i64> = r.into_iter().map(|v| v as i64).collect();
+        let c: Vec<i64> = c.into_iter().map(|v| v as i64).collect();
+        (PyArray1::from_vec(py, r), PyArray1::from_vec(py, c))
+    }
+
+    /// Exact Hessian of obj_factor·E + Σ λᵣ gᵣ at x, in the order of
+    /// `hessian_structure`.
+    fn hessian_values<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyReadonlyArray1<'_, f64>,
+        obj_factor: f64,
+        multipliers: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = slice1(&x, "x")?;
+        self.check_len(x)?;
+        let lam = slice1(&multipliers, "multipliers")?;
+        if !obj_factor.is_finite() || lam.iter().any(|v| !v.is_finite()) {
+            return Err(pyo3::exceptions::PyValueError::new_err(
+                "hessian_values: obj_factor and multipliers must be finite",
+            ));
+        }
+        let sys = &self.inner;
+        let nnz = sys.hessian_nnz();
+        let out = py.detach(|| {
+            guarded(|| {
+                let mut out = vec![0.0; nnz];
+                sys.hessian_values(x, obj_factor, lam, &mut out)
+                    .map(|_| out)
+            })
+        })?;
+        Ok(PyArray1::from_vec(py, out))
+    }
 }
 
 impl PyRodSystem {

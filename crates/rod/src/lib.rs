@@ -9,6 +9,8 @@ pub mod constraints;
 pub mod energy;
 pub mod error;
 pub mod frame;
+pub mod hessian;
+pub(crate) mod hyperdual;
 pub mod stiffness;
 pub mod system;
 

@@ -87,15 +87,15 @@ pub struct RodFrames {
 pub(crate) struct Rod {
     pub n: usize,
     pub offset: usize,
-    stiffness: Stiffness,
+    pub stiffness: Stiffness,
     pub rest_len: Vec<f64>,
-    inv_lbar: Vec<f64>,
-    rest_curvature: Option<Vec<[f64; 4]>>,
-    rest_twist: Option<Vec<f64>>,
+    pub inv_lbar: Vec<f64>,
+    pub rest_curvature: Option<Vec<[f64; 4]>>,
+    pub rest_twist: Option<Vec<f64>>,
     loads: Option<Vec<V3>>,
     pub src_t: Vec<V3>,
     pub src_d1: Vec<V3>,
-    twist_ref: Vec<f64>,
+    pub twist_ref: Vec<f64>,
     init_positions: Vec<[f64; 3]>,
     init_theta: Vec<f64>,
 }
@@ -103,7 +103,7 @@ pub(crate) struct Rod {
 impl Rod {
     /// Frame of edge j from the rod's block `xr` (θ's start at `np`).
     #[inline(always)]
-    fn frame_at(&self, xr: &[f64], np: usize, j: usize) -> Result<EdgeFrame, EdgeFault> {
+    pub(crate) fn frame_at(&self, xr: &[f64], np: usize, j: usize) -> Result<EdgeFrame, EdgeFault> {
         let p = &xr[3 * j..3 * j + 6];
         let e = V3::new(p[3] - p[0], p[4] - p[1], p[5] - p[2]);
         EdgeFrame::new(
@@ -127,6 +127,8 @@ pub struct System {
     jac_cols: Vec<usize>,
     /// Raw Jacobian entry k (in emission order) goes to entry `jac_map[k]`.
     jac_map: Vec<usize>,
+    /// The Hessian's fixed sparsity (see [`crate::hessian`]).
+    pub(crate) hess: crate::hessian::Pattern,
 }
 
 #[inline]
@@ -305,6 +307,7 @@ impl System {
         };
         self.n_vars += 4 * n + 3;
         self.rods.push(rod);
+        self.rebuild_hessian_pattern();
         Ok(r)
     }
 
@@ -369,7 +372,7 @@ impl System {
         })
     }
 
-    fn check_x(&self, x: &[f64]) -> Result<(), RodError> {
+    pub(crate) fn check_x(&self, x: &[f64]) -> Result<(), RodError> {
         if x.len() != self.n_vars {
             return Err(RodError::WrongVectorLength {
                 what: "x",
@@ -680,6 +683,7 @@ impl System {
         self.jac_rows.clear();
         self.jac_cols.clear();
         self.jac_map.clear();
+        self.rebuild_hessian_pattern();
     }
 
     fn push_item(&mut self, item: Item) -> std::ops::Range<usize> {
@@ -704,6 +708,7 @@ impl System {
             self.jac_cols.push(col);
         }
         self.n_rows += rows;
+        self.register_item_hessian(&item);
         self.items.push(item);
         start..start + rows
     }

@@ -39,4 +39,16 @@ impl EdgeLength {
             push(-e[c]);
         }
     }
+
+    /// ∂²(|e|²) = 2 [[I, −I], [−I, I]] over (x_{j+1}, x_j): per component
+    /// (b, b), (a, a), (b, a).
+    pub fn hess_cols(&self, sys: &System, push: &mut impl FnMut(usize, usize)) {
+        let b = sys.position_index(self.rod, self.edge + 1);
+        let a = sys.position_index(self.rod, self.edge);
+        crate::constraints::difference_square_cols(b, a, push);
+    }
+
+    pub fn hess_values(&self, lambda: f64, push: &mut impl FnMut(f64)) {
+        crate::constraints::difference_square_values(lambda, push);
+    }
 }

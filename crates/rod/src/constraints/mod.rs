@@ -66,4 +66,53 @@ impl Item {
             Item::Overlap(c) => c.jac_values(sys, x, push),
         }
     }
+
+    /// Emits (variable, variable) of every raw entry of the rows' second
+    /// derivatives (each unordered pair once; the pattern sorts them into the
+    /// lower triangle). Linear families (plane, vertical) emit none.
+    pub fn hess_cols(&self, sys: &System, push: &mut impl FnMut(usize, usize)) {
+        match self {
+            Item::EdgeLength(c) => c.hess_cols(sys, push),
+            Item::Plane(_) => {}
+            Item::Overlap(c) => c.hess_cols(sys, push),
+        }
+    }
+
+    /// Emits Σᵣ λᵣ ∂²gᵣ in the order of `hess_cols`; `lambda` holds the
+    /// item's own rows.
+    pub fn hess_values(
+        &self,
+        sys: &System,
+        x: &[f64],
+        lambda: &[f64],
+        push: &mut impl FnMut(f64),
+    ) -> Result<(), RodError> {
+        match self {
+            Item::EdgeLength(c) => {
+                c.hess_values(lambda[0], push);
+                Ok(())
+            }
+            Item::Plane(_) => Ok(()),
+            Item::Overlap(c) => c.hess_values(sys, x, lambda, push),
+        }
+    }
+}
+
+/// Entries of the Hessian of |x_b − x_a|² (edge lengths, proximity): per
+/// component c, (b+c, b+c) and (a+c, a+c) carry 2, (b+c, a+c) carries −2.
+pub(crate) fn difference_square_cols(b: usize, a: usize, push: &mut impl FnMut(usize, usize)) {
+    for c in 0..3 {
+        push(b + c, b + c);
+        push(a + c, a + c);
+        push(b + c, a + c);
+    }
+}
+
+/// λ times the values of [`difference_square_cols`].
+pub(crate) fn difference_square_values(lambda: f64, push: &mut impl FnMut(f64)) {
+    for _ in 0..3 {
+        push(2.0 * lambda);
+        push(2.0 * lambda);
+        push(-2.0 * lambda);
+    }
 }

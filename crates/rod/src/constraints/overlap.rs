@@ -185,4 +185,90 @@ impl Overlap {
         }
         Ok(())
     }
+
+    /// Proximity: ∂²|v|² over (over, under). Stacked: −d ∂²m₂ over the over
+    /// edge's (x_{e+1}, x_e, θ_e), m₂ through the time-parallel transport.
+    /// Vertical is linear.
+    pub fn hess_cols(&self, sys: &System, push: &mut impl FnMut(usize, usize)) {
+        match self.kind {
+            OverlapKind::Proximity => {
+                let o = sys.position_index(self.over.0, self.over.1);
+                let u = sys.position_index(self.under.0, self.under.1);
+                crate::constraints::difference_square_cols(o, u, push);
+            }
+            OverlapKind::Stacked => {
+                let b = sys.position_index(self.over.0, self.edge + 1);
+                let a = sys.position_index(self.over.0, self.edge);
+                let th = sys.theta_index(self.over.0, self.edge);
+                for i in 0..3 {
+                    for j in 0..=i {
+                        push(b + i, b + j);
+                        push(a + i, a + j);
+                    }
+                }
+                for i in 0..3 {
+                    for j in 0..3 {
+                        push(b + i, a + j);
+                    }
+                }
+                for i in 0..3 {
+                    push(th, b + i);
+                    push(th, a + i);
+                }
+                push(th, th);
+            }
+            OverlapKind::Vertical => {}
+        }
+    }
+
+    pub fn hess_values(
+        &self,
+        sys: &System,
+        x: &[f64],
+        lambda: &[f64],
+        push: &mut impl FnMut(f64),
+    ) -> Result<(), RodError> {
+        match self.kind {
+            OverlapKind::Proximity => {
+                crate::constraints::difference_square_values(lambda[0], push);
+            }
+            OverlapKind::Stacked => {
+                use crate::hyperdual::{material_frame, Real, D2};
+                let r = &sys.rods[self.over.0];
+                // Fails like the Jacobian for an unusable edge.
+                let f = sys.edge_frame(x, self.over.0, self.edge)?;
+                let e = f.t * f.len;
+                let th = x[sys.theta_index(self.over.0, self.edge)];
+                let v: [D2<4, 10>; 4] =
+                    std::array::from_fn(|k| D2::var(if k < 3 { e[k] } else { th }, k));
+                let (_, [_, _, _, m2]) = material_frame(
+                    [v[0], v[1], v[2]],
+                    v[3],
+                    &r.src_t[self.edge],
+                    &r.src_d1[self.edge],
+                );
+                // λ·(v − d m₂): only m₂ is not linear.
+                let s = (m2[0].scale(lambda[0]) + m2[1].scale(lambda[1]) + m2[2].scale(lambda[2]))
+                    .scale(-self.offset);
+                for i in 0..3 {
+                    for j in 0..=i {
+                        push(s.hess(i, j));
+                        push(s.hess(i, j));
+                    }
+                }
+                for i in 0..3 {
+                    for j in 0..3 {
+                        push(-s.hess(i, j));
+                    }
+                }
+                for i in 0..3 {
+                    push(s.hess(3, i));
+                    push(-s.hess(3, i));
+                }
+                push(s.hess(3, 3));
+            }
+            OverlapKind::Vertical => {}
+        }
+        Ok(())
+    }
 }

@@ -63,3 +63,25 @@ pub(crate) fn vertex(
         c1: a[2] * w[3] - a[3] * w[2],
     }
 }
+
+/// The vertex energy for any [`Real`](crate::hyperdual::Real) (second derivatives
+/// of the stencil); `m` = [m₁ⁱ⁻¹, m₂ⁱ⁻¹, m₁ⁱ, m₂ⁱ].
+#[inline(always)]
+pub(crate) fn energy_generic<T: crate::hyperdual::Real>(
+    kb: crate::hyperdual::R3<T>,
+    m: [crate::hyperdual::R3<T>; 4],
+    rest: &[f64; 4],
+    inv_lbar: f64,
+    b11: f64,
+    b22: f64,
+) -> T {
+    use crate::hyperdual::dot3;
+    let w = [
+        dot3(kb, m[1]) - T::cst(rest[0]),
+        -dot3(kb, m[0]) - T::cst(rest[1]),
+        dot3(kb, m[3]) - T::cst(rest[2]),
+        -dot3(kb, m[2]) - T::cst(rest[3]),
+    ];
+    ((w[0] * w[0] + w[2] * w[2]).scale(b11) + (w[1] * w[1] + w[3] * w[3]).scale(b22))
+        .scale(0.5 * inv_lbar)
+}

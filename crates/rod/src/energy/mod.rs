@@ -8,6 +8,7 @@
 
 pub mod bend;
 pub mod load;
+pub(crate) mod stencil;
 pub mod stretch;
 pub mod twist;
 

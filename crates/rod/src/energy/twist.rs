@@ -17,3 +17,15 @@ pub(crate) fn vertex(m: f64, rest: f64, inv_lbar: f64, beta: f64) -> (f64, f64) 
     let d = m - rest;
     (beta * d * d * inv_lbar, 2.0 * beta * d * inv_lbar)
 }
+
+/// The vertex energy for any [`Real`](crate::hyperdual::Real).
+#[inline(always)]
+pub(crate) fn energy_generic<T: crate::hyperdual::Real>(
+    m: T,
+    rest: f64,
+    inv_lbar: f64,
+    beta: f64,
+) -> T {
+    let d = m - T::cst(rest);
+    (d * d).scale(beta * inv_lbar)
+}

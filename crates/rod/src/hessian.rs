@@ -1,0 +1,219 @@
+//! The exact Hessian of the Lagrangian σ·E + Σ λᵣ gᵣ, lower triangle, with a
+//! sparsity structure fixed when rods and constraint rows are added.
+//!
+//! Energy: each interior vertex's bending, twisting (and stretching) energy
+//! is a function of its two edges' (e, θ); its 8×8 Hessian comes from
+//! second-order dual numbers ([`crate::hyperdual`]) and is mapped onto the
+//! 11 variables x_{i−1}, x_i, x_{i+1}, θ_{i−1}, θ_i. Vertex loads are linear
+//! (no Hessian). Constraints: each family emits its own entries
+//! ([`crate::constraints`]).
+
+use std::collections::HashMap;
+
+use crate::energy::stencil::{edge_dual, lift_edge, vertex_energy, StencilConsts};
+use crate::frame;
+use crate::system::edge_error;
+use crate::{RodError, System};
+
+/// Stencil variables (9 positions, 2 angles) → packed lower-triangle size.
+const S: usize = 11;
+const SP: usize = S * (S + 1) / 2;
+
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Pattern {
+    rows: Vec<usize>,
+    cols: Vec<usize>,
+    lookup: HashMap<(usize, usize), usize>,
+    /// Per rod, per interior vertex i (1..n): entry index of each packed
+    /// local pair of the 11 stencil variables.
+    stencils: Vec<Vec<[u32; SP]>>,
+    /// Constraint entries (in emission order of all items) → entry index.
+    item_map: Vec<usize>,
+}
+
+impl Pattern {
+    fn index(&mut self, i: usize, j: usize) -> usize {
+        let key = if i >= j { (i, j) } else { (j, i) };
+        let n = self.rows.len();
+        *self.lookup.entry(key).or_insert_with(|| {
+            self.rows.push(key.0);
+            self.cols.push(key.1);
+            n
+        })
+    }
+}
+
+/// Each stencil variable as a combination of the local (e⁰, θ⁰, e¹, θ¹):
+/// ∂/∂x_{i−1} = −∂/∂e⁰, ∂/∂x_i = ∂/∂e⁰ − ∂/∂e¹, ∂/∂x_{i+1} = ∂/∂e¹.
+fn local_combination(a: usize) -> [(usize, f64); 2] {
+    match a {
+        0..=2 => [(a, -1.0), (a, 0.0)],
+        3..=5 => [(a - 3, 1.0), (a + 1, -1.0)],
+        6..=8 => [(a - 2, 1.0), (a - 2, 0.0)],
+        9 => [(3, 1.0), (3, 0.0)],
+        _ => [(7, 1.0), (7, 0.0)],
+    }
+}
+
+impl System {
+    pub(crate) fn rebuild_hessian_pattern(&mut self) {
+        let mut p = Pattern::default();
+        for rod in &self.rods {
+            let np = 3 * (rod.n + 1);
+            let mut per = Vec::with_capacity(rod.n.saturating_sub(1));
+            for i in 1..rod.n {
+                let glob: [usize; S] = std::array::from_fn(|a| match a {
+                    0..=8 => rod.offset + 3 * (i - 1) + a,
+                    9 => rod.offset + np + i - 1,
+                    _ => rod.offset + np + i,
+                });
+                let mut idx = [0u32; SP];
+                let mut k = 0;
+                for a in 0..S {
+                    for b in 0..=a {
+                        idx[k] = p.index(glob[a], glob[b]) as u32;
+                        k += 1;
+                    }
+                }
+                per.push(idx);
+            }
+            p.stencils.push(per);
+        }
+        self.hess = p;
+        let items = std::mem::take(&mut self.items);
+        for item in &items {
+            self.register_item_hessian(item);
+        }
+        self.items = items;
+    }
+
+    pub(crate) fn register_item_hessian(&mut self, item: &crate::constraints::Item) {
+        let mut raw = Vec::new();
+        item.hess_cols(self, &mut |i, j| raw.push((i, j)));
+        for (i, j) in raw {
+            let k = self.hess.index(i, j);
+            self.hess.item_map.push(k);
+        }
+    }
+
+    /// (rows, cols) of the Lagrangian Hessian's lower triangle (row ≥ col);
+    /// fixed once the rods and constraint rows are added.
+    pub fn hessian_structure(&self) -> (Vec<usize>, Vec<usize>) {
+        (self.hess.rows.clone(), self.hess.cols.clone())
+    }
+
+    /// Number of Hessian nonzeros (lower triangle).
+    pub fn hessian_nnz(&self) -> usize {
+        self.hess.rows.len()
+    }
+
+    /// Values of the Hessian of `obj_factor`·E + Σ λᵣ gᵣ at x, in the order of
+    /// [`hessian_structure`](Self::hessian_structure).
+    pub fn hessian_values(
+        &self,
+        x: &[f64],
+        obj_factor: f64,
+        multipliers: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), RodError> {
+        self.check_x(x)?;
+        if multipliers.len() != self.n_constraints() {
+            return Err(RodError::WrongVectorLength {
+                what: "multipliers",
+                expected: self.n_constraints(),
+                got: multipliers.len(),
+            });
+        }
+        if out.len() != self.hess.rows.len() {
+            return Err(RodError::WrongVectorLength {
+                what: "Hessian buffer",
+                expected: self.hess.rows.len(),
+                got: out.len(),
+            });
+        }
+        out.fill(0.0);
+        if obj_factor != 0.0 {
+            for r in 0..self.rods.len() {
+                self.energy_hessian(r, x, obj_factor, out)?;
+            }
+        }
+        let mut k = 0;
+        let mut row = 0;
+        for item in &self.items {
+            let rows = item.n_rows();
+            item.hess_values(self, x, &multipliers[row..row + rows], &mut |v| {
+                out[self.hess.item_map[k]] += v;
+                k += 1;
+            })?;
+            row += rows;
+        }
+        Ok(())
+    }
+
+    fn energy_hessian(
+        &self,
+        r: usize,
+        x: &[f64],
+        scale: f64,
+        out: &mut [f64],
+    ) -> Result<(), RodError> {
+        let rod = &self.rods[r];
+        let n = rod.n;
+        let xr = &x[rod.offset..rod.offset + 4 * n + 3];
+        let np = 3 * (n + 1);
+        let zero4 = [0.0; 4];
+        let frame_of = |j: usize| rod.frame_at(xr, np, j).map_err(|f| edge_error(r, j, f));
+        let edge = |j: usize| {
+            let p = |v: usize, c: usize| xr[3 * v + c];
+            let e = [
+                p(j + 1, 0) - p(j, 0),
+                p(j + 1, 1) - p(j, 1),
+                p(j + 1, 2) - p(j, 2),
+            ];
+            edge_dual(e, xr[np + j], &rod.src_t[j], &rod.src_d1[j])
+        };
+        let mut f0 = frame_of(0)?;
+        let mut d0 = edge(0);
+        for i in 1..n {
+            let f1 = frame_of(i)?;
+            let opc = 1.0 + f0.t.dot(&f1.t);
+            if opc.is_nan() || opc <= frame::FOLD_TOLERANCE {
+                return Err(RodError::FoldedBack { rod: r, vertex: i });
+            }
+            let raw = frame::raw_reference_twist(&f0, &f1);
+            let shift = frame::unwrap_near(raw, rod.twist_ref[i - 1]) - raw;
+            let c = StencilConsts {
+                rest_len: [rod.rest_len[i - 1], rod.rest_len[i]],
+                rest_curvature: rod.rest_curvature.as_ref().map_or(&zero4, |v| &v[i - 1]),
+                rest_twist: rod.rest_twist.as_ref().map_or(0.0, |v| v[i - 1]),
+                inv_lbar: rod.inv_lbar[i - 1],
+                twist_shift: shift,
+                stretch_first: i == 1,
+                stiffness: rod.stiffness,
+            };
+            let d1 = edge(i);
+            let e = vertex_energy(&lift_edge(&d0, 0), &lift_edge(&d1, 4), &c);
+            let idx = &self.hess.stencils[r][i - 1];
+            let mut k = 0;
+            for a in 0..S {
+                let ca = local_combination(a);
+                for b in 0..=a {
+                    let cb = local_combination(b);
+                    let mut h = 0.0;
+                    for &(pa, wa) in &ca {
+                        for &(pb, wb) in &cb {
+                            if wa != 0.0 && wb != 0.0 {
+                                h += wa * wb * e.hess(pa, pb);
+                            }
+                        }
+                    }
+                    out[idx[k] as usize] += scale * h;
+                    k += 1;
+                }
+            }
+            f0 = f1;
+            d0 = d1;
+        }
+        Ok(())
+    }
+}
