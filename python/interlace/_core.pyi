@@ -73,6 +73,17 @@ class RodSystem:
         under_vertex: int,
         offset: float,
     ) -> tuple[int, int]: ...
+    def add_overlap_at(
+        self,
+        kind: str,
+        over_rod: int,
+        over_edge: int,
+        over_s: float,
+        under_rod: int,
+        under_edge: int,
+        under_s: float,
+        offset: float,
+    ) -> tuple[int, int]: ...
     def constraints(self, x: F64) -> F64: ...
     def jacobian_structure(self) -> tuple[I64, I64]: ...
     def jacobian(self, x: F64) -> F64: ...

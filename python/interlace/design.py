@@ -111,7 +111,8 @@ class Design:
     overlaps: tuple[Overlap, ...] = ()
     material: Material = field(default_factory=Material)
     gravity: bool = False
-    handle_tolerance: float = 1.0
+    # Largest handle–centreline distance, as a fraction of that panel's length.
+    handle_tolerance: float = 0.1
     shell: ShellSettings = field(default_factory=ShellSettings)
     name: str = ""
     description: str = ""
@@ -210,7 +211,7 @@ def from_dict(data: Any) -> Design:
         overlaps=overlaps,
         material=mat,
         gravity=bool(data.get("gravity", False)),
-        handle_tolerance=float(data.get("handle_tolerance", 1.0)),
+        handle_tolerance=float(data.get("handle_tolerance", 0.1)),
         shell=ShellSettings(mode=sd.get("mode", "auto"), rows=sd.get("rows"), max_steps=sd.get("max_steps")),
         name=data.get("name", ""),
         description=data.get("description", ""),
@@ -287,7 +288,7 @@ def validate(design: Design) -> Design:
             p = design.panels[names[getattr(o, role)]]
             # Any curve of length L through both supports lies in this ellipsoid.
             reach = np.linalg.norm(h - p.start) + np.linalg.norm(h - p.end)
-            if reach > p.length + 2 * design.handle_tolerance:
+            if reach > p.length * (1 + 2 * design.handle_tolerance):
                 raise DesignError(
                     f"{path}.handle",
                     f"{list(o.handle)} is out of reach of panel {p.name!r} "
@@ -299,7 +300,10 @@ def validate(design: Design) -> Design:
         for j in js:
             hj = np.asarray(design.overlaps[j].handle)
             for i in pairs.get((b, a), []):
-                if np.linalg.norm(hj - np.asarray(design.overlaps[i].handle)) <= design.handle_tolerance:
+                near = design.handle_tolerance * min(
+                    design.panels[names[a]].length, design.panels[names[b]].length
+                )
+                if np.linalg.norm(hj - np.asarray(design.overlaps[i].handle)) <= near:
                     raise DesignError(
                         f"overlaps[{max(i, j)}]",
                         f"{a!r} > {b!r} at overlaps[{j}] and {b!r} > {a!r} at overlaps[{i}] "
