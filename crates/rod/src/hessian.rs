@@ -10,7 +10,7 @@
 
 use std::collections::HashMap;
 
-use crate::energy::stencil::{edge_dual, lift_edge, vertex_energy, StencilConsts};
+use crate::energy::stencil::{edge_dual, vertex_energy_d2, StencilConsts};
 use crate::frame;
 use crate::system::edge_error;
 use crate::{RodError, System};
@@ -192,7 +192,7 @@ impl System {
                 stiffness: rod.stiffness,
             };
             let d1 = edge(i);
-            let e = vertex_energy(&lift_edge(&d0, 0), &lift_edge(&d1, 4), &c);
+            let e = vertex_energy_d2(&d0, &d1, &c);
             let idx = &self.hess.stencils[r][i - 1];
             let mut k = 0;
             for a in 0..S {

@@ -317,6 +317,39 @@ impl D2<4, 10> {
     }
 }
 
+/// Σₖ aₖ bₖ of a 3-vector of edge i−1's 4-variable duals with one of edge i's,
+/// as a dual over both edges' 8: the Hessian's blocks are b·a″, a·b″ and the
+/// outer products of the gradients (a fraction of a full 8-variable product).
+#[inline(always)]
+pub(crate) fn mixed_dot(a: &R3<D2<4, 10>>, b: &R3<D2<4, 10>>) -> D2<8, 36> {
+    let mut out = D2::<8, 36>::cst(0.0);
+    for k in 0..3 {
+        let (x, y) = (&a[k], &b[k]);
+        out.v += x.v * y.v;
+        for i in 0..4 {
+            out.g[i] += y.v * x.g[i];
+            out.g[4 + i] += x.v * y.g[i];
+        }
+        for i in 0..4 {
+            let r = i * (i + 1) / 2;
+            for j in 0..=i {
+                out.h[r + j] += y.v * x.h[r + j];
+            }
+        }
+        for i in 0..4 {
+            let r = (4 + i) * (5 + i) / 2;
+            for j in 0..4 {
+                out.h[r + j] += x.g[j] * y.g[i];
+            }
+            let q = i * (i + 1) / 2;
+            for j in 0..=i {
+                out.h[r + 4 + j] += x.v * y.h[q + j];
+            }
+        }
+    }
+    out
+}
+
 /// A lifted vector (see [`D2::lift`]).
 #[inline(always)]
 pub(crate) fn lift3<const N: usize, const M: usize>(

@@ -64,24 +64,17 @@ pub(crate) fn vertex(
     }
 }
 
-/// The vertex energy for any [`Real`](crate::hyperdual::Real) (second derivatives
-/// of the stencil); `m` = [m₁ⁱ⁻¹, m₂ⁱ⁻¹, m₁ⁱ, m₂ⁱ].
+/// The vertex energy for any [`Real`](crate::hyperdual::Real) from its four
+/// material curvatures (the layout of [`curvatures`]).
 #[inline(always)]
 pub(crate) fn energy_generic<T: crate::hyperdual::Real>(
-    kb: crate::hyperdual::R3<T>,
-    m: [crate::hyperdual::R3<T>; 4],
+    w: [T; 4],
     rest: &[f64; 4],
     inv_lbar: f64,
     b11: f64,
     b22: f64,
 ) -> T {
-    use crate::hyperdual::dot3;
-    let w = [
-        dot3(kb, m[1]) - T::cst(rest[0]),
-        -dot3(kb, m[0]) - T::cst(rest[1]),
-        dot3(kb, m[3]) - T::cst(rest[2]),
-        -dot3(kb, m[2]) - T::cst(rest[3]),
-    ];
-    ((w[0] * w[0] + w[2] * w[2]).scale(b11) + (w[1] * w[1] + w[3] * w[3]).scale(b22))
+    let d: [T; 4] = std::array::from_fn(|k| w[k] - T::cst(rest[k]));
+    ((d[0] * d[0] + d[2] * d[2]).scale(b11) + (d[1] * d[1] + d[3] * d[3]).scale(b22))
         .scale(0.5 * inv_lbar)
 }
