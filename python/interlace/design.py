@@ -56,7 +56,7 @@ LIMITS: dict[str, Any] = {
     "E_Pa": (1.0e6, 1.0e13),
     "rho_kg_m3": (1.0e-3, 1.0e5),
     "strength_Pa": (1.0, 1.0e12),  # f_m, f_v
-    "handle_tolerance_m": 1.0e3,
+    "handle_tolerance": 10.0,  # a fraction of the panel length
 }
 MAX_ERRORS_SHOWN = 30
 
@@ -166,7 +166,8 @@ class Design:
     overlaps: tuple[Overlap, ...] = ()
     material: Material = field(default_factory=Material)
     gravity: bool = False
-    handle_tolerance: float = 1.0
+    # Largest handle–centreline distance, as a fraction of that panel's length.
+    handle_tolerance: float = 0.1
     shell: ShellSettings = field(default_factory=ShellSettings)
     name: str = ""
     description: str = ""
@@ -423,7 +424,7 @@ def from_dict(data: Any) -> Design:
         overlaps=overlaps,
         material=mat,
         gravity=bool(d.get("gravity", False)),
-        handle_tolerance=float(d.get("handle_tolerance", 1.0)),
+        handle_tolerance=float(d.get("handle_tolerance", 0.1)),
         shell=ShellSettings(mode=sd.get("mode", "auto"), rows=sd.get("rows"), max_steps=sd.get("max_steps")),
         name=d.get("name", ""),
         description=d.get("description", ""),
@@ -528,7 +529,7 @@ def _check_design(design: Design, errors: _Errors) -> None:
         errors.add("description", f"{short(design.description)}: must be a string of at most 10000 characters")
     if not isinstance(design.gravity, bool):
         errors.add("gravity", f"{short(design.gravity)} is not of type 'boolean'", design.gravity)
-    _number(errors, "handle_tolerance", design.handle_tolerance, 0.0, LIMITS["handle_tolerance_m"], "m")
+    _number(errors, "handle_tolerance", design.handle_tolerance, 0.0, LIMITS["handle_tolerance"], "(a fraction of the panel length)")
     material_ok = False
     if isinstance(design.material, Material):
         material_ok = _check_material(design.material, "material", errors)
@@ -693,9 +694,10 @@ def _check_overlaps(design: Design, names: dict[str, int], usable: dict[str, Pan
     if len(design.overlaps) > LIMITS["overlaps"]:
         errors.add("overlaps", f"{len(design.overlaps)} overlaps: at most {LIMITS['overlaps']} are allowed")
         return
-    tol = design.handle_tolerance if _real(design.handle_tolerance) and design.handle_tolerance > 0 else 1.0
-    # Handles in a grid of cells of size tol: the two pair checks below look only at
-    # neighbouring cells, so validation stays linear in the number of overlaps.
+    # A fraction of the panel length (the handle's reach and "the same crossing" scale with it).
+    tol = design.handle_tolerance if _real(design.handle_tolerance) and design.handle_tolerance > 0 else 0.1
+    # Handles in a grid of cells of size tol·L (per panel pair): the pair checks below
+    # look only at neighbouring cells, so validation stays linear in the number of overlaps.
     cells: dict[tuple[str, str, int, int, int], list[int]] = {}
     seen: dict[tuple[Any, ...], int] = {}
     bound = LIMITS["coordinate_m"]
@@ -732,7 +734,7 @@ def _check_overlaps(design: Design, names: dict[str, int], usable: dict[str, Pan
             assert p is not None
             # Any curve of length L through both supports lies in this ellipsoid.
             reach = np.linalg.norm(h - p.start) + np.linalg.norm(h - p.end)
-            if reach > p.length + 2 * tol:
+            if reach > p.length * (1 + 2 * tol):
                 errors.add(
                     f"{path}.handle",
                     f"{list(o.handle)} is out of reach of panel {short(p.name)} "
@@ -747,8 +749,9 @@ def _check_overlaps(design: Design, names: dict[str, int], usable: dict[str, Pan
             errors.add(path, f"duplicates overlaps[{seen[exact]}]")
             continue
         seen[exact] = j
-        c = np.floor(h / tol).astype(np.int64)
-        crossing = _same_crossing(design, cells, (o.under, o.over), c, h, tol)
+        near = tol * min(p.length for p in pair if p is not None)
+        c = np.floor(h / near).astype(np.int64)
+        crossing = _same_crossing(design, cells, (o.under, o.over), c, h, near)
         if crossing is not None:
             errors.add(
                 path,

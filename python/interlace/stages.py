@@ -13,29 +13,24 @@ stages the frames are re-anchored and the constraint rows replaced.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import sys
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
-from . import _core
+from . import _core, nlp
 from .design import GRAVITY, Design, Panel
 from .errors import DesignError, SolveError
-from .hessian import LagrangianHessian
 from .interrupt import stop_reason
 from .result import PanelState, StageResult
 
 Progress = Callable[[dict[str, Any]], None]
 
-# Newton steps with a finite-difference Hessian by default (see hessian.py for why
-# not the paper's L-BFGS, which stays available: hessian_approximation=limited-memory).
+# Newton steps with the kernel's exact Hessian by default: the paper's L-BFGS stalls
+# on panels whose strong axis is (w/t)² = 256 times stiffer than the weak one; it
+# stays available (hessian_approximation=limited-memory).
 DEFAULT_IPOPT: dict[str, Any] = {
     "hessian_approximation": "exact",
     "tol": 1e-8,  # on forces relative to the Euler force scale (see ipopt_solve)
@@ -51,20 +46,6 @@ TWIST_STEP = math.radians(30.0)
 # A failed solve is continued, re-anchored, when a tangent turned this far from its source.
 REANCHOR_ANGLE = math.radians(60.0)
 MAX_REANCHORS = 4
-
-_HINTS = {
-    -1: "Raise the iteration limit (--ipopt max_iter=20000), or use fewer edges.",
-    -2: "The restoration phase failed: the constraints may be incompatible; check that "
-    "overlap handles and offsets can be reached by the panels.",
-    -3: "The step became too small: try --ipopt tol=1e-7, or fewer edges.",
-    -4: "The CPU time limit was reached: raise --ipopt max_cpu_time.",
-    2: "The constraints are locally infeasible: an overlap may ask for more than the "
-    "panels can reach; check handles, offsets and the overlap order.",
-    3: "The search direction became too small: try --ipopt tol=1e-7.",
-    4: "The iterates diverged: check the design's scale (metres, pascals).",
-    5: "Stopped by the progress callback.",
-    -13: "A non-finite value appeared: the panels may have folded back on themselves.",
-}
 
 
 def circular_arc(panel: Panel) -> np.ndarray:
@@ -103,10 +84,38 @@ def wrap(a: float) -> float:
 class Coupling:
     index: int  # into design.overlaps
     over: int
-    over_vertex: int
+    over_point: tuple[int, float]  # (edge, s): (1 − s) x_e + s x_{e+1}
     under: int
-    under_vertex: int
+    under_point: tuple[int, float]
     rows: tuple[int, int] = (0, 0)
+
+    @property
+    def over_vertex(self) -> int:
+        """The vertex nearest the over point."""
+        return nearest_vertex(self.over_point)
+
+    @property
+    def under_vertex(self) -> int:
+        return nearest_vertex(self.under_point)
+
+
+def nearest_vertex(point: tuple[int, float]) -> int:
+    return point[0] + (1 if point[1] >= 0.5 else 0)
+
+
+def nearest_point(verts: np.ndarray, q: np.ndarray, first: int, last: int) -> tuple[int, float, float]:
+    """(edge, s, distance) of the point of the polyline verts[first..last] nearest q."""
+    a, b = verts[first:last], verts[first + 1 : last + 1]
+    e = b - a
+    s = np.clip(np.einsum("ij,ij->i", q - a, e) / np.einsum("ij,ij->i", e, e), 0.0, 1.0)
+    d = np.linalg.norm(a + s[:, None] * e - q, axis=1)
+    k = int(np.argmin(d))
+    return first + k, float(s[k]), float(d[k])
+
+
+def point_position(verts: np.ndarray, point: tuple[int, float]) -> np.ndarray:
+    e, s = point
+    return (1 - s) * verts[e] + s * verts[e + 1]
 
 
 class Assembly:
@@ -131,6 +140,9 @@ class Assembly:
             )
         self.x = self.system.initial_x()
         self.couplings: list[Coupling] = []
+        # Constraint rows that are part of a support (Stage I's end-edge planes), by
+        # (panel, "start" | "end"): their forces belong to that support's reaction.
+        self.support_rows: dict[tuple[int, str], list[int]] = {}
 
     def vertices(self, x: np.ndarray, k: int) -> np.ndarray:
         n = self.system.n_edges(k)
@@ -169,11 +181,12 @@ class Assembly:
     def setup_stage_one(self):
         s = self.system
         s.clear_constraints()
+        self.support_rows = {}
         for k, p in enumerate(self.design.panels):
             n = p.edges
             s.add_edge_lengths(k, 0, n)
-            s.add_plane(k, 0, 1, p.n0.tolist())
-            s.add_plane(k, n, n - 1, p.n0.tolist())
+            self.support_rows[k, "start"] = [s.add_plane(k, 0, 1, p.n0.tolist())]
+            self.support_rows[k, "end"] = [s.add_plane(k, n, n - 1, p.n0.tolist())]
         return self._bounds(lambda k: [0, self.design.panels[k].edges], {})
 
     def end_angles(self, x: np.ndarray, k: int) -> tuple[float, float]:
@@ -192,6 +205,7 @@ class Assembly:
         (Stage II computes them; Stage III keeps Stage II's)."""
         s = self.system
         s.clear_constraints()
+        self.support_rows = {}
         fixed_theta: dict[int, float] = {}
         for k, p in enumerate(self.design.panels):
             n = p.edges
@@ -207,37 +221,40 @@ class Assembly:
         return lb, ub
 
     def find_couplings(self, x: np.ndarray) -> list[Coupling]:
-        """The free vertex of each panel nearest each overlap's handle."""
+        """The point of each panel's free centreline (vertices 2..n−2) nearest each
+        overlap's handle, anywhere along an edge: the coupling then does not depend
+        on where the vertices happen to fall."""
         out = []
         for j, o in enumerate(self.design.overlaps):
-            idx = []
+            idx: list[Any] = []
             for role in ("over", "under"):
                 k = self.design.panel_index(getattr(o, role))
+                p = self.design.panels[k]
                 verts = self.vertices(x, k)
                 n = len(verts) - 1
-                d = np.linalg.norm(verts[2 : n - 1] - np.asarray(o.handle), axis=1)
-                v = int(np.argmin(d)) + 2
-                if d[v - 2] > self.design.handle_tolerance:
+                edge, t, dist = nearest_point(verts, np.asarray(o.handle, float), 2, n - 2)
+                allowed = self.design.handle_tolerance * p.length
+                if dist > allowed:
+                    at = point_position(verts, (edge, t))
                     raise DesignError(
                         f"overlaps[{j}].handle",
-                        f"{list(o.handle)} is {d[v - 2]:.3f} m from panel {getattr(o, role)!r} "
-                        f"(nearest free vertex {v} of its Stage II shape at "
-                        f"{np.round(verts[v], 3).tolist()}); allowed: handle_tolerance = "
-                        f"{self.design.handle_tolerance} m",
+                        f"{list(o.handle)} is {dist:.3f} m from panel {p.name!r} (nearest point of "
+                        f"its free centreline in the Stage II shape at {np.round(at, 3).tolist()}); "
+                        f"allowed: handle_tolerance × length = {self.design.handle_tolerance} × "
+                        f"{p.length} m = {allowed:.3f} m",
                         list(o.handle),
                     )
-                idx += [k, v]
+                idx += [k, (edge, t)]
             out.append(Coupling(j, idx[0], idx[1], idx[2], idx[3]))
         for a in range(len(out)):
             for b in range(a):
                 ca, cb = out[a], out[b]
-                if {(ca.over, ca.over_vertex), (ca.under, ca.under_vertex)} == {
-                    (cb.over, cb.over_vertex),
-                    (cb.under, cb.under_vertex),
-                }:
+                pa = {(ca.over, *ca.over_point), (ca.under, *ca.under_point)}
+                pb = {(cb.over, *cb.over_point), (cb.under, *cb.under_point)}
+                if pa == pb:
                     raise DesignError(
                         f"overlaps[{a}].handle",
-                        f"couples the same two vertices as overlaps[{b}]: move one handle",
+                        f"couples the same two points as overlaps[{b}]: move one handle",
                         list(self.design.overlaps[a].handle),
                     )
         return out
@@ -247,13 +264,18 @@ class Assembly:
         self.couplings = self.find_couplings(self.x)
         for c in self.couplings:
             o = self.design.overlaps[c.index]
-            c.rows = self.system.add_overlap(o.kind, c.over, c.over_vertex, c.under, c.under_vertex, o.offset)
+            c.rows = self.system.add_overlap_at(
+                o.kind, c.over, *c.over_point, c.under, *c.under_point, o.offset
+            )
         return lb, ub
 
     # -- outcome ---------------------------------------------------------------------
 
     def stage_result(self, name: str, x, mult_g, lb, ub, ipopt_info) -> StageResult:
         s = self.system
+        # Sources at the current tangents: a generalised force on θₑ is then a moment
+        # about tₑ alone (no finite-transport share), which the wrenches below assume.
+        s.reanchor(x)
         grad = s.gradient(x)
         rows, cols = s.jacobian_structure()
         jac = s.jacobian(x)
@@ -265,9 +287,16 @@ class Assembly:
         viol = max(viol, float(np.max(np.maximum(lb - x, 0), initial=0.0)))
         viol = max(viol, float(np.max(np.maximum(x - ub, 0), initial=0.0)))
         fixed = lb == ub
+
+        def row_forces(row_ids: np.ndarray) -> np.ndarray:
+            """−Jᵀλ of the given rows: the generalised forces they exert on the panels."""
+            mask = np.isin(rows, row_ids)
+            return -np.bincount(cols[mask], weights=jac[mask] * mult_g[rows[mask]], minlength=s.n_vars)
+
         panels, reactions = [], []
+        frames = [s.frames(x, k) for k in range(len(self.design.panels))]
         for k, p in enumerate(self.design.panels):
-            f = s.frames(x, k)
+            f = frames[k]
             verts = self.vertices(x, k).copy()
             curv = f["curvature"]
             vl = f["voronoi_lengths"]
@@ -285,18 +314,15 @@ class Assembly:
                     energy=s.rod_energy_terms(x, k),
                 )
             )
+            ends = {"start": ([0, 1], 0, p.start), "end": ([p.edges, p.edges - 1], p.edges - 1, p.end)}
             reactions.append(
                 {
-                    "start": self._support(x, residual, fixed, k, [0, 1], p.start, f["tangents"][0], 0),
-                    "end": self._support(
-                        x, residual, fixed, k, [p.edges, p.edges - 1], p.end, f["tangents"][-1], p.edges - 1
-                    ),
+                    end: self._support(x, residual, fixed, k, vs, e, point, row_forces, frames[k])
+                    for end, (vs, e, point) in ends.items()
                 }
             )
         overlaps = (
-            [self._coupling_report(x, c, cols, rows, jac, mult_g) for c in self.couplings]
-            if name == "III"
-            else []
+            [self._coupling_report(x, c, row_forces, frames) for c in self.couplings] if name == "III" else []
         )
         return StageResult(
             name=name,
@@ -308,91 +334,108 @@ class Assembly:
             overlaps=overlaps,
         )
 
-    def _support(self, x, residual, fixed, k, verts, point, tangent, edge) -> dict[str, list[float]]:
-        force = np.zeros(3)
-        moment = np.zeros(3)
-        for v in verts:
-            idx = self.position_vars(k, v)
-            if not fixed[idx[0]]:
-                continue
-            fv = residual[idx]
-            force += fv
-            moment += np.cross(self.vertices(x, k)[v] - np.asarray(point), fv)
-        ti = self.system.theta_index(k, edge)
-        if fixed[ti]:
-            moment += residual[ti] * np.asarray(tangent)
+    def wrench(
+        self, x: np.ndarray, gen: np.ndarray, k: int, point: np.ndarray, frames: dict[str, Any]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Net force and moment about ``point`` of the generalised forces ``gen`` on
+        panel k: forces at its vertices, and on each θₑ a moment about tₑ (sources at
+        the current tangents)."""
+        n = self.system.n_edges(k)
+        o = self.system.rod_offset(k)
+        fv = gen[o : o + 3 * (n + 1)].reshape(n + 1, 3)
+        ti = self.system.theta_index(k, 0)
+        moment = np.cross(self.vertices(x, k) - np.asarray(point, float), fv).sum(axis=0)
+        moment += gen[ti : ti + n] @ np.asarray(frames["tangents"])
+        return fv.sum(axis=0), moment
+
+    def _support(
+        self, x, residual, fixed, k, verts, edge, point, row_forces, frames
+    ) -> dict[str, list[float]]:
+        """The wrench of one support on panel k: the bound forces at its fixed vertices
+        and end angle, plus the forces of its own constraint rows (Stage I's end-edge
+        plane, which also acts on the free second vertex)."""
+        gen = np.zeros(self.system.n_vars)
+        idx = [i for v in verts for i in self.position_vars(k, v)] + [self.system.theta_index(k, edge)]
+        idx = [i for i in idx if fixed[i]]
+        gen[idx] = residual[idx]
+        end = "start" if verts[0] == 0 else "end"
+        own = self.support_rows.get((k, end), [])
+        if own:
+            gen += row_forces(np.asarray(own))
+        force, moment = self.wrench(x, gen, k, point, frames)
         return {"force": force.tolist(), "moment": moment.tolist()}
 
-    def _coupling_report(self, x, c: Coupling, cols, rows, jac, mult_g) -> dict[str, Any]:
+    def _coupling_report(self, x, c: Coupling, row_forces, frames) -> dict[str, Any]:
         o = self.design.overlaps[c.index]
         po, pu = self.design.panels[c.over], self.design.panels[c.under]
-        xo, xu = self.vertices(x, c.over)[c.over_vertex], self.vertices(x, c.under)[c.under_vertex]
+        xo = point_position(self.vertices(x, c.over), c.over_point)
+        xu = point_position(self.vertices(x, c.under), c.under_point)
         v = xo - xu
         dist = float(np.linalg.norm(v))
-        mask = (rows >= c.rows[0]) & (rows < c.rows[1])
-        jt = np.bincount(cols[mask], weights=jac[mask] * mult_g[rows[mask]], minlength=self.system.n_vars)
-        force_on_over = -jt[self.position_vars(c.over, c.over_vertex)]
-        m2 = self.system.frames(x, c.over)["m2"][min(c.over_vertex, po.edges - 1)]
+        # Every Jacobian term of the coupling's rows (both points' edge ends, and for
+        # stacked the over edge's angle through m₂), summed per panel.
+        gen = row_forces(np.arange(*c.rows))
+        f_over, m_over = self.wrench(x, gen, c.over, xo, frames[c.over])
+        f_under, m_under = self.wrench(x, gen, c.under, xu, frames[c.under])
+        m2 = frames[c.over]["m2"][c.over_point[0]]
         side = float(v @ (np.array([0.0, 0.0, 1.0]) if o.kind == "vertical" else m2))
         return {
             "over": o.over,
             "under": o.under,
             "kind": o.kind,
+            # The coupled points, (edge, s): (1 − s)·x_edge + s·x_edge+1 ...
+            "over_point": [c.over_point[0], c.over_point[1]],
+            "under_point": [c.under_point[0], c.under_point[1]],
+            "over_position": xo.tolist(),
+            "under_position": xu.tolist(),
+            # ... and the vertices nearest them.
             "over_vertex": c.over_vertex,
             "under_vertex": c.under_vertex,
             "offset": o.offset,
             "distance": dist,
             "clearance": dist - 0.5 * (po.thickness + pu.thickness),
             "order_ok": bool(side > 0) if o.kind != "proximity" else True,
-            "connector_force": force_on_over.tolist(),
+            # On the over panel (N), and its moment about the over point (N·m).
+            "connector_force": f_over.tolist(),
+            "connector_moment": m_over.tolist(),
+            # On the under panel, moment about the under point.
+            "connector_force_under": f_under.tolist(),
+            "connector_moment_under": m_under.tolist(),
         }
 
 
 class _Problem:
-    """The cyipopt callback object over a RodSystem; counts time spent in Rust."""
+    """The cyipopt callback object over a RodSystem (nlp.solve times and guards it)."""
 
-    def __init__(self, system, stage: str, progress: Progress | None, hessian=None):
+    def __init__(self, system, stage: str, progress: Progress | None):
         self.s = system
-        self.hess = hessian
         self.stage = stage
         self.progress = progress
         self.rows, self.cols = system.jacobian_structure()
+        self.hrows, self.hcols = system.hessian_structure()
         self.iterations = 0
-        self.seconds = {"kernel": 0.0, "hessian": 0.0}
-        self.calls = 0
-
-    def _timed(self, f, x, kind="kernel"):
-        import cyipopt
-
-        t = time.perf_counter()
-        try:
-            return f(x)
-        except ValueError as e:  # a point the kernel refuses: let IPOPT back off
-            raise cyipopt.CyIpoptEvaluationError(str(e)) from None
-        finally:
-            self.seconds[kind] += time.perf_counter() - t
-            self.calls += 1
 
     def objective(self, x):
-        return self._timed(self.s.energy, x)
+        return self.s.energy(x)
 
     def gradient(self, x):
-        return self._timed(self.s.gradient, x)
+        return self.s.gradient(x)
 
     def constraints(self, x):
-        return self._timed(self.s.constraints, x)
+        return self.s.constraints(x)
 
     def jacobianstructure(self):
         return self.rows, self.cols
 
     def jacobian(self, x):
-        return self._timed(self.s.jacobian, x)
+        return self.s.jacobian(x)
 
     def hessianstructure(self):
-        return self.hess.structure()
+        return self.hrows, self.hcols
 
     def hessian(self, x, lagrange, obj_factor):
-        return self._timed(lambda x: self.hess.values(x, lagrange, obj_factor), x, "hessian")
+        # Exact, from the kernel (second-order dual numbers per stencil).
+        return self.s.hessian_values(x, obj_factor, lagrange)
 
     def intermediate(
         self,
@@ -423,16 +466,11 @@ class _Problem:
         return True
 
 
-_NO_HESSIAN_CALLBACKS = ("objective", "gradient", "constraints", "jacobianstructure", "jacobian", "intermediate")
-
-
 def ipopt_solve(
     asm: Assembly, stage: str, lb, ub, options: dict[str, Any] | None, progress: Progress | None
 ) -> StageResult:
     """Solves one stage from ``asm.x``; a failed solve whose frames turned far from
     their sources is continued from its last iterate with re-anchored frames."""
-    import cyipopt
-
     opts = dict(DEFAULT_IPOPT)
     # Scale the energy so that its gradient is in units of the panels' Euler force
     # B22/L²: IPOPT's absolute tolerances then mean the same for any section and size.
@@ -447,52 +485,25 @@ def ipopt_solve(
         "iterations": 0,
         "seconds": 0.0,
         "kernel_seconds": 0.0,  # objective, gradient, constraints, Jacobian (Rust, through the handle)
-        "hessian_seconds": 0.0,  # finite-difference Hessian (numpy + kernel gradients)
-        "setup_seconds": 0.0,  # sparsity and colouring of the Hessian
+        "hessian_seconds": 0.0,  # exact Hessian (Rust, through the handle)
         "evaluations": 0,
         "solves": 0,
     }
     x = np.clip(asm.x, lb, ub)
+    zeros = np.zeros(s.n_constraints)
     for attempt in range(MAX_REANCHORS + 1):
         s.reanchor(x)
-        hess = None
-        t_setup = time.perf_counter()
-        if opts["hessian_approximation"] == "exact":
-            hess = LagrangianHessian(s, [p.edges for p in asm.design.panels])
-        total["setup_seconds"] += time.perf_counter() - t_setup
-        prob = _Problem(s, stage, progress, hess)
-        nlp = cyipopt.Problem(
-            n=s.n_vars,
-            m=s.n_constraints,
-            # Without an exact Hessian (limited-memory) the callbacks must not offer one:
-            # cyipopt asks for its structure whenever the methods exist.
-            problem_obj=prob if hess is not None else SimpleNamespace(
-                **{k: getattr(prob, k) for k in _NO_HESSIAN_CALLBACKS}
-            ),
-            lb=lb,
-            ub=ub,
-            cl=np.zeros(s.n_constraints),
-            cu=np.zeros(s.n_constraints),
-        )
-        for key, value in opts.items():
-            _add_option(nlp, key, value)
-        try:
-            x_new, info = nlp.solve(x)
-        except cyipopt.CyIpoptEvaluationError as e:
-            info = {"status": -13, "status_msg": str(e).encode(), "mult_g": None}
-            x_new = x
-        total["iterations"] += prob.iterations
-        total["seconds"] += time.perf_counter() - t_setup
-        total["kernel_seconds"] += prob.seconds["kernel"]
-        total["hessian_seconds"] += prob.seconds["hessian"]
-        total["evaluations"] += prob.calls
+        prob = _Problem(s, stage, progress)
+        out = nlp.solve(prob, x, lb, ub, zeros, zeros, opts, stage=stage, progress=progress)
+        total["iterations"] += out.iterations
+        total["seconds"] += out.seconds
+        total["kernel_seconds"] += out.kernel_seconds
+        total["hessian_seconds"] += out.hessian_seconds
+        total["evaluations"] += out.evaluations
         total["solves"] += 1
-        status = int(info["status"])
-        message = info["status_msg"]
-        message = message.decode() if isinstance(message, bytes) else str(message)
-        x = np.asarray(x_new, dtype=float)
-        ipopt_info = dict(total, status=status, message=message)
-        if status in (0, 1):
+        x = out.x
+        ipopt_info = dict(total, status=out.status, message=out.message)
+        if out.ok:
             break
         # Frames turned far from their sources near the transport's singularity can
         # stall a solve: carry on from the last iterate with fresh sources.
@@ -502,48 +513,17 @@ def ipopt_solve(
             continue
         asm.x = x
         try:
-            last = asm.stage_result(stage, x, info.get("mult_g"), lb, ub, ipopt_info)
+            last = asm.stage_result(stage, x, out.mult_g, lb, ub, ipopt_info)
         except Exception:  # the last iterate may be unusable; the error still stands
             last = None
-        raise SolveError(
-            stage, status, message, _HINTS.get(status, "Try other IPOPT options (--ipopt)."), last
-        )
+        nlp.raise_for_status(out, stage, last)
     asm.x = x
     s.reanchor(x)
-    return asm.stage_result(stage, x, info["mult_g"], lb, ub, ipopt_info)
+    return asm.stage_result(stage, x, out.mult_g, lb, ub, ipopt_info)
 
 
-@contextlib.contextmanager
-def _silenced_stdout():
-    """Ipopt prints its complaint about a refused option to C stdout; hush it."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-
-
-def _add_option(nlp, key: str, value: Any) -> None:
-    """Sets one IPOPT option; an integer given for a real-valued option is retried as float."""
-    tries = [value]
-    if isinstance(value, int) and not isinstance(value, bool):
-        tries.append(float(value))
-    for v in tries:
-        try:
-            with _silenced_stdout():
-                nlp.add_option(key, v)
-            return
-        except TypeError:
-            pass
-    raise DesignError(
-        f"ipopt option {key!r}",
-        f"{value!r} was refused by IPOPT: unknown option or wrong type (see the Ipopt options reference)",
-        value,
-    )
+# The shell stage sets its options the same way (imported from here).
+_add_option = nlp.add_option
 
 
 def twist_continuation(asm: Assembly, lb, ub, options, progress) -> StageResult:
@@ -564,7 +544,6 @@ def twist_continuation(asm: Assembly, lb, ub, options, progress) -> StageResult:
         "seconds",
         "kernel_seconds",
         "hessian_seconds",
-        "setup_seconds",
         "evaluations",
         "solves",
     ):

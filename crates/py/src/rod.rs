@@ -25,6 +25,17 @@ pub struct PyRodSystem {
     cache: Mutex<Option<Cache>>,
 }
 
+fn overlap_kind(kind: &str) -> PyResult<OverlapKind> {
+    match kind {
+        "stacked" => Ok(OverlapKind::Stacked),
+        "vertical" => Ok(OverlapKind::Vertical),
+        "proximity" => Ok(OverlapKind::Proximity),
+        other => Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "overlap kind {other:?} is not one of \"stacked\", \"vertical\", \"proximity\""
+        ))),
+    }
+}
+
 fn slice1<'a>(a: &'a PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<&'a [f64]> {
     a.as_slice().map_err(|_| {
         pyo3::exceptions::PyValueError::new_err(format!("{what}: array must be contiguous"))
@@ -340,22 +351,39 @@ impl PyRodSystem {
         under_vertex: usize,
         offset: f64,
     ) -> PyResult<(usize, usize)> {
-        let kind = match kind {
-            "stacked" => OverlapKind::Stacked,
-            "vertical" => OverlapKind::Vertical,
-            "proximity" => OverlapKind::Proximity,
-            other => {
-                return Err(pyo3::exceptions::PyValueError::new_err(format!(
-                    "overlap kind {other:?} is not one of \"stacked\", \"vertical\", \"proximity\""
-                )))
-            }
-        };
+        let kind = overlap_kind(kind)?;
         let sys = &mut self.inner;
         guarded(move || {
             sys.add_overlap(
                 kind,
                 (over_rod, over_vertex),
                 (under_rod, under_vertex),
+                offset,
+            )
+        })
+        .map(range_tuple)
+    }
+
+    /// The same between points p = (1 − s) x_e + s x_{e+1} of the centrelines.
+    #[allow(clippy::too_many_arguments)] // two points and an offset, as Python passes them
+    fn add_overlap_at(
+        &mut self,
+        kind: &str,
+        over_rod: usize,
+        over_edge: usize,
+        over_s: f64,
+        under_rod: usize,
+        under_edge: usize,
+        under_s: f64,
+        offset: f64,
+    ) -> PyResult<(usize, usize)> {
+        let kind = overlap_kind(kind)?;
+        let sys = &mut self.inner;
+        guarded(move || {
+            sys.add_overlap_at(
+                kind,
+                (over_rod, over_edge, over_s),
+                (under_rod, under_edge, under_s),
                 offset,
             )
         })
@@ -404,6 +432,47 @@ impl PyRodSystem {
             guarded(|| {
                 let mut out = vec![0.0; nnz];
                 sys.jacobian_values(x, &mut out).map(|_| out)
+            })
+        })?;
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// (rows, cols) of the Lagrangian Hessian's lower triangle (row ≥ col),
+    /// fixed once rods and constraint rows are added.
+    fn hessian_structure<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>) {
+        let (r, c) = self.inner.hessian_structure();
+        let r: Vec<i64> = r.into_iter().map(|v| v as i64).collect();
+        let c: Vec<i64> = c.into_iter().map(|v| v as i64).collect();
+        (PyArray1::from_vec(py, r), PyArray1::from_vec(py, c))
+    }
+
+    /// Exact Hessian of obj_factor·E + Σ λᵣ gᵣ at x, in the order of
+    /// `hessian_structure`.
+    fn hessian_values<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyReadonlyArray1<'_, f64>,
+        obj_factor: f64,
+        multipliers: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = slice1(&x, "x")?;
+        self.check_len(x)?;
+        let lam = slice1(&multipliers, "multipliers")?;
+        if !obj_factor.is_finite() || lam.iter().any(|v| !v.is_finite()) {
+            return Err(pyo3::exceptions::PyValueError::new_err(
+                "hessian_values: obj_factor and multipliers must be finite",
+            ));
+        }
+        let sys = &self.inner;
+        let nnz = sys.hessian_nnz();
+        let out = py.detach(|| {
+            guarded(|| {
+                let mut out = vec![0.0; nnz];
+                sys.hessian_values(x, obj_factor, lam, &mut out)
+                    .map(|_| out)
             })
         })?;
         Ok(PyArray1::from_vec(py, out))

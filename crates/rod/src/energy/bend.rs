@@ -63,3 +63,18 @@ pub(crate) fn vertex(
         c1: a[2] * w[3] - a[3] * w[2],
     }
 }
+
+/// The vertex energy for any [`Real`](crate::hyperdual::Real) from its four
+/// material curvatures (the layout of [`curvatures`]).
+#[inline(always)]
+pub(crate) fn energy_generic<T: crate::hyperdual::Real>(
+    w: [T; 4],
+    rest: &[f64; 4],
+    inv_lbar: f64,
+    b11: f64,
+    b22: f64,
+) -> T {
+    let d: [T; 4] = std::array::from_fn(|k| w[k] - T::cst(rest[k]));
+    ((d[0] * d[0] + d[2] * d[2]).scale(b11) + (d[1] * d[1] + d[3] * d[3]).scale(b22))
+        .scale(0.5 * inv_lbar)
+}
