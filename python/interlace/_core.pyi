@@ -111,7 +111,7 @@ class ShellMesh:
         rest_length: float | None = None,
         clamp_edges: int = 1,
         min_rows: int = 5,
-        anchors: list[int] | tuple[int, ...] = (),
+        anchors: list[int] | tuple[int, ...] = ...,  # default: no anchors
     ) -> int: ...
     def add_mesh(self, vertices: _F64, triangles: _I64, rest: _F64 | None = None) -> int: ...
     @property
