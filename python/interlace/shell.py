@@ -712,11 +712,10 @@ def _solve_static(
     progress: Callable[[dict[str, Any]], Any] | None = None,
     max_seconds: float = STATIC_MAX_SECONDS,
 ) -> dict[str, Any]:
-    """One IPOPT solve of :class:`_StaticProblem` from the current positions; returns
-    the solution x with IPOPT's status and the problem's counters."""
-    import cyipopt
-
-    from .stages import _add_option
+    """One IPOPT solve of :class:`_StaticProblem` from the current positions (through
+    the adapter every solve uses); returns the solution x with IPOPT's status and the
+    problem's counters."""
+    from . import nlp
 
     scale = _force_scale(sim)
     prob = _StaticProblem(sim, thickness)
@@ -725,15 +724,6 @@ def _solve_static(
     fixed = np.repeat(np.asarray(sim.fixed, dtype=bool), 3)
     lb = np.where(fixed, flat, -1e20)
     ub = np.where(fixed, flat, 1e20)
-    nlp = cyipopt.Problem(
-        n=len(flat),
-        m=prob.m,
-        problem_obj=prob,
-        lb=lb,
-        ub=ub,
-        cl=prob.gaps if prob.m else None,
-        cu=np.full(prob.m, 1e20) if prob.m else None,
-    )
     tol = max(STATIC_TOL, _force_floor(sim) / scale)
     opts = {
         "hessian_approximation": "exact",
@@ -748,18 +738,12 @@ def _solve_static(
         **({"mu_init": CONTACT_MU_INIT} if prob.m else {}),
         **options,
     }
-    for key, value in opts.items():
-        _add_option(nlp, key, value)
-    try:
-        x, info = nlp.solve(flat)
-        status, message = int(info["status"]), info["status_msg"]
-    except cyipopt.CyIpoptEvaluationError as e:
-        x, status, message = flat, -13, str(e)
-    message = message.decode() if isinstance(message, bytes) else str(message)
-    message = _static_message(status, message, int(max_iter), float(max_seconds))
+    cl = np.asarray(prob.gaps, dtype=float) if prob.m else np.zeros(0)
+    out = nlp.solve(prob, flat, lb, ub, cl, np.full(prob.m, 1e20), opts, stage="shell")
+    message = _static_message(out.status, out.message, int(max_iter), float(max_seconds))
     return {
-        "x": np.asarray(x, dtype=float),
-        "status": status,
+        "x": out.x,
+        "status": out.status,
         "message": message,
         "iterations": prob.iterations,
         "evaluations": prob.evaluations,

@@ -522,10 +522,6 @@ def ipopt_solve(
     return asm.stage_result(stage, x, out.mult_g, lb, ub, ipopt_info)
 
 
-# The shell stage sets its options the same way (imported from here).
-_add_option = nlp.add_option
-
-
 def twist_continuation(asm: Assembly, lb, ub, options, progress) -> StageResult:
     """Stage II in steps of at most TWIST_STEP at every end: a large twist applied at
     once starts Newton far from any equilibrium (a 90° turn of both ends would bend
