@@ -77,17 +77,6 @@ class RodSystem:
         under_vertex: int,
         offset: float,
     ) -> tuple[int, int]: ...
-    def add_overlap_at(
-        self,
-        kind: str,
-        over_rod: int,
-        over_edge: int,
-        over_s: float,
-        under_rod: int,
-        under_edge: int,
-        under_s: float,
-        offset: float,
-    ) -> tuple[int, int]: ...
     def constraints(self, x: _F64) -> _F64: ...
     def jacobian_structure(self) -> tuple[_I64, _I64]: ...
     def jacobian(self, x: _F64) -> _F64: ...
