@@ -150,9 +150,18 @@ def test_bad_arguments_are_exit_2(design, tmp_path, args, message):
 
 
 def test_limited_memory_hessian_from_the_readme_runs(design, tmp_path):
-    r = run("run", design, "--out", tmp_path / "o", "--stages", "I,II", "--quiet",
+    """The paper's L-BFGS (once an AttributeError, exit 1) solves Stage I; on the twisted
+    Stage II it needs thousands of iterations and may end in IPOPT's restoration failure,
+    which must then be a solver failure (exit 3) with IPOPT's word, never an internal error."""
+    r = run("run", design, "--out", tmp_path / "o", "--stages", "I", "--quiet",
             "--ipopt", "hessian_approximation=limited-memory")
     assert r.returncode == 0, r.stderr
+    r = run("run", design, "--out", tmp_path / "o2", "--stages", "I,II", "--quiet",
+            "--ipopt", "hessian_approximation=limited-memory")
+    assert r.returncode in (0, 3), r.stderr
+    no_traceback(r)
+    if r.returncode == 3:
+        assert "IPOPT status" in r.stderr and (tmp_path / "o2" / "last_iterate_stage_II.json").is_file()
 
 
 def test_names_with_mathtext_and_odd_characters_run(tmp_path):

@@ -147,7 +147,7 @@ def test_sweep_on_a_scheduler_and_worker_with_failing_variants(tmp_path):
                 {"crossings": {"orders": ["000", "111"]}},
                 # 1 mm: no vertex of the Stage II shapes is that close to a handle, so
                 # Stage III refuses the overlap. Invalid on the worker, not in the file.
-                {"param": "handle_tolerance", "values": [1.0, 0.001]},
+                {"param": "handle_tolerance", "values": [1.0, 1e-5]},
             ],
         }
         spec_file = tmp_path / "spec.json"
@@ -172,11 +172,11 @@ def test_sweep_on_a_scheduler_and_worker_with_failing_variants(tmp_path):
         assert f"to run on {address}" in r.stderr
         df = pd.read_parquet(tmp_path / "out" / "table.parquet")
         assert len(df) == 4
-        ok, bad = df[df["handle_tolerance"] == 1.0], df[df["handle_tolerance"] == 0.001]
+        ok, bad = df[df["handle_tolerance"] == 1.0], df[df["handle_tolerance"] == 1e-5]
         assert (ok["status"] == "ok").all()
         assert (bad["status"] == "failed").all()
         assert bad["error"].str.contains("DesignError: overlaps\\[0\\].handle").all()
-        assert bad["error"].str.contains("handle_tolerance = 0.001 m").all()
+        assert bad["error"].str.contains("handle_tolerance × length = 1e-05 ×", regex=False).all()
         assert (bad["stage"].isna()).all() and bad["energy_III"].isna().all()
         # The failed variants are stored: a rerun does not try them again.
         for key in bad["key"]:
