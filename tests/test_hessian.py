@@ -9,19 +9,23 @@ from interlace.hessian import LagrangianHessian
 from interlace.stages import Assembly
 
 
-@pytest.mark.parametrize("stage", ["I", "III"])
-def test_coloured_hessian_matches_dense_differences(crossing_pair, stage):
-    asm = Assembly(crossing_pair(edges=20))
+def _posed(design, stage, seed, noise):
+    """The system with stage's constraint rows, a perturbed point and random multipliers."""
+    asm = Assembly(design)
     if stage == "I":
         asm.setup_stage_one()
     else:
         asm.setup_clamped(twist=True)
         asm.setup_stage_three()
     s = asm.system
-    rng = np.random.default_rng(7)
-    x = asm.x + 0.02 * rng.standard_normal(s.n_vars)
-    lam = rng.standard_normal(s.n_constraints)
-    sigma = 0.7
+    rng = np.random.default_rng(seed)
+    x = asm.x + noise * rng.standard_normal(s.n_vars)
+    return s, x, rng.standard_normal(s.n_constraints), 0.7
+
+
+@pytest.mark.parametrize("stage", ["I", "III"])
+def test_coloured_hessian_matches_dense_differences(crossing_pair, stage):
+    s, x, lam, sigma = _posed(crossing_pair(edges=20), stage, 7, 0.02)
     hess = LagrangianHessian(s, [20, 20])
     assert hess.n_colors < s.n_vars / 4  # the colouring does save work
     rows, cols = hess.structure()
@@ -52,17 +56,7 @@ def test_coloured_hessian_matches_dense_differences(crossing_pair, stage):
 def test_exact_kernel_hessian_matches_the_finite_difference_oracle(crossing_pair, stage, kind):
     """The Rust Hessian through the handle against the coloured differences, at a
     point the sources are far from (turned by the stage solves, then perturbed)."""
-    asm = Assembly(crossing_pair(kind=kind, edges=20))
-    if stage == "I":
-        asm.setup_stage_one()
-    else:
-        asm.setup_clamped(twist=True)
-        asm.setup_stage_three()
-    s = asm.system
-    rng = np.random.default_rng(3)
-    x = asm.x + 0.05 * rng.standard_normal(s.n_vars)
-    lam = rng.standard_normal(s.n_constraints)
-    sigma = 0.7
+    s, x, lam, sigma = _posed(crossing_pair(kind=kind, edges=20), stage, 3, 0.05)
     rows, cols = s.hessian_structure()
     assert np.all(rows >= cols)
     assert len(set(zip(rows.tolist(), cols.tolist(), strict=True))) == len(rows)

@@ -4,8 +4,7 @@ mod common;
 
 use common::*;
 use shell::{
-    ContactOptions, Material, RodStrip, ShellEnergy, ShellMesh, Simulation, SimulationOptions,
-    StripOptions, Topology, V3,
+    ContactOptions, Material, ShellEnergy, ShellMesh, Simulation, SimulationOptions, Topology, V3,
 };
 
 /// A flat n × n equilateral lattice (edge h, turned by `angle`) and its energies.
@@ -143,20 +142,7 @@ fn rod_shape_energy(
     anchors: &[usize],
     mat: Material,
 ) -> (ShellMesh, shell::EnergyBreakdown) {
-    let mut mesh = ShellMesh::new();
-    mesh.add_strip(
-        RodStrip {
-            centreline: x,
-            m1,
-            width: w,
-        },
-        &StripOptions {
-            min_rows: rows,
-            anchors: anchors.to_vec(),
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let mesh = rod_strip_anchored(x, m1, w, rows, anchors);
     let topo = Topology::build(mesh.vertex_count(), mesh.triangles()).unwrap();
     let e = ShellEnergy::new(
         mesh.rest_positions(),

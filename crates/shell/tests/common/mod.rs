@@ -29,6 +29,17 @@ pub fn small_strip(n: usize, l: f64, w: f64, rows: usize) -> ShellMesh {
 /// A strip panel of width `w` with at least `rows` rows meshed from a rod
 /// (centreline `x`, width directions `m1` per edge).
 pub fn rod_strip(x: &[V3], m1: &[V3], w: f64, rows: usize) -> ShellMesh {
+    rod_strip_anchored(x, m1, w, rows, &[])
+}
+
+/// [`rod_strip`] with the rod vertices `anchors` as mesh vertices.
+pub fn rod_strip_anchored(
+    x: &[V3],
+    m1: &[V3],
+    w: f64,
+    rows: usize,
+    anchors: &[usize],
+) -> ShellMesh {
     let mut mesh = ShellMesh::new();
     mesh.add_strip(
         RodStrip {
@@ -38,6 +49,7 @@ pub fn rod_strip(x: &[V3], m1: &[V3], w: f64, rows: usize) -> ShellMesh {
         },
         &StripOptions {
             min_rows: rows,
+            anchors: anchors.to_vec(),
             ..Default::default()
         },
     )
