@@ -31,7 +31,7 @@ pub(crate) type EdgeDual<T> = (T, [R3<T>; 4], T);
 #[inline(always)]
 pub(crate) fn vertex_energy<T: Real>(f0: &EdgeDual<T>, f1: &EdgeDual<T>, c: &StencilConsts) -> T {
     let (len0, [t0, d10, m10, m20], th0) = *f0;
-    let (len1, [t1, d11, m11, m21], th1) = *f1;
+    let (len1, [t1, d11, _, _], th1) = *f1;
     let Stiffness {
         b11,
         b22,
@@ -42,22 +42,16 @@ pub(crate) fn vertex_energy<T: Real>(f0: &EdgeDual<T>, f1: &EdgeDual<T>, c: &Ste
     let opc = dot3(t0, t1) + T::cst(1.0);
     let inv_opc = opc.recip();
     let kb = mul3(k, inv_opc.scale(2.0));
-    let mut e = bend::energy_generic(
-        kb,
-        [m10, m20, m11, m21],
-        c.rest_curvature,
-        c.inv_lbar,
-        b11,
-        b22,
+    // The twist at the vertex: the signed angle about t¹ from P(t⁰ → t¹) d₁⁰ to
+    // d₁¹, plus the angles. The bending's vertex frame needs it too.
+    let u = add3(
+        add3(mul3(d10, opc - T::cst(1.0)), cross3(k, d10)),
+        mul3(k, dot3(k, d10) * inv_opc),
     );
+    let raw = dot3(t1, cross3(u, d11)).atan2(dot3(u, d11));
+    let m = th1 - th0 + raw + T::cst(c.twist_shift);
+    let mut e = bend::energy_generic(kb, [m10, m20], m, c.rest_curvature, c.inv_lbar, b11, b22);
     if beta != 0.0 {
-        // Signed angle about t¹ from P(t⁰ → t¹) d₁⁰ to d₁¹.
-        let u = add3(
-            add3(mul3(d10, opc - T::cst(1.0)), cross3(k, d10)),
-            mul3(k, dot3(k, d10) * inv_opc),
-        );
-        let raw = dot3(t1, cross3(u, d11)).atan2(dot3(u, d11));
-        let m = th1 - th0 + raw + T::cst(c.twist_shift);
         e = e + twist::energy_generic(m, c.rest_twist, c.inv_lbar, beta);
     }
     if ea > 0.0 {
