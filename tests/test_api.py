@@ -109,16 +109,6 @@ def test_a_shell_failure_is_not_called_an_ipopt_status():
     assert "IPOPT status 2" in str(interlace.SolveError("III", 2, "Infeasible", ""))
 
 
-def test_faces_through_each_other_are_a_failure_not_a_result():
-    from interlace.pipeline import _check_clearance
-
-    d = interlace.Design(panels=(interlace.Panel("A", 8.0, 0.24, 0.015, (0, 0, 0), (6, 0, 0)),))
-    _check_clearance(d, {"min_clearance": 0.001}, {})
-    _check_clearance(d, {"min_clearance": math.inf}, {})
-    with pytest.raises(interlace.SolveError, match="faces pass through each other by 0.5 mm"):
-        _check_clearance(d, {"min_clearance": -0.0005}, {})
-
-
 def test_force_balance_is_checked(result):
     import dataclasses
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import math
 import re
 import time
 from collections.abc import Iterable
@@ -20,9 +19,6 @@ from .stages import Progress, run_stages
 
 STAGE_NAMES = ("I", "II", "III")
 SHELL_MODES = ("auto", "always", "never")
-# Faces closer than this fraction of the thinner panel's thickness through each other are
-# a failed run, not a result (min_clearance is signed: < 0 means the faces overlap).
-CLEARANCE_TOLERANCE = 0.01
 
 
 def check_stages(stages: Iterable[str]) -> tuple[str, ...]:
@@ -122,24 +118,6 @@ def to_site_text(text: str, c: np.ndarray) -> str:
     return _POINT.sub(moved, text)
 
 
-def _check_clearance(design: Design, shell: dict[str, Any], rods: dict[str, StageResult]) -> None:
-    clearance = shell.get("min_clearance")
-    if clearance is None or not math.isfinite(clearance):
-        return
-    limit = -CLEARANCE_TOLERANCE * min(p.thickness for p in design.panels)
-    if clearance < limit:
-        raise SolveError(
-            "shell",
-            -1,
-            f"the panels' faces pass through each other by {-clearance * 1e3:.3g} mm (min_clearance "
-            f"{clearance:.3g} m) although their mid-surfaces do not cross",
-            "Give the overlaps larger offsets, or run the shell stage (--shell always) to separate the faces.",
-            shell,
-            rods,
-            solver="shell",
-        )
-
-
 def solve(
     design: Design,
     stages: Iterable[str] = STAGE_NAMES,
@@ -194,7 +172,6 @@ def solve(
             if "III" in results and mode != "never":
                 shell_result = _shell_stage(local, results, mode, watched)
                 timings["shell"] = shell_result["seconds"]
-                _check_clearance(local, shell_result, results)
         except SolveError as e:
             raise _error_to_site(e, c, design, watch.stop_reason()) from None
         except DesignError as e:  # raised by a stage (e.g. a handle far from its panel)

@@ -7,7 +7,6 @@
 mod common;
 use common::*;
 use num_dual::{Dual64, DualNum};
-use rand::Rng;
 use rod::{RodSpec, System};
 
 type T3<T> = [T; 3];
@@ -150,17 +149,7 @@ fn forward_mode_dual_numbers_agree_with_the_analytic_gradient() {
         let mut oracles = vec![];
         for n in [7, 5] {
             let mut spec = random_rod(&mut rng, n, 0.3, 0.6, 3.0, stiff(2.0, 0.3, 0.7, 20.0));
-            spec.rest_curvature = Some(
-                (0..n - 1)
-                    .map(|_| std::array::from_fn(|_| rng.gen_range(-0.3..0.3)))
-                    .collect(),
-            );
-            spec.rest_twist = Some((0..n - 1).map(|_| rng.gen_range(-0.5..0.5)).collect());
-            spec.vertex_loads = Some(
-                (0..=n)
-                    .map(|_| std::array::from_fn(|_| rng.gen_range(-5.0..5.0)))
-                    .collect(),
-            );
+            random_rest_state(&mut spec, &mut rng, 5.0);
             oracles.push(Oracle::new(spec.clone()));
             sys.add_rod(spec).unwrap();
         }

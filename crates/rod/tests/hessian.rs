@@ -19,17 +19,7 @@ fn setup(s: Stiffness, seed: u64) -> (System, Vec<f64>) {
     let mut sys = System::new();
     for n in [12, 9] {
         let mut spec: RodSpec = random_rod(&mut rng, n, 0.25, 0.5, 3.0, s);
-        spec.rest_curvature = Some(
-            (0..n - 1)
-                .map(|_| std::array::from_fn(|_| rng.gen_range(-0.3..0.3)))
-                .collect(),
-        );
-        spec.rest_twist = Some((0..n - 1).map(|_| rng.gen_range(-0.5..0.5)).collect());
-        spec.vertex_loads = Some(
-            (0..=n)
-                .map(|_| std::array::from_fn(|_| rng.gen_range(-10.0..10.0)))
-                .collect(),
-        );
+        random_rest_state(&mut spec, &mut rng, 10.0);
         sys.add_rod(spec).unwrap();
     }
     let x0 = sys.initial_x();

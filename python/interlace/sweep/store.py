@@ -23,24 +23,26 @@ from ..result import Result, write_atomic
 if TYPE_CHECKING:
     import pandas as pd
 
-OUTPUT_COLUMNS = [
-    "status",
-    "error",
-    "stage",
-    "energy_I",
-    "energy_II",
-    "energy_III",
-    "apex",
-    "max_bending_utilisation",
-    "max_torsion_utilisation",
-    "min_clearance",
-    "shell_ran",
-    "intersections",
-    "order_ok",
-    "seconds",
-    "warm_start",
-    "worker",
-]
+# The outputs of a variant and the table's type for each.
+OUTPUT_TYPES = {
+    "status": "string",
+    "error": "string",
+    "stage": "string",
+    "energy_I": "float64",
+    "energy_II": "float64",
+    "energy_III": "float64",
+    "apex": "float64",
+    "max_bending_utilisation": "float64",
+    "max_torsion_utilisation": "float64",
+    "min_clearance": "float64",
+    "shell_ran": "boolean",
+    "intersections": "Int64",
+    "order_ok": "boolean",
+    "seconds": "float64",
+    "warm_start": "boolean",
+    "worker": "string",
+}
+OUTPUT_COLUMNS = list(OUTPUT_TYPES)
 
 # Columns that say how and where a variant ran, not what it is: they differ between
 # runs of the same sweep.
@@ -128,23 +130,12 @@ def table(rows: list[dict[str, Any]], input_columns: list[str]) -> pd.DataFrame:
     df = pd.DataFrame(
         [{c: r.get(c) for c in cols} for r in sorted(rows, key=lambda r: r["variant"])], columns=cols
     )
-    for c in (
-        "energy_I",
-        "energy_II",
-        "energy_III",
-        "apex",
-        "max_bending_utilisation",
-        "max_torsion_utilisation",
-        "min_clearance",
-        "seconds",
-    ):
-        df[c] = pd.to_numeric(df[c], errors="coerce").astype("float64")
-    for c in ("variant", "intersections"):
-        df[c] = df[c].astype("Int64")
-    for c in ("shell_ran", "order_ok", "warm_start"):
-        df[c] = df[c].astype("boolean")
-    for c in ("status", "error", "stage", "key", "worker"):
-        df[c] = df[c].astype("string")
+    types = {"variant": "Int64", "key": "string", **OUTPUT_TYPES}
+    for c, kind in types.items():
+        if kind == "float64":
+            df[c] = pd.to_numeric(df[c], errors="coerce").astype("float64")
+        else:
+            df[c] = df[c].astype(kind)
     return df
 
 

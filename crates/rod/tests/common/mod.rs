@@ -217,3 +217,20 @@ pub fn stiff(b11: f64, b22: f64, beta: f64, stretch: f64) -> Stiffness {
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / a.abs().max(b.abs()).max(1e-300)
 }
+
+/// Random rest curvatures (±0.3), rest twists (±0.5) and vertex loads (±`load` N) on
+/// `spec`, so that every term of the energy is away from its rest value.
+pub fn random_rest_state(spec: &mut RodSpec, rng: &mut StdRng, load: f64) {
+    let n = spec.rest_lengths.len();
+    spec.rest_curvature = Some(
+        (0..n - 1)
+            .map(|_| std::array::from_fn(|_| rng.gen_range(-0.3..0.3)))
+            .collect(),
+    );
+    spec.rest_twist = Some((0..n - 1).map(|_| rng.gen_range(-0.5..0.5)).collect());
+    spec.vertex_loads = Some(
+        (0..=n)
+            .map(|_| std::array::from_fn(|_| rng.gen_range(-load..load)))
+            .collect(),
+    );
+}
