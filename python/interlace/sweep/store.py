@@ -134,9 +134,7 @@ def table(rows: list[dict[str, Any]], input_columns: list[str]) -> pd.DataFrame:
     for c, kind in types.items():
         if kind == "float64":
             df[c] = pd.to_numeric(df[c], errors="coerce").astype("float64")
-        else:
-            df[c] = df[c].astype(kind)
-    return df
+    return df.astype({c: kind for c, kind in types.items() if kind != "float64"})
 
 
 def write_table(out: Path, df: pd.DataFrame) -> None:
