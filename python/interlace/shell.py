@@ -702,6 +702,11 @@ def _static_message(status: int, message: str, max_iter: int, max_seconds: float
 # case studies converge from 1e-10 to 1e-6 (1e-4 fails the gridshell, 1e-12 the
 # pentafoil); 1e-8 sits in the middle and took the fewest iterations overall.
 CONTACT_MU_INIT = 1e-8
+# IPOPT starts every slack at least slack_bound_push (default 0.01, in m here) off its
+# bound: with faces a millimetre apart the start was up to 9 mm infeasible, and IPOPT's
+# first steps went to restoring it. A thousandth of the smallest contact gap keeps a
+# start whose faces are apart feasible.
+CONTACT_SLACK_PUSH = 1e-3
 
 
 def _solve_static(
@@ -735,7 +740,11 @@ def _solve_static(
         "max_cpu_time": float(max_seconds),
         "print_level": 0,
         "sb": "yes",
-        **({"mu_init": CONTACT_MU_INIT} if prob.m else {}),
+        **(
+            {"mu_init": CONTACT_MU_INIT, "slack_bound_push": CONTACT_SLACK_PUSH * float(prob.gaps.min())}
+            if prob.m
+            else {}
+        ),
         **options,
     }
     cl = np.asarray(prob.gaps, dtype=float) if prob.m else np.zeros(0)
@@ -903,6 +912,8 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
             "shell.max_steps raises the budget.",
         ) from None
     before = float(sim.residual())
+    # within the budget, and at most the resolution phase's stall window
+    settle = settle_contact(sim, thickness, min(limit - sim.steps, stall))
     static = static_settle(sim, thickness, progress=progress)
     result = _result(sim, mesh, time.perf_counter() - start, converged=static["at_rest"])
     thin = _thin_places(design, result.vertices, result.triangles, result.triangle_panels, thickness)
@@ -928,6 +939,7 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
     out = _stage_dict(design, stage, mesh, result, initial, ran=True, sim=sim)
     out.update(
         residual_before=before,  # N, at the first intersection-free state
+        settle=settle,  # the damped settle between the two (see settle_contact)
         residual_tolerance=static["tolerance"],  # N, see at_rest_tolerance
         at_rest=True,
         static={
@@ -945,6 +957,63 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
         },
     )
     return out
+
+
+# The damped settle after the resolution phase: windows of this many Newmark steps, until
+# the potential falls by less than SETTLE_DROP over a window (then Newton's steps do better
+# than the explicit relaxation) with the faces apart.
+SETTLE_WINDOW = 100
+SETTLE_DROP = 0.05
+
+
+def _faces_apart(sim: _core.ShellSimulation, thickness: Sequence[float]) -> bool:
+    """Whether every (vertex, triangle of another panel) pair within the static solve's
+    reach is at least its contact gap apart: its contact constraints hold at the start."""
+    pairs, gaps = contact_pairs(sim, thickness, CONTACT_REACH * sim.mean_edge_length)
+    d, _, _ = sim.pair_distances(pairs)
+    return bool(np.all(d >= gaps))
+
+
+def settle_contact(sim: _core.ShellSimulation, thickness: Sequence[float], most: int) -> dict[str, Any]:
+    """Damped Newmark steps (repulsion and contour pushes on) from the first
+    intersection-free state of the resolution phase, before the static solve.
+
+    The pushes stop the moment the mid-surfaces no longer cross: at that state the
+    panels are strained far from their shape (the pentafoil at 0.8x offsets: 2.0 MJ
+    against 19 kJ, 8.5·10⁶ N) and their faces still overlap (the twisted truss at 1.6x
+    offsets: 108 contact pairs up to 1.9 mm too close), so the static solve's contact
+    constraints start infeasible and IPOPT's Newton steps from there stalled at its
+    iteration limit. The explicit relaxation removes most of that cheaply (1-3 ms a
+    step): 2.0 MJ → 67 kJ in 200 steps on the pentafoil, every face apart after
+    300 steps on the twisted truss. It stops, at the end of a window without crossings,
+    once the faces are apart and the potential fell by less than :data:`SETTLE_DROP`
+    over the window, or after ``most`` steps; where the last window ends with panels
+    crossing, it goes back to the last intersection-free state.
+
+    Returns {"steps", "residual" (N), "energy_before", "energy" (J, the potential)}."""
+    saved = np.asarray(sim.positions, dtype=float).copy()
+    start_energy = last = float(sim.potential())
+    steps = 0
+    most = max(int(most), 0)
+    while steps < most:
+        for _ in range(min(SETTLE_WINDOW, most - steps)):
+            report = sim.step()
+        steps = min(steps + SETTLE_WINDOW, most)
+        if report["crossing_pairs"] > 0 or sim.intersection_count() > 0:
+            continue
+        saved = np.asarray(sim.positions, dtype=float).copy()
+        potential = float(sim.potential())
+        if last - potential < SETTLE_DROP * abs(last) and _faces_apart(sim, thickness):
+            break
+        last = potential
+    sim.set_positions(saved)
+    sim.refresh_contact()
+    return {
+        "steps": steps,
+        "residual": float(sim.residual()),
+        "energy_before": start_energy,
+        "energy": float(sim.potential()),
+    }
 
 
 def step_budget(mesh: _core.ShellMesh) -> int:
