@@ -988,7 +988,7 @@ def settle_contact(sim: _core.ShellSimulation, thickness: Sequence[float], most:
     300 steps on the twisted truss. It stops, at the end of a window without crossings,
     once the faces are apart and the potential fell by less than :data:`SETTLE_DROP`
     over the window, or after ``most`` steps; where the last window ends with panels
-    crossing, it goes back to the last intersection-free state.
+    crossing (or a step fails), it goes back to the last intersection-free state.
 
     Returns {"steps", "residual" (N), "energy_before", "energy" (J, the potential)}."""
     saved = np.asarray(sim.positions, dtype=float).copy()
@@ -996,8 +996,11 @@ def settle_contact(sim: _core.ShellSimulation, thickness: Sequence[float], most:
     steps = 0
     most = max(int(most), 0)
     while steps < most:
-        for _ in range(min(SETTLE_WINDOW, most - steps)):
-            report = sim.step()
+        try:
+            for _ in range(min(SETTLE_WINDOW, most - steps)):
+                report = sim.step()
+        except ValueError:  # diverged or the broad phase overflowed: keep the last good state
+            break
         steps = min(steps + SETTLE_WINDOW, most)
         if report["crossing_pairs"] > 0 or sim.intersection_count() > 0:
             continue
