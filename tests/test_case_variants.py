@@ -93,7 +93,7 @@ def _handoff(name: str, kind: str, factor: float) -> tuple[_core.ShellSimulation
 
 def test_settle_parts_the_faces_the_pushes_left_overlapping() -> None:
     # Twisted truss at 1.6x offsets: its faces overlap after Stage III (no mid-surface
-    # crossing), and 42 kJ of repulsion against 0.8 kJ elastic at the hand-off.
+    # crossing), and 42 kJ of repulsion against 0.55 kJ elastic at the hand-off.
     sim, thickness, most = _handoff("twisted-truss", "offsets", 1.6)
     assert not S._faces_apart(sim, thickness)  # the static solve would start infeasible
     before = float(sim.potential())
