@@ -116,9 +116,51 @@ fn report_ns_per_vertex() {
     }
 }
 
+/// The exact energy Hessian (σ = 1, no constraints) of the same systems.
+fn report_hessian_ns_per_vertex() {
+    for rods in SIZES {
+        let (sys, x) = setup(rods);
+        let mut h = vec![0.0; sys.hessian_nnz()];
+        let reps = 2_000 / rods;
+        let mut samples: Vec<f64> = (0..31)
+            .map(|_| {
+                let t0 = Instant::now();
+                for _ in 0..reps {
+                    sys.hessian_values(black_box(&x), 1.0, &[], black_box(&mut h))
+                        .unwrap();
+                }
+                t0.elapsed().as_secs_f64() / reps as f64
+            })
+            .collect();
+        samples.sort_by(f64::total_cmp);
+        let med = samples[samples.len() / 2];
+        let verts = rods * (EDGES + 1);
+        println!(
+            "hessian {rods}x{EDGES}: median {:.2} µs per call, hessian_ns_per_vertex={:.1}",
+            med * 1e6,
+            med * 1e9 / verts as f64
+        );
+    }
+}
+
 fn main() {
+    if std::env::args().any(|a| a == "--hessian-only") {
+        report_hessian_ns_per_vertex();
+        return;
+    }
+    if let Ok(n) = std::env::var("HESSIAN_REPS") {
+        // Fixed work for CPU-time measurements (perf stat) on a shared machine.
+        let (sys, x) = setup(20);
+        let mut h = vec![0.0; sys.hessian_nnz()];
+        for _ in 0..n.parse::<usize>().unwrap() {
+            sys.hessian_values(black_box(&x), 1.0, &[], black_box(&mut h))
+                .unwrap();
+        }
+        return;
+    }
     let mut c = Criterion::default().configure_from_args();
     bench(&mut c);
     c.final_summary();
     report_ns_per_vertex();
+    report_hessian_ns_per_vertex();
 }

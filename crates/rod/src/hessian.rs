@@ -29,6 +29,8 @@ pub(crate) struct Pattern {
     stencils: Vec<Vec<[u32; SP]>>,
     /// Constraint entries (in emission order of all items) → entry index.
     item_map: Vec<usize>,
+    /// See [`stencil_map`].
+    local_to_stencil: Vec<(u8, u8, f64)>,
 }
 
 impl Pattern {
@@ -45,19 +47,47 @@ impl Pattern {
 
 /// Each stencil variable as a combination of the local (e⁰, θ⁰, e¹, θ¹):
 /// ∂/∂x_{i−1} = −∂/∂e⁰, ∂/∂x_i = ∂/∂e⁰ − ∂/∂e¹, ∂/∂x_{i+1} = ∂/∂e¹.
-fn local_combination(a: usize) -> [(usize, f64); 2] {
-    match a {
-        0..=2 => [(a, -1.0), (a, 0.0)],
-        3..=5 => [(a - 3, 1.0), (a + 1, -1.0)],
-        6..=8 => [(a - 2, 1.0), (a - 2, 0.0)],
-        9 => [(3, 1.0), (3, 0.0)],
-        _ => [(7, 1.0), (7, 0.0)],
+/// Inverted: the stencil variables each local one enters, with their weights.
+fn stencil_uses(p: usize) -> [(usize, f64); 2] {
+    match p {
+        0..=2 => [(p, -1.0), (p + 3, 1.0)],
+        3 => [(9, 1.0), (9, 0.0)],
+        4..=6 => [(p - 1, -1.0), (p + 2, 1.0)],
+        _ => [(10, 1.0), (10, 0.0)],
     }
+}
+
+/// The map of the local packed 8×8 Hessian onto the packed 11×11 stencil
+/// one, H_s = T H Tᵀ with T's ±1 entries, as (local entry, stencil entry,
+/// weight) triples: computed once so the per-vertex loop has no branches.
+fn stencil_map() -> Vec<(u8, u8, f64)> {
+    let mut map = Vec::new();
+    for p in 0..8 {
+        for q in 0..8 {
+            let k = if p >= q {
+                p * (p + 1) / 2 + q
+            } else {
+                q * (q + 1) / 2 + p
+            };
+            for &(a, wa) in &stencil_uses(p) {
+                for &(b, wb) in &stencil_uses(q) {
+                    // Each ordered (p, q) once, into the lower stencil triangle only.
+                    if wa != 0.0 && wb != 0.0 && a >= b {
+                        map.push((k as u8, (a * (a + 1) / 2 + b) as u8, wa * wb));
+                    }
+                }
+            }
+        }
+    }
+    map
 }
 
 impl System {
     pub(crate) fn rebuild_hessian_pattern(&mut self) {
-        let mut p = Pattern::default();
+        let mut p = Pattern {
+            local_to_stencil: stencil_map(),
+            ..Pattern::default()
+        };
         for rod in &self.rods {
             let np = 3 * (rod.n + 1);
             let mut per = Vec::with_capacity(rod.n.saturating_sub(1));
@@ -194,22 +224,12 @@ impl System {
             let d1 = edge(i);
             let e = vertex_energy_d2(&d0, &d1, &c);
             let idx = &self.hess.stencils[r][i - 1];
-            let mut k = 0;
-            for a in 0..S {
-                let ca = local_combination(a);
-                for b in 0..=a {
-                    let cb = local_combination(b);
-                    let mut h = 0.0;
-                    for &(pa, wa) in &ca {
-                        for &(pb, wb) in &cb {
-                            if wa != 0.0 && wb != 0.0 {
-                                h += wa * wb * e.hess(pa, pb);
-                            }
-                        }
-                    }
-                    out[idx[k] as usize] += scale * h;
-                    k += 1;
-                }
+            let mut hs = [0.0; SP];
+            for &(k, m, w) in &self.hess.local_to_stencil {
+                hs[m as usize] += w * e.h[k as usize];
+            }
+            for (&j, &h) in idx.iter().zip(&hs) {
+                out[j as usize] += scale * h;
             }
             f0 = f1;
             d0 = d1;

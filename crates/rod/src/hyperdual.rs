@@ -28,27 +28,27 @@ pub(crate) trait Real:
 }
 
 impl Real for f64 {
-    #[inline(always)]
+    #[inline]
     fn cst(v: f64) -> Self {
         v
     }
-    #[inline(always)]
+    #[inline]
     fn scale(self, s: f64) -> Self {
         self * s
     }
-    #[inline(always)]
+    #[inline]
     fn recip(self) -> Self {
         1.0 / self
     }
-    #[inline(always)]
+    #[inline]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
     }
-    #[inline(always)]
+    #[inline]
     fn sin_cos(self) -> (Self, Self) {
         f64::sin_cos(self)
     }
-    #[inline(always)]
+    #[inline]
     fn atan2(self, x: Self) -> Self {
         f64::atan2(self, x)
     }
@@ -72,14 +72,14 @@ impl<const N: usize, const M: usize> D2<N, M> {
     }
 
     /// Hessian entry (i, j) in either order.
-    #[inline(always)]
+    #[inline]
     pub fn hess(&self, i: usize, j: usize) -> f64 {
         let (a, b) = if i >= j { (i, j) } else { (j, i) };
         self.h[a * (a + 1) / 2 + b]
     }
 
     /// f(self) from f, f', f'' at the value (the univariate chain rule).
-    #[inline(always)]
+    #[inline]
     fn chain(&self, f: f64, df: f64, ddf: f64) -> Self {
         let mut out = Self {
             v: f,
@@ -103,7 +103,7 @@ impl<const N: usize, const M: usize> D2<N, M> {
 
 impl<const N: usize, const M: usize> Add for D2<N, M> {
     type Output = Self;
-    #[inline(always)]
+    #[inline]
     fn add(mut self, o: Self) -> Self {
         self.v += o.v;
         for i in 0..N {
@@ -118,7 +118,7 @@ impl<const N: usize, const M: usize> Add for D2<N, M> {
 
 impl<const N: usize, const M: usize> Sub for D2<N, M> {
     type Output = Self;
-    #[inline(always)]
+    #[inline]
     fn sub(mut self, o: Self) -> Self {
         self.v -= o.v;
         for i in 0..N {
@@ -133,7 +133,7 @@ impl<const N: usize, const M: usize> Sub for D2<N, M> {
 
 impl<const N: usize, const M: usize> Neg for D2<N, M> {
     type Output = Self;
-    #[inline(always)]
+    #[inline]
     fn neg(self) -> Self {
         self.scale(-1.0)
     }
@@ -141,7 +141,7 @@ impl<const N: usize, const M: usize> Neg for D2<N, M> {
 
 impl<const N: usize, const M: usize> Mul for D2<N, M> {
     type Output = Self;
-    #[inline(always)]
+    #[inline]
     fn mul(self, o: Self) -> Self {
         let mut out = Self {
             v: self.v * o.v,
@@ -164,7 +164,7 @@ impl<const N: usize, const M: usize> Mul for D2<N, M> {
 }
 
 impl<const N: usize, const M: usize> Real for D2<N, M> {
-    #[inline(always)]
+    #[inline]
     fn cst(v: f64) -> Self {
         Self {
             v,
@@ -172,7 +172,7 @@ impl<const N: usize, const M: usize> Real for D2<N, M> {
             h: [0.0; M],
         }
     }
-    #[inline(always)]
+    #[inline]
     fn scale(mut self, s: f64) -> Self {
         self.v *= s;
         for i in 0..N {
@@ -183,22 +183,22 @@ impl<const N: usize, const M: usize> Real for D2<N, M> {
         }
         self
     }
-    #[inline(always)]
+    #[inline]
     fn recip(self) -> Self {
         let r = 1.0 / self.v;
         self.chain(r, -r * r, 2.0 * r * r * r)
     }
-    #[inline(always)]
+    #[inline]
     fn sqrt(self) -> Self {
         let s = self.v.sqrt();
         self.chain(s, 0.5 / s, -0.25 / (s * self.v))
     }
-    #[inline(always)]
+    #[inline]
     fn sin_cos(self) -> (Self, Self) {
         let (s, c) = self.v.sin_cos();
         (self.chain(s, c, -s), self.chain(c, -s, -c))
     }
-    #[inline(always)]
+    #[inline]
     fn atan2(self, x: Self) -> Self {
         // Binary chain rule for φ(y, x) = atan2(y, x).
         let (y, xv) = (self.v, x.v);
@@ -236,23 +236,23 @@ impl<const N: usize, const M: usize> Real for D2<N, M> {
 /// A 3-vector of [`Real`]s and the few operations the stencils need.
 pub(crate) type R3<T> = [T; 3];
 
-#[inline(always)]
+#[inline]
 pub(crate) fn add3<T: Real>(a: R3<T>, b: R3<T>) -> R3<T> {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
-#[inline(always)]
+#[inline]
 pub(crate) fn sub3<T: Real>(a: R3<T>, b: R3<T>) -> R3<T> {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
-#[inline(always)]
+#[inline]
 pub(crate) fn mul3<T: Real>(a: R3<T>, s: T) -> R3<T> {
     [a[0] * s, a[1] * s, a[2] * s]
 }
-#[inline(always)]
+#[inline]
 pub(crate) fn dot3<T: Real>(a: R3<T>, b: R3<T>) -> T {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
-#[inline(always)]
+#[inline]
 pub(crate) fn cross3<T: Real>(a: R3<T>, b: R3<T>) -> R3<T> {
     [
         a[1] * b[2] - a[2] * b[1],
@@ -261,7 +261,7 @@ pub(crate) fn cross3<T: Real>(a: R3<T>, b: R3<T>) -> R3<T> {
     ]
 }
 /// c × b with a constant c (a scale per entry, not a full product).
-#[inline(always)]
+#[inline]
 fn cross_c<T: Real>(c: &V3, b: R3<T>) -> R3<T> {
     [
         b[2].scale(c.y) - b[1].scale(c.z),
@@ -269,12 +269,12 @@ fn cross_c<T: Real>(c: &V3, b: R3<T>) -> R3<T> {
         b[1].scale(c.x) - b[0].scale(c.y),
     ]
 }
-#[inline(always)]
+#[inline]
 fn dot_c<T: Real>(c: &V3, b: R3<T>) -> T {
     b[0].scale(c.x) + b[1].scale(c.y) + b[2].scale(c.z)
 }
 /// Constant vector times a scalar.
-#[inline(always)]
+#[inline]
 fn mul_c<T: Real>(c: &V3, s: T) -> R3<T> {
     [s.scale(c.x), s.scale(c.y), s.scale(c.z)]
 }
@@ -283,7 +283,7 @@ fn mul_c<T: Real>(c: &V3, s: T) -> R3<T> {
 /// `theta`, the reference director time-parallel transported from the source
 /// (`st`, `sd1`): d₁ = P(t̂ → t) d̂₁ (the transport's second derivatives come
 /// with it).
-#[inline(always)]
+#[inline]
 pub(crate) fn material_frame<T: Real>(e: R3<T>, theta: T, st: &V3, sd1: &V3) -> (T, [R3<T>; 4]) {
     let len = dot3(e, e).sqrt();
     let t = mul3(e, len.recip());
@@ -302,7 +302,7 @@ pub(crate) fn material_frame<T: Real>(e: R3<T>, theta: T, st: &V3, sd1: &V3) -> 
 
 impl D2<4, 10> {
     /// The same number over N ≥ 4 variables, its 4 at `offset`..`offset`+4.
-    #[inline(always)]
+    #[inline]
     pub fn lift<const N: usize, const M: usize>(&self, offset: usize) -> D2<N, M> {
         let mut out = D2::<N, M>::cst(self.v);
         for i in 0..4 {
@@ -320,7 +320,7 @@ impl D2<4, 10> {
 /// Σₖ aₖ bₖ of a 3-vector of edge i−1's 4-variable duals with one of edge i's,
 /// as a dual over both edges' 8: the Hessian's blocks are b·a″, a·b″ and the
 /// outer products of the gradients (a fraction of a full 8-variable product).
-#[inline(always)]
+#[inline]
 pub(crate) fn mixed_dot(a: &R3<D2<4, 10>>, b: &R3<D2<4, 10>>) -> D2<8, 36> {
     let mut out = D2::<8, 36>::cst(0.0);
     for k in 0..3 {
@@ -351,7 +351,7 @@ pub(crate) fn mixed_dot(a: &R3<D2<4, 10>>, b: &R3<D2<4, 10>>) -> D2<8, 36> {
 }
 
 /// A lifted vector (see [`D2::lift`]).
-#[inline(always)]
+#[inline]
 pub(crate) fn lift3<const N: usize, const M: usize>(
     v: &R3<D2<4, 10>>,
     offset: usize,

@@ -8,7 +8,7 @@
 //! are included.
 
 use crate::energy::{bend, stretch, twist};
-use crate::frame::V3;
+use crate::frame::{self, V3};
 use crate::hyperdual::{add3, cross3, dot3, lift3, material_frame, mixed_dot, mul3, Real, D2, R3};
 use crate::Stiffness;
 
@@ -50,6 +50,13 @@ pub(crate) fn vertex_energy<T: Real>(f0: &EdgeDual<T>, f1: &EdgeDual<T>, c: &Ste
 /// Bending, twisting and stretching from the strains.
 #[inline(always)]
 fn finish<T: Real>(w: [T; 4], raw: T, len: [T; 2], th: [T; 2], c: &StencilConsts) -> T {
+    let m = (c.stiffness.beta != 0.0).then(|| th[1] - th[0] + raw + T::cst(c.twist_shift));
+    finish_m(w, m, len, c)
+}
+
+/// The same from the twist m itself (`None` without torsion stiffness).
+#[inline(always)]
+fn finish_m<T: Real>(w: [T; 4], m: Option<T>, len: [T; 2], c: &StencilConsts) -> T {
     let Stiffness {
         b11,
         b22,
@@ -57,8 +64,7 @@ fn finish<T: Real>(w: [T; 4], raw: T, len: [T; 2], th: [T; 2], c: &StencilConsts
         stretch: ea,
     } = c.stiffness;
     let mut e = bend::energy_generic(w, c.rest_curvature, c.inv_lbar, b11, b22);
-    if beta != 0.0 {
-        let m = th[1] - th[0] + raw + T::cst(c.twist_shift);
+    if let Some(m) = m {
         e = e + twist::energy_generic(m, c.rest_twist, c.inv_lbar, beta);
     }
     if ea > 0.0 {
@@ -73,12 +79,14 @@ fn finish<T: Real>(w: [T; 4], raw: T, len: [T; 2], th: [T; 2], c: &StencilConsts
 /// The same energy over the stencil's 8 variables from the two edges' own
 /// 4-variable duals. Every strain is written through dot products of one
 /// edge's vectors with the other's ([`mixed_dot`]), so only a few scalar
-/// operations run over all 8 variables:
-/// κb·m = 2 t¹·(m × t⁰)/(1 + c) for edge i−1's m, 2 t⁰·(t¹ × m)/(1 + c) for
-/// edge i's; with u = P(t⁰ → t¹) d₁⁰ (Lagrange's identity, dⱼ ⟂ tⱼ),
-/// u·d₁¹ = c d₁⁰·d₁¹ − (t⁰·d₁¹)(t¹·d₁⁰) − (t¹·d₂⁰)(t⁰·d₂¹)/(1 + c),
-/// u·d₂¹ = c d₁⁰·d₂¹ − (t⁰·d₂¹)(t¹·d₁⁰) + (t¹·d₂⁰)(t⁰·d₁¹)/(1 + c),
-/// and the reference twist is atan2(−u·d₂¹, u·d₁¹).
+/// operations run over all 8 variables. With c = t⁰·t¹ and bⱼ the components
+/// of each tangent in the other edge's material frame, b = (m₁⁰·t¹, m₂⁰·t¹,
+/// m₁¹·t⁰, m₂¹·t⁰) (t¹ = c t⁰ + b₀ m₁⁰ + b₁ m₂⁰ gives κb = 2(b₀ m₂⁰ − b₁ m₁⁰)/(1 + c)),
+/// ω = 2(b₀, b₁, −b₂, −b₃)/(1 + c). The twist θ¹ − θ⁰ + m_ref is the signed angle
+/// about t¹ from u = P(t⁰ → t¹) m₁⁰ to m₁¹ (transport commutes with turning
+/// about the tangent): by Lagrange's identity (mⱼ ⟂ tⱼ)
+/// u·m₁¹ = c m₁⁰·m₁¹ − b₀b₂ − b₁b₃/(1 + c), u·m₂¹ = c m₁⁰·m₂¹ − b₀b₃ + b₁b₂/(1 + c),
+/// twist = atan2(−u·m₂¹, u·m₁¹) + the 2π multiple of the f64 reference twist.
 #[inline(always)]
 pub(crate) fn vertex_energy_d2(
     f0: &EdgeDual<D2<4, 10>>,
@@ -90,30 +98,28 @@ pub(crate) fn vertex_energy_d2(
     let cs = mixed_dot(t0, t1);
     let inv_opc = (cs + D2::cst(1.0)).recip();
     let two = inv_opc.scale(2.0);
-    let w = [
-        mixed_dot(&cross3(*m20, *t0), t1) * two,
-        -(mixed_dot(&cross3(*m10, *t0), t1) * two),
-        mixed_dot(t0, &cross3(*t1, *m21)) * two,
-        -(mixed_dot(t0, &cross3(*t1, *m11)) * two),
+    let b = [
+        mixed_dot(m10, t1),
+        mixed_dot(m20, t1),
+        mixed_dot(t0, m11),
+        mixed_dot(t0, m21),
     ];
-    let raw = if c.stiffness.beta != 0.0 {
-        let d21 = cross3(*t1, *d11);
-        let d20 = cross3(*t0, *d10);
-        let (t0d11, t0d21) = (mixed_dot(t0, d11), mixed_dot(t0, &d21));
-        let (t1d10, t1d20) = (mixed_dot(d10, t1), mixed_dot(&d20, t1));
-        let ud11 = cs * mixed_dot(d10, d11) - t0d11 * t1d10 - t1d20 * t0d21 * inv_opc;
-        let ud21 = cs * mixed_dot(d10, &d21) - t0d21 * t1d10 + t1d20 * t0d11 * inv_opc;
-        (-ud21).atan2(ud11)
+    let w = [b[0] * two, b[1] * two, -(b[2] * two), -(b[3] * two)];
+    let twist = if c.stiffness.beta != 0.0 {
+        let um11 = cs * mixed_dot(m10, m11) - b[0] * b[2] - b[1] * b[3] * inv_opc;
+        let um21 = cs * mixed_dot(m10, m21) - b[0] * b[3] + b[1] * b[2] * inv_opc;
+        let raw_m = (-um21).atan2(um11);
+        // The value the f64 pass unwraps: θ¹ − θ⁰ + the reference twist of the
+        // directors, whose 2π multiple the material angle takes over.
+        let v = |a: &R3<D2<4, 10>>| V3::new(a[0].v, a[1].v, a[2].v);
+        let (t0v, t1v) = (v(t0), v(t1));
+        let u = frame::transport_with(&t0v.cross(&t1v), t0v.dot(&t1v), &v(d10));
+        let target = th1.v - th0.v + frame::signed_angle(&u, &v(d11), &t1v) + c.twist_shift;
+        Some(raw_m + D2::cst(frame::unwrap_near(raw_m.v, target) - raw_m.v))
     } else {
-        D2::cst(0.0)
+        None
     };
-    finish(
-        w,
-        raw,
-        [len0.lift(0), len1.lift(4)],
-        [th0.lift(0), th1.lift(4)],
-        c,
-    )
+    finish_m(w, twist, [len0.lift(0), len1.lift(4)], c)
 }
 
 /// The dual frame of one edge over its own four variables (e, θ).
@@ -145,7 +151,8 @@ mod tests {
     use crate::frame::V3;
 
     /// The mixed-product form is the same function as the plain one, to rounding,
-    /// with and without twist and stretch, far from the sources.
+    /// with and without twist and stretch, far from the sources, and with the
+    /// reference twist unwrapped by ±2π multiples (the twist, so the energy, differs).
     #[test]
     fn mixed_products_give_the_plain_stencil() {
         let st = [
@@ -157,13 +164,20 @@ mod tests {
             .map(|k| (raw_d[k] - st[k] * st[k].dot(&raw_d[k])).normalize())
             .collect();
         let e = [[0.9, 0.35, -0.4], [0.2, 0.8, 0.7]];
-        for (beta, ea) in [(0.0, 0.0), (0.7, 0.0), (0.7, 40.0)] {
+        let tau = std::f64::consts::TAU;
+        for (beta, ea, shift) in [
+            (0.0, 0.0, 0.0),
+            (0.7, 0.0, 0.0),
+            (0.7, 40.0, 0.0),
+            (0.7, 0.0, tau),
+            (0.7, 40.0, -2.0 * tau),
+        ] {
             let c = StencilConsts {
                 rest_len: [1.0, 1.1],
                 rest_curvature: &[0.1, -0.2, 0.05, 0.3],
                 rest_twist: 0.2,
                 inv_lbar: 0.45,
-                twist_shift: 0.0,
+                twist_shift: shift,
                 stretch_first: true,
                 stiffness: Stiffness {
                     b11: 5.0,
