@@ -198,6 +198,15 @@ mod tests {
             for k in 0..8 {
                 assert!((fast.g[k] - plain.g[k]).abs() < 1e-12 * scale);
             }
+            if beta != 0.0 {
+                // The check sees a lost 2π multiple: the twist's gradient moves.
+                let lost = StencilConsts {
+                    twist_shift: shift + tau,
+                    ..c
+                };
+                let wrong = vertex_energy(&lift_edge(&f0, 0), &lift_edge(&f1, 4), &lost);
+                assert!((fast.g[7] - wrong.g[7]).abs() > 1e-3 * scale);
+            }
         }
     }
 }
