@@ -3,8 +3,9 @@
     .venv/bin/python benchmarks/rod_kernel.py [--repeat 2000]
 
 Prints the median time per energy+gradient evaluation, then the median time of one
-exact Lagrangian Hessian (energy only, as in an unconstrained solve) as the
-last-but-one line hessian_ns_per_vertex=<n>, and last ns_per_vertex=<n>.
+exact Lagrangian Hessian (energy only, as in an unconstrained solve; also in thread
+CPU time) as the last-but-one line hessian_ns_per_vertex=<n>, and last
+ns_per_vertex=<n>.
 """
 
 from __future__ import annotations
@@ -55,15 +56,18 @@ def main() -> None:
         times.append(time.perf_counter_ns() - t)
     med = statistics.median(times)
     lam = np.zeros(s.n_constraints)
-    htimes = []
+    htimes, hcpu = [], []
     for i in range(max(1, args.repeat // 10)):
         xi = xs[i % 2]
-        t = time.perf_counter_ns()
+        t, c = time.perf_counter_ns(), time.thread_time_ns()
         s.hessian_values(xi, 1.0, lam)
         htimes.append(time.perf_counter_ns() - t)
+        hcpu.append(time.thread_time_ns() - c)
     hmed = statistics.median(htimes)
     print(f"rods=20 edges=100 vertices={vertices} repeat={args.repeat}")
     print(f"median energy+gradient: {med / 1e3:.1f} us, exact Hessian: {hmed / 1e3:.1f} us")
+    # CPU time of the calling thread: steadier than the wall clock on a shared machine.
+    print(f"exact Hessian, thread CPU time: {statistics.median(hcpu) / vertices:.1f} ns per vertex")
     print(f"hessian_ns_per_vertex={hmed / vertices:.1f}")
     print(f"ns_per_vertex={med / vertices:.1f}")
 

@@ -2,10 +2,12 @@
 
     .venv/bin/python benchmarks/stages.py [--repeat 7]
 
-Prints, per case, the first solve in this process (cold) and the median of the
-warm ones, with IPOPT iterations and the split between the kernel callbacks
+Prints the time of importing cyipopt (which imports scipy.optimize), then, per
+case, the first solve in this process (cold, the import excluded) and the median of
+the warm ones, with IPOPT iterations and the split between the kernel callbacks
 (values and first derivatives, Rust through the handle), the exact Hessian (Rust),
-and the rest (IPOPT itself and Python glue). The shell stage is not run.
+and the rest (IPOPT itself and Python glue), and the warm median in process CPU
+time (steadier than the wall clock on a shared machine). The shell stage is not run.
 """
 
 from __future__ import annotations
@@ -27,13 +29,19 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
+    # nlp imports cyipopt at the first solve, and cyipopt imports scipy.optimize: most
+    # of a first solve's extra time. Timed on its own so "first" is the solve itself.
+    t = time.perf_counter()
+    import cyipopt  # noqa: F401
+
+    print(f"import cyipopt (and scipy.optimize): {(time.perf_counter() - t) * 1e3:.1f} ms")
     for name in CASES:
         design = interlace.load(ROOT / "examples" / f"{name}.json")
         runs = []
         for _ in range(args.repeat + 1):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             _, res = run_stages(design)
-            runs.append((time.perf_counter() - t, res))
+            runs.append((time.perf_counter() - t, res, time.process_time() - c))
         cold, warm = runs[0], runs[1:]
         vertices = sum(p.edges + 1 for p in design.panels)
         med = {
@@ -41,12 +49,13 @@ def main() -> None:
             for k in KEYS
         }
         total = statistics.median(r[0] for r in warm)
+        cpu = statistics.median(r[2] for r in warm)
         rest = total - med["kernel_seconds"] - med["hessian_seconds"]
         print(
             f"{name} ({vertices} vertices): warm median {total * 1e3:.1f} ms over {len(warm)} runs, "
             f"first {cold[0] * 1e3:.1f} ms; {med['iterations']:.0f} it; kernel "
             f"{med['kernel_seconds'] * 1e3:.1f} ms, hessian {med['hessian_seconds'] * 1e3:.1f} ms, "
-            f"ipopt+glue {rest * 1e3:.1f} ms"
+            f"ipopt+glue {rest * 1e3:.1f} ms; process CPU time {cpu * 1e3:.1f} ms"
         )
         print(f"seconds_{name}={total:.4f}")
 
