@@ -237,3 +237,69 @@ impl System {
         Ok(())
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::needless_range_loop)] // index loops read like the formulas
+mod tests {
+    use super::*;
+
+    /// T H Tᵀ of a dense 8×8 H, with T from [`stencil_uses`], as packed 11×11.
+    fn dense_map(h: &[[f64; 8]; 8]) -> [f64; SP] {
+        let mut t = [[0.0; 8]; S];
+        for p in 0..8 {
+            for (a, w) in stencil_uses(p) {
+                t[a][p] += w;
+            }
+        }
+        let mut out = [0.0; SP];
+        let mut k = 0;
+        for a in 0..S {
+            for b in 0..=a {
+                for p in 0..8 {
+                    for q in 0..8 {
+                        out[k] += t[a][p] * h[p][q] * t[b][q];
+                    }
+                }
+                k += 1;
+            }
+        }
+        out
+    }
+
+    fn apply(map: &[(u8, u8, f64)], h: &[[f64; 8]; 8]) -> [f64; SP] {
+        let mut packed = [0.0; 36];
+        for p in 0..8 {
+            for q in 0..=p {
+                packed[p * (p + 1) / 2 + q] = h[p][q];
+            }
+        }
+        let mut out = [0.0; SP];
+        for &(k, m, w) in map {
+            out[m as usize] += w * packed[k as usize];
+        }
+        out
+    }
+
+    /// The table gives the dense congruence T H Tᵀ (∂x_i = ∂e⁰ − ∂e¹ counted
+    /// on both diagonals), and a flipped weight is seen.
+    #[test]
+    fn stencil_table_is_the_congruence() {
+        let mut h = [[0.0; 8]; 8];
+        for p in 0..8 {
+            for q in 0..=p {
+                let v = ((p * 7 + q * 3) as f64 * 0.37).sin() + 0.1 * (p + q) as f64;
+                h[p][q] = v;
+                h[q][p] = v;
+            }
+        }
+        let map = stencil_map();
+        let (want, got) = (dense_map(&h), apply(&map, &h));
+        for k in 0..SP {
+            assert!((want[k] - got[k]).abs() < 1e-14, "entry {k}");
+        }
+        let mut wrong = map.clone();
+        wrong[5].2 = -wrong[5].2;
+        let bad = apply(&wrong, &h);
+        assert!((0..SP).any(|k| (want[k] - bad[k]).abs() > 1e-3));
+    }
+}
