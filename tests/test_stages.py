@@ -83,22 +83,45 @@ def end_twists(st, p):
 
 @pytest.mark.parametrize("twist", [(0.0, 45.0), (30.0, 30.0), (-15.0, -30.0), (90.0, 0.0)])
 def test_stage_two_end_frames_match_the_requested_twists(twist):
+    """The clamp frames (at the end vertices, in the Stage I plane at Stage I's end
+    tangent) are turned by the twists exactly; the free end edges follow them to
+    within the half cell's twist."""
+    from interlace.stages import run_stages
+
     d = design([panel("P", 8.0, (0, 0, 0), (6, 0, 0), 40, twist)])
-    st = interlace.solve(d, stages=("I", "II")).stages["II"]
-    got = end_twists(st, d.panels[0])
-    assert got[0] == pytest.approx(math.radians(twist[0]), abs=1e-9)
-    assert got[1] == pytest.approx(math.radians(twist[1]), abs=1e-9)
+    asm, res = run_stages(d, stages=("I", "II"))
+    st, p = res["II"], d.panels[0]
+    v1 = res["I"].panels[0].vertices
+    for end, tw in (("start", twist[0]), ("end", twist[1])):
+        c = asm.clamps[0, end]
+        assert abs(c.tangent @ p.n0) < 1e-12  # in the Stage I plane
+        # Stage I's tangent at the end vertex, to second order (not the end edge's).
+        e0 = v1[1] - v1[0] if end == "start" else v1[-1] - v1[-2]
+        e1 = v1[2] - v1[1] if end == "start" else v1[-2] - v1[-3]
+        a0, a1 = math.atan2(e0[2], e0[0]), math.atan2(e1[2], e1[0])
+        assert math.atan2(c.tangent[2], c.tangent[0]) == pytest.approx(1.5 * a0 - 0.5 * a1, abs=1e-4)
+        m1 = math.cos(c.angle) * c.director + math.sin(c.angle) * np.cross(c.tangent, c.director)
+        got = math.atan2(np.cross(p.n0, m1) @ c.tangent, p.n0 @ m1)
+        assert got == pytest.approx(math.radians(tw), abs=1e-9)
+    # (measured about the end edge's own tangent, which leaves the clamp's plane)
+    got = end_twists(st, p)
+    assert got[0] == pytest.approx(math.radians(twist[0]), abs=math.radians(4.0))
+    assert got[1] == pytest.approx(math.radians(twist[1]), abs=math.radians(4.0))
     v = st.panels[0].vertices
     assert np.allclose(np.linalg.norm(np.diff(v, axis=0), axis=1), 8.0 / 40, atol=1e-8)
+    assert np.allclose(v[[0, -1]], [[0, 0, 0], [6, 0, 0]], atol=1e-12)
 
 
 def test_stage_two_multi_turn_twist_is_kept():
+    from interlace.stages import run_stages
+
     d = design([panel("P", 8.0, (0, 0, 0), (6, 0, 0), 40, (0.0, 360.0))])
-    res = interlace.solve(d, stages=("I", "II"))
-    th = res.stages["II"].panels[0].theta
-    assert th[-1] - th[0] == pytest.approx(2 * math.pi, abs=1e-6)
+    asm, res = run_stages(d, stages=("I", "II"))
+    assert asm.clamps[0, "end"].angle - asm.clamps[0, "start"].angle == pytest.approx(2 * math.pi, abs=1e-9)
+    th = res["II"].panels[0].theta
+    assert th[-1] - th[0] == pytest.approx(2 * math.pi, abs=0.3)  # the end edges follow, turns kept
     # a whole turn stores energy, unlike a zero twist
-    assert res.stages["II"].energy["twist"] > 1.0
+    assert res["II"].energy["twist"] > 1.0
 
 
 def test_stage_two_symmetric_twist_gives_a_mirror_symmetric_shape():
@@ -110,10 +133,18 @@ def test_stage_two_symmetric_twist_gives_a_mirror_symmetric_shape():
 
 
 def test_stage_two_without_twist_reproduces_stage_one():
-    d = design([panel("P", 8.0, (0, 0, 0), (6, 0, 0), 40)])
-    res = interlace.solve(d, stages=("I", "II"))
-    assert np.allclose(res.stages["I"].panels[0].vertices, res.stages["II"].panels[0].vertices, atol=1e-6)
-    assert res.stages["II"].energy["total"] == pytest.approx(res.stages["I"].energy["total"], rel=1e-6)
+    """Clamped at Stage I's end tangents (to second order), the shape stays Stage I's
+    to second order: the difference falls ~4× per halving."""
+    diffs = []
+    for n in (20, 40, 80):
+        d = design([panel("P", 8.0, (0, 0, 0), (6, 0, 0), n)])
+        res = interlace.solve(d, stages=("I", "II"))
+        v1, v2 = res.stages["I"].panels[0].vertices, res.stages["II"].panels[0].vertices
+        diffs.append(float(np.abs(v1 - v2).max()))
+        assert res.stages["II"].energy["total"] == pytest.approx(res.stages["I"].energy["total"], rel=1e-3)
+        assert res.stages["II"].energy["twist"] < 1e-9
+    assert diffs[1] < 2e-3
+    assert diffs[0] / diffs[1] > 3.0 and diffs[1] / diffs[2] > 3.0, diffs
 
 
 @pytest.mark.parametrize("kind", ["stacked", "vertical", "proximity"])
@@ -139,9 +170,9 @@ def test_stage_three_couplings_hold(crossing_pair, kind):
     assert ov["clearance"] == pytest.approx(0.2 - 0.015, abs=1e-8)
     for p in (a, b):
         assert np.allclose(np.linalg.norm(np.diff(p.vertices, axis=0), axis=1), 8.0 / 30, atol=1e-8)
-    # supports did not move; end frames are where stage II put them
+    # supports did not move; the end edges still follow Stage II's clamps
     assert np.allclose(a.vertices[[0, -1]], [[0, 0, 0], [6, 0, 0]], atol=1e-12)
-    assert np.allclose(a.theta[[0, -1]], res.stages["II"].panels[0].theta[[0, -1]], atol=1e-12)
+    assert np.allclose(a.theta[[0, -1]], res.stages["II"].panels[0].theta[[0, -1]], atol=0.05)
 
 
 def test_stage_three_over_means_over(crossing_pair):

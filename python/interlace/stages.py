@@ -6,8 +6,10 @@ stages the frames are re-anchored and the constraint rows replaced.
 
 * Stage I  — pinned–pinned planar elastica: ends fixed, end edges kept in the
   vertical plane of the supports (normal n0), all edges at their rest length.
-* Stage II — twisted elastica: end edges clamped (vertices 0, 1, n−1, n and the end
-  angles are bounds), end frames turned by the design's twists.
+* Stage II — twisted elastica: ends clamped at the end vertices (vertices 0 and n are
+  bounds; a second-order clamp term of the kernel holds the end edges' frames to a
+  clamp frame in the Stage I plane at Stage I's end tangent), the clamp frames turned
+  by the design's twists.
 * Stage III — interlacing: Stage II's clamps plus one coupling per overlap.
 """
 
@@ -81,6 +83,22 @@ def wrap(a: float) -> float:
 
 
 @dataclass
+class ClampFrame:
+    """A clamp at an end vertex: unit tangent d (along the panel, start → end), unit
+    reference director r ⟂ d, material angle φ (m1 = cos φ r + sin φ d × r)."""
+
+    tangent: np.ndarray
+    director: np.ndarray
+    angle: float
+
+
+def transport(a: np.ndarray, b: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Parallel transport P(a → b) v between unit vectors (a·b ≠ −1)."""
+    k, c = np.cross(a, b), float(a @ b)
+    return np.asarray(v * c + np.cross(k, v) + k * (k @ v) / (1 + c))
+
+
+@dataclass
 class Coupling:
     index: int  # into design.overlaps
     over: int
@@ -115,6 +133,11 @@ class Assembly:
         # Constraint rows that are part of a support (Stage I's end-edge planes), by
         # (panel, "start" | "end"): their forces belong to that support's reaction.
         self.support_rows: dict[tuple[int, str], list[int]] = {}
+        # Clamp frames by (panel, "start" | "end"): Stage I's end frames (no twist), the
+        # ones applied now, and where Stage II's twist continuation starts from.
+        self.base_clamps: dict[tuple[int, str], ClampFrame] | None = None
+        self.clamps: dict[tuple[int, str], ClampFrame] = {}
+        self.clamp_start: dict[tuple[int, str], float] = {}
 
     def vertices(self, x: np.ndarray, k: int) -> np.ndarray:
         n = self.system.n_edges(k)
@@ -153,7 +176,9 @@ class Assembly:
     def setup_stage_one(self):
         s = self.system
         s.clear_constraints()
+        s.clear_clamps()
         self.support_rows = {}
+        self.base_clamps, self.clamps, self.clamp_start = None, {}, {}
         for k, p in enumerate(self.design.panels):
             n = p.edges
             s.add_edge_lengths(k, 0, n)
@@ -161,36 +186,68 @@ class Assembly:
             self.support_rows[k, "end"] = [s.add_plane(k, n, n - 1, p.n0.tolist())]
         return self._bounds(lambda k: [0, self.design.panels[k].edges], {})
 
-    def end_angles(self, x: np.ndarray, k: int) -> tuple[float, float]:
-        """θ of the first and last edges that turn m1 from n0 by the design's twists."""
+    def end_clamps(
+        self, x: np.ndarray, k: int, tangents: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> dict[str, ClampFrame]:
+        """Panel k's clamp frames without twist, from the Stage I shape x: at each end
+        vertex the tangent there to second order (the first two edges' tangents
+        extrapolated half an edge, in the Stage I plane), unless ``tangents`` gives
+        (start, end); the end edge's reference director transported to it; the angle of
+        n0 in that frame (the end edge's own whole turns kept)."""
         p = self.design.panels[k]
         f = self.system.frames(x, k)
+        t, d1 = np.asarray(f["tangents"]), np.asarray(f["d1"])
         th = self.thetas(x, k)
-        out = []
-        for e, twist in ((0, p.twist_rad[0]), (p.edges - 1, p.twist_rad[1])):
-            phi = math.atan2(p.n0 @ f["d2"][e], p.n0 @ f["d1"][e])
-            out.append(th[e] + wrap(phi - th[e]) + twist)
-        return out[0], out[1]
+        out = {}
+        for end, e, inner in (("start", 0, 1), ("end", p.edges - 1, p.edges - 2)):
+            if tangents is None:
+                d = 1.5 * t[e] - 0.5 * t[inner]
+                d = d - (d @ p.n0) * p.n0
+            else:
+                d = np.asarray(tangents[0 if end == "start" else 1], float)
+            d = d / np.linalg.norm(d)
+            r = transport(t[e], d, d1[e])
+            r = r - (r @ d) * d
+            r = r / np.linalg.norm(r)
+            phi = math.atan2(p.n0 @ np.cross(d, r), p.n0 @ r)
+            out[end] = ClampFrame(d, r, th[e] + wrap(phi - th[e]))
+        return out
 
-    def setup_clamped(self, twist: bool):
-        """Stage II/III bounds: end edges clamped, end angles at the design's twists
-        (Stage II computes them; Stage III keeps Stage II's)."""
+    def apply_clamps(self, fraction: float = 1.0) -> None:
+        """Puts the clamps into the system, their angles ``fraction`` of the way from
+        ``clamp_start`` to ``clamps`` (Stage II's twist continuation)."""
+        for (k, end), c in self.clamps.items():
+            a0 = self.clamp_start.get((k, end), c.angle)
+            angle = a0 + (c.angle - a0) * fraction
+            self.system.add_clamp(k, end, c.tangent.tolist(), c.director.tolist(), angle)
+
+    def setup_clamped(self, twist: bool, tangents: dict[int, tuple[np.ndarray, np.ndarray]] | None = None):
+        """Stage II/III: the end vertices fixed, every edge at its rest length, the ends
+        clamped (second order, at the end vertex) in Stage I's frames turned by the
+        design's twists. Stage II computes the clamps (from ``self.x``, Stage I's shape,
+        the first time; ``tangents`` per panel overrides the clamp tangents); Stage III
+        keeps Stage II's."""
         s = self.system
         s.clear_constraints()
         self.support_rows = {}
-        fixed_theta: dict[int, float] = {}
+        if twist:
+            if self.base_clamps is None or tangents is not None:
+                self.base_clamps = {}
+                for k in range(len(self.design.panels)):
+                    tk = None if tangents is None else tangents.get(k)
+                    for end, c in self.end_clamps(self.x, k, tk).items():
+                        self.base_clamps[k, end] = c
+            previous = self.clamps
+            self.clamps, self.clamp_start = {}, {}
+            for (k, end), c in self.base_clamps.items():
+                tw = self.design.panels[k].twist_rad[0 if end == "start" else 1]
+                self.clamps[k, end] = ClampFrame(c.tangent, c.director, c.angle + tw)
+                # A re-solve (the viewer) turns on from the twists it had.
+                self.clamp_start[k, end] = previous[k, end].angle if (k, end) in previous else c.angle
         for k, p in enumerate(self.design.panels):
-            n = p.edges
-            s.add_edge_lengths(k, 1, n - 1)
-            i0, i1 = s.theta_index(k, 0), s.theta_index(k, n - 1)
-            # Stage III keeps Stage II's end angles as they are (recomputing them
-            # from frames would lose whole turns).
-            t0, tn = self.end_angles(self.x, k) if twist else (self.x[i0], self.x[i1])
-            fixed_theta[i0], fixed_theta[i1] = t0, tn
-        lb, ub = self._bounds(
-            lambda k: [0, 1, self.design.panels[k].edges - 1, self.design.panels[k].edges], fixed_theta
-        )
-        return lb, ub
+            s.add_edge_lengths(k, 0, p.edges)
+        self.apply_clamps()
+        return self._bounds(lambda k: [0, self.design.panels[k].edges], {})
 
     def find_couplings(self, x: np.ndarray) -> list[Coupling]:
         """The free vertex of each panel nearest each overlap's handle."""
@@ -256,6 +313,7 @@ class Assembly:
         viol = max(viol, float(np.max(np.maximum(lb - x, 0), initial=0.0)))
         viol = max(viol, float(np.max(np.maximum(x - ub, 0), initial=0.0)))
         fixed = lb == ub
+        clamp_grad = s.clamp_gradient(x) if s.n_clamps else np.zeros(s.n_vars)
 
         def row_forces(row_ids: np.ndarray) -> np.ndarray:
             """−Jᵀλ of the given rows: the generalised forces they exert on the panels."""
@@ -286,7 +344,7 @@ class Assembly:
             ends = {"start": ([0, 1], 0, p.start), "end": ([p.edges, p.edges - 1], p.edges - 1, p.end)}
             reactions.append(
                 {
-                    end: self._support(x, residual, fixed, k, vs, e, point, row_forces, frames[k])
+                    end: self._support(x, residual, clamp_grad, fixed, k, vs, e, point, row_forces, frames[k])
                     for end, (vs, e, point) in ends.items()
                 }
             )
@@ -318,15 +376,18 @@ class Assembly:
         return fv.sum(axis=0), moment
 
     def _support(
-        self, x, residual, fixed, k, verts, edge, point, row_forces, frames
+        self, x, residual, clamp_grad, fixed, k, verts, edge, point, row_forces, frames
     ) -> dict[str, list[float]]:
         """The wrench of one support on panel k: the bound forces at its fixed vertices
-        and end angle, plus the forces of its own constraint rows (Stage I's end-edge
-        plane, which also acts on the free second vertex)."""
+        (and end angle), the forces of its own constraint rows (Stage I's end-edge plane,
+        which also acts on the free second vertex) and of its clamp term, −∇E_clamp on
+        the end edge's ends and angle (the clamp's share of the bound force at the end
+        vertex is in the residual, so it cancels there)."""
         gen = np.zeros(self.system.n_vars)
         idx = [i for v in verts for i in self.position_vars(k, v)] + [self.system.theta_index(k, edge)]
+        gen[idx] = -clamp_grad[idx]
         idx = [i for i in idx if fixed[i]]
-        gen[idx] = residual[idx]
+        gen[idx] += residual[idx]
         end = "start" if verts[0] == 0 else "end"
         own = self.support_rows.get((k, end), [])
         if own:
@@ -488,12 +549,11 @@ def twist_continuation(asm: Assembly, lb, ub, options, progress) -> StageResult:
     """Stage II in steps of at most TWIST_STEP at every end: a large twist applied at
     once starts Newton far from any equilibrium (a 90° turn of both ends would bend
     the whole arch about its strong axis)."""
-    ends = np.flatnonzero((lb == ub) & np.isin(np.arange(len(lb)), asm.theta_vars()))
-    start, target = asm.x[ends].copy(), lb[ends].copy()
-    steps = max(1, math.ceil(np.max(np.abs(target - start), initial=0.0) / TWIST_STEP - 1e-9))
+    turn = [abs(c.angle - asm.clamp_start.get(key, c.angle)) for key, c in asm.clamps.items()]
+    steps = max(1, math.ceil(max(turn, default=0.0) / TWIST_STEP - 1e-9))
     infos = []
     for step in range(1, steps + 1):
-        lb[ends] = ub[ends] = start + (target - start) * step / steps
+        asm.apply_clamps(step / steps)
         result = ipopt_solve(asm, "II", lb, ub, options, progress)
         infos.append(result.ipopt)
     result.ipopt = dict(infos[-1], continuation_steps=steps)

@@ -6,7 +6,9 @@
 use std::ops::Range;
 use std::sync::Mutex;
 
-use ::rod::{EnergyTerms, OverlapKind, RodError, RodSpec, Stiffness, System, TorsionModel};
+use ::rod::{
+    ClampEnd, EnergyTerms, OverlapKind, RodError, RodSpec, Stiffness, System, TorsionModel,
+};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -311,6 +313,59 @@ impl PyRodSystem {
 
     fn clear_constraints(&mut self) {
         self.inner.clear_constraints();
+    }
+
+    /// Clamps end "start" (vertex 0) or "end" (vertex n) of a rod to the frame
+    /// (tangent, director, angle): a second-order clamp energy; the end vertex is
+    /// held by the caller's bounds. Replaces that end's clamp; returns its index.
+    fn add_clamp(
+        &mut self,
+        rod: usize,
+        end: &str,
+        tangent: [f64; 3],
+        director: [f64; 3],
+        angle: f64,
+    ) -> PyResult<usize> {
+        let end = match end {
+            "start" => ClampEnd::Start,
+            "end" => ClampEnd::End,
+            other => {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "clamp end {other:?} is not one of \"start\", \"end\""
+                )))
+            }
+        };
+        self.invalidate();
+        let sys = &mut self.inner;
+        guarded(move || sys.add_clamp(rod, end, tangent, director, angle))
+    }
+
+    fn clear_clamps(&mut self) {
+        self.invalidate();
+        self.inner.clear_clamps();
+    }
+
+    #[getter]
+    fn n_clamps(&self) -> usize {
+        self.inner.n_clamps()
+    }
+
+    /// Gradient of the clamp terms alone at x (minus the clamps' generalised forces).
+    fn clamp_gradient<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = slice1(&x, "x")?;
+        self.check_len(x)?;
+        let sys = &self.inner;
+        let g = py.detach(|| {
+            guarded(|| {
+                let mut g = vec![0.0; x.len()];
+                sys.clamp_gradient(x, &mut g).map(|_| g)
+            })
+        })?;
+        Ok(PyArray1::from_vec(py, g))
     }
 
     /// Rows |e_j|² − |ē_j|² = 0 for edges start..stop of a rod; returns the row range.

@@ -82,6 +82,8 @@ pub enum RodError {
     },
     /// A constraint cannot be posed as asked.
     InvalidConstraint { message: String },
+    /// A clamp cannot be posed as asked.
+    InvalidClamp { rod: usize, message: String },
 }
 
 impl fmt::Display for RodError {
@@ -185,6 +187,7 @@ impl fmt::Display for RodError {
                 "rod {rod}: edge range {start}..{end} is invalid (the rod has {n_edges} edges)"
             ),
             InvalidConstraint { message } => write!(f, "invalid constraint: {message}"),
+            InvalidClamp { rod, message } => write!(f, "rod {rod}: invalid clamp: {message}"),
         }
     }
 }

@@ -29,7 +29,14 @@ pub(crate) struct Pattern {
     stencils: Vec<Vec<[u32; SP]>>,
     /// Constraint entries (in emission order of all items) → entry index.
     item_map: Vec<usize>,
+    /// Per clamp: entry index of each packed pair of its 7 variables
+    /// (x_a, x_{a+1}, θ_a of the clamped edge a).
+    clamps: Vec<[u32; CP]>,
 }
+
+/// Clamp variables (6 positions, 1 angle) → packed lower-triangle size.
+const C: usize = 7;
+const CP: usize = C * (C + 1) / 2;
 
 impl Pattern {
     fn index(&mut self, i: usize, j: usize) -> usize {
@@ -78,6 +85,21 @@ impl System {
                 per.push(idx);
             }
             p.stencils.push(per);
+        }
+        for k in 0..self.clamps.len() {
+            let c = &self.clamps[k];
+            let j = self.clamp_edge(k);
+            let (pa, th) = (self.position_index(c.rod, j), self.theta_index(c.rod, j));
+            let glob: [usize; C] = std::array::from_fn(|a| if a < 6 { pa + a } else { th });
+            let mut idx = [0u32; CP];
+            let mut q = 0;
+            for a in 0..C {
+                for b in 0..=a {
+                    idx[q] = p.index(glob[a], glob[b]) as u32;
+                    q += 1;
+                }
+            }
+            p.clamps.push(idx);
         }
         self.hess = p;
         let items = std::mem::take(&mut self.items);
@@ -136,6 +158,9 @@ impl System {
             for r in 0..self.rods.len() {
                 self.energy_hessian(r, x, obj_factor, out)?;
             }
+            for k in 0..self.clamps.len() {
+                self.clamp_hessian(k, x, obj_factor, out)?;
+            }
         }
         let mut k = 0;
         let mut row = 0;
@@ -146,6 +171,34 @@ impl System {
                 k += 1;
             })?;
             row += rows;
+        }
+        Ok(())
+    }
+
+    /// A clamp's 4×4 Hessian over its edge's (e, θ), mapped onto (x_a, x_{a+1}, θ_a):
+    /// ∂/∂x_a = −∂/∂e, ∂/∂x_{a+1} = ∂/∂e.
+    fn clamp_hessian(
+        &self,
+        k: usize,
+        x: &[f64],
+        scale: f64,
+        out: &mut [f64],
+    ) -> Result<(), RodError> {
+        let (b, t) = self.clamp_duals(k, x)?;
+        let local = |a: usize| match a {
+            0..=2 => (a, -1.0),
+            3..=5 => (a - 3, 1.0),
+            _ => (3, 1.0),
+        };
+        let idx = &self.hess.clamps[k];
+        let mut q = 0;
+        for a in 0..C {
+            let (pa, wa) = local(a);
+            for c in 0..=a {
+                let (pc, wc) = local(c);
+                out[idx[q] as usize] += scale * wa * wc * (b.hess(pa, pc) + t.hess(pa, pc));
+                q += 1;
+            }
         }
         Ok(())
     }

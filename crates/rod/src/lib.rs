@@ -15,6 +15,7 @@ pub mod stiffness;
 pub mod system;
 
 pub use constraints::overlap::OverlapKind;
+pub use energy::clamp::ClampEnd;
 pub use error::RodError;
 pub use stiffness::{Stiffness, TorsionModel};
 pub use system::{EnergyTerms, RodFrames, RodSpec, System};

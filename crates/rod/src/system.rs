@@ -9,8 +9,10 @@
 //! two-edge rolling window (no allocation).
 
 use crate::constraints::{self, Item};
+use crate::energy::clamp::{self, Clamp, ClampEnd};
 use crate::energy::{self, bend, load, stretch, twist};
 use crate::frame::{self, EdgeFault, EdgeFrame, V3};
+use crate::hyperdual::D2;
 use crate::{RodError, Stiffness};
 
 /// Input description of one rod. Lengths: n+1 positions, n edges (n ≥ 3).
@@ -129,6 +131,8 @@ pub struct System {
     jac_map: Vec<usize>,
     /// The Hessian's fixed sparsity (see [`crate::hessian`]).
     pub(crate) hess: crate::hessian::Pattern,
+    /// Second-order clamps at end vertices (energy terms, see [`clamp`]).
+    pub(crate) clamps: Vec<Clamp>,
 }
 
 #[inline]
@@ -445,6 +449,9 @@ impl System {
         for r in 0..self.rods.len() {
             total.add(&self.eval_rod::<false>(r, x, &mut [])?);
         }
+        for k in 0..self.clamps.len() {
+            total.add(&self.clamp_terms(k, x, None)?);
+        }
         Ok(total.finish())
     }
 
@@ -464,14 +471,177 @@ impl System {
             let g = &mut grad[rod.offset..rod.offset + 4 * rod.n + 3];
             total.add(&self.eval_rod::<true>(r, x, g)?);
         }
+        for k in 0..self.clamps.len() {
+            total.add(&self.clamp_terms(k, x, Some(grad))?);
+        }
         Ok(total.finish())
     }
 
-    /// Energy of one rod, for reports.
+    /// Energy of one rod (its clamps included), for reports.
     pub fn rod_energy(&self, x: &[f64], rod: usize) -> Result<EnergyTerms, RodError> {
         self.check_rod(rod)?;
         self.check_x(x)?;
-        Ok(self.eval_rod::<false>(rod, x, &mut [])?.finish())
+        let mut t = self.eval_rod::<false>(rod, x, &mut [])?;
+        for k in 0..self.clamps.len() {
+            if self.clamps[k].rod == rod {
+                t.add(&self.clamp_terms(k, x, None)?);
+            }
+        }
+        Ok(t.finish())
+    }
+
+    // ---- clamps --------------------------------------------------------------
+
+    /// Clamps `end` of `rod` to the frame (`tangent`, `director`, `angle`): the
+    /// clamp's material directors are c₁ = cos φ r + sin φ (d × r), c₂ = d × c₁,
+    /// with d the normalised tangent and r the director projected ⟂ d and
+    /// normalised. A second-order clamp acts at the end vertex, which the
+    /// caller holds (bounds); the end edge and its angle stay free, coupled to
+    /// the clamp frame through the end vertex's half Voronoi cell
+    /// ([`clamp`]). Replaces an earlier clamp of the same end; returns the
+    /// clamp's index.
+    pub fn add_clamp(
+        &mut self,
+        rod: usize,
+        end: ClampEnd,
+        tangent: [f64; 3],
+        director: [f64; 3],
+        angle: f64,
+    ) -> Result<usize, RodError> {
+        self.check_rod(rod)?;
+        let bad = |message: String| RodError::InvalidClamp { rod, message };
+        let t = v3(&tangent);
+        let tn = t.norm();
+        if !(tn.is_finite() && tn > 0.0) {
+            return Err(bad(format!(
+                "tangent {tangent:?} must be finite and non-zero"
+            )));
+        }
+        let t = t / tn;
+        let d = frame::orthonormal_director(&v3(&director), &t).ok_or_else(|| {
+            bad(format!(
+                "director {director:?} must be finite, non-zero and not parallel to the tangent"
+            ))
+        })?;
+        if !angle.is_finite() {
+            return Err(bad(format!("angle {angle} must be finite")));
+        }
+        let c = Clamp {
+            rod,
+            end,
+            tangent: t,
+            director: d,
+            angle,
+        };
+        let k = match self
+            .clamps
+            .iter()
+            .position(|o| o.rod == rod && o.end == end)
+        {
+            Some(k) => {
+                self.clamps[k] = c;
+                k
+            }
+            None => {
+                self.clamps.push(c);
+                self.clamps.len() - 1
+            }
+        };
+        self.rebuild_hessian_pattern();
+        Ok(k)
+    }
+
+    /// Removes all clamps.
+    pub fn clear_clamps(&mut self) {
+        self.clamps.clear();
+        self.rebuild_hessian_pattern();
+    }
+
+    pub fn n_clamps(&self) -> usize {
+        self.clamps.len()
+    }
+
+    /// The gradient of the clamp terms alone (overwriting `grad`): minus the
+    /// generalised forces the clamps exert, for support reactions.
+    pub fn clamp_gradient(&self, x: &[f64], grad: &mut [f64]) -> Result<(), RodError> {
+        self.check_x(x)?;
+        if grad.len() != self.n_vars {
+            return Err(RodError::WrongVectorLength {
+                what: "gradient buffer",
+                expected: self.n_vars,
+                got: grad.len(),
+            });
+        }
+        grad.fill(0.0);
+        for k in 0..self.clamps.len() {
+            self.clamp_terms(k, x, Some(grad))?;
+        }
+        Ok(())
+    }
+
+    /// The clamped edge of clamp `k` and its end vertices (a, a + 1).
+    pub(crate) fn clamp_edge(&self, k: usize) -> usize {
+        let c = &self.clamps[k];
+        match c.end {
+            ClampEnd::Start => 0,
+            ClampEnd::End => self.rods[c.rod].n - 1,
+        }
+    }
+
+    /// Clamp `k`'s (bending, twisting) energy as duals over its edge's (e, θ).
+    pub(crate) fn clamp_duals(
+        &self,
+        k: usize,
+        x: &[f64],
+    ) -> Result<(D2<4, 10>, D2<4, 10>), RodError> {
+        let c = &self.clamps[k];
+        let j = self.clamp_edge(k);
+        let rod = &self.rods[c.rod];
+        let e = self.pos(x, c.rod, j + 1) - self.pos(x, c.rod, j);
+        // The edge's own checks (zero length, reversed tangent) first.
+        self.edge_frame(x, c.rod, j)?;
+        clamp::energy_d2(
+            c,
+            [e.x, e.y, e.z],
+            x[self.theta_index(c.rod, j)],
+            &rod.src_t[j],
+            &rod.src_d1[j],
+            rod.rest_len[j],
+            rod.stiffness,
+        )
+        .map_err(|_| RodError::FoldedBack {
+            rod: c.rod,
+            vertex: if c.end == ClampEnd::Start { 0 } else { j + 1 },
+        })
+    }
+
+    /// Clamp `k`'s energy terms; adds its gradient to `grad` when given.
+    fn clamp_terms(
+        &self,
+        k: usize,
+        x: &[f64],
+        grad: Option<&mut [f64]>,
+    ) -> Result<EnergyTerms, RodError> {
+        let (b, t) = self.clamp_duals(k, x)?;
+        if let Some(g) = grad {
+            let c = &self.clamps[k];
+            let j = self.clamp_edge(k);
+            let (ia, ib) = (
+                self.position_index(c.rod, j),
+                self.position_index(c.rod, j + 1),
+            );
+            for a in 0..3 {
+                let d = b.g[a] + t.g[a];
+                g[ia + a] -= d;
+                g[ib + a] += d;
+            }
+            g[self.theta_index(c.rod, j)] += b.g[3] + t.g[3];
+        }
+        Ok(EnergyTerms {
+            bend: b.v,
+            twist: t.v,
+            ..Default::default()
+        })
     }
 
     /// One rod's energy; with GRAD, writes its gradient block `g` (4n+3).

@@ -7,6 +7,7 @@
 //! coefficients of those rates; the loop does the rest.
 
 pub mod bend;
+pub mod clamp;
 pub mod load;
 pub(crate) mod stencil;
 pub mod stretch;

@@ -28,8 +28,8 @@ pub(crate) struct StencilConsts<'a> {
 pub(crate) type EdgeDual<T> = (T, [R3<T>; 4], T);
 
 /// The vertex energy from its two edges (see [`material_frame`]), written with
-/// the frames in any [`Real`]: the reference the fast form below is tested against.
-#[cfg_attr(not(test), allow(dead_code))]
+/// the frames in any [`Real`]: the reference the fast form below is tested
+/// against, and the clamp's term ([`crate::energy::clamp`]).
 pub(crate) fn vertex_energy<T: Real>(f0: &EdgeDual<T>, f1: &EdgeDual<T>, c: &StencilConsts) -> T {
     let (len0, [t0, d10, m10, m20], th0) = *f0;
     let (len1, [t1, d11, m11, m21], th1) = *f1;
