@@ -3,6 +3,7 @@ outputs, and no intersection left in the final geometry."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -45,9 +46,12 @@ def check_physics(name, d, res):
         assert np.allclose(s.vertices[0], p.start, atol=1e-12) and np.allclose(
             s.vertices[-1], p.end, atol=1e-12
         )
-        # clamped: the end edges are where Stage II put them
+        # clamped at the end vertices (second order): the free end edges stay within a
+        # few degrees of where Stage II put them
         s2 = res.stages["II"].panels[d.panel_index(p.name)]
-        assert np.allclose(s.vertices[[1, -2]], s2.vertices[[1, -2]], atol=1e-12)
+        for a, b in ((0, 1), (-2, -1)):
+            e3, e2 = s.vertices[b] - s.vertices[a], s2.vertices[b] - s2.vertices[a]
+            assert e3 @ e2 > math.cos(math.radians(5.0)) * p.edge_length**2, p.name
     for ov in st.overlaps:
         assert ov["order_ok"], ov
         assert ov["distance"] == pytest.approx(ov["offset"], abs=1e-8)
