@@ -114,3 +114,25 @@ def twisted_stage_two(edges: int, vertex_frame: bool = False) -> dict[str, Any]:
     ipopt_solve(asm, "I", *asm.setup_stage_one(), TWIST_TOL, None)
     st = twist_continuation(asm, *asm.setup_clamped(twist=True), TWIST_TOL, None)
     return {"energy": st.energy["total"], "bend": st.energy["bend"], "twist": st.energy["twist"]}
+
+
+@cache
+def twisted_energies() -> list[float]:
+    return [twisted_stage_two(n)["energy"] for n in EDGES]
+
+
+def test_twisted_strip_converges_to_its_richardson_limit() -> None:
+    """Stage II of the twisted panel with the second-order clamps and per-edge material
+    curvatures: 16.8 / 5.2 / 1.4 / 0.37 / 0.09 % above the limit at 20 … 320 edges,
+    order 1.7 → 2.0 (the strong-axis artefact of the per-edge frames dies out late).
+    One frame per vertex reaches order 2.0 and 0.3 % at 40 edges (branch
+    clamp-vertex-frame, docs/rod-accuracy.md) but is not merged yet."""
+    e = twisted_energies()
+    diffs = [a - b for a, b in zip(e, e[1:], strict=False)]
+    assert all(d > 0 for d in diffs), e  # from above, monotonically
+    p = orders(diffs)
+    assert min(p[1:]) >= 1.8 and p[-1] >= 1.9, (e, p)
+    limit = e[-1] - diffs[-1] / (2 ** p[-1] - 1)
+    assert limit == pytest.approx(433.79, rel=2e-4)  # the vertex frame's limit too
+    rel = [(v - limit) / limit for v in e]
+    assert rel[1] < 0.06 and rel[2] < 0.016, rel

@@ -101,7 +101,8 @@ def test_plate_reference_is_the_rod_energy_with_the_stated_factors():
     d, st = stage_three("trefoil", 1.0)
     nu = d.panels[0].material.nu
     ref = S.rod_plate_energy(d, st)
-    plain = st.energy["bend"] / (1 - nu**2) + st.energy["twist"]
+    # (the panels' energies: the stage's also holds the clamps' half cells)
+    plain = sum(p.energy["bend"] / (1 - nu**2) + p.energy["twist"] for p in st.panels)
     # The helicoid's stretch is small on the trefoil's narrow panels, not zero.
     assert plain < ref < 1.01 * plain
     # A panel without twist: only the bending factor.

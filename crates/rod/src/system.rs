@@ -477,17 +477,14 @@ impl System {
         Ok(total.finish())
     }
 
-    /// Energy of one rod (its clamps included), for reports.
+    /// Energy of one rod's own vertices, for reports. Its clamps' half cells are
+    /// left out (they are in [`energy`](Self::energy)): this is the energy of the
+    /// rod's shape between its end vertices, which the shell stage's mesh of that
+    /// shape is calibrated against.
     pub fn rod_energy(&self, x: &[f64], rod: usize) -> Result<EnergyTerms, RodError> {
         self.check_rod(rod)?;
         self.check_x(x)?;
-        let mut t = self.eval_rod::<false>(rod, x, &mut [])?;
-        for k in 0..self.clamps.len() {
-            if self.clamps[k].rod == rod {
-                t.add(&self.clamp_terms(k, x, None)?);
-            }
-        }
-        Ok(t.finish())
+        Ok(self.eval_rod::<false>(rod, x, &mut [])?.finish())
     }
 
     // ---- clamps --------------------------------------------------------------
