@@ -114,25 +114,17 @@ impl Oracle {
                 cross(e0, e1),
                 c::<T>(2.0) / (len[i - 1] * len[i] + dot(e0, e1)),
             );
+            let rest = s.rest_curvature.as_ref().map_or([0.0; 4], |v| v[i - 1]);
+            for (q, j) in [i - 1, i].into_iter().enumerate() {
+                let w1 = dot(kb, m2[j]) - c::<T>(rest[2 * q]);
+                let w2 = -dot(kb, m1[j]) - c::<T>(rest[2 * q + 1]);
+                energy += (w1 * w1 * st.b11 + w2 * w2 * st.b22) / (2.0 * lbar);
+            }
             let u = transport(t[i - 1], t[i], d1[i - 1]);
             let raw = dot(t[i], cross(u, d1[i])).atan2(dot(u, d1[i]));
             let tau = std::f64::consts::TAU;
             let shift = tau * ((self.refs[i - 1] - raw.re()) / tau).round();
             let m = th(i) - th(i - 1) + raw + shift;
-            // One material frame at the vertex: edge i−1's, transported to the
-            // bisecting tangent and turned by m/2 (written out, not through κb's
-            // transport invariance as the kernel does).
-            let tb = add(t[i - 1], t[i]);
-            let tb = scale(tb, dot(tb, tb).sqrt().recip());
-            let a1 = transport(t[i - 1], tb, m1[i - 1]);
-            let a2 = cross(tb, a1);
-            let (sn, cs) = (m * 0.5).sin_cos();
-            let big1 = add(scale(a1, cs), scale(a2, sn));
-            let big2 = sub(scale(a2, cs), scale(a1, sn));
-            let rest = s.rest_curvature.as_ref().map_or([0.0; 4], |v| v[i - 1]);
-            let w1 = dot(kb, big2) - c::<T>(0.5 * (rest[0] + rest[2]));
-            let w2 = -dot(kb, big1) - c::<T>(0.5 * (rest[1] + rest[3]));
-            energy += (w1 * w1 * st.b11 + w2 * w2 * st.b22) / lbar;
             let mbar = s.rest_twist.as_ref().map_or(0.0, |v| v[i - 1]);
             energy += (m - mbar) * (m - mbar) * st.beta / lbar;
         }
