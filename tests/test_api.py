@@ -13,6 +13,9 @@ import pytest
 import interlace
 from interlace.result import ShellStage
 
+# numpy's RuntimeWarnings are not for users: each one is a bug to fix at its source.
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
+
 DOC = Path(__file__).resolve().parent.parent / "docs" / "api.md"
 
 

@@ -15,6 +15,9 @@ import interlace
 from interlace import cli
 from interlace.design import LIMITS, from_dict
 
+# numpy's RuntimeWarnings are not for users: each one is a bug to fix at its source.
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
+
 
 def base() -> dict:
     return {
@@ -211,3 +214,19 @@ def test_unwritable_parent_is_exit_2(tmp_path, capsys):
     d.write_text(json.dumps(base()))
     assert cli.main(["run", str(d), "--out", str(ro / "x"), "--quiet"]) == 2
     assert "cannot write" in capsys.readouterr().err
+
+
+def test_the_cli_hides_no_runtime_warning(tmp_path, monkeypatch):
+    """No global filter swallows numpy's warnings (one did, hiding their sources): a
+    RuntimeWarning raised inside a command reaches the warnings machinery, where this
+    module's filter makes it an error and the CLI's last line of defence an exit 1."""
+    import numpy as np
+
+    def warns(args):
+        np.float64(1.0) / np.float64(0.0)  # divide by zero: a RuntimeWarning
+        return 0
+
+    monkeypatch.setattr(cli, "_cmd_validate", warns)
+    path = tmp_path / "d.json"
+    path.write_text(json.dumps(base()))
+    assert cli.main(["validate", str(path)]) == 1

@@ -13,6 +13,9 @@ import pytest
 import interlace
 from interlace.design import from_dict
 
+# numpy's RuntimeWarnings are not for users: each one is a bug to fix at its source.
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
+
 
 def pair(shift=(0.0, 0.0, 0.0), angle_deg=0.0, gravity=False):
     c, s = math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))

@@ -13,6 +13,9 @@ from pathlib import Path
 
 import pytest
 
+# numpy's RuntimeWarnings are not for users: each one is a bug to fix at its source.
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -30,9 +33,18 @@ def pair(name="pair", edges=12, twist=(20, -10), **top) -> dict:
     }
 
 
+# A RuntimeWarning in the command is an error (exit 1), so that none reaches users.
+WARNINGS_ARE_ERRORS = {**os.environ, "PYTHONWARNINGS": "error::RuntimeWarning"}
+
+
 def run(*args, cwd=None, timeout=600):
     return subprocess.run(
-        [sys.executable, "-m", "interlace", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=timeout
+        [sys.executable, "-m", "interlace", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=timeout,
+        env=WARNINGS_ARE_ERRORS,
     )
 
 
@@ -253,3 +265,44 @@ def test_progress_lines_off_a_terminal_are_throttled_not_dropped():
     lines = stream.getvalue().splitlines()
     assert len(lines) == 2 and all(line.startswith("stage shell step") for line in lines)
     assert "\x1b" not in stream.getvalue()  # no terminal control codes in a log
+
+
+CORPUS_STDERR = r"""
+import copy, json, sys, tempfile
+from pathlib import Path
+sys.path.insert(0, sys.argv[1])
+from test_bad_input import CORPUS, mutated
+from test_bad_input_run import pair
+from interlace import cli
+tmp = Path(tempfile.mkdtemp())
+for name, mutate, _ in CORPUS:
+    if name == "design name 50 MB":
+        continue  # the size limit, tested on its own; here only what the messages print
+    (tmp / "d.json").write_text(json.dumps(mutated(mutate)))
+    assert cli.main(["validate", str(tmp / "d.json")]) == 2, name
+edges = [
+    {"material": {"E": 1e6}}, {"material": {"E": 1e13}}, {"twist": (360, -360)},
+    {"edges": 6}, {"gravity": True, "material": {"rho": 1e5}, "twist": (0, 0)},
+]
+for k, top in enumerate(edges):
+    top = dict(top)
+    d = pair(edges=top.pop("edges", 10), twist=top.pop("twist", (20, -10)), **top)
+    (tmp / "d.json").write_text(json.dumps(d))
+    code = cli.main(["run", str(tmp / "d.json"), "--out", str(tmp / f"o{k}"), "--quiet"])
+    assert code in (0, 2, 3), (k, code)
+"""
+
+
+def test_no_warning_reaches_stderr_for_the_corpus():
+    """The corpus (exit 2) and designs at the input limits (solved, shell stage
+    included) through `cli.main` in a process with Python's default warning filters:
+    a numpy RuntimeWarning anywhere would be printed to stderr (the CLI once hid them
+    all behind one global filter)."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
+    r = subprocess.run(
+        [sys.executable, "-c", CORPUS_STDERR, str(ROOT / "tests")],
+        capture_output=True, text=True, timeout=900, env=env,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "Warning" not in r.stderr, r.stderr[-3000:]
+    no_traceback(r)

@@ -8,10 +8,14 @@ import copy
 import json
 from typing import Any
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from interlace import cli
+
+# numpy's RuntimeWarnings are not for users: each one is a bug to fix at its source.
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
 
 
 def base() -> dict[str, Any]:

@@ -15,7 +15,6 @@ import json
 import os
 import sys
 import time
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
@@ -434,12 +433,7 @@ def _quiet_broken_pipe() -> None:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        with warnings.catch_warnings():
-            if not args.debug:
-                # numpy's RuntimeWarnings on a bad iterate are not for users: the
-                # outcome (an error or a checked result) says what happened.
-                warnings.simplefilter("ignore", RuntimeWarning)
-            code: int = args.func(args)
+        code: int = args.func(args)
         sys.stdout.flush()
         return code
     except BrokenPipeError:

@@ -79,12 +79,10 @@ def stage_meshes(result: Result, stage: str) -> list[Mesh]:
 
 def shell_meshes(result: Result) -> list[Mesh] | None:
     """(name, vertices, faces) per panel of the shell stage's mesh, or None if it did not run."""
-    mesh = (result.shell or {}).get("mesh")
-    if not mesh:
+    shell = result.shell
+    if shell is None or shell.vertices is None or shell.triangles is None or shell.triangle_panels is None:
         return None
-    v = np.asarray(mesh["vertices"], dtype=float)
-    f = np.asarray(mesh["triangles"], dtype=np.int64)
-    tp = np.asarray(mesh["triangle_panels"], dtype=np.int64)
+    v, f, tp = shell.vertices, shell.triangles, shell.triangle_panels
     out = []
     for k, panel in enumerate(result.design.panels):
         faces = f[tp == k]

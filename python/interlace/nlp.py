@@ -13,6 +13,12 @@ inequalities) and IPOPT options. The adapter
 * turns a ``ValueError`` from a callback (a point the kernel refuses) and a trial
   point the optional ``reject(x)`` hook refuses into cyipopt's evaluation error,
   so that IPOPT backs off instead of failing;
+* polls for a stop (SIGINT, the wall clock: :mod:`interlace.interrupt`) before and
+  after every callback, not only between iterations: one Hessian or factorisation of
+  a large design can take seconds. A callback that sees one raises :class:`_Stopped`,
+  which cyipopt keeps while IPOPT finishes its iteration (every later callback raises
+  at once, without the kernel) and stops at the next ``intermediate``; the run then
+  ends as a user stop (status 5) at the last iterate whose gradient was evaluated;
 * emits progress events ``{"stage", "iteration", "objective", "infeasibility",
   "dual_infeasibility"}`` when the problem has no ``intermediate`` of its own
   (returning ``False`` from ``progress`` stops the solve);
@@ -32,10 +38,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from . import interrupt
 from .errors import DesignError, SolveError
 
 Progress = Callable[[dict[str, Any]], Any]
 SUCCESS = (0, 1)  # Solve_Succeeded, Solved_To_Acceptable_Level
+USER_STOP = 5  # IPOPT's User_Requested_Stop
 
 HINTS = {
     -1: "Raise the iteration limit (--ipopt max_iter=20000), or use fewer edges.",
@@ -84,12 +92,22 @@ class Outcome:
         return self.status in SUCCESS
 
 
+class _Stopped(Exception):
+    """A stop requested while IPOPT was inside a callback (see the module docstring)."""
+
+
+def _poll() -> None:
+    reason = interrupt.stop_reason()
+    if reason is not None:
+        raise _Stopped(reason)
+
+
 class _Callbacks:
     """Times and guards a problem's callbacks for cyipopt (no Hessian)."""
 
     def __init__(
         self, problem: Any, stage: str, progress: Progress | None, reject: Callable[[np.ndarray], bool] | None
-    ):
+    ) -> None:
         self.p = problem
         self.stage = stage
         self.progress = progress
@@ -98,18 +116,24 @@ class _Callbacks:
         self.calls = 0
         self.iterations = 0
         self._own_intermediate = getattr(problem, "intermediate", None)
+        # IPOPT evaluates the gradient once per iterate, at the accepted point: the
+        # iterate a stop inside a callback returns.
+        self.last_x: np.ndarray | None = None
 
     def _timed(self, kind: str, f: Callable[..., Any], *args: Any) -> Any:
         import cyipopt
 
+        _poll()
         t = time.perf_counter()
         try:
-            return f(*args)
+            out = f(*args)
         except ValueError as e:  # a point the kernel refuses: let IPOPT back off
             raise cyipopt.CyIpoptEvaluationError(str(e)) from None
         finally:
             self.seconds[kind] += time.perf_counter() - t
             self.calls += 1
+        _poll()  # a SIGINT during a long kernel call is handled on its return
+        return out
 
     def objective(self, x: np.ndarray) -> float:
         if self.reject is not None and self.reject(x):
@@ -119,7 +143,9 @@ class _Callbacks:
         return float(self._timed("kernel", self.p.objective, x))
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
-        return self._timed("kernel", self.p.gradient, x)
+        g = self._timed("kernel", self.p.gradient, x)
+        self.last_x = np.array(x, dtype=float)
+        return g
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
         return self._timed("kernel", self.p.constraints, x)
@@ -134,6 +160,8 @@ class _Callbacks:
         self, alg_mod: int, iter_count: int, obj_value: float, inf_pr: float, *rest: Any
     ) -> bool:
         self.iterations = iter_count
+        if interrupt.stop_reason() is not None:
+            return False
         if self._own_intermediate is not None:
             keep = self._own_intermediate(alg_mod, iter_count, obj_value, inf_pr, *rest)
             return keep is not False
@@ -184,6 +212,9 @@ def solve(
         x, info = nlp.solve(np.asarray(x0, dtype=float))
     except cyipopt.CyIpoptEvaluationError as e:  # at the starting point
         x, info = np.asarray(x0, dtype=float), {"status": -13, "status_msg": str(e), "mult_g": None}
+    except _Stopped as e:  # raised in a callback, re-raised by cyipopt after the run
+        x = cb.last_x if cb.last_x is not None else np.asarray(x0, dtype=float)
+        info = {"status": USER_STOP, "status_msg": f"stopped: {e}", "mult_g": None}
     message = info["status_msg"]
     message = message.decode() if isinstance(message, bytes) else str(message)
     mult_g = info.get("mult_g")

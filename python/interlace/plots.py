@@ -13,11 +13,13 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib import colormaps
+from matplotlib.axes import Axes
 from matplotlib.cm import ScalarMappable
 from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from mpl_toolkits.mplot3d.axes3d import Axes3D
 
 from .export import (
     SHELL_MOVE_LIMIT,
@@ -69,8 +71,10 @@ def diagram(result: Result) -> Figure:
         ax.plot(*ends[k].T, "k^", ms=7, zorder=6)
         d = (b - a) / np.linalg.norm(b - a)
         for point, sign in ((a, -1.0), (b, 1.0)):
+            tx, ty = point + sign * 0.045 * extent * d
             ax.text(
-                *(point + sign * 0.045 * extent * d),
+                float(tx),
+                float(ty),
                 str(k + 1),
                 ha="center",
                 va="center",
@@ -93,7 +97,7 @@ def diagram(result: Result) -> Figure:
         label = f"{o.under} ↔ {o.over}" if o.kind == "proximity" else f"{o.over} > {o.under}"
         ax.annotate(
             label,
-            xy=h,
+            xy=(float(h[0]), float(h[1])),
             xytext=(7, 7),
             textcoords="offset points",
             fontsize=8,
@@ -164,11 +168,12 @@ def _shaded(rgb: np.ndarray, pts: np.ndarray, faces: np.ndarray, ambient: float)
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     lam = np.abs(n @ LIGHT)
-    return np.clip(np.broadcast_to(rgb, (len(faces), 3)) * (ambient + (1 - ambient) * lam)[:, None], 0, 1)
+    shaded: np.ndarray = np.clip(np.broadcast_to(rgb, (len(faces), 3)) * (ambient + (1 - ambient) * lam)[:, None], 0, 1)
+    return shaded
 
 
-def _axes(fig: Figure, limits: np.ndarray):
-    ax = fig.add_axes((-0.02, 0.0, 0.88, 0.9), projection="3d", computed_zorder=False)
+def _axes(fig: Figure, limits: np.ndarray) -> Axes3D:
+    ax: Axes3D = fig.add_axes((-0.02, 0.0, 0.88, 0.9), projection="3d", computed_zorder=False)
     ax.set_xlim(*limits[0])
     ax.set_ylim(*limits[1])
     ax.set_zlim(*limits[2])
@@ -182,7 +187,7 @@ def _axes(fig: Figure, limits: np.ndarray):
     return ax
 
 
-def _draw(ax, scene: Scene, face_rgb: list[np.ndarray], ambient: float) -> None:
+def _draw(ax: Axes3D, scene: Scene, face_rgb: list[np.ndarray], ambient: float) -> None:
     z0 = ax.get_zlim()[0]
     for _, _, _, line in scene:  # shadows: the plan of each centreline on the ground
         ax.plot(line[:, 0], line[:, 1], np.full(len(line), z0), color="0.78", lw=1.2, zorder=1)
@@ -198,7 +203,7 @@ def _draw(ax, scene: Scene, face_rgb: list[np.ndarray], ambient: float) -> None:
     ax.scatter(*supports.T, marker="^", s=40, color="k", depthshade=False, zorder=4)
 
 
-def _connectors(ax, result: Result, scene: Scene, stage: str) -> None:
+def _connectors(ax: Axes3D, result: Result, scene: Scene, stage: str) -> None:
     """Stage II: the vertices Stage III couples (the paper's highlighted vertices);
     later: the connectors as segments between the coupled vertices."""
     if "III" not in result.stages:
@@ -211,7 +216,8 @@ def _connectors(ax, result: Result, scene: Scene, stage: str) -> None:
         # for rod stages, its place on the shell's (finer) middle row after the shell stage.
         k = design.panel_index(name)
         line = scene[k][3]
-        return line[np.argmin(np.linalg.norm(line - st.panels[k].vertices[vertex], axis=1))]
+        nearest: np.ndarray = line[np.argmin(np.linalg.norm(line - st.panels[k].vertices[vertex], axis=1))]
+        return nearest
 
     for o in st.overlaps:
         a, b = at(o["over"], o["over_vertex"]), at(o["under"], o["under_vertex"])
@@ -221,7 +227,7 @@ def _connectors(ax, result: Result, scene: Scene, stage: str) -> None:
             ax.plot(*np.stack([a, b]).T, color="k", lw=2.0, zorder=5)
 
 
-def _legend(ax, result: Result, colours: np.ndarray) -> None:
+def _legend(ax: Axes3D, result: Result, colours: np.ndarray) -> None:
     names = [plot_text(p.name) for p in result.design.panels]
     if len(names) > 20:
         return
@@ -250,11 +256,11 @@ def _utilisation_faces(meshes: list[PanelMesh]) -> tuple[np.ndarray, np.ndarray]
     return tris, u
 
 
-def _projection(ax, tris: np.ndarray, colours: np.ndarray, axes: tuple[int, int], depth: np.ndarray) -> None:
+def _projection(ax: Axes, tris: np.ndarray, colours: np.ndarray, axes: tuple[int, int], depth: np.ndarray) -> None:
     """A 2D view: faces drawn far to near (painter's order) in true scale."""
     order = np.argsort(depth)
     poly = PolyCollection(
-        tris[order][:, :, list(axes)], facecolors=colours[order], edgecolors=colours[order], lw=0.2
+        list(tris[order][:, :, list(axes)]), facecolors=colours[order], edgecolors=colours[order], lw=0.2
     )
     ax.add_collection(poly)
     ax.set_aspect("equal")
@@ -279,7 +285,7 @@ def utilisation_figure(result: Result, scene: Scene, limits: np.ndarray, caption
     norm = utilisation_norm(top)
     cmap = colormaps[UTILISATION_CMAP]
     fig = Figure(figsize=RENDER_SIZE, dpi=DPI)
-    ax = fig.add_axes((0.0, 0.02, 0.58, 0.86), projection="3d", computed_zorder=False)
+    ax: Axes3D = fig.add_axes((0.0, 0.02, 0.58, 0.86), projection="3d", computed_zorder=False)
     ax.set_xlim(*limits[0])
     ax.set_ylim(*limits[1])
     ax.set_zlim(*limits[2])
@@ -306,7 +312,7 @@ def utilisation_figure(result: Result, scene: Scene, limits: np.ndarray, caption
     cax = fig.add_axes((0.91, 0.16, 0.018, 0.6))
     bar = fig.colorbar(ScalarMappable(norm, cmap), cax=cax)
     bar.set_label("utilisation max(bending, torsion) (–); 1.0 = the strength")
-    ticks = utilisation_ticks(float(norm.vmax))
+    ticks = utilisation_ticks(float(norm.vmax if norm.vmax is not None else top))
     bar.set_ticks(ticks, labels=[f"{t:.2f}" for t in ticks])
     bar.ax.axhline(1.0, color="k", lw=1.5)
     k = int(np.argmax([m.utilisation.max() for m in meshes]))

@@ -84,15 +84,44 @@ class PanelState:
         )
 
 
+# The vector entries of a Stage III overlap report (numpy (3,) in a StageResult).
+_OVERLAP_VECTORS = ("connector_force", "connector_moment", "connector_force_under", "connector_moment_under")
+
+
+def _listed(x: Any) -> Any:
+    """``x`` with numpy arrays as lists, through dicts and lists (for result.json)."""
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, dict):
+        return {k: _listed(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_listed(v) for v in x]
+    return x
+
+
 @dataclass
 class StageResult:
+    """One rod stage: per-panel states, energies, and (numpy (3,) vectors, N and N·m)
+    each panel's support reactions and, in Stage III, each overlap's connector forces."""
+
     name: str
     panels: list[PanelState]
     energy: dict[str, float]
     max_constraint_violation: float
     ipopt: dict[str, Any]
-    reactions: list[dict[str, dict[str, list[float]]]]  # per panel: start/end → force, moment
+    # per panel: start/end → force, moment (numpy (3,) once constructed; lists accepted)
+    reactions: list[dict[str, dict[str, Any]]]
     overlaps: list[dict[str, Any]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.reactions = [
+            {end: {k: np.asarray(v, dtype=float) for k, v in wrench.items()} for end, wrench in r.items()}
+            for r in self.reactions
+        ]
+        self.overlaps = [
+            {k: np.asarray(v, dtype=float) if k in _OVERLAP_VECTORS else v for k, v in o.items()}
+            for o in self.overlaps
+        ]
 
     def to_dict(self, design: Design | None = None) -> dict[str, Any]:
         return {
@@ -100,8 +129,8 @@ class StageResult:
             "energy": self.energy,
             "max_constraint_violation": self.max_constraint_violation,
             "ipopt": self.ipopt,
-            "reactions": self.reactions,
-            "overlaps": self.overlaps,
+            "reactions": _listed(self.reactions),
+            "overlaps": _listed(self.overlaps),
         }
 
     @classmethod

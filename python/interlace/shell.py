@@ -29,6 +29,7 @@ import numpy as np
 
 from . import _core
 from .errors import InterlaceError
+from .interrupt import stop_reason
 
 __all__ = [
     "Coupling",
@@ -870,6 +871,8 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
     track = {"best": initial, "at": 0, "stalled": False}
 
     def report(rep):
+        if rep["step"] % 50:  # every step only polls for a stop (Ctrl-C within a step)
+            return stop_reason() is None
         n, step = rep["crossing_pairs"], rep["step"]
         if n < track["best"]:
             track.update(best=n, at=step)
@@ -881,7 +884,7 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
         return True
 
     try:
-        sim.run(limit, 50, report)
+        sim.run(limit, 1, report)
         failed = sim.intersection_count() > 0
     except _core.ShellNotConverged:
         failed = True

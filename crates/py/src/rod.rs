@@ -7,10 +7,11 @@ use std::ops::Range;
 use std::sync::Mutex;
 
 use ::rod::{EnergyTerms, OverlapKind, RodError, RodSpec, Stiffness, System, TorsionModel};
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::arrays;
 use crate::guard::{guarded, to_py_err};
 
 struct Cache {
@@ -23,37 +24,6 @@ struct Cache {
 pub struct PyRodSystem {
     inner: System,
     cache: Mutex<Option<Cache>>,
-}
-
-fn slice1<'a>(a: &'a PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<&'a [f64]> {
-    a.as_slice().map_err(|_| {
-        pyo3::exceptions::PyValueError::new_err(format!("{what}: array must be contiguous"))
-    })
-}
-
-fn rows3(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<[f64; 3]>> {
-    let v = a.as_array();
-    if v.ncols() != 3 {
-        return Err(pyo3::exceptions::PyValueError::new_err(format!(
-            "{what}: expected shape (k, 3), got {:?}",
-            v.shape()
-        )));
-    }
-    Ok(v.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect())
-}
-
-fn rows4(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<[f64; 4]>> {
-    let v = a.as_array();
-    if v.ncols() != 4 {
-        return Err(pyo3::exceptions::PyValueError::new_err(format!(
-            "{what}: expected shape (k, 4), got {:?}",
-            v.shape()
-        )));
-    }
-    Ok(v.rows()
-        .into_iter()
-        .map(|r| [r[0], r[1], r[2], r[3]])
-        .collect())
 }
 
 fn terms_dict<'py>(py: Python<'py>, t: &EnergyTerms) -> PyResult<Bound<'py, PyDict>> {
@@ -143,24 +113,24 @@ impl PyRodSystem {
     #[allow(clippy::too_many_arguments)]
     fn add_rod(
         &mut self,
-        positions: PyReadonlyArray2<'_, f64>,
-        theta: PyReadonlyArray1<'_, f64>,
-        directors: PyReadonlyArray2<'_, f64>,
-        rest_lengths: PyReadonlyArray1<'_, f64>,
+        positions: &Bound<'_, PyAny>,
+        theta: &Bound<'_, PyAny>,
+        directors: &Bound<'_, PyAny>,
+        rest_lengths: &Bound<'_, PyAny>,
         b11: f64,
         b22: f64,
         beta: f64,
         stretch: f64,
-        rest_curvature: Option<PyReadonlyArray2<'_, f64>>,
-        rest_twist: Option<PyReadonlyArray1<'_, f64>>,
-        vertex_loads: Option<PyReadonlyArray2<'_, f64>>,
-        reference_twist: Option<PyReadonlyArray1<'_, f64>>,
+        rest_curvature: Option<&Bound<'_, PyAny>>,
+        rest_twist: Option<&Bound<'_, PyAny>>,
+        vertex_loads: Option<&Bound<'_, PyAny>>,
+        reference_twist: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<usize> {
         let spec = RodSpec {
-            positions: rows3(&positions, "positions")?,
-            theta: slice1(&theta, "theta")?.to_vec(),
-            directors: rows3(&directors, "directors")?,
-            rest_lengths: slice1(&rest_lengths, "rest_lengths")?.to_vec(),
+            positions: arrays::rows(positions, "positions")?,
+            theta: arrays::vector(theta, "theta")?,
+            directors: arrays::rows(directors, "directors")?,
+            rest_lengths: arrays::vector(rest_lengths, "rest_lengths")?,
             stiffness: Stiffness {
                 b11,
                 b22,
@@ -168,16 +138,16 @@ impl PyRodSystem {
                 stretch,
             },
             rest_curvature: rest_curvature
-                .map(|a| rows4(&a, "rest_curvature"))
+                .map(|a| arrays::rows(a, "rest_curvature"))
                 .transpose()?,
             rest_twist: rest_twist
-                .map(|a| slice1(&a, "rest_twist").map(|s| s.to_vec()))
+                .map(|a| arrays::vector(a, "rest_twist"))
                 .transpose()?,
             vertex_loads: vertex_loads
-                .map(|a| rows3(&a, "vertex_loads"))
+                .map(|a| arrays::rows(a, "vertex_loads"))
                 .transpose()?,
             reference_twist: reference_twist
-                .map(|a| slice1(&a, "reference_twist").map(|s| s.to_vec()))
+                .map(|a| arrays::vector(a, "reference_twist"))
                 .transpose()?,
         };
         self.invalidate();
@@ -229,17 +199,17 @@ impl PyRodSystem {
     }
 
     /// Total energy (J) at x.
-    fn energy(&self, py: Python<'_>, x: PyReadonlyArray1<'_, f64>) -> PyResult<f64> {
-        self.evaluate(py, slice1(&x, "x")?, |t, _| t.total)
+    fn energy(&self, py: Python<'_>, x: &Bound<'_, PyAny>) -> PyResult<f64> {
+        self.evaluate(py, &arrays::vector(x, "x")?, |t, _| t.total)
     }
 
     /// Gradient of the total energy at x (same cache as `energy`).
     fn gradient<'py>(
         &self,
         py: Python<'py>,
-        x: PyReadonlyArray1<'_, f64>,
+        x: &Bound<'_, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let g = self.evaluate(py, slice1(&x, "x")?, |_, g| g.to_vec())?;
+        let g = self.evaluate(py, &arrays::vector(x, "x")?, |_, g| g.to_vec())?;
         Ok(PyArray1::from_vec(py, g))
     }
 
@@ -247,20 +217,20 @@ impl PyRodSystem {
     fn energy_terms<'py>(
         &self,
         py: Python<'py>,
-        x: PyReadonlyArray1<'_, f64>,
+        x: &Bound<'_, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let t = self.evaluate(py, slice1(&x, "x")?, |t, _| *t)?;
+        let t = self.evaluate(py, &arrays::vector(x, "x")?, |t, _| *t)?;
         terms_dict(py, &t)
     }
 
     fn rod_energy_terms<'py>(
         &self,
         py: Python<'py>,
-        x: PyReadonlyArray1<'_, f64>,
+        x: &Bound<'_, PyAny>,
         rod: usize,
     ) -> PyResult<Bound<'py, PyDict>> {
         self.check_rod(rod)?;
-        let x = slice1(&x, "x")?;
+        let x = &arrays::vector(x, "x")?;
         self.check_len(x)?;
         let sys = &self.inner;
         let t = guarded(|| sys.rod_energy(x, rod))?;
@@ -271,11 +241,11 @@ impl PyRodSystem {
     fn frames<'py>(
         &self,
         py: Python<'py>,
-        x: PyReadonlyArray1<'_, f64>,
+        x: &Bound<'_, PyAny>,
         rod: usize,
     ) -> PyResult<Bound<'py, PyDict>> {
         self.check_rod(rod)?;
-        let x = slice1(&x, "x")?;
+        let x = &arrays::vector(x, "x")?;
         self.check_len(x)?;
         let sys = &self.inner;
         let f = guarded(|| sys.frames(x, rod))?;
@@ -293,8 +263,8 @@ impl PyRodSystem {
     }
 
     /// Sources := current frames (energy and material frames unchanged).
-    fn reanchor(&mut self, x: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
-        let x = slice1(&x, "x")?;
+    fn reanchor(&mut self, x: &Bound<'_, PyAny>) -> PyResult<()> {
+        let x = &arrays::vector(x, "x")?;
         self.check_len(x)?;
         self.invalidate();
         let sys = &mut self.inner;
@@ -302,8 +272,8 @@ impl PyRodSystem {
     }
 
     /// Largest angle (rad) between a tangent and its source frame's tangent.
-    fn max_source_angle(&self, x: PyReadonlyArray1<'_, f64>) -> PyResult<f64> {
-        let x = slice1(&x, "x")?;
+    fn max_source_angle(&self, x: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let x = &arrays::vector(x, "x")?;
         self.check_len(x)?;
         let sys = &self.inner;
         guarded(|| Ok::<f64, RodError>(sys.max_source_angle(x)))
@@ -325,7 +295,14 @@ impl PyRodSystem {
     }
 
     /// Row normal·(x_b − x_a) = 0; returns the row.
-    fn add_plane(&mut self, rod: usize, a: usize, b: usize, normal: [f64; 3]) -> PyResult<usize> {
+    fn add_plane(
+        &mut self,
+        rod: usize,
+        a: usize,
+        b: usize,
+        normal: &Bound<'_, PyAny>,
+    ) -> PyResult<usize> {
+        let normal = arrays::point(normal, "normal")?;
         let sys = &mut self.inner;
         guarded(move || sys.add_plane(rod, a, b, normal))
     }
@@ -365,9 +342,9 @@ impl PyRodSystem {
     fn constraints<'py>(
         &self,
         py: Python<'py>,
-        x: PyReadonlyArray1<'_, f64>,
+        x: &Bound<'_, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = slice1(&x, "x")?;
+        let x = &arrays::vector(x, "x")?;
         self.check_len(x)?;
         let sys = &self.inner;
         let out = py.detach(|| {
@@ -394,9 +371,9 @@ impl PyRodSystem {
     fn jacobian<'py>(
         &self,
         py: Python<'py>,
-        x: PyReadonlyArray1<'_, f64>,
+        x: &Bound<'_, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = slice1(&x, "x")?;
+        let x = &arrays::vector(x, "x")?;
         self.check_len(x)?;
         let sys = &self.inner;
         let nnz = sys.jacobian_structure().0.len();
@@ -426,13 +403,13 @@ impl PyRodSystem {
     fn hessian_values<'py>(
         &self,
         py: Python<'py>,
-        x: PyReadonlyArray1<'_, f64>,
+        x: &Bound<'_, PyAny>,
         obj_factor: f64,
-        multipliers: PyReadonlyArray1<'_, f64>,
+        multipliers: &Bound<'_, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = slice1(&x, "x")?;
+        let x = &arrays::vector(x, "x")?;
         self.check_len(x)?;
-        let lam = slice1(&multipliers, "multipliers")?;
+        let lam = &arrays::vector(multipliers, "multipliers")?;
         if !obj_factor.is_finite() || lam.iter().any(|v| !v.is_finite()) {
             return Err(pyo3::exceptions::PyValueError::new_err(
                 "hessian_values: obj_factor and multipliers must be finite",

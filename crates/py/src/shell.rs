@@ -7,11 +7,12 @@ use ::shell::{
     Material, NewmarkOptions, RodStrip, ShellError, ShellMesh, Simulation, SimulationOptions,
     StepReport, StripOptions, V3,
 };
-use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyList};
 
+use crate::arrays;
 use crate::guard::guarded_with;
 
 pyo3::create_exception!(
@@ -44,40 +45,9 @@ fn guard<T>(f: impl FnOnce() -> Result<T, ShellError>) -> PyResult<T> {
     guarded_with(f, shell_err)
 }
 
-fn points(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<V3>> {
-    let v = a.as_array();
-    if v.ncols() != 3 {
-        return Err(PyValueError::new_err(format!(
-            "{what}: expected shape (k, 3), got {:?}",
-            v.shape()
-        )));
-    }
-    Ok(v.rows()
-        .into_iter()
-        .map(|r| V3::new(r[0], r[1], r[2]))
-        .collect())
-}
-
-fn triangles(a: &PyReadonlyArray2<'_, i64>) -> PyResult<Vec<[usize; 3]>> {
-    let v = a.as_array();
-    if v.ncols() != 3 {
-        return Err(PyValueError::new_err(format!(
-            "triangles: expected shape (m, 3), got {:?}",
-            v.shape()
-        )));
-    }
-    v.rows()
-        .into_iter()
-        .map(|r| {
-            let mut t = [0usize; 3];
-            for k in 0..3 {
-                t[k] = usize::try_from(r[k]).map_err(|_| {
-                    PyValueError::new_err(format!("triangles: negative vertex id {}", r[k]))
-                })?;
-            }
-            Ok(t)
-        })
-        .collect()
+fn points(a: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<V3>> {
+    let rows = arrays::rows::<3>(a, what)?;
+    Ok(rows.iter().map(|r| V3::new(r[0], r[1], r[2])).collect())
 }
 
 fn array3<'py>(py: Python<'py>, v: &[V3]) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -144,8 +114,8 @@ impl PyShellMesh {
     #[allow(clippy::too_many_arguments)]
     fn add_strip(
         &mut self,
-        centreline: PyReadonlyArray2<'_, f64>,
-        m1: PyReadonlyArray2<'_, f64>,
+        centreline: &Bound<'_, PyAny>,
+        m1: &Bound<'_, PyAny>,
         width: f64,
         edge_length: Option<f64>,
         rest_length: Option<f64>,
@@ -153,8 +123,8 @@ impl PyShellMesh {
         min_rows: usize,
         anchors: Vec<usize>,
     ) -> PyResult<usize> {
-        let x = points(&centreline, "centreline")?;
-        let m = points(&m1, "m1")?;
+        let x = points(centreline, "centreline")?;
+        let m = points(m1, "m1")?;
         let opts = StripOptions {
             edge_length,
             rest_length,
@@ -180,13 +150,13 @@ impl PyShellMesh {
     #[pyo3(signature = (vertices, triangles, rest=None))]
     fn add_mesh(
         &mut self,
-        vertices: PyReadonlyArray2<'_, f64>,
-        triangles: PyReadonlyArray2<'_, i64>,
-        rest: Option<PyReadonlyArray2<'_, f64>>,
+        vertices: &Bound<'_, PyAny>,
+        triangles: &Bound<'_, PyAny>,
+        rest: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<usize> {
-        let v = points(&vertices, "vertices")?;
-        let t = self::triangles(&triangles)?;
-        let r = rest.as_ref().map(|r| points(r, "rest")).transpose()?;
+        let v = points(vertices, "vertices")?;
+        let t = arrays::id_rows::<3>(triangles, "triangles")?;
+        let r = rest.map(|r| points(r, "rest")).transpose()?;
         let mesh = &mut self.inner;
         guard(|| mesh.add_mesh(&v, r.as_deref(), &t))
     }
@@ -269,7 +239,8 @@ impl PyShellMesh {
 
     /// Vertex nearest `point` (restricted to `panel` if given).
     #[pyo3(signature = (point, panel=None))]
-    fn nearest_vertex(&self, point: [f64; 3], panel: Option<usize>) -> PyResult<usize> {
+    fn nearest_vertex(&self, point: &Bound<'_, PyAny>, panel: Option<usize>) -> PyResult<usize> {
+        let point = arrays::point(point, "point")?;
         self.inner
             .nearest_vertex(&V3::new(point[0], point[1], point[2]), panel)
             .ok_or_else(|| {
@@ -281,25 +252,9 @@ impl PyShellMesh {
 /// A shell relaxation: Newmark pseudo-dynamics with intersection-contour
 /// pushes (see the `shell` crate docs).
 /// (vertex, triangle) pairs from an (m, 2) array.
-fn pair_list(pairs: &PyReadonlyArray2<'_, i64>) -> PyResult<Vec<(usize, usize)>> {
-    let p = pairs.as_array();
-    if p.ncols() != 2 {
-        return Err(PyValueError::new_err(format!(
-            "pairs: expected shape (m, 2), got {:?}",
-            p.shape()
-        )));
-    }
-    let mut list = Vec::with_capacity(p.nrows());
-    for row in p.rows() {
-        if row[0] < 0 || row[1] < 0 {
-            return Err(PyValueError::new_err(format!(
-                "pairs: negative id in ({}, {})",
-                row[0], row[1]
-            )));
-        }
-        list.push((row[0] as usize, row[1] as usize));
-    }
-    Ok(list)
+fn pair_list(pairs: &Bound<'_, PyAny>) -> PyResult<Vec<(usize, usize)>> {
+    let rows = arrays::id_rows::<2>(pairs, "pairs")?;
+    Ok(rows.into_iter().map(|[v, t]| (v, t)).collect())
 }
 
 /// (rows (nnz,), cols (nnz,)) of `hessian_structure`.
@@ -314,18 +269,27 @@ pub struct PyShellSimulation {
 
 impl PyShellSimulation {
     /// Optional (n, 3) positions of a call, checked against the mesh.
-    fn positions_arg(&self, a: Option<PyReadonlyArray2<'_, f64>>) -> PyResult<Option<Vec<V3>>> {
+    fn positions_arg(&self, a: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Vec<V3>>> {
+        self.positions_named(a, "positions")
+    }
+
+    /// As `positions_arg`, for an argument called `name`.
+    fn positions_named(
+        &self,
+        a: Option<&Bound<'_, PyAny>>,
+        name: &str,
+    ) -> PyResult<Option<Vec<V3>>> {
         let Some(a) = a else { return Ok(None) };
-        let x = points(&a, "positions")?;
+        let x = points(a, name)?;
         let n = self.inner.positions().len();
         if x.len() != n {
             return Err(PyValueError::new_err(format!(
-                "positions: expected {n} rows, got {}",
+                "{name}: expected {n} rows, got {}",
                 x.len()
             )));
         }
         if !x.iter().all(|v| v.iter().all(|c| c.is_finite())) {
-            return Err(PyValueError::new_err("positions: non-finite value"));
+            return Err(PyValueError::new_err(format!("{name}: non-finite value")));
         }
         Ok(Some(x))
     }
@@ -352,7 +316,7 @@ impl PyShellSimulation {
         corrector_tolerance: f64,
         viscous_damping: f64,
         kinetic_damping: bool,
-        gravity: Option<[f64; 3]>,
+        gravity: Option<&Bound<'_, PyAny>>,
         contact: bool,
         self_contact: bool,
         h0: Option<f64>,
@@ -370,6 +334,7 @@ impl PyShellSimulation {
         bending_coefficient: Option<f64>,
         gauss_curvature: bool,
     ) -> PyResult<Self> {
+        let gravity = gravity.map(|g| arrays::point(g, "gravity")).transpose()?;
         let panels = mesh.inner.panels().len();
         let mats: Vec<Material> = materials
             .iter()
@@ -452,10 +417,11 @@ impl PyShellSimulation {
         &mut self,
         a: usize,
         b: usize,
-        vector: Option<[f64; 3]>,
+        vector: Option<&Bound<'_, PyAny>>,
         distance: Option<f64>,
         stiffness: Option<f64>,
     ) -> PyResult<usize> {
+        let vector = vector.map(|v| arrays::point(v, "vector")).transpose()?;
         let kind = match (vector, distance) {
             (Some(v), None) => CouplingKind::Vector(V3::new(v[0], v[1], v[2])),
             (None, Some(d)) => CouplingKind::Distance(d),
@@ -504,13 +470,18 @@ impl PyShellSimulation {
         };
         let result = py.detach(|| {
             guard(|| {
-                sim.run(max_steps, every, |r| {
+                // Called every step so that Ctrl-C (Python's signal handlers) is seen
+                // within a step; the callback itself only every `every` steps.
+                sim.run(max_steps, 1, |r| {
                     Python::attach(|py| {
                         if let Err(e) = py.check_signals() {
                             cb_err = Some(e);
                             return false;
                         }
-                        let Some(cb) = callback.as_ref() else {
+                        let Some(cb) = callback
+                            .as_ref()
+                            .filter(|_| every > 0 && r.step % every == 0)
+                        else {
                             return true;
                         };
                         let out = report_dict(py, r).and_then(|d| cb.call1(py, (d,)));
@@ -579,11 +550,7 @@ impl PyShellSimulation {
     /// at `positions` (n, 3) if given, else at the current positions, over
     /// the current repulsion candidates (see `refresh_contact`).
     #[pyo3(signature = (positions=None))]
-    fn potential(
-        &self,
-        py: Python<'_>,
-        positions: Option<PyReadonlyArray2<'_, f64>>,
-    ) -> PyResult<f64> {
+    fn potential(&self, py: Python<'_>, positions: Option<&Bound<'_, PyAny>>) -> PyResult<f64> {
         let x = self.positions_arg(positions)?;
         let sim = &self.inner;
         py.detach(|| {
@@ -603,7 +570,7 @@ impl PyShellSimulation {
     fn gradient<'py>(
         &self,
         py: Python<'py>,
-        positions: Option<PyReadonlyArray2<'_, f64>>,
+        positions: Option<&Bound<'_, PyAny>>,
         repulsion: bool,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let x = self.positions_arg(positions)?;
@@ -638,11 +605,13 @@ impl PyShellSimulation {
     fn time_of_impact(
         &self,
         py: Python<'_>,
-        start: PyReadonlyArray2<'_, f64>,
-        end: PyReadonlyArray2<'_, f64>,
+        start: &Bound<'_, PyAny>,
+        end: &Bound<'_, PyAny>,
     ) -> PyResult<f64> {
-        let a = self.positions_arg(Some(start))?.unwrap_or_default();
-        let b = self.positions_arg(Some(end))?.unwrap_or_default();
+        let a = self
+            .positions_named(Some(start), "start")?
+            .unwrap_or_default();
+        let b = self.positions_named(Some(end), "end")?.unwrap_or_default();
         let sim = &self.inner;
         py.detach(|| guard(|| sim.time_of_impact(&a, &b)))
     }
@@ -686,10 +655,10 @@ impl PyShellSimulation {
     fn pair_distances<'py>(
         &self,
         py: Python<'py>,
-        pairs: PyReadonlyArray2<'_, i64>,
-        positions: Option<PyReadonlyArray2<'_, f64>>,
+        pairs: &Bound<'_, PyAny>,
+        positions: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PairDistanceArrays<'py>> {
-        let list = pair_list(&pairs)?;
+        let list = pair_list(pairs)?;
         let x = self.positions_arg(positions)?;
         let sim = &self.inner;
         let out = py.detach(|| {
@@ -723,13 +692,9 @@ impl PyShellSimulation {
     fn hessian_structure<'py>(
         &mut self,
         py: Python<'py>,
-        pairs: Option<PyReadonlyArray2<'_, i64>>,
+        pairs: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<HessianEntries<'py>> {
-        let list = pairs
-            .as_ref()
-            .map(pair_list)
-            .transpose()?
-            .unwrap_or_default();
+        let list = pairs.map(pair_list).transpose()?.unwrap_or_default();
         let sim = &self.inner;
         let s = py.detach(|| guard(|| sim.hessian_structure(&list)))?;
         let (r, c) = s.entries();
@@ -749,8 +714,8 @@ impl PyShellSimulation {
     fn hessian_values<'py>(
         &self,
         py: Python<'py>,
-        positions: Option<PyReadonlyArray2<'_, f64>>,
-        lagrange: Option<numpy::PyReadonlyArray1<'_, f64>>,
+        positions: Option<&Bound<'_, PyAny>>,
+        lagrange: Option<&Bound<'_, PyAny>>,
         obj_factor: f64,
         repulsion_curvature: bool,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, usize)> {
@@ -760,7 +725,7 @@ impl PyShellSimulation {
             ));
         };
         let lambda: Vec<f64> = match lagrange {
-            Some(l) => l.as_slice()?.to_vec(),
+            Some(l) => arrays::vector(l, "lagrange")?,
             None => vec![0.0; pairs.len()],
         };
         if lambda.len() != pairs.len() || !lambda.iter().all(|l| l.is_finite()) {
@@ -824,8 +789,8 @@ impl PyShellSimulation {
     }
 
     /// Replaces the positions (velocities reset).
-    fn set_positions(&mut self, positions: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
-        let x = points(&positions, "positions")?;
+    fn set_positions(&mut self, positions: &Bound<'_, PyAny>) -> PyResult<()> {
+        let x = points(positions, "positions")?;
         guard(|| self.inner.set_positions(&x))
     }
 
