@@ -13,12 +13,14 @@ inequalities) and IPOPT options. The adapter
 * turns a ``ValueError`` from a callback (a point the kernel refuses) and a trial
   point the optional ``reject(x)`` hook refuses into cyipopt's evaluation error,
   so that IPOPT backs off instead of failing;
-* polls for a stop (SIGINT, the wall clock: :mod:`interlace.interrupt`) before and
-  after every callback, not only between iterations: one Hessian or factorisation of
-  a large design can take seconds. A callback that sees one raises :class:`_Stopped`,
-  which cyipopt keeps while IPOPT finishes its iteration (every later callback raises
-  at once, without the kernel) and stops at the next ``intermediate``; the run then
-  ends as a user stop (status 5) at the last iterate whose gradient was evaluated;
+* polls for a stop (SIGINT, the wall clock: :mod:`interlace.interrupt`) in every
+  callback, not only between iterations (one iteration of a large design can take
+  seconds). Once a stop is due, each callback answers at once with its own last value
+  instead of calling the kernel, and the next ``intermediate`` stops IPOPT (status 5,
+  the current iterate). Stale but well-formed values, not an exception: cyipopt
+  answers a raising callback with IPOPT's output left unset, and factorising such a
+  garbage Hessian took minutes (measured: 65 s and 229 s to stop on a 16 000-edge
+  gridshell);
 * emits progress events ``{"stage", "iteration", "objective", "infeasibility",
   "dual_infeasibility"}`` when the problem has no ``intermediate`` of its own
   (returning ``False`` from ``progress`` stops the solve);
@@ -43,7 +45,6 @@ from .errors import DesignError, SolveError
 
 Progress = Callable[[dict[str, Any]], Any]
 SUCCESS = (0, 1)  # Solve_Succeeded, Solved_To_Acceptable_Level
-USER_STOP = 5  # IPOPT's User_Requested_Stop
 
 HINTS = {
     -1: "Raise the iteration limit (--ipopt max_iter=20000), or use fewer edges.",
@@ -92,16 +93,6 @@ class Outcome:
         return self.status in SUCCESS
 
 
-class _Stopped(Exception):
-    """A stop requested while IPOPT was inside a callback (see the module docstring)."""
-
-
-def _poll() -> None:
-    reason = interrupt.stop_reason()
-    if reason is not None:
-        raise _Stopped(reason)
-
-
 class _Callbacks:
     """Times and guards a problem's callbacks for cyipopt (no Hessian)."""
 
@@ -116,14 +107,13 @@ class _Callbacks:
         self.calls = 0
         self.iterations = 0
         self._own_intermediate = getattr(problem, "intermediate", None)
-        # IPOPT evaluates the gradient once per iterate, at the accepted point: the
-        # iterate a stop inside a callback returns.
-        self.last_x: np.ndarray | None = None
+        self._last: dict[str, Any] = {}  # each callback's last value, answered once a stop is due
 
-    def _timed(self, kind: str, f: Callable[..., Any], *args: Any) -> Any:
+    def _timed(self, kind: str, name: str, f: Callable[..., Any], *args: Any) -> Any:
         import cyipopt
 
-        _poll()
+        if name in self._last and interrupt.stop_reason() is not None:
+            return self._last[name]
         t = time.perf_counter()
         try:
             out = f(*args)
@@ -132,7 +122,7 @@ class _Callbacks:
         finally:
             self.seconds[kind] += time.perf_counter() - t
             self.calls += 1
-        _poll()  # a SIGINT during a long kernel call is handled on its return
+        self._last[name] = out
         return out
 
     def objective(self, x: np.ndarray) -> float:
@@ -140,21 +130,19 @@ class _Callbacks:
             import cyipopt
 
             raise cyipopt.CyIpoptEvaluationError("trial point rejected")
-        return float(self._timed("kernel", self.p.objective, x))
+        return float(self._timed("kernel", "objective", self.p.objective, x))
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
-        g = self._timed("kernel", self.p.gradient, x)
-        self.last_x = np.array(x, dtype=float)
-        return g
+        return self._timed("kernel", "gradient", self.p.gradient, x)
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
-        return self._timed("kernel", self.p.constraints, x)
+        return self._timed("kernel", "constraints", self.p.constraints, x)
 
     def jacobianstructure(self) -> tuple[np.ndarray, np.ndarray]:
         return self.p.jacobianstructure()
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        return self._timed("kernel", self.p.jacobian, x)
+        return self._timed("kernel", "jacobian", self.p.jacobian, x)
 
     def intermediate(
         self, alg_mod: int, iter_count: int, obj_value: float, inf_pr: float, *rest: Any
@@ -182,7 +170,7 @@ class _CallbacksWithHessian(_Callbacks):
         return self.p.hessianstructure()
 
     def hessian(self, x: np.ndarray, lagrange: np.ndarray, obj_factor: float) -> np.ndarray:
-        return self._timed("hessian", self.p.hessian, x, lagrange, obj_factor)
+        return self._timed("hessian", "hessian", self.p.hessian, x, lagrange, obj_factor)
 
 
 def solve(
@@ -212,9 +200,6 @@ def solve(
         x, info = nlp.solve(np.asarray(x0, dtype=float))
     except cyipopt.CyIpoptEvaluationError as e:  # at the starting point
         x, info = np.asarray(x0, dtype=float), {"status": -13, "status_msg": str(e), "mult_g": None}
-    except _Stopped as e:  # raised in a callback, re-raised by cyipopt after the run
-        x = cb.last_x if cb.last_x is not None else np.asarray(x0, dtype=float)
-        info = {"status": USER_STOP, "status_msg": f"stopped: {e}", "mult_g": None}
     message = info["status_msg"]
     message = message.decode() if isinstance(message, bytes) else str(message)
     mult_g = info.get("mult_g")
