@@ -53,6 +53,31 @@ def test_every_stage_holds_numpy_arrays(result):
     assert np.array_equal(result.final_vertices()[0], sh.centrelines[0])
 
 
+def test_reactions_and_connector_forces_are_numpy_and_json_lists(result, tmp_path):
+    for stage in result.stages.values():
+        for r in stage.reactions:
+            for end in ("start", "end"):
+                for key in ("force", "moment"):
+                    v = r[end][key]
+                    assert isinstance(v, np.ndarray) and v.shape == (3,) and v.dtype == float
+    overlaps = result.stages["III"].overlaps
+    assert overlaps
+    for o in overlaps:
+        for key in ("connector_force", "connector_moment", "connector_force_under", "connector_moment_under"):
+            assert isinstance(o[key], np.ndarray) and o[key].shape == (3,)
+    # result.json holds lists (plain JSON), and loading it gives numpy again
+    d = result.to_dict()
+    assert isinstance(d["stages"]["III"]["reactions"][0]["start"]["force"], list)
+    assert isinstance(d["stages"]["III"]["overlaps"][0]["connector_force"], list)
+    result.save(tmp_path)
+    again = interlace.Result.load(tmp_path)
+    st = again.stages["III"]
+    assert isinstance(st.reactions[0]["start"]["force"], np.ndarray)
+    assert np.array_equal(st.reactions[0]["start"]["force"], result.stages["III"].reactions[0]["start"]["force"])
+    assert isinstance(st.overlaps[0]["connector_force"], np.ndarray)
+    assert isinstance(again.shell, ShellStage) and isinstance(again.shell.vertices, np.ndarray)
+
+
 def test_shell_stage_round_trips_and_reads_like_its_dict(result):
     d = result.shell.to_dict()
     again = ShellStage.from_dict(json.loads(json.dumps(d)))

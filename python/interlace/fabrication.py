@@ -22,6 +22,7 @@ import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -48,8 +49,9 @@ class Connector:
 
 def vertex_direction(d: np.ndarray, i: int) -> np.ndarray:
     """An edge-wise frame direction (m1 or m2) at vertex ``i``: the mean of its edges'."""
-    v = d[max(i - 1, 0)] + d[min(i, len(d) - 1)]
-    return v / np.linalg.norm(v)
+    v: np.ndarray = d[max(i - 1, 0)] + d[min(i, len(d) - 1)]
+    unit: np.ndarray = v / np.linalg.norm(v)
+    return unit
 
 
 def connectors(result: Result) -> dict[str, list[Connector]]:
@@ -108,7 +110,7 @@ text.ruler {{ font-size: {0.8 * FONT:g}px; stroke: none; }}
 """
 
 
-def _el(parent: ET.Element, tag: str, cls: str | None = None, text: str | None = None, **attrs) -> ET.Element:
+def _el(parent: ET.Element, tag: str, cls: str | None = None, text: str | None = None, **attrs: Any) -> ET.Element:
     """A child element; numbers are written in sheet mm to 0.001 mm."""
     a = {k.replace("_", "-"): (_fmt(v) if isinstance(v, float | int) else v) for k, v in attrs.items()}
     if cls:

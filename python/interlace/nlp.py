@@ -99,7 +99,7 @@ class _Callbacks:
     def __init__(
         self, problem: Any, stage: str, progress: Progress | None, reject: Callable[[np.ndarray], bool] | None
     ) -> None:
-        self.p = problem
+        self.p: Problem = problem
         self.stage = stage
         self.progress = progress
         self.reject = reject
@@ -133,16 +133,16 @@ class _Callbacks:
         return float(self._timed("kernel", "objective", self.p.objective, x))
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
-        return self._timed("kernel", "gradient", self.p.gradient, x)
+        return np.asarray(self._timed("kernel", "gradient", self.p.gradient, x))
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
-        return self._timed("kernel", "constraints", self.p.constraints, x)
+        return np.asarray(self._timed("kernel", "constraints", self.p.constraints, x))
 
     def jacobianstructure(self) -> tuple[np.ndarray, np.ndarray]:
         return self.p.jacobianstructure()
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        return self._timed("kernel", "jacobian", self.p.jacobian, x)
+        return np.asarray(self._timed("kernel", "jacobian", self.p.jacobian, x))
 
     def intermediate(
         self, alg_mod: int, iter_count: int, obj_value: float, inf_pr: float, *rest: Any
@@ -170,7 +170,7 @@ class _CallbacksWithHessian(_Callbacks):
         return self.p.hessianstructure()
 
     def hessian(self, x: np.ndarray, lagrange: np.ndarray, obj_factor: float) -> np.ndarray:
-        return self._timed("hessian", "hessian", self.p.hessian, x, lagrange, obj_factor)
+        return np.asarray(self._timed("hessian", "hessian", self.p.hessian, x, lagrange, obj_factor))
 
 
 def solve(
