@@ -13,6 +13,14 @@ inequalities) and IPOPT options. The adapter
 * turns a ``ValueError`` from a callback (a point the kernel refuses) and a trial
   point the optional ``reject(x)`` hook refuses into cyipopt's evaluation error,
   so that IPOPT backs off instead of failing;
+* polls for a stop (SIGINT, the wall clock: :mod:`interlace.interrupt`) in every
+  callback, not only between iterations (one iteration of a large design can take
+  seconds). Once a stop is due, each callback answers at once with its own last value
+  instead of calling the kernel, and the next ``intermediate`` stops IPOPT (status 5,
+  the current iterate). Stale but well-formed values, not an exception: cyipopt
+  answers a raising callback with IPOPT's output left unset, and factorising such a
+  garbage Hessian took minutes (measured: 65 s and 229 s to stop on a 16 000-edge
+  gridshell);
 * emits progress events ``{"stage", "iteration", "objective", "infeasibility",
   "dual_infeasibility"}`` when the problem has no ``intermediate`` of its own
   (returning ``False`` from ``progress`` stops the solve);
@@ -32,6 +40,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from . import interrupt
 from .errors import DesignError, SolveError
 
 Progress = Callable[[dict[str, Any]], Any]
@@ -89,8 +98,8 @@ class _Callbacks:
 
     def __init__(
         self, problem: Any, stage: str, progress: Progress | None, reject: Callable[[np.ndarray], bool] | None
-    ):
-        self.p = problem
+    ) -> None:
+        self.p: Problem = problem
         self.stage = stage
         self.progress = progress
         self.reject = reject
@@ -98,42 +107,49 @@ class _Callbacks:
         self.calls = 0
         self.iterations = 0
         self._own_intermediate = getattr(problem, "intermediate", None)
+        self._last: dict[str, Any] = {}  # each callback's last value, answered once a stop is due
 
-    def _timed(self, kind: str, f: Callable[..., Any], *args: Any) -> Any:
+    def _timed(self, kind: str, name: str, f: Callable[..., Any], *args: Any) -> Any:
         import cyipopt
 
+        if name in self._last and interrupt.stop_reason() is not None:
+            return self._last[name]
         t = time.perf_counter()
         try:
-            return f(*args)
+            out = f(*args)
         except ValueError as e:  # a point the kernel refuses: let IPOPT back off
             raise cyipopt.CyIpoptEvaluationError(str(e)) from None
         finally:
             self.seconds[kind] += time.perf_counter() - t
             self.calls += 1
+        self._last[name] = out
+        return out
 
     def objective(self, x: np.ndarray) -> float:
         if self.reject is not None and self.reject(x):
             import cyipopt
 
             raise cyipopt.CyIpoptEvaluationError("trial point rejected")
-        return float(self._timed("kernel", self.p.objective, x))
+        return float(self._timed("kernel", "objective", self.p.objective, x))
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
-        return self._timed("kernel", self.p.gradient, x)
+        return np.asarray(self._timed("kernel", "gradient", self.p.gradient, x))
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
-        return self._timed("kernel", self.p.constraints, x)
+        return np.asarray(self._timed("kernel", "constraints", self.p.constraints, x))
 
     def jacobianstructure(self) -> tuple[np.ndarray, np.ndarray]:
         return self.p.jacobianstructure()
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        return self._timed("kernel", self.p.jacobian, x)
+        return np.asarray(self._timed("kernel", "jacobian", self.p.jacobian, x))
 
     def intermediate(
         self, alg_mod: int, iter_count: int, obj_value: float, inf_pr: float, *rest: Any
     ) -> bool:
         self.iterations = iter_count
+        if interrupt.stop_reason() is not None:
+            return False
         if self._own_intermediate is not None:
             keep = self._own_intermediate(alg_mod, iter_count, obj_value, inf_pr, *rest)
             return keep is not False
@@ -154,7 +170,7 @@ class _CallbacksWithHessian(_Callbacks):
         return self.p.hessianstructure()
 
     def hessian(self, x: np.ndarray, lagrange: np.ndarray, obj_factor: float) -> np.ndarray:
-        return self._timed("hessian", self.p.hessian, x, lagrange, obj_factor)
+        return np.asarray(self._timed("hessian", "hessian", self.p.hessian, x, lagrange, obj_factor))
 
 
 def solve(
