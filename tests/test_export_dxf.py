@@ -31,11 +31,6 @@ def out(tmp_path_factory) -> Path:
     return d
 
 
-def _at_vertex(d: list, i: int) -> np.ndarray:
-    v = np.asarray(d[max(i - 1, 0)]) + np.asarray(d[min(i, len(d) - 1)])
-    return v / np.linalg.norm(v)
-
-
 def test_dxf_layers_units_and_outline_is_the_rest_length(out):
     saved = json.loads((out / "result.json").read_text(encoding="utf-8"))
     for dp in saved["design"]["panels"]:
@@ -69,7 +64,8 @@ def test_dxf_holes_at_the_connectors_arc_lengths_on_the_centreline(out):
             (c.dxf.center.x, c.dxf.center.y, 2 * c.dxf.radius) for c in msp.query("CIRCLE[layer=='drill']")
         )
         expected = [
-            (1000 * o[f"{role}_vertex"] * dp["length"] / dp["edges"], 1000 * dp["width"] / 2, 12.0)
+            # the coupled point (edge, s): arc length (edge + s) × edge length
+            (1000 * sum(o[f"{role}_point"]) * dp["length"] / dp["edges"], 1000 * dp["width"] / 2, 12.0)
             for o in st["overlaps"]
             for role in ("over", "under")
             if o[role] == dp["name"]
@@ -87,20 +83,20 @@ def test_drill_tilt_is_the_connector_axis_against_the_panel_normal(out):
     )
     (o,) = st["overlaps"]
     over, under = (st["panels"][names.index(o[r])] for r in ("over", "under"))
-    axis = np.subtract(over["vertices"][o["over_vertex"]], under["vertices"][o["under_vertex"]])
+    axis = np.subtract(o["over_position"], o["under_position"])
     axis /= np.linalg.norm(axis)
-    for panel, vertex, role in ((over, o["over_vertex"], "over"), (under, o["under_vertex"], "under")):
-        expected = np.degrees(np.arccos(abs(axis @ _at_vertex(panel["m2"], vertex))))
+    for panel, role in ((over, "over"), (under, "under")):
+        edge, s = o[f"{role}_point"]
+        v = np.asarray(panel["vertices"])
+        assert np.allclose(o[f"{role}_position"], (1 - s) * v[edge] + s * v[edge + 1], atol=1e-9)
+        # m2 of the coupled point's edge (the material frame is constant along an edge).
+        expected = np.degrees(np.arccos(min(abs(axis @ np.asarray(panel["m2"][edge])), 1.0)))
         (row,) = [r for r in rows if r["role"] == role]
         assert float(row["drill_tilt_deg"]) == pytest.approx(expected, abs=0.006)
-    # A stacked coupling runs along the normal of the over panel's edge that follows the
-    # coupled vertex: the tilt to the vertex's normal is half that edge's turn.
-    m2 = np.asarray(over["m2"])
-    i = o["over_vertex"]
-    half_turn = 0.5 * np.degrees(np.arccos(m2[i - 1] @ m2[i]))
-    assert float(next(r for r in rows if r["role"] == "over")["drill_tilt_deg"]) == pytest.approx(
-        half_turn, abs=0.01
-    )
+    # A stacked coupling runs along the normal m2 of the over panel's coupled edge: no tilt.
+    assert float(next(r for r in rows if r["role"] == "over")["drill_tilt_deg"]) == pytest.approx(0.0, abs=0.01)
+    under_tilt = float(next(r for r in rows if r["role"] == "under")["drill_tilt_deg"])
+    assert under_tilt > 0.01  # the under panel's normal is another
 
 
 def test_connector_diameter_from_the_design_reaches_dxf_svg_and_cut_list(tmp_path):

@@ -285,7 +285,8 @@ def coupled_positions(saved, name: str) -> list[tuple[str, float]]:
     for j, o in enumerate(saved["stages"]["III"]["overlaps"]):
         for role in ("over", "under"):
             if o[role] == name:
-                out.append((f"connector-{j}-{role}", o[f"{role}_vertex"] * dp["length"] / dp["edges"]))
+                # the coupled point (edge, s): arc length (edge + s) × edge length
+                out.append((f"connector-{j}-{role}", sum(o[f"{role}_point"]) * dp["length"] / dp["edges"]))
     return sorted(out, key=lambda t: t[1])
 
 

@@ -54,10 +54,10 @@ def imbalance(d: Design, st: Any, k: int) -> tuple[np.ndarray, np.ndarray, float
     verts = st.panels[k].vertices
     for o in st.overlaps:
         if o["over"] == p.name:
-            add(o["connector_force"], o["connector_moment"], verts[o["over_vertex"]])
+            add(o["connector_force"], o["connector_moment"], np.asarray(o["over_position"]))
         if o["under"] == p.name:
             under = o["connector_force_under"], o["connector_moment_under"]
-            add(*under, verts[o["under_vertex"]])
+            add(*under, np.asarray(o["under_position"]))
     if d.gravity:
         w = vertex_weights(p)
         force += w.sum(axis=0)

@@ -14,7 +14,7 @@ import pytest
 
 import interlace
 from interlace import shell as S
-from interlace.design import Design, validate
+from interlace.design import Design
 from interlace.result import StageResult
 from interlace.stages import run_stages
 
@@ -26,9 +26,6 @@ FACTORS = (0.5, 0.75, 1.0, 1.5, 2.0)
 @cache
 def stage_three(name: str, factor: float) -> tuple[Design, StageResult]:
     d = interlace.load(EXAMPLES / f"{name}.json").with_edges(round(EDGES[name] * factor))
-    if name == "gridshell" and factor == 0.5:
-        # At 25 edges one handle is 1.002 m from its panel's nearest free vertex.
-        d = validate(replace(d, handle_tolerance=1.05))
     _, results = run_stages(d)
     return d, results["III"]
 
@@ -47,17 +44,19 @@ def max_turning(d: Design, st: StageResult) -> float:
     )
 
 
-# The gridshell at 25 edges is the one variant whose rod is under-resolved: its
-# centrelines turn by up to 0.94 rad at a vertex (the others at most 0.6), where the
-# rod's discrete curvature 2 tan(φ/2)/l and any smooth surface through its vertices
-# part ways; its shell energy is 1.18× the plate reference (docs/shell-calibration.md).
-RESOLVED = [(n, f) for n in EDGES for f in FACTORS if (n, f) != ("gridshell", 0.5)]
+# The gridshell at 25 and 38 edges are the variants whose rods are under-resolved: their
+# centrelines turn by up to 1.04 and 0.66 rad at a vertex (the others at most 0.52), where
+# the rod's discrete curvature 2 tan(φ/2)/l and any smooth surface through its vertices
+# part ways; their shell energies are 1.27× and 1.07× the plate reference
+# (docs/shell-calibration.md).
+UNDER_RESOLVED = (("gridshell", 0.5), ("gridshell", 0.75))
+RESOLVED = [(n, f) for n in EDGES for f in FACTORS if (n, f) not in UNDER_RESOLVED]
 
 
 @pytest.mark.parametrize(("name", "factor"), RESOLVED)
 def test_shell_energy_of_the_rod_shape_is_the_plate_energy_of_the_rod(name, factor):
     d, st = stage_three(name, factor)
-    assert max_turning(d, st) < 0.65
+    assert max_turning(d, st) < 0.6
     out = rod_shape_energy(d, st)
     e = out["energy"]
     elastic = e["bend"] + e["membrane"] + e["gauss"]
@@ -65,30 +64,49 @@ def test_shell_energy_of_the_rod_shape_is_the_plate_energy_of_the_rod(name, fact
     assert out["shell_to_plate_reference"] == pytest.approx(1.0, abs=0.05), (e, out)
     # The raw ratio is the plate factor's doing: 1/(1−ν²) on bending = 1.099 at most.
     assert 0.95 < elastic / st.energy["total"] < 1.25
-    # The couplings start satisfied: every coupled rod vertex is a mesh vertex.
+    # The couplings start satisfied: they hold the coupled mesh points as meshed.
     assert np.max(out["sim"].coupling_violations(), initial=0.0) < 1e-9
     for k in range(out["mesh"].n_panels):
         lay = out["mesh"].panel(k)["strip"]
         assert 0.9 < lay["min_aspect"] <= lay["max_aspect"] < 1.12, lay
 
 
-def test_the_under_resolved_gridshell_is_the_exception():
-    d, st = stage_three("gridshell", 0.5)
-    assert max_turning(d, st) > 0.8
+@pytest.mark.parametrize(("name", "factor"), UNDER_RESOLVED)
+def test_the_under_resolved_gridshells_are_the_exception(name, factor):
+    d, st = stage_three(name, factor)
+    assert max_turning(d, st) > 0.6
     out = rod_shape_energy(d, st)
-    assert 1.05 < out["shell_to_plate_reference"] < 1.25
+    assert 1.05 < out["shell_to_plate_reference"] < 1.35
 
 
 @pytest.mark.parametrize("name", ["trefoil", "gridshell"])
-def test_coupled_and_clamped_rod_vertices_are_mesh_vertices(name):
+def test_couplings_sit_at_the_rods_coupled_points_and_clamps_at_the_rods(name):
     d, st = stage_three(name, 1.0)
     panels = S.rod_panels(d, st)
     mesh = S.build_mesh(panels)
     x = mesh.vertices
-    for k, (p, state) in enumerate(zip(panels, st.panels, strict=True)):
-        assert p.anchors  # every panel of these designs is coupled somewhere
-        for i in p.anchors:
-            assert np.linalg.norm(x[mesh.centreline_vertex(k, i)] - state.vertices[i]) < 1e-9
+    for ov in st.overlaps:
+        for role in ("over", "under"):
+            k = d.panel_index(ov[role])
+            (e, s), lay = ov[f"{role}_point"], mesh.panel(k)["strip"]
+            point = S.coupled_point(mesh, k, (e, s))
+            ids = [i for i, _ in point]
+            # Two neighbouring vertices of the centreline, weights in [0, 1] ...
+            line = list(mesh.panel(k)["centreline"])
+            assert line.index(ids[1]) == line.index(ids[0]) + 1
+            assert all(0.0 <= w <= 1.0 for _, w in point)
+            # ... at the rod point's rest arc length ...
+            arc = (1 - s) * lay["rod_vertex_s"][e] + s * lay["rod_vertex_s"][e + 1]
+            assert S.point_at(mesh.rest_vertices, point)[0] == pytest.approx(arc, abs=1e-12)
+            # ... and in the Stage III shape off the rod's chord point by no more than the
+            # rod edge's sagitta (the mesh's centreline is the smooth curve through the
+            # rod's vertices): about h·φ/8 with φ the larger turning at the edge's ends.
+            kappa = np.linalg.norm(st.panels[k].curvature, axis=1)  # at vertices 1..n−1
+            h = d.panels[k].edge_length
+            phi = h * max(kappa[e - 1], kappa[e])
+            off = np.linalg.norm(S.point_at(x, point) - ov[f"{role}_position"])
+            assert off <= 1.5 * h * phi / 8 + 1e-4, (off, h, phi)
+    for k, state in enumerate(st.panels):
         c = x[mesh.panel(k)["centreline"]]
         assert np.allclose(c[[0, -1]], state.vertices[[0, -1]], atol=1e-12)
         # The supports reach the column nearest rod vertex 1 (the rods clamp edge 0).

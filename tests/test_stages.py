@@ -124,10 +124,14 @@ def test_stage_three_couplings_hold(crossing_pair, kind):
     assert st.max_constraint_violation < 1e-8
     (ov,) = st.overlaps
     a, b = st.panels
-    xa, xb = a.vertices[ov["over_vertex"]], b.vertices[ov["under_vertex"]]
+    (ea, sa), (eb, sb) = ov["over_point"], ov["under_point"]
+    xa = (1 - sa) * a.vertices[ea] + sa * a.vertices[ea + 1]
+    xb = (1 - sb) * b.vertices[eb] + sb * b.vertices[eb + 1]
+    assert np.allclose([xa, xb], [ov["over_position"], ov["under_position"]], atol=1e-12)
+    assert ov["over_vertex"] in (ea, ea + 1) and ov["under_vertex"] in (eb, eb + 1)
     v = xa - xb
     if kind == "stacked":
-        n = a.m2[min(ov["over_vertex"], len(a.m2) - 1)]
+        n = a.m2[ea]
         assert np.allclose(v, 0.2 * n, atol=1e-8)
         assert v @ n > 0
     elif kind == "vertical":
@@ -149,7 +153,7 @@ def test_stage_three_over_means_over(crossing_pair):
     d = crossing_pair()
     za = interlace.solve(d).stages["III"]
     ov = za.overlaps[0]
-    assert za.panels[0].vertices[ov["over_vertex"], 2] > za.panels[1].vertices[ov["under_vertex"], 2]
+    assert ov["over_position"][2] > ov["under_position"][2]
 
 
 def test_ipopt_derivative_checker_finds_no_error(crossing_pair, capfd):

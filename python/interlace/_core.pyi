@@ -1,6 +1,6 @@
 """Typed stubs of the Rust extension `interlace._core` (crates/py)."""
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, TypeAlias, final
 
 import numpy as np
@@ -75,6 +75,17 @@ class RodSystem:
         over_vertex: int,
         under_rod: int,
         under_vertex: int,
+        offset: float,
+    ) -> tuple[int, int]: ...
+    def add_overlap_at(
+        self,
+        kind: str,
+        over_rod: int,
+        over_edge: int,
+        over_s: float,
+        under_rod: int,
+        under_edge: int,
+        under_s: float,
         offset: float,
     ) -> tuple[int, int]: ...
     def constraints(self, x: _F64) -> _F64: ...
@@ -163,8 +174,8 @@ class ShellSimulation:
     def release_all(self) -> None: ...
     def add_coupling(
         self,
-        a: int,
-        b: int,
+        a: int | Sequence[tuple[int, float]],  # a vertex, or 1–2 (vertex, weight) pairs summing to 1
+        b: int | Sequence[tuple[int, float]],
         *,
         vector: tuple[float, float, float] | None = None,
         distance: float | None = None,
@@ -198,7 +209,8 @@ class ShellSimulation:
         obj_factor: float = 1.0,
         repulsion_curvature: bool = True,
     ) -> tuple[_F64, int]: ...
-    def coupling_pairs(self) -> _I64: ...
+    def coupling_pairs(self) -> _I64: ...  # per point the vertex of the larger weight
+    def coupling_points(self) -> tuple[_I64, _F64]: ...  # ids, weights (k, 2, 2)
     def reactions(self) -> _F64: ...
     def coupling_violations(self) -> _F64: ...
     def centreline(self, panel: int) -> _F64: ...

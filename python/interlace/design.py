@@ -166,7 +166,8 @@ class Design:
     overlaps: tuple[Overlap, ...] = ()
     material: Material = field(default_factory=Material)
     gravity: bool = False
-    handle_tolerance: float = 1.0
+    # Largest handle–centreline distance, as a fraction of that panel's length.
+    handle_tolerance: float = 0.1
     shell: ShellSettings = field(default_factory=ShellSettings)
     name: str = ""
     description: str = ""

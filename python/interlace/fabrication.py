@@ -5,9 +5,9 @@ row per connector.
 A panel is cut flat: a ``length × width`` rectangle of its thickness. Positions along
 it are arc lengths from the start support; the rods are inextensible, so rod vertex
 ``i`` sits at ``s = i × edge_length`` in every stage. Across the width, a connector's
-hole is on the centreline: Stage III couples centreline vertices, so the connector's
-axis (the line from the under panel's coupled vertex to the over panel's) pierces each
-panel's mid-surface there. That axis need not be square to the panel: ``tilt`` is its
+hole is on the centreline: Stage III couples centreline points (anywhere along an edge,
+at ``s = (edge + t) × edge_length``), so the connector's axis (the line from the under
+panel's coupled point to the over panel's) pierces each panel's mid-surface there. That axis need not be square to the panel: ``tilt`` is its
 angle to the panel's normal m2 in Stage III (0° for the over panel of a ``stacked``
 coupling, the angle between the two panels' normals for the under one), the angle to
 drill at.
@@ -27,6 +27,7 @@ import numpy as np
 
 from .design import Panel
 from .result import Result, write_atomic
+from .stages import overlap_point, point_position
 
 SCALE = 1  # drawings are 1:SCALE (default 1:1); SVG user units are millimetres on the sheet
 HOLE_DIAMETER = 0.012  # m, a connector's hole where the overlap gives no connector_diameter
@@ -46,12 +47,6 @@ class Connector:
     diameter: float = HOLE_DIAMETER  # m, the hole
 
 
-def vertex_direction(d: np.ndarray, i: int) -> np.ndarray:
-    """An edge-wise frame direction (m1 or m2) at vertex ``i``: the mean of its edges'."""
-    v = d[max(i - 1, 0)] + d[min(i, len(d) - 1)]
-    return v / np.linalg.norm(v)
-
-
 def connectors(result: Result) -> dict[str, list[Connector]]:
     """Per panel name, the stage III couplings on it, ordered along the panel."""
     design = result.design
@@ -62,12 +57,14 @@ def connectors(result: Result) -> dict[str, list[Connector]]:
         diameter = HOLE_DIAMETER if d is None else d
         for role, other in (("over", "under"), ("under", "over")):
             k, kp = design.panel_index(o[role]), design.panel_index(o[other])
-            panel, i, ip = design.panels[k], int(o[f"{role}_vertex"]), int(o[f"{other}_vertex"])
+            panel = design.panels[k]
+            (e, t), pt = overlap_point(o, role, panel.edges), overlap_point(o, other, design.panels[kp].edges)
             state = result.stages["III"].panels[k]
-            axis = result.stages["III"].panels[kp].vertices[ip] - state.vertices[i]
-            cos = abs(axis @ vertex_direction(state.m2, i)) / max(float(np.linalg.norm(axis)), 1e-300)
+            axis = point_position(result.stages["III"].panels[kp].vertices, pt) - point_position(state.vertices, (e, t))
+            # m2 is constant along an edge (the rod's material frame is per edge).
+            cos = abs(axis @ state.m2[e]) / max(float(np.linalg.norm(axis)), 1e-300)
             tilt = float(np.degrees(np.arccos(min(cos, 1.0))))
-            out[panel.name].append(Connector(j, role, o[other], i * panel.edge_length, tilt, diameter))
+            out[panel.name].append(Connector(j, role, o[other], (e + t) * panel.edge_length, tilt, diameter))
     for items in out.values():
         items.sort(key=lambda c: c.s)
     return out

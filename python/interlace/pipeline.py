@@ -64,6 +64,10 @@ def local_frame(design: Design) -> tuple[Design, np.ndarray]:
 def _to_site(stage: StageResult, c: np.ndarray) -> StageResult:
     for p in stage.panels:
         p.vertices = p.vertices + c
+    for ov in stage.overlaps or []:  # the coupled points' positions (Stage III)
+        for key in ("over_position", "under_position"):
+            if key in ov:
+                ov[key] = (np.asarray(ov[key], dtype=float) + c).tolist()
     return stage
 
 

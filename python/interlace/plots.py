@@ -10,6 +10,7 @@ so the stage pictures can be flipped through like the paper's figures (b)–(e).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib import colormaps
@@ -33,6 +34,7 @@ from .fabrication import connectors, sheet_names
 from .names import plot_text
 from .report import STAGE_TITLES
 from .result import Result
+from .stages import overlap_point, point_position
 
 DPI = 150
 RENDER_SIZE = (9.0, 6.5)  # in; every 3D render has the same pixel size
@@ -199,22 +201,26 @@ def _draw(ax, scene: Scene, face_rgb: list[np.ndarray], ambient: float) -> None:
 
 
 def _connectors(ax, result: Result, scene: Scene, stage: str) -> None:
-    """Stage II: the vertices Stage III couples (the paper's highlighted vertices);
-    later: the connectors as segments between the coupled vertices."""
+    """Stage II: the points Stage III couples (the paper's highlighted vertices);
+    later: the connectors as segments between the coupled points."""
     if "III" not in result.stages:
         return
     st = result.stages["III"]
     design = result.design
 
-    def at(name: str, vertex: int) -> np.ndarray:
-        # The scene's centreline point nearest the coupled rod vertex: the vertex itself
-        # for rod stages, its place on the shell's (finer) middle row after the shell stage.
+    def at(name: str, role: str, o: dict[str, Any]) -> np.ndarray:
+        # The coupled point (edge, s) on a rod stage's centreline; after the shell stage,
+        # the point of the shell's (finer) middle row nearest its Stage III position.
         k = design.panel_index(name)
         line = scene[k][3]
-        return line[np.argmin(np.linalg.norm(line - st.panels[k].vertices[vertex], axis=1))]
+        point = overlap_point(o, role, design.panels[k].edges)
+        if len(line) == design.panels[k].edges + 1:
+            return point_position(line, point)
+        target = point_position(st.panels[k].vertices, point)
+        return line[np.argmin(np.linalg.norm(line - target, axis=1))]
 
     for o in st.overlaps:
-        a, b = at(o["over"], o["over_vertex"]), at(o["under"], o["under_vertex"])
+        a, b = at(o["over"], "over", o), at(o["under"], "under", o)
         if stage == "II":
             ax.scatter(*np.stack([a, b]).T, s=22, color="crimson", depthshade=False, zorder=5)
         else:

@@ -29,6 +29,15 @@ UTILISATION_RULE = {
 }
 
 
+def _point(o: dict[str, Any], role: str) -> str:
+    """A coupled point as "edge + s" ((1 − s) x_edge + s x_edge+1); a result written
+    before the points has only the vertex."""
+    if f"{role}_point" in o:
+        e, t = o[f"{role}_point"]
+        return f"{int(e)} + {float(t):.3f}"
+    return str(o[f"{role}_vertex"])
+
+
 def bending_utilisation(state: PanelState, panel: Panel) -> np.ndarray:
     """(σ_weak + σ_strong) / f_m at each interior vertex (–); see ``UTILISATION_RULE``."""
     s = state.stresses(panel)
@@ -273,12 +282,12 @@ def render_markdown(rep: dict[str, Any]) -> str:
             f = o["connector_force"]
             m = o.get("connector_moment", [float("nan")] * 3)  # absent in older results
             rows.append(
-                [j, f"{o['over']} > {o['under']}", o["kind"], o["over_vertex"], o["under_vertex"]]
+                [j, f"{o['over']} > {o['under']}", o["kind"], _point(o, "over"), _point(o, "under")]
                 + [o["offset"], o["distance"], o["clearance"], order, *f, float(np.linalg.norm(f))]
                 + [float(np.linalg.norm(m))]
             )
         lines += _table(
-            ["#", "Order", "Kind", "Over vertex (–)", "Under vertex (–)", "Offset asked (m)"]
+            ["#", "Order", "Kind", "Over point (edge + s)", "Under point (edge + s)", "Offset asked (m)"]
             + ["Distance reached (m)", "Clearance (m)", "Order holds"]
             + ["Connector Fx (N)", "Connector Fy (N)", "Connector Fz (N)", "Connector |F| (N)"]
             + ["Connector |M| (N·m)"],

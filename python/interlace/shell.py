@@ -29,6 +29,7 @@ import numpy as np
 
 from . import _core
 from .errors import InterlaceError
+from .stages import overlap_point
 
 __all__ = [
     "Coupling",
@@ -89,11 +90,13 @@ class MeshPanel:
 
 @dataclass(frozen=True)
 class Coupling:
-    """A stiff spring between global vertex ids a and b holding x_a − x_b = ``vector`` or
-    |x_a − x_b| = ``distance`` (exactly one), stiffness in N/m (default: the simulation's)."""
+    """A stiff spring between the points a and b holding p_a − p_b = ``vector`` or
+    |p_a − p_b| = ``distance`` (exactly one), stiffness in N/m (default: the simulation's).
+    A point is a global vertex id or one or two (vertex, weight) pairs, weights summing
+    to 1 (a place along a mesh edge)."""
 
-    a: int
-    b: int
+    a: int | tuple[tuple[int, float], ...]
+    b: int | tuple[tuple[int, float], ...]
     vector: tuple[float, float, float] | None = None
     distance: float | None = None
     stiffness: float | None = None
@@ -274,8 +277,14 @@ def simulation(
         sim.fix_vertices([int(i) for i in np.asarray(fixed, dtype=np.int64).ravel()])
     for c in couplings:
         vec = None if c.vector is None else tuple(float(v) for v in c.vector)
-        sim.add_coupling(int(c.a), int(c.b), vector=vec, distance=c.distance, stiffness=c.stiffness)
+        sim.add_coupling(_point_arg(c.a), _point_arg(c.b), vector=vec, distance=c.distance, stiffness=c.stiffness)
     return sim
+
+
+def _point_arg(p: int | Sequence[tuple[int, float]]) -> int | list[tuple[int, float]]:
+    if isinstance(p, int | np.integer):
+        return int(p)
+    return [(int(i), float(w)) for i, w in p]
 
 
 def relax(
@@ -339,15 +348,12 @@ def rod_panels(design, stage) -> list[StripPanel]:
     """Mid-surface strips of a rod stage's panels on the ruled surfaces through the rods'
     own vertices and material frames (rest state: the flat panels, unstrained by a
     developable rod shape), with at least the design's ``shell.rows`` vertex rows across the
-    width and every coupled vertex of an overlap a mesh vertex."""
+    width. No anchors but the ends: the couplings sit at weighted places along the mesh's
+    centreline (:func:`coupled_point`), wherever its vertices fall."""
     rows = design.shell.rows or StripPanel.min_rows
-    anchors: list[set[int]] = [set() for _ in design.panels]
-    for ov in getattr(stage, "overlaps", None) or []:
-        anchors[design.panel_index(ov["over"])].add(int(ov["over_vertex"]))
-        anchors[design.panel_index(ov["under"])].add(int(ov["under_vertex"]))
     return [
-        StripPanel(state.vertices, state.m1, p.width, min_rows=rows, anchors=tuple(sorted(a)))
-        for p, state, a in zip(design.panels, stage.panels, anchors, strict=True)
+        StripPanel(state.vertices, state.m1, p.width, min_rows=rows)
+        for p, state in zip(design.panels, stage.panels, strict=True)
     ]
 
 
@@ -376,19 +382,43 @@ def rod_plate_energy(design, stage) -> float:
     return total
 
 
+def coupled_point(mesh: _core.ShellMesh, panel: int, point: tuple[int, float]) -> tuple[tuple[int, float], ...]:
+    """The mesh point at the rod point (edge e, s) of a strip panel: its rest arc length
+    s_e + s (s_e+1 − s_e) between two centreline vertices, as (vertex, weight) pairs."""
+    info = mesh.panel(panel)
+    ids = np.asarray(info["centreline"], dtype=np.int64)
+    at = np.asarray(info["strip"]["rod_vertex_s"], dtype=float)
+    e, s = point
+    arc = (1.0 - s) * at[e] + s * at[e + 1]
+    rest = np.asarray(mesh.rest_vertices, dtype=float)[ids, 0]
+    j = int(np.clip(np.searchsorted(rest, arc) - 1, 0, len(ids) - 2))
+    t = float(np.clip((arc - rest[j]) / (rest[j + 1] - rest[j]), 0.0, 1.0))
+    return ((int(ids[j]), 1.0 - t), (int(ids[j + 1]), t))
+
+
+def point_at(x: np.ndarray, point: Sequence[tuple[int, float]]) -> np.ndarray:
+    """Position of a weighted mesh point."""
+    return sum((w * x[i] for i, w in point), np.zeros(3))
+
+
 def rod_couplings(design, stage, mesh: _core.ShellMesh) -> list[Coupling]:
-    """Stage III's overlaps as stiff springs between the coupled centreline vertices: a
-    fixed vector (the Stage III offset) for stacked/vertical, a distance for proximity."""
+    """Stage III's overlaps as stiff springs between the mesh points at the rod's coupled
+    points (:func:`coupled_point`), holding their relative position as meshed: a fixed
+    vector for stacked/vertical, a distance for proximity. The rod couples points of its
+    chords; the mesh's centreline is the smooth curve through the rod's vertices, off the
+    chord by at most the sagitta h²κ/8, so the vector is the mesh's own (the couplings
+    start satisfied) and differs from the rod's offset by about that."""
     out = []
+    x = np.asarray(mesh.vertices, dtype=float)
     for ov in stage.overlaps:
         ko, ku = design.panel_index(ov["over"]), design.panel_index(ov["under"])
-        a = mesh.centreline_vertex(ko, ov["over_vertex"])
-        b = mesh.centreline_vertex(ku, ov["under_vertex"])
+        a = coupled_point(mesh, ko, overlap_point(ov, "over", design.panels[ko].edges))
+        b = coupled_point(mesh, ku, overlap_point(ov, "under", design.panels[ku].edges))
+        v = point_at(x, a) - point_at(x, b)
         if ov["kind"] == "proximity":
-            out.append(Coupling(a, b, distance=ov["offset"]))
+            out.append(Coupling(a, b, distance=float(np.linalg.norm(v))))
         else:
-            v = stage.panels[ko].vertices[ov["over_vertex"]] - stage.panels[ku].vertices[ov["under_vertex"]]
-            out.append(Coupling(a, b, vector=tuple(float(c) for c in v)))
+            out.append(Coupling(a, b, vector=(float(v[0]), float(v[1]), float(v[2]))))
     return out
 
 
@@ -1009,7 +1039,8 @@ def _describe_sites(design, stage, sites: list[dict[str, Any]], most: int = 4) -
             if {ov["over"], ov["under"]} != {pa.name, pb.name}:
                 continue
             ko = design.panel_index(ov["over"])
-            dist = float(np.linalg.norm(np.asarray(stage.panels[ko].vertices[ov["over_vertex"]]) - centre))
+            at = ov.get("over_position", stage.panels[ko].vertices[ov["over_vertex"]])
+            dist = float(np.linalg.norm(np.asarray(at, dtype=float) - centre))
             if dist < best:
                 best, near = dist, f", {dist:.2f} m from overlaps[{j}] ({ov['over']} over {ov['under']})"
         for p in (pa, pb):
@@ -1082,10 +1113,11 @@ def _stage_dict(
     x = result.vertices
     for ov in stage.overlaps:
         ko, ku = design.panel_index(ov["over"]), design.panel_index(ov["under"])
-        a = mesh.centreline_vertex(ko, ov["over_vertex"])
-        b = mesh.centreline_vertex(ku, ov["under_vertex"])
-        v = x[a] - x[b]
-        m2 = stage.panels[ko].m2[min(ov["over_vertex"], len(stage.panels[ko].m2) - 1)]
+        po = overlap_point(ov, "over", design.panels[ko].edges)
+        a = coupled_point(mesh, ko, po)
+        b = coupled_point(mesh, ku, overlap_point(ov, "under", design.panels[ku].edges))
+        v = point_at(x, a) - point_at(x, b)
+        m2 = stage.panels[ko].m2[po[0]]
         side = v[2] if ov["kind"] == "vertical" else v @ m2
         dist = float(np.linalg.norm(v))
         overlaps.append(

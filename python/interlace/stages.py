@@ -84,10 +84,49 @@ def wrap(a: float) -> float:
 class Coupling:
     index: int  # into design.overlaps
     over: int
-    over_vertex: int
+    over_point: tuple[int, float]  # (edge, s): (1 − s) x_e + s x_{e+1}
     under: int
-    under_vertex: int
+    under_point: tuple[int, float]
     rows: tuple[int, int] = (0, 0)
+
+    @property
+    def over_vertex(self) -> int:
+        """The vertex nearest the over point."""
+        return nearest_vertex(self.over_point)
+
+    @property
+    def under_vertex(self) -> int:
+        return nearest_vertex(self.under_point)
+
+
+def nearest_vertex(point: tuple[int, float]) -> int:
+    return point[0] + (1 if point[1] >= 0.5 else 0)
+
+
+def nearest_point(verts: np.ndarray, q: np.ndarray, first: int, last: int) -> tuple[int, float, float]:
+    """(edge, s, distance) of the point of the polyline verts[first..last] nearest q."""
+    a, b = verts[first:last], verts[first + 1 : last + 1]
+    e = b - a
+    s = np.clip(np.einsum("ij,ij->i", q - a, e) / np.einsum("ij,ij->i", e, e), 0.0, 1.0)
+    d = np.linalg.norm(a + s[:, None] * e - q, axis=1)
+    k = int(np.argmin(d))
+    return first + k, float(s[k]), float(d[k])
+
+
+def point_position(verts: np.ndarray, point: tuple[int, float]) -> np.ndarray:
+    e, s = point
+    return (1 - s) * verts[e] + s * verts[e + 1]
+
+
+def overlap_point(ov: dict[str, Any], role: str, edges: int) -> tuple[int, float]:
+    """(edge, s) of a Stage III overlap report's coupled point of ``role`` ("over" or
+    "under"): its ``over_point``/``under_point``, or for a result written before those,
+    its ``*_vertex`` as a point."""
+    if f"{role}_point" in ov:
+        e, s = ov[f"{role}_point"]
+        return int(e), float(s)
+    v = int(ov[f"{role}_vertex"])
+    return (v, 0.0) if v < edges else (edges - 1, 1.0)
 
 
 class Assembly:
@@ -193,39 +232,40 @@ class Assembly:
         return lb, ub
 
     def find_couplings(self, x: np.ndarray) -> list[Coupling]:
-        """The free vertex of each panel nearest each overlap's handle."""
+        """The point of each panel's free centreline (vertices 2..n−2) nearest each
+        overlap's handle, anywhere along an edge: the coupling then does not depend
+        on where the vertices happen to fall."""
         out = []
         for j, o in enumerate(self.design.overlaps):
-            idx = []
+            idx: list[Any] = []
             for role in ("over", "under"):
                 k = self.design.panel_index(getattr(o, role))
+                p = self.design.panels[k]
                 verts = self.vertices(x, k)
                 n = len(verts) - 1
-                d = np.linalg.norm(verts[2 : n - 1] - np.asarray(o.handle), axis=1)
-                v = int(np.argmin(d)) + 2
-                # The tolerance is a fraction of the panel's length.
-                allowed = self.design.handle_tolerance * self.design.panels[k].length
-                if d[v - 2] > allowed:
+                edge, t, dist = nearest_point(verts, np.asarray(o.handle, float), 2, n - 2)
+                allowed = self.design.handle_tolerance * p.length
+                if dist > allowed:
+                    at = point_position(verts, (edge, t))
                     raise DesignError(
                         f"overlaps[{j}].handle",
-                        f"{list(o.handle)} is {d[v - 2]:.3f} m from panel {getattr(o, role)!r} "
-                        f"(nearest free vertex {v} of its Stage II shape at "
-                        f"{np.round(verts[v], 3).tolist()}); allowed: handle_tolerance × length = "
-                        f"{self.design.handle_tolerance} × {self.design.panels[k].length} m = {allowed:.3g} m",
+                        f"{list(o.handle)} is {dist:.3f} m from panel {p.name!r} (nearest point of "
+                        f"its free centreline in the Stage II shape at {np.round(at, 3).tolist()}); "
+                        f"allowed: handle_tolerance × length = {self.design.handle_tolerance} × "
+                        f"{p.length} m = {allowed:.3f} m",
                         list(o.handle),
                     )
-                idx += [k, v]
+                idx += [k, (edge, t)]
             out.append(Coupling(j, idx[0], idx[1], idx[2], idx[3]))
         for a in range(len(out)):
             for b in range(a):
                 ca, cb = out[a], out[b]
-                if {(ca.over, ca.over_vertex), (ca.under, ca.under_vertex)} == {
-                    (cb.over, cb.over_vertex),
-                    (cb.under, cb.under_vertex),
-                }:
+                pa = {(ca.over, *ca.over_point), (ca.under, *ca.under_point)}
+                pb = {(cb.over, *cb.over_point), (cb.under, *cb.under_point)}
+                if pa == pb:
                     raise DesignError(
                         f"overlaps[{a}].handle",
-                        f"couples the same two vertices as overlaps[{b}]: move one handle",
+                        f"couples the same two points as overlaps[{b}]: move one handle",
                         list(self.design.overlaps[a].handle),
                     )
         return out
@@ -235,7 +275,9 @@ class Assembly:
         self.couplings = self.find_couplings(self.x)
         for c in self.couplings:
             o = self.design.overlaps[c.index]
-            c.rows = self.system.add_overlap(o.kind, c.over, c.over_vertex, c.under, c.under_vertex, o.offset)
+            c.rows = self.system.add_overlap_at(
+                o.kind, c.over, *c.over_point, c.under, *c.under_point, o.offset
+            )
         return lb, ub
 
     # -- outcome ---------------------------------------------------------------------
@@ -337,20 +379,27 @@ class Assembly:
     def _coupling_report(self, x, c: Coupling, row_forces, frames) -> dict[str, Any]:
         o = self.design.overlaps[c.index]
         po, pu = self.design.panels[c.over], self.design.panels[c.under]
-        xo, xu = self.vertices(x, c.over)[c.over_vertex], self.vertices(x, c.under)[c.under_vertex]
+        xo = point_position(self.vertices(x, c.over), c.over_point)
+        xu = point_position(self.vertices(x, c.under), c.under_point)
         v = xo - xu
         dist = float(np.linalg.norm(v))
-        # Every Jacobian term of the coupling's rows (both vertices, and for stacked
-        # the over edge's ends and angle through m₂), summed per panel.
+        # Every Jacobian term of the coupling's rows (both points' edge ends, and for
+        # stacked the over edge's angle through m₂), summed per panel.
         gen = row_forces(np.arange(*c.rows))
         f_over, m_over = self.wrench(x, gen, c.over, xo, frames[c.over])
         f_under, m_under = self.wrench(x, gen, c.under, xu, frames[c.under])
-        m2 = frames[c.over]["m2"][min(c.over_vertex, po.edges - 1)]
+        m2 = frames[c.over]["m2"][c.over_point[0]]
         side = float(v @ (np.array([0.0, 0.0, 1.0]) if o.kind == "vertical" else m2))
         return {
             "over": o.over,
             "under": o.under,
             "kind": o.kind,
+            # The coupled points, (edge, s): (1 − s)·x_edge + s·x_edge+1 ...
+            "over_point": [c.over_point[0], c.over_point[1]],
+            "under_point": [c.under_point[0], c.under_point[1]],
+            "over_position": xo.tolist(),
+            "under_position": xu.tolist(),
+            # ... and the vertices nearest them.
             "over_vertex": c.over_vertex,
             "under_vertex": c.under_vertex,
             "offset": o.offset,

@@ -25,6 +25,17 @@ pub struct PyRodSystem {
     cache: Mutex<Option<Cache>>,
 }
 
+fn overlap_kind(kind: &str) -> PyResult<OverlapKind> {
+    match kind {
+        "stacked" => Ok(OverlapKind::Stacked),
+        "vertical" => Ok(OverlapKind::Vertical),
+        "proximity" => Ok(OverlapKind::Proximity),
+        other => Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "overlap kind {other:?} is not one of \"stacked\", \"vertical\", \"proximity\""
+        ))),
+    }
+}
+
 fn slice1<'a>(a: &'a PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<&'a [f64]> {
     a.as_slice().map_err(|_| {
         pyo3::exceptions::PyValueError::new_err(format!("{what}: array must be contiguous"))
@@ -340,22 +351,39 @@ impl PyRodSystem {
         under_vertex: usize,
         offset: f64,
     ) -> PyResult<(usize, usize)> {
-        let kind = match kind {
-            "stacked" => OverlapKind::Stacked,
-            "vertical" => OverlapKind::Vertical,
-            "proximity" => OverlapKind::Proximity,
-            other => {
-                return Err(pyo3::exceptions::PyValueError::new_err(format!(
-                    "overlap kind {other:?} is not one of \"stacked\", \"vertical\", \"proximity\""
-                )))
-            }
-        };
+        let kind = overlap_kind(kind)?;
         let sys = &mut self.inner;
         guarded(move || {
             sys.add_overlap(
                 kind,
                 (over_rod, over_vertex),
                 (under_rod, under_vertex),
+                offset,
+            )
+        })
+        .map(range_tuple)
+    }
+
+    /// The same between points p = (1 − s) x_e + s x_{e+1} of the centrelines.
+    #[allow(clippy::too_many_arguments)] // two points and an offset, as Python passes them
+    fn add_overlap_at(
+        &mut self,
+        kind: &str,
+        over_rod: usize,
+        over_edge: usize,
+        over_s: f64,
+        under_rod: usize,
+        under_edge: usize,
+        under_s: f64,
+        offset: f64,
+    ) -> PyResult<(usize, usize)> {
+        let kind = overlap_kind(kind)?;
+        let sys = &mut self.inner;
+        guarded(move || {
+            sys.add_overlap_at(
+                kind,
+                (over_rod, over_edge, over_s),
+                (under_rod, under_edge, under_s),
                 offset,
             )
         })

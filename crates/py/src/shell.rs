@@ -4,8 +4,8 @@
 
 use ::shell::{
     ContactOptions, Coupling, CouplingKind, EnergyBreakdown, EnergyOptions, HessianStructure,
-    Material, NewmarkOptions, RodStrip, ShellError, ShellMesh, Simulation, SimulationOptions,
-    StepReport, StripOptions, V3,
+    Material, NewmarkOptions, Point, RodStrip, ShellError, ShellMesh, Simulation,
+    SimulationOptions, StepReport, StripOptions, V3,
 };
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -31,6 +31,36 @@ type PairDistanceArrays<'py> = (
     Bound<'py, PyArray2<i64>>,
     Bound<'py, PyArray3<f64>>,
 );
+
+/// A coupling's point from Python: a vertex id, or one or two
+/// (vertex, weight) pairs.
+#[derive(FromPyObject)]
+enum PointArg {
+    Vertex(usize),
+    Weighted(Vec<(usize, f64)>),
+}
+
+impl PointArg {
+    fn point(self, name: &str) -> PyResult<Point> {
+        match self {
+            PointArg::Vertex(i) => Ok(Point::vertex(i)),
+            PointArg::Weighted(t) => match t[..] {
+                [(i, w)] => Ok(Point {
+                    ids: [i, i],
+                    weights: [w, 0.0],
+                }),
+                [(i, wi), (j, wj)] => Ok(Point {
+                    ids: [i, j],
+                    weights: [wi, wj],
+                }),
+                _ => Err(PyValueError::new_err(format!(
+                    "add_coupling: {name} must be a vertex id or one or two (vertex, weight) pairs, got {} pairs",
+                    t.len()
+                ))),
+            },
+        }
+    }
+}
 
 fn shell_err(e: ShellError) -> PyErr {
     match e {
@@ -253,6 +283,7 @@ impl PyShellMesh {
                 l.set_item("segments", s.segments)?;
                 l.set_item("edge_length", s.edge_length)?;
                 l.set_item("rod_edges", s.rod_edges)?;
+                l.set_item("rod_vertex_s", s.rod_vertex_s.clone())?;
                 l.set_item("min_aspect", s.min_aspect)?;
                 l.set_item("max_aspect", s.max_aspect)?;
                 d.set_item("strip", l)?;
@@ -444,14 +475,16 @@ impl PyShellSimulation {
         self.inner.release_all()
     }
 
-    /// Adds a coupling spring between vertices a and b holding either the
-    /// vector x_a − x_b = vector or the distance |x_a − x_b| = distance;
-    /// returns its index.
+    /// Adds a coupling spring between the points a and b holding either the
+    /// vector p_a − p_b = vector or the distance |p_a − p_b| = distance;
+    /// returns its index. A point is a vertex id or one or two
+    /// (vertex, weight) pairs with weights summing to 1 (a place along a
+    /// mesh edge).
     #[pyo3(signature = (a, b, *, vector=None, distance=None, stiffness=None))]
     fn add_coupling(
         &mut self,
-        a: usize,
-        b: usize,
+        a: PointArg,
+        b: PointArg,
         vector: Option<[f64; 3]>,
         distance: Option<f64>,
         stiffness: Option<f64>,
@@ -465,12 +498,11 @@ impl PyShellSimulation {
                 ))
             }
         };
+        let (a, b) = (a.point("a")?, b.point("b")?);
         guard(|| {
             self.inner.add_coupling(Coupling {
-                a,
-                b,
-                kind,
                 stiffness,
+                ..Coupling::new(a, b, kind)
             })
         })
     }
@@ -801,11 +833,40 @@ impl PyShellSimulation {
         array3(py, &f)
     }
 
-    /// The vertex pairs (a, b) of the couplings (k, 2).
+    /// The vertex pairs (a, b) of the couplings (k, 2): for a point between
+    /// two vertices, the one of the larger weight.
     fn coupling_pairs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
         let c = self.inner.couplings();
-        let flat: Vec<i64> = c.iter().flat_map(|c| [c.a as i64, c.b as i64]).collect();
+        let flat: Vec<i64> = c
+            .iter()
+            .flat_map(|c| [c.a.nearest() as i64, c.b.nearest() as i64])
+            .collect();
         PyArray1::from_vec(py, flat).reshape([c.len(), 2])
+    }
+
+    /// The points of the couplings: ids (k, 2, 2) and weights (k, 2, 2),
+    /// [coupling, a or b, term]; a vertex is (i, i) with weights (1, 0).
+    #[allow(clippy::type_complexity)]
+    fn coupling_points<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyArray3<i64>>, Bound<'py, PyArray3<f64>>)> {
+        let c = self.inner.couplings();
+        let ids: Vec<i64> = c
+            .iter()
+            .flat_map(|c| [c.a.ids, c.b.ids])
+            .flatten()
+            .map(|i| i as i64)
+            .collect();
+        let w: Vec<f64> = c
+            .iter()
+            .flat_map(|c| [c.a.weights, c.b.weights])
+            .flatten()
+            .collect();
+        Ok((
+            PyArray1::from_vec(py, ids).reshape([c.len(), 2, 2])?,
+            PyArray1::from_vec(py, w).reshape([c.len(), 2, 2])?,
+        ))
     }
 
     /// Violation of every coupling (m).

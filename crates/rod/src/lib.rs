@@ -14,7 +14,7 @@ pub(crate) mod hyperdual;
 pub mod stiffness;
 pub mod system;
 
-pub use constraints::overlap::OverlapKind;
+pub use constraints::overlap::{OverlapKind, RodPoint};
 pub use error::RodError;
 pub use stiffness::{Stiffness, TorsionModel};
 pub use system::{EnergyTerms, RodFrames, RodSpec, System};

@@ -765,6 +765,22 @@ impl System {
         under: (usize, usize),
         offset: f64,
     ) -> Result<std::ops::Range<usize>, RodError> {
+        use constraints::overlap::Overlap;
+        let o = Overlap::vertex_point(self, over.0, over.1)?;
+        let u = Overlap::vertex_point(self, under.0, under.1)?;
+        self.add_overlap_at(kind, o, u, offset)
+    }
+
+    /// The same between points (rod, edge, s) of the centrelines,
+    /// p = (1 − s) x_e + s x_{e+1}, s ∈ [0, 1]; Stacked uses m₂ of the over
+    /// point's edge.
+    pub fn add_overlap_at(
+        &mut self,
+        kind: crate::OverlapKind,
+        over: constraints::overlap::RodPoint,
+        under: constraints::overlap::RodPoint,
+        offset: f64,
+    ) -> Result<std::ops::Range<usize>, RodError> {
         let item = constraints::overlap::Overlap::new(self, kind, over, under, offset)?;
         Ok(self.push_item(Item::Overlap(item)))
     }

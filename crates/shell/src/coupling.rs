@@ -1,58 +1,183 @@
-//! Coupling springs between vertex pairs: the Stage III overlap couplings
-//! kept in the shell stage (without them the panels spring apart).
+//! Coupling springs between two points of the mesh: the Stage III overlap
+//! couplings kept in the shell stage (without them the panels spring apart).
+//! A point is a vertex or a weighted mean of two (a place along a mesh
+//! edge), so that a coupling sits where the rod stages coupled, not at the
+//! vertex that happens to be nearest.
 
+use crate::error::ShellError;
+use crate::hessian::HessianStructure;
 use crate::mesh::V3;
 use crate::real::{element_hessian, Real};
-type S1 = crate::real::Dual<6>;
-use crate::vec3::{cst3, norm, norm2, scale, sub, P3};
+use crate::vec3::{cst3, norm, norm2, scale, sub};
 
-/// What a coupling holds.
+/// What a coupling holds, for d = p_a − p_b.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum CouplingKind {
-    /// x_a − x_b = v (a fixed world vector, e.g. d·m₂ of the Stage III
-    /// result for a *stacked* overlap or d·ẑ for a *vertical* one):
-    /// E = ½ k |x_a − x_b − v|².
+    /// d = v (a fixed world vector, e.g. the Stage III offset of a
+    /// *stacked* or *vertical* overlap): E = ½ k |d − v|².
     Vector(V3),
-    /// |x_a − x_b| = d (*proximity*): E = ½ k (|x_a − x_b| − d)².
+    /// |d| = δ (*proximity*): E = ½ k (|d| − δ)².
     Distance(f64),
 }
 
-/// A stiff spring between vertices `a` and `b` (global ids).
+/// A point of the mesh: w₀ x_{i₀} + w₁ x_{i₁} (weights summing to one).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Point {
+    pub ids: [usize; 2],
+    pub weights: [f64; 2],
+}
+
+impl Point {
+    /// Vertex `i` itself.
+    pub fn vertex(i: usize) -> Self {
+        Point {
+            ids: [i, i],
+            weights: [1.0, 0.0],
+        }
+    }
+
+    /// (1 − s) x_i + s x_j.
+    pub fn between(i: usize, j: usize, s: f64) -> Self {
+        Point {
+            ids: [i, j],
+            weights: [1.0 - s, s],
+        }
+    }
+
+    /// The point's position.
+    pub fn at(&self, x: &[V3]) -> V3 {
+        x[self.ids[0]] * self.weights[0] + x[self.ids[1]] * self.weights[1]
+    }
+
+    /// The vertex of the larger weight.
+    pub fn nearest(&self) -> usize {
+        if self.weights[1] > self.weights[0] {
+            self.ids[1]
+        } else {
+            self.ids[0]
+        }
+    }
+}
+
+/// A stiff spring between the points `a` and `b` (global vertex ids).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Coupling {
-    pub a: usize,
-    pub b: usize,
+    pub a: Point,
+    pub b: Point,
     pub kind: CouplingKind,
     /// Spring stiffness k (N/m); `None` = the simulation's default.
     pub stiffness: Option<f64>,
 }
 
+/// d = Σ wᵢ x_{idᵢ} over distinct vertices (b's weights negated, a vertex in
+/// both points counted once): at most four terms, `len` of them used.
+#[derive(Debug, Clone, Copy)]
+struct Terms {
+    ids: [usize; 4],
+    w: [f64; 4],
+    len: usize,
+}
+
 impl Coupling {
-    /// A coupling holding the vector x_a − x_b = v.
+    /// A coupling of the points `a` and `b` holding `kind`.
+    pub fn new(a: Point, b: Point, kind: CouplingKind) -> Self {
+        Coupling {
+            a,
+            b,
+            kind,
+            stiffness: None,
+        }
+    }
+
+    /// A coupling of vertices a and b holding x_a − x_b = v.
     pub fn vector(a: usize, b: usize, v: V3) -> Self {
-        Coupling {
-            a,
-            b,
-            kind: CouplingKind::Vector(v),
-            stiffness: None,
-        }
+        Self::new(Point::vertex(a), Point::vertex(b), CouplingKind::Vector(v))
     }
 
-    /// A coupling holding the distance |x_a − x_b| = d.
+    /// A coupling of vertices a and b holding |x_a − x_b| = d.
     pub fn distance(a: usize, b: usize, d: f64) -> Self {
-        Coupling {
-            a,
-            b,
-            kind: CouplingKind::Distance(d),
-            stiffness: None,
+        Self::new(
+            Point::vertex(a),
+            Point::vertex(b),
+            CouplingKind::Distance(d),
+        )
+    }
+
+    fn terms(&self) -> Terms {
+        let mut t = Terms {
+            ids: [0; 4],
+            w: [0.0; 4],
+            len: 0,
+        };
+        let raw = [
+            (self.a.ids[0], self.a.weights[0]),
+            (self.a.ids[1], self.a.weights[1]),
+            (self.b.ids[0], -self.b.weights[0]),
+            (self.b.ids[1], -self.b.weights[1]),
+        ];
+        for (i, w) in raw {
+            match t.ids[..t.len].iter().position(|&j| j == i) {
+                Some(k) => t.w[k] += w,
+                None => {
+                    t.ids[t.len] = i;
+                    t.w[t.len] = w;
+                    t.len += 1;
+                }
+            }
+        }
+        t
+    }
+
+    /// The distinct vertices the coupling acts on (its Hessian stencil).
+    pub fn stencil(&self) -> Vec<usize> {
+        let t = self.terms();
+        t.ids[..t.len].to_vec()
+    }
+
+    /// Checks the ids against `n` vertices, the weights and the kind.
+    pub fn validate(&self, n: usize) -> Result<(), ShellError> {
+        for p in [&self.a, &self.b] {
+            for &i in &p.ids {
+                if i >= n {
+                    return Err(ShellError::IndexOutOfRange { index: i, len: n });
+                }
+            }
+            let sum = p.weights[0] + p.weights[1];
+            if !(p.weights.iter().all(|w| w.is_finite()) && (sum - 1.0).abs() <= 1e-9) {
+                return Err(ShellError::InvalidInput(format!(
+                    "coupling point weights must be finite and sum to 1, got {:?}",
+                    p.weights
+                )));
+            }
+        }
+        let t = self.terms();
+        if t.w[..t.len].iter().all(|w| w.abs() <= 1e-12) {
+            return Err(ShellError::InvalidInput(format!(
+                "coupling of a point with itself (vertices {:?})",
+                self.a.ids
+            )));
+        }
+        match self.kind {
+            CouplingKind::Vector(v) if !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite()) => {
+                Err(ShellError::NonFinite {
+                    what: "coupling vector".into(),
+                })
+            }
+            CouplingKind::Distance(d) if !(d.is_finite() && d >= 0.0) => Err(
+                ShellError::InvalidInput(format!("coupling distance must be >= 0, got {d}")),
+            ),
+            _ => Ok(()),
         }
     }
 
-    /// E and ∂E/∂x_a (∂E/∂x_b is its negative) with stiffness `k`, the
-    /// points as plain arrays.
+    /// d = p_a − p_b.
+    fn difference(&self, x: &[V3]) -> V3 {
+        self.a.at(x) - self.b.at(x)
+    }
+
+    /// E and ∂E/∂d with stiffness `k`, d as a plain array.
     #[inline(always)]
-    fn gradient_raw<S: Real>(&self, xa: [S; 3], xb: [S; 3], k: f64) -> (S, [S; 3]) {
-        let v = sub(xa, xb);
+    fn gradient_raw<S: Real>(&self, v: [S; 3], k: f64) -> (S, [S; 3]) {
         match self.kind {
             CouplingKind::Vector(r) => {
                 let d = sub(v, cst3([r.x, r.y, r.z]));
@@ -73,36 +198,112 @@ impl Coupling {
 
     /// Energy with stiffness `k`.
     pub fn energy(&self, x: &[V3], k: f64) -> f64 {
-        let (a, b) = (x[self.a], x[self.b]);
-        self.gradient_raw([a.x, a.y, a.z], [b.x, b.y, b.z], k).0
+        let d = self.difference(x);
+        self.gradient_raw([d.x, d.y, d.z], k).0
     }
 
-    /// Adds ∂E/∂x with stiffness `k`; returns E.
+    /// Adds ∂E/∂x with stiffness `k` (∂E/∂x_i = wᵢ ∂E/∂d); returns E.
     pub fn add_gradient(&self, x: &[V3], k: f64, grad: &mut [V3]) -> f64 {
-        let (a, b) = (x[self.a], x[self.b]);
-        let (e, g) = self.gradient_raw([a.x, a.y, a.z], [b.x, b.y, b.z], k);
+        let d = self.difference(x);
+        let (e, g) = self.gradient_raw([d.x, d.y, d.z], k);
         let g = V3::new(g[0], g[1], g[2]);
-        grad[self.a] += g;
-        grad[self.b] -= g;
+        let t = self.terms();
+        for m in 0..t.len {
+            grad[t.ids[m]] += g * t.w[m];
+        }
         e
     }
 
-    /// Hessian of E over (x_a, x_b) with stiffness `k` (6 × 6); `None` for
-    /// a distance coupling at zero length.
-    pub fn hessian(&self, x: &[V3], k: f64) -> Option<[[f64; 6]; 6]> {
-        let p = |v: V3| -> P3 { [v.x, v.y, v.z] };
-        if matches!(self.kind, CouplingKind::Distance(_)) && (x[self.a] - x[self.b]).norm() == 0.0 {
+    /// ∂²E/∂d² (3 × 3) with stiffness `k`; `None` for a distance coupling
+    /// at zero length.
+    fn hessian_d(&self, x: &[V3], k: f64) -> Option<[[f64; 3]; 3]> {
+        let d = self.difference(x);
+        if matches!(self.kind, CouplingKind::Distance(_)) && d.norm() == 0.0 {
             return None;
         }
-        element_hessian::<2, 6>(&[p(x[self.a]), p(x[self.b])], |y| {
-            let (_, g) = self.gradient_raw(y[0], y[1], k);
-            Some([g, scale(g, S1::cst(-1.0))])
-        })
+        element_hessian::<1, 3>(&[[d.x, d.y, d.z]], |y| Some([self.gradient_raw(y[0], k).1]))
     }
 
-    /// Constraint violation (m): |x_a − x_b − v| or ||x_a − x_b| − d|.
+    /// The Hessian over the distinct vertices of [`Coupling::stencil`]
+    /// (blocks wᵢ wⱼ ∂²E/∂d², row-major 3·len × 3·len); `None` as
+    /// [`Coupling::hessian_d`].
+    pub fn hessian(&self, x: &[V3], k: f64) -> Option<Vec<Vec<f64>>> {
+        let h = self.hessian_d(x, k)?;
+        let t = self.terms();
+        let mut out = vec![vec![0.0; 3 * t.len]; 3 * t.len];
+        for a in 0..t.len {
+            for b in 0..t.len {
+                for p in 0..3 {
+                    for q in 0..3 {
+                        out[3 * a + p][3 * b + q] = t.w[a] * t.w[b] * h[p][q];
+                    }
+                }
+            }
+        }
+        Some(out)
+    }
+
+    /// Adds the Hessian into `values` laid out by `s`; false when a block of
+    /// the stencil is not in the structure.
+    pub fn add_hessian(&self, x: &[V3], k: f64, s: &HessianStructure, values: &mut [f64]) -> bool {
+        let Some(h) = self.hessian_d(x, k) else {
+            return true;
+        };
+        let t = self.terms();
+        // One element per block pair (a vertex block alone, or an off-diagonal
+        // pair with zero diagonal blocks), so any stencil size goes through
+        // the one fixed-size `add_element`.
+        for a in 0..t.len {
+            let mut diag = [[0.0; 3]; 3];
+            for p in 0..3 {
+                for q in 0..3 {
+                    diag[p][q] = t.w[a] * t.w[a] * h[p][q];
+                }
+            }
+            if !s.add_element(&[t.ids[a]], &diag, 1.0, values) {
+                return false;
+            }
+            for b in 0..a {
+                let mut off = [[0.0; 6]; 6];
+                for p in 0..3 {
+                    for q in 0..3 {
+                        let v = t.w[a] * t.w[b] * h[p][q];
+                        off[p][3 + q] = v;
+                        off[3 + q][p] = v;
+                    }
+                }
+                if !s.add_element(&[t.ids[a], t.ids[b]], &off, 1.0, values) {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// Adds a bound of the coupling's stiffness per vertex (the Hessian rows'
+    /// absolute sums: k (1 + |1 − δ/|d||) |wᵢ| Σⱼ |wⱼ|) into `bound`.
+    pub fn add_stiffness_bound(&self, x: &[V3], k: f64, bound: &mut [f64]) {
+        let extra = match self.kind {
+            CouplingKind::Vector(_) => 0.0,
+            CouplingKind::Distance(d) => {
+                let l = self.difference(x).norm();
+                if l > 0.0 {
+                    ((l - d) / l).abs()
+                } else {
+                    1.0
+                }
+            }
+        };
+        let t = self.terms();
+        let total: f64 = t.w[..t.len].iter().map(|w| w.abs()).sum();
+        for m in 0..t.len {
+            bound[t.ids[m]] += k * (1.0 + extra) * t.w[m].abs() * total;
+        }
+    }
+
+    /// Constraint violation (m): |d − v| or ||d| − δ|.
     pub fn violation(&self, x: &[V3]) -> f64 {
-        let v = x[self.a] - x[self.b];
+        let v = self.difference(x);
         match self.kind {
             CouplingKind::Vector(r) => (v - r).norm(),
             CouplingKind::Distance(d) => (v.norm() - d).abs(),

@@ -28,7 +28,7 @@ pub mod simulation;
 pub mod vec3;
 
 pub use contact::{Crossing, IntersectionPair};
-pub use coupling::{Coupling, CouplingKind};
+pub use coupling::{Coupling, CouplingKind, Point};
 pub use energy::{EnergyBreakdown, EnergyOptions, EnergyTerm, ShellEnergy};
 pub use error::{IntersectionSite, ShellError};
 pub use hessian::HessianStructure;

@@ -28,7 +28,7 @@ use crate::contact::repulsion::{distance_gradient, point_triangle_distance};
 use crate::contact::{
     saturate, ContactModel, ContourOptions, Crossing, IntersectionPair, Repulsion,
 };
-use crate::coupling::{Coupling, CouplingKind};
+use crate::coupling::Coupling;
 use crate::energy::{EnergyBreakdown, EnergyOptions, ShellEnergy};
 use crate::error::{IntersectionSite, ShellError};
 use crate::hessian::HessianStructure;
@@ -589,27 +589,7 @@ impl Simulation {
 
     /// Adds a coupling spring; returns its index.
     pub fn add_coupling(&mut self, c: Coupling) -> Result<usize, ShellError> {
-        self.check_vertex(c.a)?;
-        self.check_vertex(c.b)?;
-        if c.a == c.b {
-            return Err(ShellError::InvalidInput(format!(
-                "coupling of vertex {} with itself",
-                c.a
-            )));
-        }
-        match c.kind {
-            CouplingKind::Vector(v) if !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite()) => {
-                return Err(ShellError::NonFinite {
-                    what: "coupling vector".into(),
-                })
-            }
-            CouplingKind::Distance(d) if !(d.is_finite() && d >= 0.0) => {
-                return Err(ShellError::InvalidInput(format!(
-                    "coupling distance must be >= 0, got {d}"
-                )))
-            }
-            _ => {}
-        }
+        c.validate(self.integrator.x.len())?;
         let k = c.stiffness.unwrap_or(self.default_coupling_k);
         if !(k.is_finite() && k >= 0.0) {
             return Err(ShellError::InvalidInput(format!(
@@ -660,20 +640,7 @@ impl Simulation {
         let mut bound = vec![0.0; x.len()];
         self.energy.add_stiffness_bound(x, &mut bound);
         for (c, &k) in self.couplings.iter().zip(&self.coupling_k) {
-            let extra = match c.kind {
-                CouplingKind::Vector(_) => 0.0,
-                CouplingKind::Distance(d) => {
-                    let l = (x[c.a] - x[c.b]).norm();
-                    if l > 0.0 {
-                        ((l - d) / l).abs()
-                    } else {
-                        1.0
-                    }
-                }
-            };
-            let b = 2.0 * k * (1.0 + extra);
-            bound[c.a] += b;
-            bound[c.b] += b;
+            c.add_stiffness_bound(x, k, &mut bound);
         }
         if let Some(r) = self.repulsion.as_mut() {
             r.add_stiffness_bound(
@@ -809,7 +776,7 @@ impl Simulation {
         let n = self.integrator.x.len();
         let mut stencils: Vec<Vec<usize>> = Vec::new();
         self.energy.stencils(&mut |s| stencils.push(s.to_vec()));
-        stencils.extend(self.couplings.iter().map(|c| vec![c.a, c.b]));
+        stencils.extend(self.couplings.iter().map(|c| c.stencil()));
         let candidates = self.repulsion_term().map_or(&[][..], |(_, p)| p);
         for &(v, t) in pairs.iter().chain(candidates) {
             let tri = *tris.get(t).ok_or_else(|| {
@@ -866,9 +833,7 @@ impl Simulation {
         to_raw(x, &mut xr);
         self.energy.add_hessian_raw(&xr, s, values);
         for (c, &k) in self.couplings.iter().zip(&self.coupling_k) {
-            if let Some(h) = c.hessian(x, k) {
-                s.add_element(&[c.a, c.b], &h, 1.0, values);
-            }
+            c.add_hessian(x, k, s, values);
         }
         let dropped = self.repulsion_term().map_or(0, |(r, p)| {
             r.add_hessian(x, p, repulsion_curvature, s, values)

@@ -183,25 +183,89 @@ fn the_total_hessian_fails_with_a_term_dropped_or_a_sign_flipped() {
     assert!(fd_hessian_error(&c.x, &s.to_dense(&full), &grad, 1.0) > 1e-3);
 }
 
+/// Couplings of vertices and of weighted points (places along mesh edges,
+/// a vertex shared by both points) against differences of their gradients;
+/// the same Hessian without its off-diagonal blocks (the weights' cross
+/// terms), or with a wrong-signed weight, fails.
 #[test]
 fn coupling_hessians_match() {
+    use shell::{CouplingKind, Point};
     let mut r = rng(5);
-    for c in [
-        Coupling::vector(0, 1, V3::new(0.1, -0.2, 0.05)),
-        Coupling::distance(0, 1, 0.3),
-    ] {
-        let x = vec![random_v3(&mut r, 0.5), random_v3(&mut r, 0.5)];
-        let k = 7.0;
-        let h6 = c.hessian(&x, k).unwrap();
-        let h: Vec<Vec<f64>> = h6.iter().map(|r| r.to_vec()).collect();
-        let grad = |y: &[V3]| {
-            let mut g = vec![V3::zeros(); 2];
-            c.add_gradient(y, k, &mut g);
-            g
-        };
-        let err = fd_hessian_error(&x, &h, &grad, 1.0);
-        assert!(err <= TOL, "{c:?}: {err:e}");
+    let v = V3::new(0.1, -0.2, 0.05);
+    let points = [
+        (Point::vertex(0), Point::vertex(1)),
+        (Point::between(0, 1, 0.3), Point::between(2, 3, 0.8)),
+        (Point::between(0, 1, 0.6), Point::vertex(2)),
+        (Point::between(0, 1, 0.25), Point::between(1, 2, 0.5)),
+    ];
+    for (a, b) in points {
+        for kind in [CouplingKind::Vector(v), CouplingKind::Distance(0.3)] {
+            let c = Coupling::new(a, b, kind);
+            let x: Vec<V3> = (0..4).map(|_| random_v3(&mut r, 0.5)).collect();
+            let k = 7.0;
+            let ids = c.stencil();
+            let hs = c.hessian(&x, k).unwrap();
+            // Scatter the stencil's Hessian to all four vertices.
+            let mut h = vec![vec![0.0; 12]; 12];
+            let mut cross_dropped = vec![vec![0.0; 12]; 12];
+            for (p, &i) in ids.iter().enumerate() {
+                for (q, &j) in ids.iter().enumerate() {
+                    for u in 0..3 {
+                        for w in 0..3 {
+                            h[3 * i + u][3 * j + w] = hs[3 * p + u][3 * q + w];
+                            if i == j || ids.len() == 2 {
+                                cross_dropped[3 * i + u][3 * j + w] = hs[3 * p + u][3 * q + w];
+                            }
+                        }
+                    }
+                }
+            }
+            let grad = |y: &[V3]| {
+                let mut g = vec![V3::zeros(); 4];
+                c.add_gradient(y, k, &mut g);
+                g
+            };
+            let err = fd_hessian_error(&x, &h, &grad, 1.0);
+            assert!(err <= TOL, "{c:?}: {err:e}");
+            // The assembled path (HessianStructure) gives the same matrix.
+            let s = HessianStructure::new(4, std::iter::once(&ids[..])).unwrap();
+            let mut values = vec![0.0; s.nnz()];
+            assert!(c.add_hessian(&x, k, &s, &mut values));
+            let err = fd_hessian_error(&x, &s.to_dense(&values), &grad, 1.0);
+            assert!(err <= TOL, "{c:?} assembled: {err:e}");
+            if ids.len() > 2 {
+                let bad = fd_hessian_error(&x, &cross_dropped, &grad, 1.0);
+                assert!(
+                    bad > 1e-2,
+                    "{c:?}: cross terms dropped still pass ({bad:e})"
+                );
+            }
+        }
     }
+    // A wrong sign on the b side's weight (p_a + p_b instead of p_a − p_b).
+    let c = Coupling::new(
+        Point::between(0, 1, 0.3),
+        Point::between(2, 3, 0.8),
+        CouplingKind::Vector(v),
+    );
+    let wrong = Coupling::new(
+        Point::between(0, 1, 0.3),
+        Point {
+            ids: [2, 3],
+            weights: [-0.2, -0.8],
+        },
+        CouplingKind::Vector(v),
+    );
+    let x: Vec<V3> = (0..4).map(|_| random_v3(&mut r, 0.5)).collect();
+    let s = HessianStructure::new(4, std::iter::once(&c.stencil()[..])).unwrap();
+    let mut values = vec![0.0; s.nnz()];
+    assert!(wrong.add_hessian(&x, 7.0, &s, &mut values));
+    let grad = |y: &[V3]| {
+        let mut g = vec![V3::zeros(); 4];
+        c.add_gradient(y, 7.0, &mut g);
+        g
+    };
+    assert!(fd_hessian_error(&x, &s.to_dense(&values), &grad, 1.0) > 1e-2);
 }
 
 fn random_pair(r: &mut Rng64) -> Vec<V3> {
@@ -296,6 +360,13 @@ fn simulation_hessian_matches_differences_of_the_forces() {
         .unwrap();
     sim.add_coupling(Coupling::vector(7, nb + 8, V3::new(0.0, 0.0, -0.01)))
         .unwrap();
+    // A coupling of two places along mesh edges.
+    sim.add_coupling(Coupling::new(
+        shell::Point::between(12, 13, 0.35),
+        shell::Point::between(nb + 11, nb + 12, 0.6),
+        shell::CouplingKind::Vector(V3::new(0.0, 0.01, -0.012)),
+    ))
+    .unwrap();
     let mut r = rng(3);
     // A smooth sag (the same on both strips, so the gap stays) plus noise.
     let x: Vec<V3> = sim

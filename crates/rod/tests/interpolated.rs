@@ -1,0 +1,169 @@
+//! Couplings between points inside edges: values, Jacobians (against central
+//! differences of the values) and Hessians (against central differences of
+//! Jᵀλ), far from the frames' sources.
+#![allow(clippy::needless_range_loop)] // index loops read like the formulas
+
+mod common;
+use common::*;
+use rand::Rng;
+use rod::{OverlapKind, RodPoint, System};
+
+fn two_rods(seed: u64) -> (System, Vec<f64>) {
+    let mut rng = rng(seed);
+    let mut sys = System::new();
+    for n in [10, 8] {
+        sys.add_rod(random_rod(
+            &mut rng,
+            n,
+            0.25,
+            0.5,
+            3.0,
+            stiff(1.0, 1.0, 1.0, 0.0),
+        ))
+        .unwrap();
+    }
+    let x0 = sys.initial_x();
+    let x = perturb(&sys, &x0, &mut rng, 100.0, 2.0);
+    (sys, x)
+}
+
+fn points() -> Vec<(RodPoint, RodPoint)> {
+    vec![
+        ((0, 3, 0.37), (1, 4, 0.81)),
+        ((0, 9, 0.5), (1, 0, 0.2)),  // the last edges
+        ((0, 5, 0.25), (0, 6, 0.6)), // one rod, sharing vertex 6
+        ((1, 2, 0.0), (0, 7, 1.0)),  // vertices written as points
+    ]
+}
+
+fn values(sys: &System, x: &[f64]) -> Vec<f64> {
+    let mut c = vec![0.0; sys.n_constraints()];
+    sys.constraint_values(x, &mut c).unwrap();
+    c
+}
+
+fn dense_jacobian(sys: &System, x: &[f64]) -> Vec<f64> {
+    let (rows, cols) = sys.jacobian_structure();
+    let mut v = vec![0.0; rows.len()];
+    sys.jacobian_values(x, &mut v).unwrap();
+    let n = sys.n_vars();
+    let mut j = vec![0.0; sys.n_constraints() * n];
+    for k in 0..rows.len() {
+        j[rows[k] * n + cols[k]] += v[k];
+    }
+    j
+}
+
+fn jt_lambda(sys: &System, x: &[f64], lambda: &[f64]) -> Vec<f64> {
+    let n = sys.n_vars();
+    let j = dense_jacobian(sys, x);
+    (0..n)
+        .map(|c| {
+            (0..sys.n_constraints())
+                .map(|r| j[r * n + c] * lambda[r])
+                .sum()
+        })
+        .collect()
+}
+
+fn dense_hessian(sys: &System, x: &[f64], lambda: &[f64]) -> Vec<f64> {
+    let (rows, cols) = sys.hessian_structure();
+    let mut v = vec![0.0; rows.len()];
+    sys.hessian_values(x, 0.0, lambda, &mut v).unwrap();
+    let n = sys.n_vars();
+    let mut h = vec![0.0; n * n];
+    for k in 0..rows.len() {
+        h[rows[k] * n + cols[k]] += v[k];
+        if rows[k] != cols[k] {
+            h[cols[k] * n + rows[k]] += v[k];
+        }
+    }
+    h
+}
+
+fn check(kind: OverlapKind) {
+    for seed in [11, 12] {
+        let (mut sys, x) = two_rods(seed);
+        for (k, (o, u)) in points().into_iter().enumerate() {
+            sys.add_overlap_at(kind, o, u, 0.1 + 0.05 * k as f64)
+                .unwrap();
+        }
+        let m = sys.n_constraints();
+        let j = dense_jacobian(&sys, &x);
+        let r = fd_check_jacobian(|y| values(&sys, y), &x, &j, m);
+        assert!(r.rel_err <= 1e-6, "{kind:?} Jacobian: {:e}", r.rel_err);
+        let mut rng = rng(seed + 50);
+        let lambda: Vec<f64> = (0..m).map(|_| rng.gen_range(-3.0..3.0)).collect();
+        let h = dense_hessian(&sys, &x, &lambda);
+        if kind == OverlapKind::Vertical {
+            assert!(h.iter().all(|v| *v == 0.0));
+            continue;
+        }
+        let r = fd_check_jacobian(|y| jt_lambda(&sys, y, &lambda), &x, &h, sys.n_vars());
+        assert!(r.rel_err <= 1e-6, "{kind:?} Hessian: {:e}", r.rel_err);
+    }
+}
+
+#[test]
+fn stacked_points_match_finite_differences() {
+    check(OverlapKind::Stacked);
+}
+
+#[test]
+fn vertical_points_match_finite_differences() {
+    check(OverlapKind::Vertical);
+}
+
+#[test]
+fn proximity_points_match_finite_differences() {
+    check(OverlapKind::Proximity);
+}
+
+#[test]
+fn a_point_is_the_blend_of_its_edge_ends() {
+    let (mut sys, x) = two_rods(13);
+    sys.add_overlap_at(OverlapKind::Vertical, (0, 3, 0.25), (1, 4, 0.5), 0.2)
+        .unwrap();
+    let p = |r: usize, v: usize| {
+        let i = sys.position_index(r, v);
+        [x[i], x[i + 1], x[i + 2]]
+    };
+    let c = values(&sys, &x);
+    for k in 0..3 {
+        let over = 0.75 * p(0, 3)[k] + 0.25 * p(0, 4)[k];
+        let under = 0.5 * p(1, 4)[k] + 0.5 * p(1, 5)[k];
+        let want = over - under - if k == 2 { 0.2 } else { 0.0 };
+        assert!((c[k] - want).abs() < 1e-14);
+    }
+    // the same as the vertex form at s = 0
+    let mut a = System::new();
+    let mut b = System::new();
+    let (s0, _) = two_rods(13);
+    for sys in [&mut a, &mut b] {
+        *sys = s0.clone();
+    }
+    a.add_overlap(OverlapKind::Stacked, (0, 10), (1, 3), 0.2)
+        .unwrap();
+    b.add_overlap_at(OverlapKind::Stacked, (0, 9, 1.0), (1, 3, 0.0), 0.2)
+        .unwrap();
+    assert_eq!(values(&a, &x), values(&b, &x));
+    assert_eq!(a.jacobian_structure(), b.jacobian_structure());
+}
+
+#[test]
+fn bad_points_are_errors() {
+    let (mut sys, _) = two_rods(14);
+    for (o, u) in [
+        ((0, 10, 0.5), (1, 2, 0.5)), // edge out of range
+        ((0, 2, 1.5), (1, 2, 0.5)),  // s > 1
+        ((0, 2, f64::NAN), (1, 2, 0.5)),
+        ((0, 2, 1.0), (0, 3, 0.0)), // the same vertex
+        ((3, 2, 0.5), (1, 2, 0.5)), // no such rod
+    ] {
+        assert!(
+            sys.add_overlap_at(OverlapKind::Stacked, o, u, 0.2).is_err(),
+            "{o:?} {u:?}"
+        );
+    }
+    assert_eq!(sys.n_constraints(), 0);
+}
