@@ -160,6 +160,15 @@ def _dense_lower(prob, values, n):
     return sp.coo_matrix((values, (prob.rows, prob.cols)), shape=(n, n)).toarray()
 
 
+def _lagrangian_gradient(prob, y, lam, sigma):
+    """σ∇Π + Σ λᵢ∇dᵢ at y over every constraint (vertex–face and edge–edge), from the
+    exact gradients and Jacobian."""
+    g = sigma * prob.sim.gradient(y.reshape(-1, 3)).ravel()
+    rows, cols = prob.jacobianstructure()
+    np.add.at(g, cols, lam[rows] * prob.jacobian(y))
+    return g
+
+
 def test_static_hessian_is_the_exact_hessian_of_the_lagrangian():
     """The Newton solve's Hessian on the strips in contact, with contact constraints:
     σ∇²Π + Σ λᵢ∇²dᵢ from Rust against a central difference of σ∇Π + Σ λᵢ∇dᵢ (exact
@@ -179,10 +188,7 @@ def test_static_hessian_is_the_exact_hessian_of_the_lagrangian():
     n = len(x)
 
     def lagrangian_gradient(y):
-        g = sigma * sim.gradient(y.reshape(-1, 3)).ravel()
-        _, ids, grad = sim.pair_distances(prob.pairs, y.reshape(-1, 3))
-        np.add.at(g, (3 * ids[:, :, None] + np.arange(3)).ravel(), (lam[:, None, None] * grad).ravel())
-        return g
+        return _lagrangian_gradient(prob, y, lam, sigma)
 
     # 200 random free columns (of ~1700), both triangles of the symmetric matrix
     free = np.flatnonzero(~np.repeat(sim.fixed, 3))
@@ -261,3 +267,96 @@ def test_a_trial_point_that_tunnels_through_a_panel_is_rejected():
     assert sim.time_of_impact(x0, half) == 1.0
     assert np.isfinite(prob.objective(half.ravel()))
     assert prob.impacts == 1
+
+
+def _x_crossing(drop=0.03, gap0=0.015, w=0.1, t=0.01):
+    """Two flat strips standing on edge in crossing vertical planes (A in y = 0, B in
+    x = 0), B's lower boundary 15 mm above A's upper one, then B's clamped ends moved
+    30 mm down: B bends onto A boundary edge on boundary edge, with no vertex of either
+    at the crossing point (the nearest are ~20 mm off the other's plane), so only
+    edge–edge contact can hold them the thickness t apart."""
+    n = 10
+    s = np.linspace(-0.55, 0.45, n + 1)
+    up = np.tile([0.0, 0.0, 1.0], (n, 1))
+    a = np.column_stack([s, np.zeros(n + 1), np.full(n + 1, -w / 2)])
+    b = np.column_stack([np.zeros(n + 1), s, np.full(n + 1, gap0 + w / 2)])
+    mesh = S.build_mesh([S.StripPanel(a, up, w, min_rows=3), S.StripPanel(b, up, w, min_rows=3)])
+    sim = S.simulation(mesh, S.ShellMaterial(thickness=t), fix_supports=True)
+    x = sim.positions.copy()
+    x[[int(v) for v in mesh.panel(1)["supports"]], 2] -= drop
+    sim.set_positions(x)
+    assert sim.refresh_contact() == 0
+    return sim
+
+
+def _edge_distance(sim, x=None):
+    """Smallest distance between boundary edges of the two strips (m)."""
+    pairs, _ = sim.edge_contact_pairs([0.01, 0.01], 0.5)
+    d, _, _ = sim.edge_pair_distances(pairs, x)
+    return float(d.min())
+
+
+def test_edge_contact_holds_crossing_boundary_edges_a_thickness_apart():
+    """The boundary-to-boundary X-crossing: with the edge–edge constraints (and the
+    edge–edge repulsion on the same pairs) the static solve ends at rest with the edges
+    at least (t_a + t_b)/2 apart; without them the vertex–face rows do not see the
+    contact, the CCD stops every step at it, and the solve stalls with the edges closer
+    than the thickness."""
+    gap = 0.01
+    sim = _x_crossing()
+    out = S.static_settle(sim, [0.01, 0.01])
+    assert out["ok"] and out["at_rest"], out
+    assert out["edge_pairs"] > 0
+    assert _edge_distance(sim) >= gap * (1 - 1e-3)
+    assert sim.intersection_count() == 0
+    # B really rests on A: it sits above where its ends would put it without A
+    assert _edge_distance(sim) < 1.2 * gap
+
+    # without: B's lower edge slips past A's upper one (B ends lower than A's top, so
+    # the two edges passed within the thickness), and the solve never comes to rest
+    sim = _x_crossing()
+    panel = np.asarray(sim.current_mesh().vertex_panels)
+    out = S._solve_static(sim, [0.01, 0.01], 150, {}, edge_contact=False)
+    assert out["edge_pairs"] == 0 and out["status"] not in (0, 1), out
+    x = out["x"].reshape(-1, 3)
+    assert x[panel == 1, 2].min() < x[panel == 0, 2].max() - gap
+    sim = _x_crossing()
+    assert not S.static_settle(sim, [0.01, 0.01], edge_contact=False)["at_rest"]
+
+
+def test_edge_contact_pairs_are_boundary_edges_of_different_panels():
+    """The edge–edge rows: boundary edges only, of different panels, within the reach;
+    nearly parallel pairs are left to the vertex–face rows; bad input is an error."""
+    sim = _x_crossing()
+    pairs, gaps = sim.edge_contact_pairs([0.01, 0.01], 0.2)
+    assert len(pairs) > 0 and np.allclose(gaps, 0.01)
+    d, ids, _ = sim.edge_pair_distances(pairs)
+    assert np.all(d < 0.2)
+    vp = np.asarray(sim.current_mesh().vertex_panels)
+    assert np.all(vp[ids[:, 0]] == vp[ids[:, 1]]) and np.all(vp[ids[:, 0]] != vp[ids[:, 2]])
+    # each edge lies on exactly one triangle
+    tris = np.sort(np.asarray(sim.triangles), axis=1)
+    edges = {tuple(sorted(e)) for t in tris for e in ((t[0], t[1]), (t[1], t[2]), (t[0], t[2]))}
+    count = {e: 0 for e in edges}
+    for t in tris:
+        for e in ((t[0], t[1]), (t[1], t[2]), (t[0], t[2])):
+            count[tuple(sorted(e))] += 1
+    for k in (0, 2):
+        assert all(count[tuple(sorted(e))] == 1 for e in ids[:, k : k + 2].tolist())
+    # two parallel strips, B above A: their long boundary edges are parallel (left to
+    # the vertex–face rows); only the ends' cross edges pair with the others' long ones
+    sim2, _ = _two_strips()
+    x2 = sim2.positions
+    _, ids2, _ = sim2.edge_pair_distances(sim2.edge_contact_pairs([0.02, 0.02], 0.5)[0])
+    u, v = x2[ids2[:, 1]] - x2[ids2[:, 0]], x2[ids2[:, 3]] - x2[ids2[:, 2]]
+    length = np.maximum(np.linalg.norm(u, axis=1), np.linalg.norm(v, axis=1))
+    sine = np.linalg.norm(np.cross(u, v), axis=1) / np.linalg.norm(u, axis=1) / np.linalg.norm(v, axis=1)
+    assert len(ids2) > 0 and np.all(sine >= 0.15 * 0.02 / length)
+    assert not np.any(
+        (np.abs(u[:, 0]) > 0.9 * np.linalg.norm(u, axis=1))
+        & (np.abs(v[:, 0]) > 0.9 * np.linalg.norm(v, axis=1))
+    )
+    with pytest.raises(ValueError, match="thickness"):
+        sim.edge_contact_pairs([0.01], 0.2)
+    with pytest.raises(ValueError, match="reach"):
+        sim.edge_contact_pairs([0.01, 0.01], -1.0)

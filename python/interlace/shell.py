@@ -527,6 +527,23 @@ def contact_pairs(
 REPULSION_CURVATURE = False
 CONSTRAINT_CURVATURE = False
 
+# Whether the contact solve also holds boundary edges of different panels a thickness
+# apart (d(e_a, e_b) ≥ (t_a + t_b)/2, ShellSimulation.edge_contact_pairs): the pairs the
+# vertex–face rows do not already hold, e.g. two strips crossing edge over edge, where no
+# vertex need be near the crossing point (docs/shell-solver.md).
+EDGE_CONTACT = True
+
+
+def edge_contact_pairs(
+    sim: _core.ShellSimulation, thickness: Sequence[float], reach: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(edge, edge) constraint pairs (k, 2) of the static solve at the current positions
+    and their gaps (t_a + t_b)/2 (m): boundary edges of different panels within ``reach``
+    (m), neither nearly parallel nor all four ends fixed (the vertex–face rows of
+    :func:`contact_pairs` hold the rest)."""
+    pairs, gaps = sim.edge_contact_pairs([float(t) for t in thickness], float(reach))
+    return np.asarray(pairs, dtype=np.int64).reshape(-1, 2), np.asarray(gaps, dtype=float)
+
 
 class _StaticProblem:
     """cyipopt problem: the shell's potential over all coordinates (fixed ones as lb ==
@@ -548,7 +565,9 @@ class _StaticProblem:
     :data:`CONSTRAINT_CURVATURE`: off, see there).
 
     With ``thickness`` (one per panel) the problem has one constraint per
-    :func:`contact_pairs` pair, d ≥ (t_a + t_b)/2, with the exact Jacobian ∇d."""
+    :func:`contact_pairs` pair, d ≥ (t_a + t_b)/2, with the exact Jacobian ∇d, and, with
+    ``edge_contact`` (default :data:`EDGE_CONTACT`), one per :func:`edge_contact_pairs`
+    pair after them, the same for two edges."""
 
     def __init__(
         self,
@@ -556,6 +575,7 @@ class _StaticProblem:
         thickness: Sequence[float] | None = None,
         repulsion_curvature: bool | None = None,
         constraint_curvature: bool | None = None,
+        edge_contact: bool | None = None,
     ) -> None:
         self.sim = sim
         self.n = sim.n_vertices
@@ -564,15 +584,24 @@ class _StaticProblem:
             CONSTRAINT_CURVATURE if constraint_curvature is None else constraint_curvature
         )
         x = np.asarray(sim.positions)
-        if thickness is None:
-            self.pairs, self.gaps = np.zeros((0, 2), dtype=np.int64), np.zeros(0)
-        else:
-            self.pairs, self.gaps = contact_pairs(sim, thickness, CONTACT_REACH * sim.mean_edge_length)
-        self.m = len(self.pairs)
+        none = np.zeros((0, 2), dtype=np.int64), np.zeros(0)
+        reach = CONTACT_REACH * sim.mean_edge_length
+        self.pairs, self.gaps = none if thickness is None else contact_pairs(sim, thickness, reach)
+        edges = EDGE_CONTACT if edge_contact is None else edge_contact
+        use_edges = thickness is not None and edges
+        self.edge_pairs, edge_gaps = edge_contact_pairs(sim, thickness, reach) if use_edges else none
+        if thickness is not None:
+            # the same pairs carry the edge–edge repulsion, so that edges resting on
+            # each other are in equilibrium of the potential (kept for the polish)
+            sim.set_edge_repulsion(self.edge_pairs)
+        self.gaps = np.concatenate([self.gaps, edge_gaps])
+        self.m = len(self.pairs) + len(self.edge_pairs)
         _, pair_ids, _ = sim.pair_distances(self.pairs, x)
+        _, edge_ids, _ = sim.edge_pair_distances(self.edge_pairs, x)
+        ids = np.concatenate([pair_ids.reshape(-1, 4), edge_ids.reshape(-1, 4)])
         self._jac_rows = np.repeat(np.arange(self.m), 12)
-        self._jac_cols = (3 * pair_ids[:, :, None] + np.arange(3)).reshape(-1)
-        self.rows, self.cols = sim.hessian_structure(self.pairs)
+        self._jac_cols = (3 * ids[:, :, None] + np.arange(3)).reshape(-1)
+        self.rows, self.cols = sim.hessian_structure(self.pairs, self.edge_pairs)
         self._key: bytes | None = None
         self._value: tuple[float, np.ndarray] | None = None
         self._pair_key: bytes | None = None
@@ -623,7 +652,11 @@ class _StaticProblem:
         key = x.tobytes()
         if key != self._pair_key or self._pair_value is None:
             self._pair_key = key
-            d, _, grad = self.sim.pair_distances(self.pairs, x.reshape(-1, 3))
+            y = x.reshape(-1, 3)
+            d, _, grad = self.sim.pair_distances(self.pairs, y)
+            if len(self.edge_pairs):
+                de, _, ge = self.sim.edge_pair_distances(self.edge_pairs, y)
+                d, grad = np.concatenate([d, de]), np.concatenate([grad.reshape(-1), ge.reshape(-1)])
             self._pair_value = (d, grad.reshape(-1))
         return self._pair_value
 
@@ -711,6 +744,7 @@ def _solve_static(
     options: dict[str, Any],
     progress: Callable[[dict[str, Any]], Any] | None = None,
     max_seconds: float = STATIC_MAX_SECONDS,
+    edge_contact: bool | None = None,
 ) -> dict[str, Any]:
     """One IPOPT solve of :class:`_StaticProblem` from the current positions (through
     the adapter every solve uses); returns the solution x with IPOPT's status and the
@@ -718,7 +752,7 @@ def _solve_static(
     from . import nlp
 
     scale = _force_scale(sim)
-    prob = _StaticProblem(sim, thickness)
+    prob = _StaticProblem(sim, thickness, edge_contact=edge_contact)
     prob.progress = progress
     flat = np.asarray(sim.positions, dtype=float).ravel().copy()
     fixed = np.repeat(np.asarray(sim.fixed, dtype=bool), 3)
@@ -750,6 +784,7 @@ def _solve_static(
         "rejected": prob.rejected,
         "impacts": prob.impacts,
         "contact_pairs": prob.m,
+        "edge_pairs": len(prob.edge_pairs),
         "hessian_nonzeros": len(prob.rows),
         "hessian_dropped": prob.dropped,
     }
@@ -762,6 +797,7 @@ def static_settle(
     max_iter: int = 150,
     max_seconds: float = STATIC_MAX_SECONDS,
     progress: Callable[[dict[str, Any]], Any] | None = None,
+    edge_contact: bool | None = None,
     **options: Any,
 ) -> dict[str, Any]:
     """Minimises the shell's potential (elastic + couplings + repulsion + gravity) over
@@ -775,7 +811,9 @@ def static_settle(
        Newton no warning of contacts the step is about to make: its steps drove vertices
        centimetres deep into the stiff repulsion, and the line search cut them ~10³-fold
        (pentafoil: 200 iterations, not converged). The linearised constraints stop the
-       step at the faces. ``max_iter``: the case studies take 20–70 iterations.
+       step at the faces. With ``edge_contact`` (default :data:`EDGE_CONTACT`) boundary
+       edges of different panels are held (t_a + t_b)/2 apart too
+       (:func:`edge_contact_pairs`). ``max_iter``: the case studies take 20–70 iterations.
     2. *polish*: without the constraints (at most 30 iterations), from the first
        solve's solution. Its barrier leaves forces μ/slack on every pair, above the
        at-rest tolerance of light structures; without it the solution is the potential's
@@ -789,7 +827,8 @@ def static_settle(
 
     Returns {"ok", "status", "message", "iterations", "evaluations", "rejected", "impacts"
     (of the rejected, those whose path from the last iterate had a time of impact < 1),
-    "contact_pairs", "hessian_nonzeros", "hessian_dropped", "seconds", "residual_before", "residual",
+    "contact_pairs" (all constraints), "edge_pairs" (of them edge–edge), "hessian_nonzeros",
+    "hessian_dropped", "seconds", "residual_before", "residual",
     "tolerance", "at_rest"} (counts summed over both solves, status and message of the
     last): ``ok`` when both IPOPT solves succeeded (status 0/1) and the exhaustive check
     finds no crossing."""
@@ -804,7 +843,7 @@ def static_settle(
     for phase_thickness, limit in ((thickness, max_iter), (None, 30)):
         if phase_thickness is None and solves and solves[-1]["contact_pairs"] == 0:
             break  # the first solve had no constraints: it was the polish
-        out = _solve_static(sim, phase_thickness, limit, options, progress, max_seconds)
+        out = _solve_static(sim, phase_thickness, limit, options, progress, max_seconds, edge_contact)
         solves.append(out)
         x = out["x"]
         ok = out["status"] in (0, 1) and bool(np.all(np.isfinite(x)))
@@ -825,6 +864,7 @@ def static_settle(
         "message": solves[-1]["message"],
         **total,
         "contact_pairs": solves[0]["contact_pairs"],
+        "edge_pairs": solves[0]["edge_pairs"],
         "hessian_nonzeros": solves[0]["hessian_nonzeros"],
         "hessian_dropped": max(s["hessian_dropped"] for s in solves),
         "seconds": time.perf_counter() - start,
@@ -939,6 +979,7 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
                 "evaluations",
                 "rejected",
                 "contact_pairs",
+                "edge_pairs",
                 "hessian_nonzeros",
                 "seconds",
             )

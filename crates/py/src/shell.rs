@@ -4,8 +4,8 @@
 
 use ::shell::{
     ContactOptions, Coupling, CouplingKind, EnergyBreakdown, EnergyOptions, HessianStructure,
-    Material, NewmarkOptions, RodStrip, ShellError, ShellMesh, Simulation, SimulationOptions,
-    StepReport, StripOptions, V3,
+    Material, NewmarkOptions, PairDistance, RodStrip, ShellError, ShellMesh, Simulation,
+    SimulationOptions, StepReport, StripOptions, V3,
 };
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -302,14 +302,42 @@ fn pair_list(pairs: &PyReadonlyArray2<'_, i64>) -> PyResult<Vec<(usize, usize)>>
     Ok(list)
 }
 
+/// A list of (vertex, triangle) or (edge, edge) pairs.
+type PairList = Vec<(usize, usize)>;
+/// (pairs (k, 2), gaps (k,)) of `edge_contact_pairs`.
+type EdgePairArrays<'py> = (Bound<'py, PyArray2<i64>>, Bound<'py, PyArray1<f64>>);
+
+/// The arrays of `pair_distances` / `edge_pair_distances`.
+fn distance_arrays<'py>(
+    py: Python<'py>,
+    out: &[PairDistance],
+) -> PyResult<PairDistanceArrays<'py>> {
+    let m = out.len();
+    let d: Vec<f64> = out.iter().map(|o| o.distance).collect();
+    let ids: Vec<i64> = out
+        .iter()
+        .flat_map(|o| o.vertices.map(|i| i as i64))
+        .collect();
+    let g: Vec<f64> = out
+        .iter()
+        .flat_map(|o| o.gradient.iter().flat_map(|v| [v.x, v.y, v.z]))
+        .collect();
+    Ok((
+        PyArray1::from_vec(py, d),
+        PyArray1::from_vec(py, ids).reshape([m, 4])?,
+        PyArray1::from_vec(py, g).reshape([m, 4, 3])?,
+    ))
+}
+
 /// (rows (nnz,), cols (nnz,)) of `hessian_structure`.
 type HessianEntries<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>);
 
 #[pyclass(name = "ShellSimulation", module = "interlace._core")]
 pub struct PyShellSimulation {
     inner: Simulation,
-    /// The structure of `hessian_structure` and its constraint pairs.
-    hessian: Option<(HessianStructure, Vec<(usize, usize)>)>,
+    /// The structure of `hessian_structure` and its constraint pairs
+    /// (vertex–face, edge–edge).
+    hessian: Option<(HessianStructure, PairList, PairList)>,
 }
 
 impl PyShellSimulation {
@@ -695,45 +723,96 @@ impl PyShellSimulation {
         let out = py.detach(|| {
             guard(|| sim.pair_distances(x.as_deref().unwrap_or(sim.positions()), &list))
         })?;
-        let m = out.len();
-        let d: Vec<f64> = out.iter().map(|o| o.distance).collect();
-        let ids: Vec<i64> = out
-            .iter()
-            .flat_map(|o| o.vertices.map(|i| i as i64))
-            .collect();
-        let g: Vec<f64> = out
-            .iter()
-            .flat_map(|o| o.gradient.iter().flat_map(|v| [v.x, v.y, v.z]))
-            .collect();
+        distance_arrays(py, &out)
+    }
+
+    /// Distances of (edge, edge) pairs (m, 2) (edge ids of the mesh's
+    /// topology) at `positions` (default: the current ones) and their
+    /// gradients: (d (m,), vertices (m, 4) = the two edges' ends, ∇d (m, 4, 3));
+    /// zero gradient at d = 0.
+    #[pyo3(signature = (pairs, positions=None))]
+    fn edge_pair_distances<'py>(
+        &self,
+        py: Python<'py>,
+        pairs: PyReadonlyArray2<'_, i64>,
+        positions: Option<PyReadonlyArray2<'_, f64>>,
+    ) -> PyResult<PairDistanceArrays<'py>> {
+        let list = pair_list(&pairs)?;
+        let x = self.positions_arg(positions)?;
+        let sim = &self.inner;
+        let out = py.detach(|| {
+            guard(|| sim.edge_pair_distances(x.as_deref().unwrap_or(sim.positions()), &list))
+        })?;
+        distance_arrays(py, &out)
+    }
+
+    /// Edge–edge contact constraints at the current positions: the
+    /// boundary-edge pairs of different panels within `reach` (m) that the
+    /// vertex–face constraints do not hold already (near-parallel pairs
+    /// dropped; see the `shell` crate's `contact::edge_pairs`). Returns
+    /// (pairs (k, 2) of edge ids, gaps (k,) = (t_a + t_b)/2 from `thickness`,
+    /// one per panel).
+    fn edge_contact_pairs<'py>(
+        &self,
+        py: Python<'py>,
+        thickness: Vec<f64>,
+        reach: f64,
+    ) -> PyResult<EdgePairArrays<'py>> {
+        if !thickness.iter().all(|t| t.is_finite() && *t >= 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "thickness: expected finite values >= 0, got {thickness:?}"
+            )));
+        }
+        let sim = &self.inner;
+        let out = py.detach(|| guard(|| sim.edge_contact_pairs(&thickness, reach)))?;
+        let k = out.len();
+        let ids: Vec<i64> = out.iter().flat_map(|p| p.edges.map(|e| e as i64)).collect();
+        let gaps: Vec<f64> = out.iter().map(|p| p.gap).collect();
         Ok((
-            PyArray1::from_vec(py, d),
-            PyArray1::from_vec(py, ids).reshape([m, 4])?,
-            PyArray1::from_vec(py, g).reshape([m, 4, 3])?,
+            PyArray1::from_vec(py, ids).reshape([k, 2])?,
+            PyArray1::from_vec(py, gaps),
         ))
+    }
+
+    /// Sets the edge pairs (k, 2) (edge ids) of the edge–edge repulsion
+    /// ½k(δ − d)² of the static solve, replacing the previous ones (δ and k
+    /// the vertex–face repulsion's): part of `potential`, `gradient`,
+    /// `forces`, `residual` and `hessian_values`, not of the Newmark steps.
+    /// Call before `hessian_structure`.
+    fn set_edge_repulsion(&mut self, pairs: PyReadonlyArray2<'_, i64>) -> PyResult<()> {
+        let list = pair_list(&pairs)?;
+        guard(|| self.inner.set_edge_repulsion(&list))
     }
 
     // -- exact Hessian (static solve) ------------------------------------
 
     /// Builds the fixed sparsity structure of `hessian_values` and keeps it:
     /// the elastic elements, the couplings, the current repulsion candidates
-    /// and the constraint pairs `pairs` (m, 2) (vertex, triangle), whose
-    /// multipliers `hessian_values` takes. Returns (rows, cols) (nnz,) of the
+    /// and the constraint pairs `pairs` (m, 2) (vertex, triangle) and
+    /// `edge_pairs` (k, 2) (edge, edge), whose multipliers (m + k, in that
+    /// order) `hessian_values` takes. Returns (rows, cols) (nnz,) of the
     /// lower triangle over the 3n coordinates (row ≥ col).
-    #[pyo3(signature = (pairs=None))]
+    #[pyo3(signature = (pairs=None, edge_pairs=None))]
     fn hessian_structure<'py>(
         &mut self,
         py: Python<'py>,
         pairs: Option<PyReadonlyArray2<'_, i64>>,
+        edge_pairs: Option<PyReadonlyArray2<'_, i64>>,
     ) -> PyResult<HessianEntries<'py>> {
         let list = pairs
             .as_ref()
             .map(pair_list)
             .transpose()?
             .unwrap_or_default();
+        let edges = edge_pairs
+            .as_ref()
+            .map(pair_list)
+            .transpose()?
+            .unwrap_or_default();
         let sim = &self.inner;
-        let s = py.detach(|| guard(|| sim.hessian_structure(&list)))?;
+        let s = py.detach(|| guard(|| sim.hessian_structure(&list, &edges)))?;
         let (r, c) = s.entries();
-        self.hessian = Some((s, list));
+        self.hessian = Some((s, list, edges));
         let to = |v: Vec<usize>| PyArray1::from_vec(py, v.into_iter().map(|i| i as i64).collect());
         Ok((to(r), to(c)))
     }
@@ -754,19 +833,19 @@ impl PyShellSimulation {
         obj_factor: f64,
         repulsion_curvature: bool,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, usize)> {
-        let Some((s, pairs)) = self.hessian.as_ref() else {
+        let Some((s, pairs, edges)) = self.hessian.as_ref() else {
             return Err(PyValueError::new_err(
                 "hessian_values: call hessian_structure first",
             ));
         };
         let lambda: Vec<f64> = match lagrange {
             Some(l) => l.as_slice()?.to_vec(),
-            None => vec![0.0; pairs.len()],
+            None => vec![0.0; pairs.len() + edges.len()],
         };
-        if lambda.len() != pairs.len() || !lambda.iter().all(|l| l.is_finite()) {
+        if lambda.len() != pairs.len() + edges.len() || !lambda.iter().all(|l| l.is_finite()) {
             return Err(PyValueError::new_err(format!(
                 "lagrange: expected {} finite multipliers, got {}",
-                pairs.len(),
+                pairs.len() + edges.len(),
                 lambda.len()
             )));
         }
@@ -785,6 +864,7 @@ impl PyShellSimulation {
                     s,
                     obj_factor,
                     pairs,
+                    edges,
                     &lambda,
                     repulsion_curvature,
                     &mut v,

@@ -23,6 +23,9 @@
 //! with the remaining pairs and where they are. The simulation keeps its
 //! partial geometry in both cases.
 
+use crate::contact::edge_edge;
+use crate::contact::edge_pairs::{edge_contact_pairs, EdgePair};
+use crate::contact::edge_repulsion::EdgeRepulsion;
 use crate::contact::point_triangle::distance_hessian;
 use crate::contact::repulsion::{distance_gradient, point_triangle_distance};
 use crate::contact::{
@@ -188,6 +191,8 @@ pub struct Simulation {
     energy: ShellEnergy,
     contact: ContactModel,
     repulsion: Option<Repulsion>,
+    /// Edge–edge repulsion of the static solve (its pairs set per solve).
+    edge_repulsion: EdgeRepulsion,
     /// The contact candidates were not computed at the current positions.
     contact_stale: bool,
     integrator: Newmark,
@@ -423,6 +428,7 @@ impl Simulation {
             energy,
             contact,
             repulsion,
+            edge_repulsion: EdgeRepulsion::default(),
             contact_stale: true,
             integrator,
             options,
@@ -710,8 +716,31 @@ impl Simulation {
     /// Energy of the proximity repulsion at the current positions, over the
     /// candidates of the last broad phase (J).
     pub fn repulsion_energy(&self) -> f64 {
-        self.repulsion_term()
-            .map_or(0.0, |(r, p)| r.energy(&self.integrator.x, p))
+        self.repulsion_term().map_or(0.0, |(r, p)| {
+            r.energy(&self.integrator.x, p) + self.edge_repulsion.energy(&self.integrator.x)
+        })
+    }
+
+    /// Sets the edge pairs (e_a, e_b) of the edge–edge repulsion
+    /// ([`crate::contact::edge_repulsion`]), replacing the previous ones; δ
+    /// and k are the vertex–face repulsion's (nothing is set without it).
+    /// Part of [`Simulation::potential`], [`Simulation::forces`] and
+    /// [`Simulation::hessian_values`], not of the Newmark steps.
+    pub fn set_edge_repulsion(&mut self, pairs: &[(usize, usize)]) -> Result<(), ShellError> {
+        let Some(r) = self.repulsion.as_ref() else {
+            self.edge_repulsion = EdgeRepulsion::default();
+            return Ok(());
+        };
+        let vp = self.mesh.vertex_panels();
+        let list = pairs
+            .iter()
+            .map(|&p| {
+                let ids = self.edge_pair_vertices(p)?;
+                Ok((ids, r.delta(vp[ids[0]], vp[ids[2]])))
+            })
+            .collect::<Result<Vec<_>, ShellError>>()?;
+        self.edge_repulsion = EdgeRepulsion::new(r.stiffness(), list);
+        Ok(())
     }
 
     /// Net force at the current positions (zero on fixed vertices).
@@ -740,7 +769,7 @@ impl Simulation {
             e += c.energy(x, k);
         }
         if let Some((r, p)) = self.repulsion_term() {
-            e += r.energy(x, p);
+            e += r.energy(x, p) + self.edge_repulsion.energy(x);
         }
         if let Some(g) = self.options.gravity {
             e -= x
@@ -786,6 +815,15 @@ impl Simulation {
             &mut f,
             &mut Scratch::default(),
         );
+        if repulsion.is_some() && !self.edge_repulsion.pairs().is_empty() {
+            let mut g = vec![V3::zeros(); x.len()];
+            self.edge_repulsion.add_gradient(x, &mut g);
+            for ((fi, gi), &fixed) in f.iter_mut().zip(&g).zip(&self.fixed) {
+                if !fixed {
+                    *fi -= gi;
+                }
+            }
+        }
         f
     }
 
@@ -799,11 +837,13 @@ impl Simulation {
     }
 
     /// The structure of [`Simulation::add_hessian`] for this mesh: the
-    /// elastic elements, the couplings, the current repulsion candidates
-    /// and the (vertex, triangle) pairs `pairs` (e.g. contact constraints).
+    /// elastic elements, the couplings, the current repulsion candidates,
+    /// the (vertex, triangle) pairs `pairs` and the (edge, edge) pairs
+    /// `edge_pairs` (e.g. contact constraints).
     pub fn hessian_structure(
         &self,
         pairs: &[(usize, usize)],
+        edge_pairs: &[(usize, usize)],
     ) -> Result<HessianStructure, ShellError> {
         let tris = self.mesh.triangles();
         let n = self.integrator.x.len();
@@ -820,7 +860,95 @@ impl Simulation {
             })?;
             stencils.push(vec![v, tri[0], tri[1], tri[2]]);
         }
+        for &p in edge_pairs {
+            stencils.push(self.edge_pair_vertices(p)?.to_vec());
+        }
+        stencils.extend(
+            self.edge_repulsion
+                .pairs()
+                .iter()
+                .map(|(ids, _)| ids.to_vec()),
+        );
         HessianStructure::new(n, stencils.iter().map(|s| &s[..]))
+    }
+
+    /// The four vertices (a₀, a₁, b₀, b₁) of edge pair (e_a, e_b).
+    fn edge_pair_vertices(&self, (ea, eb): (usize, usize)) -> Result<[usize; 4], ShellError> {
+        let edges = &self.topology.edges;
+        let get = |e: usize| {
+            edges.get(e).copied().ok_or_else(|| {
+                ShellError::InvalidInput(format!(
+                    "edge {e} out of range (mesh has {} edges)",
+                    edges.len()
+                ))
+            })
+        };
+        let ([a0, a1], [b0, b1]) = (get(ea)?, get(eb)?);
+        Ok([a0, a1, b0, b1])
+    }
+
+    /// Edge–edge contact constraints of a static solve at the current
+    /// positions ([`crate::contact::edge_pairs`]): boundary-edge pairs of
+    /// different panels within `reach` (m) that the vertex–face rows do not
+    /// already hold, with their gaps (t_a + t_b)/2 from `thickness` (one
+    /// per panel).
+    pub fn edge_contact_pairs(
+        &self,
+        thickness: &[f64],
+        reach: f64,
+    ) -> Result<Vec<EdgePair>, ShellError> {
+        if thickness.len() != self.mesh.panels().len() {
+            return Err(ShellError::InvalidInput(format!(
+                "thickness: {} values for {} panels",
+                thickness.len(),
+                self.mesh.panels().len()
+            )));
+        }
+        edge_contact_pairs(
+            &self.integrator.x,
+            self.mesh.triangles(),
+            self.mesh.triangle_panels(),
+            &self.topology,
+            thickness,
+            &self.fixed,
+            reach,
+        )
+    }
+
+    /// Distance and gradient ([`crate::contact::edge_edge::distance_gradient`])
+    /// of each edge pair (e_a, e_b) at positions `x`: (d, the vertices
+    /// (a₀, a₁, b₀, b₁), ∇d over them); a zero gradient at d = 0.
+    pub fn edge_pair_distances(
+        &self,
+        x: &[V3],
+        pairs: &[(usize, usize)],
+    ) -> Result<Vec<PairDistance>, ShellError> {
+        let n = self.integrator.x.len();
+        if x.len() != n {
+            return Err(ShellError::InvalidInput(format!(
+                "positions: {} rows for {n} vertices",
+                x.len()
+            )));
+        }
+        pairs
+            .iter()
+            .map(|&p| {
+                let ids = self.edge_pair_vertices(p)?;
+                let y: [P3; 4] = ids.map(|i| [x[i].x, x[i].y, x[i].z]);
+                Ok(match edge_edge::distance_gradient(&y) {
+                    Some((distance, g)) => PairDistance {
+                        distance,
+                        vertices: ids,
+                        gradient: g.map(|v| V3::new(v[0], v[1], v[2])),
+                    },
+                    None => PairDistance {
+                        distance: edge_edge::segment_distance(&y),
+                        vertices: ids,
+                        gradient: [V3::zeros(); 4],
+                    },
+                })
+            })
+            .collect()
     }
 
     /// Writes into `values` (laid out by `s`, from
@@ -828,7 +956,8 @@ impl Simulation {
     /// `obj_factor`·∇²Π(x) + Σᵢ λᵢ ∇²dᵢ(x): Π the potential of
     /// [`Simulation::potential_at`] (elastic terms, couplings, repulsion over
     /// the current candidates; gravity is linear), dᵢ the distance of
-    /// constraint pair i of `constraints` with multiplier λᵢ. The repulsion
+    /// constraint pair i of `constraints` and then of `edge_constraints`
+    /// (edge pairs) with multiplier λᵢ. The repulsion
     /// enters with its full Hessian k∇d∇dᵀ − k(δ − d)∇²d, or without the
     /// second part if `repulsion_curvature` is false. Rows of fixed vertices
     /// are included (a solver holding them fixed ignores them). Returns the
@@ -840,6 +969,7 @@ impl Simulation {
         s: &HessianStructure,
         obj_factor: f64,
         constraints: &[(usize, usize)],
+        edge_constraints: &[(usize, usize)],
         lambda: &[f64],
         repulsion_curvature: bool,
         values: &mut [f64],
@@ -852,13 +982,13 @@ impl Simulation {
                 s.vertex_count()
             )));
         }
-        if values.len() != s.nnz() || constraints.len() != lambda.len() {
+        let m = constraints.len() + edge_constraints.len();
+        if values.len() != s.nnz() || m != lambda.len() {
             return Err(ShellError::InvalidInput(format!(
-                "hessian values: {} slots for {} entries, {} multipliers for {} pairs",
+                "hessian values: {} slots for {} entries, {} multipliers for {m} pairs",
                 values.len(),
                 s.nnz(),
                 lambda.len(),
-                constraints.len()
             )));
         }
         values.iter_mut().for_each(|v| *v = 0.0);
@@ -872,6 +1002,9 @@ impl Simulation {
         }
         let dropped = self.repulsion_term().map_or(0, |(r, p)| {
             r.add_hessian(x, p, repulsion_curvature, s, values)
+                + self
+                    .edge_repulsion
+                    .add_hessian(&xr, repulsion_curvature, s, values)
         });
         if obj_factor != 1.0 {
             values.iter_mut().for_each(|v| *v *= obj_factor);
@@ -892,6 +1025,20 @@ impl Simulation {
                 if !s.add_element(&ids, &h, l, values) {
                     return Err(ShellError::InvalidInput(format!(
                         "constraint pair ({v}, {t}) is not in the Hessian structure"
+                    )));
+                }
+            }
+        }
+        let edge_lambda = &lambda[constraints.len()..];
+        for (&p, &l) in edge_constraints.iter().zip(edge_lambda) {
+            if l == 0.0 {
+                continue;
+            }
+            let ids = self.edge_pair_vertices(p)?;
+            if let Some(h) = edge_edge::distance_hessian(&ids.map(|i| xr[i])) {
+                if !s.add_element(&ids, &h, l, values) {
+                    return Err(ShellError::InvalidInput(format!(
+                        "edge constraint pair {p:?} is not in the Hessian structure"
                     )));
                 }
             }
@@ -1022,6 +1169,8 @@ impl Simulation {
         }
         if let Some((r, p)) = self.repulsion_term() {
             r.add_gradient(&self.integrator.x, p, &mut grad);
+            self.edge_repulsion
+                .add_gradient(&self.integrator.x, &mut grad);
         }
         (0..n)
             .map(|i| {

@@ -312,10 +312,10 @@ fn simulation_hessian_matches_differences_of_the_forces() {
     assert!(!active.is_empty(), "the strips should be in contact");
     let constraints: Vec<(usize, usize)> = active.iter().take(5).copied().collect();
     let lambda: Vec<f64> = (0..constraints.len()).map(|i| 10.0 + i as f64).collect();
-    let s = sim.hessian_structure(&constraints).unwrap();
+    let s = sim.hessian_structure(&constraints, &[]).unwrap();
     let mut values = vec![0.0; s.nnz()];
     let dropped = sim
-        .hessian_values(&x, &s, 1.0, &constraints, &lambda, true, &mut values)
+        .hessian_values(&x, &s, 1.0, &constraints, &[], &lambda, true, &mut values)
         .unwrap();
     assert_eq!(dropped, 0);
     // Free rows only: forces are zero on fixed vertices.
@@ -358,13 +358,13 @@ fn simulation_hessian_matches_differences_of_the_forces() {
         }
         g
     };
-    sim.hessian_values(&x, &s, 0.0, &constraints, &lambda, true, &mut values)
+    sim.hessian_values(&x, &s, 0.0, &constraints, &[], &lambda, true, &mut values)
         .unwrap();
     let hc = s.to_dense(&values);
     let err = fd_hessian_error(&x, &hc, &cgrad, 1e-3);
     assert!(err <= TOL, "constraint curvature error {err:e}");
     let flipped: Vec<f64> = lambda.iter().map(|l| -l).collect();
-    sim.hessian_values(&x, &s, 0.0, &constraints, &flipped, true, &mut values)
+    sim.hessian_values(&x, &s, 0.0, &constraints, &[], &flipped, true, &mut values)
         .unwrap();
     assert!(fd_hessian_error(&x, &s.to_dense(&values), &cgrad, 1e-3) > 1.0);
 }

@@ -21,6 +21,8 @@ pub mod broad;
 pub mod ccd;
 pub mod contour;
 pub mod edge_edge;
+pub mod edge_pairs;
+pub mod edge_repulsion;
 pub mod narrow;
 pub mod point_triangle;
 pub mod repulsion;
