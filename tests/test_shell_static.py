@@ -273,8 +273,8 @@ def _x_crossing(drop=0.03, gap0=0.015, w=0.1, t=0.01):
     """Two flat strips standing on edge in crossing vertical planes (A in y = 0, B in
     x = 0), B's lower boundary 15 mm above A's upper one, then B's clamped ends moved
     30 mm down: B bends onto A boundary edge on boundary edge, with no vertex of either
-    at the crossing point (the nearest are ~20 mm off the other's plane), so only
-    edge–edge contact can hold them the thickness t apart."""
+    at the crossing point (the nearest are 8.8 mm off it), so the vertex–face rows alone
+    would let the edges come within ~5 mm: only edge–edge contact holds them t apart."""
     n = 10
     s = np.linspace(-0.55, 0.45, n + 1)
     up = np.tile([0.0, 0.0, 1.0], (n, 1))

@@ -10,6 +10,9 @@
 //!   whose mid-surfaces do not cross; its candidates come from the same BVH
 //!   with boxes inflated for the proximity query
 //!   ([`ContactModel::with_proximity`]).
+//! * [`edge_pairs`], [`edge_repulsion`]: the static solve's edge–edge
+//!   contact rows (boundary edges of different panels that the vertex–face
+//!   rows do not hold) and the repulsion on the same pairs.
 //!
 //! Triangle pairs that share a vertex (neighbours within a panel) are
 //! skipped; panels never share vertices, so every pair between panels is
