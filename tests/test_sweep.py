@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -204,7 +205,7 @@ def test_a_variant_past_its_timeout_is_recorded(tmp_path):
     assert not (store.variant_dir(tmp_path, v.key) / "result.json").exists()
 
 
-def test_warm_started_stage_three_matches_the_pipeline(tmp_path):
+def test_warm_started_stage_three_matches_the_pipeline(tmp_path, monkeypatch):
     """Stage III from saved Stage II shapes lands on the pipeline's equilibrium, and a
     variant that reuses them gives the very numbers of one that solved them."""
     s = spec({"crossings": {"orders": ["000", "011"]}})
@@ -216,14 +217,16 @@ def test_warm_started_stage_three_matches_the_pipeline(tmp_path):
         assert w["status"] == c["status"] == "ok"
         assert w["energy_III"] == pytest.approx(c["energy_III"], rel=1e-10)
         assert w["max_bending_utilisation"] == pytest.approx(c["max_bending_utilisation"], rel=1e-5)
-    # The rebuilt state carries the material frames: a wrong frame (m2 for m1) lands elsewhere.
+    # The clamps carry the end frames (the edges' own frames are only a start): Stage III
+    # of the rebuilt state without them, or with Stage I's untwisted clamps, lands elsewhere.
     design = interlace.design.from_dict(s.variants[0].design)
     rods = warm.load_rod_stages(tmp_path / "warm" / "warm" / f"{s.variants[0].rod_key}.json")
-    bad = {k: v for k, v in rods.items()}
-    for p in bad["II"].panels:
-        p.m1 = p.m2
-    res = warm.solve_from_rod_stages(design, bad, {}, None, "never", True)
-    assert abs(res.stages["III"].energy["total"] - cold[0]["energy_III"]) > 1e-3 * cold[0]["energy_III"]
+    untwisted = dataclasses.replace(design, panels=[dataclasses.replace(p, twist_deg=(0.0, 0.0)) for p in design.panels])
+    for clamps in ({}, warm.rebuilt_clamps(untwisted, rods["I"])):
+        monkeypatch.setattr(warm, "rebuilt_clamps", lambda *_a, c=clamps: c)
+        res = warm.solve_from_rod_stages(design, rods, {}, None, "never", True)
+        assert abs(res.stages["III"].energy["total"] - cold[0]["energy_III"]) > 1e-3 * cold[0]["energy_III"]
+    monkeypatch.undo()
     # Solving Stages I and II again gives the bits the warm file holds.
     out = tmp_path / "again" / "variants" / s.variants[0].key / "result.json"
     ref = tmp_path / "warm" / "variants" / s.variants[0].key / "result.json"

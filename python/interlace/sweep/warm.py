@@ -28,7 +28,7 @@ from ..design import Design
 from ..errors import SolveError
 from ..pipeline import _shell_stage
 from ..result import Result, ShellStage, StageResult, write_atomic
-from ..stages import Assembly, Progress, ipopt_solve, run_stages, vertex_weights
+from ..stages import Assembly, ClampFrame, Progress, ipopt_solve, run_stages, vertex_weights
 
 
 def rebuilt_assembly(design: Design, stage: StageResult) -> Assembly:
@@ -52,6 +52,22 @@ def rebuilt_assembly(design: Design, stage: StageResult) -> Assembly:
     asm.system = system
     asm.x = system.initial_x()
     return asm
+
+
+def rebuilt_clamps(design: Design, stage_one: StageResult) -> dict[tuple[int, str], ClampFrame]:
+    """Stage II's clamp frames rebuilt from the saved Stage I shapes and the design's
+    twists, as frames whose director is the clamp's material direction m1 itself
+    (angle 0): a rebuilt system starts every edge at θ = 0 on its saved m1, so the
+    clamp's twist is then the small one across its half cell, whatever whole turns the
+    pipeline's angles carried."""
+    probe = rebuilt_assembly(design, stage_one)
+    out = {}
+    for k, p in enumerate(design.panels):
+        for end, c in probe.end_clamps(probe.x, k).items():
+            a = c.angle + p.twist_rad[0 if end == "start" else 1]
+            m1 = np.cos(a) * c.director + np.sin(a) * np.cross(c.tangent, c.director)
+            out[k, end] = ClampFrame(c.tangent, m1, 0.0)
+    return out
 
 
 def solve_rod_stages(
@@ -87,6 +103,7 @@ def solve_from_rod_stages(
     t0 = time.perf_counter()
     results = dict(rods)
     asm = rebuilt_assembly(design, rods["II"])
+    asm.clamps = rebuilt_clamps(design, rods["I"])
     lb, ub = asm.setup_stage_three()
     if progress:
         progress({"stage": "III", "event": "start"})
