@@ -16,7 +16,6 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -39,10 +38,6 @@ def variant(name: str, kind: str, factor: float) -> Design:
     d = interlace.load(EXAMPLES / f"{name}.json")
     if kind == "edges":
         d = d.with_edges(round(EDGES[name] * factor))
-        if name == "gridshell" and factor == 0.5:
-            # At 25 edges one handle is 1.002 m from its panel's nearest free vertex,
-            # past the default handle_tolerance (docs/shell-calibration.md).
-            d = replace(d, handle_tolerance=1.05)
     else:
         for j, o in enumerate(d.overlaps):
             d = d.with_overlap(j, offset=o.offset * factor)

@@ -23,7 +23,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -31,6 +31,10 @@ from . import _core
 from .errors import InterlaceError
 from .interrupt import stop_reason
 from .stages import overlap_point
+
+if TYPE_CHECKING:
+    from .design import Design
+    from .result import StageResult
 
 __all__ = [
     "Coupling",
@@ -127,12 +131,14 @@ class ShellResult:
 
     def panel_vertices(self, panel: int) -> np.ndarray:
         """Vertices of one panel (k, 3)."""
-        return self.vertices[self.vertex_panels == panel]
+        v: np.ndarray = self.vertices[self.vertex_panels == panel]
+        return v
 
     def panel_triangles(self, panel: int) -> np.ndarray:
         """Triangles of one panel with panel-local vertex ids (m, 3)."""
         first = int(np.flatnonzero(self.vertex_panels == panel)[0])
-        return self.triangles[self.triangle_panels == panel] - first
+        t: np.ndarray = self.triangles[self.triangle_panels == panel] - first
+        return t
 
 
 class ShellNotConvergedError(InterlaceError, RuntimeError):
@@ -217,7 +223,8 @@ def _materials(material: Any, n_panels: int) -> list[tuple[float, float, float, 
         if isinstance(m, ShellMaterial):
             out.append(m.as_tuple())
         elif _is_tuple4(m):
-            out.append(tuple(float(v) for v in m))
+            a, b, c, d = (float(v) for v in m)
+            out.append((a, b, c, d))
         else:
             raise TypeError(f"material must be a ShellMaterial or (E, nu, t, rho), got {m!r}")
     if len(out) not in (1, n_panels):
@@ -345,7 +352,7 @@ def relax(
 # -- the pipeline's shell stage -------------------------------------------------------
 
 
-def rod_panels(design, stage) -> list[StripPanel]:
+def rod_panels(design: Design, stage: StageResult) -> list[StripPanel]:
     """Mid-surface strips of a rod stage's panels on the ruled surfaces through the rods'
     own vertices and material frames (rest state: the flat panels, unstrained by a
     developable rod shape), with at least the design's ``shell.rows`` vertex rows across the
@@ -358,7 +365,7 @@ def rod_panels(design, stage) -> list[StripPanel]:
     ]
 
 
-def rod_plate_energy(design, stage) -> float:
+def rod_plate_energy(design: Design, stage: StageResult) -> float:
     """The energy (J) a plate has on a rod stage's shape meshed by :func:`rod_panels`: the
     shell's counterpart of the rod energy, against which the mesh is calibrated
     (docs/shell-calibration.md). The ruled mesh has straight rulings across the width, so
@@ -402,7 +409,7 @@ def point_at(x: np.ndarray, point: Sequence[tuple[int, float]]) -> np.ndarray:
     return sum((w * x[i] for i, w in point), np.zeros(3))
 
 
-def rod_couplings(design, stage, mesh: _core.ShellMesh) -> list[Coupling]:
+def rod_couplings(design: Design, stage: StageResult, mesh: _core.ShellMesh) -> list[Coupling]:
     """Stage III's overlaps as stiff springs between the mesh points at the rod's coupled
     points (:func:`coupled_point`), holding their relative position as meshed: a fixed
     vector for stacked/vertical, a distance for proximity. The rod couples points of its
@@ -442,7 +449,12 @@ def _other_panel_pairs(
     return np.column_stack([vs[keep], ts[keep]]).astype(np.int64), vert_panel
 
 
-def min_clearance(vertices: np.ndarray, triangles: np.ndarray, tri_panels: np.ndarray, thickness) -> float:
+def min_clearance(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    tri_panels: np.ndarray,
+    thickness: Sequence[float] | np.ndarray,
+) -> float:
     """Smallest gap (m) between the faces of two different panels: the mid-surface
     distance of every vertex to the nearby triangles of the other panels, minus half of
     each thickness. Negative where panels overlap within their thickness."""
@@ -450,9 +462,9 @@ def min_clearance(vertices: np.ndarray, triangles: np.ndarray, tri_panels: np.nd
     pairs, vert_panel = _other_panel_pairs(vertices, triangles, tri_panels, reach)
     if len(pairs) == 0:
         return np.inf
-    thickness = np.asarray(thickness, dtype=float)
+    per_panel = np.asarray(thickness, dtype=float)
     d = _point_triangle_distance(vertices[pairs[:, 0]], vertices[triangles[pairs[:, 1]]])
-    gaps = 0.5 * (thickness[vert_panel[pairs[:, 0]]] + thickness[tri_panels[pairs[:, 1]]])
+    gaps = 0.5 * (per_panel[vert_panel[pairs[:, 0]]] + per_panel[tri_panels[pairs[:, 1]]])
     return float((d - gaps).min())
 
 
@@ -484,7 +496,8 @@ def _point_triangle_distance(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     out = closest
     for mask, point in reversed(cases):
         out = np.where(mask[:, None], point, out)
-    return np.linalg.norm(p - out, axis=1)
+    d: np.ndarray = np.linalg.norm(p - out, axis=1)
+    return d
 
 
 # -- static equilibrium after separation -----------------------------------------------
@@ -533,9 +546,9 @@ def contact_pairs(
     contact gap (t_a + t_b)/2 (m) from the panels' ``thickness``: the faces touch where
     the vertex–triangle distance is the gap."""
     tri_panel = np.asarray(sim.triangle_panels, dtype=np.int64)
-    thickness = np.asarray(thickness, dtype=float)
-    if thickness.shape != (int(tri_panel.max(initial=-1)) + 1,):
-        raise ValueError(f"thickness: expected one per panel, got {thickness.shape}")
+    per_panel = np.asarray(thickness, dtype=float)
+    if per_panel.shape != (int(tri_panel.max(initial=-1)) + 1,):
+        raise ValueError(f"thickness: expected one per panel, got {per_panel.shape}")
     pairs, vert_panel = _other_panel_pairs(
         np.asarray(sim.positions), np.asarray(sim.triangles, dtype=np.int64), tri_panel, reach
     )
@@ -544,7 +557,7 @@ def contact_pairs(
     # IPOPT would find infeasible if the supports overlap within the thickness.
     movable = ~np.asarray(sim.fixed, dtype=bool)[ids].all(axis=1)
     pairs = pairs[(d < reach) & movable]
-    gaps = 0.5 * (thickness[vert_panel[pairs[:, 0]]] + thickness[tri_panel[pairs[:, 1]]])
+    gaps = 0.5 * (per_panel[vert_panel[pairs[:, 0]]] + per_panel[tri_panel[pairs[:, 1]]])
     return pairs, gaps
 
 
@@ -615,12 +628,13 @@ class _StaticProblem:
             CONSTRAINT_CURVATURE if constraint_curvature is None else constraint_curvature
         )
         x = np.asarray(sim.positions)
-        none = np.zeros((0, 2), dtype=np.int64), np.zeros(0)
+        none: tuple[np.ndarray, np.ndarray] = np.zeros((0, 2), dtype=np.int64), np.zeros(0)
         reach = CONTACT_REACH * sim.mean_edge_length
         self.pairs, self.gaps = none if thickness is None else contact_pairs(sim, thickness, reach)
         edges = EDGE_CONTACT if edge_contact is None else edge_contact
-        use_edges = thickness is not None and edges
-        self.edge_pairs, edge_gaps = edge_contact_pairs(sim, thickness, reach) if use_edges else none
+        self.edge_pairs, edge_gaps = (
+            edge_contact_pairs(sim, thickness, reach) if thickness is not None and edges else none
+        )
         if thickness is not None:
             # the same pairs carry the edge–edge repulsion, so that edges resting on
             # each other are in equilibrium of the potential (kept for the polish)
@@ -878,7 +892,7 @@ def static_settle(
     if sim.refresh_contact():
         raise ValueError("static_settle needs intersection-free positions")
     before = float(sim.residual())
-    solves = []
+    solves: list[dict[str, Any]] = []
     ok = True
     for phase_thickness, limit in ((thickness, max_iter), (None, 30)):
         if phase_thickness is None and solves and solves[-1]["contact_pairs"] == 0:
@@ -915,7 +929,13 @@ def static_settle(
     }
 
 
-def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps: int | None = None):
+def run_shell_stage(
+    design: Design,
+    stage: StageResult,
+    mode: str = "auto",
+    progress: Callable[[dict[str, Any]], Any] | None = None,
+    max_steps: int | None = None,
+) -> dict[str, Any]:
     """The pipeline's shell stage after Stage III: mesh the rods, and where panels cross
     (or with ``mode="always"``) relax the shells until no crossing pair is left, then
     solve for static equilibrium from there (:func:`static_settle`).
@@ -949,7 +969,7 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
     stall = max(1000, limit // 5)
     track = {"best": initial, "at": 0, "stalled": False}
 
-    def report(rep):
+    def report(rep: dict[str, Any]) -> bool:
         if rep["step"] % 50:  # every step only polls for a stop (Ctrl-C within a step)
             return stop_reason() is None
         n, step = rep["crossing_pairs"], rep["step"]
@@ -959,7 +979,7 @@ def run_shell_stage(design, stage, mode: str = "auto", progress=None, max_steps:
             track["stalled"] = True
             return False
         if progress is not None:
-            return progress({"stage": "shell", "step": step, "intersections": n})
+            return bool(progress({"stage": "shell", "step": step, "intersections": n}) is not False)
         return True
 
     try:
@@ -1103,7 +1123,7 @@ def step_budget(mesh: _core.ShellMesh) -> int:
 
 
 def _thin_places(
-    design, vertices: np.ndarray, triangles: np.ndarray, tri_panels: np.ndarray, thickness: Sequence[float]
+    design: Design, vertices: np.ndarray, triangles: np.ndarray, tri_panels: np.ndarray, thickness: Sequence[float]
 ) -> list[dict[str, Any]]:
     """Where the faces of two panels are closer than their half-thicknesses (mid-surface
     distance < (t_a + t_b)/2): per pair of panels, the deepest place, its gap (m, negative)
@@ -1131,7 +1151,7 @@ def _thin_places(
     return sorted(out.values(), key=lambda p: p["gap"])
 
 
-def _describe_sites(design, stage, sites: list[dict[str, Any]], most: int = 4) -> str:
+def _describe_sites(design: Design, stage: StageResult, sites: list[dict[str, Any]], most: int = 4) -> str:
     """Crossing sites grouped by panel pair and place (within 1 m), largest groups first,
     each with its centre and the nearest overlap between those panels (index, order,
     distance from its Stage III position) or support, whichever is nearer."""
@@ -1179,7 +1199,7 @@ def _places(thin: list[dict[str, Any]]) -> str:
     )
 
 
-def _energies(design, stage, sim: _core.ShellSimulation) -> dict[str, Any]:
+def _energies(design: Design, stage: StageResult, sim: _core.ShellSimulation) -> dict[str, Any]:
     """The shell's energies (J) at its current positions and their ratios to the rod's:
     ``energy.{bend, membrane, gauss, contact, coupling, total}`` (membrane includes the
     optional edge-length and area terms; contact is the thickness-aware repulsion; coupling
@@ -1214,9 +1234,9 @@ def _energies(design, stage, sim: _core.ShellSimulation) -> dict[str, Any]:
 
 
 def _stage_dict(
-    design,
-    stage,
-    mesh,
+    design: Design,
+    stage: StageResult,
+    mesh: _core.ShellMesh,
     result: ShellResult,
     initial: int,
     ran: bool,

@@ -103,9 +103,10 @@ class LiveSolver:
 
     def shell(self) -> Result:
         """The shell stage on the current Stage III state (where panels cross)."""
+        from .result import ShellStage
         from .shell import run_shell_stage
 
-        shell = run_shell_stage(self.design, self.result.stages["III"], "auto", None)
+        shell = ShellStage.from_dict(run_shell_stage(self.design, self.result.stages["III"], "auto", None))
         self.result = dataclasses.replace(self.result, shell=shell)
         return self.result
 
