@@ -23,10 +23,11 @@ from interlace.stages import run_stages
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 from variants import variant  # noqa: E402
 
-# The variants that pass (docs/shell-solver.md lists the ones that do not yet: trefoil at
-# 30 edges in the resolution phase, the gridshell at 25, 75, 100 edges and 0.8x offsets
-# in the static solve). twisted-truss offsets x1.6 failed on main (static solve at its
-# iteration limit from 2.4e6 N); it passes through the settle.
+# The variants that pass: all but the gridshell at 0.8x offsets (docs/shell-solver.md,
+# "Near variants"). twisted-truss offsets x1.6 failed before the settle (static solve at
+# its iteration limit from 2.4e6 N); trefoil at 30 edges (42 crossing pairs held at the
+# couplings) and the gridshell at 25, 75, 100 edges (edges crossing in an X in the static
+# solve) failed before the interpolated couplings and the edge-edge contact rows.
 FAST = [
     ("trefoil", "edges", 0.75),
     ("trefoil", "offsets", 0.8),
@@ -35,6 +36,7 @@ FAST = [
     ("twisted-truss", "offsets", 1.6),
 ]
 SLOW = [
+    ("trefoil", "edges", 0.5),
     ("trefoil", "edges", 1.5),
     ("trefoil", "edges", 2.0),
     ("trefoil", "offsets", 1.6),
@@ -44,7 +46,10 @@ SLOW = [
     ("pentafoil", "edges", 2.0),
     ("pentafoil", "offsets", 0.8),
     ("pentafoil", "offsets", 1.6),
+    ("gridshell", "edges", 0.5),
     ("gridshell", "edges", 0.75),
+    ("gridshell", "edges", 1.5),
+    ("gridshell", "edges", 2.0),
     ("gridshell", "offsets", 1.6),
     ("twisted-truss", "edges", 0.75),
     ("twisted-truss", "edges", 1.5),
