@@ -33,8 +33,8 @@ ISSUE_TARGET_ENERGY, ISSUE_TARGET_APEX = 0.02, 0.005
 # towards the issue's targets once the rod's own discretisation error is second order
 # (the clamp and vertex-frame work); a jump to another branch (the trefoil's 1408 J
 # against ≈ 615 J, +129 %) fails any of these.
-ENERGY_TOL = {"trefoil": 0.05, "pentafoil": 0.12, "gridshell": 0.16}
-APEX_TOL = {"trefoil": 0.005, "pentafoil": 0.005, "gridshell": 0.035}
+ENERGY_TOL = {"trefoil": 0.04, "pentafoil": 0.09, "gridshell": 0.12}
+APEX_TOL = {"trefoil": 0.005, "pentafoil": 0.005, "gridshell": 0.03}
 
 
 def at(design: interlace.Design, f: float) -> interlace.Design:
