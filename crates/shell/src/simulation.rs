@@ -882,6 +882,18 @@ impl Simulation {
         )
     }
 
+    /// `x` must hold one position per vertex.
+    fn check_positions(&self, x: &[V3]) -> Result<(), ShellError> {
+        let n = self.integrator.x.len();
+        if x.len() != n {
+            return Err(ShellError::InvalidInput(format!(
+                "positions: {} rows for {n} vertices",
+                x.len()
+            )));
+        }
+        Ok(())
+    }
+
     /// Distance and gradient ([`crate::contact::edge_edge::distance_gradient`])
     /// of each edge pair (e_a, e_b) at positions `x`: (d, the vertices
     /// (a₀, a₁, b₀, b₁), ∇d over them); a zero gradient at d = 0.
@@ -890,13 +902,7 @@ impl Simulation {
         x: &[V3],
         pairs: &[(usize, usize)],
     ) -> Result<Vec<PairDistance>, ShellError> {
-        let n = self.integrator.x.len();
-        if x.len() != n {
-            return Err(ShellError::InvalidInput(format!(
-                "positions: {} rows for {n} vertices",
-                x.len()
-            )));
-        }
+        self.check_positions(x)?;
         pairs
             .iter()
             .map(|&p| {
@@ -1020,13 +1026,8 @@ impl Simulation {
         x: &[V3],
         pairs: &[(usize, usize)],
     ) -> Result<Vec<PairDistance>, ShellError> {
-        let n = self.integrator.x.len();
-        if x.len() != n {
-            return Err(ShellError::InvalidInput(format!(
-                "positions: {} rows for {n} vertices",
-                x.len()
-            )));
-        }
+        self.check_positions(x)?;
+        let n = x.len();
         let tris = self.mesh.triangles();
         pairs
             .iter()

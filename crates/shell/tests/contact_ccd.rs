@@ -16,44 +16,10 @@ use shell::V3;
 
 type P3 = [f64; 3];
 
-fn seg_grad(x: &[P3; 4]) -> [P3; 4] {
-    distance_gradient(x).unwrap().1
-}
-
 /// Relative error of the gradient (against differences of d) and of the
 /// Hessian (against differences of the gradient), best over a few steps.
 fn fd_errors(x: &[P3; 4]) -> (f64, f64) {
-    let g = seg_grad(x);
-    let h = distance_hessian(x).unwrap();
-    let gn: f64 = g.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
-    let hn: f64 = h
-        .iter()
-        .flatten()
-        .map(|v| v * v)
-        .sum::<f64>()
-        .sqrt()
-        .max(1e-12);
-    let (mut eg, mut eh) = (f64::INFINITY, f64::INFINITY);
-    for k in 3..8 {
-        let step = 10f64.powi(-k);
-        let (mut sg, mut sh) = (0.0, 0.0);
-        for j in 0..12 {
-            let mut xp = *x;
-            let mut xm = *x;
-            xp[j / 3][j % 3] += step;
-            xm[j / 3][j % 3] -= step;
-            let fd = (segment_distance(&xp) - segment_distance(&xm)) / (2.0 * step);
-            sg += (fd - g[j / 3][j % 3]).powi(2);
-            let (gp, gm) = (seg_grad(&xp), seg_grad(&xm));
-            for i in 0..12 {
-                let fd = (gp[i / 3][i % 3] - gm[i / 3][i % 3]) / (2.0 * step);
-                sh += (fd - h[i][j]).powi(2);
-            }
-        }
-        eg = eg.min(sg.sqrt() / gn);
-        eh = eh.min(sh.sqrt() / hn);
-    }
-    (eg, eh)
+    edge_edge_fd_errors(x, &distance_hessian(x).unwrap())
 }
 
 #[test]
@@ -115,7 +81,7 @@ fn edge_edge_distance_derivatives_match_differences() {
         [0.5, -0.5, 0.3],
         [0.5, 0.5, 0.4],
     ];
-    let g = seg_grad(&x);
+    let g = distance_gradient(&x).unwrap().1;
     let step = 1e-6;
     let mut xp = x;
     xp[2][2] += step;

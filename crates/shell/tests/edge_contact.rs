@@ -18,44 +18,6 @@ type P3 = [f64; 3];
 /// (name, points, whether (s, t) is in the case's region).
 type Case = (&'static str, [P3; 4], fn(f64, f64) -> bool);
 
-fn grad(x: &[P3; 4]) -> [P3; 4] {
-    distance_gradient(x).unwrap().1
-}
-
-/// Relative errors of ∇d (against differences of d) and of `h` (against
-/// differences of ∇d), best over steps 10⁻³…10⁻⁷.
-fn errors(x: &[P3; 4], h: &[[f64; 12]; 12]) -> (f64, f64) {
-    let g = grad(x);
-    let gn: f64 = g.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
-    let hn: f64 = h
-        .iter()
-        .flatten()
-        .map(|v| v * v)
-        .sum::<f64>()
-        .sqrt()
-        .max(1e-12);
-    let (mut eg, mut eh) = (f64::INFINITY, f64::INFINITY);
-    for k in 3..8 {
-        let step = 10f64.powi(-k);
-        let (mut sg, mut sh) = (0.0, 0.0);
-        for j in 0..12 {
-            let (mut xp, mut xm) = (*x, *x);
-            xp[j / 3][j % 3] += step;
-            xm[j / 3][j % 3] -= step;
-            let fd = (segment_distance(&xp) - segment_distance(&xm)) / (2.0 * step);
-            sg += (fd - g[j / 3][j % 3]).powi(2);
-            let (gp, gm) = (grad(&xp), grad(&xm));
-            for i in 0..12 {
-                let fd = (gp[i / 3][i % 3] - gm[i / 3][i % 3]) / (2.0 * step);
-                sh += (fd - h[i][j]).powi(2);
-            }
-        }
-        eg = eg.min(sg.sqrt() / gn);
-        eh = eh.min(sh.sqrt() / hn);
-    }
-    (eg, eh)
-}
-
 #[test]
 fn edge_edge_derivatives_in_every_region() {
     let th: f64 = 0.05; // near-parallel angle (rad)
@@ -131,7 +93,7 @@ fn edge_edge_derivatives_in_every_region() {
         let (s, t) = closest_parameters(&x0);
         assert!(region(s, t), "{name}: s = {s}, t = {t}");
         let h = distance_hessian(&x).unwrap();
-        let (eg, eh) = errors(&x, &h);
+        let (eg, eh) = edge_edge_fd_errors(&x, &h);
         assert!(eg <= 1e-6, "{name}: gradient error {eg:e}");
         assert!(eh <= 1e-5, "{name}: Hessian error {eh:e}");
         // a wrong Hessian (one off-diagonal block's sign flipped) fails
@@ -140,7 +102,7 @@ fn edge_edge_derivatives_in_every_region() {
             bad[i][j] = -h[i][j];
             bad[j][i] = -h[j][i];
         }
-        let (_, ebad) = errors(&x, &bad);
+        let (_, ebad) = edge_edge_fd_errors(&x, &bad);
         if h[0..3]
             .iter()
             .flat_map(|row| &row[6..9])

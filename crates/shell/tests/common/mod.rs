@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 use rand::{Rng, SeedableRng};
+use shell::contact::edge_edge::{distance_gradient, segment_distance};
 use shell::{RodStrip, ShellMesh, StripOptions, V3};
 
 pub type Rng64 = rand::rngs::StdRng;
@@ -152,4 +153,41 @@ pub fn roll(p: &[V3], r: f64) -> Vec<V3> {
     p.iter()
         .map(|q| V3::new(r * (q.x / r).sin(), q.y, r * (1.0 - (q.x / r).cos())))
         .collect()
+}
+
+/// Relative errors of ∇d (against differences of d) and of `h` (against
+/// differences of ∇d), best over steps 10⁻³…10⁻⁷.
+pub fn edge_edge_fd_errors(x: &[[f64; 3]; 4], h: &[[f64; 12]; 12]) -> (f64, f64) {
+    let g = distance_gradient(x).unwrap().1;
+    let gn: f64 = g.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+    let hn: f64 = h
+        .iter()
+        .flatten()
+        .map(|v| v * v)
+        .sum::<f64>()
+        .sqrt()
+        .max(1e-12);
+    let (mut eg, mut eh) = (f64::INFINITY, f64::INFINITY);
+    for k in 3..8 {
+        let step = 10f64.powi(-k);
+        let (mut sg, mut sh) = (0.0, 0.0);
+        for j in 0..12 {
+            let (mut xp, mut xm) = (*x, *x);
+            xp[j / 3][j % 3] += step;
+            xm[j / 3][j % 3] -= step;
+            let fd = (segment_distance(&xp) - segment_distance(&xm)) / (2.0 * step);
+            sg += (fd - g[j / 3][j % 3]).powi(2);
+            let (gp, gm) = (
+                distance_gradient(&xp).unwrap().1,
+                distance_gradient(&xm).unwrap().1,
+            );
+            for i in 0..12 {
+                let fd = (gp[i / 3][i % 3] - gm[i / 3][i % 3]) / (2.0 * step);
+                sh += (fd - h[i][j]).powi(2);
+            }
+        }
+        eg = eg.min(sg.sqrt() / gn);
+        eh = eh.min(sh.sqrt() / hn);
+    }
+    (eg, eh)
 }
