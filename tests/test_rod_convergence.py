@@ -121,18 +121,18 @@ def twisted_energies() -> list[float]:
     return [twisted_stage_two(n)["energy"] for n in EDGES]
 
 
-def test_twisted_strip_converges_to_its_richardson_limit() -> None:
-    """Stage II of the twisted panel with the second-order clamps and per-edge material
-    curvatures: 16.8 / 5.2 / 1.4 / 0.37 / 0.09 % above the limit at 20 … 320 edges,
-    order 1.7 → 2.0 (the strong-axis artefact of the per-edge frames dies out late).
-    One frame per vertex reaches order 2.0 and 0.3 % at 40 edges (branch
-    clamp-vertex-frame, docs/rod-accuracy.md) but is not merged yet."""
+def test_twisted_strip_converges_at_second_order() -> None:
+    """Stage II of the twisted panel: bending in one material frame per vertex and the
+    second-order clamps give order 2 and 0.3 % at 40 edges. (Per-edge material
+    curvatures, the discretisation before, gave 16.8 / 5.2 / 1.4 / 0.37 / 0.09 % at 20
+    … 320 edges with the same clamps: the strong-axis artefact, order 1.7 → 2.)"""
     e = twisted_energies()
     diffs = [a - b for a, b in zip(e, e[1:], strict=False)]
     assert all(d > 0 for d in diffs), e  # from above, monotonically
     p = orders(diffs)
-    assert min(p[1:]) >= 1.8 and p[-1] >= 1.9, (e, p)
+    assert min(p) >= 1.9, (e, p)
+    # Richardson limit from the two finest, at the observed order
     limit = e[-1] - diffs[-1] / (2 ** p[-1] - 1)
-    assert limit == pytest.approx(433.79, rel=2e-4)  # the vertex frame's limit too
     rel = [(v - limit) / limit for v in e]
-    assert rel[1] < 0.06 and rel[2] < 0.016, rel
+    assert rel[1] < 0.01, rel  # within 1 % at 40 edges
+    assert min(orders(rel[:-1])) >= 1.9, rel

@@ -196,7 +196,10 @@ def test_ipopt_derivative_checker_finds_no_error(crossing_pair, capfd):
         "derivative_test": "first-order",
         "print_level": 5,
         "max_iter": 3,
-        "derivative_test_perturbation": 1e-7,
+        # forward differences: at 1e-7 the truncation error of the strong axis (256×)
+        # coupled to the twist through the vertex frame reaches 3e-4 on one entry
+        # (central differences agree to 6e-8)
+        "derivative_test_perturbation": 1e-8,
         "point_perturbation_radius": 0.1,
     }
     try:

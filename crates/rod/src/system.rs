@@ -691,8 +691,9 @@ impl System {
             }
             // Reference twists of the chunk's vertices, in their own loop for
             // the same reason (atan2 is a long chain).
+            // (The bending's vertex frame needs the twist even without β.)
             let mut mref = [0.0; CHUNK];
-            if beta != 0.0 {
+            {
                 for i in start..end {
                     let raw = frame::raw_reference_twist(&buf[i - start], &buf[i - start + 1]);
                     mref[i - start] = frame::unwrap_near(raw, rod.twist_ref[i - 1]);
@@ -717,22 +718,23 @@ impl System {
                 let kb = energy::curvature_binormal(&k, inv_opc);
                 let il = rod.inv_lbar[i - 1];
                 let rest = rod.rest_curvature.as_ref().map_or(&zero4, |v| &v[i - 1]);
-                let bv = bend::vertex(&kb, f0, f1, rest, il, b11, b22);
+                let m = twist::twist(xr[np + i - 1], xr[np + i], mref[i - start]);
+                let bv = bend::vertex(&kb, f0, m, rest, il, b11, b22);
                 terms.bend += bv.energy;
-                let mut tau = 0.0;
+                // dE/dm of bending and twisting together: both chain through m.
+                let mut tau = bv.dm;
                 if beta != 0.0 {
-                    let m = twist::twist(xr[np + i - 1], xr[np + i], mref[i - start]);
                     let rest = rod.rest_twist.as_ref().map_or(0.0, |v| v[i - 1]);
                     let (e, t) = twist::vertex(m, rest, il, beta);
                     terms.twist += e;
-                    tau = t;
+                    tau += t;
                 }
                 if GRAD {
                     let (a0, a1) = energy::kb_pullback(f0, f1, &kb, inv_opc, &bv.gkb);
                     ge0 += a0 + kb * (0.5 * tau * f0.inv_len);
                     ge1 += a1 + kb * (0.5 * tau * f1.inv_len);
                     c0 += bv.c0 - tau;
-                    c1 += bv.c1 + tau;
+                    c1 += tau;
                     // Edge i−1 is complete: θ gradient, finite transport, scatter.
                     g[np + i - 1] = c0;
                     let ge = ge0 + f0.g * c0;
@@ -799,7 +801,8 @@ impl System {
             let th1 = x[self.theta_index(rod, i)];
             out.reference_twist.push(mref);
             out.twist.push(twist::twist(th0, th1, mref));
-            out.curvature.push(bend::curvatures(&kb, f0, f1));
+            out.curvature
+                .push(bend::curvatures(&kb, f0, out.twist[i - 1]));
         }
         Ok(out)
     }

@@ -32,12 +32,12 @@ pub(crate) type EdgeDual<T> = (T, [R3<T>; 4], T);
 /// against, and the clamp's term ([`crate::energy::clamp`]).
 pub(crate) fn vertex_energy<T: Real>(f0: &EdgeDual<T>, f1: &EdgeDual<T>, c: &StencilConsts) -> T {
     let (len0, [t0, d10, m10, m20], th0) = *f0;
-    let (len1, [t1, d11, m11, m21], th1) = *f1;
+    let (len1, [t1, d11, _, _], th1) = *f1;
     let k = cross3(t0, t1);
     let opc = dot3(t0, t1) + T::cst(1.0);
     let inv_opc = opc.recip();
     let kb = mul3(k, inv_opc.scale(2.0));
-    let w = [dot3(kb, m20), -dot3(kb, m10), dot3(kb, m21), -dot3(kb, m11)];
+    let w = [dot3(kb, m20), -dot3(kb, m10)];
     // Signed angle about t¹ from P(t⁰ → t¹) d₁⁰ to d₁¹.
     let u = add3(
         add3(mul3(d10, opc - T::cst(1.0)), cross3(k, d10)),
@@ -47,18 +47,20 @@ pub(crate) fn vertex_energy<T: Real>(f0: &EdgeDual<T>, f1: &EdgeDual<T>, c: &Ste
     finish(w, raw, [len0, len1], [th0, th1], c)
 }
 
-/// Bending, twisting and stretching from the strains.
+/// Bending, twisting and stretching from the strains: `w` edge i−1's material
+/// curvature, `raw` the reference twist (the bending's vertex frame needs the
+/// twist too).
 #[inline(always)]
-fn finish<T: Real>(w: [T; 4], raw: T, len: [T; 2], th: [T; 2], c: &StencilConsts) -> T {
+fn finish<T: Real>(w: [T; 2], raw: T, len: [T; 2], th: [T; 2], c: &StencilConsts) -> T {
     let Stiffness {
         b11,
         b22,
         beta,
         stretch: ea,
     } = c.stiffness;
-    let mut e = bend::energy_generic(w, c.rest_curvature, c.inv_lbar, b11, b22);
+    let m = th[1] - th[0] + raw + T::cst(c.twist_shift);
+    let mut e = bend::energy_generic(w, m, c.rest_curvature, c.inv_lbar, b11, b22);
     if beta != 0.0 {
-        let m = th[1] - th[0] + raw + T::cst(c.twist_shift);
         e = e + twist::energy_generic(m, c.rest_twist, c.inv_lbar, beta);
     }
     if ea > 0.0 {
@@ -74,8 +76,8 @@ fn finish<T: Real>(w: [T; 4], raw: T, len: [T; 2], th: [T; 2], c: &StencilConsts
 /// 4-variable duals. Every strain is written through dot products of one
 /// edge's vectors with the other's ([`mixed_dot`]), so only a few scalar
 /// operations run over all 8 variables:
-/// κb·m = 2 t¹·(m × t⁰)/(1 + c) for edge i−1's m, 2 t⁰·(t¹ × m)/(1 + c) for
-/// edge i's; with u = P(t⁰ → t¹) d₁⁰ (Lagrange's identity, dⱼ ⟂ tⱼ),
+/// κb·m = 2 t¹·(m × t⁰)/(1 + c) for edge i−1's m (the bending's vertex frame is
+/// edge i−1's turned by half the twist); with u = P(t⁰ → t¹) d₁⁰ (Lagrange's identity, dⱼ ⟂ tⱼ),
 /// u·d₁¹ = c d₁⁰·d₁¹ − (t⁰·d₁¹)(t¹·d₁⁰) − (t¹·d₂⁰)(t⁰·d₂¹)/(1 + c),
 /// u·d₂¹ = c d₁⁰·d₂¹ − (t⁰·d₂¹)(t¹·d₁⁰) + (t¹·d₂⁰)(t⁰·d₁¹)/(1 + c),
 /// and the reference twist is atan2(−u·d₂¹, u·d₁¹).
@@ -86,17 +88,15 @@ pub(crate) fn vertex_energy_d2(
     c: &StencilConsts,
 ) -> D2<8, 36> {
     let (len0, [t0, d10, m10, m20], th0) = f0;
-    let (len1, [t1, d11, m11, m21], th1) = f1;
+    let (len1, [t1, d11, _, _], th1) = f1;
     let cs = mixed_dot(t0, t1);
     let inv_opc = (cs + D2::cst(1.0)).recip();
     let two = inv_opc.scale(2.0);
     let w = [
         mixed_dot(&cross3(*m20, *t0), t1) * two,
         -(mixed_dot(&cross3(*m10, *t0), t1) * two),
-        mixed_dot(t0, &cross3(*t1, *m21)) * two,
-        -(mixed_dot(t0, &cross3(*t1, *m11)) * two),
     ];
-    let raw = if c.stiffness.beta != 0.0 {
+    let raw = {
         let d21 = cross3(*t1, *d11);
         let d20 = cross3(*t0, *d10);
         let (t0d11, t0d21) = (mixed_dot(t0, d11), mixed_dot(t0, &d21));
@@ -104,8 +104,6 @@ pub(crate) fn vertex_energy_d2(
         let ud11 = cs * mixed_dot(d10, d11) - t0d11 * t1d10 - t1d20 * t0d21 * inv_opc;
         let ud21 = cs * mixed_dot(d10, &d21) - t0d21 * t1d10 + t1d20 * t0d11 * inv_opc;
         (-ud21).atan2(ud11)
-    } else {
-        D2::cst(0.0)
     };
     finish(
         w,
