@@ -75,34 +75,6 @@ fn dense_hessian(sys: &System, x: &[f64]) -> Vec<f64> {
     h
 }
 
-/// Best relative (Frobenius) error of `h` against central differences of `grad`.
-fn hessian_fd_error(grad: impl Fn(&[f64]) -> Vec<f64>, x: &[f64], h: &[f64]) -> f64 {
-    let n = x.len();
-    let hn = h.iter().map(|v| v * v).sum::<f64>().sqrt();
-    assert!(
-        hn > 0.0,
-        "Hessian under test is zero: the check would be vacuous"
-    );
-    let mut best = f64::INFINITY;
-    let mut y = x.to_vec();
-    for &step in &STEPS {
-        let mut err2 = 0.0;
-        for k in 0..n {
-            y[k] = x[k] + step;
-            let gp = grad(&y);
-            y[k] = x[k] - step;
-            let gm = grad(&y);
-            y[k] = x[k];
-            for r in 0..n {
-                let d = (gp[r] - gm[r]) / (2.0 * step) - h[r * n + k];
-                err2 += d * d;
-            }
-        }
-        best = best.min(err2.sqrt() / hn);
-    }
-    best
-}
-
 #[test]
 fn clamp_gradient_matches_central_differences_of_its_energy() {
     for seed in [11, 12, 13] {

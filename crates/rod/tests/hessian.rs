@@ -81,30 +81,7 @@ fn assert_structure_sane(sys: &System) {
 /// Best relative (Frobenius) error of `h` against central differences of the
 /// Lagrangian gradient.
 fn fd_error(sys: &System, x: &[f64], sigma: f64, lambda: &[f64], h: &[f64]) -> f64 {
-    let n = x.len();
-    let hn = h.iter().map(|v| v * v).sum::<f64>().sqrt();
-    assert!(
-        hn > 0.0,
-        "Hessian under test is zero: the check would be vacuous"
-    );
-    let mut best = f64::INFINITY;
-    let mut y = x.to_vec();
-    for &step in &STEPS {
-        let mut err2 = 0.0;
-        for k in 0..n {
-            y[k] = x[k] + step;
-            let gp = lagrangian_gradient(sys, &y, sigma, lambda);
-            y[k] = x[k] - step;
-            let gm = lagrangian_gradient(sys, &y, sigma, lambda);
-            y[k] = x[k];
-            for r in 0..n {
-                let d = (gp[r] - gm[r]) / (2.0 * step) - h[r * n + k];
-                err2 += d * d;
-            }
-        }
-        best = best.min(err2.sqrt() / hn);
-    }
-    best
+    hessian_fd_error(|y| lagrangian_gradient(sys, y, sigma, lambda), x, h)
 }
 
 fn check_energy(s: Stiffness, name: &str) {

@@ -8,25 +8,6 @@ use common::*;
 use rand::Rng;
 use rod::{OverlapKind, RodPoint, System};
 
-fn two_rods(seed: u64) -> (System, Vec<f64>) {
-    let mut rng = rng(seed);
-    let mut sys = System::new();
-    for n in [10, 8] {
-        sys.add_rod(random_rod(
-            &mut rng,
-            n,
-            0.25,
-            0.5,
-            3.0,
-            stiff(1.0, 1.0, 1.0, 0.0),
-        ))
-        .unwrap();
-    }
-    let x0 = sys.initial_x();
-    let x = perturb(&sys, &x0, &mut rng, 100.0, 2.0);
-    (sys, x)
-}
-
 fn points() -> Vec<(RodPoint, RodPoint)> {
     vec![
         ((0, 3, 0.37), (1, 4, 0.81)),

@@ -234,3 +234,52 @@ pub fn random_rest_state(spec: &mut RodSpec, rng: &mut StdRng, load: f64) {
             .collect(),
     );
 }
+
+/// Two random rods (10 and 8 edges) and a configuration strongly perturbed
+/// from their sources: the constraint tests' system.
+pub fn two_rods(seed: u64) -> (System, Vec<f64>) {
+    let mut rng = rng(seed);
+    let mut sys = System::new();
+    for n in [10, 8] {
+        sys.add_rod(random_rod(
+            &mut rng,
+            n,
+            0.25,
+            0.5,
+            3.0,
+            stiff(1.0, 1.0, 1.0, 0.0),
+        ))
+        .unwrap();
+    }
+    let x0 = sys.initial_x();
+    let x = perturb(&sys, &x0, &mut rng, 100.0, 2.0);
+    (sys, x)
+}
+
+/// Best relative (Frobenius) error of `h` against central differences of `grad`.
+pub fn hessian_fd_error(grad: impl Fn(&[f64]) -> Vec<f64>, x: &[f64], h: &[f64]) -> f64 {
+    let n = x.len();
+    let hn = h.iter().map(|v| v * v).sum::<f64>().sqrt();
+    assert!(
+        hn > 0.0,
+        "Hessian under test is zero: the check would be vacuous"
+    );
+    let mut best = f64::INFINITY;
+    let mut y = x.to_vec();
+    for &step in &STEPS {
+        let mut err2 = 0.0;
+        for k in 0..n {
+            y[k] = x[k] + step;
+            let gp = grad(&y);
+            y[k] = x[k] - step;
+            let gm = grad(&y);
+            y[k] = x[k];
+            for r in 0..n {
+                let d = (gp[r] - gm[r]) / (2.0 * step) - h[r * n + k];
+                err2 += d * d;
+            }
+        }
+        best = best.min(err2.sqrt() / hn);
+    }
+    best
+}
