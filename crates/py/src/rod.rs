@@ -445,9 +445,7 @@ impl PyRodSystem {
         py: Python<'py>,
     ) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>) {
         let (r, c) = self.inner.jacobian_structure();
-        let r: Vec<i64> = r.into_iter().map(|v| v as i64).collect();
-        let c: Vec<i64> = c.into_iter().map(|v| v as i64).collect();
-        (PyArray1::from_vec(py, r), PyArray1::from_vec(py, c))
+        index_arrays(py, r, c)
     }
 
     /// Jacobian values in the order of `jacobian_structure`.
@@ -476,9 +474,7 @@ impl PyRodSystem {
         py: Python<'py>,
     ) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>) {
         let (r, c) = self.inner.hessian_structure();
-        let r: Vec<i64> = r.into_iter().map(|v| v as i64).collect();
-        let c: Vec<i64> = c.into_iter().map(|v| v as i64).collect();
-        (PyArray1::from_vec(py, r), PyArray1::from_vec(py, c))
+        index_arrays(py, r, c)
     }
 
     /// Exact Hessian of obj_factor·E + Σ λᵣ gᵣ at x, in the order of
@@ -553,4 +549,14 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRodSystem>()?;
     m.add_function(wrap_pyfunction!(section_stiffness, m)?)?;
     Ok(())
+}
+
+/// (rows, cols) of a sparsity structure as two int64 arrays.
+fn index_arrays(
+    py: Python<'_>,
+    rows: Vec<usize>,
+    cols: Vec<usize>,
+) -> (Bound<'_, PyArray1<i64>>, Bound<'_, PyArray1<i64>>) {
+    let to = |v: Vec<usize>| PyArray1::from_vec(py, v.into_iter().map(|i| i as i64).collect());
+    (to(rows), to(cols))
 }

@@ -377,13 +377,7 @@ impl System {
     }
 
     pub(crate) fn check_x(&self, x: &[f64]) -> Result<(), RodError> {
-        if x.len() != self.n_vars {
-            return Err(RodError::WrongVectorLength {
-                what: "x",
-                expected: self.n_vars,
-                got: x.len(),
-            });
-        }
+        buffer_len("x", self.n_vars, x.len())?;
         if x.iter().all(|v| v.is_finite()) {
             return Ok(());
         }
@@ -458,13 +452,7 @@ impl System {
     /// Energy and its gradient (overwriting `grad`) in one pass.
     pub fn energy_gradient(&self, x: &[f64], grad: &mut [f64]) -> Result<EnergyTerms, RodError> {
         self.check_x(x)?;
-        if grad.len() != self.n_vars {
-            return Err(RodError::WrongVectorLength {
-                what: "gradient buffer",
-                expected: self.n_vars,
-                got: grad.len(),
-            });
-        }
+        buffer_len("gradient buffer", self.n_vars, grad.len())?;
         let mut total = EnergyTerms::default();
         for r in 0..self.rods.len() {
             let rod = &self.rods[r];
@@ -562,13 +550,7 @@ impl System {
     /// generalised forces the clamps exert, for support reactions.
     pub fn clamp_gradient(&self, x: &[f64], grad: &mut [f64]) -> Result<(), RodError> {
         self.check_x(x)?;
-        if grad.len() != self.n_vars {
-            return Err(RodError::WrongVectorLength {
-                what: "gradient buffer",
-                expected: self.n_vars,
-                got: grad.len(),
-            });
-        }
+        buffer_len("gradient buffer", self.n_vars, grad.len())?;
         grad.fill(0.0);
         for k in 0..self.clamps.len() {
             self.clamp_terms(k, x, Some(grad))?;
@@ -959,13 +941,7 @@ impl System {
     /// Constraint values at x into `out` (length [`n_constraints`](Self::n_constraints)).
     pub fn constraint_values(&self, x: &[f64], out: &mut [f64]) -> Result<(), RodError> {
         self.check_x(x)?;
-        if out.len() != self.n_rows {
-            return Err(RodError::WrongVectorLength {
-                what: "constraint buffer",
-                expected: self.n_rows,
-                got: out.len(),
-            });
-        }
+        buffer_len("constraint buffer", self.n_rows, out.len())?;
         let mut row = 0;
         for item in &self.items {
             let k = item.n_rows();
@@ -988,13 +964,7 @@ impl System {
     /// Jacobian values at x, in the order of [`jacobian_structure`](Self::jacobian_structure).
     pub fn jacobian_values(&self, x: &[f64], out: &mut [f64]) -> Result<(), RodError> {
         self.check_x(x)?;
-        if out.len() != self.jac_rows.len() {
-            return Err(RodError::WrongVectorLength {
-                what: "Jacobian buffer",
-                expected: self.jac_rows.len(),
-                got: out.len(),
-            });
-        }
+        buffer_len("Jacobian buffer", self.jac_rows.len(), out.len())?;
         out.fill(0.0);
         let mut k = 0;
         for item in &self.items {
@@ -1005,4 +975,16 @@ impl System {
         }
         Ok(())
     }
+}
+
+/// A caller's buffer `what` must hold `expected` values.
+fn buffer_len(what: &'static str, expected: usize, got: usize) -> Result<(), RodError> {
+    if got != expected {
+        return Err(RodError::WrongVectorLength {
+            what,
+            expected,
+            got,
+        });
+    }
+    Ok(())
 }
