@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/stages.py [--repeat 7]
 
-Prints the time of importing cyipopt (which imports scipy.optimize), then, per
+Prints the time of loading libipopt, then, per
 case, the first solve in this process (cold, the import excluded) and the median of
 the warm ones, with IPOPT iterations and the split between the kernel callbacks
 (values and first derivatives, Rust through the handle), the exact Hessian (Rust),
@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import interlace
+from interlace import nlp
 from interlace.stages import run_stages
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -29,12 +30,11 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
-    # nlp imports cyipopt at the first solve, and cyipopt imports scipy.optimize: most
-    # of a first solve's extra time. Timed on its own so "first" is the solve itself.
+    # nlp loads libipopt at the first solve (ctypes). Timed on its own so "first" is the
+    # solve itself; the import of interlace above is outside both.
     t = time.perf_counter()
-    import cyipopt  # noqa: F401
-
-    print(f"import cyipopt (and scipy.optimize): {(time.perf_counter() - t) * 1e3:.1f} ms")
+    nlp.library()
+    print(f"load libipopt: {(time.perf_counter() - t) * 1e3:.1f} ms")
     for name in CASES:
         design = interlace.load(ROOT / "examples" / f"{name}.json")
         runs = []

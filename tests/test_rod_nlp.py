@@ -107,3 +107,27 @@ def test_rod_stages_run_with_limited_memory(crossing_pair: Any) -> None:
     assert st.ipopt["hessian_seconds"] == 0
     exact = interlace.solve(crossing_pair(edges=12), stages=("I",), shell="never").stages["I"]
     assert st.energy["total"] == pytest.approx(exact.energy["total"], rel=1e-5)
+
+
+def test_an_exception_in_a_callback_stops_the_solve_and_is_raised() -> None:
+    """Not an evaluation error: IPOPT stops at once (every later callback fails) and the
+    exception comes out of solve, not a status."""
+    calls: list[str] = []
+
+    class Broken(Rosenbrock):
+        def hessian(self, x: np.ndarray, lam: np.ndarray, sigma: float) -> np.ndarray:
+            calls.append("hessian")
+            if len(calls) == 2:
+                raise RuntimeError("broken Hessian")
+            return super().hessian(x, lam, sigma)
+
+    with pytest.raises(RuntimeError, match="broken Hessian"):
+        run(Broken(), 2.0)
+    assert len(calls) == 2
+
+
+def test_a_refused_starting_point_is_status_minus_13() -> None:
+    out = run(Rosenbrock(), 2.0, reject=lambda x: True)
+    assert out.status == -13 and not out.ok and out.iterations == 0
+    with pytest.raises(interlace.SolveError, match="status -13"):
+        nlp.raise_for_status(out, "x")

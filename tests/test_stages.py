@@ -235,3 +235,25 @@ def test_handle_far_from_the_stage_two_shape_is_a_design_error():
         interlace.DesignError, match=r"overlaps\[0\]\.handle: \[3.0, 0.0, 0.0\] is .* m from panel 'A'"
     ):
         interlace.solve(d)
+
+
+def test_limited_memory_solves_the_pair_like_the_exact_hessian(crossing_pair):
+    """The paper's L-BFGS through all three stages of a small twisted, stacked pair. At
+    the exact path's tolerances its Stage II ended in IPOPT's restoration failure
+    (status −2, see LIMITED_MEMORY_IPOPT); with its own it ends where Newton does:
+    energies within 1e-5 relative, vertices within 1 mm."""
+    from interlace.stages import DEFAULT_IPOPT, run_stages
+
+    d = crossing_pair(edges=8)
+    _, exact = run_stages(d)
+    _, lbfgs = run_stages(d, ipopt_options={"hessian_approximation": "limited-memory"})
+    for s in ("I", "II", "III"):
+        assert lbfgs[s].ipopt["status"] in (0, 1), (s, lbfgs[s].ipopt["message"])
+        assert lbfgs[s].ipopt["hessian_seconds"] == 0
+        assert lbfgs[s].energy["total"] == pytest.approx(exact[s].energy["total"], rel=1e-5), s
+        for a, b in zip(lbfgs[s].panels, exact[s].panels, strict=True):
+            assert np.abs(a.vertices - b.vertices).max() < 1e-3, s
+    # The exact path's tolerances are what failed: with them Stage II fails again.
+    strict = {k: DEFAULT_IPOPT[k] for k in ("tol", "acceptable_tol")}
+    with pytest.raises(interlace.SolveError, match="stage II"):
+        run_stages(crossing_pair(edges=12), ("I", "II"), {"hessian_approximation": "limited-memory", **strict})

@@ -1,4 +1,13 @@
-"""One IPOPT adapter (cyipopt) for every constrained solve in interlace.
+"""One IPOPT adapter for every constrained solve in interlace.
+
+It calls Ipopt's C interface (``IpStdCInterface.h``: CreateIpoptProblem, the Add*Option
+calls, SetIntermediateCallback, IpoptSolve) through :mod:`ctypes`, in the library
+cyipopt links (``libipopt``). cyipopt itself copied every returned value into Ipopt's
+buffers one Python-level index at a time: ~50 ns per Hessian entry, 0.8 ms of every
+gridshell Hessian (14 640 entries), as long as the kernel's own evaluation, and as
+much again per solve for the sparsity structures; importing it also imports
+scipy.optimize (~0.35 s before a first solve). Here values go in by one numpy copy
+into Ipopt's memory.
 
 A solve hands :func:`solve` a *problem object* with cyipopt's callback protocol —
 ``objective``, ``gradient``, ``constraints``, ``jacobianstructure``, ``jacobian``,
@@ -10,9 +19,11 @@ inequalities) and IPOPT options. The adapter
   real-valued option is retried as float; a refused one is a :class:`DesignError`);
 * leaves the Hessian callbacks out under ``hessian_approximation=limited-memory``;
 * times the callbacks (``kernel`` for values and first derivatives, ``hessian``);
-* turns a ``ValueError`` from a callback (a point the kernel refuses) and a trial
-  point the optional ``reject(x)`` hook refuses into cyipopt's evaluation error,
-  so that IPOPT backs off instead of failing;
+* turns a ``ValueError`` from a callback (a point the kernel refuses), an
+  :class:`EvaluationError` (or cyipopt's ``CyIpoptEvaluationError``) and a trial point
+  the optional ``reject(x)`` hook refuses into a failed evaluation, so that IPOPT
+  backs off instead of failing; any other exception stops IPOPT and is raised again
+  once it returned;
 * polls for a stop (SIGINT, the wall clock: :mod:`interlace.interrupt`) in every
   callback, not only between iterations (one iteration of a large design can take
   seconds). Once a stop is due, each callback answers at once with its own last value
@@ -31,7 +42,10 @@ inequalities) and IPOPT options. The adapter
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
 import os
+import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -59,6 +73,15 @@ HINTS = {
     5: "Stopped by the progress callback.",
     -13: "A non-finite value appeared: the panels may have folded back on themselves.",
 }
+
+
+class EvaluationError(Exception):
+    """Raised by a callback for a point it cannot evaluate: IPOPT cuts the step back."""
+
+
+def _is_evaluation_error(e: BaseException) -> bool:
+    # cyipopt's class by name: importing cyipopt to catch it would import scipy.
+    return isinstance(e, EvaluationError) or type(e).__name__ == "CyIpoptEvaluationError"
 
 
 class Problem(Protocol):
@@ -110,15 +133,13 @@ class _Callbacks:
         self._last: dict[str, Any] = {}  # each callback's last value, answered once a stop is due
 
     def _timed(self, kind: str, name: str, f: Callable[..., Any], *args: Any) -> Any:
-        import cyipopt
-
         if name in self._last and interrupt.stop_reason() is not None:
             return self._last[name]
         t = time.perf_counter()
         try:
             out = f(*args)
         except ValueError as e:  # a point the kernel refuses: let IPOPT back off
-            raise cyipopt.CyIpoptEvaluationError(str(e)) from None
+            raise EvaluationError(str(e)) from None
         finally:
             self.seconds[kind] += time.perf_counter() - t
             self.calls += 1
@@ -127,9 +148,7 @@ class _Callbacks:
 
     def objective(self, x: np.ndarray) -> float:
         if self.reject is not None and self.reject(x):
-            import cyipopt
-
-            raise cyipopt.CyIpoptEvaluationError("trial point rejected")
+            raise EvaluationError("trial point rejected")
         return float(self._timed("kernel", "objective", self.p.objective, x))
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
@@ -188,20 +207,18 @@ def solve(
 ) -> Outcome:
     """Runs IPOPT once from ``x0``; never raises for a failed solve (see
     :func:`raise_for_status`), only for a refused option."""
-    import cyipopt
-
     t0 = time.perf_counter()
     exact = options.get("hessian_approximation", "exact") == "exact"
     cb = (_CallbacksWithHessian if exact else _Callbacks)(problem, stage, progress, reject)
-    nlp = cyipopt.Problem(n=len(x0), m=len(cl), problem_obj=cb, lb=lb, ub=ub, cl=cl, cu=cu)
-    for key, value in options.items():
-        add_option(nlp, key, value)
+    run = _Run(cb, len(x0), len(cl), exact)
     try:
-        x, info = nlp.solve(np.asarray(x0, dtype=float))
-    except cyipopt.CyIpoptEvaluationError as e:  # at the starting point
-        x, info = np.asarray(x0, dtype=float), {"status": -13, "status_msg": str(e), "mult_g": None}
+        run.create(lb, ub, cl, cu)
+        for key, value in options.items():
+            add_option(run, key, value)
+        x, info = run.solve(np.asarray(x0, dtype=float))
+    finally:
+        run.close()
     message = info["status_msg"]
-    message = message.decode() if isinstance(message, bytes) else str(message)
     mult_g = info.get("mult_g")
     return Outcome(
         x=np.asarray(x, dtype=float),
@@ -215,6 +232,259 @@ def solve(
         evaluations=cb.calls,
         info=info,
     )
+
+
+# Ipopt's own descriptions of its return statuses (ApplicationReturnStatus).
+STATUS_MESSAGES = {
+    0: "Algorithm terminated successfully at a locally optimal point, satisfying the convergence "
+    "tolerances (can be specified by options).",
+    1: 'Algorithm stopped at a point that was converged, not to "desired" tolerances, but to '
+    '"acceptable" tolerances (see the acceptable-... options).',
+    2: "Algorithm converged to a point of local infeasibility. Problem may be infeasible.",
+    3: "Algorithm proceeds with very little progress.",
+    4: "It seems that the iterates diverge.",
+    5: "The user call-back function intermediate_callback returned false, i.e., the user code "
+    "requested a premature termination of the optimization.",
+    6: "Feasible point for square problem found.",
+    -1: "Maximum number of iterations exceeded (can be specified by an option).",
+    -2: "Restoration phase failed, algorithm doesn't know how to proceed.",
+    -3: "An unrecoverable error occurred while Ipopt tried to compute the search direction.",
+    -4: "Maximum CPU time exceeded.",
+    -10: "Problem has too few degrees of freedom.",
+    -11: "Invalid problem definition.",
+    -12: "Invalid option encountered.",
+    -13: "Algorithm received an invalid number (such as NaN or Inf) from the NLP; see also option "
+    "check_derivatives_for_naninf.",
+    -100: "Some uncaught Ipopt exception encountered.",
+    -101: "Unknown Exception caught in Ipopt.",
+    -102: "Not enough memory.",
+    -199: "An unknown internal error occurred.",
+}
+
+# The C interface's types: Index = int, Number = double. Bool is int up to Ipopt 3.13 and
+# C bool from 3.14; results are read as c_bool (the low byte, right for both) and the
+# callbacks return int 0/1 (the low byte again). Pointers as addresses (c_void_p):
+# wrapping them as numpy arrays is cheaper than through POINTER(c_double).
+_I, _D, _P = ctypes.c_int, ctypes.c_double, ctypes.c_void_p
+_EVAL_F = ctypes.CFUNCTYPE(_I, _I, _P, _I, _P, _P)
+_EVAL_GRAD_F = ctypes.CFUNCTYPE(_I, _I, _P, _I, _P, _P)
+_EVAL_G = ctypes.CFUNCTYPE(_I, _I, _P, _I, _I, _P, _P)
+_EVAL_JAC_G = ctypes.CFUNCTYPE(_I, _I, _P, _I, _I, _I, _P, _P, _P, _P)
+_EVAL_H = ctypes.CFUNCTYPE(_I, _I, _P, _I, _D, _I, _P, _I, _I, _P, _P, _P, _P)
+_INTERMEDIATE = ctypes.CFUNCTYPE(_I, _I, _I, _D, _D, _D, _D, _D, _D, _D, _D, _I, _P)
+_library: ctypes.CDLL | None = None
+
+
+def _find_library() -> str:
+    """libipopt: ``INTERLACE_IPOPT_LIBRARY``, the linker's search path, or pkg-config's libdir."""
+    named = os.environ.get("INTERLACE_IPOPT_LIBRARY")
+    if named:
+        return named
+    found = ctypes.util.find_library("ipopt")
+    if found:
+        return found
+    try:
+        libdir = subprocess.run(
+            ["pkg-config", "--variable=libdir", "ipopt"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        libdir = ""
+    for name in ("libipopt.so", "libipopt.dylib", "libipopt.so.3", "libipopt.so.1"):
+        if libdir and os.path.exists(os.path.join(libdir, name)):
+            return os.path.join(libdir, name)
+    raise SolveError(
+        "ipopt", -199, "the Ipopt library (libipopt) was not found",
+        "Install Ipopt (bash scripts/setup.sh) or set INTERLACE_IPOPT_LIBRARY to libipopt's path.",
+    )
+
+
+def library() -> ctypes.CDLL:
+    """Ipopt's C interface, loaded once per process."""
+    global _library
+    if _library is None:
+        lib = ctypes.CDLL(_find_library())
+        lib.CreateIpoptProblem.restype = _P
+        lib.CreateIpoptProblem.argtypes = [_I, _P, _P, _I, _P, _P, _I, _I, _I, _P, _P, _P, _P, _P]
+        lib.FreeIpoptProblem.argtypes = [_P]
+        lib.FreeIpoptProblem.restype = None
+        for name, kind in (("Str", ctypes.c_char_p), ("Num", _D), ("Int", _I)):
+            f = getattr(lib, f"AddIpopt{name}Option")
+            f.argtypes, f.restype = [_P, ctypes.c_char_p, kind], ctypes.c_bool
+        lib.SetIntermediateCallback.argtypes, lib.SetIntermediateCallback.restype = [_P, _P], ctypes.c_bool
+        lib.IpoptSolve.argtypes = [_P] * 8
+        lib.IpoptSolve.restype = _I
+        _library = lib
+    return _library
+
+
+def _view(address: int | None, n: int) -> np.ndarray:
+    """Ipopt's buffer of n doubles at ``address`` as a numpy array (no copy)."""
+    if n == 0 or not address:
+        return np.zeros(0)
+    buf: Any = (ctypes.c_double * n).from_address(address)
+    return np.frombuffer(buf, dtype=np.float64)
+
+
+def _index_view(address: int, n: int) -> np.ndarray:
+    buf: Any = (ctypes.c_int * n).from_address(address)
+    return np.frombuffer(buf, dtype=np.intc)
+
+
+class _Run:
+    """One Ipopt problem over a _Callbacks object: the C callbacks, options, the solve.
+    An exception other than an evaluation error is kept, makes every later callback
+    fail and the next iteration stop, and is raised again after IpoptSolve."""
+
+    def __init__(self, cb: _Callbacks, n: int, m: int, exact: bool) -> None:
+        self.cb, self.n, self.m, self.exact = cb, n, m, exact
+        self.lib = library()
+        self.handle: int | None = None
+        self.error: BaseException | None = None
+        self.jac = tuple(np.asarray(a, dtype=np.intc).ravel() for a in cb.jacobianstructure())
+        self.hess = (
+            tuple(np.asarray(a, dtype=np.intc).ravel() for a in cb.hessianstructure())  # type: ignore[attr-defined]
+            if exact
+            else (np.zeros(0, np.intc), np.zeros(0, np.intc))
+        )
+        # Kept referenced for as long as Ipopt may call them.
+        self.fns = (
+            _EVAL_F(self._f),
+            _EVAL_G(self._g),
+            _EVAL_GRAD_F(self._grad),
+            _EVAL_JAC_G(self._jac),
+            _EVAL_H(self._h),
+            _INTERMEDIATE(self._intermediate),
+        )
+
+    def _guard(self, f: Callable[[], None]) -> int:
+        if self.error is not None:
+            return 0
+        try:
+            f()
+            return 1
+        except BaseException as e:  # noqa: BLE001 - kept and raised after IpoptSolve
+            if not _is_evaluation_error(e):
+                self.error = e
+            return 0
+
+    def _x(self, address: int) -> np.ndarray:
+        return _view(address, self.n).copy()
+
+    def _f(self, n: int, x: int, new_x: int, out: int, user: int) -> int:
+        def run() -> None:
+            _view(out, 1)[0] = self.cb.objective(self._x(x))
+
+        return self._guard(run)
+
+    def _grad(self, n: int, x: int, new_x: int, out: int, user: int) -> int:
+        def run() -> None:
+            _view(out, self.n)[:] = self.cb.gradient(self._x(x))
+
+        return self._guard(run)
+
+    def _g(self, n: int, x: int, new_x: int, m: int, out: int, user: int) -> int:
+        def run() -> None:
+            if self.m:
+                _view(out, self.m)[:] = self.cb.constraints(self._x(x))
+
+        return self._guard(run)
+
+    def _jac(self, n: int, x: int, new_x: int, m: int, nele: int, rows: int, cols: int, values: int, user: int) -> int:
+        def run() -> None:
+            if not values:
+                _index_view(rows, nele)[:] = self.jac[0]
+                _index_view(cols, nele)[:] = self.jac[1]
+            else:
+                _view(values, nele)[:] = self.cb.jacobian(self._x(x))
+
+        return self._guard(run) if nele else 1
+
+    def _h(
+        self, n: int, x: int, new_x: int, sigma: float, m: int, lam: int, new_lam: int,
+        nele: int, rows: int, cols: int, values: int, user: int,
+    ) -> int:
+        if not self.exact:
+            return 0
+
+        def run() -> None:
+            if not values:
+                _index_view(rows, nele)[:] = self.hess[0]
+                _index_view(cols, nele)[:] = self.hess[1]
+            else:
+                lagrange = _view(lam, self.m).copy()
+                h = self.cb.hessian(self._x(x), lagrange, sigma)  # type: ignore[attr-defined]
+                _view(values, nele)[:] = h
+
+        return self._guard(run) if nele else 1
+
+    def _intermediate(
+        self, alg_mod: int, it: int, obj: float, inf_pr: float, inf_du: float, mu: float,
+        d_norm: float, reg: float, alpha_du: float, alpha_pr: float, ls: int, user: int,
+    ) -> int:
+        keep = [False]
+
+        def run() -> None:
+            keep[0] = bool(
+                self.cb.intermediate(alg_mod, it, obj, inf_pr, inf_du, mu, d_norm, reg, alpha_du, alpha_pr, ls)
+            )
+
+        return 1 if self._guard(run) and keep[0] else 0
+
+    def create(self, lb: np.ndarray, ub: np.ndarray, cl: np.ndarray, cu: np.ndarray) -> None:
+        arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (lb, ub, cl, cu)]
+        for a, want, what in zip(arrays, (self.n, self.n, self.m, self.m), ("lb", "ub", "cl", "cu"), strict=True):
+            if a.shape != (want,):
+                raise ValueError(f"{what} has shape {a.shape}, expected ({want},)")
+        ptr = [a.ctypes.data if a.size else None for a in arrays]
+        fns = [ctypes.cast(f, _P) for f in self.fns]
+        self.handle = self.lib.CreateIpoptProblem(
+            self.n, ptr[0], ptr[1], self.m, ptr[2], ptr[3], len(self.jac[0]), len(self.hess[0]), 0, *fns[:5]
+        )
+        if not self.handle:
+            raise SolveError("ipopt", -11, "Ipopt refused the problem's dimensions or bounds", "")
+        self.lib.SetIntermediateCallback(self.handle, fns[5])
+
+    def add(self, key: str, value: Any) -> bool:
+        """One option as IPOPT types it; False when refused."""
+        k = key.encode()
+        with _silenced_stdout():
+            if isinstance(value, str):
+                return bool(self.lib.AddIpoptStrOption(self.handle, k, value.encode()))
+            if isinstance(value, bool):
+                return False
+            if isinstance(value, int):
+                return bool(self.lib.AddIpoptIntOption(self.handle, k, value))
+            if isinstance(value, float):
+                return bool(self.lib.AddIpoptNumOption(self.handle, k, value))
+        return False
+
+    def solve(self, x0: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+        x = np.array(x0, dtype=np.float64)
+        g = np.zeros(self.m)
+        obj = ctypes.c_double(0.0)
+        mult_g, zl, zu = np.zeros(self.m), np.zeros(self.n), np.zeros(self.n)
+        addr = [a.ctypes.data if a.size else None for a in (x, g, mult_g, zl, zu)]
+        status = int(
+            self.lib.IpoptSolve(self.handle, addr[0], addr[1], ctypes.addressof(obj), addr[2], addr[3], addr[4], None)
+        )
+        if self.error is not None:
+            raise self.error
+        info = {
+            "x": x,
+            "g": g,
+            "obj_val": obj.value,
+            "mult_g": mult_g,
+            "mult_x_L": zl,
+            "mult_x_U": zu,
+            "status": status,
+            "status_msg": STATUS_MESSAGES.get(status, f"Ipopt status {status}"),
+        }
+        return x, info
+
+    def close(self) -> None:
+        if self.handle:
+            self.lib.FreeIpoptProblem(self.handle)
+            self.handle = None
 
 
 def raise_for_status(outcome: Outcome, stage: str, last_iterate: Any = None) -> None:
@@ -244,12 +514,8 @@ def add_option(nlp: Any, key: str, value: Any) -> None:
     if isinstance(value, int) and not isinstance(value, bool):
         tries.append(float(value))
     for v in tries:
-        try:
-            with _silenced_stdout():
-                nlp.add_option(key, v)
+        if nlp.add(key, v):
             return
-        except TypeError:
-            pass
     raise DesignError(
         f"ipopt option {key!r}",
         f"{value!r} was refused by IPOPT: unknown option or wrong type (see the Ipopt options reference)",

@@ -40,9 +40,21 @@ DEFAULT_IPOPT: dict[str, Any] = {
     "constr_viol_tol": 1e-10,
     "max_iter": 5000,
     "mu_strategy": "adaptive",
+    # No MUMPS scaling (Ipopt's default 77 has MUMPS compute one at every factorization):
+    # the same iterates and energies on the case studies, ~15-20 % less IPOPT time
+    # (docs/rod-speed.md).
+    "mumps_scaling": 0,
     "print_level": 0,
     "sb": "yes",
 }
+# Under hessian_approximation=limited-memory these replace DEFAULT_IPOPT's tolerances
+# unless given. L-BFGS on twisted panels (strong axis 256× the weak one) stalls at a
+# scaled dual infeasibility of ~1e-4: its steps then change the energy by less than
+# its round-off, the line search fails and IPOPT's restoration phase, started at a
+# feasible point, fails too (status −2, the pair of tests/conftest.py in Stage I at 30
+# edges and in Stage II at 12). With these it ends within 1e-6 of the exact path's
+# energies in hundreds to thousands of iterations (tests/test_stages.py).
+LIMITED_MEMORY_IPOPT: dict[str, Any] = {"tol": 1e-5, "acceptable_tol": 1e-4, "max_iter": 20000}
 # Stage II turns the end frames at most this much per continuation step.
 TWIST_STEP = math.radians(30.0)
 # A failed solve is continued, re-anchored, when a tangent turned this far from its source.
@@ -551,6 +563,8 @@ def ipopt_solve(
         for p in asm.design.panels
     )
     opts["obj_scaling_factor"] = 1.0 / euler
+    if (options or {}).get("hessian_approximation") == "limited-memory":
+        opts.update(LIMITED_MEMORY_IPOPT)
     opts.update(options or {})
     s = asm.system
     total = {

@@ -34,6 +34,11 @@ pub(crate) struct Pattern {
     /// Per clamp: entry index of each packed pair of its 7 variables
     /// (x_a, x_{a+1}, θ_a of the clamped edge a).
     clamps: Vec<[u32; CP]>,
+    /// Entries from here on were created by constraint items ...
+    item_start: usize,
+    /// ... unless a rod or clamp registered after them (then clearing the
+    /// items rebuilds the pattern).
+    mixed: bool,
 }
 
 /// Clamp variables (6 positions, 1 angle) → packed lower-triangle size.
@@ -90,48 +95,15 @@ fn stencil_map() -> Vec<(u8, u8, f64)> {
 }
 
 impl System {
+    /// The whole pattern from scratch: rods, clamps, constraint items.
     pub(crate) fn rebuild_hessian_pattern(&mut self) {
-        let mut p = Pattern {
-            local_to_stencil: stencil_map(),
-            ..Pattern::default()
-        };
-        for rod in &self.rods {
-            let np = 3 * (rod.n + 1);
-            let mut per = Vec::with_capacity(rod.n.saturating_sub(1));
-            for i in 1..rod.n {
-                let glob: [usize; S] = std::array::from_fn(|a| match a {
-                    0..=8 => rod.offset + 3 * (i - 1) + a,
-                    9 => rod.offset + np + i - 1,
-                    _ => rod.offset + np + i,
-                });
-                let mut idx = [0u32; SP];
-                let mut k = 0;
-                for a in 0..S {
-                    for b in 0..=a {
-                        idx[k] = p.index(glob[a], glob[b]) as u32;
-                        k += 1;
-                    }
-                }
-                per.push(idx);
-            }
-            p.stencils.push(per);
+        self.hess = Pattern::default();
+        for r in 0..self.rods.len() {
+            self.register_rod_hessian(r);
         }
         for k in 0..self.clamps.len() {
-            let c = &self.clamps[k];
-            let j = self.clamp_edge(k);
-            let (pa, th) = (self.position_index(c.rod, j), self.theta_index(c.rod, j));
-            let glob: [usize; C] = std::array::from_fn(|a| if a < 6 { pa + a } else { th });
-            let mut idx = [0u32; CP];
-            let mut q = 0;
-            for a in 0..C {
-                for b in 0..=a {
-                    idx[q] = p.index(glob[a], glob[b]) as u32;
-                    q += 1;
-                }
-            }
-            p.clamps.push(idx);
+            self.register_clamp_hessian(k);
         }
-        self.hess = p;
         let items = std::mem::take(&mut self.items);
         for item in &items {
             self.register_item_hessian(item);
@@ -139,9 +111,86 @@ impl System {
         self.items = items;
     }
 
+    /// Drops the constraint items' entries (all items were removed): the
+    /// entries they created are the pattern's tail unless a rod or clamp was
+    /// registered after them, which needs a rebuild.
+    pub(crate) fn clear_item_hessian(&mut self) {
+        debug_assert!(self.items.is_empty());
+        if self.hess.mixed {
+            self.rebuild_hessian_pattern();
+            return;
+        }
+        let p = &mut self.hess;
+        for k in p.item_start..p.rows.len() {
+            p.lookup.remove(&(p.rows[k], p.cols[k]));
+        }
+        p.rows.truncate(p.item_start);
+        p.cols.truncate(p.item_start);
+        p.item_map.clear();
+    }
+
+    /// Marks a rod's or clamp's entries registered after constraint items.
+    fn note_non_item(&mut self) {
+        if !self.hess.item_map.is_empty() {
+            self.hess.mixed = true;
+        }
+    }
+
+    /// Adds rod `r`'s stencil entries (the rods before it registered already).
+    pub(crate) fn register_rod_hessian(&mut self, r: usize) {
+        debug_assert_eq!(self.hess.stencils.len(), r);
+        self.note_non_item();
+        if self.hess.local_to_stencil.is_empty() {
+            self.hess.local_to_stencil = stencil_map();
+        }
+        let (n, offset) = (self.rods[r].n, self.rods[r].offset);
+        let np = 3 * (n + 1);
+        let mut per = Vec::with_capacity(n.saturating_sub(1));
+        for i in 1..n {
+            let glob: [usize; S] = std::array::from_fn(|a| match a {
+                0..=8 => offset + 3 * (i - 1) + a,
+                9 => offset + np + i - 1,
+                _ => offset + np + i,
+            });
+            let mut idx = [0u32; SP];
+            let mut k = 0;
+            for a in 0..S {
+                for b in 0..=a {
+                    idx[k] = self.hess.index(glob[a], glob[b]) as u32;
+                    k += 1;
+                }
+            }
+            per.push(idx);
+        }
+        self.hess.stencils.push(per);
+    }
+
+    /// Adds clamp `k`'s entries (the clamps before it registered already):
+    /// a new clamp extends the pattern instead of rebuilding it.
+    pub(crate) fn register_clamp_hessian(&mut self, k: usize) {
+        debug_assert_eq!(self.hess.clamps.len(), k);
+        self.note_non_item();
+        let c = &self.clamps[k];
+        let j = self.clamp_edge(k);
+        let (pa, th) = (self.position_index(c.rod, j), self.theta_index(c.rod, j));
+        let glob: [usize; C] = std::array::from_fn(|a| if a < 6 { pa + a } else { th });
+        let mut idx = [0u32; CP];
+        let mut q = 0;
+        for a in 0..C {
+            for b in 0..=a {
+                idx[q] = self.hess.index(glob[a], glob[b]) as u32;
+                q += 1;
+            }
+        }
+        self.hess.clamps.push(idx);
+    }
+
     pub(crate) fn register_item_hessian(&mut self, item: &crate::constraints::Item) {
         let mut raw = Vec::new();
         item.hess_cols(self, &mut |i, j| raw.push((i, j)));
+        if self.hess.item_map.is_empty() {
+            self.hess.item_start = self.hess.rows.len();
+        }
         for (i, j) in raw {
             let k = self.hess.index(i, j);
             self.hess.item_map.push(k);

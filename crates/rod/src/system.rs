@@ -311,7 +311,7 @@ impl System {
         };
         self.n_vars += 4 * n + 3;
         self.rods.push(rod);
-        self.rebuild_hessian_pattern();
+        self.register_rod_hessian(r);
         Ok(r)
     }
 
@@ -523,16 +523,19 @@ impl System {
             .iter()
             .position(|o| o.rod == rod && o.end == end)
         {
+            // Same end, same edge: the Hessian pattern stands (the twist
+            // continuation replaces every clamp at each step).
             Some(k) => {
                 self.clamps[k] = c;
                 k
             }
             None => {
                 self.clamps.push(c);
-                self.clamps.len() - 1
+                let k = self.clamps.len() - 1;
+                self.register_clamp_hessian(k);
+                k
             }
         };
-        self.rebuild_hessian_pattern();
         Ok(k)
     }
 
@@ -832,7 +835,7 @@ impl System {
         self.jac_rows.clear();
         self.jac_cols.clear();
         self.jac_map.clear();
-        self.rebuild_hessian_pattern();
+        self.clear_item_hessian();
     }
 
     fn push_item(&mut self, item: Item) -> std::ops::Range<usize> {

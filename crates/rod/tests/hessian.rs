@@ -7,7 +7,7 @@
 mod common;
 use common::*;
 use rand::Rng;
-use rod::{OverlapKind, RodSpec, Stiffness, System};
+use rod::{ClampEnd, OverlapKind, RodSpec, Stiffness, System};
 use std::collections::HashSet;
 
 const TOL: f64 = 1e-6;
@@ -300,4 +300,59 @@ fn hessian_errors_are_values() {
     assert!(sys
         .hessian_values(&folded, 1.0, &[0.0; 3], &mut out)
         .is_err());
+}
+
+/// The pattern is extended in place (a rod, a clamp, constraint rows) and its
+/// constraint entries are cut off on `clear_constraints`: after any sequence of
+/// edits the dense Hessian equals that of a system built in one go, also when a
+/// clamp was added after the rows (then clearing rebuilds), and a replaced
+/// clamp keeps the pattern.
+#[test]
+fn hessian_after_pattern_edits_equals_a_fresh_build() {
+    let s = stiff(2.0, 0.5, 1.5, 0.0);
+    let rows = |sys: &mut System| {
+        sys.add_edge_lengths(0, 0..12).unwrap();
+        sys.add_overlap(OverlapKind::Stacked, (0, 3), (1, 4), 0.2)
+            .unwrap();
+        sys.add_overlap(OverlapKind::Proximity, (0, 8), (1, 2), 0.3)
+            .unwrap();
+    };
+    let clamp = |sys: &mut System, angle: f64| {
+        sys.add_clamp(0, ClampEnd::End, [1.0, 0.2, 0.1], [0.0, 0.0, 1.0], angle)
+            .unwrap();
+    };
+    for clamp_last in [false, true] {
+        let (mut fresh, x) = setup(s, 9);
+        let (mut edited, _) = setup(s, 9);
+        clamp(&mut fresh, 0.4);
+        rows(&mut fresh);
+        // Rows, cleared, a clamp (before or after the rows), replaced, rows again.
+        rows(&mut edited);
+        edited.add_plane(1, 0, 1, [0.0, 1.0, 0.0]).unwrap();
+        edited.clear_constraints();
+        if clamp_last {
+            rows(&mut edited);
+            clamp(&mut edited, 0.1);
+            let nnz = edited.hessian_nnz();
+            clamp(&mut edited, 0.4);
+            assert_eq!(
+                edited.hessian_nnz(),
+                nnz,
+                "a replaced clamp grew the pattern"
+            );
+            edited.clear_constraints();
+        } else {
+            clamp(&mut edited, 0.4);
+        }
+        rows(&mut edited);
+        assert_structure_sane(&edited);
+        let lambda = random_lambda(&fresh, 3);
+        let want = dense_hessian(&fresh, &x, 0.8, &lambda);
+        let got = dense_hessian(&edited, &x, 0.8, &lambda);
+        assert!(want.iter().any(|v| *v != 0.0));
+        for (a, b) in want.iter().zip(&got) {
+            assert!((a - b).abs() <= 1e-12 * (1.0 + a.abs()), "{a} vs {b}");
+        }
+        assert_eq!(fresh.hessian_nnz(), edited.hessian_nnz());
+    }
 }
