@@ -55,8 +55,11 @@ DEFAULT_IPOPT: dict[str, Any] = {
 # edges and in Stage II at 12). With these it ends within 1e-6 of the exact path's
 # energies in hundreds to thousands of iterations (tests/test_stages.py).
 LIMITED_MEMORY_IPOPT: dict[str, Any] = {"tol": 1e-5, "acceptable_tol": 1e-4, "max_iter": 20000}
-# Stage II turns the end frames at most this much per continuation step.
-TWIST_STEP = math.radians(30.0)
+# Stage II turns the end frames at most this much per continuation step. 30° before:
+# 90° halves Stage II's iterations (gridshell 20 → 10, pentafoil 8 → 4; a single
+# panel turned 90°/90°, 90°/−90°, 180°/0°, 120°/60°, −90°/45°: 17/19/75/23/21 → 10/13/38/21/12)
+# on the same equilibria (energies and apex to 6–10 digits; docs/rod-speed.md).
+TWIST_STEP = math.radians(90.0)
 # A failed solve is continued, re-anchored, when a tangent turned this far from its source.
 REANCHOR_ANGLE = math.radians(60.0)
 MAX_REANCHORS = 4
@@ -73,9 +76,10 @@ def circular_arc(panel: Panel) -> np.ndarray:
     phi = 0.5 * (lo + hi)
     radius = panel.span / (2 * math.sin(phi))
     mid = 0.5 * (np.asarray(panel.start, float) + np.asarray(panel.end, float))
-    centre = mid - panel.up * radius * math.cos(phi)
+    up, chord = panel.up, panel.chord  # properties that compute cross products
+    centre = mid - up * radius * math.cos(phi)
     psi = np.linspace(-phi, phi, panel.edges + 1)
-    pts = centre + radius * (np.outer(np.sin(psi), panel.chord) + np.outer(np.cos(psi), panel.up))
+    pts = centre + radius * (np.outer(np.sin(psi), chord) + np.outer(np.cos(psi), up))
     pts[0], pts[-1] = panel.start, panel.end
     return pts
 
@@ -106,8 +110,13 @@ class ClampFrame:
 
 def transport(a: np.ndarray, b: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Parallel transport P(a → b) v between unit vectors (a·b ≠ −1)."""
-    k, c = np.cross(a, b), float(a @ b)
-    return np.asarray(v * c + np.cross(k, v) + k * (k @ v) / (1 + c))
+    k, c = cross3(a, b), float(a @ b)
+    return np.asarray(v * c + cross3(k, v) + k * (k @ v) / (1 + c))
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of two 3-vectors (np.cross costs ~20 µs a call in its axis handling)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 @dataclass
@@ -233,8 +242,9 @@ class Assembly:
         for k, p in enumerate(self.design.panels):
             n = p.edges
             s.add_edge_lengths(k, 0, n)
-            self.support_rows[k, "start"] = [s.add_plane(k, 0, 1, p.n0.tolist())]
-            self.support_rows[k, "end"] = [s.add_plane(k, n, n - 1, p.n0.tolist())]
+            n0 = p.n0.tolist()
+            self.support_rows[k, "start"] = [s.add_plane(k, 0, 1, n0)]
+            self.support_rows[k, "end"] = [s.add_plane(k, n, n - 1, n0)]
         return self._bounds(lambda k: [0, self.design.panels[k].edges], {})
 
     def end_clamps(
@@ -249,18 +259,19 @@ class Assembly:
         f = self.system.frames(x, k)
         t, d1 = np.asarray(f["tangents"]), np.asarray(f["d1"])
         th = self.thetas(x, k)
+        n0 = p.n0
         out = {}
         for end, e, inner in (("start", 0, 1), ("end", p.edges - 1, p.edges - 2)):
             if tangents is None:
                 d = 1.5 * t[e] - 0.5 * t[inner]
-                d = d - (d @ p.n0) * p.n0
+                d = d - (d @ n0) * n0
             else:
                 d = np.asarray(tangents[0 if end == "start" else 1], float)
             d = d / np.linalg.norm(d)
             r = transport(t[e], d, d1[e])
             r = r - (r @ d) * d
             r = r / np.linalg.norm(r)
-            phi = math.atan2(p.n0 @ np.cross(d, r), p.n0 @ r)
+            phi = math.atan2(n0 @ cross3(d, r), n0 @ r)
             out[end] = ClampFrame(d, r, th[e] + wrap(phi - th[e]))
         return out
 
@@ -369,10 +380,14 @@ class Assembly:
         fixed = lb == ub
         clamp_grad = s.clamp_gradient(x) if s.n_clamps else np.zeros(s.n_vars)
 
+        weighted = jac * mult_g[rows]
+
         def row_forces(row_ids: np.ndarray) -> np.ndarray:
             """−Jᵀλ of the given rows: the generalised forces they exert on the panels."""
-            mask = np.isin(rows, row_ids)
-            return -np.bincount(cols[mask], weights=jac[mask] * mult_g[rows[mask]], minlength=s.n_vars)
+            lo, hi = int(row_ids.min()), int(row_ids.max()) + 1
+            # A coupling's or support's rows are one contiguous range (np.isin sorts).
+            mask = (rows >= lo) & (rows < hi) if hi - lo == len(row_ids) else np.isin(rows, row_ids)
+            return -np.bincount(cols[mask], weights=weighted[mask], minlength=s.n_vars)
 
         panels, reactions = [], []
         frames = [s.frames(x, k) for k in range(len(self.design.panels))]

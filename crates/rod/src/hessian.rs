@@ -116,6 +116,9 @@ impl System {
     /// registered after them, which needs a rebuild.
     pub(crate) fn clear_item_hessian(&mut self) {
         debug_assert!(self.items.is_empty());
+        if self.hess.item_map.is_empty() {
+            return; // no item created an entry (item_start is stale)
+        }
         if self.hess.mixed {
             self.rebuild_hessian_pattern();
             return;

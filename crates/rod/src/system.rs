@@ -541,6 +541,9 @@ impl System {
 
     /// Removes all clamps.
     pub fn clear_clamps(&mut self) {
+        if self.clamps.is_empty() {
+            return;
+        }
         self.clamps.clear();
         self.rebuild_hessian_pattern();
     }

@@ -326,7 +326,10 @@ fn hessian_after_pattern_edits_equals_a_fresh_build() {
         let (mut edited, _) = setup(s, 9);
         clamp(&mut fresh, 0.4);
         rows(&mut fresh);
-        // Rows, cleared, a clamp (before or after the rows), replaced, rows again.
+        // Cleared while empty, rows, cleared, a clamp (before or after the rows),
+        // replaced, rows again.
+        edited.clear_constraints();
+        edited.clear_clamps();
         rows(&mut edited);
         edited.add_plane(1, 0, 1, [0.0, 1.0, 0.0]).unwrap();
         edited.clear_constraints();
