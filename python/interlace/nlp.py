@@ -272,7 +272,7 @@ _EVAL_G = ctypes.CFUNCTYPE(_I, _I, _P, _I, _I, _P, _P)
 _EVAL_JAC_G = ctypes.CFUNCTYPE(_I, _I, _P, _I, _I, _I, _P, _P, _P, _P)
 _EVAL_H = ctypes.CFUNCTYPE(_I, _I, _P, _I, _D, _I, _P, _I, _I, _P, _P, _P, _P)
 _INTERMEDIATE = ctypes.CFUNCTYPE(_I, _I, _I, _D, _D, _D, _D, _D, _D, _D, _D, _I, _P)
-_library: ctypes.CDLL | None = None
+_library: ctypes.PyDLL | None = None
 
 
 def _find_library() -> str:
@@ -298,11 +298,12 @@ def _find_library() -> str:
     )
 
 
-def library() -> ctypes.CDLL:
-    """Ipopt's C interface, loaded once per process."""
+def library() -> ctypes.PyDLL:
+    """Ipopt's C interface, loaded once per process. As a PyDLL, calls keep the GIL (as
+    cyipopt did): MUMPS is not thread-safe, so two threads must not solve at once."""
     global _library
     if _library is None:
-        lib = ctypes.CDLL(_find_library())
+        lib = ctypes.PyDLL(_find_library())
         lib.CreateIpoptProblem.restype = _P
         lib.CreateIpoptProblem.argtypes = [_I, _P, _P, _I, _P, _P, _I, _I, _I, _P, _P, _P, _P, _P]
         lib.FreeIpoptProblem.argtypes = [_P]
