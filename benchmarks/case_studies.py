@@ -4,6 +4,10 @@ in total, and the peak memory of the process that ran it.
     .venv/bin/python benchmarks/case_studies.py [--repeat 3] [names ...]
 
 Each run happens in a fresh subprocess so that peak memory (ru_maxrss) is its own.
+``total`` runs from before ``import interlace`` to the last output file; ``import`` is
+that import, ``outputs`` is ``write_outputs`` (every file `interlace run` writes, the
+libraries they need imported on first use), ``outside`` is everything but the solvers'
+own stage times. The second line splits ``outputs`` by group of files.
 """
 
 from __future__ import annotations
@@ -19,19 +23,23 @@ ROOT = Path(__file__).resolve().parent.parent
 CASES = ["trefoil", "pentafoil", "gridshell", "twisted-truss", "fig2-zero-twist"]
 
 CHILD = r"""
-import json, resource, sys, time, tempfile
+import time
+t = time.perf_counter()
+import json, resource, sys, tempfile
 import interlace
 from interlace.output import write_outputs
-t = time.perf_counter()
+imported = time.perf_counter()
 design = interlace.load(sys.argv[1])
 result = interlace.solve(design)
 solved = time.perf_counter()
+outputs = {}
 with tempfile.TemporaryDirectory() as d:
-    write_outputs(result, d + "/out")
-timings = dict(result.timings)
+    write_outputs(result, d + "/out", timings=outputs)
+timings = {"import": imported - t, **result.timings}
 timings["outputs"] = time.perf_counter() - solved
 timings["wall"] = time.perf_counter() - t
-print(json.dumps({"timings": timings, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+timings["outside"] = timings["wall"] - sum(result.timings.get(s, 0.0) for s in ("I", "II", "III", "shell"))
+print(json.dumps({"timings": timings, "outputs": outputs, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """
 
 
@@ -53,6 +61,9 @@ def main() -> None:
         peak = max(r["peak_mb"] for r in runs)
         parts = "  ".join(f"{k} {v:.2f}s" for k, v in med.items() if k not in ("wall", "total"))
         print(f"{name:<16} total {med['wall']:.2f} s  ({parts})  peak {peak:.0f} MB")
+        groups = list(runs[0]["outputs"])
+        out = {k: statistics.median(r["outputs"].get(k, 0.0) for r in runs) for k in groups}
+        print(f"{'':<16} outputs: " + "  ".join(f"{k} {v:.2f}s" for k, v in out.items()))
 
 
 if __name__ == "__main__":

@@ -216,21 +216,38 @@ def utilisation_warnings(result: Result, view: str = "final") -> dict[str, str]:
     }
 
 
-def write_meshes(result: Result, directory: Path) -> None:
+def view_meshes(result: Result) -> dict[str, list[PanelMesh]]:
+    """Every view's meshes (see :func:`views`). ``final`` repeats the shell view where the
+    shell stage ran, else the last rod stage's: it is given the same objects, not a copy."""
+    out: dict[str, list[PanelMesh]] = {}
+    for view in views(result):
+        if view == "final":
+            out[view] = out["shell" if "shell" in out else result.final.name]
+        else:
+            out[view] = panel_meshes(result, view)
+    return out
+
+
+def write_meshes(result: Result, directory: Path, meshes: dict[str, list[PanelMesh]] | None = None) -> None:
     """Per view: ``<view>.glb`` (upright, lit, one node per panel), ``<view>.3dm`` (Rhino)
-    and ``<view>.ply``; per rod stage and shell, the centrelines as ``<view>_centrelines.json``."""
+    and ``<view>.ply``; per rod stage and shell, the centrelines as ``<view>_centrelines.json``.
+    ``meshes``: :func:`view_meshes`, if already built."""
     from .gltf import write_glb
-    from .ply import write_ply
-    from .rhino import write_3dm
+    from .ply import ply_bytes
+    from .rhino import RhinoMeshes, write_3dm
 
     directory.mkdir(parents=True, exist_ok=True)
-    for view in views(result):
-        meshes = panel_meshes(result, view)
-        write_glb(result, view, meshes, directory / f"{view}.glb")
-        write_ply(meshes, directory / f"{view}.ply")
-        write_3dm(result, view, meshes, directory / f"{view}.3dm")
+    by_view = meshes if meshes is not None else view_meshes(result)
+    rhino = RhinoMeshes()  # a view repeated as `final` is converted once
+    ply: dict[int, bytes] = {}
+    for view, panels in by_view.items():
+        write_glb(result, view, panels, directory / f"{view}.glb")
+        if id(panels) not in ply:
+            ply[id(panels)] = ply_bytes(panels)
+        (directory / f"{view}.ply").write_bytes(ply[id(panels)])
+        write_3dm(result, view, panels, directory / f"{view}.3dm", rhino)
         if view != "final":
-            lines = {m.name: m.centreline.tolist() for m in meshes}
+            lines = {m.name: m.centreline.tolist() for m in panels}
             (directory / f"{view}_centrelines.json").write_text(json.dumps(lines))
 
 

@@ -14,17 +14,23 @@ marker ``.interlace-output``, ``result.json`` or a ``last_iterate_*.json``).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import errno
 import os
 import shutil
 import tempfile
+import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .errors import DesignError, SolveError, short
 from .result import Result, dumps, write_atomic
+
+if TYPE_CHECKING:
+    from .export import PanelMesh
 
 MARKER = ".interlace-output"
 _STAGING = ".staging-"
@@ -148,18 +154,41 @@ def swap_in(staging: Path, out: Path) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
-def write_outputs(result: Result, out: str | Path, scale: float = 1.0) -> Path:
+def write_outputs(
+    result: Result, out: str | Path, scale: float = 1.0, timings: dict[str, float] | None = None
+) -> Path:
     """Writes result.json and every export into ``out``, replacing the whole folder;
-    ``scale``: the SVG cutting sheets are 1:scale."""
+    ``scale``: the SVG cutting sheets are 1:scale. ``timings``, if given, receives the
+    wall time (s) of each group of files (see :func:`write_exports`)."""
     out = Path(out)
     staging = _staging(out)
+    clock = _Clock(timings)
     try:
-        result.save(staging)
-        write_exports(result, staging, scale)
-        swap_in(staging, out)
+        with clock("result.json"):
+            saved = result.to_dict()
+            result.save(staging, saved)
+        write_exports(result, staging, scale, saved=saved, timings=timings)
+        with clock("swap"):
+            swap_in(staging, out)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return out
+
+
+class _Clock:
+    """Adds the wall time of each ``with clock(name):`` block to ``timings[name]``."""
+
+    def __init__(self, timings: dict[str, float] | None) -> None:
+        self.timings = timings
+
+    @contextlib.contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        t = time.perf_counter()
+        try:
+            yield
+        finally:
+            if self.timings is not None:
+                self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t
 
 
 def write_failure(error: SolveError, out: str | Path) -> Path | None:
@@ -200,23 +229,46 @@ def summary(out: Path) -> str:
     return f"wrote {out}/: {len(files)} files, {size / 1e6:.1f} MB — {parts}"
 
 
-def write_exports(result: Result, directory: Path, scale: float = 1.0) -> None:
-    """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result."""
-    from .export import write_meshes
+def write_exports(
+    result: Result,
+    directory: Path,
+    scale: float = 1.0,
+    saved: dict[str, Any] | None = None,
+    timings: dict[str, float] | None = None,
+) -> None:
+    """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result.
+    ``saved``: ``result.to_dict()``, if already made; ``timings``: as in :func:`write_outputs`."""
+    from .export import view_meshes, write_meshes
 
-    write_meshes(result, directory / "meshes")
-    write_report(result, directory, scale)
+    clock = _Clock(timings)
+    with clock("meshes"):
+        meshes = view_meshes(result)
+        write_meshes(result, directory / "meshes", meshes)
+    write_report(result, directory, scale, saved=saved, final_meshes=meshes["final"], timings=timings)
 
 
-def write_report(result: Result, directory: Path, scale: float = 1.0) -> None:
-    """Report, figures and cutting sheets (also from a saved result: no solving)."""
+def write_report(
+    result: Result,
+    directory: Path,
+    scale: float = 1.0,
+    saved: dict[str, Any] | None = None,
+    final_meshes: list[PanelMesh] | None = None,
+    timings: dict[str, float] | None = None,
+) -> None:
+    """Report, figures and cutting sheets (also from a saved result: no solving).
+    ``saved`` and ``final_meshes``: ``result.to_dict()`` and ``panel_meshes(result,
+    "final")``, if already made."""
     from .fabrication import write_fabrication
     from .plots import write_figures
     from .report import write_report as write_report_files
 
-    write_report_files(result, directory)
-    write_figures(result, directory / "figures")
-    write_fabrication(result, directory / "fabrication", scale)
+    clock = _Clock(timings)
+    with clock("report"):
+        write_report_files(result, directory, saved)
+    with clock("figures"):
+        write_figures(result, directory / "figures", final_meshes)
+    with clock("fabrication"):
+        write_fabrication(result, directory / "fabrication", scale)
 
 
 def rewrite_report(directory: str | Path, scale: float = 1.0) -> Path:

@@ -10,11 +10,12 @@ so the stage pictures can be flipped through like the paper's figures (b)–(e).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from matplotlib import colormaps
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.cm import ScalarMappable
 from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
@@ -46,6 +47,14 @@ LIGHT = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
 Scene = list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]  # (name, points, faces, centreline)
 
 
+def _figure(size: tuple[float, float]) -> Figure:
+    """A figure on its Agg canvas from the start: ``tight_layout`` and the final draw then
+    share one renderer (and its cache of text extents) instead of making one each."""
+    fig = Figure(figsize=size, dpi=DPI)
+    FigureCanvasAgg(fig)
+    return fig
+
+
 def _title(result: Result) -> str:
     return plot_text(result.design.name) or "interlace design"
 
@@ -63,7 +72,7 @@ def diagram(result: Result) -> Figure:
     crossing labelled with its order; the over panel is drawn unbroken over the under one."""
     design = result.design
     colours = _panel_colours(len(design.panels))
-    fig = Figure(figsize=(8.0, 7.0), dpi=DPI)
+    fig = _figure((8.0, 7.0))
     ax = fig.add_subplot()
     ends = np.array([[p.start[:2], p.end[:2]] for p in design.panels])
     extent = float(np.ptp(ends.reshape(-1, 2), axis=0).max()) or 1.0
@@ -242,9 +251,8 @@ def _legend(ax: Axes3D, result: Result, colours: np.ndarray) -> None:
     ax.legend(handles, names, loc="upper left", fontsize=8, ncol=1 + len(names) // 8, frameon=False)
 
 
-def render(result: Result, scene: Scene, limits: np.ndarray, stage: str, caption: str) -> Figure:
-    fig = Figure(figsize=RENDER_SIZE, dpi=DPI)
-    ax = _axes(fig, limits)
+def _fill_render(fig: Figure, ax: Axes3D, result: Result, scene: Scene, stage: str, caption: str) -> None:
+    """A 3D render's own artists (everything but the empty axes) on ``fig`` and ``ax``."""
     colours = _panel_colours(len(scene))
     _draw(ax, scene, list(colours), ambient=0.35)
     if stage != "I":
@@ -253,7 +261,53 @@ def render(result: Result, scene: Scene, limits: np.ndarray, stage: str, caption
     top = max(float(line[:, 2].max()) for *_, line in scene)
     fig.suptitle(f"{_title(result)} — {caption}", fontsize=13, x=0.45, y=0.96)
     fig.text(0.45, 0.905, f"highest centreline point z = {top:.3f} m", ha="center", fontsize=9, color="0.3")
+
+
+def render(result: Result, scene: Scene, limits: np.ndarray, stage: str, caption: str) -> Figure:
+    fig = _figure(RENDER_SIZE)
+    _fill_render(fig, _axes(fig, limits), result, scene, stage, caption)
     return fig
+
+
+class _Renders:
+    """The stage and final renders, drawn on one figure. Their axes (panes, grid, ticks,
+    labels: one camera and one set of limits for all) are drawn once and kept as pixels;
+    each render restores those pixels and draws only its own artists over them, in the
+    order ``Figure.draw`` does (the axes' children by zorder, then the figure's texts),
+    so the pixels are those of drawing each figure whole, at ~40 % of the cost."""
+
+    def __init__(self, limits: np.ndarray) -> None:
+        self.fig = _figure(RENDER_SIZE)
+        self.ax = _axes(self.fig, limits)
+        canvas: Any = self.fig.canvas  # FigureCanvasAgg, whose methods are untyped
+        canvas.draw()
+        self.canvas = canvas
+        self.background = canvas.copy_from_bbox(self.fig.bbox)
+
+    def write(self, png: _PngWriter, path: Path, result: Result, scene: Scene, stage: str, caption: str) -> None:
+        from matplotlib.collections import Collection
+        from matplotlib.patches import Patch
+
+        fig, ax = self.fig, self.ax
+        _fill_render(fig, ax, result, scene, stage, caption)
+        self.canvas.restore_region(self.background)
+        renderer = self.canvas.get_renderer()
+        # What Axes3D.draw does after the axes (computed_zorder=False): project, then draw
+        # the children and the legend sorted by zorder (a stable sort, as there).
+        for a in ax._children:
+            if isinstance(a, Collection | Patch) and a.get_visible():
+                cast(Any, a).do_3d_projection()  # the 3D collections' and patches' own
+        own = [*ax._children, *([ax.legend_] if ax.legend_ is not None else [])]
+        for a in sorted(own, key=lambda a: a.get_zorder()):
+            a.draw(renderer)
+        for t in sorted(fig.texts, key=lambda t: t.get_zorder()):
+            t.draw(renderer)
+        png.write(self.canvas, path)
+        for a in own:
+            a.remove()
+        for t in list(fig.texts):
+            t.remove()
+        vars(fig)["_suptitle"] = None  # removed above: the next suptitle() makes a new one
 
 
 def _utilisation_faces(meshes: list[PanelMesh]) -> tuple[np.ndarray, np.ndarray]:
@@ -267,7 +321,7 @@ def _projection(ax: Axes, tris: np.ndarray, colours: np.ndarray, axes: tuple[int
     """A 2D view: faces drawn far to near (painter's order) in true scale."""
     order = np.argsort(depth)
     poly = PolyCollection(
-        list(tris[order][:, :, list(axes)]), facecolors=colours[order], edgecolors=colours[order], lw=0.2
+        cast(Any, tris[order][:, :, list(axes)]), facecolors=colours[order], edgecolors=colours[order], lw=0.2
     )
     ax.add_collection(poly)
     ax.set_aspect("equal")
@@ -283,15 +337,18 @@ def utilisation_ticks(vmax: float) -> list[float]:
     return [0.0, 0.5, *np.linspace(1.0, vmax, 4).tolist()]
 
 
-def utilisation_figure(result: Result, scene: Scene, limits: np.ndarray, caption: str) -> Figure:
+def utilisation_figure(
+    result: Result, scene: Scene, limits: np.ndarray, caption: str, meshes: list[PanelMesh] | None = None
+) -> Figure:
     """The final geometry coloured by the governing utilisation max(bending, torsion):
-    isometric, plan and elevation, on a colour scale that diverges at 1.0 (the limit)."""
-    meshes = panel_meshes(result, "final")
+    isometric, plan and elevation, on a colour scale that diverges at 1.0 (the limit).
+    ``meshes``: ``panel_meshes(result, "final")``, if already built."""
+    meshes = meshes if meshes is not None else panel_meshes(result, "final")
     tris, u = _utilisation_faces(meshes)
     top = max(float(m.utilisation.max()) for m in meshes)
     norm = utilisation_norm(top)
     cmap = colormaps[UTILISATION_CMAP]
-    fig = Figure(figsize=RENDER_SIZE, dpi=DPI)
+    fig = _figure(RENDER_SIZE)
     ax: Axes3D = fig.add_axes((0.0, 0.02, 0.58, 0.86), projection="3d", computed_zorder=False)
     ax.set_xlim(*limits[0])
     ax.set_ylim(*limits[1])
@@ -346,7 +403,7 @@ def panel_figure(result: Result, k: int) -> Figure:
     s = np.arange(1, panel.edges) * panel.edge_length  # interior vertices
     kappa = state.curvature
     stress = state.stresses(panel)
-    fig = Figure(figsize=(8.0, 9.0), dpi=DPI)
+    fig = _figure((8.0, 9.0))
     axes = fig.subplots(4, 1, sharex=True)
     axes[0].plot(s, kappa[:, 1], label="κ₂ weak axis (out of the panel's plane)")
     axes[0].plot(s, kappa[:, 0], label="κ₁ strong axis (in the panel's plane)")
@@ -392,21 +449,60 @@ def panel_figure(result: Result, k: int) -> Figure:
     return fig
 
 
-def write_figures(result: Result, directory: Path) -> None:
+class _PngWriter:
+    """Draws on the calling thread and hands the pixels to one worker thread that encodes
+    and writes the PNG as ``savefig`` does (``matplotlib.image.imsave``: same bytes);
+    Pillow's PNG encoder releases the GIL, so the next figure is built meanwhile."""
+
+    def __init__(self) -> None:
+        from concurrent.futures import Future, ThreadPoolExecutor
+
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="interlace-png")
+        self._jobs: list[Future[None]] = []
+
+    def write(self, canvas: Any, path: Path) -> None:
+        """Queues the PNG of what ``canvas`` (a FigureCanvasAgg) shows now."""
+        rgba = np.array(canvas.buffer_rgba())  # a copy: the canvas draws the next figure
+        self._jobs.append(self._pool.submit(_imsave, path, rgba, float(canvas.figure.dpi)))
+
+    def save(self, fig: Figure, path: Path) -> None:
+        canvas: Any = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+        canvas.draw()
+        self.write(canvas, path)
+
+    def __enter__(self) -> _PngWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._pool.shutdown(wait=True)
+        for job in self._jobs:
+            job.result()  # raises a failed write's error
+
+
+def _imsave(path: Path, rgba: np.ndarray, dpi: float) -> None:
+    from matplotlib.image import imsave
+
+    # A memoryview of bytes, as FigureCanvasAgg.print_png passes it: the same PNG.
+    imsave(path, memoryview(cast(Any, rgba)), format="png", origin="upper", dpi=dpi)
+
+
+def write_figures(result: Result, directory: Path, final_meshes: list[PanelMesh] | None = None) -> None:
     """Writes diagram.png, stage_<S>.png for each rod stage run, final.png, utilisation.png
-    and panel_<name>.png per panel."""
+    and panel_<name>.png per panel. ``final_meshes``: ``panel_meshes(result, "final")``,
+    if already built."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     diagram(result).savefig(directory / "diagram.png", bbox_inches="tight")  # keeps the legend
     scenes = {s: _rod_scene(result, s) for s in result.stages}
     final, caption = final_scene(result)
     limits = _limits([*scenes.values(), final])
-    for s, scene in scenes.items():
-        fig = render(result, scene, limits, s, f"stage {s}: {STAGE_TITLES.get(s, s)}")
-        fig.savefig(directory / f"stage_{s}.png")
-    render(result, final, limits, "final", f"final geometry ({caption})").savefig(directory / "final.png")
-    utilisation_figure(result, final, limits, caption).savefig(directory / "utilisation.png")
-    if result.stages:
-        stems = sheet_names(result)
-        for k, p in enumerate(result.design.panels):
-            panel_figure(result, k).savefig(directory / f"panel_{stems[p.name]}.png")
+    with _PngWriter() as png:
+        renders = _Renders(limits)
+        for s, scene in scenes.items():
+            renders.write(png, directory / f"stage_{s}.png", result, scene, s, f"stage {s}: {STAGE_TITLES.get(s, s)}")
+        renders.write(png, directory / "final.png", result, final, "final", f"final geometry ({caption})")
+        png.save(utilisation_figure(result, final, limits, caption, final_meshes), directory / "utilisation.png")
+        if result.stages:
+            stems = sheet_names(result)
+            for k, p in enumerate(result.design.panels):
+                png.save(panel_figure(result, k), directory / f"panel_{stems[p.name]}.png")

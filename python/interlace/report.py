@@ -101,9 +101,10 @@ def _resample(poly: np.ndarray, count: int) -> np.ndarray:
     return np.stack([np.interp(t, s, poly[:, i]) for i in range(3)], axis=1)
 
 
-def build_report(result: Result) -> dict[str, Any]:
-    """The report as a JSON-ready dict (what ``report.json`` holds)."""
-    saved = result.to_dict()
+def build_report(result: Result, saved: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The report as a JSON-ready dict (what ``report.json`` holds); ``saved``:
+    ``result.to_dict()``, if already made."""
+    saved = saved if saved is not None else result.to_dict()
     design = result.design
     stages: dict[str, Any] = {}
     for name, st in result.stages.items():
@@ -351,10 +352,11 @@ def _shell_markdown(shell: dict[str, Any] | None) -> list[str]:
     return lines
 
 
-def write_report(result: Result, directory: Path) -> None:
-    """Writes ``report.json`` and ``report.md`` into ``directory``."""
+def write_report(result: Result, directory: Path, saved: dict[str, Any] | None = None) -> None:
+    """Writes ``report.json`` and ``report.md`` into ``directory``; ``saved``:
+    ``result.to_dict()``, if already made."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    rep = build_report(result)
+    rep = build_report(result, saved)
     write_atomic(directory / "report.json", json.dumps(json_safe(rep), indent=1, ensure_ascii=False, allow_nan=False))
     write_atomic(directory / "report.md", render_markdown(rep))

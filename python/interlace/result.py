@@ -369,11 +369,12 @@ class Result:
             d["stages"]["shell"] = self.shell.to_dict()
         return d
 
-    def save(self, directory: str | Path) -> Path:
-        """Writes ``result.json`` (strict JSON: infinities as null) atomically into ``directory``."""
+    def save(self, directory: str | Path, saved: dict[str, Any] | None = None) -> Path:
+        """Writes ``result.json`` (strict JSON: infinities as null) atomically into
+        ``directory``; ``saved``: :meth:`to_dict`, if already made."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
-        write_atomic(directory / "result.json", dumps(self.to_dict(), indent=1))
+        write_atomic(directory / "result.json", dumps(saved if saved is not None else self.to_dict(), indent=1))
         return directory / "result.json"
 
     @classmethod

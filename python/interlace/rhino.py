@@ -21,6 +21,7 @@ Every object and layer carries the user strings ``panel``, ``stage`` (the view) 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rhino3dm as r3
@@ -31,23 +32,31 @@ from .result import Result
 
 
 def _points(xyz: np.ndarray) -> list[r3.Point3d]:
-    return [r3.Point3d(*map(float, p)) for p in xyz]
+    return [r3.Point3d(x, y, z) for x, y, z in np.asarray(xyz, dtype=float).tolist()]
 
 
 def _mesh(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None, rgb: np.ndarray | None) -> r3.Mesh:
     m = r3.Mesh()
-    for p in vertices:
-        m.Vertices.Add(*map(float, p))
-    for a, b, c in faces:
-        m.Faces.AddFace(int(a), int(b), int(c))
+    # Single-precision vertices, set in place: ``Vertices.Add`` keeps a double-precision
+    # copy whose write costs ~40 µs a vertex (0.15 s for one shell panel's solid), and the
+    # file read back held only the single-precision values anyway.
+    vlist: Any = m.Vertices  # SetCount and item assignment are missing from rhino3dm's stubs
+    vlist.SetCount(len(vertices))
+    for i, (x, y, z) in enumerate(np.asarray(vertices, dtype=float).tolist()):
+        vlist[i] = r3.Point3f(x, y, z)
+    add_face = m.Faces.AddFace
+    for a, b, c in np.asarray(faces, dtype=np.int64).tolist():
+        add_face(a, b, c)
     if normals is not None:
-        for n in normals:
-            m.Normals.Add(*map(float, n))
+        add_normal = m.Normals.Add
+        for x, y, z in np.asarray(normals, dtype=float).tolist():
+            add_normal(x, y, z)
     else:
         m.Normals.ComputeNormals()
     if rgb is not None:
-        for c in np.round(rgb * 255).astype(int):
-            m.VertexColors.Add(*map(int, c))
+        add_colour = m.VertexColors.Add
+        for r, g, b in np.round(rgb * 255).astype(int).tolist():
+            add_colour(r, g, b)
     m.Compact()
     return m
 
@@ -61,8 +70,29 @@ def _attributes(layer: int, name: str, strings: dict[str, str]) -> r3.ObjectAttr
     return a
 
 
-def build_3dm(result: Result, view: str, meshes: list[PanelMesh]) -> r3.File3dm:
-    """The .3dm model of one view (see the module's docstring)."""
+class RhinoMeshes:
+    """Each panel's mid-surface and solid as rhino3dm meshes, built once per
+    :class:`PanelMesh` (the ``final`` view repeats another view's meshes)."""
+
+    def __init__(self) -> None:
+        self._built: dict[int, tuple[PanelMesh, r3.Mesh, r3.Mesh]] = {}
+
+    def get(self, m: PanelMesh) -> tuple[r3.Mesh, r3.Mesh]:
+        hit = self._built.get(id(m))
+        if hit is None or hit[0] is not m:
+            mid = _mesh(m.vertices, m.faces, m.normals, utilisation_rgb(m.utilisation))
+            sv, sf = thicken(m.vertices, m.faces, m.normals, m.thickness)
+            hit = (m, mid, _mesh(sv, sf, None, None))
+            self._built[id(m)] = hit  # `m` is held, so its id is not reused
+        return hit[1], hit[2]
+
+
+def build_3dm(
+    result: Result, view: str, meshes: list[PanelMesh], built: RhinoMeshes | None = None
+) -> r3.File3dm:
+    """The .3dm model of one view (see the module's docstring); ``built``: meshes
+    already converted for another view."""
+    built = built if built is not None else RhinoMeshes()
     f = r3.File3dm()
     f.Settings.ModelUnitSystem = r3.UnitSystem.Meters
     f.Settings.ModelAbsoluteTolerance = 1e-4
@@ -84,30 +114,29 @@ def build_3dm(result: Result, view: str, meshes: list[PanelMesh]) -> r3.File3dm:
         mid = dict(strings)
         if m.name in warnings:
             mid["utilisation_warning"] = warnings[m.name]
-        f.Objects.AddMesh(
-            _mesh(m.vertices, m.faces, m.normals, utilisation_rgb(m.utilisation)),
-            _attributes(li, f"{m.name} mid-surface", mid),
-        )
-        sv, sf = thicken(m.vertices, m.faces, m.normals, m.thickness)
-        f.Objects.AddMesh(_mesh(sv, sf, None, None), _attributes(li, f"{m.name} solid", strings))
+        mid_mesh, solid = built.get(m)
+        f.Objects.AddMesh(mid_mesh, _attributes(li, f"{m.name} mid-surface", mid))
+        f.Objects.AddMesh(solid, _attributes(li, f"{m.name} solid", strings))
         for end, point in (("start", m.centreline[0]), ("end", m.centreline[-1])):
             extra = dict(strings, end=end)
             if reactions is not None:
                 extra["force_N"] = " ".join(f"{x:.6g}" for x in reactions[k][end]["force"])
                 extra["moment_Nm"] = " ".join(f"{x:.6g}" for x in reactions[k][end]["moment"])
             f.Objects.AddPoint(
-                r3.Point3d(*map(float, point)), _attributes(li, f"{m.name} support {end}", extra)
+                r3.Point3d(*np.asarray(point, dtype=float).tolist()), _attributes(li, f"{m.name} support {end}", extra)
             )
         for c in marks[m.name]:
             p = point_at_fraction(m.centreline, c.s / panel.length)
             extra = dict(strings, overlap=str(c.overlap), role=c.role, partner=c.partner, s_m=f"{c.s:.6g}")
             f.Objects.AddPoint(
-                r3.Point3d(*map(float, p)), _attributes(li, f"{m.name} connector {c.overlap} {c.role}", extra)
+                r3.Point3d(*np.asarray(p, dtype=float).tolist()), _attributes(li, f"{m.name} connector {c.overlap} {c.role}", extra)
             )
     return f
 
 
-def write_3dm(result: Result, view: str, meshes: list[PanelMesh], path: Path) -> None:
+def write_3dm(
+    result: Result, view: str, meshes: list[PanelMesh], path: Path, built: RhinoMeshes | None = None
+) -> None:
     """Writes one view as a Rhino 7 .3dm file (opens in Rhino 7 and later)."""
-    if not build_3dm(result, view, meshes).Write(str(path), 7):
+    if not build_3dm(result, view, meshes, built).Write(str(path), 7):
         raise OSError(f"rhino3dm could not write {path}")

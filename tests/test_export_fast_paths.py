@@ -1,0 +1,107 @@
+"""The faster output paths write what the plain ones would: the PLY written with numpy
+read back by trimesh, the .3dm meshes' vertices, the stage renders drawn over one kept
+background against each figure drawn whole, ``final`` sharing its meshes with the view
+it repeats, and write_outputs' per-group timings."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+import rhino3dm as r3
+import trimesh
+from export_case import rods, shelled
+from matplotlib.image import imread
+
+from interlace import plots
+from interlace.export import panel_meshes, utilisation_rgb, view_meshes, views
+from interlace.output import write_outputs
+from interlace.ply import write_ply
+from interlace.report import STAGE_TITLES
+from interlace.rhino import RhinoMeshes, build_3dm
+
+
+@pytest.mark.parametrize("case", ["rods", "shelled"])
+def test_ply_reads_back_as_the_meshes(case, tmp_path):
+    result = rods() if case == "rods" else shelled()
+    meshes = panel_meshes(result, "final")
+    write_ply(meshes, tmp_path / "final.ply")
+    got = trimesh.load(tmp_path / "final.ply", process=False)
+    offsets = np.cumsum([0] + [len(m.vertices) for m in meshes])
+    assert np.allclose(got.vertices, np.concatenate([m.vertices for m in meshes]), atol=1e-6)
+    assert np.array_equal(got.faces, np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=False)]))
+    assert np.allclose(got.vertex_normals, np.concatenate([m.normals for m in meshes]), atol=1e-6)
+    rgb = np.round(np.concatenate([utilisation_rgb(m.utilisation) for m in meshes]) * 255)
+    assert np.array_equal(got.visual.vertex_colors[:, :3], rgb)
+    assert np.all(got.visual.vertex_colors[:, 3] == 255)
+    panel = got.metadata["_ply_raw"]["face"]["data"]["panel"].ravel()
+    assert np.array_equal(panel, np.concatenate([np.full(len(m.faces), k) for k, m in enumerate(meshes)]))
+
+
+def test_3dm_mesh_vertices_faces_normals_colours():
+    result = shelled()
+    meshes = panel_meshes(result, "shell")
+    f = build_3dm(result, "shell", meshes)
+    objs = {o.Attributes.Name: o.Geometry for o in f.Objects}
+    for m in meshes:
+        g = objs[f"{m.name} mid-surface"]
+        v = np.array([[p.X, p.Y, p.Z] for p in (g.Vertices[i] for i in range(len(g.Vertices)))])
+        assert np.array_equal(v, m.vertices.astype(np.float32))  # Rhino's single precision
+        assert np.array_equal([tuple(g.Faces[i])[:3] for i in range(g.Faces.Count)], m.faces)
+        n = np.array([[p.X, p.Y, p.Z] for p in (g.Normals[i] for i in range(len(g.Normals)))])
+        assert np.allclose(n, m.normals, atol=1e-6)
+        assert g.VertexColors.Count == len(m.vertices)
+        solid = objs[f"{m.name} solid"]
+        assert solid.IsClosed and len(solid.Vertices) == 2 * len(m.vertices)
+
+
+def test_final_view_shares_the_meshes_of_the_view_it_repeats():
+    for result, same in ((rods(), "III"), (shelled(), "shell")):
+        by_view = view_meshes(result)
+        assert list(by_view) == views(result)
+        assert by_view["final"] is by_view[same]
+        for a, b in zip(by_view["final"], panel_meshes(result, "final"), strict=True):
+            assert a.name == b.name and np.array_equal(a.vertices, b.vertices)
+            assert np.array_equal(a.utilisation, b.utilisation) and np.array_equal(a.normals, b.normals)
+    # One conversion per panel mesh, reused for the repeated view.
+    built = RhinoMeshes()
+    by_view = view_meshes(shelled())
+    first = [built.get(m) for m in by_view["shell"]]
+    again = [built.get(m) for m in by_view["final"]]
+    assert all(a[0] is b[0] and a[1] is b[1] for a, b in zip(first, again, strict=True))
+
+
+def _pixels(fig) -> np.ndarray:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    buf.seek(0)
+    return imread(buf)
+
+
+@pytest.mark.parametrize("case", ["rods", "shelled"])
+def test_stage_renders_are_the_whole_figures_pixel_for_pixel(case, tmp_path):
+    result = rods() if case == "rods" else shelled()
+    plots.write_figures(result, tmp_path)
+    scenes = {s: plots._rod_scene(result, s) for s in result.stages}
+    final, caption = plots.final_scene(result)
+    limits = plots._limits([*scenes.values(), final])
+    for s, scene in scenes.items():
+        whole = _pixels(plots.render(result, scene, limits, s, f"stage {s}: {STAGE_TITLES.get(s, s)}"))
+        assert np.array_equal(imread(tmp_path / f"stage_{s}.png"), whole), s
+    whole = _pixels(plots.render(result, final, limits, "final", f"final geometry ({caption})"))
+    assert np.array_equal(imread(tmp_path / "final.png"), whole)
+    # A wrong background (another camera) would not match: the comparison can fail.
+    other = plots.render(result, final, limits, "final", f"final geometry ({caption})")
+    other.axes[0].view_init(elev=plots.ELEV + 10, azim=plots.AZIM)
+    assert not np.array_equal(imread(tmp_path / "final.png"), _pixels(other))
+
+
+def test_write_outputs_reports_each_group_of_files(tmp_path):
+    timings: dict[str, float] = {}
+    out = write_outputs(rods(), tmp_path / "out", timings=timings)
+    assert set(timings) == {"result.json", "meshes", "report", "figures", "fabrication", "swap"}
+    assert all(t >= 0 for t in timings.values())
+    assert (out / "figures" / "panel_A.png").is_file() and (out / "meshes" / "final.3dm").is_file()
+    f = r3.File3dm.Read(str(out / "meshes" / "final.3dm"))
+    assert {o.Attributes.GetUserString("stage") for o in f.Objects} == {"final"}
