@@ -97,11 +97,29 @@ def test_stage_renders_are_the_whole_figures_pixel_for_pixel(case, tmp_path):
     assert not np.array_equal(imread(tmp_path / "final.png"), _pixels(other))
 
 
-def test_write_outputs_reports_each_group_of_files(tmp_path):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_write_outputs_reports_each_group_of_files(tmp_path, workers):
     timings: dict[str, float] = {}
-    out = write_outputs(rods(), tmp_path / "out", timings=timings)
-    assert set(timings) == {"result.json", "meshes", "report", "figures", "fabrication", "swap"}
+    out = write_outputs(rods(), tmp_path / "out", timings=timings, workers=workers)
+    groups = {"result.json", "meshes", "report", "fabrication", "swap"}
+    groups |= {"figures: diagram", "figures: renders", "figures: utilisation", "figures: panels"}
+    assert set(timings) - {"imports before fork"} == groups
     assert all(t >= 0 for t in timings.values())
     assert (out / "figures" / "panel_A.png").is_file() and (out / "meshes" / "final.3dm").is_file()
     f = r3.File3dm.Read(str(out / "meshes" / "final.3dm"))
     assert {o.Attributes.GetUserString("stage") for o in f.Objects} == {"final"}
+
+
+def test_one_process_or_two_write_the_same_files(tmp_path):
+    result = shelled()
+    one = write_outputs(result, tmp_path / "one", workers=1)
+    two = write_outputs(result, tmp_path / "two", workers=2)
+    names = sorted(p.relative_to(one) for p in one.rglob("*") if p.is_file())
+    assert names == sorted(p.relative_to(two) for p in two.rglob("*") if p.is_file())
+    for rel in names:
+        a, b = (one / rel).read_bytes(), (two / rel).read_bytes()
+        if rel.suffix in (".dxf", ".3dm"):  # time stamps and GUIDs of their own
+            assert abs(len(a) - len(b)) < 64, rel
+        else:
+            assert a == b, rel
+    assert not [p for p in tmp_path.iterdir() if ".staging-" in p.name]

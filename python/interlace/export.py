@@ -151,12 +151,23 @@ def rod_utilisation(result: Result, stage: str) -> list[np.ndarray]:
     return out
 
 
+def nearest_vertex(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Per point, the index of the nearest vertex of ``line`` (squared distances summed
+    over x, y, z as a k-d tree does; brute force in blocks of ~1M pairs: a panel has at
+    most a few thousand of each, and scipy.spatial costs 0.2–0.4 s to import)."""
+    points, line = np.asarray(points, dtype=float), np.asarray(line, dtype=float)
+    out = np.empty(len(points), dtype=np.int64)
+    step = max(1, 1_000_000 // max(len(line), 1))
+    for i in range(0, len(points), step):
+        d = points[i : i + step, None, :] - line[None, :, :]
+        out[i : i + step] = np.argmin((d * d).sum(axis=2), axis=1)
+    return out
+
+
 def _on_mesh(vertices: np.ndarray, centreline: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Utilisation at mesh vertices: each takes the value at the arc-length fraction of the
     nearest point of its own centreline, so it stays right where the mesh has moved."""
-    from scipy.spatial import cKDTree
-
-    near = cKDTree(centreline).query(vertices)[1]
+    near = nearest_vertex(vertices, centreline)
     t = arc_fractions(centreline)[near]
     return np.asarray(np.interp(t, np.linspace(0.0, 1.0, len(u)), u))
 

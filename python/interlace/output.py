@@ -22,7 +22,7 @@ import os
 import shutil
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -30,6 +30,7 @@ from .errors import DesignError, SolveError, short
 from .result import Result, dumps, write_atomic
 
 if TYPE_CHECKING:
+    from . import jobs
     from .export import PanelMesh
 
 MARKER = ".interlace-output"
@@ -155,11 +156,16 @@ def swap_in(staging: Path, out: Path) -> None:
 
 
 def write_outputs(
-    result: Result, out: str | Path, scale: float = 1.0, timings: dict[str, float] | None = None
+    result: Result,
+    out: str | Path,
+    scale: float = 1.0,
+    timings: dict[str, float] | None = None,
+    workers: int | None = None,
 ) -> Path:
     """Writes result.json and every export into ``out``, replacing the whole folder;
     ``scale``: the SVG cutting sheets are 1:scale. ``timings``, if given, receives the
-    wall time (s) of each group of files (see :func:`write_exports`)."""
+    seconds spent on each group of files (see :func:`write_exports`); ``workers``: the
+    processes writing them (default :func:`interlace.jobs.default_workers`)."""
     out = Path(out)
     staging = _staging(out)
     clock = _Clock(timings)
@@ -167,7 +173,7 @@ def write_outputs(
         with clock("result.json"):
             saved = result.to_dict()
             result.save(staging, saved)
-        write_exports(result, staging, scale, saved=saved, timings=timings)
+        write_exports(result, staging, scale, saved=saved, timings=timings, workers=workers)
         with clock("swap"):
             swap_in(staging, out)
     finally:
@@ -235,16 +241,18 @@ def write_exports(
     scale: float = 1.0,
     saved: dict[str, Any] | None = None,
     timings: dict[str, float] | None = None,
+    workers: int | None = None,
 ) -> None:
     """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result.
-    ``saved``: ``result.to_dict()``, if already made; ``timings``: as in :func:`write_outputs`."""
+    ``saved``: ``result.to_dict()``, if already made; ``timings`` and ``workers``: as in
+    :func:`write_outputs`."""
+    from . import jobs
     from .export import view_meshes, write_meshes
 
-    clock = _Clock(timings)
-    with clock("meshes"):
-        meshes = view_meshes(result)
-        write_meshes(result, directory / "meshes", meshes)
-    write_report(result, directory, scale, saved=saved, final_meshes=meshes["final"], timings=timings)
+    meshes = view_meshes(result)  # before the jobs: every worker inherits them
+    todo: list[jobs.Job] = [("meshes", lambda: write_meshes(result, directory / "meshes", meshes))]
+    todo += _report_jobs(result, directory, scale, saved, meshes["final"])
+    jobs.run(_longest_first(todo), workers, timings, _SHARED)
 
 
 def write_report(
@@ -254,24 +262,83 @@ def write_report(
     saved: dict[str, Any] | None = None,
     final_meshes: list[PanelMesh] | None = None,
     timings: dict[str, float] | None = None,
+    workers: int | None = None,
 ) -> None:
     """Report, figures and cutting sheets (also from a saved result: no solving).
     ``saved`` and ``final_meshes``: ``result.to_dict()`` and ``panel_meshes(result,
-    "final")``, if already made."""
-    from .fabrication import write_fabrication
-    from .plots import write_figures
-    from .report import write_report as write_report_files
+    "final")``, if already made; ``timings`` and ``workers``: as in :func:`write_outputs`."""
+    from . import jobs
 
-    clock = _Clock(timings)
-    with clock("report"):
+    jobs.run(_longest_first(_report_jobs(result, directory, scale, saved, final_meshes)), workers, timings, _SHARED)
+
+
+# What every worker draws with (the figures' modules and so matplotlib's): imported
+# before forking, once. rhino3dm, pygltflib and ezdxf serve one job each and stay lazy.
+_SHARED = ("interlace.plots",)
+
+# Rough cost of each kind of job (s on the trefoil), to start the long ones first.
+_COST = {"figures: renders": 0.5, "meshes": 0.5, "figures: utilisation": 0.35, "fabrication": 0.3}
+
+
+def _longest_first(todo: list[jobs.Job]) -> list[jobs.Job]:
+    return sorted(todo, key=lambda job: -_COST.get(job[0], 0.2))
+
+
+def _report_jobs(
+    result: Result,
+    directory: Path,
+    scale: float,
+    saved: dict[str, Any] | None,
+    final_meshes: list[PanelMesh] | None,
+) -> list[jobs.Job]:
+    """The report, each figure (or group of figures drawn together) and the
+    fabrication files, as independent jobs; each imports what it draws with."""
+    figures = directory / "figures"
+
+    def report() -> None:
+        from .report import write_report as write_report_files
+
         write_report_files(result, directory, saved)
-    with clock("figures"):
-        write_figures(result, directory / "figures", final_meshes)
-    with clock("fabrication"):
+
+    def diagram() -> None:
+        from .plots import write_diagram
+
+        write_diagram(result, figures)
+
+    def renders() -> None:
+        from .plots import write_renders
+
+        write_renders(result, figures)
+
+    def utilisation() -> None:
+        from .plots import write_utilisation
+
+        write_utilisation(result, figures, final_meshes)
+
+    def panel(k: int) -> Callable[[], None]:
+        def job() -> None:
+            from .plots import write_panel_figures
+
+            write_panel_figures(result, figures, [k])
+
+        return job
+
+    def fabrication() -> None:
+        from .fabrication import write_fabrication
+
         write_fabrication(result, directory / "fabrication", scale)
 
+    return [
+        ("report", report),
+        ("figures: diagram", diagram),
+        ("figures: renders", renders),
+        ("figures: utilisation", utilisation),
+        *(("figures: panels", panel(k)) for k in range(len(result.design.panels) if result.stages else 0)),
+        ("fabrication", fabrication),
+    ]
 
-def rewrite_report(directory: str | Path, scale: float = 1.0) -> Path:
+
+def rewrite_report(directory: str | Path, scale: float = 1.0, workers: int | None = None) -> Path:
     """``interlace report``: re-renders report and figures of a saved result into a
     copy of its folder and swaps the copy in, so that a failure changes nothing."""
     directory = Path(directory)
@@ -279,7 +346,7 @@ def rewrite_report(directory: str | Path, scale: float = 1.0) -> Path:
     staging = _staging(directory)
     try:
         shutil.copytree(directory, staging, dirs_exist_ok=True, symlinks=True)
-        write_report(result, staging, scale)
+        write_report(result, staging, scale, workers=workers)
         swap_in(staging, directory)
     finally:
         shutil.rmtree(staging, ignore_errors=True)

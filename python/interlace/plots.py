@@ -486,23 +486,57 @@ def _imsave(path: Path, rgba: np.ndarray, dpi: float) -> None:
     imsave(path, memoryview(cast(Any, rgba)), format="png", origin="upper", dpi=dpi)
 
 
-def write_figures(result: Result, directory: Path, final_meshes: list[PanelMesh] | None = None) -> None:
-    """Writes diagram.png, stage_<S>.png for each rod stage run, final.png, utilisation.png
-    and panel_<name>.png per panel. ``final_meshes``: ``panel_meshes(result, "final")``,
-    if already built."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    diagram(result).savefig(directory / "diagram.png", bbox_inches="tight")  # keeps the legend
+def _scenes(result: Result) -> tuple[dict[str, Scene], Scene, str, np.ndarray]:
+    """Each rod stage's scene, the final one, its caption and the limits all renders share."""
     scenes = {s: _rod_scene(result, s) for s in result.stages}
     final, caption = final_scene(result)
-    limits = _limits([*scenes.values(), final])
+    return scenes, final, caption, _limits([*scenes.values(), final])
+
+
+def write_diagram(result: Result, directory: Path) -> None:
+    """diagram.png."""
+    Path(directory).mkdir(parents=True, exist_ok=True)
+    diagram(result).savefig(Path(directory) / "diagram.png", bbox_inches="tight")  # keeps the legend
+
+
+def write_renders(result: Result, directory: Path) -> None:
+    """stage_<S>.png for each rod stage run and final.png."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    scenes, final, caption, limits = _scenes(result)
     with _PngWriter() as png:
         renders = _Renders(limits)
         for s, scene in scenes.items():
             renders.write(png, directory / f"stage_{s}.png", result, scene, s, f"stage {s}: {STAGE_TITLES.get(s, s)}")
         renders.write(png, directory / "final.png", result, final, "final", f"final geometry ({caption})")
+
+
+def write_utilisation(result: Result, directory: Path, final_meshes: list[PanelMesh] | None = None) -> None:
+    """utilisation.png; ``final_meshes``: ``panel_meshes(result, "final")``, if already built."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    _, final, caption, limits = _scenes(result)
+    with _PngWriter() as png:
         png.save(utilisation_figure(result, final, limits, caption, final_meshes), directory / "utilisation.png")
-        if result.stages:
-            stems = sheet_names(result)
-            for k, p in enumerate(result.design.panels):
-                png.save(panel_figure(result, k), directory / f"panel_{stems[p.name]}.png")
+
+
+def write_panel_figures(result: Result, directory: Path, panels: list[int] | None = None) -> None:
+    """panel_<name>.png for each panel (or those indexed by ``panels``)."""
+    if not result.stages:
+        return
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    stems = sheet_names(result)
+    with _PngWriter() as png:
+        for k in range(len(result.design.panels)) if panels is None else panels:
+            png.save(panel_figure(result, k), directory / f"panel_{stems[result.design.panels[k].name]}.png")
+
+
+def write_figures(result: Result, directory: Path, final_meshes: list[PanelMesh] | None = None) -> None:
+    """Writes diagram.png, stage_<S>.png for each rod stage run, final.png, utilisation.png
+    and panel_<name>.png per panel. ``final_meshes``: ``panel_meshes(result, "final")``,
+    if already built. (``interlace.output`` runs the same writers as separate jobs.)"""
+    write_diagram(result, directory)
+    write_renders(result, directory)
+    write_utilisation(result, directory, final_meshes)
+    write_panel_figures(result, directory)
