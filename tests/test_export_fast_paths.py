@@ -123,3 +123,12 @@ def test_one_process_or_two_write_the_same_files(tmp_path):
         else:
             assert a == b, rel
     assert not [p for p in tmp_path.iterdir() if ".staging-" in p.name]
+
+
+def test_panel_figures_on_one_sheet_are_the_new_figures_pixel_for_pixel():
+    result = shelled()
+    sheet = plots._PanelSheet()
+    for k in [0, 1, 0]:  # again after the other panel: nothing of it stays
+        assert np.array_equal(_pixels(sheet.figure(result, k)), _pixels(plots.panel_figure(result, k))), k
+    # The comparison can fail: the other panel's figure differs.
+    assert not np.array_equal(_pixels(sheet.figure(result, 1)), _pixels(plots.panel_figure(result, 0)))

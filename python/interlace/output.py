@@ -276,6 +276,8 @@ def write_report(
 # before forking, once. rhino3dm, pygltflib and ezdxf serve one job each and stay lazy.
 _SHARED = ("interlace.plots",)
 
+PANELS_PER_JOB = 4
+
 # Rough cost of each kind of job (s on the trefoil), to start the long ones first.
 _COST = {"figures: renders": 0.5, "meshes": 0.5, "figures: utilisation": 0.35, "fabrication": 0.3}
 
@@ -315,13 +317,18 @@ def _report_jobs(
 
         write_utilisation(result, figures, final_meshes)
 
-    def panel(k: int) -> Callable[[], None]:
+    def panels(ks: list[int]) -> Callable[[], None]:
         def job() -> None:
             from .plots import write_panel_figures
 
-            write_panel_figures(result, figures, [k])
+            write_panel_figures(result, figures, ks)
 
         return job
+
+    # A few panels a job: they share one figure (see plots._PanelSheet), and the jobs
+    # still spread over the workers.
+    count = len(result.design.panels) if result.stages else 0
+    chunks = [list(range(i, min(i + PANELS_PER_JOB, count))) for i in range(0, count, PANELS_PER_JOB)]
 
     def fabrication() -> None:
         from .fabrication import write_fabrication
@@ -333,7 +340,7 @@ def _report_jobs(
         ("figures: diagram", diagram),
         ("figures: renders", renders),
         ("figures: utilisation", utilisation),
-        *(("figures: panels", panel(k)) for k in range(len(result.design.panels) if result.stages else 0)),
+        *(("figures: panels", panels(ks)) for ks in chunks),
         ("fabrication", fabrication),
     ]
 

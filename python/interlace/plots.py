@@ -395,6 +395,49 @@ def utilisation_figure(
 def panel_figure(result: Result, k: int) -> Figure:
     """One panel's curvature, bending moments, bending stresses and torsional shear against
     arc length in the last rod stage, with the strengths and the connectors marked."""
+    fig = _figure(PANEL_SIZE)
+    _fill_panel(fig, list(fig.subplots(4, 1, sharex=True)), result, k)
+    return fig
+
+
+PANEL_SIZE = (8.0, 9.0)  # in
+
+
+class _PanelSheet:
+    """The per-panel figures, drawn one after another on one figure. Between panels it
+    goes back to a new figure's state — no lines, texts or legend, data limits reset,
+    autoscaling on, colour cycles restarted, the default subplot parameters — so each
+    panel is drawn exactly as :func:`panel_figure` draws it (same pixels) without
+    building four axes and their ticks again."""
+
+    def __init__(self) -> None:
+        self.fig = _figure(PANEL_SIZE)
+        self.axes = list(self.fig.subplots(4, 1, sharex=True))
+        sp = self.fig.subplotpars
+        self.params = {k: getattr(sp, k) for k in ("left", "right", "bottom", "top", "wspace", "hspace")}
+        self.used = False
+
+    def figure(self, result: Result, k: int) -> Figure:
+        fig = self.fig
+        if self.used:
+            for a in self.axes:
+                for artist in [*a.lines, *a.texts]:
+                    artist.remove()
+                if a.legend_ is not None:
+                    a.legend_.remove()
+                a.relim()
+                a.set_autoscale_on(True)
+                a.set_prop_cycle(None)
+            for t in list(fig.texts):
+                t.remove()
+            vars(fig)["_suptitle"] = None
+            fig.subplots_adjust(**self.params)
+        self.used = True
+        _fill_panel(fig, self.axes, result, k)
+        return fig
+
+
+def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int) -> None:
     from ._core import section_stiffness
 
     panel, state = result.design.panels[k], result.final.panels[k]
@@ -403,8 +446,6 @@ def panel_figure(result: Result, k: int) -> Figure:
     s = np.arange(1, panel.edges) * panel.edge_length  # interior vertices
     kappa = state.curvature
     stress = state.stresses(panel)
-    fig = _figure((8.0, 9.0))
-    axes = fig.subplots(4, 1, sharex=True)
     axes[0].plot(s, kappa[:, 1], label="κ₂ weak axis (out of the panel's plane)")
     axes[0].plot(s, kappa[:, 0], label="κ₁ strong axis (in the panel's plane)")
     axes[0].plot(s, state.twist_rate, ls="--", label="twist rate τ (rad/m)")
@@ -446,7 +487,6 @@ def panel_figure(result: Result, k: int) -> Figure:
         fontsize=11,
     )
     fig.tight_layout()
-    return fig
 
 
 class _PngWriter:
@@ -527,9 +567,10 @@ def write_panel_figures(result: Result, directory: Path, panels: list[int] | Non
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     stems = sheet_names(result)
+    sheet = _PanelSheet()
     with _PngWriter() as png:
         for k in range(len(result.design.panels)) if panels is None else panels:
-            png.save(panel_figure(result, k), directory / f"panel_{stems[result.design.panels[k].name]}.png")
+            png.save(sheet.figure(result, k), directory / f"panel_{stems[result.design.panels[k].name]}.png")
 
 
 def write_figures(result: Result, directory: Path, final_meshes: list[PanelMesh] | None = None) -> None:
