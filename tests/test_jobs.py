@@ -101,3 +101,15 @@ def _is_child(p: Path) -> bool:
     except OSError:
         return False
     return int(fields[1]) == os.getpid()  # ppid
+
+
+def test_the_environment_sets_the_default(monkeypatch, tmp_path):
+    monkeypatch.setenv(jobs.ENV, "1")
+    assert jobs.default_workers() == 1
+    todo = [_touch(tmp_path / f"{k}.txt") for k in range(4)]
+    jobs.run(todo)
+    assert {p.read_text() for p in tmp_path.iterdir()} == {str(os.getpid())}
+    for bad in ("0", "two", "-1"):
+        monkeypatch.setenv(jobs.ENV, bad)
+        with pytest.raises(ValueError, match=jobs.ENV):
+            jobs.default_workers()

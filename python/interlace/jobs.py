@@ -44,9 +44,22 @@ def usable_cores() -> int:
         return os.cpu_count() or 1
 
 
+ENV = "INTERLACE_OUTPUT_WORKERS"
+
+
 def default_workers() -> int:
-    """Processes :func:`run` uses when none are asked for: two where ``fork`` is safe
-    to use (Linux) and two cores are usable, else one."""
+    """Processes :func:`run` uses when none are asked for: ``$INTERLACE_OUTPUT_WORKERS``
+    if set (an integer >= 1; 1 writes everything in the calling process), else two where
+    ``fork`` is safe to use (Linux) and two cores are usable, else one."""
+    text = os.environ.get(ENV, "").strip()
+    if text:
+        try:
+            n = int(text)
+        except ValueError:
+            n = 0
+        if n < 1:
+            raise ValueError(f"{ENV}={text!r}: must be an integer >= 1 (1: no worker processes)")
+        return n if hasattr(os, "fork") else 1
     return 2 if sys.platform == "linux" and usable_cores() >= 2 else 1
 
 
