@@ -1,7 +1,8 @@
 """The faster output paths write what the plain ones would: the PLY written with numpy
 read back by trimesh, the .3dm meshes' vertices, the stage renders drawn over one kept
 background against each figure drawn whole, ``final`` sharing its meshes with the view
-it repeats, and write_outputs' per-group timings."""
+it repeats, the panel figures drawn on one figure, and write_outputs' jobs: in order,
+timed per group, the first error raised with nothing left behind."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import trimesh
 from export_case import rods, shelled
 from matplotlib.image import imread
 
-from interlace import plots
+from interlace import output, plots
 from interlace.export import panel_meshes, utilisation_rgb, view_meshes, views
 from interlace.output import write_outputs
 from interlace.ply import write_ply
@@ -97,32 +98,41 @@ def test_stage_renders_are_the_whole_figures_pixel_for_pixel(case, tmp_path):
     assert not np.array_equal(imread(tmp_path / "final.png"), _pixels(other))
 
 
-@pytest.mark.parametrize("workers", [1, 2])
-def test_write_outputs_reports_each_group_of_files(tmp_path, workers):
+def test_write_outputs_reports_each_group_of_files(tmp_path):
     timings: dict[str, float] = {}
-    out = write_outputs(rods(), tmp_path / "out", timings=timings, workers=workers)
+    out = write_outputs(rods(), tmp_path / "out", timings=timings)
     groups = {"result.json", "meshes", "report", "fabrication", "swap"}
     groups |= {"figures: diagram", "figures: renders", "figures: utilisation", "figures: panels"}
-    assert set(timings) - {"imports before fork"} == groups
+    assert set(timings) == groups
     assert all(t >= 0 for t in timings.values())
     assert (out / "figures" / "panel_A.png").is_file() and (out / "meshes" / "final.3dm").is_file()
     f = r3.File3dm.Read(str(out / "meshes" / "final.3dm"))
     assert {o.Attributes.GetUserString("stage") for o in f.Objects} == {"final"}
 
 
-def test_one_process_or_two_write_the_same_files(tmp_path):
-    result = shelled()
-    one = write_outputs(result, tmp_path / "one", workers=1)
-    two = write_outputs(result, tmp_path / "two", workers=2)
-    names = sorted(p.relative_to(one) for p in one.rglob("*") if p.is_file())
-    assert names == sorted(p.relative_to(two) for p in two.rglob("*") if p.is_file())
-    for rel in names:
-        a, b = (one / rel).read_bytes(), (two / rel).read_bytes()
-        if rel.suffix in (".dxf", ".3dm"):  # time stamps and GUIDs of their own
-            assert abs(len(a) - len(b)) < 64, rel
-        else:
-            assert a == b, rel
-    assert not [p for p in tmp_path.iterdir() if ".staging-" in p.name]
+def test_jobs_run_in_order_with_summed_timings():
+    done: list[int] = []
+    todo = [("a", lambda: done.append(0)), ("b", lambda: done.append(1)), ("a", lambda: done.append(2))]
+    timings: dict[str, float] = {}
+    output._run(todo, timings)
+    assert done == [0, 1, 2]
+    assert set(timings) == {"a", "b"} and all(t >= 0 for t in timings.values())
+
+
+class Broken(Exception):
+    pass
+
+
+def test_a_failing_job_stops_the_run_and_leaves_nothing(tmp_path, monkeypatch):
+    def fail(*args: object, **kwargs: object) -> None:
+        raise Broken("the diagram failed")
+
+    monkeypatch.setattr(plots, "write_diagram", fail)
+    timings: dict[str, float] = {}
+    with pytest.raises(Broken, match="the diagram failed"):
+        write_outputs(rods(), tmp_path / "out", timings=timings)
+    assert "figures: diagram" in timings and "figures: renders" not in timings  # the jobs after it did not run
+    assert list(tmp_path.iterdir()) == []  # no output folder, no staging folder
 
 
 def test_panel_figures_on_one_sheet_are_the_new_figures_pixel_for_pixel():

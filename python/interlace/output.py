@@ -30,7 +30,6 @@ from .errors import DesignError, SolveError, short
 from .result import Result, dumps, write_atomic
 
 if TYPE_CHECKING:
-    from . import jobs
     from .export import PanelMesh
 
 MARKER = ".interlace-output"
@@ -160,12 +159,10 @@ def write_outputs(
     out: str | Path,
     scale: float = 1.0,
     timings: dict[str, float] | None = None,
-    workers: int | None = None,
 ) -> Path:
     """Writes result.json and every export into ``out``, replacing the whole folder;
     ``scale``: the SVG cutting sheets are 1:scale. ``timings``, if given, receives the
-    seconds spent on each group of files (see :func:`write_exports`); ``workers``: the
-    processes writing them (default :func:`interlace.jobs.default_workers`)."""
+    seconds spent on each group of files (see :func:`write_exports`)."""
     out = Path(out)
     staging = _staging(out)
     clock = _Clock(timings)
@@ -173,7 +170,7 @@ def write_outputs(
         with clock("result.json"):
             saved = result.to_dict()
             result.save(staging, saved)
-        write_exports(result, staging, scale, saved=saved, timings=timings, workers=workers)
+        write_exports(result, staging, scale, saved=saved, timings=timings)
         with clock("swap"):
             swap_in(staging, out)
     finally:
@@ -241,18 +238,16 @@ def write_exports(
     scale: float = 1.0,
     saved: dict[str, Any] | None = None,
     timings: dict[str, float] | None = None,
-    workers: int | None = None,
 ) -> None:
     """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result.
-    ``saved``: ``result.to_dict()``, if already made; ``timings`` and ``workers``: as in
+    ``saved``: ``result.to_dict()``, if already made; ``timings``: as in
     :func:`write_outputs`."""
-    from . import jobs
     from .export import view_meshes, write_meshes
 
-    meshes = view_meshes(result)  # before the jobs: every worker inherits them
-    todo: list[jobs.Job] = [("meshes", lambda: write_meshes(result, directory / "meshes", meshes))]
+    meshes = view_meshes(result)
+    todo: list[Job] = [("meshes", lambda: write_meshes(result, directory / "meshes", meshes))]
     todo += _report_jobs(result, directory, scale, saved, meshes["final"])
-    jobs.run(_longest_first(todo), workers, timings, _SHARED)
+    _run(todo, timings)
 
 
 def write_report(
@@ -262,28 +257,22 @@ def write_report(
     saved: dict[str, Any] | None = None,
     final_meshes: list[PanelMesh] | None = None,
     timings: dict[str, float] | None = None,
-    workers: int | None = None,
 ) -> None:
     """Report, figures and cutting sheets (also from a saved result: no solving).
     ``saved`` and ``final_meshes``: ``result.to_dict()`` and ``panel_meshes(result,
-    "final")``, if already made; ``timings`` and ``workers``: as in :func:`write_outputs`."""
-    from . import jobs
-
-    jobs.run(_longest_first(_report_jobs(result, directory, scale, saved, final_meshes)), workers, timings, _SHARED)
+    "final")``, if already made; ``timings``: as in :func:`write_outputs`."""
+    _run(_report_jobs(result, directory, scale, saved, final_meshes), timings)
 
 
-# What every worker draws with (the figures' modules and so matplotlib's): imported
-# before forking, once. rhino3dm, pygltflib and ezdxf serve one job each and stay lazy.
-_SHARED = ("interlace.plots",)
-
-PANELS_PER_JOB = 4
-
-# Rough cost of each kind of job (s on the trefoil), to start the long ones first.
-_COST = {"figures: renders": 0.5, "meshes": 0.5, "figures: utilisation": 0.35, "fabrication": 0.3}
+Job = tuple[str, Callable[[], None]]  # (group name for the timings, what writes its files)
 
 
-def _longest_first(todo: list[jobs.Job]) -> list[jobs.Job]:
-    return sorted(todo, key=lambda job: -_COST.get(job[0], 0.2))
+def _run(todo: list[Job], timings: dict[str, float] | None) -> None:
+    """Runs the jobs in order; ``timings[group]`` receives the summed seconds of its jobs."""
+    clock = _Clock(timings)
+    for group, job in todo:
+        with clock(group):
+            job()
 
 
 def _report_jobs(
@@ -292,9 +281,9 @@ def _report_jobs(
     scale: float,
     saved: dict[str, Any] | None,
     final_meshes: list[PanelMesh] | None,
-) -> list[jobs.Job]:
-    """The report, each figure (or group of figures drawn together) and the
-    fabrication files, as independent jobs; each imports what it draws with."""
+) -> list[Job]:
+    """The report, each group of figures and the fabrication files, as independent
+    jobs; each imports what it draws with."""
     figures = directory / "figures"
 
     def report() -> None:
@@ -317,18 +306,10 @@ def _report_jobs(
 
         write_utilisation(result, figures, final_meshes)
 
-    def panels(ks: list[int]) -> Callable[[], None]:
-        def job() -> None:
-            from .plots import write_panel_figures
+    def panels() -> None:
+        from .plots import write_panel_figures
 
-            write_panel_figures(result, figures, ks)
-
-        return job
-
-    # A few panels a job: they share one figure (see plots._PanelSheet), and the jobs
-    # still spread over the workers.
-    count = len(result.design.panels) if result.stages else 0
-    chunks = [list(range(i, min(i + PANELS_PER_JOB, count))) for i in range(0, count, PANELS_PER_JOB)]
+        write_panel_figures(result, figures)
 
     def fabrication() -> None:
         from .fabrication import write_fabrication
@@ -340,12 +321,12 @@ def _report_jobs(
         ("figures: diagram", diagram),
         ("figures: renders", renders),
         ("figures: utilisation", utilisation),
-        *(("figures: panels", panels(ks)) for ks in chunks),
+        ("figures: panels", panels),
         ("fabrication", fabrication),
     ]
 
 
-def rewrite_report(directory: str | Path, scale: float = 1.0, workers: int | None = None) -> Path:
+def rewrite_report(directory: str | Path, scale: float = 1.0) -> Path:
     """``interlace report``: re-renders report and figures of a saved result into a
     copy of its folder and swaps the copy in, so that a failure changes nothing."""
     directory = Path(directory)
@@ -353,7 +334,7 @@ def rewrite_report(directory: str | Path, scale: float = 1.0, workers: int | Non
     staging = _staging(directory)
     try:
         shutil.copytree(directory, staging, dirs_exist_ok=True, symlinks=True)
-        write_report(result, staging, scale, workers=workers)
+        write_report(result, staging, scale)
         swap_in(staging, directory)
     finally:
         shutil.rmtree(staging, ignore_errors=True)

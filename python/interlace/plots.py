@@ -560,8 +560,8 @@ def write_utilisation(result: Result, directory: Path, final_meshes: list[PanelM
         png.save(utilisation_figure(result, final, limits, caption, final_meshes), directory / "utilisation.png")
 
 
-def write_panel_figures(result: Result, directory: Path, panels: list[int] | None = None) -> None:
-    """panel_<name>.png for each panel (or those indexed by ``panels``)."""
+def write_panel_figures(result: Result, directory: Path) -> None:
+    """panel_<name>.png for each panel."""
     if not result.stages:
         return
     directory = Path(directory)
@@ -569,14 +569,14 @@ def write_panel_figures(result: Result, directory: Path, panels: list[int] | Non
     stems = sheet_names(result)
     sheet = _PanelSheet()
     with _PngWriter() as png:
-        for k in range(len(result.design.panels)) if panels is None else panels:
+        for k in range(len(result.design.panels)):
             png.save(sheet.figure(result, k), directory / f"panel_{stems[result.design.panels[k].name]}.png")
 
 
 def write_figures(result: Result, directory: Path, final_meshes: list[PanelMesh] | None = None) -> None:
     """Writes diagram.png, stage_<S>.png for each rod stage run, final.png, utilisation.png
     and panel_<name>.png per panel. ``final_meshes``: ``panel_meshes(result, "final")``,
-    if already built. (``interlace.output`` runs the same writers as separate jobs.)"""
+    if already built. (``interlace.output`` runs the same writers one by one, timed.)"""
     write_diagram(result, directory)
     write_renders(result, directory)
     write_utilisation(result, directory, final_meshes)
