@@ -142,3 +142,18 @@ def test_panel_figures_on_one_sheet_are_the_new_figures_pixel_for_pixel():
         assert np.array_equal(_pixels(sheet.figure(result, k)), _pixels(plots.panel_figure(result, k))), k
     # The comparison can fail: the other panel's figure differs.
     assert not np.array_equal(_pixels(sheet.figure(result, 1)), _pixels(plots.panel_figure(result, 0)))
+
+
+@pytest.mark.parametrize("case", ["rods", "shelled"])
+def test_panel_figures_fixed_layout_keeps_everything_on_the_page(case):
+    # The panel axes sit at fixed positions (no tight_layout): every label, tick label
+    # and legend must still lie inside the figure, and the four axes must not overlap.
+    result = rods() if case == "rods" else shelled()
+    for k in range(len(result.design.panels)):
+        fig = plots.panel_figure(result, k)
+        renderer = fig.canvas.get_renderer()
+        box, page = fig.get_tightbbox(renderer), fig.bbox_inches
+        assert page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 and box.y1 <= page.y1, (k, box)
+        boxes = [a.get_tightbbox(renderer) for a in fig.axes]
+        for upper, lower in zip(boxes, boxes[1:], strict=False):
+            assert lower.y1 <= upper.y0 + 1.0, k  # px: each axes' labels clear of the next

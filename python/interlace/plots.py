@@ -396,25 +396,26 @@ def panel_figure(result: Result, k: int) -> Figure:
     """One panel's curvature, bending moments, bending stresses and torsional shear against
     arc length in the last rod stage, with the strengths and the connectors marked."""
     fig = _figure(PANEL_SIZE)
-    _fill_panel(fig, list(fig.subplots(4, 1, sharex=True)), result, k)
+    _fill_panel(fig, list(fig.subplots(4, 1, sharex=True, gridspec_kw=PANEL_LAYOUT)), result, k)
     return fig
 
 
 PANEL_SIZE = (8.0, 9.0)  # in
+# Where tight_layout put the four axes on the case studies' panels, fixed (tight_layout
+# cost ~15 % of a panel figure) with room for one more character of y tick labels.
+PANEL_LAYOUT = {"left": 0.105, "right": 0.97, "bottom": 0.065, "top": 0.95, "hspace": 0.115}
 
 
 class _PanelSheet:
     """The per-panel figures, drawn one after another on one figure. Between panels it
     goes back to a new figure's state — no lines, texts or legend, data limits reset,
-    autoscaling on, colour cycles restarted, the default subplot parameters — so each
+    autoscaling on, colour cycles restarted — so each
     panel is drawn exactly as :func:`panel_figure` draws it (same pixels) without
     building four axes and their ticks again."""
 
     def __init__(self) -> None:
         self.fig = _figure(PANEL_SIZE)
-        self.axes = list(self.fig.subplots(4, 1, sharex=True))
-        sp = self.fig.subplotpars
-        self.params = {k: getattr(sp, k) for k in ("left", "right", "bottom", "top", "wspace", "hspace")}
+        self.axes = list(self.fig.subplots(4, 1, sharex=True, gridspec_kw=PANEL_LAYOUT))
         self.used = False
 
     def figure(self, result: Result, k: int) -> Figure:
@@ -431,7 +432,6 @@ class _PanelSheet:
             for t in list(fig.texts):
                 t.remove()
             vars(fig)["_suptitle"] = None
-            fig.subplots_adjust(**self.params)
         self.used = True
         _fill_panel(fig, self.axes, result, k)
         return fig
@@ -486,7 +486,6 @@ def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int) -> None:
         f"utilisation bending {ub:.2f}, torsion {ut:.2f}",
         fontsize=11,
     )
-    fig.tight_layout()
 
 
 class _PngWriter:
@@ -536,7 +535,12 @@ def _scenes(result: Result) -> tuple[dict[str, Scene], Scene, str, np.ndarray]:
 def write_diagram(result: Result, directory: Path) -> None:
     """diagram.png."""
     Path(directory).mkdir(parents=True, exist_ok=True)
-    diagram(result).savefig(Path(directory) / "diagram.png", bbox_inches="tight")  # keeps the legend
+    fig = diagram(result)
+    # The crop bbox_inches="tight" makes (it keeps the legend), from the text extents
+    # tight_layout has just measured: "tight" itself lays the figure out once more in a
+    # draw without output first. The same pixels.
+    crop = fig.get_tightbbox(cast(Any, fig.canvas).get_renderer()).padded(0.1)  # savefig.pad_inches
+    fig.savefig(Path(directory) / "diagram.png", bbox_inches=crop)
 
 
 def write_renders(result: Result, directory: Path) -> None:
