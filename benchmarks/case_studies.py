@@ -6,8 +6,10 @@ in total, and the peak memory of the process that ran it.
 Each run happens in a fresh subprocess so that peak memory (ru_maxrss) is its own.
 ``total`` runs from before ``import interlace`` to the last output file; ``import`` is
 that import, ``outputs`` is ``write_outputs`` (every file `interlace run` writes, the
-libraries they need imported on first use), ``outside`` is everything but the solvers'
-own stage times. The second line splits ``outputs`` by group of files.
+libraries they need imported on first use) in wall time, ``outputs_cpu`` the same in
+process CPU time (all threads; read it on a loaded machine), ``outside`` is everything
+but the solvers' own stage times. The second line splits ``outputs`` by group of files
+(wall time).
 """
 
 from __future__ import annotations
@@ -32,11 +34,13 @@ imported = time.perf_counter()
 design = interlace.load(sys.argv[1])
 result = interlace.solve(design)
 solved = time.perf_counter()
+cpu = time.process_time()
 outputs = {}
 with tempfile.TemporaryDirectory() as d:
     write_outputs(result, d + "/out", timings=outputs)
 timings = {"import": imported - t, **result.timings}
 timings["outputs"] = time.perf_counter() - solved
+timings["outputs_cpu"] = time.process_time() - cpu
 timings["wall"] = time.perf_counter() - t
 timings["outside"] = timings["wall"] - sum(result.timings.get(s, 0.0) for s in ("I", "II", "III", "shell"))
 print(json.dumps({"timings": timings, "outputs": outputs, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
