@@ -151,12 +151,23 @@ def rod_utilisation(result: Result, stage: str) -> list[np.ndarray]:
     return out
 
 
+def nearest_vertex(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Per point, the index of the nearest vertex of ``line`` (squared distances summed
+    over x, y, z as a k-d tree does; brute force in blocks of ~1M pairs: a panel has at
+    most a few thousand of each, and scipy.spatial costs 0.2–0.4 s to import)."""
+    points, line = np.asarray(points, dtype=float), np.asarray(line, dtype=float)
+    out = np.empty(len(points), dtype=np.int64)
+    step = max(1, 1_000_000 // max(len(line), 1))
+    for i in range(0, len(points), step):
+        d = points[i : i + step, None, :] - line[None, :, :]
+        out[i : i + step] = np.argmin((d * d).sum(axis=2), axis=1)
+    return out
+
+
 def _on_mesh(vertices: np.ndarray, centreline: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Utilisation at mesh vertices: each takes the value at the arc-length fraction of the
     nearest point of its own centreline, so it stays right where the mesh has moved."""
-    from scipy.spatial import cKDTree
-
-    near = cKDTree(centreline).query(vertices)[1]
+    near = nearest_vertex(vertices, centreline)
     t = arc_fractions(centreline)[near]
     return np.asarray(np.interp(t, np.linspace(0.0, 1.0, len(u)), u))
 
@@ -216,21 +227,38 @@ def utilisation_warnings(result: Result, view: str = "final") -> dict[str, str]:
     }
 
 
-def write_meshes(result: Result, directory: Path) -> None:
+def view_meshes(result: Result) -> dict[str, list[PanelMesh]]:
+    """Every view's meshes (see :func:`views`). ``final`` repeats the shell view where the
+    shell stage ran, else the last rod stage's: it is given the same objects, not a copy."""
+    out: dict[str, list[PanelMesh]] = {}
+    for view in views(result):
+        if view == "final":
+            out[view] = out["shell" if "shell" in out else result.final.name]
+        else:
+            out[view] = panel_meshes(result, view)
+    return out
+
+
+def write_meshes(result: Result, directory: Path, meshes: dict[str, list[PanelMesh]] | None = None) -> None:
     """Per view: ``<view>.glb`` (upright, lit, one node per panel), ``<view>.3dm`` (Rhino)
-    and ``<view>.ply``; per rod stage and shell, the centrelines as ``<view>_centrelines.json``."""
+    and ``<view>.ply``; per rod stage and shell, the centrelines as ``<view>_centrelines.json``.
+    ``meshes``: :func:`view_meshes`, if already built."""
     from .gltf import write_glb
-    from .ply import write_ply
-    from .rhino import write_3dm
+    from .ply import ply_bytes
+    from .rhino import RhinoMeshes, write_3dm
 
     directory.mkdir(parents=True, exist_ok=True)
-    for view in views(result):
-        meshes = panel_meshes(result, view)
-        write_glb(result, view, meshes, directory / f"{view}.glb")
-        write_ply(meshes, directory / f"{view}.ply")
-        write_3dm(result, view, meshes, directory / f"{view}.3dm")
+    by_view = meshes if meshes is not None else view_meshes(result)
+    rhino = RhinoMeshes()  # a view repeated as `final` is converted once
+    ply: dict[int, bytes] = {}
+    for view, panels in by_view.items():
+        write_glb(result, view, panels, directory / f"{view}.glb")
+        if id(panels) not in ply:
+            ply[id(panels)] = ply_bytes(panels)
+        (directory / f"{view}.ply").write_bytes(ply[id(panels)])
+        write_3dm(result, view, panels, directory / f"{view}.3dm", rhino)
         if view != "final":
-            lines = {m.name: m.centreline.tolist() for m in meshes}
+            lines = {m.name: m.centreline.tolist() for m in panels}
             (directory / f"{view}_centrelines.json").write_text(json.dumps(lines))
 
 

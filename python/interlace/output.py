@@ -14,17 +14,23 @@ marker ``.interlace-output``, ``result.json`` or a ``last_iterate_*.json``).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import errno
 import os
 import shutil
 import tempfile
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .errors import DesignError, SolveError, short
 from .result import Result, dumps, write_atomic
+
+if TYPE_CHECKING:
+    from .export import PanelMesh
 
 MARKER = ".interlace-output"
 _STAGING = ".staging-"
@@ -148,18 +154,44 @@ def swap_in(staging: Path, out: Path) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
-def write_outputs(result: Result, out: str | Path, scale: float = 1.0) -> Path:
+def write_outputs(
+    result: Result,
+    out: str | Path,
+    scale: float = 1.0,
+    timings: dict[str, float] | None = None,
+) -> Path:
     """Writes result.json and every export into ``out``, replacing the whole folder;
-    ``scale``: the SVG cutting sheets are 1:scale."""
+    ``scale``: the SVG cutting sheets are 1:scale. ``timings``, if given, receives the
+    seconds spent on each group of files (see :func:`write_exports`)."""
     out = Path(out)
     staging = _staging(out)
+    clock = _Clock(timings)
     try:
-        result.save(staging)
-        write_exports(result, staging, scale)
-        swap_in(staging, out)
+        with clock("result.json"):
+            saved = result.to_dict()
+            result.save(staging, saved)
+        write_exports(result, staging, scale, saved=saved, timings=timings)
+        with clock("swap"):
+            swap_in(staging, out)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return out
+
+
+class _Clock:
+    """Adds the wall time of each ``with clock(name):`` block to ``timings[name]``."""
+
+    def __init__(self, timings: dict[str, float] | None) -> None:
+        self.timings = timings
+
+    @contextlib.contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        t = time.perf_counter()
+        try:
+            yield
+        finally:
+            if self.timings is not None:
+                self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t
 
 
 def write_failure(error: SolveError, out: str | Path) -> Path | None:
@@ -200,23 +232,98 @@ def summary(out: Path) -> str:
     return f"wrote {out}/: {len(files)} files, {size / 1e6:.1f} MB — {parts}"
 
 
-def write_exports(result: Result, directory: Path, scale: float = 1.0) -> None:
-    """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result."""
-    from .export import write_meshes
+def write_exports(
+    result: Result,
+    directory: Path,
+    scale: float = 1.0,
+    saved: dict[str, Any] | None = None,
+    timings: dict[str, float] | None = None,
+) -> None:
+    """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result.
+    ``saved``: ``result.to_dict()``, if already made; ``timings``: as in
+    :func:`write_outputs`."""
+    from .export import view_meshes, write_meshes
 
-    write_meshes(result, directory / "meshes")
-    write_report(result, directory, scale)
+    meshes = view_meshes(result)
+    todo: list[Job] = [("meshes", lambda: write_meshes(result, directory / "meshes", meshes))]
+    todo += _report_jobs(result, directory, scale, saved, meshes["final"])
+    _run(todo, timings)
 
 
-def write_report(result: Result, directory: Path, scale: float = 1.0) -> None:
-    """Report, figures and cutting sheets (also from a saved result: no solving)."""
-    from .fabrication import write_fabrication
-    from .plots import write_figures
-    from .report import write_report as write_report_files
+def write_report(
+    result: Result,
+    directory: Path,
+    scale: float = 1.0,
+    saved: dict[str, Any] | None = None,
+    final_meshes: list[PanelMesh] | None = None,
+    timings: dict[str, float] | None = None,
+) -> None:
+    """Report, figures and cutting sheets (also from a saved result: no solving).
+    ``saved`` and ``final_meshes``: ``result.to_dict()`` and ``panel_meshes(result,
+    "final")``, if already made; ``timings``: as in :func:`write_outputs`."""
+    _run(_report_jobs(result, directory, scale, saved, final_meshes), timings)
 
-    write_report_files(result, directory)
-    write_figures(result, directory / "figures")
-    write_fabrication(result, directory / "fabrication", scale)
+
+Job = tuple[str, Callable[[], None]]  # (group name for the timings, what writes its files)
+
+
+def _run(todo: list[Job], timings: dict[str, float] | None) -> None:
+    """Runs the jobs in order; ``timings[group]`` receives the summed seconds of its jobs."""
+    clock = _Clock(timings)
+    for group, job in todo:
+        with clock(group):
+            job()
+
+
+def _report_jobs(
+    result: Result,
+    directory: Path,
+    scale: float,
+    saved: dict[str, Any] | None,
+    final_meshes: list[PanelMesh] | None,
+) -> list[Job]:
+    """The report, each group of figures and the fabrication files, as independent
+    jobs; each imports what it draws with."""
+    figures = directory / "figures"
+
+    def report() -> None:
+        from .report import write_report as write_report_files
+
+        write_report_files(result, directory, saved)
+
+    def diagram() -> None:
+        from .plots import write_diagram
+
+        write_diagram(result, figures)
+
+    def renders() -> None:
+        from .plots import write_renders
+
+        write_renders(result, figures)
+
+    def utilisation() -> None:
+        from .plots import write_utilisation
+
+        write_utilisation(result, figures, final_meshes)
+
+    def panels() -> None:
+        from .plots import write_panel_figures
+
+        write_panel_figures(result, figures)
+
+    def fabrication() -> None:
+        from .fabrication import write_fabrication
+
+        write_fabrication(result, directory / "fabrication", scale)
+
+    return [
+        ("report", report),
+        ("figures: diagram", diagram),
+        ("figures: renders", renders),
+        ("figures: utilisation", utilisation),
+        ("figures: panels", panels),
+        ("fabrication", fabrication),
+    ]
 
 
 def rewrite_report(directory: str | Path, scale: float = 1.0) -> Path:
