@@ -127,9 +127,9 @@ def run_variant(task: dict[str, Any]) -> dict[str, Any]:
 
 
 def dask_setup(worker: Any) -> None:
-    """Dask's preload hook (``dask worker … --preload interlace.sweep.worker``): imports
-    what the stages import lazily (cyipopt takes ~1 s) when the worker starts, so that
-    its first variant's time is the variant's."""
-    import cyipopt  # noqa: F401
+    """Dask's preload hook (``dask worker … --preload interlace.sweep.worker``): loads
+    what the stages load lazily (libipopt, the report and shell modules) when the worker
+    starts, so that its first variant's time is the variant's."""
+    from .. import nlp, report, shell  # noqa: F401
 
-    from .. import report, shell  # noqa: F401
+    nlp.library()
