@@ -108,7 +108,7 @@ def test_first_order_clamps_would_fail() -> None:
     assert orders(errors)[0] < 1.3, errors
 
 
-def twisted_stage_two(edges: int, vertex_frame: bool = False) -> dict[str, Any]:
+def twisted_stage_two(edges: int) -> dict[str, Any]:
     d = design([panel("P", 10.0, (0, 0, 0), (6, 0, 0), edges, (30.0, 60.0))])
     asm = Assembly(d)
     ipopt_solve(asm, "I", *asm.setup_stage_one(), TWIST_TOL, None)
@@ -121,18 +121,20 @@ def twisted_energies() -> list[float]:
     return [twisted_stage_two(n)["energy"] for n in EDGES]
 
 
-def test_twisted_strip_converges_to_its_richardson_limit() -> None:
-    """Stage II of the twisted panel with the second-order clamps and per-edge material
-    curvatures: 16.8 / 5.2 / 1.4 / 0.37 / 0.09 % above the limit at 20 … 320 edges,
-    order 1.7 → 2.0 (the strong-axis artefact of the per-edge frames dies out late).
-    One frame per vertex reaches order 2.0 and 0.3 % at 40 edges (branch
-    clamp-vertex-frame, docs/rod-accuracy.md) but is not merged yet."""
+def test_twisted_strip_converges_at_second_order() -> None:
+    """Stage II of the twisted panel with the second-order clamps and the bending in one
+    material frame per vertex: 1.23 / 0.30 / 0.075 / 0.019 / 0.0047 % above the
+    Richardson limit at 20 … 320 edges, order 2.03 → 2.00 (issue 11: order ≥ 1.9, within
+    1 % at 40 edges). Bergou's per-edge material curvatures gave 16.8 / 5.2 / 1.4 / 0.37 /
+    0.09 %, order 1.69 → 1.99 (the strong-axis artefact, docs/rod-accuracy.md)."""
     e = twisted_energies()
     diffs = [a - b for a, b in zip(e, e[1:], strict=False)]
     assert all(d > 0 for d in diffs), e  # from above, monotonically
     p = orders(diffs)
-    assert min(p[1:]) >= 1.8 and p[-1] >= 1.9, (e, p)
+    assert min(p[1:]) >= 1.9 and p[0] >= 1.8, (e, p)  # the pairs from 40 edges on
+    # Richardson limit from the two finest, at the observed order
     limit = e[-1] - diffs[-1] / (2 ** p[-1] - 1)
-    assert limit == pytest.approx(433.79, rel=2e-4)  # the vertex frame's limit too
+    assert limit == pytest.approx(433.79, rel=2e-4)  # the per-edge curvatures' limit too
     rel = [(v - limit) / limit for v in e]
-    assert rel[1] < 0.06 and rel[2] < 0.016, rel
+    assert rel[1] <= 0.01, rel  # within 1 % at 40 edges
+    assert min(orders(rel[:-1])) >= 1.9, rel

@@ -4,13 +4,16 @@ handle tolerance relative to the panel) and approach the finest one as the mesh 
 refined. Rod stages only, no shell.
 
 Measured (`python tests/test_rod_resolution.py`; energy relative to 2× the shipped
-edges, at 0.5 / 0.75 / 1 / 1.5×; apex = highest point): trefoil 4.2 / 1.9 / 1.0 /
-0.3 %, apex within 0.23 %; pentafoil 10.4 / 4.7 / 2.5 / 0.7 %, apex within 0.25 %;
-gridshell 14.2 / 9.1 / 6.6 / 2.1 %, apex within 3.3 %. The issue's target is
-ISSUE_TARGET_ENERGY / ISSUE_TARGET_APEX at every resolution; what remains is the rod's
-own discretisation error (per-edge material curvatures, first-order clamps; issue 11,
-items 3 and 4), not the couplings: with the nearest-vertex pairing the trefoil at 30
-edges landed on another equilibrium (1408 J against ≈ 615 J).
+edges, at 0.5 / 0.75 / 1 / 1.5×; apex = highest point), with the bending in one
+material frame per vertex and the second-order clamps: trefoil 0.37 / 0.17 / 0.06 /
+0.02 %, apex within 0.17 %; pentafoil 0.52 / 0.25 / 0.16 / 0.03 %, apex within 0.19 %;
+gridshell 0.61 / 0.37 / 0.36 / 0.01 %, apex within 2.7 % (0.87 / 2.7 / 0.54 / 0.23 %:
+its highest point does not settle monotonically, though its energy does). The issue's
+targets (ISSUE_TARGET_ENERGY / ISSUE_TARGET_APEX at every resolution) hold but for the
+gridshell's apex. Before, with per-edge material curvatures: 3.1 / 1.4 / 0.7 / 0.2,
+7.0 / 3.1 / 1.6 / 0.3 and 9.9 / 7.3 / 5.3 / 1.7 % (docs/rod-accuracy.md). With the
+nearest-vertex pairing the trefoil at 30 edges landed on another equilibrium (1408 J
+against ≈ 615 J).
 """
 
 from __future__ import annotations
@@ -29,11 +32,10 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 FACTORS = (0.5, 0.75, 1.0, 1.5, 2.0)
 CASES = ("trefoil", "pentafoil", "gridshell")
 ISSUE_TARGET_ENERGY, ISSUE_TARGET_APEX = 0.02, 0.005
-# What holds today, relative to the finest (2×) variant, at every coarser one. Tighten
-# towards the issue's targets once the rod's own discretisation error is second order
-# (the clamp and vertex-frame work); a jump to another branch (the trefoil's 1408 J
-# against ≈ 615 J, +129 %) fails any of these.
-ENERGY_TOL = {"trefoil": 0.04, "pentafoil": 0.09, "gridshell": 0.12}
+# What holds today, relative to the finest (2×) variant, at every coarser one (measured
+# ≤ 0.61 % in energy; apex ≤ 0.19 %, the gridshell's 2.7 %); a jump to another branch
+# (the trefoil's 1408 J against ≈ 615 J, +129 %) fails any of these.
+ENERGY_TOL = {"trefoil": 0.01, "pentafoil": 0.01, "gridshell": 0.01}
 APEX_TOL = {"trefoil": 0.005, "pentafoil": 0.005, "gridshell": 0.03}
 
 

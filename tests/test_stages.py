@@ -200,7 +200,11 @@ def test_ipopt_derivative_checker_finds_no_error(crossing_pair, capfd):
         "derivative_test": "first-order",
         "print_level": 5,
         "max_iter": 3,
-        "derivative_test_perturbation": 1e-7,
+        # forward differences: their truncation error grows with the step (one entry,
+        # 16 against 10⁴ elsewhere, is 2.8e-3 / 8.5e-4 / 2.8e-4 off at 1e-6 / 3e-7 / 1e-7
+        # with the strong axis (256×) turning with the twist in the bending's vertex
+        # frame); 1e-8 is below it and above the round-off
+        "derivative_test_perturbation": 1e-8,
         "point_perturbation_radius": 0.1,
     }
     try:

@@ -28,8 +28,9 @@ pub struct RodSpec {
     /// n rest edge lengths |ē| (> 0); l̄ᵢ = |ēⁱ⁻¹| + |ēⁱ|.
     pub rest_lengths: Vec<f64>,
     pub stiffness: Stiffness,
-    /// n−1 rest curvatures of vertices 1..n−1:
-    /// [ω̄ᵢⁱ⁻¹(1), ω̄ᵢⁱ⁻¹(2), ω̄ᵢⁱ(1), ω̄ᵢⁱ(2)]; `None` = 0.
+    /// n−1 rest curvatures of vertices 1..n−1 in the layout of
+    /// [`RodFrames::curvature`]; the bending takes the mean of the two
+    /// halves as the vertex frame's rest curvature; `None` = 0.
     pub rest_curvature: Option<Vec<[f64; 4]>>,
     /// n−1 rest twists m̄ᵢ; `None` = 0.
     pub rest_twist: Option<Vec<f64>>,
@@ -78,8 +79,9 @@ pub struct RodFrames {
     pub reference_twist: Vec<f64>,
     /// n−1 twists mᵢ = θᵢ − θᵢ₋₁ + m_ref,ᵢ.
     pub twist: Vec<f64>,
-    /// n−1 material curvatures [ωᵢⁱ⁻¹(1), ωᵢⁱ⁻¹(2), ωᵢⁱ(1), ωᵢⁱ(2)]
-    /// (dimensionless, as in the energy).
+    /// n−1 material curvatures [ωᵢ(1), ωᵢ(2), ωᵢ(1), ωᵢ(2)] in the vertex
+    /// frame (edge i−1's turned by mᵢ/2; the halves agree, the layout is the
+    /// per-edge one of earlier versions), dimensionless, as in the energy.
     pub curvature: Vec<[f64; 4]>,
     /// n−1 Voronoi lengths l̄ᵢ (from the rest lengths).
     pub voronoi_lengths: Vec<f64>,
@@ -673,8 +675,10 @@ impl System {
             }
             // Reference twists of the chunk's vertices, in their own loop for
             // the same reason (atan2 is a long chain).
+            // The bending's vertex frame needs the twist's value only with a
+            // rest curvature (its quadratic part takes cos m, sin m below).
             let mut mref = [0.0; CHUNK];
-            if beta != 0.0 {
+            if beta != 0.0 || rod.rest_curvature.is_some() {
                 for i in start..end {
                     let raw = frame::raw_reference_twist(&buf[i - start], &buf[i - start + 1]);
                     mref[i - start] = frame::unwrap_near(raw, rod.twist_ref[i - 1]);
@@ -699,22 +703,30 @@ impl System {
                 let kb = energy::curvature_binormal(&k, inv_opc);
                 let il = rod.inv_lbar[i - 1];
                 let rest = rod.rest_curvature.as_ref().map_or(&zero4, |v| &v[i - 1]);
-                let bv = bend::vertex(&kb, f0, f1, rest, il, b11, b22);
+                let b = [
+                    f0.m1.dot(&f1.t),
+                    f0.m2.dot(&f1.t),
+                    f1.m1.dot(&f0.t),
+                    f1.m2.dot(&f0.t),
+                ];
+                let turn = bend::turn(c, inv_opc, &b, f0.m1.dot(&f1.m1), f0.m1.dot(&f1.m2));
+                let m = twist::twist(xr[np + i - 1], xr[np + i], mref[i - start]);
+                let bv = bend::vertex(&kb, f0, turn, m, rest, il, (b11, b22));
                 terms.bend += bv.energy;
-                let mut tau = 0.0;
+                // dE/dm of bending and twisting together: both chain through m.
+                let mut tau = bv.dm;
                 if beta != 0.0 {
-                    let m = twist::twist(xr[np + i - 1], xr[np + i], mref[i - start]);
                     let rest = rod.rest_twist.as_ref().map_or(0.0, |v| v[i - 1]);
                     let (e, t) = twist::vertex(m, rest, il, beta);
                     terms.twist += e;
-                    tau = t;
+                    tau += t;
                 }
                 if GRAD {
                     let (a0, a1) = energy::kb_pullback(f0, f1, &kb, inv_opc, &bv.gkb);
                     ge0 += a0 + kb * (0.5 * tau * f0.inv_len);
                     ge1 += a1 + kb * (0.5 * tau * f1.inv_len);
                     c0 += bv.c0 - tau;
-                    c1 += bv.c1 + tau;
+                    c1 += tau;
                     // Edge i−1 is complete: θ gradient, finite transport, scatter.
                     g[np + i - 1] = c0;
                     let ge = ge0 + f0.g * c0;
@@ -781,7 +793,8 @@ impl System {
             let th1 = x[self.theta_index(rod, i)];
             out.reference_twist.push(mref);
             out.twist.push(twist::twist(th0, th1, mref));
-            out.curvature.push(bend::curvatures(&kb, f0, f1));
+            out.curvature
+                .push(bend::curvatures(&kb, f0, out.twist[i - 1]));
         }
         Ok(out)
     }

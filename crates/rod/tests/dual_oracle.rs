@@ -1,7 +1,8 @@
 //! A second, independent oracle: the energy written out once more, naively
 //! and generically, straight from physics.md §2, and differentiated in
-//! forward mode with num-dual. It must agree with System's value and
-//! analytic gradient to rounding.
+//! forward mode with num-dual (the bending's vertex frame built as its
+//! definition says: transported, then turned by half the twist). It must
+//! agree with System's value and analytic gradient to rounding.
 #![allow(clippy::needless_range_loop)] // index loops read like the formulas
 
 mod common;
@@ -114,17 +115,21 @@ impl Oracle {
                 cross(e0, e1),
                 c::<T>(2.0) / (len[i - 1] * len[i] + dot(e0, e1)),
             );
-            let rest = s.rest_curvature.as_ref().map_or([0.0; 4], |v| v[i - 1]);
-            for (q, j) in [i - 1, i].into_iter().enumerate() {
-                let w1 = dot(kb, m2[j]) - c::<T>(rest[2 * q]);
-                let w2 = -dot(kb, m1[j]) - c::<T>(rest[2 * q + 1]);
-                energy += (w1 * w1 * st.b11 + w2 * w2 * st.b22) / (2.0 * lbar);
-            }
             let u = transport(t[i - 1], t[i], d1[i - 1]);
             let raw = dot(t[i], cross(u, d1[i])).atan2(dot(u, d1[i]));
             let tau = std::f64::consts::TAU;
             let shift = tau * ((self.refs[i - 1] - raw.re()) / tau).round();
             let m = th(i) - th(i - 1) + raw + shift;
+            // The vertex frame: edge i−1's material frame transported to t¹ and
+            // turned by m/2 about it; the rest curvature is the halves' mean.
+            let pm1 = transport(t[i - 1], t[i], m1[i - 1]);
+            let (sh, ch) = (m * 0.5).sin_cos();
+            let vm1 = add(scale(pm1, ch), scale(cross(t[i], pm1), sh));
+            let vm2 = cross(t[i], vm1);
+            let rest = s.rest_curvature.as_ref().map_or([0.0; 4], |v| v[i - 1]);
+            let w1 = dot(kb, vm2) - c::<T>(0.5 * (rest[0] + rest[2]));
+            let w2 = -dot(kb, vm1) - c::<T>(0.5 * (rest[1] + rest[3]));
+            energy += (w1 * w1 * st.b11 + w2 * w2 * st.b22) / lbar;
             let mbar = s.rest_twist.as_ref().map_or(0.0, |v| v[i - 1]);
             energy += (m - mbar) * (m - mbar) * st.beta / lbar;
         }

@@ -13,6 +13,9 @@ const TOL: f64 = 1e-6;
 #[derive(Clone, Copy)]
 enum Term {
     Bend,
+    /// Bending with B11/B22 = 256 (a timber strip's w/t = 16), with torsion:
+    /// the vertex frame's turn by m/2 weighs most there.
+    StrongBend,
     Twist,
     Stretch,
     Load,
@@ -25,7 +28,7 @@ fn pick(t: Term, e: &EnergyTerms) -> f64 {
         Term::Twist => e.twist,
         Term::Stretch => e.stretch,
         Term::Load => e.load,
-        Term::All => e.total,
+        Term::All | Term::StrongBend => e.total,
     }
 }
 
@@ -35,6 +38,7 @@ fn setup(term: Term, seed: u64) -> (System, Vec<f64>) {
     let mut rng = rng(seed);
     let s = match term {
         Term::Bend => stiff(3.0, 0.5, 0.0, 0.0),
+        Term::StrongBend => stiff(256.0, 1.0, 0.8, 0.0),
         Term::Twist => stiff(0.0, 0.0, 0.8, 0.0),
         Term::Stretch => stiff(0.0, 0.0, 0.0, 50.0),
         Term::Load => stiff(0.0, 0.0, 0.0, 0.0),
@@ -43,7 +47,7 @@ fn setup(term: Term, seed: u64) -> (System, Vec<f64>) {
     let mut sys = System::new();
     for n in [12, 9] {
         let mut spec: RodSpec = random_rod(&mut rng, n, 0.25, 0.5, 3.0, s);
-        if matches!(term, Term::Bend | Term::All) {
+        if matches!(term, Term::Bend | Term::StrongBend | Term::All) {
             spec.rest_curvature = Some(
                 (0..n - 1)
                     .map(|_| std::array::from_fn(|_| rng.gen_range(-0.3..0.3)))
@@ -101,6 +105,11 @@ fn assert_term(term: Term, name: &str) {
 #[test]
 fn bend_gradient_matches_finite_differences() {
     assert_term(Term::Bend, "bend");
+}
+
+#[test]
+fn strong_axis_bend_gradient_matches_finite_differences() {
+    assert_term(Term::StrongBend, "bend + twist, B11/B22 = 256");
 }
 
 #[test]

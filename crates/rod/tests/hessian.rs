@@ -110,6 +110,12 @@ fn anisotropic_bend_hessian_matches_differences_of_the_gradient() {
 }
 
 #[test]
+fn anisotropic_bend_with_twist_hessian_matches_differences_of_the_gradient() {
+    // the bending's vertex frame turns with the twist: bend–twist cross terms
+    check_energy(stiff(256.0, 1.0, 0.8, 0.0), "bend + twist, B11/B22 = 256");
+}
+
+#[test]
 fn twist_hessian_matches_differences_of_the_gradient() {
     check_energy(stiff(0.0, 0.0, 0.8, 0.0), "twist");
 }

@@ -152,3 +152,46 @@ fn frames_report_the_arc_curvature_and_panel_normal() {
         assert!(rel(k2.abs(), 1.0 / radius) < 1e-4, "{k2}");
     }
 }
+
+/// A planar arc whose material frame turns uniformly about the tangent (θ
+/// linear, directors along the binormal, so no reference twist) bends, at
+/// each vertex, in the frame turned half-way between its edges' — the
+/// material angle at the vertex itself: E = Σᵢ (2 tan(α/2))² (B11 sin²φᵢ +
+/// B22 cos²φᵢ)/l̄ᵢ, φᵢ = (θᵢ₋₁ + θᵢ)/2, to rounding; the reported material
+/// curvatures are the same ω in both halves. Bergou's per-edge curvatures
+/// (each edge's own frame) give another energy: at B11/B22 = 256 they are
+/// 0.7 % off here, so the check tells the two apart.
+#[test]
+fn twisted_arc_bends_in_the_frame_at_the_vertex() {
+    let (radius, len, n, rate) = (1.7, 4.0, 20, 0.3);
+    let s = timber();
+    let h = len / n as f64;
+    let theta: Vec<f64> = (0..n).map(|j| rate * h * (j as f64 + 0.5) - 0.6).collect();
+    let mut sys = System::new();
+    sys.add_rod(spec(
+        arc(n, radius, len),
+        theta.clone(),
+        vec![[0.0, 0.0, 1.0]; n],
+    ))
+    .unwrap();
+    let x = sys.initial_x();
+    let e = sys.energy(&x).unwrap();
+    let f = sys.frames(&x, 0).unwrap();
+    let kb = 2.0 * (0.5 * h / radius).tan();
+    let (mut vertex, mut per_edge) = (0.0, 0.0);
+    for i in 1..n {
+        let il = 1.0 / f.voronoi_lengths[i - 1];
+        let phi = 0.5 * (theta[i - 1] + theta[i]);
+        let b = |a: f64| s.b11 * (kb * a.sin()).powi(2) + s.b22 * (kb * a.cos()).powi(2);
+        vertex += il * b(phi);
+        per_edge += 0.5 * il * (b(theta[i - 1]) + b(theta[i]));
+        // κb = |κb| ẑ; m₂ = cos φ d₂ − sin φ ẑ, m₁ = cos φ ẑ + sin φ d₂
+        let w = f.curvature[i - 1];
+        let want = [-kb * phi.sin(), -kb * phi.cos()];
+        for q in 0..2 {
+            assert!((w[q] - want[q]).abs() < 1e-12 && (w[q + 2] - want[q]).abs() < 1e-12);
+        }
+    }
+    assert!(rel(e.bend, vertex) < 1e-12, "{} vs {vertex}", e.bend);
+    assert!(rel(per_edge, vertex) > 3e-3, "{per_edge} vs {vertex}");
+}

@@ -1,8 +1,25 @@
-//! Bending energy (Bergou 2008, per-edge material curvatures):
-//! E = 1/(2 l̄ᵢ) Σ_{j ∈ {i−1, i}} (ωᵢʲ − ω̄ᵢʲ)ᵀ diag(b11, b22) (ωᵢʲ − ω̄ᵢʲ),
-//! ωᵢʲ = (κb·m₂ʲ, −κb·m₁ʲ).
+//! Bending energy with one material frame per vertex:
+//! E = (1/l̄ᵢ) (ωᵢ − ω̄ᵢ)ᵀ diag(b11, b22) (ωᵢ − ω̄ᵢ), ωᵢ = (κb·M₂, −κb·M₁),
+//! where (M₁, M₂) is the vertex frame: edge i−1's material frame brought to a
+//! common tangent by parallel transport and turned half-way, by mᵢ/2, towards
+//! edge i's (mᵢ the twist at the vertex).
+//!
+//! Why not Bergou's per-edge curvatures ½ Σⱼ (ωᵢʲ − ω̄)ᵀB(ωᵢʲ − ω̄): each edge's
+//! frame is turned ±mᵢ/2 from the vertex's, so with B11/B22 = 256 the strong
+//! axis picks up ~(mᵢ/2)²(κb·m₂)² B11 per vertex, an error that is second
+//! order only asymptotically on twisted strips (docs/rod-accuracy.md).
+//!
+//! Transport about κb's axis leaves κb·v unchanged, so in edge i−1's terms
+//! ωᵢ = R(mᵢ/2) ω⁰ with ω⁰ = (a, b) = (κb·m₂ⁱ⁻¹, −κb·m₁ⁱ⁻¹) and
+//! R(φ) = [[cos φ, sin φ], [−sin φ, cos φ]]. The quadratic part needs only the
+//! whole turn: with S = (b11 + b22)/2, D = (b11 − b22)/2,
+//! ωᵀBω = S(a² + b²) + D(cos m (a² − b²) + sin m · 2ab),
+//! and cos m, sin m are products of the two frames (no angle, no branch). Only
+//! the rest curvature's linear term −2 ω̄ᵀBω needs the half turn (and so m's
+//! 2π branch: a whole extra turn at one vertex flips the vertex frame).
 
 use crate::frame::{EdgeFrame, V3};
+use crate::hyperdual::Real;
 
 /// Energy of one interior vertex and its partial derivatives.
 #[derive(Clone, Copy, Debug)]
@@ -10,71 +27,193 @@ pub(crate) struct BendVertex {
     pub energy: f64,
     /// dE/dκb with the frames held fixed.
     pub gkb: V3,
-    /// dE/d(rotation of edge i−1's material frame about its tangent).
+    /// dE/d(rotation of edge i−1's material frame about its tangent), m held fixed.
     pub c0: f64,
-    /// The same for edge i.
-    pub c1: f64,
+    /// dE/dm (the twist at the vertex), to be chained like the twist energy.
+    pub dm: f64,
 }
 
-/// Material curvatures [ω^{i−1}(1), ω^{i−1}(2), ω^{i}(1), ω^{i}(2)].
-#[inline]
-pub(crate) fn curvatures(kb: &V3, f0: &EdgeFrame, f1: &EdgeFrame) -> [f64; 4] {
-    [
-        kb.dot(&f0.m2),
-        -kb.dot(&f0.m1),
-        kb.dot(&f1.m2),
-        -kb.dot(&f1.m1),
-    ]
-}
-
-/// `rest` = ω̄ in the layout of [`curvatures`]; `inv_lbar` = 1/l̄ᵢ.
-#[inline]
-pub(crate) fn vertex(
-    kb: &V3,
-    f0: &EdgeFrame,
-    f1: &EdgeFrame,
-    rest: &[f64; 4],
-    inv_lbar: f64,
-    b11: f64,
-    b22: f64,
-) -> BendVertex {
-    let w = curvatures(kb, f0, f1);
-    let d = [
-        w[0] - rest[0],
-        w[1] - rest[1],
-        w[2] - rest[2],
-        w[3] - rest[3],
-    ];
-    let energy =
-        0.5 * inv_lbar * (b11 * (d[0] * d[0] + d[2] * d[2]) + b22 * (d[1] * d[1] + d[3] * d[3]));
-    // dE/dω
-    let a = [
-        b11 * d[0] * inv_lbar,
-        b22 * d[1] * inv_lbar,
-        b11 * d[2] * inv_lbar,
-        b22 * d[3] * inv_lbar,
-    ];
-    let gkb = f0.m2 * a[0] - f0.m1 * a[1] + f1.m2 * a[2] - f1.m1 * a[3];
-    // Rotating a material frame by δφ about t maps ω ↦ ω + δφ (ω₂, −ω₁).
-    BendVertex {
-        energy,
-        gkb,
-        c0: a[0] * w[1] - a[1] * w[0],
-        c1: a[2] * w[3] - a[3] * w[2],
-    }
-}
-
-/// The vertex energy for any [`Real`](crate::hyperdual::Real) from its four
-/// material curvatures (the layout of [`curvatures`]).
+/// (cos m, sin m) of the twist at a vertex from the two material frames:
+/// u = P(t⁰ → t¹) m₁⁰ (transport commutes with turning about the tangent),
+/// cos m = u·m₁¹, sin m = −u·m₂¹, by Lagrange's identity (mⱼ ⟂ tⱼ) with
+/// c = t⁰·t¹ and b = (m₁⁰·t¹, m₂⁰·t¹, m₁¹·t⁰, m₂¹·t⁰).
 #[inline(always)]
-pub(crate) fn energy_generic<T: crate::hyperdual::Real>(
-    w: [T; 4],
+pub(crate) fn turn<T: Real>(c: T, inv_opc: T, b: &[T; 4], m11: T, m12: T) -> (T, T) {
+    let cm = c * m11 - b[0] * b[2] - b[1] * b[3] * inv_opc;
+    let sm = -(c * m12 - b[0] * b[3] + b[1] * b[2] * inv_opc);
+    (cm, sm)
+}
+
+/// The rest curvature of the vertex frame: the mean of the two halves of the
+/// [`curvatures`] layout (they agree for a rest state taken from a shape).
+#[inline]
+fn rest_of(rest: &[f64; 4]) -> [f64; 2] {
+    [0.5 * (rest[0] + rest[2]), 0.5 * (rest[1] + rest[3])]
+}
+
+/// The vertex's material curvature R(m/2) ω⁰ from ω⁰ and (cos, sin) of m/2.
+#[inline(always)]
+fn rotate_half<T: Real>(w0: [T; 2], half: (T, T)) -> [T; 2] {
+    let (c, s) = half;
+    [c * w0[0] + s * w0[1], c * w0[1] - s * w0[0]]
+}
+
+/// Material curvatures in the layout of the rest curvature,
+/// [ω(1), ω(2), ω(1), ω(2)] (one vertex frame, so both halves agree);
+/// `m` the (unwrapped) twist at the vertex.
+#[inline]
+pub(crate) fn curvatures(kb: &V3, f0: &EdgeFrame, m: f64) -> [f64; 4] {
+    let (s, c) = (0.5 * m).sin_cos();
+    let w = rotate_half([kb.dot(&f0.m2), -kb.dot(&f0.m1)], (c, s));
+    [w[0], w[1], w[0], w[1]]
+}
+
+/// The vertex energy for any [`Real`] (second derivatives of the stencil) from
+/// edge i−1's material curvature `w0` = (κb·m₂ⁱ⁻¹, −κb·m₁ⁱ⁻¹), the whole turn
+/// (cos m, sin m) ([`turn`]) and, only where the rest curvature is not zero,
+/// the twist m itself (`None` is taken as a zero rest curvature).
+#[inline(always)]
+pub(crate) fn energy_generic<T: Real>(
+    w0: [T; 2],
+    turn: (T, T),
+    m: Option<T>,
     rest: &[f64; 4],
     inv_lbar: f64,
     b11: f64,
     b22: f64,
 ) -> T {
-    let d: [T; 4] = std::array::from_fn(|k| w[k] - T::cst(rest[k]));
-    ((d[0] * d[0] + d[2] * d[2]).scale(b11) + (d[1] * d[1] + d[3] * d[3]).scale(b22))
-        .scale(0.5 * inv_lbar)
+    let [a, b] = w0;
+    let (cm, sm) = turn;
+    let (aa, bb, ab) = (a * a, b * b, a * b);
+    let quad = (aa + bb).scale(0.5 * (b11 + b22))
+        + (cm * (aa - bb) + sm * ab.scale(2.0)).scale(0.5 * (b11 - b22));
+    let r = rest_of(rest);
+    let e = match m {
+        Some(m) if r != [0.0, 0.0] => {
+            let (s, c) = m.scale(0.5).sin_cos();
+            let w = rotate_half(w0, (c, s));
+            quad - (w[0].scale(b11 * r[0]) + w[1].scale(b22 * r[1])).scale(2.0)
+                + T::cst(b11 * r[0] * r[0] + b22 * r[1] * r[1])
+        }
+        _ => quad,
+    };
+    e.scale(inv_lbar)
+}
+
+/// Whether a vertex's bending needs the twist's value (a non-zero rest curvature).
+#[inline]
+pub(crate) fn needs_twist(rest: &[f64; 4]) -> bool {
+    rest_of(rest) != [0.0, 0.0]
+}
+
+/// Energy and partials of one vertex: `turn` = (cos m, sin m) from the frames,
+/// `m` the twist (its value is used only with a rest curvature); `inv_lbar` = 1/l̄ᵢ;
+/// (b11, b22) the bending stiffnesses.
+#[inline]
+pub(crate) fn vertex(
+    kb: &V3,
+    f0: &EdgeFrame,
+    turn: (f64, f64),
+    m: f64,
+    rest: &[f64; 4],
+    inv_lbar: f64,
+    (b11, b22): (f64, f64),
+) -> BendVertex {
+    let (a, b) = (kb.dot(&f0.m2), -kb.dot(&f0.m1));
+    let (cm, sm) = turn;
+    let (s, d) = (0.5 * (b11 + b22), 0.5 * (b11 - b22));
+    let (aa, bb, ab) = (a * a, b * b, a * b);
+    let mut energy = s * (aa + bb) + d * (cm * (aa - bb) + 2.0 * sm * ab);
+    // ½ dE/da, ½ dE/db, dE/dm (times l̄)
+    let mut ga = s * a + d * (cm * a + sm * b);
+    let mut gb = s * b + d * (sm * a - cm * b);
+    let mut gm = d * (cm * 2.0 * ab - sm * (aa - bb));
+    let r = rest_of(rest);
+    if r != [0.0, 0.0] {
+        let (sh, ch) = (0.5 * m).sin_cos();
+        let w = rotate_half([a, b], (ch, sh));
+        let q = [b11 * r[0], b22 * r[1]];
+        energy += -2.0 * (q[0] * w[0] + q[1] * w[1]) + q[0] * r[0] + q[1] * r[1];
+        // ∂ω/∂(a, b) = R(m/2); ∂ω/∂m = ½ (ω₂, −ω₁).
+        ga -= ch * q[0] - sh * q[1];
+        gb -= sh * q[0] + ch * q[1];
+        gm -= q[0] * w[1] - q[1] * w[0];
+    }
+    let (ga, gb) = (2.0 * ga * inv_lbar, 2.0 * gb * inv_lbar);
+    BendVertex {
+        energy: energy * inv_lbar,
+        gkb: f0.m2 * ga - f0.m1 * gb,
+        // Rotating a material frame by δφ about t maps ω⁰ ↦ ω⁰ + δφ (b, −a).
+        c0: ga * b - gb * a,
+        dm: gm * inv_lbar,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(t: V3, d1: V3, theta: f64) -> EdgeFrame {
+        let d2 = t.cross(&d1);
+        let (s, c) = theta.sin_cos();
+        EdgeFrame {
+            len: 1.0,
+            inv_len: 1.0,
+            t,
+            d1,
+            d2,
+            m1: d1 * c + d2 * s,
+            m2: d2 * c - d1 * s,
+            g: V3::zeros(),
+        }
+    }
+
+    /// The quadratic form in (cos m, sin m) is (ω − ω̄)ᵀB(ω − ω̄) with ω turned
+    /// by m/2; its partials match central differences in κb, in the rotation of
+    /// edge i−1's frame and in m; and the per-edge frame (no half turn) and a
+    /// half turn the wrong way give other energies, so the checks can fail.
+    #[test]
+    fn vertex_frame_energy_and_partials() {
+        let t = V3::new(0.3, -0.5, 0.8).normalize();
+        let d1 = V3::new(1.0, 0.2, 0.0);
+        let d1 = (d1 - t * t.dot(&d1)).normalize();
+        let kb = t.cross(&V3::new(0.1, 0.9, -0.4)) * 0.7;
+        let (b11, b22, il) = (256.0, 1.0, 0.8);
+        for rest in [[0.0; 4], [0.2, -0.1, 0.3, 0.05]] {
+            let e = |kb: &V3, phi: f64, m: f64| {
+                let f0 = frame(t, d1, 0.4 + phi);
+                vertex(kb, &f0, (m.cos(), m.sin()), m, &rest, il, (b11, b22)).energy
+            };
+            let m: f64 = 0.9;
+            let f0 = frame(t, d1, 0.4);
+            let v = vertex(&kb, &f0, (m.cos(), m.sin()), m, &rest, il, (b11, b22));
+            // the definition, directly
+            let w = curvatures(&kb, &f0, m);
+            let r = rest_of(&rest);
+            let direct = il * (b11 * (w[0] - r[0]).powi(2) + b22 * (w[1] - r[1]).powi(2));
+            assert!((v.energy - direct).abs() < 1e-12 * direct);
+            let h = 1e-6;
+            let mut gkb = V3::zeros();
+            for k in 0..3 {
+                let mut dk = V3::zeros();
+                dk[k] = h;
+                gkb[k] = (e(&(kb + dk), 0.0, m) - e(&(kb - dk), 0.0, m)) / (2.0 * h);
+            }
+            let c0 = (e(&kb, h, m) - e(&kb, -h, m)) / (2.0 * h);
+            let dm = (e(&kb, 0.0, m + h) - e(&kb, 0.0, m - h)) / (2.0 * h);
+            let scale = v.energy;
+            assert!((gkb - v.gkb).norm() < 1e-7 * scale, "{gkb} {}", v.gkb);
+            assert!((c0 - v.c0).abs() < 1e-7 * scale);
+            assert!((dm - v.dm).abs() < 1e-7 * scale);
+            assert!(v.dm.abs() > 1e-3 * scale, "the turn matters here");
+            // per-edge frame of edge i−1 (no turn), and the turn reversed
+            let none = il * {
+                let w0 = [kb.dot(&f0.m2) - r[0], -kb.dot(&f0.m1) - r[1]];
+                b11 * w0[0] * w0[0] + b22 * w0[1] * w0[1]
+            };
+            let reversed = e(&kb, 0.0, -m);
+            assert!((none - v.energy).abs() > 1e-2 * scale);
+            assert!((reversed - v.energy).abs() > 1e-2 * scale);
+        }
+    }
 }

@@ -27,44 +27,62 @@ pub(crate) struct StencilConsts<'a> {
 /// One edge's length, frame [t, d₁, m₁, m₂] and angle, as dual numbers.
 pub(crate) type EdgeDual<T> = (T, [R3<T>; 4], T);
 
+/// The strains of one vertex: edge i−1's material curvature ω⁰ =
+/// (κb·m₂ⁱ⁻¹, −κb·m₁ⁱ⁻¹), the whole turn (cos m, sin m) between the two material
+/// frames, and the twist m where the energy needs its value (torsion stiffness
+/// or a rest curvature: the bending's vertex frame turns by m/2).
+pub(crate) struct Strains<T> {
+    pub w0: [T; 2],
+    pub turn: (T, T),
+    pub m: Option<T>,
+}
+
+/// Whether a vertex's energy needs the twist's value.
+#[inline(always)]
+fn needs_twist(c: &StencilConsts) -> bool {
+    c.stiffness.beta != 0.0 || bend::needs_twist(c.rest_curvature)
+}
+
 /// The vertex energy from its two edges (see [`material_frame`]), written with
 /// the frames in any [`Real`]: the reference the fast form below is tested
 /// against, and the clamp's term ([`crate::energy::clamp`]).
 pub(crate) fn vertex_energy<T: Real>(f0: &EdgeDual<T>, f1: &EdgeDual<T>, c: &StencilConsts) -> T {
     let (len0, [t0, d10, m10, m20], th0) = *f0;
-    let (len1, [t1, d11, m11, m21], th1) = *f1;
+    let (len1, [t1, d11, m11, _], th1) = *f1;
     let k = cross3(t0, t1);
     let opc = dot3(t0, t1) + T::cst(1.0);
     let inv_opc = opc.recip();
     let kb = mul3(k, inv_opc.scale(2.0));
-    let w = [dot3(kb, m20), -dot3(kb, m10), dot3(kb, m21), -dot3(kb, m11)];
-    // Signed angle about t¹ from P(t⁰ → t¹) d₁⁰ to d₁¹.
-    let u = add3(
-        add3(mul3(d10, opc - T::cst(1.0)), cross3(k, d10)),
-        mul3(k, dot3(k, d10) * inv_opc),
-    );
-    let raw = dot3(t1, cross3(u, d11)).atan2(dot3(u, d11));
-    finish(w, raw, [len0, len1], [th0, th1], c)
+    let w0 = [dot3(kb, m20), -dot3(kb, m10)];
+    let transport = |v: R3<T>| {
+        add3(
+            add3(mul3(v, opc - T::cst(1.0)), cross3(k, v)),
+            mul3(k, dot3(k, v) * inv_opc),
+        )
+    };
+    // The turn: the signed angle about t¹ from P(t⁰ → t¹) m₁⁰ to m₁¹ ...
+    let um = transport(m10);
+    let turn = (dot3(um, m11), dot3(t1, cross3(um, m11)));
+    // ... and the twist from the reference directors, as the f64 pass unwraps it.
+    let m = needs_twist(c).then(|| {
+        let u = transport(d10);
+        let raw = dot3(t1, cross3(u, d11)).atan2(dot3(u, d11));
+        th1 - th0 + raw + T::cst(c.twist_shift)
+    });
+    finish(Strains { w0, turn, m }, [len0, len1], c)
 }
 
 /// Bending, twisting and stretching from the strains.
 #[inline(always)]
-fn finish<T: Real>(w: [T; 4], raw: T, len: [T; 2], th: [T; 2], c: &StencilConsts) -> T {
-    let m = (c.stiffness.beta != 0.0).then(|| th[1] - th[0] + raw + T::cst(c.twist_shift));
-    finish_m(w, m, len, c)
-}
-
-/// The same from the twist m itself (`None` without torsion stiffness).
-#[inline(always)]
-fn finish_m<T: Real>(w: [T; 4], m: Option<T>, len: [T; 2], c: &StencilConsts) -> T {
+pub(crate) fn finish<T: Real>(s: Strains<T>, len: [T; 2], c: &StencilConsts) -> T {
     let Stiffness {
         b11,
         b22,
         beta,
         stretch: ea,
     } = c.stiffness;
-    let mut e = bend::energy_generic(w, c.rest_curvature, c.inv_lbar, b11, b22);
-    if let Some(m) = m {
+    let mut e = bend::energy_generic(s.w0, s.turn, s.m, c.rest_curvature, c.inv_lbar, b11, b22);
+    if let (Some(m), true) = (s.m, beta != 0.0) {
         e = e + twist::energy_generic(m, c.rest_twist, c.inv_lbar, beta);
     }
     if ea > 0.0 {
@@ -76,25 +94,24 @@ fn finish_m<T: Real>(w: [T; 4], m: Option<T>, len: [T; 2], c: &StencilConsts) ->
     e
 }
 
-/// The same energy over the stencil's 8 variables from the two edges' own
+/// The strains over the stencil's 8 variables from the two edges' own
 /// 4-variable duals. Every strain is written through dot products of one
 /// edge's vectors with the other's ([`mixed_dot`]), so only a few scalar
 /// operations run over all 8 variables. With c = t⁰·t¹ and bⱼ the components
 /// of each tangent in the other edge's material frame, b = (m₁⁰·t¹, m₂⁰·t¹,
 /// m₁¹·t⁰, m₂¹·t⁰) (t¹ = c t⁰ + b₀ m₁⁰ + b₁ m₂⁰ gives κb = 2(b₀ m₂⁰ − b₁ m₁⁰)/(1 + c)),
-/// ω = 2(b₀, b₁, −b₂, −b₃)/(1 + c). The twist θ¹ − θ⁰ + m_ref is the signed angle
-/// about t¹ from u = P(t⁰ → t¹) m₁⁰ to m₁¹ (transport commutes with turning
-/// about the tangent): by Lagrange's identity (mⱼ ⟂ tⱼ)
-/// u·m₁¹ = c m₁⁰·m₁¹ − b₀b₂ − b₁b₃/(1 + c), u·m₂¹ = c m₁⁰·m₂¹ − b₀b₃ + b₁b₂/(1 + c),
-/// twist = atan2(−u·m₂¹, u·m₁¹) + the 2π multiple of the f64 reference twist.
+/// ω⁰ = 2(b₀, b₁)/(1 + c); the turn (cos m, sin m) is [`bend::turn`] of b and
+/// m₁⁰·m₁¹, m₁⁰·m₂¹ (the angle about t¹ from u = P(t⁰ → t¹) m₁⁰ to m₁¹), and
+/// the twist θ¹ − θ⁰ + m_ref = atan2(sin m, cos m) + the 2π multiple of the f64
+/// reference twist.
 #[inline(always)]
-pub(crate) fn vertex_energy_d2(
+pub(crate) fn strains_d2(
     f0: &EdgeDual<D2<4, 10>>,
     f1: &EdgeDual<D2<4, 10>>,
     c: &StencilConsts,
-) -> D2<8, 36> {
-    let (len0, [t0, d10, m10, m20], th0) = f0;
-    let (len1, [t1, d11, m11, m21], th1) = f1;
+) -> Strains<D2<8, 36>> {
+    let (_, [t0, d10, m10, m20], th0) = f0;
+    let (_, [t1, d11, m11, m21], th1) = f1;
     let cs = mixed_dot(t0, t1);
     let inv_opc = (cs + D2::cst(1.0)).recip();
     let two = inv_opc.scale(2.0);
@@ -104,22 +121,29 @@ pub(crate) fn vertex_energy_d2(
         mixed_dot(t0, m11),
         mixed_dot(t0, m21),
     ];
-    let w = [b[0] * two, b[1] * two, -(b[2] * two), -(b[3] * two)];
-    let twist = if c.stiffness.beta != 0.0 {
-        let um11 = cs * mixed_dot(m10, m11) - b[0] * b[2] - b[1] * b[3] * inv_opc;
-        let um21 = cs * mixed_dot(m10, m21) - b[0] * b[3] + b[1] * b[2] * inv_opc;
-        let raw_m = (-um21).atan2(um11);
+    let w0 = [b[0] * two, b[1] * two];
+    let turn = bend::turn(cs, inv_opc, &b, mixed_dot(m10, m11), mixed_dot(m10, m21));
+    let m = needs_twist(c).then(|| {
+        let raw_m = turn.1.atan2(turn.0);
         // The value the f64 pass unwraps: θ¹ − θ⁰ + the reference twist of the
         // directors, whose 2π multiple the material angle takes over.
         let v = |a: &R3<D2<4, 10>>| V3::new(a[0].v, a[1].v, a[2].v);
         let (t0v, t1v) = (v(t0), v(t1));
         let u = frame::transport_with(&t0v.cross(&t1v), t0v.dot(&t1v), &v(d10));
         let target = th1.v - th0.v + frame::signed_angle(&u, &v(d11), &t1v) + c.twist_shift;
-        Some(raw_m + D2::cst(frame::unwrap_near(raw_m.v, target) - raw_m.v))
-    } else {
-        None
-    };
-    finish_m(w, twist, [len0.lift(0), len1.lift(4)], c)
+        raw_m + D2::cst(frame::unwrap_near(raw_m.v, target) - raw_m.v)
+    });
+    Strains { w0, turn, m }
+}
+
+/// The vertex energy over the stencil's 8 variables ([`strains_d2`], [`finish`]).
+#[inline(always)]
+pub(crate) fn vertex_energy_d2(
+    f0: &EdgeDual<D2<4, 10>>,
+    f1: &EdgeDual<D2<4, 10>>,
+    c: &StencilConsts,
+) -> D2<8, 36> {
+    finish(strains_d2(f0, f1, c), [f0.0.lift(0), f1.0.lift(4)], c)
 }
 
 /// The dual frame of one edge over its own four variables (e, θ).
@@ -149,6 +173,98 @@ pub(crate) fn lift_edge(f: &EdgeDual<D2<4, 10>>, offset: usize) -> EdgeDual<D2<8
 mod tests {
     use super::*;
     use crate::frame::V3;
+
+    /// The stencil's Hessian against central differences of its gradient over
+    /// the 8 local variables, with B11/B22 = 256, twist and a rest curvature,
+    /// the tangents 60–110° from their sources; the same check fails where
+    /// the vertex frame's turn is held at its value (the bending's coupling to
+    /// the twist dropped) and where the frame turns the wrong way.
+    #[test]
+    fn vertex_frame_hessian_matches_differences_and_the_check_can_fail() {
+        let st = [
+            V3::new(0.3, -0.8, 0.5).normalize(),
+            V3::new(-0.2, 0.1, 1.0).normalize(),
+        ];
+        let sd: Vec<V3> = [V3::new(1.0, 0.4, 0.2), V3::new(0.5, -1.0, 0.3)]
+            .iter()
+            .zip(&st)
+            .map(|(d, t)| (d - t * t.dot(d)).normalize())
+            .collect();
+        let x0 = [0.9, 0.35, -0.4, 0.7, 0.9, 0.8, -0.2, 1.6];
+        for i in 0..2 {
+            let e = V3::new(x0[4 * i], x0[4 * i + 1], x0[4 * i + 2]).normalize();
+            let a = st[i].dot(&e).acos().to_degrees();
+            assert!(a > 60.0 && a < 110.0, "turned {a}°");
+        }
+        for rest in [[0.0; 4], [0.1, -0.2, 0.05, 0.3]] {
+            let c = StencilConsts {
+                rest_len: [1.0, 1.1],
+                rest_curvature: &rest,
+                rest_twist: 0.2,
+                inv_lbar: 0.45,
+                twist_shift: 0.0,
+                stretch_first: false,
+                stiffness: Stiffness {
+                    b11: 256.0,
+                    b22: 1.0,
+                    beta: 0.7,
+                    stretch: 0.0,
+                },
+            };
+            // variant 0: right; 1: turn held; 2: turn the wrong way
+            let eval = |x: &[f64; 8], variant: u8| {
+                let f0 = edge_dual([x[0], x[1], x[2]], x[3], &st[0], &sd[0]);
+                let f1 = edge_dual([x[4], x[5], x[6]], x[7], &st[1], &sd[1]);
+                let mut s = strains_d2(&f0, &f1, &c);
+                match variant {
+                    1 => s.turn = (D2::cst(s.turn.0.v), D2::cst(s.turn.1.v)),
+                    2 => s.turn.1 = -s.turn.1,
+                    _ => {}
+                }
+                finish(s, [f0.0.lift(0), f1.0.lift(4)], &c)
+            };
+            let right = eval(&x0, 0);
+            let hn = right.h.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let gn = right.g.iter().map(|v| v * v).sum::<f64>().sqrt();
+            // best relative errors of (Hessian, gradient) of `variant` over the steps
+            let err = |variant: u8| {
+                let test = eval(&x0, variant);
+                let (mut best_h, mut best_g) = (f64::INFINITY, f64::INFINITY);
+                for step in [1e-4, 1e-5, 1e-6] {
+                    let (mut eh, mut eg) = (0.0, 0.0);
+                    for j in 0..8 {
+                        let (mut xp, mut xm) = (x0, x0);
+                        xp[j] += step;
+                        xm[j] -= step;
+                        let (p, m) = (eval(&xp, 0), eval(&xm, 0));
+                        let d = (p.v - m.v) / (2.0 * step) - test.g[j];
+                        eg += d * d;
+                        for i in 0..8 {
+                            let d = (p.g[i] - m.g[i]) / (2.0 * step) - test.hess(i, j);
+                            eh += d * d;
+                        }
+                    }
+                    best_h = best_h.min(eh.sqrt() / hn);
+                    best_g = best_g.min(eg.sqrt() / gn);
+                }
+                (best_h, best_g)
+            };
+            let (h, g) = err(0);
+            eprintln!(
+                "rest {rest:?}: Hessian {h:.1e}, gradient {g:.1e}; held turn {:.1e}, reversed {:?}",
+                err(1).0,
+                err(2)
+            );
+            assert!(h < 1e-7 && g < 1e-8, "Hessian {h:e}, gradient {g:e}");
+            let (h, _) = err(1);
+            assert!(h > 1e-3, "a held turn went unnoticed: {h:e}");
+            let (h, g) = err(2);
+            assert!(
+                h > 1e-3 && g > 1e-3,
+                "a reversed turn went unnoticed: {h:e} {g:e}"
+            );
+        }
+    }
 
     /// The mixed-product form is the same function as the plain one, to rounding,
     /// with and without twist and stretch, far from the sources, and with the
