@@ -4,14 +4,15 @@
 //! (tangent d, material directors c₁, c₂ = d × c₁).
 //!
 //! Why this form. A discrete rod's interior vertex i carries the bending and
-//! twisting of its Voronoi cell [sᵢ − h/2, sᵢ + h/2] (E = (1/l̄ᵢ)·ωᵀBω on
-//! average over its two frames, + β m²/l̄ᵢ, with l̄ᵢ = |ēⁱ⁻¹| + |ēⁱ|, twice the
-//! cell's length). The interior vertices cover [h/2, L − h/2]; the half cells
+//! twisting of its Voronoi cell [sᵢ − h/2, sᵢ + h/2] (E = (1/l̄ᵢ)·ωᵀBω in the
+//! vertex frame between its two edges' frames, + β m²/l̄ᵢ, with
+//! l̄ᵢ = |ēⁱ⁻¹| + |ēⁱ|, twice the cell's length). The interior vertices cover [h/2, L − h/2]; the half cells
 //! [0, h/2] and [L − h/2, L] are left. At a clamp the tangent at s = 0 is d,
 //! and edge 0's tangent is the chord's, the tangent at s ≈ h/2: the turn from
 //! d to t⁰ (and the twist from the clamp frame to edge 0's) happens over that
 //! half cell. It is the vertex term with a ghost edge of zero length in place
-//! of edge −1: l̄ = 0 + |ē⁰|, so E = (1/(2|ē⁰|)) Σ_{j ∈ {clamp, edge}} ωʲᵀBωʲ
+//! of edge −1: l̄ = 0 + |ē⁰|, so E = (1/|ē⁰|) ωᵀBω (ω in the frame half-way
+//! between the clamp's and the edge's, see [`crate::energy::bend`])
 //! plus β m²/|ē⁰|, with κb = 2 d × t⁰/(1 + d·t⁰) and m the twist from the clamp
 //! frame to edge 0's through the parallel transport from d to t⁰. (Fixing the
 //! whole end edge instead puts the clamp's tangent at s = h/2: first order.)
