@@ -115,7 +115,8 @@ def test_solver_failure_exit_3_keeps_last_iterate_and_no_result(pair_file, tmp_p
 
 def test_ipopt_derivative_checker_through_the_cli(pair_file, tmp_path):
     # IPOPT's checker takes forward differences: on stiff panels it needs a point
-    # off equilibrium and a step that balances truncation against round-off.
+    # off equilibrium and a step that balances truncation against round-off: here one
+    # small entry is 4e-4 off at 1e-7 (truncation), another 2.9e-4 at 1e-8 (round-off).
     r = run(
         "run",
         pair_file,
@@ -126,7 +127,7 @@ def test_ipopt_derivative_checker_through_the_cli(pair_file, tmp_path):
         "--ipopt",
         "derivative_test=first-order",
         "--ipopt",
-        "derivative_test_perturbation=1e-7",
+        "derivative_test_perturbation=2e-8",
         "--ipopt",
         "point_perturbation_radius=0.1",
     )

@@ -45,10 +45,11 @@ def max_turning(d: Design, st: StageResult) -> float:
 
 
 # The gridshell at 25 and 38 edges are the variants whose rods are under-resolved: their
-# centrelines turn by up to 1.04 and 0.66 rad at a vertex (the others at most 0.52), where
+# centrelines turn by up to 0.85 and 0.59 rad at a vertex (the others at most 0.47), where
 # the rod's discrete curvature 2 tan(φ/2)/l and any smooth surface through its vertices
-# part ways; their shell energies are 1.27× and 1.07× the plate reference
-# (docs/shell-calibration.md).
+# part ways; their shell energies are 1.25× and 1.07× the plate reference
+# (docs/shell-calibration.md; 1.04 / 0.66 rad and 1.27× / 1.07× with per-edge curvatures).
+UNDER_RESOLVED_TURN = 0.55
 UNDER_RESOLVED = (("gridshell", 0.5), ("gridshell", 0.75))
 RESOLVED = [(n, f) for n in EDGES for f in FACTORS if (n, f) not in UNDER_RESOLVED]
 
@@ -56,7 +57,7 @@ RESOLVED = [(n, f) for n in EDGES for f in FACTORS if (n, f) not in UNDER_RESOLV
 @pytest.mark.parametrize(("name", "factor"), RESOLVED)
 def test_shell_energy_of_the_rod_shape_is_the_plate_energy_of_the_rod(name, factor):
     d, st = stage_three(name, factor)
-    assert max_turning(d, st) < 0.6
+    assert max_turning(d, st) < UNDER_RESOLVED_TURN
     out = rod_shape_energy(d, st)
     e = out["energy"]
     elastic = e["bend"] + e["membrane"] + e["gauss"]
@@ -74,7 +75,7 @@ def test_shell_energy_of_the_rod_shape_is_the_plate_energy_of_the_rod(name, fact
 @pytest.mark.parametrize(("name", "factor"), UNDER_RESOLVED)
 def test_the_under_resolved_gridshells_are_the_exception(name, factor):
     d, st = stage_three(name, factor)
-    assert max_turning(d, st) > 0.6
+    assert max_turning(d, st) > UNDER_RESOLVED_TURN
     out = rod_shape_energy(d, st)
     assert 1.05 < out["shell_to_plate_reference"] < 1.35
 

@@ -200,11 +200,12 @@ def test_ipopt_derivative_checker_finds_no_error(crossing_pair, capfd):
         "derivative_test": "first-order",
         "print_level": 5,
         "max_iter": 3,
-        # forward differences: their truncation error grows with the step (one entry,
-        # 16 against 10⁴ elsewhere, is 2.8e-3 / 8.5e-4 / 2.8e-4 off at 1e-6 / 3e-7 / 1e-7
-        # with the strong axis (256×) turning with the twist in the bending's vertex
-        # frame); 1e-8 is below it and above the round-off
-        "derivative_test_perturbation": 1e-8,
+        # forward differences: truncation grows with the step, round-off as it shrinks,
+        # and entries span 16 to 10⁴ here (the strong axis, 256×, turning with the twist
+        # in the bending's vertex frame): one small entry is 2.8e-4 / 1.4e-4 off at 1e-7 /
+        # 5e-8 (truncation), another 2.9e-4 at 1e-8 (round-off, tests/test_cli.py's pair);
+        # 2e-8 sits between them
+        "derivative_test_perturbation": 2e-8,
         "point_perturbation_radius": 0.1,
     }
     try:

@@ -675,10 +675,9 @@ impl System {
             }
             // Reference twists of the chunk's vertices, in their own loop for
             // the same reason (atan2 is a long chain).
-            // The bending's vertex frame needs the twist's value only with a
-            // rest curvature (its quadratic part takes cos m, sin m below).
+            // (The bending's vertex frame needs the twist even without β.)
             let mut mref = [0.0; CHUNK];
-            if beta != 0.0 || rod.rest_curvature.is_some() {
+            {
                 for i in start..end {
                     let raw = frame::raw_reference_twist(&buf[i - start], &buf[i - start + 1]);
                     mref[i - start] = frame::unwrap_near(raw, rod.twist_ref[i - 1]);
@@ -703,15 +702,8 @@ impl System {
                 let kb = energy::curvature_binormal(&k, inv_opc);
                 let il = rod.inv_lbar[i - 1];
                 let rest = rod.rest_curvature.as_ref().map_or(&zero4, |v| &v[i - 1]);
-                let b = [
-                    f0.m1.dot(&f1.t),
-                    f0.m2.dot(&f1.t),
-                    f1.m1.dot(&f0.t),
-                    f1.m2.dot(&f0.t),
-                ];
-                let turn = bend::turn(c, inv_opc, &b, f0.m1.dot(&f1.m1), f0.m1.dot(&f1.m2));
                 let m = twist::twist(xr[np + i - 1], xr[np + i], mref[i - start]);
-                let bv = bend::vertex(&kb, f0, turn, m, rest, il, (b11, b22));
+                let bv = bend::vertex(&kb, f0, m, rest, il, (b11, b22));
                 terms.bend += bv.energy;
                 // dE/dm of bending and twisting together: both chain through m.
                 let mut tau = bv.dm;

@@ -11,12 +11,10 @@
 //!
 //! Transport about κb's axis leaves κb·v unchanged, so in edge i−1's terms
 //! ωᵢ = R(mᵢ/2) ω⁰ with ω⁰ = (a, b) = (κb·m₂ⁱ⁻¹, −κb·m₁ⁱ⁻¹) and
-//! R(φ) = [[cos φ, sin φ], [−sin φ, cos φ]]. The quadratic part needs only the
-//! whole turn: with S = (b11 + b22)/2, D = (b11 − b22)/2,
-//! ωᵀBω = S(a² + b²) + D(cos m (a² − b²) + sin m · 2ab),
-//! and cos m, sin m are products of the two frames (no angle, no branch). Only
-//! the rest curvature's linear term −2 ω̄ᵀBω needs the half turn (and so m's
-//! 2π branch: a whole extra turn at one vertex flips the vertex frame).
+//! R(φ) = [[cos φ, sin φ], [−sin φ, cos φ]]. The curvature is turned first and
+//! then squared: the expansion ωᵀBω = S|ω⁰|² + D(cos m (a² − b²) + sin m·2ab)
+//! (S, D the mean and half-difference of b11, b22) needs no half angle but
+//! cancels ~b11/b22 = 256-fold where a strip bends about its weak axis.
 
 use crate::frame::{EdgeFrame, V3};
 use crate::hyperdual::Real;
@@ -69,83 +67,50 @@ pub(crate) fn curvatures(kb: &V3, f0: &EdgeFrame, m: f64) -> [f64; 4] {
 }
 
 /// The vertex energy for any [`Real`] (second derivatives of the stencil) from
-/// edge i−1's material curvature `w0` = (κb·m₂ⁱ⁻¹, −κb·m₁ⁱ⁻¹), the whole turn
-/// (cos m, sin m) ([`turn`]) and, only where the rest curvature is not zero,
-/// the twist m itself (`None` is taken as a zero rest curvature).
+/// edge i−1's material curvature `w0` = (κb·m₂ⁱ⁻¹, −κb·m₁ⁱ⁻¹) and the twist m
+/// (unwrapped: a whole extra turn at one vertex flips the vertex frame, which
+/// matters with a rest curvature).
 #[inline(always)]
 pub(crate) fn energy_generic<T: Real>(
     w0: [T; 2],
-    turn: (T, T),
-    m: Option<T>,
+    m: T,
     rest: &[f64; 4],
     inv_lbar: f64,
     b11: f64,
     b22: f64,
 ) -> T {
-    let [a, b] = w0;
-    let (cm, sm) = turn;
-    let (aa, bb, ab) = (a * a, b * b, a * b);
-    let quad = (aa + bb).scale(0.5 * (b11 + b22))
-        + (cm * (aa - bb) + sm * ab.scale(2.0)).scale(0.5 * (b11 - b22));
+    let (s, c) = m.scale(0.5).sin_cos();
+    let w = rotate_half(w0, (c, s));
     let r = rest_of(rest);
-    let e = match m {
-        Some(m) if r != [0.0, 0.0] => {
-            let (s, c) = m.scale(0.5).sin_cos();
-            let w = rotate_half(w0, (c, s));
-            quad - (w[0].scale(b11 * r[0]) + w[1].scale(b22 * r[1])).scale(2.0)
-                + T::cst(b11 * r[0] * r[0] + b22 * r[1] * r[1])
-        }
-        _ => quad,
-    };
-    e.scale(inv_lbar)
+    let d = [w[0] - T::cst(r[0]), w[1] - T::cst(r[1])];
+    ((d[0] * d[0]).scale(b11) + (d[1] * d[1]).scale(b22)).scale(inv_lbar)
 }
 
-/// Whether a vertex's bending needs the twist's value (a non-zero rest curvature).
-#[inline]
-pub(crate) fn needs_twist(rest: &[f64; 4]) -> bool {
-    rest_of(rest) != [0.0, 0.0]
-}
-
-/// Energy and partials of one vertex: `turn` = (cos m, sin m) from the frames,
-/// `m` the twist (its value is used only with a rest curvature); `inv_lbar` = 1/l̄ᵢ;
+/// Energy and partials of one vertex: `m` the twist; `inv_lbar` = 1/l̄ᵢ;
 /// (b11, b22) the bending stiffnesses.
 #[inline]
 pub(crate) fn vertex(
     kb: &V3,
     f0: &EdgeFrame,
-    turn: (f64, f64),
     m: f64,
     rest: &[f64; 4],
     inv_lbar: f64,
     (b11, b22): (f64, f64),
 ) -> BendVertex {
-    let (a, b) = (kb.dot(&f0.m2), -kb.dot(&f0.m1));
-    let (cm, sm) = turn;
-    let (s, d) = (0.5 * (b11 + b22), 0.5 * (b11 - b22));
-    let (aa, bb, ab) = (a * a, b * b, a * b);
-    let mut energy = s * (aa + bb) + d * (cm * (aa - bb) + 2.0 * sm * ab);
-    // ½ dE/da, ½ dE/db, dE/dm (times l̄)
-    let mut ga = s * a + d * (cm * a + sm * b);
-    let mut gb = s * b + d * (sm * a - cm * b);
-    let mut gm = d * (cm * 2.0 * ab - sm * (aa - bb));
+    let w0 = [kb.dot(&f0.m2), -kb.dot(&f0.m1)];
+    let (s, c) = (0.5 * m).sin_cos();
+    let w = rotate_half(w0, (c, s));
     let r = rest_of(rest);
-    if r != [0.0, 0.0] {
-        let (sh, ch) = (0.5 * m).sin_cos();
-        let w = rotate_half([a, b], (ch, sh));
-        let q = [b11 * r[0], b22 * r[1]];
-        energy += -2.0 * (q[0] * w[0] + q[1] * w[1]) + q[0] * r[0] + q[1] * r[1];
-        // ∂ω/∂(a, b) = R(m/2); ∂ω/∂m = ½ (ω₂, −ω₁).
-        ga -= ch * q[0] - sh * q[1];
-        gb -= sh * q[0] + ch * q[1];
-        gm -= q[0] * w[1] - q[1] * w[0];
-    }
-    let (ga, gb) = (2.0 * ga * inv_lbar, 2.0 * gb * inv_lbar);
+    let d = [w[0] - r[0], w[1] - r[1]];
+    // dE/dω, then through R(m/2) to ω⁰ (Rᵀ) and to m (∂ω/∂m = ½ (ω₂, −ω₁)).
+    let a = [2.0 * b11 * d[0] * inv_lbar, 2.0 * b22 * d[1] * inv_lbar];
+    let g = [c * a[0] - s * a[1], s * a[0] + c * a[1]];
     BendVertex {
-        energy: energy * inv_lbar,
-        gkb: f0.m2 * ga - f0.m1 * gb,
-        // Rotating a material frame by δφ about t maps ω⁰ ↦ ω⁰ + δφ (b, −a).
-        c0: ga * b - gb * a,
-        dm: gm * inv_lbar,
+        energy: inv_lbar * (b11 * d[0] * d[0] + b22 * d[1] * d[1]),
+        gkb: f0.m2 * g[0] - f0.m1 * g[1],
+        // Rotating a material frame by δφ about t maps ω⁰ ↦ ω⁰ + δφ (ω⁰₂, −ω⁰₁).
+        c0: g[0] * w0[1] - g[1] * w0[0],
+        dm: 0.5 * (a[0] * w[1] - a[1] * w[0]),
     }
 }
 
@@ -168,8 +133,7 @@ mod tests {
         }
     }
 
-    /// The quadratic form in (cos m, sin m) is (ω − ω̄)ᵀB(ω − ω̄) with ω turned
-    /// by m/2; its partials match central differences in κb, in the rotation of
+    /// The energy is (ω − ω̄)ᵀB(ω − ω̄) with ω turned by m/2; its partials match central differences in κb, in the rotation of
     /// edge i−1's frame and in m; and the per-edge frame (no half turn) and a
     /// half turn the wrong way give other energies, so the checks can fail.
     #[test]
@@ -182,11 +146,11 @@ mod tests {
         for rest in [[0.0; 4], [0.2, -0.1, 0.3, 0.05]] {
             let e = |kb: &V3, phi: f64, m: f64| {
                 let f0 = frame(t, d1, 0.4 + phi);
-                vertex(kb, &f0, (m.cos(), m.sin()), m, &rest, il, (b11, b22)).energy
+                vertex(kb, &f0, m, &rest, il, (b11, b22)).energy
             };
             let m: f64 = 0.9;
             let f0 = frame(t, d1, 0.4);
-            let v = vertex(&kb, &f0, (m.cos(), m.sin()), m, &rest, il, (b11, b22));
+            let v = vertex(&kb, &f0, m, &rest, il, (b11, b22));
             // the definition, directly
             let w = curvatures(&kb, &f0, m);
             let r = rest_of(&rest);

@@ -28,19 +28,11 @@ pub(crate) struct StencilConsts<'a> {
 pub(crate) type EdgeDual<T> = (T, [R3<T>; 4], T);
 
 /// The strains of one vertex: edge i−1's material curvature ω⁰ =
-/// (κb·m₂ⁱ⁻¹, −κb·m₁ⁱ⁻¹), the whole turn (cos m, sin m) between the two material
-/// frames, and the twist m where the energy needs its value (torsion stiffness
-/// or a rest curvature: the bending's vertex frame turns by m/2).
+/// (κb·m₂ⁱ⁻¹, −κb·m₁ⁱ⁻¹) and the twist m (the bending's vertex frame is edge
+/// i−1's turned by m/2, so the bending needs m even without torsion stiffness).
 pub(crate) struct Strains<T> {
     pub w0: [T; 2],
-    pub turn: (T, T),
-    pub m: Option<T>,
-}
-
-/// Whether a vertex's energy needs the twist's value.
-#[inline(always)]
-fn needs_twist(c: &StencilConsts) -> bool {
-    c.stiffness.beta != 0.0 || bend::needs_twist(c.rest_curvature)
+    pub m: T,
 }
 
 /// The vertex energy from its two edges (see [`material_frame`]), written with
@@ -48,28 +40,20 @@ fn needs_twist(c: &StencilConsts) -> bool {
 /// against, and the clamp's term ([`crate::energy::clamp`]).
 pub(crate) fn vertex_energy<T: Real>(f0: &EdgeDual<T>, f1: &EdgeDual<T>, c: &StencilConsts) -> T {
     let (len0, [t0, d10, m10, m20], th0) = *f0;
-    let (len1, [t1, d11, m11, _], th1) = *f1;
+    let (len1, [t1, d11, _, _], th1) = *f1;
     let k = cross3(t0, t1);
     let opc = dot3(t0, t1) + T::cst(1.0);
     let inv_opc = opc.recip();
     let kb = mul3(k, inv_opc.scale(2.0));
     let w0 = [dot3(kb, m20), -dot3(kb, m10)];
-    let transport = |v: R3<T>| {
-        add3(
-            add3(mul3(v, opc - T::cst(1.0)), cross3(k, v)),
-            mul3(k, dot3(k, v) * inv_opc),
-        )
-    };
-    // The turn: the signed angle about t¹ from P(t⁰ → t¹) m₁⁰ to m₁¹ ...
-    let um = transport(m10);
-    let turn = (dot3(um, m11), dot3(t1, cross3(um, m11)));
-    // ... and the twist from the reference directors, as the f64 pass unwraps it.
-    let m = needs_twist(c).then(|| {
-        let u = transport(d10);
-        let raw = dot3(t1, cross3(u, d11)).atan2(dot3(u, d11));
-        th1 - th0 + raw + T::cst(c.twist_shift)
-    });
-    finish(Strains { w0, turn, m }, [len0, len1], c)
+    // Signed angle about t¹ from P(t⁰ → t¹) d₁⁰ to d₁¹.
+    let u = add3(
+        add3(mul3(d10, opc - T::cst(1.0)), cross3(k, d10)),
+        mul3(k, dot3(k, d10) * inv_opc),
+    );
+    let raw = dot3(t1, cross3(u, d11)).atan2(dot3(u, d11));
+    let m = th1 - th0 + raw + T::cst(c.twist_shift);
+    finish(Strains { w0, m }, [len0, len1], c)
 }
 
 /// Bending, twisting and stretching from the strains.
@@ -81,9 +65,9 @@ pub(crate) fn finish<T: Real>(s: Strains<T>, len: [T; 2], c: &StencilConsts) -> 
         beta,
         stretch: ea,
     } = c.stiffness;
-    let mut e = bend::energy_generic(s.w0, s.turn, s.m, c.rest_curvature, c.inv_lbar, b11, b22);
-    if let (Some(m), true) = (s.m, beta != 0.0) {
-        e = e + twist::energy_generic(m, c.rest_twist, c.inv_lbar, beta);
+    let mut e = bend::energy_generic(s.w0, s.m, c.rest_curvature, c.inv_lbar, b11, b22);
+    if beta != 0.0 {
+        e = e + twist::energy_generic(s.m, c.rest_twist, c.inv_lbar, beta);
     }
     if ea > 0.0 {
         e = e + stretch::edge_generic(len[1], c.rest_len[1], ea);
@@ -100,10 +84,9 @@ pub(crate) fn finish<T: Real>(s: Strains<T>, len: [T; 2], c: &StencilConsts) -> 
 /// operations run over all 8 variables. With c = t⁰·t¹ and bⱼ the components
 /// of each tangent in the other edge's material frame, b = (m₁⁰·t¹, m₂⁰·t¹,
 /// m₁¹·t⁰, m₂¹·t⁰) (t¹ = c t⁰ + b₀ m₁⁰ + b₁ m₂⁰ gives κb = 2(b₀ m₂⁰ − b₁ m₁⁰)/(1 + c)),
-/// ω⁰ = 2(b₀, b₁)/(1 + c); the turn (cos m, sin m) is [`bend::turn`] of b and
-/// m₁⁰·m₁¹, m₁⁰·m₂¹ (the angle about t¹ from u = P(t⁰ → t¹) m₁⁰ to m₁¹), and
-/// the twist θ¹ − θ⁰ + m_ref = atan2(sin m, cos m) + the 2π multiple of the f64
-/// reference twist.
+/// ω⁰ = 2(b₀, b₁)/(1 + c); the twist θ¹ − θ⁰ + m_ref is the angle of the turn
+/// (cos m, sin m) = [`bend::turn`] of b and m₁⁰·m₁¹, m₁⁰·m₂¹ (the angle about t¹
+/// from u = P(t⁰ → t¹) m₁⁰ to m₁¹) + the 2π multiple of the f64 reference twist.
 #[inline(always)]
 pub(crate) fn strains_d2(
     f0: &EdgeDual<D2<4, 10>>,
@@ -122,18 +105,16 @@ pub(crate) fn strains_d2(
         mixed_dot(t0, m21),
     ];
     let w0 = [b[0] * two, b[1] * two];
-    let turn = bend::turn(cs, inv_opc, &b, mixed_dot(m10, m11), mixed_dot(m10, m21));
-    let m = needs_twist(c).then(|| {
-        let raw_m = turn.1.atan2(turn.0);
-        // The value the f64 pass unwraps: θ¹ − θ⁰ + the reference twist of the
-        // directors, whose 2π multiple the material angle takes over.
-        let v = |a: &R3<D2<4, 10>>| V3::new(a[0].v, a[1].v, a[2].v);
-        let (t0v, t1v) = (v(t0), v(t1));
-        let u = frame::transport_with(&t0v.cross(&t1v), t0v.dot(&t1v), &v(d10));
-        let target = th1.v - th0.v + frame::signed_angle(&u, &v(d11), &t1v) + c.twist_shift;
-        raw_m + D2::cst(frame::unwrap_near(raw_m.v, target) - raw_m.v)
-    });
-    Strains { w0, turn, m }
+    let (cm, sm) = bend::turn(cs, inv_opc, &b, mixed_dot(m10, m11), mixed_dot(m10, m21));
+    let raw_m = sm.atan2(cm);
+    // The value the f64 pass unwraps: θ¹ − θ⁰ + the reference twist of the
+    // directors, whose 2π multiple the material angle takes over.
+    let v = |a: &R3<D2<4, 10>>| V3::new(a[0].v, a[1].v, a[2].v);
+    let (t0v, t1v) = (v(t0), v(t1));
+    let u = frame::transport_with(&t0v.cross(&t1v), t0v.dot(&t1v), &v(d10));
+    let target = th1.v - th0.v + frame::signed_angle(&u, &v(d11), &t1v) + c.twist_shift;
+    let m = raw_m + D2::cst(frame::unwrap_near(raw_m.v, target) - raw_m.v);
+    Strains { w0, m }
 }
 
 /// The vertex energy over the stencil's 8 variables ([`strains_d2`], [`finish`]).
@@ -176,9 +157,9 @@ mod tests {
 
     /// The stencil's Hessian against central differences of its gradient over
     /// the 8 local variables, with B11/B22 = 256, twist and a rest curvature,
-    /// the tangents 60–110° from their sources; the same check fails where
-    /// the vertex frame's turn is held at its value (the bending's coupling to
-    /// the twist dropped) and where the frame turns the wrong way.
+    /// the tangents 60–110° from their sources; the same check of the bending
+    /// alone fails where its twist is held at its value (the vertex frame's
+    /// turn dropped from the derivatives) and where the frame turns the wrong way.
     #[test]
     fn vertex_frame_hessian_matches_differences_and_the_check_can_fail() {
         let st = [
@@ -211,23 +192,35 @@ mod tests {
                     stretch: 0.0,
                 },
             };
-            // variant 0: right; 1: turn held; 2: turn the wrong way
+            // variant 0: right; 1: the twist held in the bending; 2: the bending's
+            // frame turned the wrong way (1 and 2 without torsion stiffness, so
+            // that only the bending sees them)
+            let bend_only = StencilConsts {
+                stiffness: Stiffness {
+                    beta: 0.0,
+                    ..c.stiffness
+                },
+                ..c
+            };
             let eval = |x: &[f64; 8], variant: u8| {
                 let f0 = edge_dual([x[0], x[1], x[2]], x[3], &st[0], &sd[0]);
                 let f1 = edge_dual([x[4], x[5], x[6]], x[7], &st[1], &sd[1]);
-                let mut s = strains_d2(&f0, &f1, &c);
+                let k = if variant == 0 { &c } else { &bend_only };
+                let mut s = strains_d2(&f0, &f1, k);
                 match variant {
-                    1 => s.turn = (D2::cst(s.turn.0.v), D2::cst(s.turn.1.v)),
-                    2 => s.turn.1 = -s.turn.1,
+                    1 => s.m = D2::cst(s.m.v),
+                    2 => s.m = -s.m,
                     _ => {}
                 }
-                finish(s, [f0.0.lift(0), f1.0.lift(4)], &c)
+                finish(s, [f0.0.lift(0), f1.0.lift(4)], k)
             };
-            let right = eval(&x0, 0);
-            let hn = right.h.iter().map(|v| v * v).sum::<f64>().sqrt();
-            let gn = right.g.iter().map(|v| v * v).sum::<f64>().sqrt();
-            // best relative errors of (Hessian, gradient) of `variant` over the steps
+            // best relative errors of (Hessian, gradient) of `variant` over the steps,
+            // against differences of the right function (3: the right bending alone)
             let err = |variant: u8| {
+                let r = if variant == 0 { 0 } else { 3 };
+                let right = eval(&x0, r);
+                let hn = right.h.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let gn = right.g.iter().map(|v| v * v).sum::<f64>().sqrt();
                 let test = eval(&x0, variant);
                 let (mut best_h, mut best_g) = (f64::INFINITY, f64::INFINITY);
                 for step in [1e-4, 1e-5, 1e-6] {
@@ -236,7 +229,7 @@ mod tests {
                         let (mut xp, mut xm) = (x0, x0);
                         xp[j] += step;
                         xm[j] -= step;
-                        let (p, m) = (eval(&xp, 0), eval(&xm, 0));
+                        let (p, m) = (eval(&xp, r), eval(&xm, r));
                         let d = (p.v - m.v) / (2.0 * step) - test.g[j];
                         eg += d * d;
                         for i in 0..8 {
@@ -251,13 +244,13 @@ mod tests {
             };
             let (h, g) = err(0);
             eprintln!(
-                "rest {rest:?}: Hessian {h:.1e}, gradient {g:.1e}; held turn {:.1e}, reversed {:?}",
+                "rest {rest:?}: Hessian {h:.1e}, gradient {g:.1e}; twist held {:.1e}, reversed {:?}",
                 err(1).0,
                 err(2)
             );
             assert!(h < 1e-7 && g < 1e-8, "Hessian {h:e}, gradient {g:e}");
             let (h, _) = err(1);
-            assert!(h > 1e-3, "a held turn went unnoticed: {h:e}");
+            assert!(h > 1e-3, "a held twist went unnoticed: {h:e}");
             let (h, g) = err(2);
             assert!(
                 h > 1e-3 && g > 1e-3,
