@@ -130,10 +130,10 @@ def test_leaving_out_the_edge_terms_breaks_the_balance(crossing_pair: Any) -> No
 
 @pytest.mark.parametrize("name", ["trefoil", "pentafoil", "gridshell"])
 def test_case_studies_balance(name: str) -> None:
-    # A panel's balance closes to IPOPT's stopping residual. At the default tol (1e-8 in
-    # Euler-force units, ~2.7e4 N for the pentafoil) its Stage II stops after a Newton
-    # step from 1.6e-3 to 7.2e-10 (scaled): 2e-5 N, 6.5e-7 of its 100 N reactions. One
-    # more step (tol 1e-10) reaches the round-off floor, 3.4e-9: what the report gives.
+    # A panel's balance closes to IPOPT's stopping residual, and IPOPT's tol is in units
+    # of the Euler force scale, ~2.7e4 N for the pentafoil against its ~100 N reactions:
+    # at tol 1e-8 and 1e-10 its Stage II stops 2.6e-8 and 2.2e-8 of its reactions from
+    # balance, at 1e-11 at 3.3e-9 (the round-off floor).
     d = interlace.load(EXAMPLES / f"{name}.json")
-    _, stages = run_stages(d, ipopt_options={"tol": 1e-10})
+    _, stages = run_stages(d, ipopt_options={"tol": 1e-11})
     assert_balanced(d, stages)
