@@ -73,10 +73,15 @@ def test_gradient_is_minus_forces_and_matches_the_potential():
     assert sim.coupling_pairs().tolist() == [[int(v) for v in sim.coupling_pairs()[0]]]
 
 
-def test_static_settle_finds_equilibrium_of_two_strips():
+METHODS = ["newton", "ipopt"]
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_static_settle_finds_equilibrium_of_two_strips(method):
     sim, _ = _two_strips(gap=0.05, held=(1, 5, 9))
     sim.refresh_contact()
-    out = S.static_settle(sim, [0.02, 0.02])
+    out = S.static_settle(sim, [0.02, 0.02], method=method)
+    assert out["method"] == method
     assert out["ok"] and out["status"] in (0, 1), out
     assert out["contact_pairs"] > 0
     assert out["residual"] <= out["tolerance"]
@@ -100,9 +105,10 @@ def _sagging(g=9810.0):
     return sim, mesh
 
 
-def test_contact_constraints_bring_a_strip_to_rest_on_another():
+@pytest.mark.parametrize("method", METHODS)
+def test_contact_constraints_bring_a_strip_to_rest_on_another(method):
     sim, mesh = _sagging()
-    out = S.static_settle(sim, [0.01, 0.01])
+    out = S.static_settle(sim, [0.01, 0.01], method=method)
     assert out["ok"] and out["at_rest"], out
     assert out["iterations"] < 60
     x = sim.positions
@@ -114,7 +120,7 @@ def test_contact_constraints_bring_a_strip_to_rest_on_another():
     # Without the constraints Newton's steps run B into A's repulsion and the line
     # search crawls: the same solve is not at rest in 40 iterations.
     sim, _ = _sagging()
-    out = S.static_settle(sim, None, max_iter=40)
+    out = S.static_settle(sim, None, max_iter=40, method="ipopt")
     assert not out["at_rest"]
 
 
@@ -232,11 +238,12 @@ def test_a_bounded_broad_phase_fails_with_a_clear_message():
     assert sim.refresh_contact() == 0
 
 
-def test_static_settle_names_the_bound_it_hit():
+@pytest.mark.parametrize("method", METHODS)
+def test_static_settle_names_the_bound_it_hit(method):
     sim, _ = _two_strips(gap=0.05, held=(1, 5, 9))
     sim.refresh_contact()
     x0 = sim.positions.copy()
-    out = S.static_settle(sim, [0.02, 0.02], max_iter=1)
+    out = S.static_settle(sim, [0.02, 0.02], max_iter=1, method=method)
     assert not out["ok"] and out["status"] == -1
     assert "max_iter=1" in out["message"]
     assert np.array_equal(sim.positions, x0)  # left at the start
@@ -304,7 +311,7 @@ def test_edge_contact_holds_crossing_boundary_edges_a_thickness_apart():
     than the thickness."""
     gap = 0.01
     sim = _x_crossing()
-    out = S.static_settle(sim, [0.01, 0.01])
+    out = S.static_settle(sim, [0.01, 0.01], method="ipopt")
     assert out["ok"] and out["at_rest"], out
     assert out["edge_pairs"] > 0
     assert _edge_distance(sim) >= gap * (1 - 1e-3)
@@ -321,7 +328,7 @@ def test_edge_contact_holds_crossing_boundary_edges_a_thickness_apart():
     x = out["x"].reshape(-1, 3)
     assert x[panel == 1, 2].min() < x[panel == 0, 2].max() - gap
     sim = _x_crossing()
-    assert not S.static_settle(sim, [0.01, 0.01], edge_contact=False)["at_rest"]
+    assert not S.static_settle(sim, [0.01, 0.01], edge_contact=False, method="ipopt")["at_rest"]
 
 
 def test_edge_contact_pairs_are_boundary_edges_of_different_panels():

@@ -216,6 +216,21 @@ class ShellSimulation:
         self, pairs: _Ids, positions: _Reals | None = None
     ) -> tuple[_F64, _I64, _F64]: ...
     def set_edge_repulsion(self, pairs: _Ids) -> None: ...
+    def set_barrier(
+        self,
+        thickness: Sequence[float],
+        width: float,
+        stiffness: float | None = None,
+        edge_pairs: _Ids | None = None,
+    ) -> None: ...
+    def clear_barrier(self) -> None: ...
+    def static_newton(
+        self,
+        max_iterations: int,
+        tolerance: float,
+        callback: Callable[[dict[str, Any]], Any] | None = None,
+        repulsion_curvature: bool = True,
+    ) -> dict[str, Any]: ...
     def edge_contact_pairs(self, thickness: Sequence[float], reach: float) -> tuple[_I64, _F64]: ...
     def hessian_structure(
         self, pairs: _Ids | None = None, edge_pairs: _Ids | None = None

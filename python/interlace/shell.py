@@ -844,7 +844,149 @@ def _solve_static(
     }
 
 
+# The static solve's default method: "newton" (Rust, log-barrier contact, see
+# _newton_settle) or "ipopt" (contact rows, then a polish; _ipopt_settle).
+STATIC_METHOD = "ipopt"
+# Width d̂ of the contact barrier as a fraction of each pair's gap (t_a + t_b)/2: the
+# barrier acts on d < gap + d̂ and is infinite at d = gap. Half the repulsion's default
+# margin (a tenth of the thickness), so that a light contact rests on the repulsion, as
+# in the IPOPT path, and the barrier only takes over where the repulsion would let the
+# faces through.
+BARRIER_WIDTH = 0.05
+# Newton iterations of the static solve (the case studies take 5-30).
+NEWTON_MAX_ITER = 200
+# Whether the Newton matrix has the repulsion's full Hessian (its −k(δ − d)∇²d part is
+# indefinite per pair, but the assembled Hessian at a stable rest state is positive
+# definite, and the diagonal shift handles the iterates where it is not).
+NEWTON_REPULSION_CURVATURE = True
+
+
+def _newton_settle(
+    sim: _core.ShellSimulation,
+    thickness: Sequence[float] | None,
+    max_iter: int,
+    progress: Callable[[dict[str, Any]], Any] | None,
+    edge_contact: bool | None,
+) -> dict[str, Any]:
+    """One Newton solve (``ShellSimulation.static_newton``, crates/shell/src/newton.rs)
+    from the current positions on the potential plus the log-barrier contact
+    (contact/barrier.rs): vertex–triangle pairs of different panels and the boundary
+    edge pairs of :func:`edge_contact_pairs` (which also carry the edge–edge repulsion,
+    as in the IPOPT path), infinite at d = (t_a + t_b)/2. The sim keeps the barrier
+    afterwards, so its potential, forces and residual are those of the model solved."""
+    reach = CONTACT_REACH * sim.mean_edge_length
+    edges = EDGE_CONTACT if edge_contact is None else edge_contact
+    edge_pairs = np.zeros((0, 2), np.int64)
+    if thickness is not None and edges:
+        edge_pairs = edge_contact_pairs(sim, thickness, reach)[0]
+    sim.set_edge_repulsion(edge_pairs)
+    if thickness is None:  # the potential alone, its steps only kept from crossing
+        sim.clear_barrier()
+    else:
+        sim.set_barrier([float(t) for t in thickness], BARRIER_WIDTH, edge_pairs=edge_pairs)
+    scale = _force_scale(sim)
+    tol = max(STATIC_TOL, _force_floor(sim) / scale) * scale
+
+    def poll(it: dict[str, Any]) -> bool:
+        if stop_reason() is not None:
+            return False
+        if progress is None:
+            return True
+        return progress({"stage": "shell", **it}) is not False
+
+    out = sim.static_newton(int(max_iter), float(tol), poll, NEWTON_REPULSION_CURVATURE)
+    messages = {
+        "converged": "Newton: residual below the tolerance",
+        "max_iterations": f"Newton: iteration limit max_iter={max_iter} reached: raise it "
+        "(static_settle(max_iter=...)) or check the supports and couplings (a nearly free "
+        "mechanism converges slowly)",
+        "line_search_failed": "Newton: no step length lowered the potential (every trial "
+        "point crossed another panel or rose): a larger overlap offset or more relaxation "
+        "steps (shell.max_steps) give it room",
+        "factorisation_failed": "Newton: the Hessian could not be made positive definite",
+        "stopped": "Newton: stopped",
+    }
+    status = str(out["status"])
+    return {**out, "x": np.asarray(sim.positions, dtype=float).ravel(), "status_name": status,
+            "message": messages.get(status, status), "edge_pairs": len(edge_pairs)}
+
+
 def static_settle(
+    sim: _core.ShellSimulation,
+    thickness: Sequence[float] | None = None,
+    *,
+    method: str | None = None,
+    max_iter: int | None = None,
+    max_seconds: float = STATIC_MAX_SECONDS,
+    progress: Callable[[dict[str, Any]], Any] | None = None,
+    edge_contact: bool | None = None,
+    **options: Any,
+) -> dict[str, Any]:
+    """Static equilibrium of the shells from the current, intersection-free positions.
+
+    ``method`` (default :data:`STATIC_METHOD`): ``"newton"`` — Newton's method in Rust on
+    the potential plus a log-barrier contact energy (:func:`_newton_settle`; needs
+    ``thickness``; at most ``max_iter`` iterations, default :data:`NEWTON_MAX_ITER`), or
+    ``"ipopt"`` — the two IPOPT solves below (``max_iter`` default 150, ``max_seconds``
+    and IPOPT ``options``). Without ``thickness`` the Newton solve has no barrier (the
+    potential alone, steps kept from crossing). Same return fields either way
+    (``status`` is 0 for a converged Newton solve, −1 at its iteration limit, −2 for a
+    failed line search or factorisation, −3 stopped; ``status_name`` names it); either
+    leaves ``sim`` at the solution if it is accepted, else at the starting positions.
+    The Newton path leaves the barrier set on ``sim`` (its residual is the model's)."""
+    method = STATIC_METHOD if method is None else method
+    if method == "ipopt":
+        return _ipopt_settle(
+            sim, thickness, max_iter=150 if max_iter is None else max_iter, max_seconds=max_seconds,
+            progress=progress, edge_contact=edge_contact, **options,
+        )
+    if method != "newton":
+        raise ValueError(f"static_settle: method must be 'newton' or 'ipopt', got {method!r}")
+    if options:
+        raise ValueError(f"static_settle(method='newton') takes no IPOPT options, got {sorted(options)}")
+    start = time.perf_counter()
+    x0 = np.asarray(sim.positions, dtype=float).copy()
+    sim.set_positions(x0)
+    if sim.refresh_contact():
+        raise ValueError("static_settle needs intersection-free positions")
+    before = float(sim.residual())
+    out = _newton_settle(sim, thickness, NEWTON_MAX_ITER if max_iter is None else max_iter, progress, edge_contact)
+    ok = out["status_name"] == "converged" and sim.intersection_count() == 0
+    if not ok:  # as the IPOPT path: back to the start
+        sim.set_positions(x0)
+        sim.refresh_contact()
+    residual = float(sim.residual())
+    tolerance = at_rest_tolerance(sim)
+    codes = {"converged": 0, "max_iterations": -1, "line_search_failed": -2,
+             "factorisation_failed": -2, "stopped": -3}
+    return {
+        "ok": ok,
+        "method": "newton",
+        "status": codes.get(out["status_name"], -2),
+        "status_name": out["status_name"],
+        "message": out["message"],
+        "iterations": int(out["iterations"]),
+        "evaluations": int(out["evaluations"]),
+        "rejected": int(out["rejected"]),
+        "impacts": int(out["impact_limited"]),
+        "contact_pairs": int(out["contact_pairs"]),
+        "active_pairs": int(out["active_pairs"]),
+        "edge_pairs": int(out["edge_pairs"]),
+        "hessian_nonzeros": int(out["matrix_nonzeros"]),
+        "hessian_dropped": 0,
+        "shifted": int(out["shifted"]),
+        "lowered_pairs": int(out["lowered_pairs"]),
+        "structures": int(out["structures"]),
+        "rust_seconds": dict(out["seconds"]),
+        "seconds": time.perf_counter() - start,
+        "residual_before": before,
+        "residual": residual,
+        "tolerance": tolerance,
+        "at_rest": residual <= tolerance,
+    }
+
+
+def _ipopt_settle(
     sim: _core.ShellSimulation,
     thickness: Sequence[float] | None = None,
     *,
@@ -887,6 +1029,7 @@ def static_settle(
     last): ``ok`` when both IPOPT solves succeeded (status 0/1) and the exhaustive check
     finds no crossing."""
     start = time.perf_counter()
+    sim.clear_barrier()  # the IPOPT path's potential has the repulsion only
     x0 = np.asarray(sim.positions, dtype=float).copy()
     sim.set_positions(x0)
     if sim.refresh_contact():
@@ -914,6 +1057,7 @@ def static_settle(
     total = {k: sum(s[k] for s in solves) for k in ("iterations", "evaluations", "rejected", "impacts")}
     return {
         "ok": ok,
+        "method": "ipopt",
         "status": solves[-1]["status"],
         "message": solves[-1]["message"],
         **total,

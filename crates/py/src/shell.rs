@@ -785,6 +785,126 @@ impl PyShellSimulation {
         guard(|| self.inner.set_edge_repulsion(&list))
     }
 
+    // -- static Newton solve with the contact barrier ---------------------
+
+    /// Sets the log-barrier contact (see `static_newton`): gaps (t_a + t_b)/2
+    /// from `thickness` (one per panel), width d̂ = `width` × gap, stiffness
+    /// κ (N/m; default the repulsion's), over the repulsion's vertex–triangle
+    /// candidates and the edge pairs `edge_pairs` (k, 2) (edge ids). Part of
+    /// `potential`, `gradient`, `forces`, `residual`, `reactions` and
+    /// `hessian_values` until `clear_barrier`.
+    #[pyo3(signature = (thickness, width, stiffness=None, edge_pairs=None))]
+    fn set_barrier(
+        &mut self,
+        thickness: Vec<f64>,
+        width: f64,
+        stiffness: Option<f64>,
+        edge_pairs: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let edges = match edge_pairs {
+            Some(p) => pair_list(p)?,
+            None => Vec::new(),
+        };
+        guard(|| self.inner.set_barrier(&thickness, width, stiffness, &edges))
+    }
+
+    /// Removes the contact barrier.
+    fn clear_barrier(&mut self) {
+        self.inner.clear_barrier();
+    }
+
+    /// Static equilibrium by Newton's method (the `shell` crate's `newton`
+    /// module) on the potential with the contact barrier set by
+    /// `set_barrier`: sparse Cholesky of the Hessian (diagonal shift where
+    /// it is not positive definite), steps capped by a conservative time of
+    /// impact that keeps the faces apart, Armijo backtracking, stop at
+    /// residual <= `tolerance` (N) or after `max_iterations`. Needs
+    /// intersection-free positions; leaves the last accepted iterate.
+    /// `callback(report)` is called every iteration with {"iteration",
+    /// "energy", "residual", "step", "shift"}; returning False stops (as do
+    /// Python's signal handlers, polled every iteration). Returns {"status",
+    /// "iterations", "residual_before", "residual", "energy_before",
+    /// "energy", "evaluations", "rejected", "impact_limited", "shifted",
+    /// "factorisations", "structures", "matrix_nonzeros", "lowered_pairs"}.
+    #[pyo3(signature = (max_iterations, tolerance, callback=None, repulsion_curvature=true))]
+    fn static_newton<'py>(
+        &mut self,
+        py: Python<'py>,
+        max_iterations: usize,
+        tolerance: f64,
+        callback: Option<Py<PyAny>>,
+        repulsion_curvature: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let sim = &mut self.inner;
+        let mut cb_err: Option<PyErr> = None;
+        let options = ::shell::newton::NewtonOptions {
+            max_iterations,
+            tolerance,
+            repulsion_curvature,
+        };
+        let result = py.detach(|| {
+            guard(|| {
+                ::shell::newton::solve(sim, options, |it| {
+                    Python::attach(|py| {
+                        if let Err(e) = py.check_signals() {
+                            cb_err = Some(e);
+                            return false;
+                        }
+                        let Some(cb) = callback.as_ref() else {
+                            return true;
+                        };
+                        let d = PyDict::new(py);
+                        let out = (|| -> PyResult<bool> {
+                            d.set_item("iteration", it.iteration)?;
+                            d.set_item("energy", it.energy)?;
+                            d.set_item("residual", it.residual)?;
+                            d.set_item("step", it.step)?;
+                            d.set_item("shift", it.shift)?;
+                            let v = cb.call1(py, (d,))?;
+                            Ok(v.bind(py).cast::<PyBool>().map_or(true, |b| b.is_true()))
+                        })();
+                        match out {
+                            Ok(v) => v,
+                            Err(e) => {
+                                cb_err = Some(e);
+                                false
+                            }
+                        }
+                    })
+                })
+            })
+        });
+        if let Some(e) = cb_err {
+            return Err(e);
+        }
+        let r = result?;
+        let d = PyDict::new(py);
+        d.set_item("status", r.status.name())?;
+        d.set_item("iterations", r.iterations)?;
+        d.set_item("residual_before", r.residual_before)?;
+        d.set_item("residual", r.residual)?;
+        d.set_item("energy_before", r.energy_before)?;
+        d.set_item("energy", r.energy)?;
+        d.set_item("evaluations", r.evaluations)?;
+        d.set_item("rejected", r.rejected)?;
+        d.set_item("impact_limited", r.impact_limited)?;
+        d.set_item("shifted", r.shifted)?;
+        d.set_item("factorisations", r.factorisations)?;
+        d.set_item("structures", r.structures)?;
+        d.set_item("matrix_nonzeros", r.matrix_nonzeros)?;
+        d.set_item("lowered_pairs", r.lowered_pairs)?;
+        d.set_item("contact_pairs", r.contact_pairs)?;
+        d.set_item("active_pairs", r.active_pairs)?;
+        let [a, f, c, l] = r.seconds;
+        let t = PyDict::new(py);
+        t.set_item("hessian", a)?;
+        t.set_item("factorisation", f)?;
+        t.set_item("time_of_impact", c)?;
+        t.set_item("line_search", l)?;
+        d.set_item("seconds", t)?;
+        Ok(d)
+    }
+
     // -- exact Hessian (static solve) ------------------------------------
 
     /// Builds the fixed sparsity structure of `hessian_values` and keeps it:

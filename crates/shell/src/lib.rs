@@ -23,6 +23,7 @@ pub mod hessian;
 pub mod material;
 pub mod mesh;
 pub mod newmark;
+pub mod newton;
 pub mod real;
 pub mod simulation;
 pub mod vec3;

@@ -23,6 +23,7 @@
 //! with the remaining pairs and where they are. The simulation keeps its
 //! partial geometry in both cases.
 
+use crate::contact::barrier::Barrier;
 use crate::contact::edge_edge;
 use crate::contact::edge_pairs::{edge_contact_pairs, EdgePair};
 use crate::contact::edge_repulsion::EdgeRepulsion;
@@ -193,6 +194,8 @@ pub struct Simulation {
     repulsion: Option<Repulsion>,
     /// Edge–edge repulsion of the static solve (its pairs set per solve).
     edge_repulsion: EdgeRepulsion,
+    /// Log-barrier contact of the static Newton solve (set per solve).
+    barrier: Option<Barrier>,
     /// The contact candidates were not computed at the current positions.
     contact_stale: bool,
     integrator: Newmark,
@@ -429,6 +432,7 @@ impl Simulation {
             contact,
             repulsion,
             edge_repulsion: EdgeRepulsion::default(),
+            barrier: None,
             contact_stale: true,
             integrator,
             options,
@@ -710,6 +714,154 @@ impl Simulation {
         Ok(())
     }
 
+    /// Sets the log-barrier contact of a static Newton solve
+    /// ([`crate::contact::barrier`]): over the repulsion's vertex–triangle
+    /// candidates and the edge pairs `edge_pairs` (edge ids), gaps
+    /// (t_a + t_b)/2 from `thickness` (one per panel), width d̂ = `width` ×
+    /// gap, stiffness κ (N/m; default the repulsion's). Pairs closer than
+    /// their gap at the current positions get a lowered offset
+    /// ([`Barrier::lower_overlapping`]). Part of the potential, forces,
+    /// residual, reactions and Hessian (projected per pair), not of the
+    /// Newmark steps; [`Simulation::clear_barrier`] removes it. Needs the
+    /// repulsion (its candidates cover the barrier's range).
+    pub fn set_barrier(
+        &mut self,
+        thickness: &[f64],
+        width: f64,
+        stiffness: Option<f64>,
+        edge_pairs: &[(usize, usize)],
+    ) -> Result<(), ShellError> {
+        let Some(r) = self.repulsion.as_ref() else {
+            return Err(ShellError::InvalidInput(
+                "the contact barrier needs the repulsion's candidates (contact and repulsion on)"
+                    .into(),
+            ));
+        };
+        if thickness.len() != self.mesh.panels().len()
+            || !thickness.iter().all(|t| t.is_finite() && *t >= 0.0)
+        {
+            return Err(ShellError::InvalidInput(format!(
+                "barrier thickness: expected {} finite values >= 0, got {thickness:?}",
+                self.mesh.panels().len()
+            )));
+        }
+        let k = stiffness.unwrap_or(r.stiffness());
+        if !(k.is_finite() && k > 0.0) {
+            return Err(ShellError::InvalidInput(format!(
+                "barrier stiffness must be positive and finite, got {k}"
+            )));
+        }
+        let mut b = Barrier::new(
+            self.mesh.vertex_count(),
+            self.mesh.triangles(),
+            self.mesh.triangle_panels(),
+            thickness,
+            k,
+            width,
+        );
+        let range = PROXIMITY_RANGE * r.max_delta();
+        if !(width.is_finite() && width > 0.0) || b.max_range() > range {
+            return Err(ShellError::InvalidInput(format!(
+                "barrier width must be positive with gap + width within the repulsion's candidate \
+                 range {range:.3e} m, got width {width} (gap + width up to {:.3e} m)",
+                b.max_range()
+            )));
+        }
+        if self.contact_stale {
+            self.detect()?;
+        }
+        let vp = self.mesh.vertex_panels();
+        let edges = edge_pairs
+            .iter()
+            .map(|&p| {
+                let ids = self.edge_pair_vertices(p)?;
+                Ok((ids, 0.5 * (thickness[vp[ids[0]]] + thickness[vp[ids[2]]])))
+            })
+            .collect::<Result<Vec<_>, ShellError>>()?;
+        let x = &self.integrator.x;
+        b.set_edges(x, &edges);
+        b.lower_overlapping(x, self.contact.proximity_pairs());
+        self.barrier = Some(b);
+        Ok(())
+    }
+
+    /// The vertex–triangle candidates of different panels of the last
+    /// broad phase (the repulsion's and the barrier's pairs).
+    pub fn proximity_pairs(&self) -> &[(usize, usize)] {
+        self.contact.proximity_pairs()
+    }
+
+    /// Barrier pairs in range (d < offset + d̂) at the current positions.
+    pub fn active_barrier_pairs(&self) -> usize {
+        self.barrier.as_ref().map_or(0, |b| {
+            b.active(&self.integrator.x, self.contact.proximity_pairs())
+                .len()
+        })
+    }
+
+    /// Removes the contact barrier.
+    pub fn clear_barrier(&mut self) {
+        self.barrier = None;
+    }
+
+    /// The contact barrier, if set.
+    pub fn barrier(&self) -> Option<&Barrier> {
+        self.barrier.as_ref()
+    }
+
+    /// Raises the lowered barrier offsets at the current positions
+    /// ([`Barrier::ratchet`]); returns how many pairs are still below their
+    /// gap (0 without a barrier).
+    pub fn ratchet_barrier(&mut self) -> usize {
+        let x = &self.integrator.x;
+        self.barrier.as_mut().map_or(0, |b| b.ratchet(x))
+    }
+
+    /// Conservative time of impact of the straight step `x0` → `x1` that
+    /// keeps every barrier pair outside its offset (the faces apart) and
+    /// every other pair of different panels from crossing
+    /// ([`crate::contact::ccd::time_of_impact_offset`]).
+    pub fn barrier_time_of_impact(&self, x0: &[V3], x1: &[V3]) -> Result<f64, ShellError> {
+        let Some(b) = &self.barrier else {
+            return self.time_of_impact(x0, x1);
+        };
+        let n = self.integrator.x.len();
+        if x0.len() != n || x1.len() != n {
+            return Err(ShellError::InvalidInput(format!(
+                "time_of_impact: {} and {} positions for {n} vertices",
+                x0.len(),
+                x1.len()
+            )));
+        }
+        let key = |a: usize, b: usize, c: usize, d: usize| {
+            let (e, f) = ((a.min(b), a.max(b)), (c.min(d), c.max(d)));
+            (e.min(f), e.max(f))
+        };
+        let edge_min: std::collections::HashMap<_, f64> = b
+            .edge_pairs()
+            .iter()
+            .map(|(i, p)| (key(i[0], i[1], i[2], i[3]), p.offset))
+            .collect();
+        let tris = self.mesh.triangles();
+        let limit = crate::contact::broad::MIN_PAIR_LIMIT
+            .max(crate::contact::broad::MAX_PAIRS_PER_TRIANGLE.saturating_mul(tris.len()));
+        Ok(crate::contact::ccd::time_of_impact_offset(
+            x0,
+            x1,
+            tris,
+            self.mesh.triangle_panels(),
+            limit,
+            b.max_range(),
+            &|v, t| b.pt_min_distance(v, t),
+            &|i| {
+                edge_min
+                    .get(&key(i[0], i[1], i[2], i[3]))
+                    .copied()
+                    .unwrap_or(0.0)
+            },
+        ))
+    }
+
     /// Net force at the current positions (zero on fixed vertices).
     pub fn forces(&self) -> Vec<V3> {
         self.forces_at(&self.integrator.x)
@@ -737,6 +889,9 @@ impl Simulation {
         }
         if let Some((r, p)) = self.repulsion_term() {
             e += r.energy(x, p) + self.edge_repulsion.energy(x);
+            if let Some(b) = &self.barrier {
+                e += b.energy(x, p);
+            }
         }
         if let Some(g) = self.options.gravity {
             e -= x
@@ -782,9 +937,14 @@ impl Simulation {
             &mut f,
             &mut Scratch::default(),
         );
-        if repulsion.is_some() && !self.edge_repulsion.pairs().is_empty() {
+        if let Some((_, pairs)) =
+            repulsion.filter(|_| !self.edge_repulsion.pairs().is_empty() || self.barrier.is_some())
+        {
             let mut g = vec![V3::zeros(); x.len()];
             self.edge_repulsion.add_gradient(x, &mut g);
+            if let Some(b) = &self.barrier {
+                b.add_gradient(x, pairs, &mut g);
+            }
             for ((fi, gi), &fixed) in f.iter_mut().zip(&g).zip(&self.fixed) {
                 if !fixed {
                     *fi -= gi;
@@ -836,6 +996,9 @@ impl Simulation {
                 .iter()
                 .map(|(ids, _)| ids.to_vec()),
         );
+        if let Some(b) = &self.barrier {
+            stencils.extend(b.edge_pairs().iter().map(|(ids, _)| ids.to_vec()));
+        }
         HessianStructure::new(n, stencils.iter().map(|s| &s[..]))
     }
 
@@ -976,6 +1139,10 @@ impl Simulation {
                 + self
                     .edge_repulsion
                     .add_hessian(&xr, repulsion_curvature, s, values)
+                + self
+                    .barrier
+                    .as_ref()
+                    .map_or(0, |b| b.add_hessian(x, p, true, s, values))
         });
         if obj_factor != 1.0 {
             values.iter_mut().for_each(|v| *v *= obj_factor);
@@ -1137,6 +1304,9 @@ impl Simulation {
             r.add_gradient(&self.integrator.x, p, &mut grad);
             self.edge_repulsion
                 .add_gradient(&self.integrator.x, &mut grad);
+            if let Some(b) = &self.barrier {
+                b.add_gradient(&self.integrator.x, p, &mut grad);
+            }
         }
         (0..n)
             .map(|i| {

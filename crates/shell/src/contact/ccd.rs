@@ -39,6 +39,20 @@ fn point_triangle(x: &[P3; 4]) -> f64 {
 /// `split` = how many of the four belong to the first primitive (1 or 2).
 /// Returns the conservative time of impact, 1 if none on the step.
 pub fn additive_ccd(x: &[P3; 4], p: &[P3; 4], split: usize, dist: fn(&[P3; 4]) -> f64) -> f64 {
+    additive_ccd_offset(x, p, split, dist, 0.0)
+}
+
+/// [`additive_ccd`] for a pair that must stay `min_distance` ≥ 0 apart (the
+/// faces of two panels: the gap (t_a + t_b)/2 of their mid-surfaces):
+/// the same advance on d − min_distance, which also shrinks at most at the
+/// rate l_p. 0 if the pair starts at or inside `min_distance`.
+pub fn additive_ccd_offset(
+    x: &[P3; 4],
+    p: &[P3; 4],
+    split: usize,
+    dist: fn(&[P3; 4]) -> f64,
+    min_distance: f64,
+) -> f64 {
     let mut mean = [0.0; 3];
     for v in p {
         for k in 0..3 {
@@ -49,7 +63,7 @@ pub fn additive_ccd(x: &[P3; 4], p: &[P3; 4], split: usize, dist: fn(&[P3; 4]) -
     let la = rel[..split].iter().map(|v| norm(*v)).fold(0.0, f64::max);
     let lb = rel[split..].iter().map(|v| norm(*v)).fold(0.0, f64::max);
     let lp = la + lb;
-    let d0 = dist(x);
+    let d0 = dist(x) - min_distance;
     if d0.is_nan() || d0 <= 0.0 {
         return 0.0;
     }
@@ -69,7 +83,7 @@ pub fn additive_ccd(x: &[P3; 4], p: &[P3; 4], split: usize, dist: fn(&[P3; 4]) -
     let mut t = 0.0;
     let mut step = (1.0 - SEPARATION) * d0 / lp;
     for _ in 0..MAX_ITERATIONS {
-        let d = dist(&at(t + step));
+        let d = dist(&at(t + step)) - min_distance;
         if t > 0.0 && d < g {
             return t;
         }
@@ -119,7 +133,32 @@ pub fn time_of_impact(
     tri_panel: &[usize],
     limit: usize,
 ) -> f64 {
-    let boxes: Vec<Aabb> = tris.iter().map(|t| swept_box(x0, x1, t)).collect();
+    time_of_impact_offset(x0, x1, tris, tri_panel, limit, 0.0, &|_, _| 0.0, &|_| 0.0)
+}
+
+/// [`time_of_impact`] where vertex v and triangle t must stay
+/// `pt_min(v, t)` apart and edges (a₀, a₁), (b₀, b₁) `ee_min([a₀, a₁, b₀,
+/// b₁])` apart (0: only not crossing); swept boxes are grown by `reach`/2
+/// each (at least the largest of those distances).
+#[allow(clippy::too_many_arguments)]
+pub fn time_of_impact_offset(
+    x0: &[V3],
+    x1: &[V3],
+    tris: &[[usize; 3]],
+    tri_panel: &[usize],
+    limit: usize,
+    reach: f64,
+    pt_min: &dyn Fn(usize, usize) -> f64,
+    ee_min: &dyn Fn([usize; 4]) -> f64,
+) -> f64 {
+    let grow = 0.5 * reach.max(0.0);
+    let boxes: Vec<Aabb> = tris
+        .iter()
+        .map(|t| {
+            let b = swept_box(x0, x1, t);
+            Aabb::new(b.mins.map(|v| v - grow), b.maxs.map(|v| v + grow))
+        })
+        .collect();
     let panels = tri_panel.iter().copied().max().map_or(0, |m| m + 1);
     let mut members: Vec<Vec<usize>> = vec![Vec::new(); panels];
     for (t, &p) in tri_panel.iter().enumerate() {
@@ -158,14 +197,30 @@ pub fn time_of_impact(
                     return 0.0;
                 }
                 let (a, b) = (tris[ta], tris[tb]);
-                for (v, t) in a.iter().map(|&v| (v, b)).chain(b.iter().map(|&v| (v, a))) {
-                    let ids = [v, t[0], t[1], t[2]];
-                    toi = toi.min(point_triangle_ccd(&ids.map(x), &ids.map(d)));
+                let vt = a.iter().map(|&v| (v, tb)).chain(b.iter().map(|&v| (v, ta)));
+                for (v, t) in vt {
+                    let tri = tris[t];
+                    let ids = [v, tri[0], tri[1], tri[2]];
+                    let c = additive_ccd_offset(
+                        &ids.map(x),
+                        &ids.map(d),
+                        1,
+                        point_triangle,
+                        pt_min(v, t),
+                    );
+                    toi = toi.min(c);
                 }
                 for i in 0..3 {
                     for j in 0..3 {
                         let ids = [a[i], a[(i + 1) % 3], b[j], b[(j + 1) % 3]];
-                        toi = toi.min(edge_edge_ccd(&ids.map(x), &ids.map(d)));
+                        let c = additive_ccd_offset(
+                            &ids.map(x),
+                            &ids.map(d),
+                            2,
+                            segment_distance,
+                            ee_min(ids),
+                        );
+                        toi = toi.min(c);
                     }
                 }
                 if toi == 0.0 {

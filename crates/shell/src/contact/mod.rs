@@ -20,6 +20,7 @@
 //! the edge's *owner* (its lowest-id triangle), or by the pair of its other
 //! triangle when the owner's pair is skipped for sharing a vertex.
 
+pub mod barrier;
 pub mod broad;
 pub mod ccd;
 pub mod contour;

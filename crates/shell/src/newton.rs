@@ -1,0 +1,517 @@
+//! Static equilibrium by Newton's method on the shell's potential with the
+//! log-barrier contact ([`crate::contact::barrier`]): every iterate
+//! intersection-free and with the faces apart by construction.
+//!
+//! One iteration, from intersection-free positions x with forces f = −∇Π:
+//!
+//! 1. H = ∇²Π: the exact Hessians of the elastic terms and couplings, the
+//!    repulsion's Gauss–Newton part k∇d∇dᵀ and each active barrier pair's
+//!    exact Hessian projected to positive semi-definite
+//!    ([`crate::contact::barrier::project_psd`]), over the free coordinates,
+//!    in a sparse lower triangle.
+//! 2. Direction p from (H + τ D) p = f by a sparse Cholesky factorisation
+//!    (faer: AMD ordering, supernodal LLᵀ, symbolic part once per
+//!    structure). τ = 0 first; if H is not positive definite (the elastic
+//!    terms are not convex far from equilibrium) τ grows tenfold from
+//!    10⁻⁸ until the factorisation succeeds, D = diag(H) (each coordinate
+//!    shifted relative to its own stiffness: the couplings are ~10³ stiffer
+//!    than the bending, so one scalar shift would be either useless for them
+//!    or drown the bending). The next iteration starts from τ/10. A
+//!    positive definite matrix makes p a descent direction; at a stable
+//!    equilibrium H itself is positive definite and the steps are Newton's.
+//! 3. Line search: α₀ = min(1, t*), t* the conservative time of impact of
+//!    the step x → x + p (additive CCD keeping every barrier pair outside its
+//!    offset and every other pair of different panels from crossing), then
+//!    halving until Armijo Π(x + αp) ≤ Π(x) + 10⁻⁴ α ∇Π·p holds. Where Π
+//!    changes by less than its round-off (near the solution, where a step
+//!    lowers Π by ~|f|²/k ≪ 10⁻¹² Π) a step is accepted if it lowers the
+//!    residual instead.
+//! 4. Stop when the residual (largest net force on a free vertex, barrier
+//!    forces included) is at most the tolerance.
+//!
+//! Bounded: at most `max_iterations` iterations, 12 shifts per iteration,
+//! 40 halvings per line search, and `poll` (called every iteration) may
+//! stop it.
+
+use faer::linalg::solvers::SolveCore;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
+use faer::{Conj, MatMut, Side};
+
+use crate::error::ShellError;
+use crate::hessian::HessianStructure;
+use crate::mesh::V3;
+use crate::simulation::Simulation;
+
+/// Options of [`solve`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewtonOptions {
+    /// Most iterations.
+    pub max_iterations: usize,
+    /// Residual (N) at which the solve stops.
+    pub tolerance: f64,
+    /// Whether the repulsion enters with its full Hessian
+    /// k∇d∇dᵀ − k(δ − d)∇²d (else its Gauss–Newton part k∇d∇dᵀ).
+    pub repulsion_curvature: bool,
+}
+
+/// Why [`solve`] stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NewtonStatus {
+    /// Residual at most the tolerance.
+    Converged,
+    /// `max_iterations` reached.
+    MaxIterations,
+    /// No step length passed the line search.
+    LineSearchFailed,
+    /// No shift made the matrix positive definite.
+    Factorisation,
+    /// `poll` returned false.
+    Stopped,
+}
+
+impl NewtonStatus {
+    /// A short name.
+    pub fn name(self) -> &'static str {
+        match self {
+            NewtonStatus::Converged => "converged",
+            NewtonStatus::MaxIterations => "max_iterations",
+            NewtonStatus::LineSearchFailed => "line_search_failed",
+            NewtonStatus::Factorisation => "factorisation_failed",
+            NewtonStatus::Stopped => "stopped",
+        }
+    }
+}
+
+/// One iteration's state, for `poll`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct NewtonIteration {
+    pub iteration: usize,
+    /// Potential (J).
+    pub energy: f64,
+    /// Largest net force on a free vertex (N).
+    pub residual: f64,
+    /// Step length of the last accepted step.
+    pub step: f64,
+    /// Shift τ of the last factorisation.
+    pub shift: f64,
+}
+
+/// What [`solve`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewtonReport {
+    pub status: NewtonStatus,
+    pub iterations: usize,
+    pub residual_before: f64,
+    pub residual: f64,
+    pub energy_before: f64,
+    pub energy: f64,
+    /// Potential evaluations in the line searches.
+    pub evaluations: usize,
+    /// Trial points rejected (Armijo or crossing).
+    pub rejected: usize,
+    /// Steps shortened by the time of impact.
+    pub impact_limited: usize,
+    /// Iterations that needed a shift.
+    pub shifted: usize,
+    /// Numeric factorisations.
+    pub factorisations: usize,
+    /// Hessian structures built (1 + rebuilds for new contact pairs).
+    pub structures: usize,
+    /// Stored lower-triangle entries of the last matrix (free coordinates).
+    pub matrix_nonzeros: usize,
+    /// Barrier pairs still below their gap at the end.
+    pub lowered_pairs: usize,
+    /// Contact pairs of the model at the end: vertex–triangle candidates
+    /// and barrier edge pairs.
+    pub contact_pairs: usize,
+    /// Of them, barrier pairs in range (d < offset + d̂).
+    pub active_pairs: usize,
+    /// Wall seconds in the Hessian assembly (with structure builds), the
+    /// factorisations and solves, the time-of-impact queries and the line
+    /// searches' evaluations.
+    pub seconds: [f64; 4],
+}
+
+/// The free-coordinate lower triangle of a [`HessianStructure`] in CSC,
+/// with the symbolic Cholesky factorisation.
+struct Matrix {
+    structure: HessianStructure,
+    symbolic: SymbolicSparseColMat<usize>,
+    llt: SymbolicLlt<usize>,
+    /// CSC position of each structure slot (usize::MAX: a fixed coordinate).
+    position: Vec<usize>,
+    /// CSC position of each free coordinate's diagonal.
+    diagonal: Vec<usize>,
+    values: Vec<f64>,
+    slot_values: Vec<f64>,
+}
+
+fn shell_err(what: &str, e: impl std::fmt::Debug) -> ShellError {
+    ShellError::InvalidInput(format!("static Newton solve: {what}: {e:?}"))
+}
+
+impl Matrix {
+    fn new(structure: HessianStructure, free: &[usize], n_free: usize) -> Result<Self, ShellError> {
+        let (rows, cols) = structure.entries();
+        let mut entries: Vec<(usize, usize, usize)> = Vec::with_capacity(rows.len());
+        for (slot, (&r, &c)) in rows.iter().zip(&cols).enumerate() {
+            let (fr, fc) = (free[r], free[c]);
+            if fr != usize::MAX && fc != usize::MAX {
+                entries.push((fc, fr, slot));
+            }
+        }
+        entries.sort_unstable();
+        let mut col_ptr = vec![0usize; n_free + 1];
+        let mut row_idx = Vec::with_capacity(entries.len());
+        let mut position = vec![usize::MAX; rows.len()];
+        let mut diagonal = vec![usize::MAX; n_free];
+        for (k, &(c, r, slot)) in entries.iter().enumerate() {
+            col_ptr[c + 1] += 1;
+            row_idx.push(r);
+            position[slot] = k;
+            if r == c {
+                diagonal[c] = k;
+            }
+        }
+        for c in 0..n_free {
+            col_ptr[c + 1] += col_ptr[c];
+        }
+        if diagonal.contains(&usize::MAX) {
+            return Err(shell_err(
+                "structure",
+                "a free coordinate without a diagonal",
+            ));
+        }
+        let symbolic = SymbolicSparseColMat::new_checked(n_free, n_free, col_ptr, None, row_idx);
+        let llt = SymbolicLlt::try_new(symbolic.as_ref(), Side::Lower)
+            .map_err(|e| shell_err("symbolic factorisation", e))?;
+        let nnz = entries.len();
+        let slots = structure.nnz();
+        Ok(Matrix {
+            structure,
+            symbolic,
+            llt,
+            position,
+            diagonal,
+            values: vec![0.0; nnz],
+            slot_values: vec![0.0; slots],
+        })
+    }
+
+    /// Loads the free part of `slot_values`.
+    fn load(&mut self) {
+        self.values.iter_mut().for_each(|v| *v = 0.0);
+        for (&p, &v) in self.position.iter().zip(&self.slot_values) {
+            if p != usize::MAX {
+                self.values[p] += v;
+            }
+        }
+    }
+
+    /// |diagonal| of the loaded matrix (the shift's scale), kept positive.
+    fn diagonal_scale(&self) -> Vec<f64> {
+        self.diagonal
+            .iter()
+            .map(|&p| self.values[p].abs().max(f64::MIN_POSITIVE))
+            .collect()
+    }
+
+    /// Cholesky of the loaded matrix + τ·diag (of the loaded matrix).
+    fn factor(&self, tau: f64, scale: &[f64]) -> Option<Llt<usize, f64>> {
+        let mut v = self.values.clone();
+        if tau > 0.0 {
+            for (&p, &d) in self.diagonal.iter().zip(scale) {
+                v[p] += tau * d;
+            }
+        }
+        let m = SparseColMatRef::new(self.symbolic.as_ref(), &v);
+        Llt::try_new_with_symbolic(self.llt.clone(), m, Side::Lower).ok()
+    }
+}
+
+/// The Hessian at `x` into `m` (rebuilding its structure if an active pair
+/// lies outside it), loaded on the free coordinates.
+fn assemble(
+    sim: &Simulation,
+    x: &[V3],
+    m: &mut Matrix,
+    repulsion_curvature: bool,
+    free: &[usize],
+    n_free: usize,
+    report: &mut NewtonReport,
+) -> Result<(), ShellError> {
+    for attempt in 0..2 {
+        let dropped = sim.hessian_values(
+            x,
+            &m.structure,
+            1.0,
+            &[],
+            &[],
+            &[],
+            repulsion_curvature,
+            &mut m.slot_values,
+        )?;
+        if dropped == 0 {
+            m.load();
+            report.matrix_nonzeros = m.values.len();
+            return Ok(());
+        }
+        if attempt == 0 {
+            report.structures += 1;
+            *m = Matrix::new(sim.hessian_structure(&[], &[])?, free, n_free)?;
+        }
+    }
+    Err(shell_err(
+        "structure",
+        "active pairs outside a fresh structure",
+    ))
+}
+
+/// Free coordinate index of each of the 3n coordinates (usize::MAX: fixed).
+fn free_map(fixed: &[bool]) -> (Vec<usize>, usize) {
+    let mut map = vec![usize::MAX; 3 * fixed.len()];
+    let mut k = 0;
+    for (i, &f) in fixed.iter().enumerate() {
+        if !f {
+            for c in 0..3 {
+                map[3 * i + c] = k;
+                k += 1;
+            }
+        }
+    }
+    (map, k)
+}
+
+fn residual(f: &[V3]) -> f64 {
+    let r = f.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    if r.is_finite() {
+        r
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Relative round-off allowance of the potential in the line search.
+const ENERGY_ROUND_OFF: f64 = 1e-11;
+const ARMIJO: f64 = 1e-4;
+const MAX_HALVINGS: usize = 40;
+const MAX_SHIFTS: usize = 12;
+const FIRST_SHIFT: f64 = 1e-8;
+
+/// Minimises the potential of `sim` (with its barrier, if set) from the
+/// current positions, which must be intersection-free (module docs). Leaves
+/// `sim` at the last accepted iterate. `poll` is called before every
+/// iteration; returning false stops with [`NewtonStatus::Stopped`].
+pub fn solve(
+    sim: &mut Simulation,
+    options: NewtonOptions,
+    mut poll: impl FnMut(&NewtonIteration) -> bool,
+) -> Result<NewtonReport, ShellError> {
+    if !(options.tolerance.is_finite() && options.tolerance >= 0.0) {
+        return Err(ShellError::InvalidInput(format!(
+            "static Newton solve: tolerance must be finite and >= 0, got {}",
+            options.tolerance
+        )));
+    }
+    if sim.refresh_contact()? > 0 {
+        return Err(ShellError::InvalidInput(
+            "static Newton solve: the start has crossing panels (it needs intersection-free positions)"
+                .into(),
+        ));
+    }
+    let fixed = sim.fixed().to_vec();
+    let (free, n_free) = free_map(&fixed);
+    let mut x: Vec<V3> = sim.positions().to_vec();
+    let mut energy = sim.potential();
+    if !energy.is_finite() {
+        return Err(ShellError::InvalidInput(format!(
+            "static Newton solve: the start's potential is {energy} (a barrier pair at or inside its offset)"
+        )));
+    }
+    let mut f = sim.forces();
+    let mut r = residual(&f);
+    let mut report = NewtonReport {
+        status: NewtonStatus::MaxIterations,
+        iterations: 0,
+        residual_before: r,
+        residual: r,
+        energy_before: energy,
+        energy,
+        evaluations: 0,
+        rejected: 0,
+        impact_limited: 0,
+        shifted: 0,
+        factorisations: 0,
+        structures: 0,
+        matrix_nonzeros: 0,
+        lowered_pairs: 0,
+        contact_pairs: 0,
+        active_pairs: 0,
+        seconds: [0.0; 4],
+    };
+    let mut clock = std::time::Instant::now();
+    let mut lap = |k: usize, report: &mut NewtonReport| {
+        let now = std::time::Instant::now();
+        report.seconds[k] += (now - clock).as_secs_f64();
+        clock = now;
+    };
+    let mut matrix: Option<Matrix> = None;
+    let mut tau_next = 0.0;
+    let mut last = NewtonIteration {
+        energy,
+        residual: r,
+        ..Default::default()
+    };
+    for it in 0..=options.max_iterations {
+        last.iteration = it;
+        report.iterations = it;
+        if r <= options.tolerance {
+            report.status = NewtonStatus::Converged;
+            break;
+        }
+        if it == options.max_iterations {
+            break;
+        }
+        if !poll(&last) {
+            report.status = NewtonStatus::Stopped;
+            break;
+        }
+        lap(3, &mut report);
+        // 1. the Hessian, on a structure that holds every active pair; with the
+        // repulsion's full Hessian first, where that factors unshifted, else with
+        // its Gauss–Newton part (shifted as needed)
+        let mut m = match matrix.take() {
+            Some(m) => m,
+            None => {
+                report.structures += 1;
+                Matrix::new(sim.hessian_structure(&[], &[])?, &free, n_free)?
+            }
+        };
+        let exact_first = options.repulsion_curvature && tau_next == 0.0;
+        assemble(sim, &x, &mut m, exact_first, &free, n_free, &mut report)?;
+        lap(0, &mut report);
+        // 2. the direction
+        let mut tau = tau_next;
+        let mut llt = None;
+        if exact_first {
+            report.factorisations += 1;
+            llt = m.factor(0.0, &m.diagonal_scale());
+            if llt.is_none() {
+                assemble(sim, &x, &mut m, false, &free, n_free, &mut report)?;
+            }
+        }
+        if llt.is_none() {
+            let scale = m.diagonal_scale();
+            for _ in 0..MAX_SHIFTS {
+                report.factorisations += 1;
+                if let Some(l) = m.factor(tau, &scale) {
+                    llt = Some(l);
+                    break;
+                }
+                tau = if tau == 0.0 { FIRST_SHIFT } else { 10.0 * tau };
+            }
+        }
+        let Some(llt) = llt else {
+            report.status = NewtonStatus::Factorisation;
+            break;
+        };
+        if tau > 0.0 {
+            report.shifted += 1;
+        }
+        tau_next = if tau > FIRST_SHIFT { 0.1 * tau } else { 0.0 };
+        let mut rhs = vec![0.0; n_free];
+        for (i, fi) in f.iter().enumerate() {
+            for c in 0..3 {
+                if free[3 * i + c] != usize::MAX {
+                    rhs[free[3 * i + c]] = fi[c];
+                }
+            }
+        }
+        let mut p = rhs.clone();
+        llt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(&mut p, n_free, 1),
+        );
+        matrix = Some(m);
+        lap(1, &mut report);
+        // ∇Π·p = −f·p < 0 for a positive definite matrix
+        let slope: f64 = -rhs.iter().zip(&p).map(|(a, b)| a * b).sum::<f64>();
+        if !(slope < 0.0 && slope.is_finite()) {
+            report.status = NewtonStatus::LineSearchFailed;
+            break;
+        }
+        let mut dx = vec![V3::zeros(); x.len()];
+        for (i, d) in dx.iter_mut().enumerate() {
+            for c in 0..3 {
+                let k = free[3 * i + c];
+                if k != usize::MAX {
+                    d[c] = p[k];
+                }
+            }
+        }
+        let full: Vec<V3> = x.iter().zip(&dx).map(|(a, d)| a + d).collect();
+        // 3. the line search, from the time of impact
+        let toi = sim.barrier_time_of_impact(&x, &full)?;
+        lap(2, &mut report);
+        let mut alpha = toi.min(1.0);
+        if alpha < 1.0 {
+            report.impact_limited += 1;
+        }
+        let mut accepted = None;
+        for _ in 0..MAX_HALVINGS {
+            if alpha <= 0.0 {
+                break;
+            }
+            let trial: Vec<V3> = x.iter().zip(&dx).map(|(a, d)| a + d * alpha).collect();
+            report.evaluations += 1;
+            sim.set_positions(&trial)?;
+            let crossing = sim.refresh_contact().map_or(true, |n| n > 0);
+            let e = if crossing {
+                f64::INFINITY
+            } else {
+                sim.potential()
+            };
+            let round_off = ENERGY_ROUND_OFF * energy.abs().max(e.abs());
+            if e.is_finite() && e <= energy + ARMIJO * alpha * slope {
+                accepted = Some((trial, e, None::<()>));
+                break;
+            }
+            if e.is_finite() && (e - energy).abs() <= round_off {
+                let ft = sim.forces();
+                if residual(&ft) < r {
+                    accepted = Some((trial, e, Some(())));
+                    break;
+                }
+            }
+            report.rejected += 1;
+            alpha *= 0.5;
+        }
+        let Some((trial, _, _)) = accepted else {
+            sim.set_positions(&x)?;
+            sim.refresh_contact()?;
+            report.status = NewtonStatus::LineSearchFailed;
+            break;
+        };
+        x = trial;
+        sim.ratchet_barrier();
+        energy = sim.potential();
+        f = sim.forces();
+        r = residual(&f);
+        last = NewtonIteration {
+            iteration: it + 1,
+            energy,
+            residual: r,
+            step: alpha,
+            shift: tau,
+        };
+    }
+    lap(3, &mut report);
+    report.residual = r;
+    report.energy = energy;
+    report.lowered_pairs = sim.ratchet_barrier();
+    report.contact_pairs =
+        sim.proximity_pairs().len() + sim.barrier().map_or(0, |b| b.edge_pairs().len());
+    report.active_pairs = sim.active_barrier_pairs();
+    Ok(report)
+}
