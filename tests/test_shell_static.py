@@ -331,6 +331,40 @@ def test_edge_contact_holds_crossing_boundary_edges_a_thickness_apart():
     assert not S.static_settle(sim, [0.01, 0.01], edge_contact=False, method="ipopt")["at_rest"]
 
 
+def test_newton_barrier_holds_crossing_boundary_edges_a_thickness_apart():
+    """The same X-crossing with the Newton solve: the boundary edge pairs carry the
+    log-barrier (infinite at the gap), so it ends at rest with the edges at least the
+    gap apart, resting on each other; without edge pairs the CCD stops every step at
+    the contact and the line search fails."""
+    gap = 0.01
+    sim = _x_crossing()
+    out = S.static_settle(sim, [0.01, 0.01], method="newton")
+    assert out["ok"] and out["at_rest"], out
+    assert out["edge_pairs"] > 0 and out["projected"] > 0
+    assert float(sim.residual()) == pytest.approx(out["residual"])
+    assert gap <= _edge_distance(sim) < 1.2 * gap
+    assert sim.intersection_count() == 0
+    sim = _x_crossing()
+    x0 = sim.positions.copy()
+    out = S.static_settle(sim, [0.01, 0.01], edge_contact=False, method="newton")
+    assert not out["at_rest"] and out["status_name"] == "line_search_failed", out
+    assert np.array_equal(sim.positions, x0)
+
+
+def test_newton_rejects_bad_input():
+    sim = _x_crossing()
+    with pytest.raises(ValueError, match="method"):
+        S.static_settle(sim, [0.01, 0.01], method="bfgs")
+    with pytest.raises(ValueError, match="IPOPT options"):
+        S.static_settle(sim, [0.01, 0.01], method="newton", tol=1e-3)
+    with pytest.raises(ValueError, match="barrier thickness"):
+        sim.set_barrier([0.01], 0.05)
+    with pytest.raises(ValueError, match="barrier width"):
+        sim.set_barrier([0.01, 0.01], 50.0)
+    with pytest.raises(ValueError, match="tolerance"):
+        sim.static_newton(10, float("nan"))
+
+
 def test_edge_contact_pairs_are_boundary_edges_of_different_panels():
     """The edge–edge rows: boundary edges only, of different panels, within the reach;
     nearly parallel pairs are left to the vertex–face rows; bad input is an error."""

@@ -846,7 +846,7 @@ def _solve_static(
 
 # The static solve's default method: "newton" (Rust, log-barrier contact, see
 # _newton_settle) or "ipopt" (contact rows, then a polish; _ipopt_settle).
-STATIC_METHOD = "ipopt"
+STATIC_METHOD = "newton"
 # Width d̂ of the contact barrier as a fraction of each pair's gap (t_a + t_b)/2: the
 # barrier acts on d < gap + d̂ and is infinite at d = gap. Half the repulsion's default
 # margin (a tenth of the thickness), so that a light contact rests on the repulsion, as
@@ -895,6 +895,20 @@ def _newton_settle(
         return progress({"stage": "shell", **it}) is not False
 
     out = sim.static_newton(int(max_iter), float(tol), poll, NEWTON_REPULSION_CURVATURE)
+    # The tolerance is relative to the reactions at the start; where they fell on the
+    # way (a start far from equilibrium), go on to a tenth of the final one.
+    for _ in range(3):
+        final = at_rest_tolerance(sim)
+        if out["status"] != "converged" or out["residual"] <= 0.5 * final:
+            break
+        more = sim.static_newton(int(max_iter) - int(out["iterations"]), 0.1 * final, poll,
+                                 NEWTON_REPULSION_CURVATURE)
+        more["iterations"] += out["iterations"]
+        for k in ("evaluations", "rejected", "impact_limited", "projected", "shifted",
+                  "factorisations", "structures"):
+            more[k] += out[k]
+        more["residual_before"] = out["residual_before"]
+        out = more
     messages = {
         "converged": "Newton: residual below the tolerance",
         "max_iterations": f"Newton: iteration limit max_iter={max_iter} reached: raise it "
@@ -974,6 +988,7 @@ def static_settle(
         "edge_pairs": int(out["edge_pairs"]),
         "hessian_nonzeros": int(out["matrix_nonzeros"]),
         "hessian_dropped": 0,
+        "projected": int(out["projected"]),
         "shifted": int(out["shifted"]),
         "lowered_pairs": int(out["lowered_pairs"]),
         "structures": int(out["structures"]),

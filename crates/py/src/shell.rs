@@ -888,6 +888,7 @@ impl PyShellSimulation {
         d.set_item("evaluations", r.evaluations)?;
         d.set_item("rejected", r.rejected)?;
         d.set_item("impact_limited", r.impact_limited)?;
+        d.set_item("projected", r.projected)?;
         d.set_item("shifted", r.shifted)?;
         d.set_item("factorisations", r.factorisations)?;
         d.set_item("structures", r.structures)?;

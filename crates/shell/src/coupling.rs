@@ -260,7 +260,7 @@ impl Coupling {
                     diag[p][q] = t.w[a] * t.w[a] * h[p][q];
                 }
             }
-            if !s.add_element(&[t.ids[a]], &diag, 1.0, values) {
+            if !s.add_element_unprojected(&[t.ids[a]], &diag, 1.0, values) {
                 return false;
             }
             for b in 0..a {
@@ -272,7 +272,7 @@ impl Coupling {
                         off[3 + q][p] = v;
                     }
                 }
-                if !s.add_element(&[t.ids[a], t.ids[b]], &off, 1.0, values) {
+                if !s.add_element_unprojected(&[t.ids[a], t.ids[b]], &off, 1.0, values) {
                     return false;
                 }
             }

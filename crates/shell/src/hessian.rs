@@ -22,6 +22,9 @@ pub struct HessianStructure {
     /// Slot of the block's first entry, parallel to `cols`.
     base: Vec<usize>,
     nnz: usize,
+    /// Whether [`HessianStructure::add_element`] projects each element to
+    /// positive semi-definite first (a projected-Newton matrix).
+    project: bool,
 }
 
 impl HessianStructure {
@@ -64,6 +67,7 @@ impl HessianStructure {
             cols,
             base,
             nnz,
+            project: false,
         })
     }
 
@@ -118,10 +122,36 @@ impl HessianStructure {
             .all(|&a| a < self.n && ids.iter().all(|&b| b > a || self.block(a, b).is_some()))
     }
 
+    /// Whether elements are projected to positive semi-definite as they are
+    /// added ([`project_psd`]; default off: the exact Hessian).
+    pub fn set_projection(&mut self, on: bool) {
+        self.project = on;
+    }
+
     /// Adds `scale` · h, the Hessian of an element over the points `ids`
-    /// (N = 3K), into `values`; returns false (adding nothing) when a block
-    /// is not in the structure.
+    /// (N = 3K), into `values` (projected to positive semi-definite first
+    /// with [`HessianStructure::set_projection`]); returns false (adding
+    /// nothing) when a block is not in the structure.
     pub fn add_element<const K: usize, const N: usize>(
+        &self,
+        ids: &[usize; K],
+        h: &[[f64; N]; N],
+        scale: f64,
+        values: &mut [f64],
+    ) -> bool {
+        if self.project {
+            // the element's own contribution scale·h, whatever the sign of scale
+            let mut p = h.map(|row| row.map(|v| v * scale));
+            project_psd(&mut p);
+            return self.add_element_unprojected(ids, &p, 1.0, values);
+        }
+        self.add_element_unprojected(ids, h, scale, values)
+    }
+
+    /// [`HessianStructure::add_element`] never projected: for the pieces of
+    /// an element added block by block (the couplings), which are not
+    /// element Hessians on their own.
+    pub fn add_element_unprojected<const K: usize, const N: usize>(
         &self,
         ids: &[usize; K],
         h: &[[f64; N]; N],
@@ -178,4 +208,101 @@ impl HessianStructure {
         }
         d
     }
+}
+
+/// The nearest positive semi-definite matrix (Frobenius norm) of a symmetric
+/// element Hessian: its eigenvalues clamped at zero (cyclic Jacobi
+/// rotations; an element is at most 12 × 12). A matrix without negative
+/// eigenvalues is left exactly as it is.
+#[allow(clippy::needless_range_loop)]
+pub fn project_psd<const N: usize>(h: &mut [[f64; N]; N]) {
+    let mut a = *h;
+    for i in 0..N {
+        for j in 0..i {
+            let m = 0.5 * (a[i][j] + a[j][i]);
+            a[i][j] = m;
+            a[j][i] = m;
+        }
+    }
+    let mut v = [[0.0; N]; N];
+    for (i, row) in v.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    let total: f64 = a.iter().flatten().map(|x| x * x).sum();
+    if total == 0.0 || !total.is_finite() || nearly_positive(&a) {
+        return;
+    }
+    for _ in 0..30 {
+        let mut off = 0.0;
+        for i in 0..N {
+            for j in 0..i {
+                off += a[i][j] * a[i][j];
+            }
+        }
+        if off <= 1e-24 * total {
+            break;
+        }
+        for p in 0..N {
+            for q in p + 1..N {
+                if a[p][q] == 0.0 {
+                    continue;
+                }
+                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+                let t = if theta == 0.0 {
+                    1.0
+                } else {
+                    theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
+                };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for row in a.iter_mut() {
+                    let (kp, kq) = (row[p], row[q]);
+                    row[p] = c * kp - s * kq;
+                    row[q] = s * kp + c * kq;
+                }
+                for k in 0..N {
+                    let (pk, qk) = (a[p][k], a[q][k]);
+                    a[p][k] = c * pk - s * qk;
+                    a[q][k] = s * pk + c * qk;
+                }
+                for row in v.iter_mut() {
+                    let (kp, kq) = (row[p], row[q]);
+                    row[p] = c * kp - s * kq;
+                    row[q] = s * kp + c * kq;
+                }
+            }
+        }
+    }
+    let lambda: [f64; N] = std::array::from_fn(|i| a[i][i]);
+    if lambda.iter().all(|&l| l >= 0.0) {
+        return;
+    }
+    for i in 0..N {
+        for j in 0..N {
+            h[i][j] = (0..N).map(|k| v[i][k] * lambda[k].max(0.0) * v[j][k]).sum();
+        }
+    }
+}
+
+/// Whether a + 10⁻¹⁰·tr(|a|)·I has a Cholesky factorisation: a has no
+/// eigenvalue below −10⁻¹⁰ tr (round-off of a positive semi-definite
+/// element, e.g. a membrane's rigid modes), so it is kept as it is. Most
+/// elements pass this ~N³/6-flop test and skip the eigen-decomposition.
+#[allow(clippy::needless_range_loop)]
+fn nearly_positive<const N: usize>(a: &[[f64; N]; N]) -> bool {
+    let tr: f64 = (0..N).map(|i| a[i][i].abs()).sum();
+    let eps = 1e-10 * tr;
+    let mut l = [[0.0; N]; N];
+    for j in 0..N {
+        let mut d = a[j][j] + eps - (0..j).map(|k| l[j][k] * l[j][k]).sum::<f64>();
+        if d.is_nan() || d <= 0.0 {
+            return false;
+        }
+        d = d.sqrt();
+        l[j][j] = d;
+        for i in j + 1..N {
+            l[i][j] = (a[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>()) / d;
+        }
+    }
+    true
 }

@@ -9,16 +9,20 @@
 //!    exact Hessian projected to positive semi-definite
 //!    ([`crate::contact::barrier::project_psd`]), over the free coordinates,
 //!    in a sparse lower triangle.
-//! 2. Direction p from (H + τ D) p = f by a sparse Cholesky factorisation
-//!    (faer: AMD ordering, supernodal LLᵀ, symbolic part once per
-//!    structure). τ = 0 first; if H is not positive definite (the elastic
-//!    terms are not convex far from equilibrium) τ grows tenfold from
-//!    10⁻⁸ until the factorisation succeeds, D = diag(H) (each coordinate
-//!    shifted relative to its own stiffness: the couplings are ~10³ stiffer
-//!    than the bending, so one scalar shift would be either useless for them
-//!    or drown the bending). The next iteration starts from τ/10. A
-//!    positive definite matrix makes p a descent direction; at a stable
-//!    equilibrium H itself is positive definite and the steps are Newton's.
+//! 2. Direction p from H p = f by a sparse Cholesky factorisation (faer:
+//!    AMD ordering, supernodal LLᵀ, symbolic part once per structure). Where
+//!    H is not positive definite it is assembled again with the repulsion's
+//!    Gauss–Newton part k∇d∇dᵀ (its −k(δ − d)∇²d is indefinite at every
+//!    contact), and where that is not either (the elastic terms are not
+//!    convex far from equilibrium: compressed membranes, strongly bent
+//!    hinges) with every element Hessian projected to positive
+//!    semi-definite (its negative eigenvalues clamped, IPC's projected
+//!    Newton; the couplings, quadratic, exact), and only if that is still
+//!    singular shifted by τ D, τ tenfold from 10⁻⁸, D = |diag| (each
+//!    coordinate relative to its own stiffness: the couplings are ~10³
+//!    stiffer than the bending). A positive definite matrix makes p a
+//!    descent direction; at a stable equilibrium H itself is positive
+//!    definite and the steps are Newton's (quadratic convergence).
 //! 3. Line search: α₀ = min(1, t*), t* the conservative time of impact of
 //!    the step x → x + p (additive CCD keeping every barrier pair outside its
 //!    offset and every other pair of different panels from crossing), then
@@ -112,7 +116,9 @@ pub struct NewtonReport {
     pub rejected: usize,
     /// Steps shortened by the time of impact.
     pub impact_limited: usize,
-    /// Iterations that needed a shift.
+    /// Iterations whose exact Hessian was not positive definite (projected).
+    pub projected: usize,
+    /// Of them, iterations that needed a shift as well.
     pub shifted: usize,
     /// Numeric factorisations.
     pub factorisations: usize,
@@ -341,6 +347,7 @@ pub fn solve(
         evaluations: 0,
         rejected: 0,
         impact_limited: 0,
+        projected: 0,
         shifted: 0,
         factorisations: 0,
         structures: 0,
@@ -357,7 +364,6 @@ pub fn solve(
         clock = now;
     };
     let mut matrix: Option<Matrix> = None;
-    let mut tau_next = 0.0;
     let mut last = NewtonIteration {
         energy,
         residual: r,
@@ -388,20 +394,42 @@ pub fn solve(
                 Matrix::new(sim.hessian_structure(&[], &[])?, &free, n_free)?
             }
         };
-        let exact_first = options.repulsion_curvature && tau_next == 0.0;
-        assemble(sim, &x, &mut m, exact_first, &free, n_free, &mut report)?;
+        // exact first; where it is not positive definite, every element projected to
+        // positive semi-definite (projected Newton), shifted only if still singular
+        m.structure.set_projection(false);
+        assemble(
+            sim,
+            &x,
+            &mut m,
+            options.repulsion_curvature,
+            &free,
+            n_free,
+            &mut report,
+        )?;
         lap(0, &mut report);
         // 2. the direction
-        let mut tau = tau_next;
-        let mut llt = None;
-        if exact_first {
+        report.factorisations += 1;
+        let mut llt = m.factor(0.0, &m.diagonal_scale());
+        let mut tau = 0.0;
+        if llt.is_none() && options.repulsion_curvature {
+            // the repulsion's Gauss–Newton part (its −k(δ − d)∇²d is what is
+            // indefinite at contacts), elastic terms exact
+            assemble(sim, &x, &mut m, false, &free, n_free, &mut report)?;
             report.factorisations += 1;
             llt = m.factor(0.0, &m.diagonal_scale());
-            if llt.is_none() {
-                assemble(sim, &x, &mut m, false, &free, n_free, &mut report)?;
-            }
         }
         if llt.is_none() {
+            report.projected += 1;
+            m.structure.set_projection(true);
+            assemble(
+                sim,
+                &x,
+                &mut m,
+                options.repulsion_curvature,
+                &free,
+                n_free,
+                &mut report,
+            )?;
             let scale = m.diagonal_scale();
             for _ in 0..MAX_SHIFTS {
                 report.factorisations += 1;
@@ -419,7 +447,6 @@ pub fn solve(
         if tau > 0.0 {
             report.shifted += 1;
         }
-        tau_next = if tau > FIRST_SHIFT { 0.1 * tau } else { 0.0 };
         let mut rhs = vec![0.0; n_free];
         for (i, fi) in f.iter().enumerate() {
             for c in 0..3 {

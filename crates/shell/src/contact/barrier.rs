@@ -27,8 +27,6 @@
 //! Units: b is m², κ N/m, E J. The simulation takes κ = the repulsion
 //! stiffness, the scale of the stiffness the faces already meet at contact.
 
-use nalgebra::SMatrix;
-
 use super::{edge_edge, point_triangle};
 use crate::vec3::P3;
 
@@ -138,23 +136,7 @@ pub fn pair_hessian(kind: PairKind, x: &[P3; 4], p: &BarrierParams) -> Option<[[
     Some(h)
 }
 
-/// The nearest positive semi-definite matrix (Frobenius norm) of a
-/// symmetric element Hessian: its eigenvalues clamped at zero.
-pub fn project_psd(h: &mut [[f64; 12]; 12]) {
-    let m = SMatrix::<f64, 12, 12>::from_fn(|i, j| 0.5 * (h[i][j] + h[j][i]));
-    let eig = m.symmetric_eigen();
-    if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
-        return;
-    }
-    let clamped = eig.eigenvalues.map(|l| l.max(0.0));
-    let q = &eig.eigenvectors;
-    let p = q * SMatrix::<f64, 12, 12>::from_diagonal(&clamped) * q.transpose();
-    for (i, row) in h.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = p[(i, j)];
-        }
-    }
-}
+pub use crate::hessian::project_psd;
 
 /// The barrier over a mesh: vertex–triangle pairs from the caller's
 /// candidates (the proximity pairs of the broad phase, which hold every
