@@ -107,7 +107,7 @@ def test_shell_not_at_rest_is_a_solve_error_with_the_intersection_free_geometry(
         interlace.solve(d)
     e = err.value
     assert e.stage == "shell"
-    assert "intersection-free" in str(e) and "not at rest" in str(e) and "IPOPT status -1" in str(e)
+    assert "intersection-free" in str(e) and "not at rest" in str(e) and "status -1" in str(e)
     assert "Check that no panel can move without bending" in str(e)
     assert e.last_iterate["intersections"] == 0 and len(e.last_iterate["panels"]) == 3
     assert len(e.last_iterate["mesh"]["vertices"]) > 0

@@ -892,7 +892,7 @@ def _newton_settle(
             return False
         if progress is None:
             return True
-        return progress({"stage": "shell", **it}) is not False
+        return progress({"stage": "shell", "objective": it["energy"], **it}) is not False
 
     out = sim.static_newton(int(max_iter), float(tol), poll, NEWTON_REPULSION_CURVATURE)
     # The tolerance is relative to the reactions at the start; where they fell on the
@@ -1178,7 +1178,7 @@ def run_shell_stage(
         raise ShellNotConvergedError(
             f"the panels are intersection-free after {result.steps} steps but not at rest: "
             f"residual {result.residual:.3g} N > {static['tolerance']:.3g} N after the static "
-            f"solve (IPOPT status {static['status']}: {static['message']}, "
+            f"solve ({static['method']} status {static['status']}: {static['message']}, "
             f"{static['iterations']} iterations)" + (f"; {faces}" if thin else ""),
             result,
         )
@@ -1197,6 +1197,7 @@ def run_shell_stage(
         static={
             k: static[k]
             for k in (
+                "method",
                 "status",
                 "message",
                 "iterations",

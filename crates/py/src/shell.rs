@@ -860,6 +860,7 @@ impl PyShellSimulation {
                             d.set_item("residual", it.residual)?;
                             d.set_item("step", it.step)?;
                             d.set_item("shift", it.shift)?;
+                            d.set_item("matrix", it.matrix)?;
                             let v = cb.call1(py, (d,))?;
                             Ok(v.bind(py).cast::<PyBool>().map_or(true, |b| b.is_true()))
                         })();

@@ -211,75 +211,24 @@ impl HessianStructure {
 }
 
 /// The nearest positive semi-definite matrix (Frobenius norm) of a symmetric
-/// element Hessian: its eigenvalues clamped at zero (cyclic Jacobi
-/// rotations; an element is at most 12 × 12). A matrix without negative
-/// eigenvalues is left exactly as it is.
-#[allow(clippy::needless_range_loop)]
+/// element Hessian: its eigenvalues clamped at zero (nalgebra's symmetric
+/// eigen-decomposition; an element is at most 12 × 12). A matrix that passes
+/// [`nearly_positive`] is left exactly as it is.
 pub fn project_psd<const N: usize>(h: &mut [[f64; N]; N]) {
-    let mut a = *h;
-    for i in 0..N {
-        for j in 0..i {
-            let m = 0.5 * (a[i][j] + a[j][i]);
-            a[i][j] = m;
-            a[j][i] = m;
-        }
-    }
-    let mut v = [[0.0; N]; N];
-    for (i, row) in v.iter_mut().enumerate() {
-        row[i] = 1.0;
-    }
-    let total: f64 = a.iter().flatten().map(|x| x * x).sum();
-    if total == 0.0 || !total.is_finite() || nearly_positive(&a) {
+    let total: f64 = h.iter().flatten().map(|x| x * x).sum();
+    if total == 0.0 || !total.is_finite() || nearly_positive(h) {
         return;
     }
-    for _ in 0..30 {
-        let mut off = 0.0;
-        for i in 0..N {
-            for j in 0..i {
-                off += a[i][j] * a[i][j];
-            }
-        }
-        if off <= 1e-24 * total {
-            break;
-        }
-        for p in 0..N {
-            for q in p + 1..N {
-                if a[p][q] == 0.0 {
-                    continue;
-                }
-                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
-                let t = if theta == 0.0 {
-                    1.0
-                } else {
-                    theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
-                };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                for row in a.iter_mut() {
-                    let (kp, kq) = (row[p], row[q]);
-                    row[p] = c * kp - s * kq;
-                    row[q] = s * kp + c * kq;
-                }
-                for k in 0..N {
-                    let (pk, qk) = (a[p][k], a[q][k]);
-                    a[p][k] = c * pk - s * qk;
-                    a[q][k] = s * pk + c * qk;
-                }
-                for row in v.iter_mut() {
-                    let (kp, kq) = (row[p], row[q]);
-                    row[p] = c * kp - s * kq;
-                    row[q] = s * kp + c * kq;
-                }
-            }
-        }
-    }
-    let lambda: [f64; N] = std::array::from_fn(|i| a[i][i]);
-    if lambda.iter().all(|&l| l >= 0.0) {
+    let m = nalgebra::DMatrix::from_fn(N, N, |i, j| 0.5 * (h[i][j] + h[j][i]));
+    let eig = m.symmetric_eigen();
+    if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
         return;
     }
-    for i in 0..N {
-        for j in 0..N {
-            h[i][j] = (0..N).map(|k| v[i][k] * lambda[k].max(0.0) * v[j][k]).sum();
+    let q = &eig.eigenvectors;
+    let lambda: Vec<f64> = eig.eigenvalues.iter().map(|l| l.max(0.0)).collect();
+    for (i, row) in h.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = (0..N).map(|k| q[(i, k)] * lambda[k] * q[(j, k)]).sum();
         }
     }
 }

@@ -99,6 +99,9 @@ pub struct NewtonIteration {
     pub step: f64,
     /// Shift τ of the last factorisation.
     pub shift: f64,
+    /// Which matrix the last step used: 0 exact, 1 with the repulsion's
+    /// Gauss–Newton part, 3 that shifted by τ ≤ 10⁻², 2 projected.
+    pub matrix: u8,
 }
 
 /// What [`solve`] did.
@@ -304,6 +307,8 @@ const ARMIJO: f64 = 1e-4;
 const MAX_HALVINGS: usize = 40;
 const MAX_SHIFTS: usize = 12;
 const FIRST_SHIFT: f64 = 1e-8;
+/// Largest shift τ tried on the unprojected matrix before projecting.
+const MAX_SMALL_SHIFT: f64 = 1e-2;
 
 /// Minimises the potential of `sim` (with its barrier, if set) from the
 /// current positions, which must be intersection-free (module docs). Leaves
@@ -364,6 +369,7 @@ pub fn solve(
         clock = now;
     };
     let mut matrix: Option<Matrix> = None;
+    let mut last_shift: f64 = 0.0;
     let mut last = NewtonIteration {
         energy,
         residual: r,
@@ -411,7 +417,9 @@ pub fn solve(
         report.factorisations += 1;
         let mut llt = m.factor(0.0, &m.diagonal_scale());
         let mut tau = 0.0;
+        let mut kind = 0;
         if llt.is_none() && options.repulsion_curvature {
+            kind = 1;
             // the repulsion's Gauss–Newton part (its −k(δ − d)∇²d is what is
             // indefinite at contacts), elastic terms exact
             assemble(sim, &x, &mut m, false, &free, n_free, &mut report)?;
@@ -419,6 +427,25 @@ pub fn solve(
             llt = m.factor(0.0, &m.diagonal_scale());
         }
         if llt.is_none() {
+            // a small shift of the (Gauss–Newton) matrix, from a tenth of the last
+            // one that worked, keeps the elastic terms' curvature where it is only
+            // slightly indefinite (projection clamps it, and crawls there)
+            let scale = m.diagonal_scale();
+            let mut t = (0.1 * last_shift).max(FIRST_SHIFT);
+            while t <= MAX_SMALL_SHIFT {
+                report.factorisations += 1;
+                if let Some(l) = m.factor(t, &scale) {
+                    llt = Some(l);
+                    kind = 3;
+                    tau = t;
+                    break;
+                }
+                t *= 10.0;
+            }
+        }
+        last_shift = tau;
+        if llt.is_none() {
+            kind = 2;
             report.projected += 1;
             m.structure.set_projection(true);
             assemble(
@@ -531,6 +558,7 @@ pub fn solve(
             residual: r,
             step: alpha,
             shift: tau,
+            matrix: kind,
         };
     }
     lap(3, &mut report);
