@@ -23,8 +23,9 @@ from interlace.stages import run_stages
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 from variants import variant  # noqa: E402
 
-# The variants that pass: all but the gridshell at 0.8x offsets (docs/shell-solver.md,
-# "Near variants"). twisted-truss offsets x1.6 failed before the settle (static solve at
+# The variants that pass: all 24 (docs/shell-solver.md, "Near variants"); the gridshell at
+# 0.8x offsets since the Newton static solve (IPOPT stopped at its iteration limit from
+# 1.07e6 N). twisted-truss offsets x1.6 failed before the settle (static solve at
 # its iteration limit from 2.4e6 N); trefoil at 30 edges (42 crossing pairs held at the
 # couplings) and the gridshell at 25, 75, 100 edges (edges crossing in an X in the static
 # solve) failed before the interpolated couplings and the edge-edge contact rows.
@@ -50,6 +51,7 @@ SLOW = [
     ("gridshell", "edges", 0.75),
     ("gridshell", "edges", 1.5),
     ("gridshell", "edges", 2.0),
+    ("gridshell", "offsets", 0.8),
     ("gridshell", "offsets", 1.6),
     ("twisted-truss", "edges", 0.75),
     ("twisted-truss", "edges", 1.5),

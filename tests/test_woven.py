@@ -46,9 +46,8 @@ def test_basket_weave_with_alternating_order():
 def test_two_strips_braided_with_three_inversions_get_an_answer_in_bounded_time():
     """Braided 0.1 m apart, the strips' widths overlap at their clamped supports, where no
     push can part them: the resolution phase stops once the crossing count stalls, well
-    inside its budget, and names the supports. (Set 0.22 m apart, the phase clears all 188
-    crossing pairs in ~800 steps, but the static solve does not reach rest from there:
-    docs/shell-calibration.md.)"""
+    inside its budget, and names the supports. (Set 0.22 m apart they end at rest: the
+    next test.)"""
     d = braided_strips(spacing=0.1)
     assert [(o.over, o.under) for o in d.overlaps] == [("A", "B"), ("B", "A"), ("A", "B")]
     with pytest.raises(interlace.SolveError) as err:
@@ -59,6 +58,18 @@ def test_two_strips_braided_with_three_inversions_get_an_answer_in_bounded_time(
     steps = err.value.last_iterate["steps"]
     _, rs = run_stages(d)
     assert steps < S.step_budget(S.build_mesh(S.rod_panels(d, rs["III"])))
+
+
+@pytest.mark.slow
+def test_two_strips_braided_0_22_m_apart_end_at_rest():
+    """0.22 m apart the resolution phase clears all 188 crossing pairs, leaving a coupling
+    stretched 1.8 mm (2.5e8 N) and faces overlapping; the Newton static solve with the
+    log-barrier contact brings it to rest from there (IPOPT's restoration phase did not:
+    docs/shell-calibration.md, "Woven designs")."""
+    d = braided_strips(spacing=0.22)
+    res = interlace.solve(d)
+    check_woven(d, res)
+    assert res.shell["static"]["method"] == "newton"
 
 
 @pytest.mark.parametrize("build", [basket_weave, braided_strips])
