@@ -400,25 +400,30 @@ pub fn solve(
                 Matrix::new(sim.hessian_structure(&[], &[])?, &free, n_free)?
             }
         };
-        // exact first; where it is not positive definite, every element projected to
-        // positive semi-definite (projected Newton), shifted only if still singular
+        // exact first (module docs for the fallbacks); right after a shifted step
+        // (a Levenberg–Marquardt schedule: τ falls tenfold per step) straight to
+        // the shifted Gauss–Newton matrix, until τ/10 is below 10⁻⁸
+        let resume = 0.1 * last_shift >= FIRST_SHIFT;
         m.structure.set_projection(false);
         assemble(
             sim,
             &x,
             &mut m,
-            options.repulsion_curvature,
+            options.repulsion_curvature && !resume,
             &free,
             n_free,
             &mut report,
         )?;
         lap(0, &mut report);
         // 2. the direction
-        report.factorisations += 1;
-        let mut llt = m.factor(0.0, &m.diagonal_scale());
+        let mut llt = None;
+        if !resume {
+            report.factorisations += 1;
+            llt = m.factor(0.0, &m.diagonal_scale());
+        }
         let mut tau = 0.0;
         let mut kind = 0;
-        if llt.is_none() && options.repulsion_curvature {
+        if llt.is_none() && options.repulsion_curvature && !resume {
             kind = 1;
             // the repulsion's Gauss–Newton part (its −k(δ − d)∇²d is what is
             // indefinite at contacts), elastic terms exact

@@ -327,3 +327,28 @@ fn newton_rests_two_pressed_strips_with_the_faces_apart() {
     assert_eq!(stopped.status, NewtonStatus::Stopped);
     assert_eq!(stopped.iterations, 2);
 }
+
+#[test]
+fn time_of_impact_with_an_offset_stops_before_the_faces_touch() {
+    use shell::contact::ccd::{additive_ccd, additive_ccd_offset};
+    // a vertex 50 mm over a triangle, moving 80 mm straight down (through it)
+    let x: [P3; 4] = [
+        [0.2, 0.2, 0.05],
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+    ];
+    let p: [P3; 4] = [[0.0, 0.0, -0.08], [0.0; 3], [0.0; 3], [0.0; 3]];
+    let dist = |t: f64| 0.05 - 0.08 * t;
+    let pt = |y: &[P3; 4]| PairKind::PointTriangle.distance(y);
+    let plain = additive_ccd(&x, &p, 1, pt);
+    let offset = additive_ccd_offset(&x, &p, 1, pt, 0.01);
+    // conservative: before the contact at the offset (t = 0.5) and at d = 0 (t = 0.625)
+    assert!(offset < 0.5 && dist(offset) > 0.01, "offset toi {offset}");
+    assert!(plain < 0.625 && dist(plain) > 0.0, "toi {plain}");
+    assert!(offset > 0.4 && plain > offset, "{offset} {plain}");
+    // no impact on a step that stays outside the offset; none allowed from inside it
+    let short: [P3; 4] = [[0.0, 0.0, -0.03], [0.0; 3], [0.0; 3], [0.0; 3]];
+    assert_eq!(additive_ccd_offset(&x, &short, 1, pt, 0.01), 1.0);
+    assert_eq!(additive_ccd_offset(&x, &short, 1, pt, 0.06), 0.0);
+}
