@@ -22,6 +22,9 @@ pub struct HessianStructure {
     /// Slot of the block's first entry, parallel to `cols`.
     base: Vec<usize>,
     nnz: usize,
+    /// Whether [`HessianStructure::add_element`] projects each element to
+    /// positive semi-definite first (a projected-Newton matrix).
+    project: bool,
 }
 
 impl HessianStructure {
@@ -64,6 +67,7 @@ impl HessianStructure {
             cols,
             base,
             nnz,
+            project: false,
         })
     }
 
@@ -118,10 +122,36 @@ impl HessianStructure {
             .all(|&a| a < self.n && ids.iter().all(|&b| b > a || self.block(a, b).is_some()))
     }
 
+    /// Whether elements are projected to positive semi-definite as they are
+    /// added ([`project_psd`]; default off: the exact Hessian).
+    pub fn set_projection(&mut self, on: bool) {
+        self.project = on;
+    }
+
     /// Adds `scale` · h, the Hessian of an element over the points `ids`
-    /// (N = 3K), into `values`; returns false (adding nothing) when a block
-    /// is not in the structure.
+    /// (N = 3K), into `values` (projected to positive semi-definite first
+    /// with [`HessianStructure::set_projection`]); returns false (adding
+    /// nothing) when a block is not in the structure.
     pub fn add_element<const K: usize, const N: usize>(
+        &self,
+        ids: &[usize; K],
+        h: &[[f64; N]; N],
+        scale: f64,
+        values: &mut [f64],
+    ) -> bool {
+        if self.project {
+            // the element's own contribution scale·h, whatever the sign of scale
+            let mut p = h.map(|row| row.map(|v| v * scale));
+            project_psd(&mut p);
+            return self.add_element_unprojected(ids, &p, 1.0, values);
+        }
+        self.add_element_unprojected(ids, h, scale, values)
+    }
+
+    /// [`HessianStructure::add_element`] never projected: for the pieces of
+    /// an element added block by block (the couplings), which are not
+    /// element Hessians on their own.
+    pub fn add_element_unprojected<const K: usize, const N: usize>(
         &self,
         ids: &[usize; K],
         h: &[[f64; N]; N],
@@ -178,4 +208,50 @@ impl HessianStructure {
         }
         d
     }
+}
+
+/// The nearest positive semi-definite matrix (Frobenius norm) of a symmetric
+/// element Hessian: its eigenvalues clamped at zero (nalgebra's symmetric
+/// eigen-decomposition; an element is at most 12 × 12). A matrix that passes
+/// [`nearly_positive`] is left exactly as it is.
+pub fn project_psd<const N: usize>(h: &mut [[f64; N]; N]) {
+    let total: f64 = h.iter().flatten().map(|x| x * x).sum();
+    if total == 0.0 || !total.is_finite() || nearly_positive(h) {
+        return;
+    }
+    let m = nalgebra::DMatrix::from_fn(N, N, |i, j| 0.5 * (h[i][j] + h[j][i]));
+    let eig = m.symmetric_eigen();
+    if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
+        return;
+    }
+    let q = &eig.eigenvectors;
+    let lambda: Vec<f64> = eig.eigenvalues.iter().map(|l| l.max(0.0)).collect();
+    for (i, row) in h.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = (0..N).map(|k| q[(i, k)] * lambda[k] * q[(j, k)]).sum();
+        }
+    }
+}
+
+/// Whether a + 10⁻¹⁰·tr(|a|)·I has a Cholesky factorisation: a has no
+/// eigenvalue below −10⁻¹⁰ tr (round-off of a positive semi-definite
+/// element, e.g. a membrane's rigid modes), so it is kept as it is. Most
+/// elements pass this ~N³/6-flop test and skip the eigen-decomposition.
+#[allow(clippy::needless_range_loop)]
+fn nearly_positive<const N: usize>(a: &[[f64; N]; N]) -> bool {
+    let tr: f64 = (0..N).map(|i| a[i][i].abs()).sum();
+    let eps = 1e-10 * tr;
+    let mut l = [[0.0; N]; N];
+    for j in 0..N {
+        let mut d = a[j][j] + eps - (0..j).map(|k| l[j][k] * l[j][k]).sum::<f64>();
+        if d.is_nan() || d <= 0.0 {
+            return false;
+        }
+        d = d.sqrt();
+        l[j][j] = d;
+        for i in j + 1..N {
+            l[i][j] = (a[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>()) / d;
+        }
+    }
+    true
 }
