@@ -25,7 +25,5 @@ PY=${PYTHON:-python3}
 export VIRTUAL_ENV="$PWD/.venv"
 export PATH="$VIRTUAL_ENV/bin:$PATH"
 python -m pip install -q --disable-pip-version-check -U pip "maturin>=1.7,<2"
-# cyipopt compiles against Debian's Ipopt; numpy must be there first.
-python -c "import cyipopt" 2>/dev/null || python -m pip install -q --disable-pip-version-check numpy cyipopt
 maturin develop --release --extras test -q
 python -c "import interlace, sys; print('setup: interlace', interlace.__version__, 'ready in', sys.prefix)"

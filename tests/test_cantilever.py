@@ -3,11 +3,10 @@ w = qℓ⁴/(8EI) agree — a cross-check between the two kernels on a known ans
 
 from __future__ import annotations
 
-import cyipopt
 import numpy as np
 import pytest
 
-from interlace import _core
+from interlace import _core, nlp
 from interlace import shell as S
 from interlace.hessian import LagrangianHessian
 
@@ -70,15 +69,6 @@ def rod_tip(x0: float, edges: int = 40) -> float:
     lb, ub = np.full(len(x), -np.inf), np.full(len(x), np.inf)
     fixed = [*range(0, 6), s.theta_index(0, 0)]
     lb[fixed] = ub[fixed] = x[fixed]
-    nlp = cyipopt.Problem(
-        n=len(x),
-        m=s.n_constraints,
-        problem_obj=_Problem(s, LagrangianHessian(s, [edges])),
-        lb=lb,
-        ub=ub,
-        cl=np.zeros(s.n_constraints),
-        cu=np.zeros(s.n_constraints),
-    )
     opts = {
         "print_level": 0,
         "sb": "yes",
@@ -86,10 +76,10 @@ def rod_tip(x0: float, edges: int = 40) -> float:
         "hessian_approximation": "exact",
         "obj_scaling_factor": L**2 / EI,
     }
-    for k, v in opts.items():
-        nlp.add_option(k, v)
-    xs, info = nlp.solve(x)
-    assert info["status"] in (0, 1), info["status_msg"]
+    zeros = np.zeros(s.n_constraints)
+    out = nlp.solve(_Problem(s, LagrangianHessian(s, [edges])), x, lb, ub, zeros, zeros, opts)
+    assert out.status in (0, 1), out.message
+    xs = out.x
     return -xs[s.position_index(0, edges) + 2]
 
 

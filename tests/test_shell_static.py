@@ -253,7 +253,7 @@ def test_a_trial_point_that_tunnels_through_a_panel_is_rejected():
     """Strip B 50 mm above A moved 90 mm down ends intersection-free below A, but its
     path passes through A (at t = 5/9): the time of impact of that step is < 1 and the
     static problem rejects the trial point; 20 mm down (still above A) is accepted."""
-    import cyipopt
+    from interlace.nlp import EvaluationError
 
     sim, mesh = _two_strips(gap=0.05)
     assert sim.refresh_contact() == 0
@@ -266,7 +266,7 @@ def test_a_trial_point_that_tunnels_through_a_panel_is_rejected():
     assert sim.refresh_contact() == 0 and sim.intersection_count() == 0
     toi = sim.time_of_impact(x0, down)
     assert 0.4 < toi < 0.56  # contact at 0.05/0.09
-    with pytest.raises(cyipopt.CyIpoptEvaluationError):
+    with pytest.raises(EvaluationError):
         prob.objective(down.ravel())
     assert prob.impacts == 1
     half = x0.copy()

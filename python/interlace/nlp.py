@@ -20,7 +20,7 @@ inequalities) and IPOPT options. The adapter
 * leaves the Hessian callbacks out under ``hessian_approximation=limited-memory``;
 * times the callbacks (``kernel`` for values and first derivatives, ``hessian``);
 * turns a ``ValueError`` from a callback (a point the kernel refuses), an
-  :class:`EvaluationError` (or cyipopt's ``CyIpoptEvaluationError``) and a trial point
+  :class:`EvaluationError` and a trial point
   the optional ``reject(x)`` hook refuses into a failed evaluation, so that IPOPT
   backs off instead of failing; any other exception stops IPOPT and is raised again
   once it returned;
@@ -80,8 +80,7 @@ class EvaluationError(Exception):
 
 
 def _is_evaluation_error(e: BaseException) -> bool:
-    # cyipopt's class by name: importing cyipopt to catch it would import scipy.
-    return isinstance(e, EvaluationError) or type(e).__name__ == "CyIpoptEvaluationError"
+    return isinstance(e, EvaluationError)
 
 
 class Problem(Protocol):

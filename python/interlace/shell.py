@@ -590,8 +590,9 @@ def edge_contact_pairs(
 
 
 class _StaticProblem:
-    """cyipopt problem: the shell's potential over all coordinates (fixed ones as lb ==
-    ub); a point where panels cross is rejected (CyIpoptEvaluationError), so IPOPT
+    """IPOPT problem (nlp.solve's callback protocol): the shell's potential over all
+    coordinates (fixed ones as lb == ub); a point where panels cross is rejected
+    (nlp.EvaluationError), so IPOPT
     backtracks, and so is one whose straight path from the last accepted iterate has a
     conservative time of impact < 1 (continuous collision detection over every
     vertex–triangle and edge–edge pair of different panels, contact/ccd.rs): every
@@ -663,7 +664,7 @@ class _StaticProblem:
         self.progress: Callable[[dict[str, Any]], Any] | None = None
 
     def _eval(self, x: np.ndarray) -> tuple[float, np.ndarray]:
-        import cyipopt
+        from .nlp import EvaluationError
 
         key = x.tobytes()
         if key != self._key:
@@ -686,7 +687,7 @@ class _StaticProblem:
                 self._value = (float(self.sim.potential()), self.sim.gradient().ravel())
         if self._value is None:
             self.rejected += 1
-            raise cyipopt.CyIpoptEvaluationError("panels cross")
+            raise EvaluationError("panels cross")
         self._last_ok = x.copy()
         return self._value
 

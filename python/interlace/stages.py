@@ -504,7 +504,7 @@ class Assembly:
 
 
 class _Problem:
-    """The cyipopt callback object over a RodSystem (nlp.solve times and guards it)."""
+    """The IPOPT callback object over a RodSystem (nlp.solve times and guards it)."""
 
     def __init__(self, system, stage: str, progress: Progress | None):
         self.s = system
