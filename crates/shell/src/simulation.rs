@@ -843,8 +843,7 @@ impl Simulation {
             .map(|(i, p)| (key(i[0], i[1], i[2], i[3]), p.offset))
             .collect();
         let tris = self.mesh.triangles();
-        let limit = crate::contact::broad::MIN_PAIR_LIMIT
-            .max(crate::contact::broad::MAX_PAIRS_PER_TRIANGLE.saturating_mul(tris.len()));
+        let limit = swept_pair_limit(tris.len());
         Ok(crate::contact::ccd::time_of_impact_offset(
             x0,
             x1,
@@ -1269,8 +1268,7 @@ impl Simulation {
             )));
         }
         let tris = self.mesh.triangles();
-        let limit = crate::contact::broad::MIN_PAIR_LIMIT
-            .max(crate::contact::broad::MAX_PAIRS_PER_TRIANGLE.saturating_mul(tris.len()));
+        let limit = swept_pair_limit(tris.len());
         Ok(crate::contact::ccd::time_of_impact(
             x0,
             x1,
@@ -1516,4 +1514,11 @@ impl Simulation {
             kinetic_energy: r.kinetic_energy,
         })
     }
+}
+
+/// The CCD's bound on swept candidate pairs: the broad phase's per-triangle
+/// limit (past it a step counts as impacting).
+fn swept_pair_limit(triangles: usize) -> usize {
+    crate::contact::broad::MIN_PAIR_LIMIT
+        .max(crate::contact::broad::MAX_PAIRS_PER_TRIANGLE.saturating_mul(triangles))
 }

@@ -62,29 +62,9 @@ fn flat(g: &[P3; 4]) -> [f64; 12] {
 /// Relative errors (gradient vs differences of E, Hessian vs differences of
 /// the gradient), best over steps 10⁻⁵…10⁻⁸ m.
 fn fd_errors(kind: PairKind, x: &[P3; 4], p: &BarrierParams, h: &[[f64; 12]; 12]) -> (f64, f64) {
-    let g = flat(&pair_gradient(kind, x, p).unwrap().1);
-    let gn = g.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let hn = h.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
-    let (mut eg, mut eh) = (f64::INFINITY, f64::INFINITY);
-    for k in 5..9 {
-        let step = 10f64.powi(-k);
-        let (mut sg, mut sh) = (0.0, 0.0);
-        for j in 0..12 {
-            let (mut xp, mut xm) = (*x, *x);
-            xp[j / 3][j % 3] += step;
-            xm[j / 3][j % 3] -= step;
-            let fd = (pair_energy(kind, &xp, p) - pair_energy(kind, &xm, p)) / (2.0 * step);
-            sg += (fd - g[j]).powi(2);
-            let gp = flat(&pair_gradient(kind, &xp, p).unwrap().1);
-            let gm = flat(&pair_gradient(kind, &xm, p).unwrap().1);
-            for i in 0..12 {
-                sh += ((gp[i] - gm[i]) / (2.0 * step) - h[i][j]).powi(2);
-            }
-        }
-        eg = eg.min(sg.sqrt() / gn);
-        eh = eh.min(sh.sqrt() / hn);
-    }
-    (eg, eh)
+    let energy = |x: &[P3; 4]| pair_energy(kind, x, p);
+    let grad = |x: &[P3; 4]| flat(&pair_gradient(kind, x, p).unwrap().1);
+    stencil_fd_errors(&energy, &grad, x, h, 5..9)
 }
 
 /// A random vertex–triangle pair at distance offset + u·d̂ (u ∈ (0.1, 0.9))

@@ -158,8 +158,25 @@ pub fn roll(p: &[V3], r: f64) -> Vec<V3> {
 /// Relative errors of ∇d (against differences of d) and of `h` (against
 /// differences of ∇d), best over steps 10⁻³…10⁻⁷.
 pub fn edge_edge_fd_errors(x: &[[f64; 3]; 4], h: &[[f64; 12]; 12]) -> (f64, f64) {
-    let g = distance_gradient(x).unwrap().1;
-    let gn: f64 = g.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+    let grad = |x: &[[f64; 3]; 4]| {
+        let g = distance_gradient(x).unwrap().1;
+        std::array::from_fn(|i| g[i / 3][i % 3])
+    };
+    stencil_fd_errors(&segment_distance, &grad, x, h, 3..8)
+}
+
+/// Relative errors of `grad` (against central differences of `f`) and of `h`
+/// (against central differences of `grad`) for a function of four points, best
+/// over the steps 10⁻ᵏ, k in `exponents`.
+pub fn stencil_fd_errors(
+    f: &dyn Fn(&[[f64; 3]; 4]) -> f64,
+    grad: &dyn Fn(&[[f64; 3]; 4]) -> [f64; 12],
+    x: &[[f64; 3]; 4],
+    h: &[[f64; 12]; 12],
+    exponents: std::ops::Range<i32>,
+) -> (f64, f64) {
+    let g = grad(x);
+    let gn: f64 = g.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-12);
     let hn: f64 = h
         .iter()
         .flatten()
@@ -168,22 +185,17 @@ pub fn edge_edge_fd_errors(x: &[[f64; 3]; 4], h: &[[f64; 12]; 12]) -> (f64, f64)
         .sqrt()
         .max(1e-12);
     let (mut eg, mut eh) = (f64::INFINITY, f64::INFINITY);
-    for k in 3..8 {
+    for k in exponents {
         let step = 10f64.powi(-k);
         let (mut sg, mut sh) = (0.0, 0.0);
         for j in 0..12 {
             let (mut xp, mut xm) = (*x, *x);
             xp[j / 3][j % 3] += step;
             xm[j / 3][j % 3] -= step;
-            let fd = (segment_distance(&xp) - segment_distance(&xm)) / (2.0 * step);
-            sg += (fd - g[j / 3][j % 3]).powi(2);
-            let (gp, gm) = (
-                distance_gradient(&xp).unwrap().1,
-                distance_gradient(&xm).unwrap().1,
-            );
+            sg += ((f(&xp) - f(&xm)) / (2.0 * step) - g[j]).powi(2);
+            let (gp, gm) = (grad(&xp), grad(&xm));
             for i in 0..12 {
-                let fd = (gp[i / 3][i % 3] - gm[i / 3][i % 3]) / (2.0 * step);
-                sh += (fd - h[i][j]).powi(2);
+                sh += ((gp[i] - gm[i]) / (2.0 * step) - h[i][j]).powi(2);
             }
         }
         eg = eg.min(sg.sqrt() / gn);
