@@ -825,14 +825,7 @@ impl Simulation {
         let Some(b) = &self.barrier else {
             return self.time_of_impact(x0, x1);
         };
-        let n = self.integrator.x.len();
-        if x0.len() != n || x1.len() != n {
-            return Err(ShellError::InvalidInput(format!(
-                "time_of_impact: {} and {} positions for {n} vertices",
-                x0.len(),
-                x1.len()
-            )));
-        }
+        self.check_step(x0, x1)?;
         let key = |a: usize, b: usize, c: usize, d: usize| {
             let (e, f) = ((a.min(b), a.max(b)), (c.min(d), c.max(d)));
             (e.min(f), e.max(f))
@@ -1259,14 +1252,7 @@ impl Simulation {
     /// into contact. Past the broad phase's per-triangle limit of swept
     /// pairs the step counts as impacting (0).
     pub fn time_of_impact(&self, x0: &[V3], x1: &[V3]) -> Result<f64, ShellError> {
-        let n = self.integrator.x.len();
-        if x0.len() != n || x1.len() != n {
-            return Err(ShellError::InvalidInput(format!(
-                "time_of_impact: {} and {} positions for {n} vertices",
-                x0.len(),
-                x1.len()
-            )));
-        }
+        self.check_step(x0, x1)?;
         let tris = self.mesh.triangles();
         let limit = swept_pair_limit(tris.len());
         Ok(crate::contact::ccd::time_of_impact(
@@ -1276,6 +1262,19 @@ impl Simulation {
             self.mesh.triangle_panels(),
             limit,
         ))
+    }
+
+    /// A step's two position arrays must each hold one point per vertex.
+    fn check_step(&self, x0: &[V3], x1: &[V3]) -> Result<(), ShellError> {
+        let n = self.integrator.x.len();
+        if x0.len() != n || x1.len() != n {
+            return Err(ShellError::InvalidInput(format!(
+                "time_of_impact: {} and {} positions for {n} vertices",
+                x0.len(),
+                x1.len()
+            )));
+        }
+        Ok(())
     }
 
     /// Sets the broad phase's limit on stored candidate pairs (default
