@@ -18,6 +18,7 @@ import interlace
 from interlace import fabrication
 from interlace.design import from_dict
 from interlace.errors import DesignError
+from interlace.stages import coupling_normal, point_position
 
 SVG = "{http://www.w3.org/2000/svg}"
 
@@ -88,9 +89,10 @@ def test_drill_tilt_is_the_connector_axis_against_the_panel_normal(out):
     for panel, role in ((over, "over"), (under, "under")):
         edge, s = o[f"{role}_point"]
         v = np.asarray(panel["vertices"])
-        assert np.allclose(o[f"{role}_position"], (1 - s) * v[edge] + s * v[edge + 1], atol=1e-9)
-        # m2 of the coupled point's edge (the material frame is constant along an edge).
-        expected = np.degrees(np.arccos(min(abs(axis @ np.asarray(panel["m2"][edge])), 1.0)))
+        assert np.allclose(o[f"{role}_position"], point_position(v, (edge, s)), atol=1e-9)
+        # the panel's normal at the coupled point, as the stacked coupling holds it
+        normal = coupling_normal(np.asarray(panel["m2"]), (edge, s))
+        expected = np.degrees(np.arccos(min(abs(axis @ normal), 1.0)))
         (row,) = [r for r in rows if r["role"] == role]
         assert float(row["drill_tilt_deg"]) == pytest.approx(expected, abs=0.006)
     # A stacked coupling runs along the normal m2 of the over panel's coupled edge: no tilt.

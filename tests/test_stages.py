@@ -10,6 +10,7 @@ from conftest import design, panel, pinned_elastica
 
 import interlace
 from interlace.design import Material
+from interlace.stages import coupling_normal, point_position
 
 B22 = Material().E * 0.24 * 0.015**3 / 12  # weak-axis EI of the paper's panel
 
@@ -156,13 +157,12 @@ def test_stage_three_couplings_hold(crossing_pair, kind):
     (ov,) = st.overlaps
     a, b = st.panels
     (ea, sa), (eb, sb) = ov["over_point"], ov["under_point"]
-    xa = (1 - sa) * a.vertices[ea] + sa * a.vertices[ea + 1]
-    xb = (1 - sb) * b.vertices[eb] + sb * b.vertices[eb + 1]
+    xa, xb = point_position(a.vertices, (ea, sa)), point_position(b.vertices, (eb, sb))
     assert np.allclose([xa, xb], [ov["over_position"], ov["under_position"]], atol=1e-12)
     assert ov["over_vertex"] in (ea, ea + 1) and ov["under_vertex"] in (eb, eb + 1)
     v = xa - xb
     if kind == "stacked":
-        n = a.m2[ea]
+        n = coupling_normal(a.m2, (ea, sa))
         assert np.allclose(v, 0.2 * n, atol=1e-8)
         assert v @ n > 0
     elif kind == "vertical":

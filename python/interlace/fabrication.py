@@ -28,7 +28,7 @@ import numpy as np
 
 from .design import Panel
 from .result import Result, write_atomic
-from .stages import overlap_point, point_position
+from .stages import coupling_normal, overlap_point, point_position
 
 SCALE = 1  # drawings are 1:SCALE (default 1:1); SVG user units are millimetres on the sheet
 HOLE_DIAMETER = 0.012  # m, a connector's hole where the overlap gives no connector_diameter
@@ -62,8 +62,8 @@ def connectors(result: Result) -> dict[str, list[Connector]]:
             (e, t), pt = overlap_point(o, role, panel.edges), overlap_point(o, other, design.panels[kp].edges)
             state = result.stages["III"].panels[k]
             axis = point_position(result.stages["III"].panels[kp].vertices, pt) - point_position(state.vertices, (e, t))
-            # m2 is constant along an edge (the rod's material frame is per edge).
-            cos = abs(axis @ state.m2[e]) / max(float(np.linalg.norm(axis)), 1e-300)
+            # The panel's normal at the connector, as the stacked coupling holds it.
+            cos = abs(axis @ coupling_normal(state.m2, (e, t))) / max(float(np.linalg.norm(axis)), 1e-300)
             tilt = float(np.degrees(np.arccos(min(cos, 1.0))))
             out[panel.name].append(Connector(j, role, o[other], (e + t) * panel.edge_length, tilt, diameter))
     for items in out.values():

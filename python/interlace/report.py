@@ -30,7 +30,7 @@ UTILISATION_RULE = {
 
 
 def _point(o: dict[str, Any], role: str) -> str:
-    """A coupled point as "edge + s" ((1 − s) x_edge + s x_edge+1); a result written
+    """A coupled point as "edge + s" (s along the edge); a result written
     before the points has only the vertex."""
     if f"{role}_point" in o:
         e, t = o[f"{role}_point"]

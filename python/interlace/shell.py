@@ -30,7 +30,7 @@ import numpy as np
 from . import _core
 from .errors import InterlaceError
 from .interrupt import stop_reason
-from .stages import overlap_point
+from .stages import coupling_normal, overlap_point
 
 if TYPE_CHECKING:
     from .design import Design
@@ -1414,7 +1414,7 @@ def _stage_dict(
         a = coupled_point(mesh, ko, po)
         b = coupled_point(mesh, ku, overlap_point(ov, "under", design.panels[ku].edges))
         v = point_at(x, a) - point_at(x, b)
-        m2 = stage.panels[ko].m2[po[0]]
+        m2 = coupling_normal(stage.panels[ko].m2, po)
         side = v[2] if ov["kind"] == "vertical" else v @ m2
         dist = float(np.linalg.norm(v))
         overlaps.append(

@@ -123,7 +123,7 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class Coupling:
     index: int  # into design.overlaps
     over: int
-    over_point: tuple[int, float]  # (edge, s): (1 − s) x_e + s x_{e+1}
+    over_point: tuple[int, float]  # (edge, s): the point s along edge, see point_weights
     under: int
     under_point: tuple[int, float]
     rows: tuple[int, int] = (0, 0)
@@ -142,19 +142,83 @@ def nearest_vertex(point: tuple[int, float]) -> int:
     return point[0] + (1 if point[1] >= 0.5 else 0)
 
 
+def vertex_tangents(verts: np.ndarray) -> np.ndarray:
+    """Unit tangent at each vertex of a polyline: the bisector of its two edges' unit
+    tangents (the end vertices take their edge's)."""
+    e = np.diff(verts, axis=0)
+    e /= np.linalg.norm(e, axis=1)[:, None]
+    t = np.empty_like(verts)
+    t[0], t[-1] = e[0], e[-1]
+    t[1:-1] = e[:-1] + e[1:]
+    return t / np.linalg.norm(t, axis=1)[:, None]
+
+
 def nearest_point(verts: np.ndarray, q: np.ndarray, first: int, last: int) -> tuple[int, float, float]:
-    """(edge, s, distance) of the point of the polyline verts[first..last] nearest q."""
+    """(edge, s, distance) of the foot of q on the polyline verts[first..last]: the point
+    (1 − s) x_e + s x_{e+1} where q − x is normal to the tangent interpolated linearly
+    between the two vertices' tangents. Unlike the closest point of the polyline, which
+    sticks to a vertex for every q in a wedge of the vertex's turning angle φ (an error
+    of d·φ along the panel for a handle d away: first order in the edge length), the
+    foot moves continuously with q and is off the smooth curve's by O(h²)."""
     a, b = verts[first:last], verts[first + 1 : last + 1]
-    e = b - a
-    s = np.clip(np.einsum("ij,ij->i", q - a, e) / np.einsum("ij,ij->i", e, e), 0.0, 1.0)
-    d = np.linalg.norm(a + s[:, None] * e - q, axis=1)
+    tv = vertex_tangents(verts)[first : last + 1]
+    ta, dt = tv[:-1], tv[1:] - tv[:-1]
+    e, r = b - a, q - a
+    dot = lambda u, v: np.einsum("ij,ij->i", u, v)  # noqa: E731
+    # (r − s e)·(ta + s dt) = 0  ⇔  A s² + B s + C = 0
+    A, B, C = -dot(e, dt), dot(r, dt) - dot(e, ta), dot(r, ta)
+    disc = np.sqrt(np.maximum(B * B - 4 * A * C, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        linear = np.abs(A) <= 1e-12 * np.abs(B)
+        s1 = np.where(linear, -C / B, (-B - disc) / (2 * A))
+        s2 = np.where(linear, np.nan, (-B + disc) / (2 * A))
+    edges = np.arange(len(e))
+    cand_e = np.concatenate([edges, edges, [0, len(e) - 1]])
+    cand_s = np.concatenate([s1, s2, [0.0, 1.0]])
+    ok = np.isfinite(cand_s) & (cand_s >= 0.0) & (cand_s <= 1.0)
+    cand_e, cand_s = cand_e[ok], cand_s[ok]
+    d = np.linalg.norm(a[cand_e] + cand_s[:, None] * e[cand_e] - q, axis=1)
     k = int(np.argmin(d))
-    return first + k, float(s[k]), float(d[k])
+    return first + int(cand_e[k]), float(cand_s[k]), float(d[k])
+
+
+def point_weights(n: int, edge: int, s: float) -> list[tuple[int, float]]:
+    """(vertex, weight) of the point at fraction s along ``edge`` of a polyline of n
+    equal edges: on the cubic through the vertices edge−1 … edge+2 (one fewer at an
+    end edge), as the rod's couplings place it (crates/rod, ``point_weights``)."""
+    first = min(max(edge - 1, 0), max(n - 3, 0))
+    nodes = range(first, min(first + 3, n) + 1)
+    t = s + (edge - first)
+    out = []
+    for v in nodes:
+        w = 1.0
+        for u in nodes:
+            if u != v:
+                w *= (t - (u - first)) / (v - u)
+        if w != 0.0:
+            out.append((v, w))
+    return out
 
 
 def point_position(verts: np.ndarray, point: tuple[int, float]) -> np.ndarray:
+    """The coupled point (edge, s) of a centreline: see ``point_weights``."""
     e, s = point
-    return (1 - s) * verts[e] + s * verts[e + 1]
+    return sum((w * verts[v] for v, w in point_weights(len(verts) - 1, e, s)), np.zeros(3))
+
+
+def coupling_normal(m2: np.ndarray, point: tuple[int, float]) -> np.ndarray:
+    """The over panel's unit normal at a coupled point (edge, s), given its edges' m₂
+    (one row per edge): the m₂ of the two edges whose midpoints bracket the point,
+    blended linearly along the panel and normalised, as the rod's stacked coupling
+    holds it (crates/rod, ``normal_stencil``)."""
+    n = len(m2)
+    if n < 2:
+        return np.asarray(m2[0], float)
+    sigma = point[0] + point[1] - 0.5
+    j = min(int(np.floor(max(sigma, 0.0))), n - 2)
+    a = min(max(sigma - j, 0.0), 1.0)
+    m = (1.0 - a) * np.asarray(m2[j], float) + a * np.asarray(m2[j + 1], float)
+    return m / np.linalg.norm(m)
 
 
 def overlap_point(ov: dict[str, Any], role: str, edges: int) -> tuple[int, float]:
@@ -476,13 +540,14 @@ class Assembly:
         gen = row_forces(np.arange(*c.rows))
         f_over, m_over = self.wrench(x, gen, c.over, xo, frames[c.over])
         f_under, m_under = self.wrench(x, gen, c.under, xu, frames[c.under])
-        m2 = frames[c.over]["m2"][c.over_point[0]]
+        m2 = coupling_normal(np.asarray(frames[c.over]["m2"]), c.over_point)
         side = float(v @ (np.array([0.0, 0.0, 1.0]) if o.kind == "vertical" else m2))
         return {
             "over": o.over,
             "under": o.under,
             "kind": o.kind,
-            # The coupled points, (edge, s): (1 − s)·x_edge + s·x_edge+1 ...
+            # The coupled points, (edge, s): s along the edge, on the cubic through the
+            # four vertices around it (point_weights) ...
             "over_point": [c.over_point[0], c.over_point[1]],
             "under_point": [c.under_point[0], c.under_point[1]],
             "over_position": xo.tolist(),

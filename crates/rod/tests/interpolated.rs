@@ -101,7 +101,7 @@ fn proximity_points_match_finite_differences() {
 }
 
 #[test]
-fn a_point_is_the_blend_of_its_edge_ends() {
+fn a_point_lies_on_the_cubic_through_the_four_vertices_around_it() {
     let (mut sys, x) = two_rods(13);
     sys.add_overlap_at(OverlapKind::Vertical, (0, 3, 0.25), (1, 4, 0.5), 0.2)
         .unwrap();
@@ -110,9 +110,12 @@ fn a_point_is_the_blend_of_its_edge_ends() {
         [x[i], x[i + 1], x[i + 2]]
     };
     let c = values(&sys, &x);
+    // Lagrange weights of the nodes −1, 0, 1, 2 at s = 1/4 and at s = 1/2.
+    let quarter = [-0.0546875, 0.8203125, 0.2734375, -0.0390625];
+    let half = [-0.0625, 0.5625, 0.5625, -0.0625];
     for k in 0..3 {
-        let over = 0.75 * p(0, 3)[k] + 0.25 * p(0, 4)[k];
-        let under = 0.5 * p(1, 4)[k] + 0.5 * p(1, 5)[k];
+        let over: f64 = (0..4).map(|i| quarter[i] * p(0, 2 + i)[k]).sum();
+        let under: f64 = (0..4).map(|i| half[i] * p(1, 3 + i)[k]).sum();
         let want = over - under - if k == 2 { 0.2 } else { 0.0 };
         assert!((c[k] - want).abs() < 1e-14);
     }
@@ -147,4 +150,51 @@ fn bad_points_are_errors() {
         );
     }
     assert_eq!(sys.n_constraints(), 0);
+}
+
+/// The stacked coupling's normal: the over rod's m₂ at the point. On a straight
+/// strip twisting uniformly (θ = τσ), the blend of the two bracketing edges' m₂
+/// is second order in the edge length; an edge's own m₂ held along the edge
+/// would be first order (error ½τh at its ends) and fail the ratio.
+#[test]
+fn the_stacked_normal_at_a_point_is_second_order_along_a_twisting_strip() {
+    let (tau, length, d) = (1.3, 2.0, 0.2);
+    let error = |n: usize, at: f64| {
+        let h = length / n as f64;
+        let spec = rod::RodSpec {
+            positions: (0..=n).map(|i| [i as f64 * h, 0.0, 0.0]).collect(),
+            theta: (0..n).map(|i| tau * (i as f64 + 0.5) * h).collect(),
+            directors: vec![[0.0, 1.0, 0.0]; n],
+            rest_lengths: vec![h; n],
+            stiffness: stiff(1.0, 1.0, 1.0, 0.0),
+            rest_curvature: None,
+            rest_twist: None,
+            vertex_loads: None,
+            reference_twist: None,
+        };
+        let mut sys = System::new();
+        sys.add_rod(spec.clone()).unwrap();
+        let mut under = spec;
+        for p in &mut under.positions {
+            p[2] = -d;
+        }
+        sys.add_rod(under).unwrap();
+        let sigma = at * length / h;
+        let (edge, s) = (sigma.floor() as usize, sigma.fract());
+        sys.add_overlap_at(OverlapKind::Stacked, (0, edge, s), (1, edge, s), d)
+            .unwrap();
+        let x = sys.initial_x();
+        let c = values(&sys, &x);
+        // v = d ẑ; the row is v − d m̂, so m̂ = ẑ − c/d.
+        let m = [-c[0] / d, -c[1] / d, 1.0 - c[2] / d];
+        let th = tau * at * length;
+        // m₂ = d₂ cos θ − d₁ sin θ with d₁ = ŷ, d₂ = x̂ × ŷ = ẑ.
+        let want = [0.0, -th.sin(), th.cos()];
+        (0..3).map(|k| (m[k] - want[k]).powi(2)).sum::<f64>().sqrt()
+    };
+    for at in [0.33, 0.57, 0.81] {
+        let (coarse, fine) = (error(10, at), error(20, at));
+        assert!(coarse > 1e-6, "the check would be vacuous at {at}");
+        assert!(coarse / fine > 3.5, "at {at}: {coarse:e} → {fine:e}");
+    }
 }

@@ -1,19 +1,25 @@
-//! Overlap couplings "over > under" (physics.md §3, Stage III) between a
-//! point of each centreline, p = (1 − s) x_e + s x_{e+1} on an edge e at a
-//! fixed fraction s ∈ [0, 1] (a vertex is s = 0, or s = 1 on the last edge),
-//! with v = p_over − p_under and offset d > 0:
+//! Overlap couplings "over > under" (Stage III) between a point of each
+//! centreline at a fixed fraction s ∈ [0, 1] along an edge e (a vertex is
+//! s = 0, or s = 1 on the last edge), p = Σ wᵢ xᵢ on the cubic through the
+//! vertices e − 1 … e + 2 ([`point_weights`]), with v = p_over − p_under and
+//! offset d > 0:
 //! - [`OverlapKind::Stacked`]: v − d·m₂ = 0 (3 rows), m₂ the panel normal of
 //!   the over rod. This is the regular form of the paper's degenerate pair
 //!   |v|² = d², v·m₂ = d.
 //! - [`OverlapKind::Vertical`]: v − d·ẑ = 0 (3 rows).
 //! - [`OverlapKind::Proximity`]: |v|² − d² = 0 (1 row).
 //!
-//! For Stacked, m₂ is that of the over point's edge: the material frame is
-//! constant along an edge, so the normal at any point of it is the edge's.
-//! A vertex v < n is the point (v, 0), so its m₂ is that of the edge
-//! starting there; the last vertex is (n − 1, 1).
+//! For Stacked, m₂ is the over rod's normal at the coupled point: the m₂ of
+//! the two edges whose midpoints bracket the point, blended linearly along
+//! the rod and normalised ([`normal_stencil`]). The edge's own m₂ (constant
+//! along the edge) would turn the offset by half an edge's worth of the
+//! frame's rotation at an edge end: first order in the edge length, and
+//! 0.2 m offsets on panels twisting 1.3 rad/m moved by centimetres with the
+//! edge count. A vertex v < n is the point (v, 0); the last vertex is
+//! (n − 1, 1).
 
 use crate::frame::V3;
+use crate::hyperdual::{lift3, material_frame, Real, D2, R3};
 use crate::{RodError, System};
 
 /// Kind of overlap coupling.
@@ -36,13 +42,62 @@ pub(crate) struct Overlap {
     under: RodPoint,
     under_w: Vec<(usize, f64)>,
     offset: f64,
-    /// Edge of the over rod whose m₂ is used (Stacked).
-    edge: usize,
+    /// Stacked: the over rod's normal blends the m₂ of edges j and j + 1
+    /// with weights 1 − a and a.
+    normal: (usize, f64),
 }
 
-fn weights(edge: usize, s: f64) -> Vec<(usize, f64)> {
-    [(edge, 1.0 - s), (edge + 1, s)]
-        .into_iter()
+/// (j, a): the point at s along edge `edge` of a rod with n ≥ 2 edges lies
+/// between the midpoints of edges j and j + 1, a of the way (clamped to the
+/// first and last midpoints).
+pub(crate) fn normal_stencil(n: usize, edge: usize, s: f64) -> (usize, f64) {
+    let sigma = edge as f64 + s - 0.5;
+    let j = (sigma.max(0.0).floor() as usize).min(n - 2);
+    (j, (sigma - j as f64).clamp(0.0, 1.0))
+}
+
+/// Local variables of the normal: (e_j, θ_j, e_{j+1}, θ_{j+1}) → the 11
+/// columns x_j, x_{j+1}, x_{j+2}, θ_j, θ_{j+1}: ∂/∂x_j = −∂/∂e_j,
+/// ∂/∂x_{j+1} = ∂/∂e_j − ∂/∂e_{j+1}, ∂/∂x_{j+2} = ∂/∂e_{j+1}.
+const NORMAL_COLS: usize = 11;
+
+fn normal_chain(local: &[f64; 8]) -> [f64; NORMAL_COLS] {
+    let mut out = [0.0; NORMAL_COLS];
+    for c in 0..3 {
+        out[c] = -local[c];
+        out[3 + c] = local[c] - local[4 + c];
+        out[6 + c] = local[4 + c];
+    }
+    out[9] = local[3];
+    out[10] = local[7];
+    out
+}
+
+/// (vertex, weight) of the point at fraction s along edge `edge` of a rod with
+/// `n` edges: on the cubic through the four vertices edge−1 … edge+2 at equal
+/// spacing (the edges are held at their equal rest lengths), one vertex fewer at
+/// a rod's end edge. The chord (1 − s) x_e + s x_{e+1} is off the curve by
+/// s(1 − s)h²κ/2, up to ~1 cm on the case studies' coarse meshes, and that
+/// error moves with where s falls, so the couplings' offsets, and the shapes,
+/// would converge unevenly with the edge count. Weights 0 are left out: at
+/// s = 0 or 1 the point is the vertex.
+pub(crate) fn point_weights(n: usize, edge: usize, s: f64) -> Vec<(usize, f64)> {
+    // Lagrange weights of the nodes `first`, first + 1, … at t = s + edge − first.
+    let first = edge.saturating_sub(1).min(n.saturating_sub(3));
+    let last = (first + 3).min(n);
+    let t = s + (edge - first) as f64;
+    (first..=last)
+        .map(|v| {
+            let i = (v - first) as f64;
+            let w = (first..=last)
+                .filter(|&u| u != v)
+                .map(|u| {
+                    let j = (u - first) as f64;
+                    (t - j) / (i - j)
+                })
+                .product::<f64>();
+            (v, w)
+        })
         .filter(|w| w.1 != 0.0)
         .collect()
 }
@@ -75,7 +130,11 @@ impl Overlap {
                 message: format!("overlap offset must be finite and > 0, got {offset}"),
             });
         }
-        let (over_w, under_w) = (weights(over.1, over.2), weights(under.1, under.2));
+        let n_of = |rod: usize| sys.rods[rod].n;
+        let (over_w, under_w) = (
+            point_weights(n_of(over.0), over.1, over.2),
+            point_weights(n_of(under.0), under.1, under.2),
+        );
         if over.0 == under.0
             && over_w.len() == 1
             && under_w.len() == 1
@@ -88,6 +147,15 @@ impl Overlap {
                 ),
             });
         }
+        let n_over = n_of(over.0);
+        if kind == OverlapKind::Stacked && n_over < 2 {
+            return Err(RodError::InvalidConstraint {
+                message: format!(
+                    "a stacked overlap needs the over rod {} to have at least 2 edges, it has {n_over}",
+                    over.0
+                ),
+            });
+        }
         Ok(Self {
             kind,
             over,
@@ -95,7 +163,11 @@ impl Overlap {
             under,
             under_w,
             offset,
-            edge: over.1,
+            normal: if n_over >= 2 {
+                normal_stencil(n_over, over.1, over.2)
+            } else {
+                (0, 0.0)
+            },
         })
     }
 
@@ -129,6 +201,45 @@ impl Overlap {
         o.chain(u)
     }
 
+    /// Global indices of the normal's 11 columns (see [`normal_chain`]).
+    fn normal_cols(&self, sys: &System) -> [usize; NORMAL_COLS] {
+        let (rod, j) = (self.over.0, self.normal.0);
+        let mut out = [0; NORMAL_COLS];
+        for v in 0..3 {
+            let i = sys.position_index(rod, j + v);
+            for c in 0..3 {
+                out[3 * v + c] = i + c;
+            }
+        }
+        out[9] = sys.theta_index(rod, j);
+        out[10] = sys.theta_index(rod, j + 1);
+        out
+    }
+
+    /// The over rod's unit normal at the coupled point, as second-order duals
+    /// over (e_j, θ_j, e_{j+1}, θ_{j+1}); the edges' frames through the
+    /// time-parallel transport from their sources.
+    fn normal(&self, sys: &System, x: &[f64]) -> Result<R3<D2<8, 36>>, RodError> {
+        let (rod, j) = (self.over.0, self.normal.0);
+        let r = &sys.rods[rod];
+        let m2 = |edge: usize, offset: usize| -> Result<R3<D2<8, 36>>, RodError> {
+            // Fails like the values for an unusable edge.
+            let f = sys.edge_frame(x, rod, edge)?;
+            let e = f.t * f.len;
+            let th = x[sys.theta_index(rod, edge)];
+            let v: [D2<4, 10>; 4] =
+                std::array::from_fn(|k| D2::var(if k < 3 { e[k] } else { th }, k));
+            let (_, [_, _, _, m2]) =
+                material_frame([v[0], v[1], v[2]], v[3], &r.src_t[edge], &r.src_d1[edge]);
+            Ok(lift3(&m2, offset))
+        };
+        let a = self.normal.1;
+        let (ma, mb) = (m2(j, 0)?, m2(j + 1, 4)?);
+        let m: R3<D2<8, 36>> = std::array::from_fn(|k| ma[k].scale(1.0 - a) + mb[k].scale(a));
+        let inv = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt().recip();
+        Ok(std::array::from_fn(|k| m[k] * inv))
+    }
+
     pub fn n_rows(&self) -> usize {
         match self.kind {
             OverlapKind::Stacked | OverlapKind::Vertical => 3,
@@ -149,9 +260,9 @@ impl Overlap {
         let d = self.offset;
         match self.kind {
             OverlapKind::Stacked => {
-                let f = sys.edge_frame(x, self.over.0, self.edge)?;
+                let m = self.normal(sys, x)?;
                 for k in 0..3 {
-                    out[k] = v[k] - d * f.m2[k];
+                    out[k] = v[k] - d * m[k].v;
                 }
             }
             OverlapKind::Vertical => {
@@ -164,26 +275,21 @@ impl Overlap {
         Ok(())
     }
 
-    /// Stacked row k: the point terms (k-th component), x_{e+1} (3), x_e (3),
-    /// θ_e. Vertical row k: the point terms. Proximity: the point terms (3 each).
+    /// Stacked row k: the point terms (k-th component), then the normal's 11
+    /// columns. Vertical row k: the point terms. Proximity: the point terms (3
+    /// each).
     pub fn jac_cols(&self, sys: &System, push: &mut impl FnMut(usize, usize)) {
         let terms: Vec<(usize, f64)> = self.terms(sys).collect();
         match self.kind {
             OverlapKind::Stacked => {
-                let b = sys.position_index(self.over.0, self.edge + 1);
-                let a = sys.position_index(self.over.0, self.edge);
-                let th = sys.theta_index(self.over.0, self.edge);
+                let cols = self.normal_cols(sys);
                 for k in 0..3 {
                     for &(i, _) in &terms {
                         push(k, i + k);
                     }
-                    for c in 0..3 {
-                        push(k, b + c);
+                    for &c in &cols {
+                        push(k, c);
                     }
-                    for c in 0..3 {
-                        push(k, a + c);
-                    }
-                    push(k, th);
                 }
             }
             OverlapKind::Vertical => {
@@ -211,22 +317,14 @@ impl Overlap {
     ) -> Result<(), RodError> {
         match self.kind {
             OverlapKind::Stacked => {
-                let f = sys.edge_frame(x, self.over.0, self.edge)?;
-                let d = self.offset;
-                for k in 0..3 {
+                let m = self.normal(sys, x)?;
+                for mk in &m {
                     for (_, w) in self.terms(sys) {
                         push(w);
                     }
-                    // ∂m₂ₖ/∂e_c = −tₖ m₂_c/|e| − m₁ₖ g_c ; ∂m₂ₖ/∂θ = −m₁ₖ
-                    let dm: [f64; 3] =
-                        std::array::from_fn(|c| -f.t[k] * f.m2[c] / f.len - f.m1[k] * f.g[c]);
-                    for v in dm {
-                        push(-d * v);
+                    for g in normal_chain(&mk.g) {
+                        push(-self.offset * g);
                     }
-                    for v in dm {
-                        push(d * v);
-                    }
-                    push(d * f.m1[k]);
                 }
             }
             OverlapKind::Vertical => {
@@ -268,25 +366,12 @@ impl Overlap {
                 }
             }
             OverlapKind::Stacked => {
-                let b = sys.position_index(self.over.0, self.edge + 1);
-                let a = sys.position_index(self.over.0, self.edge);
-                let th = sys.theta_index(self.over.0, self.edge);
-                for i in 0..3 {
-                    for j in 0..=i {
-                        push(b + i, b + j);
-                        push(a + i, a + j);
+                let cols = self.normal_cols(sys);
+                for p in 0..NORMAL_COLS {
+                    for q in 0..=p {
+                        push(cols[p], cols[q]);
                     }
                 }
-                for i in 0..3 {
-                    for j in 0..3 {
-                        push(b + i, a + j);
-                    }
-                }
-                for i in 0..3 {
-                    push(th, b + i);
-                    push(th, a + i);
-                }
-                push(th, th);
             }
             OverlapKind::Vertical => {}
         }
@@ -313,39 +398,20 @@ impl Overlap {
                 }
             }
             OverlapKind::Stacked => {
-                use crate::hyperdual::{material_frame, Real, D2};
-                let r = &sys.rods[self.over.0];
-                // Fails like the Jacobian for an unusable edge.
-                let f = sys.edge_frame(x, self.over.0, self.edge)?;
-                let e = f.t * f.len;
-                let th = x[sys.theta_index(self.over.0, self.edge)];
-                let v: [D2<4, 10>; 4] =
-                    std::array::from_fn(|k| D2::var(if k < 3 { e[k] } else { th }, k));
-                let (_, [_, _, _, m2]) = material_frame(
-                    [v[0], v[1], v[2]],
-                    v[3],
-                    &r.src_t[self.edge],
-                    &r.src_d1[self.edge],
-                );
-                // λ·(v − d m₂): only m₂ is not linear.
-                let s = (m2[0].scale(lambda[0]) + m2[1].scale(lambda[1]) + m2[2].scale(lambda[2]))
+                // λ·(v − d m̂): only m̂ is not linear.
+                let m = self.normal(sys, x)?;
+                let s = (m[0].scale(lambda[0]) + m[1].scale(lambda[1]) + m[2].scale(lambda[2]))
                     .scale(-self.offset);
-                for i in 0..3 {
-                    for j in 0..=i {
-                        push(s.hess(i, j));
-                        push(s.hess(i, j));
+                // H over the 11 columns = T H Tᵀ, T the chain of normal_chain.
+                let rows: [[f64; NORMAL_COLS]; 8] =
+                    std::array::from_fn(|a| normal_chain(&std::array::from_fn(|b| s.hess(a, b))));
+                let full: [[f64; NORMAL_COLS]; NORMAL_COLS] =
+                    std::array::from_fn(|q| normal_chain(&std::array::from_fn(|a| rows[a][q])));
+                for (p, row) in full.iter().enumerate() {
+                    for &v in &row[..=p] {
+                        push(v);
                     }
                 }
-                for i in 0..3 {
-                    for j in 0..3 {
-                        push(-s.hess(i, j));
-                    }
-                }
-                for i in 0..3 {
-                    push(s.hess(3, i));
-                    push(-s.hess(3, i));
-                }
-                push(s.hess(3, 3));
             }
             OverlapKind::Vertical => {}
         }
