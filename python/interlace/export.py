@@ -27,6 +27,7 @@ import numpy as np
 
 from .report import bending_utilisation, shell_displacements, torsion_utilisation
 from .result import Result
+from .stages import point_position
 
 if TYPE_CHECKING:
     from matplotlib.colors import TwoSlopeNorm
@@ -139,6 +140,18 @@ def point_at_fraction(line: np.ndarray, t: float) -> np.ndarray:
     """The point at arc-length fraction ``t`` ∈ [0, 1] along a polyline."""
     s = arc_fractions(line)
     return np.array([np.interp(t, s, line[:, i]) for i in range(3)])
+
+
+def connector_point(line: np.ndarray, edges: int, fraction: float) -> np.ndarray:
+    """A connector at arc-length ``fraction`` of a centreline: on a rod's own polyline
+    (``edges`` + 1 vertices) the coupled point as the rod holds it (the cubic through
+    the four vertices around it, ``stages.point_position``), on a shell mesh's
+    centreline the point of the polyline."""
+    if len(line) != edges + 1:
+        return point_at_fraction(line, fraction)
+    sigma = min(max(fraction, 0.0), 1.0) * edges
+    edge = min(int(sigma), edges - 1)
+    return point_position(line, (edge, sigma - edge))
 
 
 def rod_utilisation(result: Result, stage: str) -> list[np.ndarray]:

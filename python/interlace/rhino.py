@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import rhino3dm as r3
 
-from .export import PanelMesh, point_at_fraction, shell_meshes, thicken, utilisation_rgb, utilisation_warnings
+from .export import PanelMesh, connector_point, shell_meshes, thicken, utilisation_rgb, utilisation_warnings
 from .fabrication import connectors
 from .result import Result
 
@@ -126,7 +126,7 @@ def build_3dm(
                 r3.Point3d(*np.asarray(point, dtype=float).tolist()), _attributes(li, f"{m.name} support {end}", extra)
             )
         for c in marks[m.name]:
-            p = point_at_fraction(m.centreline, c.s / panel.length)
+            p = connector_point(m.centreline, panel.edges, c.s / panel.length)
             extra = dict(strings, overlap=str(c.overlap), role=c.role, partner=c.partner, s_m=f"{c.s:.6g}")
             f.Objects.AddPoint(
                 r3.Point3d(*np.asarray(p, dtype=float).tolist()), _attributes(li, f"{m.name} connector {c.overlap} {c.role}", extra)
