@@ -366,8 +366,9 @@ def test_newton_rejects_bad_input():
 
 
 def test_edge_contact_pairs_are_boundary_edges_of_different_panels():
-    """The edge–edge rows: boundary edges only, of different panels, within the reach;
-    nearly parallel pairs are left to the vertex–face rows; bad input is an error."""
+    """The edge–edge rows: boundary edges only, of different panels, within the reach,
+    at any angle (nearly parallel pairs are faded out by the mollifier, not left out:
+    crates/shell/src/contact/mollifier.rs); bad input is an error."""
     sim = _x_crossing()
     pairs, gaps = sim.edge_contact_pairs([0.01, 0.01], 0.2)
     assert len(pairs) > 0 and np.allclose(gaps, 0.01)
@@ -384,16 +385,17 @@ def test_edge_contact_pairs_are_boundary_edges_of_different_panels():
             count[tuple(sorted(e))] += 1
     for k in (0, 2):
         assert all(count[tuple(sorted(e))] == 1 for e in ids[:, k : k + 2].tolist())
-    # two parallel strips, B above A: their long boundary edges are parallel (left to
-    # the vertex–face rows); only the ends' cross edges pair with the others' long ones
+    # two parallel strips, B above A: their long boundary edges are parallel and are
+    # kept (the mollifier makes their barrier vanish at parallel), as are the ends' cross
+    # edges with the others' long ones
     sim2, _ = _two_strips()
     x2 = sim2.positions
     _, ids2, _ = sim2.edge_pair_distances(sim2.edge_contact_pairs([0.02, 0.02], 0.5)[0])
     u, v = x2[ids2[:, 1]] - x2[ids2[:, 0]], x2[ids2[:, 3]] - x2[ids2[:, 2]]
     length = np.maximum(np.linalg.norm(u, axis=1), np.linalg.norm(v, axis=1))
     sine = np.linalg.norm(np.cross(u, v), axis=1) / np.linalg.norm(u, axis=1) / np.linalg.norm(v, axis=1)
-    assert len(ids2) > 0 and np.all(sine >= 0.15 * 0.02 / length)
-    assert not np.any(
+    assert len(ids2) > 0 and np.any(sine < 0.15 * 0.02 / length) and np.any(sine > 0.9)
+    assert np.any(
         (np.abs(u[:, 0]) > 0.9 * np.linalg.norm(u, axis=1))
         & (np.abs(v[:, 0]) > 0.9 * np.linalg.norm(v, axis=1))
     )

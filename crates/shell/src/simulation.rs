@@ -710,7 +710,7 @@ impl Simulation {
                 Ok((ids, r.delta(vp[ids[0]], vp[ids[2]])))
             })
             .collect::<Result<Vec<_>, ShellError>>()?;
-        self.edge_repulsion = EdgeRepulsion::new(r.stiffness(), list);
+        self.edge_repulsion = EdgeRepulsion::new(r.stiffness(), list, self.mesh.rest_positions());
         Ok(())
     }
 
@@ -779,7 +779,7 @@ impl Simulation {
             })
             .collect::<Result<Vec<_>, ShellError>>()?;
         let x = &self.integrator.x;
-        b.set_edges(x, &edges);
+        b.set_edges(x, self.mesh.rest_positions(), &edges);
         b.lower_overlapping(x, self.contact.proximity_pairs());
         self.barrier = Some(b);
         Ok(())

@@ -24,10 +24,19 @@
 //! Newton matrix assembled from projected elements stays positive
 //! semi-definite where the elastic part is.
 //!
+//! **Edge–edge pairs are mollified** ([`super::mollifier`]): their energy
+//! is m(c)·κ b(d − ξ), m fading the pair out as the edges turn parallel, so
+//! that near-parallel pairs need no rule that leaves them out (which made
+//! the energy jump at the rule's angle) and the 1/sin θ of ∇²d is cancelled.
+//! Gradient and Hessian by the product rule ([`edge_pair_gradient`],
+//! [`edge_pair_hessian`]); exactly parallel edges (m = 0) are held by the
+//! vertex–face pairs, and every pair's distance stays above its offset by
+//! the CCD step cap whatever m is, so the energy stays finite.
+//!
 //! Units: b is m², κ N/m, E J. The simulation takes κ = the repulsion
 //! stiffness, the scale of the stiffness the faces already meet at contact.
 
-use super::{edge_edge, point_triangle};
+use super::{edge_edge, mollifier, point_triangle};
 use crate::vec3::P3;
 
 /// b(s) with width d̂ (0 for s ≥ d̂, +∞ for s ≤ 0).
@@ -121,19 +130,70 @@ pub fn pair_gradient(kind: PairKind, x: &[P3; 4], p: &BarrierParams) -> Option<(
 /// Exact Hessian κ(b''∇d∇dᵀ + b'∇²d) of one pair (12 × 12), `None` where
 /// the energy is infinite, out of range (zero) or d = 0.
 pub fn pair_hessian(kind: PairKind, x: &[P3; 4], p: &BarrierParams) -> Option<[[f64; 12]; 12]> {
+    pair_derivatives(kind, x, p).map(|(_, _, h)| h)
+}
+
+/// Energy, gradient and Hessian of one pair ([`pair_hessian`]'s cases).
+fn pair_derivatives(
+    kind: PairKind,
+    x: &[P3; 4],
+    p: &BarrierParams,
+) -> Option<(f64, [f64; 12], [[f64; 12]; 12])> {
     let (d, g) = kind.gradient(x)?;
-    let (_, db, ddb) = barrier_derivatives(d - p.offset, p.width)?;
+    let (b, db, ddb) = barrier_derivatives(d - p.offset, p.width)?;
     if db == 0.0 && ddb == 0.0 {
         return None;
     }
     let mut h = kind.hessian(x)?;
-    let flat: Vec<f64> = g.iter().flatten().copied().collect();
+    let flat = flat12(&g);
     for (i, row) in h.iter_mut().enumerate() {
         for (j, v) in row.iter_mut().enumerate() {
             *v = p.stiffness * (db * *v + ddb * flat[i] * flat[j]);
         }
     }
+    let k = p.stiffness;
+    Some((k * b, flat.map(|v| k * db * v), h))
+}
+
+/// Energy m·κb of a mollified edge pair with mollifier threshold `eps`
+/// ([`super::mollifier`]); +∞ at or inside the offset whatever m is.
+pub fn edge_pair_energy(x: &[P3; 4], p: &BarrierParams, eps: f64) -> f64 {
+    let e = pair_energy(PairKind::EdgeEdge, x, p);
+    if e == 0.0 || e.is_infinite() {
+        return e;
+    }
+    mollifier::value(x, eps) * e
+}
+
+/// Energy and gradient m∇f + f∇m (f = κb) of a mollified edge pair; `None`
+/// where the energy is infinite or d = 0.
+pub fn edge_pair_gradient(x: &[P3; 4], p: &BarrierParams, eps: f64) -> Option<(f64, [P3; 4])> {
+    let (f, g) = pair_gradient(PairKind::EdgeEdge, x, p)?;
+    if f == 0.0 {
+        return Some((0.0, g)); // out of range: g is zero too
+    }
+    let (m, gm) = mollifier::gradient(x, eps);
+    let gf = flat12(&g);
+    let out = mollifier::product_gradient(m, &gm, f, &gf);
+    Some((
+        m * f,
+        std::array::from_fn(|v| [out[3 * v], out[3 * v + 1], out[3 * v + 2]]),
+    ))
+}
+
+/// Exact Hessian m∇²f + ∇m∇fᵀ + ∇f∇mᵀ + f∇²m (f = κb) of a mollified edge
+/// pair (12 × 12); `None` where the energy is infinite, out of range (zero)
+/// or d = 0.
+pub fn edge_pair_hessian(x: &[P3; 4], p: &BarrierParams, eps: f64) -> Option<[[f64; 12]; 12]> {
+    let (f, g, mut h) = pair_derivatives(PairKind::EdgeEdge, x, p)?;
+    let (m, gm, hm) = mollifier::hessian(x, eps);
+    mollifier::product((m, &gm, &hm), f, &g, &mut h);
     Some(h)
+}
+
+#[inline]
+fn flat12(g: &[P3; 4]) -> [f64; 12] {
+    std::array::from_fn(|i| g[i / 3][i % 3])
 }
 
 pub use crate::hessian::project_psd;
@@ -164,6 +224,8 @@ pub struct Barrier {
     lowered: std::collections::HashMap<(usize, usize), f64>,
     /// Edge pairs (a₀, a₁, b₀, b₁) with their parameters.
     edges: Vec<([usize; 4], BarrierParams)>,
+    /// Mollifier threshold ε of each edge pair (from its rest lengths).
+    edge_eps: Vec<f64>,
     /// Gap of each edge pair (its offset once the faces are apart).
     edge_gaps: Vec<f64>,
 }
@@ -260,17 +322,39 @@ impl Barrier {
         &self.edges
     }
 
+    /// The mollifier threshold ε of each edge pair, in [`Barrier::edge_pairs`]'
+    /// order ([`mollifier::threshold`] of the rest positions).
+    pub fn edge_thresholds(&self) -> &[f64] {
+        &self.edge_eps
+    }
+
     /// Sets the edge pairs (their four vertices and gap), lowering the
-    /// offset of those closer than their gap at `x` (type docs).
-    pub fn set_edges(&mut self, x: &[crate::mesh::V3], pairs: &[([usize; 4], f64)]) {
+    /// offset of those closer than their gap at `x` (type docs); each
+    /// pair's mollifier threshold comes from the `rest` positions.
+    pub fn set_edges(
+        &mut self,
+        x: &[crate::mesh::V3],
+        rest: &[crate::mesh::V3],
+        pairs: &[([usize; 4], f64)],
+    ) {
         self.edge_gaps = pairs.iter().map(|p| p.1).collect();
+        self.edge_eps = pairs
+            .iter()
+            .map(|(ids, _)| mollifier::threshold(&raw4(rest, ids)))
+            .collect();
         self.edges = pairs
             .iter()
             .map(|&(ids, gap)| {
                 let width = self.width_for_gap(gap);
                 let d = PairKind::EdgeEdge.distance(&raw4(x, &ids));
+                // lowered only if closer than the gap, as the vertex–face pairs
+                let offset = if d < gap + width * 1e-3 {
+                    gap.min(d - width)
+                } else {
+                    gap
+                };
                 let p = BarrierParams {
-                    offset: gap.min(d - width),
+                    offset,
                     width,
                     stiffness: self.stiffness,
                 };
@@ -338,8 +422,8 @@ impl Barrier {
                 &self.pt_params(v, t),
             );
         }
-        for (ids, p) in &self.edges {
-            e += pair_energy(PairKind::EdgeEdge, &raw4(x, ids), p);
+        for ((ids, p), &eps) in self.edges.iter().zip(&self.edge_eps) {
+            e += edge_pair_energy(&raw4(x, ids), p, eps);
         }
         e
     }
@@ -353,49 +437,55 @@ impl Barrier {
         grad: &mut [crate::mesh::V3],
     ) -> f64 {
         let mut e = 0.0;
-        let mut add = |kind: PairKind, ids: [usize; 4], p: &BarrierParams| {
+        let mut add = |ids: [usize; 4], p: &BarrierParams, eps: Option<f64>| {
             let y = raw4(x, &ids);
-            match pair_gradient(kind, &y, p) {
+            let g = match eps {
+                None => pair_gradient(PairKind::PointTriangle, &y, p),
+                Some(eps) => edge_pair_gradient(&y, p, eps),
+            };
+            match g {
                 Some((ei, g)) => {
                     e += ei;
                     for (i, gi) in ids.iter().zip(g) {
                         grad[*i] += crate::mesh::V3::new(gi[0], gi[1], gi[2]);
                     }
                 }
-                None => e += pair_energy(kind, &y, p),
+                None => {
+                    e += match eps {
+                        None => pair_energy(PairKind::PointTriangle, &y, p),
+                        Some(eps) => edge_pair_energy(&y, p, eps),
+                    }
+                }
             }
         };
         for &(v, t) in pairs {
-            add(
-                PairKind::PointTriangle,
-                self.pt_ids((v, t)),
-                &self.pt_params(v, t),
-            );
+            add(self.pt_ids((v, t)), &self.pt_params(v, t), None);
         }
-        for (ids, p) in &self.edges {
-            add(PairKind::EdgeEdge, *ids, p);
+        for ((ids, p), &eps) in self.edges.iter().zip(&self.edge_eps) {
+            add(*ids, p, Some(eps));
         }
         e
     }
 
-    /// The active pairs (in range, finite) at `x`: kind, vertices, params.
+    /// The active pairs (in range, finite) at `x`: kind, vertices, params
+    /// and, for edge pairs, the mollifier threshold ε.
     pub fn active(
         &self,
         x: &[crate::mesh::V3],
         pairs: &[(usize, usize)],
-    ) -> Vec<(PairKind, [usize; 4], BarrierParams)> {
+    ) -> Vec<(PairKind, [usize; 4], BarrierParams, Option<f64>)> {
         let mut out = Vec::new();
         for &(v, t) in pairs {
             let ids = self.pt_ids((v, t));
             let p = self.pt_params(v, t);
             let d = PairKind::PointTriangle.distance(&raw4(x, &ids));
             if d < p.offset + p.width {
-                out.push((PairKind::PointTriangle, ids, p));
+                out.push((PairKind::PointTriangle, ids, p, None));
             }
         }
-        for (ids, p) in &self.edges {
+        for ((ids, p), &eps) in self.edges.iter().zip(&self.edge_eps) {
             if PairKind::EdgeEdge.distance(&raw4(x, ids)) < p.offset + p.width {
-                out.push((PairKind::EdgeEdge, *ids, *p));
+                out.push((PairKind::EdgeEdge, *ids, *p, Some(eps)));
             }
         }
         out
@@ -413,8 +503,13 @@ impl Barrier {
         values: &mut [f64],
     ) -> usize {
         let mut dropped = 0;
-        for (kind, ids, p) in self.active(x, pairs) {
-            let Some(mut h) = pair_hessian(kind, &raw4(x, &ids), &p) else {
+        for (kind, ids, p, eps) in self.active(x, pairs) {
+            let y = raw4(x, &ids);
+            let h = match eps {
+                None => pair_hessian(kind, &y, &p),
+                Some(eps) => edge_pair_hessian(&y, &p, eps),
+            };
+            let Some(mut h) = h else {
                 continue;
             };
             if project {

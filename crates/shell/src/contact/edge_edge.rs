@@ -7,7 +7,8 @@
 //! ∇d = ((1 − s) n, s n, −(1 − t) n, −t n), n = (c₁ − c₂)/d, run on duals,
 //! gives the Hessian of the piece the pair is on (interior, or an end
 //! clamped). Near-parallel segments (|d₁ × d₂|² ≤ 10⁻¹²|d₁|²|d₂|²) take
-//! s = 0, where d is not smooth anyway.
+//! s = 0, where d is not smooth anyway (the contact terms built on d are
+//! multiplied by [`super::mollifier`], which vanishes there).
 
 use crate::real::{element_hessian, Real};
 use crate::vec3::{dot, lin2, norm, scale, sub, P3};

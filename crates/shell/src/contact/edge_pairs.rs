@@ -14,14 +14,20 @@
 //!   same holds with the roles swapped. What is left are pairs of two
 //!   *boundary* edges, e.g. two strips crossing edge over edge (the
 //!   X-crossing), where no vertex need be near the crossing point.
-//! * Nearly parallel boundary edges: their closest points are interior only
-//!   where the unclamped line parameters are ill-conditioned, but then an
-//!   end of one edge, at most the longer edge length L from the closest
-//!   points, is within √(d² + (L sin θ)²) of the other edge, and is held by
-//!   a vertex–face row. A pair with sin θ < [`PARALLEL`]·g/L is therefore
-//!   dropped: the rows keep it at d ≥ g·√(1 − PARALLEL²) ≈ 0.99 g, and no
-//!   constraint with a near-singular Jacobian in the closest points is
-//!   added (what a mollifier does in IPC, by a rule instead of a factor).
+//! * Nearly parallel boundary edges are kept, and faded out by the
+//!   mollifier ([`super::mollifier`]) that multiplies their barrier and
+//!   repulsion: m(c) = 1 for c = |e_a × e_b|² ≥ ε = 10⁻³|e_a|²|e_b|² at rest
+//!   (sin θ ≥ 0.032), falling to 0 at parallel. There an end of one edge,
+//!   at most the longer edge length L from the closest points, is within
+//!   √(d² + (L sin θ)²) of the other edge and is held by a vertex–face
+//!   pair; with sin θ < 0.032 and L ≤ 6.3 g (every shipped case) that keeps
+//!   the edges at ≥ 0.98 g, and the CCD keeps the pair itself outside its
+//!   offset whatever m is. The pair list no longer depends on the angle, so
+//!   the contact energy is C¹ as a pair turns through parallel. (This
+//!   replaces a rule that dropped pairs with sin θ < 0.15·g/L, under which a
+//!   pair left the list with a finite barrier value.) Exactly parallel
+//!   edges need no filter: m = 0 there, ∇m = 0, and the distance, its
+//!   gradient and the product m·∇²d stay finite.
 //!
 //! Candidates are the boundary triangles of different panels whose boxes
 //! come within `reach` ([`super::broad::BroadPhase`] with margin reach/2),
@@ -32,12 +38,7 @@ use super::broad::BroadPhase;
 use super::edge_edge::segment_distance;
 use crate::error::ShellError;
 use crate::mesh::{Topology, NO_TRIANGLE, V3};
-use crate::vec3::{cross, norm, sub, P3};
-
-/// Factor of the near-parallel rule sin θ < PARALLEL·g/L (see the module
-/// docs): the vertex–face rows then hold the pair at √(1 − PARALLEL²) ≈ 99 %
-/// of the gap.
-pub const PARALLEL: f64 = 0.15;
+use crate::vec3::P3;
 
 /// An edge–edge contact constraint d(e_a, e_b) ≥ gap.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,7 +50,7 @@ pub struct EdgePair {
 }
 
 /// Boundary-edge pairs of different panels closer than `reach` (m) at `x`
-/// and not nearly parallel (module docs), each once, sorted; `thickness`
+/// at any angle (module docs), each once, sorted; `thickness`
 /// per panel gives each pair's gap; pairs whose four vertices are all
 /// `fixed` are left out (a constant). Fails with
 /// [`ShellError::TooManyCandidates`] past the broad phase's bound.
@@ -110,7 +111,7 @@ pub fn edge_contact_pairs(
                     continue;
                 }
                 let p = [raw(a0), raw(a1), raw(b0), raw(b1)];
-                if segment_distance(&p) >= reach || nearly_parallel(&p, gap) {
+                if segment_distance(&p) >= reach {
                     continue;
                 }
                 out.push(EdgePair {
@@ -123,15 +124,4 @@ pub fn edge_contact_pairs(
     out.sort_by_key(|p| p.edges);
     out.dedup_by_key(|p| p.edges);
     Ok(out)
-}
-
-/// sin θ < PARALLEL·gap/L for edges (p₀p₁, p₂p₃), L the longer length.
-fn nearly_parallel(p: &[P3; 4], gap: f64) -> bool {
-    let (d1, d2) = (sub(p[1], p[0]), sub(p[3], p[2]));
-    let (l1, l2) = (norm(d1), norm(d2));
-    if !(l1 > 0.0 && l2 > 0.0) {
-        return true; // a zero-length edge is a vertex: vertex–face rows
-    }
-    let sine = norm(cross(d1, d2)) / (l1 * l2);
-    sine < PARALLEL * gap / l1.max(l2)
 }

@@ -13,10 +13,17 @@
 //! scaling does not bound it), and the list is set per solve
 //! (`Simulation::set_edge_repulsion`).
 //!
-//! Gradient −k(δ − d)∇d; Hessian k∇d∇dᵀ − k(δ − d)∇²d, the second part
+//! Mollified as the edge–edge barrier is ([`super::mollifier`]): per pair
+//! E = m(c)·½k(δ − d)², with the product rule for gradient and Hessian, so
+//! that the near-parallel pairs, now in the list, are faded out smoothly
+//! (the vertex–face repulsion holds those) instead of left out by a rule.
+//!
+//! Gradient m∇f + f∇m with ∇f = −k(δ − d)∇d; Hessian m∇²f + ∇m∇fᵀ +
+//! ∇f∇mᵀ + f∇²m with ∇²f = k∇d∇dᵀ − k(δ − d)∇²d, the second part of ∇²f
 //! only on request, as for the vertex–face repulsion.
 
 use super::edge_edge::{distance_gradient, distance_hessian};
+use super::mollifier;
 use crate::hessian::HessianStructure;
 use crate::mesh::V3;
 use crate::vec3::P3;
@@ -29,6 +36,8 @@ pub type EdgeRepulsionPair = ([usize; 4], f64);
 pub struct EdgeRepulsion {
     k: f64,
     pairs: Vec<EdgeRepulsionPair>,
+    /// Mollifier threshold ε per pair (rest lengths).
+    eps: Vec<f64>,
 }
 
 #[inline]
@@ -36,10 +45,20 @@ fn raw(x: &[V3], ids: &[usize; 4]) -> [P3; 4] {
     ids.map(|i| [x[i].x, x[i].y, x[i].z])
 }
 
+#[inline]
+fn flat(g: &[P3; 4]) -> [f64; 12] {
+    std::array::from_fn(|i| g[i / 3][i % 3])
+}
+
 impl EdgeRepulsion {
-    /// Stiffness `k` (N/m) over `pairs`.
-    pub fn new(k: f64, pairs: Vec<EdgeRepulsionPair>) -> Self {
-        EdgeRepulsion { k, pairs }
+    /// Stiffness `k` (N/m) over `pairs`, mollifier thresholds from the
+    /// `rest` positions.
+    pub fn new(k: f64, pairs: Vec<EdgeRepulsionPair>, rest: &[V3]) -> Self {
+        let eps = pairs
+            .iter()
+            .map(|(ids, _)| mollifier::threshold(&raw(rest, ids)))
+            .collect();
+        EdgeRepulsion { k, pairs, eps }
     }
 
     /// The pairs.
@@ -51,10 +70,12 @@ impl EdgeRepulsion {
     pub fn energy(&self, x: &[V3]) -> f64 {
         self.pairs
             .iter()
-            .map(|(ids, delta)| {
-                let d = super::edge_edge::segment_distance(&raw(x, ids));
+            .zip(&self.eps)
+            .map(|((ids, delta), &eps)| {
+                let y = raw(x, ids);
+                let d = super::edge_edge::segment_distance(&y);
                 if d < *delta {
-                    0.5 * self.k * (delta - d).powi(2)
+                    mollifier::value(&y, eps) * 0.5 * self.k * (delta - d).powi(2)
                 } else {
                     0.0
                 }
@@ -65,17 +86,21 @@ impl EdgeRepulsion {
     /// Adds ∂E/∂x to `grad`; returns E.
     pub fn add_gradient(&self, x: &[V3], grad: &mut [V3]) -> f64 {
         let mut e = 0.0;
-        for (ids, delta) in &self.pairs {
-            let Some((d, g)) = distance_gradient(&raw(x, ids)) else {
+        for ((ids, delta), &eps) in self.pairs.iter().zip(&self.eps) {
+            let y = raw(x, ids);
+            let Some((d, g)) = distance_gradient(&y) else {
                 continue;
             };
             if d >= *delta {
                 continue;
             }
-            e += 0.5 * self.k * (delta - d).powi(2);
-            let c = -self.k * (delta - d);
-            for (i, gi) in ids.iter().zip(g) {
-                grad[*i] += V3::new(gi[0], gi[1], gi[2]) * c;
+            let f = 0.5 * self.k * (delta - d).powi(2);
+            let gf = flat(&g).map(|v| -self.k * (delta - d) * v);
+            let (m, gm) = mollifier::gradient(&y, eps);
+            e += m * f;
+            let g = mollifier::product_gradient(m, &gm, f, &gf);
+            for (v, i) in ids.iter().enumerate() {
+                grad[*i] += V3::new(g[3 * v], g[3 * v + 1], g[3 * v + 2]);
             }
         }
         e
@@ -92,7 +117,7 @@ impl EdgeRepulsion {
         values: &mut [f64],
     ) -> usize {
         let mut dropped = 0;
-        for (ids, delta) in &self.pairs {
+        for ((ids, delta), &eps) in self.pairs.iter().zip(&self.eps) {
             let y = ids.map(|i| x[i]);
             let Some((d, g)) = distance_gradient(&y) else {
                 continue;
@@ -100,11 +125,11 @@ impl EdgeRepulsion {
             if d >= *delta {
                 continue;
             }
-            let flat: Vec<f64> = g.iter().flatten().copied().collect();
+            let g = flat(&g);
             let mut h = [[0.0; 12]; 12];
             for (i, row) in h.iter_mut().enumerate() {
                 for (j, v) in row.iter_mut().enumerate() {
-                    *v = self.k * flat[i] * flat[j];
+                    *v = self.k * g[i] * g[j];
                 }
             }
             if curvature {
@@ -115,6 +140,12 @@ impl EdgeRepulsion {
                         }
                     }
                 }
+            }
+            let (m, gm, hm) = mollifier::hessian(&y, eps);
+            if m < 1.0 {
+                let f = 0.5 * self.k * (delta - d).powi(2);
+                let gf = g.map(|v| -self.k * (delta - d) * v);
+                mollifier::product((m, &gm, &hm), f, &gf, &mut h);
             }
             if !s.add_element(ids, &h, 1.0, values) {
                 dropped += 1;

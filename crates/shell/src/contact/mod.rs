@@ -13,6 +13,8 @@
 //! * [`edge_pairs`], [`edge_repulsion`]: the static solve's edge–edge
 //!   contact rows (boundary edges of different panels that the vertex–face
 //!   rows do not hold) and the repulsion on the same pairs.
+//! * [`mollifier`]: the factor that fades edge–edge terms out as the edges
+//!   turn parallel (IPC's edge–edge mollifier).
 //!
 //! Triangle pairs that share a vertex (neighbours within a panel) are
 //! skipped; panels never share vertices, so every pair between panels is
@@ -27,6 +29,7 @@ pub mod contour;
 pub mod edge_edge;
 pub mod edge_pairs;
 pub mod edge_repulsion;
+pub mod mollifier;
 pub mod narrow;
 pub mod point_triangle;
 pub mod repulsion;
