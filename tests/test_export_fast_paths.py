@@ -74,10 +74,13 @@ def test_final_view_shares_the_meshes_of_the_view_it_repeats():
 
 
 def _pixels(fig) -> np.ndarray:
+    """A figure's RGB pixels as savefig writes them (opaque: the PNG writer drops alpha)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     buf.seek(0)
-    return imread(buf)
+    rgba = imread(buf)
+    assert np.all(rgba[..., 3] == 1.0)
+    return rgba[..., :3]
 
 
 @pytest.mark.parametrize("case", ["rods", "shelled"])
@@ -102,7 +105,7 @@ def test_write_outputs_reports_each_group_of_files(tmp_path):
     timings: dict[str, float] = {}
     out = write_outputs(rods(), tmp_path / "out", timings=timings)
     groups = {"result.json", "meshes", "report", "fabrication", "swap"}
-    groups |= {"figures: diagram", "figures: renders", "figures: utilisation", "figures: panels"}
+    groups |= {"figures: diagram", "figures: renders", "figures: utilisation", "figures: panels", "figures: png"}
     assert set(timings) == groups
     assert all(t >= 0 for t in timings.values())
     assert (out / "figures" / "panel_A.png").is_file() and (out / "meshes" / "final.3dm").is_file()

@@ -31,6 +31,7 @@ from .result import Result, dumps, write_atomic
 
 if TYPE_CHECKING:
     from .export import PanelMesh
+    from .plots import PngWriter
 
 MARKER = ".interlace-output"
 _STAGING = ".staging-"
@@ -245,9 +246,13 @@ def write_exports(
     from .export import view_meshes, write_meshes
 
     meshes = view_meshes(result)
+    figures = _Figures()
     todo: list[Job] = [("meshes", lambda: write_meshes(result, directory / "meshes", meshes))]
-    todo += _report_jobs(result, directory, scale, saved, meshes["final"])
-    _run(todo, timings)
+    todo += _report_jobs(result, directory, scale, saved, meshes["final"], figures)
+    try:
+        _run(todo, timings)
+    finally:
+        figures.abandon()
 
 
 def write_report(
@@ -261,7 +266,39 @@ def write_report(
     """Report, figures and cutting sheets (also from a saved result: no solving).
     ``saved`` and ``final_meshes``: ``result.to_dict()`` and ``panel_meshes(result,
     "final")``, if already made; ``timings``: as in :func:`write_outputs`."""
-    _run(_report_jobs(result, directory, scale, saved, final_meshes), timings)
+    figures = _Figures()
+    try:
+        _run(_report_jobs(result, directory, scale, saved, final_meshes, figures), timings)
+    finally:
+        figures.abandon()
+
+
+class _Figures:
+    """The one PNG writer of a run's figure jobs, made on first use: each figure's PNG is
+    encoded on its thread while the next figure, or the next group of files, is drawn;
+    the last job waits for it."""
+
+    def __init__(self) -> None:
+        self._png: PngWriter | None = None
+
+    def png(self) -> PngWriter:
+        if self._png is None:
+            from .plots import PngWriter
+
+            self._png = PngWriter()
+        return self._png
+
+    def close(self) -> None:
+        """Waits for every queued PNG; raises the first failed write's error."""
+        if self._png is not None:
+            png, self._png = self._png, None
+            png.close()
+
+    def abandon(self) -> None:
+        """After a failed job: stops the thread, the files it wrote go with the staging folder."""
+        if self._png is not None:
+            png, self._png = self._png, None
+            png.__exit__(RuntimeError, None, None)
 
 
 Job = tuple[str, Callable[[], None]]  # (group name for the timings, what writes its files)
@@ -281,10 +318,12 @@ def _report_jobs(
     scale: float,
     saved: dict[str, Any] | None,
     final_meshes: list[PanelMesh] | None,
+    figures: _Figures,
 ) -> list[Job]:
     """The report, each group of figures and the fabrication files, as independent
-    jobs; each imports what it draws with."""
-    figures = directory / "figures"
+    jobs; each imports what it draws with. The figures' PNGs are encoded meanwhile, on
+    one thread (``figures``); the last job, ``figures: png``, waits for the last of them."""
+    folder = directory / "figures"
 
     def report() -> None:
         from .report import write_report as write_report_files
@@ -294,22 +333,22 @@ def _report_jobs(
     def diagram() -> None:
         from .plots import write_diagram
 
-        write_diagram(result, figures)
+        write_diagram(result, folder, figures.png())
 
     def renders() -> None:
         from .plots import write_renders
 
-        write_renders(result, figures)
+        write_renders(result, folder, figures.png())
 
     def utilisation() -> None:
         from .plots import write_utilisation
 
-        write_utilisation(result, figures, final_meshes)
+        write_utilisation(result, folder, final_meshes, figures.png())
 
     def panels() -> None:
         from .plots import write_panel_figures
 
-        write_panel_figures(result, figures)
+        write_panel_figures(result, folder, figures.png())
 
     def fabrication() -> None:
         from .fabrication import write_fabrication
@@ -323,6 +362,7 @@ def _report_jobs(
         ("figures: utilisation", utilisation),
         ("figures: panels", panels),
         ("fabrication", fabrication),
+        ("figures: png", figures.close),
     ]
 
 

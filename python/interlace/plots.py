@@ -9,6 +9,8 @@ so the stage pictures can be flipped through like the paper's figures (b)–(e).
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, cast
 
@@ -17,7 +19,7 @@ from matplotlib import colormaps
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.cm import ScalarMappable
-from matplotlib.collections import PolyCollection
+from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
@@ -284,7 +286,7 @@ class _Renders:
         self.canvas = canvas
         self.background = canvas.copy_from_bbox(self.fig.bbox)
 
-    def write(self, png: _PngWriter, path: Path, result: Result, scene: Scene, stage: str, caption: str) -> None:
+    def write(self, png: PngWriter, path: Path, result: Result, scene: Scene, stage: str, caption: str) -> None:
         from matplotlib.collections import Collection
         from matplotlib.patches import Patch
 
@@ -408,7 +410,7 @@ PANEL_LAYOUT = {"left": 0.105, "right": 0.97, "bottom": 0.065, "top": 0.95, "hsp
 
 class _PanelSheet:
     """The per-panel figures, drawn one after another on one figure. Between panels it
-    goes back to a new figure's state — no lines, texts or legend, data limits reset,
+    goes back to a new figure's state — no lines, collections, texts or legend, data limits reset,
     autoscaling on, colour cycles restarted — so each
     panel is drawn exactly as :func:`panel_figure` draws it (same pixels) without
     building four axes and their ticks again."""
@@ -422,7 +424,7 @@ class _PanelSheet:
         fig = self.fig
         if self.used:
             for a in self.axes:
-                for artist in [*a.lines, *a.texts]:
+                for artist in [*a.lines, *a.collections, *a.texts]:
                     artist.remove()
                 if a.legend_ is not None:
                     a.legend_.remove()
@@ -463,9 +465,20 @@ def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int) -> None:
     axes[3].axhline(m.f_v / 1e6, color="firebrick", lw=1.5, label=f"f_v = {m.f_v / 1e6:g} MPa")
     axes[3].set_ylabel("τ (MPa)")
     axes[3].set_xlabel(f"arc length s from the start support (m), 0 … {panel.length:g}")
-    for c in connectors(result)[panel.name]:
+    marks = connectors(result)[panel.name]
+    if marks:
+        # The connectors as dotted lines across each axes: one collection per axes, drawn
+        # as axvline draws them (butt caps, dashes scaled by the width), and left out of
+        # the data limits as axvline leaves them out of y's.
+        xs = np.array([c.s for c in marks])
+        segments = np.stack([np.stack([xs, np.zeros_like(xs)], 1), np.stack([xs, np.ones_like(xs)], 1)], 1)
         for a in axes:
-            a.axvline(c.s, color="0.6", lw=0.8, ls=":")
+            lines = LineCollection(
+                cast(Any, segments), colors="0.6", linewidths=0.8, linestyles=":", capstyle="butt",
+                transform=a.get_xaxis_transform(), zorder=2,
+            )
+            a.add_collection(lines, autolim=False)
+    for c in marks:
         axes[0].annotate(
             plot_text(f"{c.role} {c.partner}"),
             (c.s, 1.0),
@@ -488,10 +501,11 @@ def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int) -> None:
     )
 
 
-class _PngWriter:
+class PngWriter:
     """Draws on the calling thread and hands the pixels to one worker thread that encodes
-    and writes the PNG as ``savefig`` does (``matplotlib.image.imsave``: same bytes);
-    Pillow's PNG encoder releases the GIL, so the next figure is built meanwhile."""
+    and writes the PNG (:func:`png_bytes`; zlib and numpy's copies release the GIL, so
+    the next figure, or the next group of files, is built meanwhile). :meth:`close`
+    waits for every queued file and raises the first failed write's error."""
 
     def __init__(self) -> None:
         from concurrent.futures import Future, ThreadPoolExecutor
@@ -499,30 +513,88 @@ class _PngWriter:
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="interlace-png")
         self._jobs: list[Future[None]] = []
 
-    def write(self, canvas: Any, path: Path) -> None:
-        """Queues the PNG of what ``canvas`` (a FigureCanvasAgg) shows now."""
-        rgba = np.array(canvas.buffer_rgba())  # a copy: the canvas draws the next figure
-        self._jobs.append(self._pool.submit(_imsave, path, rgba, float(canvas.figure.dpi)))
+    def write(self, canvas: Any, path: Path, crop: tuple[int, int, int, int] | None = None) -> None:
+        """Queues the PNG of what ``canvas`` (a FigureCanvasAgg) shows now; ``crop``:
+        (x0, y0, x1, y1) in pixels from the top left, if only that part is wanted."""
+        rgba = np.asarray(canvas.buffer_rgba())
+        if crop is not None:
+            x0, y0, x1, y1 = crop
+            rgba = rgba[y0:y1, x0:x1]
+        pixels = rgba.copy()  # the canvas draws the next figure meanwhile
+        self._jobs.append(self._pool.submit(_write_png, path, pixels, float(canvas.figure.dpi)))
 
     def save(self, fig: Figure, path: Path) -> None:
         canvas: Any = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
         canvas.draw()
         self.write(canvas, path)
 
-    def __enter__(self) -> _PngWriter:
+    def close(self) -> None:
+        self._pool.shutdown(wait=True)
+        jobs, self._jobs = self._jobs, []
+        for job in jobs:
+            job.result()  # raises a failed write's error
+
+    def __enter__(self) -> PngWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self._pool.shutdown(wait=True)
-        for job in self._jobs:
-            job.result()  # raises a failed write's error
+        if exc[0] is None:
+            self.close()
+        else:  # already failing: wait for the thread, keep the first error
+            self._pool.shutdown(wait=True)
 
 
-def _imsave(path: Path, rgba: np.ndarray, dpi: float) -> None:
-    from matplotlib.image import imsave
+@contextlib.contextmanager
+def _writer(png: PngWriter | None) -> Iterator[PngWriter]:
+    """``png`` if given (its owner closes it), else a writer of its own, closed here."""
+    if png is not None:
+        yield png
+        return
+    with PngWriter() as own:
+        yield own
 
-    # A memoryview of bytes, as FigureCanvasAgg.print_png passes it: the same PNG.
-    imsave(path, memoryview(cast(Any, rgba)), format="png", origin="upper", dpi=dpi)
+
+PNG_LEVEL = 3  # zlib level: unfiltered, level 3 is smaller than Pillow's level 6 on these figures
+
+
+def png_bytes(rgba: np.ndarray, dpi: float) -> bytes:
+    """An (h, w, 4) uint8 image as a PNG: RGB when every pixel is opaque (the figures'
+    white background), else RGBA; the resolution (pHYs) and software (tEXt) chunks as
+    matplotlib writes them.
+
+    Written here rather than by Pillow: Pillow chooses a filter per row by trying all
+    five, ~2/3 of its encoding time, where a figure's flat colours compress better
+    unfiltered (the stage render: 197 kB in 11 ms against Pillow's 231 kB in 55 ms)."""
+    import zlib
+
+    import matplotlib
+
+    h, w = rgba.shape[:2]
+    opaque = bool((rgba[..., 3] == 255).all())
+    channels = 3 if opaque else 4
+    raw = np.zeros((h, 1 + w * channels), np.uint8)  # each row: filter type 0 (none), then the pixels
+    raw[:, 1:].reshape(h, w, channels)[...] = rgba[..., :channels]
+    ppm = int(dpi / 0.0254 + 0.5)  # pixels per metre, rounded as Pillow does
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        body = kind + data
+        return len(data).to_bytes(4, "big") + body + zlib.crc32(body).to_bytes(4, "big")
+
+    software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/".encode("latin-1")
+    return b"".join(
+        [
+            b"\x89PNG\r\n\x1a\n",
+            chunk(b"IHDR", w.to_bytes(4, "big") + h.to_bytes(4, "big") + bytes([8, 2 if opaque else 6, 0, 0, 0])),
+            chunk(b"tEXt", b"Software\x00" + software),
+            chunk(b"pHYs", ppm.to_bytes(4, "big") * 2 + b"\x01"),
+            chunk(b"IDAT", zlib.compress(raw.data, PNG_LEVEL)),
+            chunk(b"IEND", b""),
+        ]
+    )
+
+
+def _write_png(path: Path, rgba: np.ndarray, dpi: float) -> None:
+    Path(path).write_bytes(png_bytes(rgba, dpi))
 
 
 def _scenes(result: Result) -> tuple[dict[str, Scene], Scene, str, np.ndarray]:
@@ -532,39 +604,53 @@ def _scenes(result: Result) -> tuple[dict[str, Scene], Scene, str, np.ndarray]:
     return scenes, final, caption, _limits([*scenes.values(), final])
 
 
-def write_diagram(result: Result, directory: Path) -> None:
-    """diagram.png."""
+def write_diagram(result: Result, directory: Path, png: PngWriter | None = None) -> None:
+    """diagram.png, cropped as ``bbox_inches="tight"`` crops it (the legend outside the
+    axes kept)."""
     Path(directory).mkdir(parents=True, exist_ok=True)
     fig = diagram(result)
-    # The crop bbox_inches="tight" makes (it keeps the legend), from the text extents
-    # tight_layout has just measured: "tight" itself lays the figure out once more in a
-    # draw without output first. The same pixels.
-    crop = fig.get_tightbbox(cast(Any, fig.canvas).get_renderer()).padded(0.1)  # savefig.pad_inches
-    fig.savefig(Path(directory) / "diagram.png", bbox_inches=crop)
+    canvas: Any = fig.canvas
+    # The crop box from the text extents tight_layout has just measured, padded as
+    # savefig pads it (0.1 in). Where it lies inside the figure (as on every case
+    # study) the figure is drawn once and that part of its pixels written; "tight"
+    # would lay the figure out once more and draw it shifted by a fraction of a pixel.
+    crop = fig.get_tightbbox(canvas.get_renderer()).padded(0.1)
+    dpi, (width, height) = fig.dpi, fig.get_size_inches()
+    x0, x1 = round(crop.x0 * dpi), round(crop.x1 * dpi)
+    top, bottom = round((height - crop.y1) * dpi), round((height - crop.y0) * dpi)
+    path = Path(directory) / "diagram.png"
+    if x0 < 0 or top < 0 or x1 > round(width * dpi) or bottom > round(height * dpi):
+        fig.savefig(path, bbox_inches=crop)  # a long legend past the figure's edge
+        return
+    with _writer(png) as writer:
+        canvas.draw()
+        writer.write(canvas, path, (x0, top, x1, bottom))
 
 
-def write_renders(result: Result, directory: Path) -> None:
+def write_renders(result: Result, directory: Path, png: PngWriter | None = None) -> None:
     """stage_<S>.png for each rod stage run and final.png."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     scenes, final, caption, limits = _scenes(result)
-    with _PngWriter() as png:
+    with _writer(png) as writer:
         renders = _Renders(limits)
         for s, scene in scenes.items():
-            renders.write(png, directory / f"stage_{s}.png", result, scene, s, f"stage {s}: {STAGE_TITLES.get(s, s)}")
-        renders.write(png, directory / "final.png", result, final, "final", f"final geometry ({caption})")
+            renders.write(writer, directory / f"stage_{s}.png", result, scene, s, f"stage {s}: {STAGE_TITLES.get(s, s)}")
+        renders.write(writer, directory / "final.png", result, final, "final", f"final geometry ({caption})")
 
 
-def write_utilisation(result: Result, directory: Path, final_meshes: list[PanelMesh] | None = None) -> None:
+def write_utilisation(
+    result: Result, directory: Path, final_meshes: list[PanelMesh] | None = None, png: PngWriter | None = None
+) -> None:
     """utilisation.png; ``final_meshes``: ``panel_meshes(result, "final")``, if already built."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     _, final, caption, limits = _scenes(result)
-    with _PngWriter() as png:
-        png.save(utilisation_figure(result, final, limits, caption, final_meshes), directory / "utilisation.png")
+    with _writer(png) as writer:
+        writer.save(utilisation_figure(result, final, limits, caption, final_meshes), directory / "utilisation.png")
 
 
-def write_panel_figures(result: Result, directory: Path) -> None:
+def write_panel_figures(result: Result, directory: Path, png: PngWriter | None = None) -> None:
     """panel_<name>.png for each panel."""
     if not result.stages:
         return
@@ -572,16 +658,17 @@ def write_panel_figures(result: Result, directory: Path) -> None:
     directory.mkdir(parents=True, exist_ok=True)
     stems = sheet_names(result)
     sheet = _PanelSheet()
-    with _PngWriter() as png:
+    with _writer(png) as writer:
         for k in range(len(result.design.panels)):
-            png.save(sheet.figure(result, k), directory / f"panel_{stems[result.design.panels[k].name]}.png")
+            writer.save(sheet.figure(result, k), directory / f"panel_{stems[result.design.panels[k].name]}.png")
 
 
 def write_figures(result: Result, directory: Path, final_meshes: list[PanelMesh] | None = None) -> None:
     """Writes diagram.png, stage_<S>.png for each rod stage run, final.png, utilisation.png
     and panel_<name>.png per panel. ``final_meshes``: ``panel_meshes(result, "final")``,
     if already built. (``interlace.output`` runs the same writers one by one, timed.)"""
-    write_diagram(result, directory)
-    write_renders(result, directory)
-    write_utilisation(result, directory, final_meshes)
-    write_panel_figures(result, directory)
+    with PngWriter() as png:
+        write_diagram(result, directory, png)
+        write_renders(result, directory, png)
+        write_utilisation(result, directory, final_meshes, png)
+        write_panel_figures(result, directory, png)
