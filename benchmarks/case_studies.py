@@ -5,8 +5,10 @@ in total, and the peak memory of the process that ran it.
 
 Each run happens in a fresh subprocess so that peak memory (ru_maxrss) is its own.
 ``total`` runs from before ``import interlace`` to the last output file; ``import`` is
-that import, ``outputs`` is ``write_outputs`` (every file `interlace run` writes, the
-libraries they need imported on first use) in wall time, ``outputs_cpu`` the same in
+that import. Each run does what ``interlace run`` does: load the design, check the output
+folder (``prepare_out``, which starts importing the exports' libraries on a thread while
+the solve runs), solve, write. ``outputs`` is ``write_outputs`` (every file `interlace run`
+writes) in wall time, ``outputs_cpu`` the same in
 process CPU time (all threads; read it on a loaded machine), ``outside`` is everything
 but the solvers' own stage times. The second line splits ``outputs`` by group of files
 (wall time).
@@ -29,15 +31,16 @@ import time
 t = time.perf_counter()
 import json, resource, sys, tempfile
 import interlace
-from interlace.output import write_outputs
+from interlace.output import prepare_out, write_outputs
 imported = time.perf_counter()
 design = interlace.load(sys.argv[1])
-result = interlace.solve(design)
-solved = time.perf_counter()
-cpu = time.process_time()
-outputs = {}
 with tempfile.TemporaryDirectory() as d:
-    write_outputs(result, d + "/out", timings=outputs)
+    out = prepare_out(d + "/out")  # as `interlace run` does before it solves
+    result = interlace.solve(design)
+    solved = time.perf_counter()
+    cpu = time.process_time()
+    outputs = {}
+    write_outputs(result, out, timings=outputs)
 timings = {"import": imported - t, **result.timings}
 timings["outputs"] = time.perf_counter() - solved
 timings["outputs_cpu"] = time.process_time() - cpu

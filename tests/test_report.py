@@ -243,9 +243,15 @@ def test_panel_figure_plots_the_stage_stresses_against_arc_length(result):
     # the strengths are drawn as the thresholds
     assert sigma.lines[3].get_ydata()[0] == pytest.approx(panel.material.f_m / 1e6)
     assert tau.lines[1].get_ydata()[0] == pytest.approx(panel.material.f_v / 1e6)
-    # a dotted line at each connector
-    at = sorted({float(x) for ln in tau.lines[2:] for x in ln.get_xdata()})
-    assert at == pytest.approx([s for _, s in coupled_positions(result.to_dict(), panel.name)])
+    # a dotted line at each connector, across the whole height of every axes
+    expected = sorted(s for _, s in coupled_positions(result.to_dict(), panel.name))
+    for ax in fig.axes:
+        (dots,) = ax.collections
+        segments = dots.get_segments()
+        assert sorted(float(seg[0, 0]) for seg in segments) == pytest.approx(expected)
+        assert all(seg[0, 0] == seg[1, 0] and (seg[0, 1], seg[1, 1]) == (0.0, 1.0) for seg in segments)
+        assert dots.get_transform() == ax.get_xaxis_transform()  # y from the axes' bottom to top
+        assert dots.get_linestyle()[0][1] is not None  # dotted
 
 
 @pytest.mark.parametrize("vmax", [2.0, 2.3354025062365684, 6.16])

@@ -21,6 +21,7 @@ import errno
 import os
 import shutil
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -109,7 +110,50 @@ def prepare_out(out: str | Path) -> Path:
     except OSError as e:
         raise DesignError("--out", f"{short(text)}: cannot write in {short(str(parent))} ({e.strerror})") from None
     probe.rmdir()
+    preload()
     return path
+
+
+# What write_outputs imports (matplotlib, ezdxf, rhino3dm, pygltflib and the modules that
+# use them: ~0.6 s), in the order they are first used.
+PRELOAD = (
+    "interlace.export",
+    "matplotlib.colors",
+    "interlace.gltf",
+    "interlace.rhino",
+    "interlace.ply",
+    "interlace.report",
+    "interlace.plots",
+    "interlace.dxf",
+)
+_preloading: threading.Thread | None = None
+
+
+def preload() -> None:
+    """Starts importing the libraries of the exports (:data:`PRELOAD`) on a thread, so the
+    import runs while the solve's Rust and IPOPT code, which release the GIL, run.
+    ``prepare_out`` calls it: ``interlace run`` checks the output folder before solving.
+    :func:`write_exports` waits for it, so no export ever runs beside an import."""
+    global _preloading
+    if _preloading is None:
+        _preloading = threading.Thread(target=_import_exports, name="interlace-preload", daemon=True)
+        _preloading.start()
+
+
+def _import_exports() -> None:
+    import importlib
+
+    for name in PRELOAD:
+        try:
+            importlib.import_module(name)
+        except Exception:  # the import where it is needed raises it, not this thread
+            return
+
+
+def _preloaded() -> None:
+    """Waits for a preload started earlier (an import is never run twice at once)."""
+    if _preloading is not None:
+        _preloading.join()
 
 
 def _staging(out: Path) -> Path:
@@ -243,6 +287,7 @@ def write_exports(
     """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result.
     ``saved``: ``result.to_dict()``, if already made; ``timings``: as in
     :func:`write_outputs`."""
+    _preloaded()
     from .export import view_meshes, write_meshes
 
     meshes = view_meshes(result)
@@ -266,6 +311,7 @@ def write_report(
     """Report, figures and cutting sheets (also from a saved result: no solving).
     ``saved`` and ``final_meshes``: ``result.to_dict()`` and ``panel_meshes(result,
     "final")``, if already made; ``timings``: as in :func:`write_outputs`."""
+    _preloaded()
     figures = _Figures()
     try:
         _run(_report_jobs(result, directory, scale, saved, final_meshes, figures), timings)
