@@ -160,3 +160,100 @@ def test_panel_figures_fixed_layout_keeps_everything_on_the_page(case):
         boxes = [a.get_tightbbox(renderer) for a in fig.axes]
         for upper, lower in zip(boxes, boxes[1:], strict=False):
             assert lower.y1 <= upper.y0 + 1.0, k  # px: each axes' labels clear of the next
+
+
+def test_png_bytes_read_back_as_the_pixels_with_dpi_and_software():
+    from PIL import Image
+
+    rng = np.random.default_rng(3)
+    rgba = rng.integers(0, 256, (37, 53, 4), dtype=np.uint8)
+    rgba[..., 3] = 255
+    img = Image.open(io.BytesIO(plots.png_bytes(rgba, 150.0)))
+    assert img.mode == "RGB" and img.size == (53, 37)  # opaque: no alpha channel written
+    assert np.array_equal(np.asarray(img), rgba[..., :3])
+    assert img.info["dpi"] == pytest.approx((150.0, 150.0), abs=0.02)
+    assert img.info["Software"].startswith("Matplotlib version")
+    rgba[5, 7, 3] = 10  # one pixel not opaque: RGBA kept
+    data = plots.png_bytes(rgba, 72.0)
+    img = Image.open(io.BytesIO(data))
+    assert img.mode == "RGBA" and np.array_equal(np.asarray(img), rgba)
+    Image.open(io.BytesIO(data)).verify()  # chunk CRCs
+
+
+def test_png_writer_writes_what_the_canvas_shows_and_raises_a_failed_write(tmp_path):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(2, 1.5), dpi=100)
+    FigureCanvasAgg(fig)
+    fig.add_subplot().plot([0, 1], [1, 0])
+    with plots.PngWriter() as png:
+        png.save(fig, tmp_path / "a.png")
+        png.write(fig.canvas, tmp_path / "b.png", (10, 20, 110, 70))
+    shown = np.asarray(fig.canvas.buffer_rgba())[..., :3]
+
+    def read(name: str) -> np.ndarray:
+        return np.round(imread(tmp_path / name) * 255).astype(np.uint8)
+
+    assert np.array_equal(read("a.png"), shown)
+    assert np.array_equal(read("b.png"), shown[20:70, 10:110])
+    png = plots.PngWriter()
+    png.save(fig, tmp_path / "no such folder" / "c.png")
+    with pytest.raises(FileNotFoundError):
+        png.close()
+
+
+def test_diagram_is_the_tight_crop_of_one_draw(tmp_path, monkeypatch):
+    result = rods()
+    plots.write_diagram(result, tmp_path)
+    got = imread(tmp_path / "diagram.png")
+    tight = io.BytesIO()
+    plots.diagram(result).savefig(tight, format="png", bbox_inches="tight")
+    tight.seek(0)
+    want = imread(tight)[..., :3]
+    assert abs(got.shape[0] - want.shape[0]) <= 2 and abs(got.shape[1] - want.shape[1]) <= 2
+    h, w = min(got.shape[0], want.shape[0]) - 20, min(got.shape[1], want.shape[1]) - 20
+
+    def differing(dy: int, dx: int) -> float:
+        """The share of pixels that differ, ``got`` shifted by (dy, dx) px against ``want``."""
+        return float(np.mean(np.abs(got[10 + dy : 10 + dy + h, 10 + dx : 10 + dx + w] - want[10 : 10 + h, 10 : 10 + w]) > 0.1))
+
+    # The same picture: at the best shift of at most a pixel, nearly every pixel the same
+    # (and the check can fail: ten pixels off, it does).
+    assert min(differing(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1)) < 0.01
+    assert differing(10, 0) > 0.02
+    # A crop box past the figure's edge (a long legend): savefig's own tight crop.
+    from matplotlib.figure import Figure
+    from matplotlib.transforms import Bbox
+
+    monkeypatch.setattr(Figure, "get_tightbbox", lambda self, renderer=None: Bbox([[-1.0, -0.5], [9.5, 7.2]]))
+    plots.write_diagram(result, tmp_path / "wide")
+    assert imread(tmp_path / "wide" / "diagram.png").shape[:2] == (round(7.9 * 150), round(10.7 * 150))
+
+
+def test_prepare_out_starts_the_exports_imports_and_write_outputs_waits(tmp_path, monkeypatch):
+    import sys
+    import threading
+
+    started: list[threading.Thread] = []
+    real = threading.Thread.start
+
+    def start(self: threading.Thread) -> None:
+        started.append(self)
+        real(self)
+
+    monkeypatch.setattr(output, "_preloading", None)
+    monkeypatch.setattr(threading.Thread, "start", start)
+    out = output.prepare_out(tmp_path / "out")
+    assert [t.name for t in started] == ["interlace-preload"]
+    output.prepare_out(tmp_path / "out")  # once per process
+    assert len(started) == 1
+    write_outputs(rods(), out)
+    assert not started[0].is_alive()
+    assert all(name in sys.modules for name in output.PRELOAD)
+    # An import that fails on the thread is raised where it is needed, not there.
+    monkeypatch.setattr(output, "_preloading", None)
+    monkeypatch.setattr(output, "PRELOAD", ("interlace.no_such_module", *output.PRELOAD))
+    output.preload()
+    output._preloaded()
+    assert not started[-1].is_alive()
