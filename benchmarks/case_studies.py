@@ -9,8 +9,10 @@ that import. Each run does what ``interlace run`` does: load the design, check t
 folder (``prepare_out``, which starts importing the exports' libraries on a thread while
 the solve runs), solve, write. ``outputs`` is ``write_outputs`` (every file `interlace run`
 writes) in wall time, ``outputs_cpu`` the same in
-process CPU time (all threads; read it on a loaded machine), ``outside`` is everything
-but the solvers' own stage times. The second line splits ``outputs`` by group of files
+process CPU time (all threads), ``cpu`` the process CPU time of the whole run (read
+these two on a loaded machine; the exports' imports, run beside the solve, count in
+``cpu`` but not in ``outputs_cpu``), ``outside`` is everything but the solvers' own
+stage times. The second line splits ``outputs`` by group of files
 (wall time).
 """
 
@@ -45,6 +47,7 @@ timings = {"import": imported - t, **result.timings}
 timings["outputs"] = time.perf_counter() - solved
 timings["outputs_cpu"] = time.process_time() - cpu
 timings["wall"] = time.perf_counter() - t
+timings["cpu"] = time.process_time()  # the whole process, all threads, from its start
 timings["outside"] = timings["wall"] - sum(result.timings.get(s, 0.0) for s in ("I", "II", "III", "shell"))
 print(json.dumps({"timings": timings, "outputs": outputs, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """

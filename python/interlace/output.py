@@ -14,6 +14,7 @@ marker ``.interlace-output``, ``result.json`` or a ``last_iterate_*.json``).
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import ctypes
 import ctypes.util
@@ -138,6 +139,9 @@ def preload() -> None:
     if _preloading is None:
         _preloading = threading.Thread(target=_import_exports, name="interlace-preload", daemon=True)
         _preloading.start()
+        # A run that ends before writing (a failed solve) waits for the import to end
+        # rather than leave the interpreter while a thread is inside an import.
+        atexit.register(_preloaded)
 
 
 def _import_exports() -> None:
