@@ -211,7 +211,7 @@ def test_diagram_is_the_tight_crop_of_one_draw(tmp_path, monkeypatch):
     plots.diagram(result).savefig(tight, format="png", bbox_inches="tight")
     tight.seek(0)
     want = imread(tight)[..., :3]
-    assert abs(got.shape[0] - want.shape[0]) <= 2 and abs(got.shape[1] - want.shape[1]) <= 2
+    assert got.shape == want.shape  # the size savefig gives it
     h, w = min(got.shape[0], want.shape[0]) - 20, min(got.shape[1], want.shape[1]) - 20
 
     def differing(dy: int, dx: int) -> float:

@@ -616,8 +616,10 @@ def write_diagram(result: Result, directory: Path, png: PngWriter | None = None)
     # would lay the figure out once more and draw it shifted by a fraction of a pixel.
     crop = fig.get_tightbbox(canvas.get_renderer()).padded(0.1)
     dpi, (width, height) = fig.dpi, fig.get_size_inches()
-    x0, x1 = round(crop.x0 * dpi), round(crop.x1 * dpi)
-    top, bottom = round((height - crop.y1) * dpi), round((height - crop.y0) * dpi)
+    # The size savefig gives the cropped figure (its canvas truncates to whole pixels),
+    # from the box's lower left corner.
+    x0, bottom = round(crop.x0 * dpi), round((height - crop.y0) * dpi)
+    x1, top = x0 + int(crop.width * dpi), bottom - int(crop.height * dpi)
     path = Path(directory) / "diagram.png"
     if x0 < 0 or top < 0 or x1 > round(width * dpi) or bottom > round(height * dpi):
         fig.savefig(path, bbox_inches=crop)  # a long legend past the figure's edge
