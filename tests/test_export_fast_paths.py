@@ -242,8 +242,15 @@ def test_prepare_out_starts_the_exports_imports_and_write_outputs_waits(tmp_path
         started.append(self)
         real(self)
 
+    import os
+
     monkeypatch.setattr(output, "_preloading", None)
     monkeypatch.setattr(threading.Thread, "start", start)
+    cores = os.cpu_count() or 1
+    monkeypatch.setattr(os, "getloadavg", lambda: (cores - 0.4, 0.0, 0.0))  # no core free
+    output.prepare_out(tmp_path / "busy")
+    assert started == []
+    monkeypatch.setattr(os, "getloadavg", lambda: (cores - 0.6, 0.0, 0.0))
     out = output.prepare_out(tmp_path / "out")
     assert [t.name for t in started] == ["interlace-preload"]
     output.prepare_out(tmp_path / "out")  # once per process

@@ -134,14 +134,26 @@ def preload() -> None:
     """Starts importing the libraries of the exports (:data:`PRELOAD`) on a thread, so the
     import runs while the solve's Rust and IPOPT code, which release the GIL, run.
     ``prepare_out`` calls it: ``interlace run`` checks the output folder before solving.
-    :func:`write_exports` waits for it, so no export ever runs beside an import."""
+    :func:`write_exports` waits for it, so no export ever runs beside an import.
+
+    Only where a core is free (load average below the cores less one half): on a busy
+    machine the importing thread, preempted while it holds the GIL, stalls the solve
+    (measured at load ≈ 7 on 2 cores: the gridshell's solve 3.5 s slower)."""
     global _preloading
-    if _preloading is None:
+    if _preloading is None and _free_core():
         _preloading = threading.Thread(target=_import_exports, name="interlace-preload", daemon=True)
         _preloading.start()
         # A run that ends before writing (a failed solve) waits for the import to end
         # rather than leave the interpreter while a thread is inside an import.
         atexit.register(_preloaded)
+
+
+def _free_core() -> bool:
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # not available here: no preload
+        return False
+    return load < (os.cpu_count() or 1) - 0.5
 
 
 def _import_exports() -> None:
