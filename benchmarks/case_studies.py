@@ -5,10 +5,14 @@ in total, and the peak memory of the process that ran it.
 
 Each run happens in a fresh subprocess so that peak memory (ru_maxrss) is its own.
 ``total`` runs from before ``import interlace`` to the last output file; ``import`` is
-that import, ``outputs`` is ``write_outputs`` (every file `interlace run` writes, the
-libraries they need imported on first use) in wall time, ``outputs_cpu`` the same in
-process CPU time (all threads; read it on a loaded machine), ``outside`` is everything
-but the solvers' own stage times. The second line splits ``outputs`` by group of files
+that import. Each run does what ``interlace run`` does: load the design, check the output
+folder (``prepare_out``, which starts importing the exports' libraries on a thread while
+the solve runs), solve, write. ``outputs`` is ``write_outputs`` (every file `interlace run`
+writes) in wall time, ``outputs_cpu`` the same in
+process CPU time (all threads), ``cpu`` the process CPU time of the whole run (read
+these two on a loaded machine; the exports' imports, run beside the solve, count in
+``cpu`` but not in ``outputs_cpu``), ``outside`` is everything but the solvers' own
+stage times. The second line splits ``outputs`` by group of files
 (wall time).
 """
 
@@ -29,19 +33,21 @@ import time
 t = time.perf_counter()
 import json, resource, sys, tempfile
 import interlace
-from interlace.output import write_outputs
+from interlace.output import prepare_out, write_outputs
 imported = time.perf_counter()
 design = interlace.load(sys.argv[1])
-result = interlace.solve(design)
-solved = time.perf_counter()
-cpu = time.process_time()
-outputs = {}
 with tempfile.TemporaryDirectory() as d:
-    write_outputs(result, d + "/out", timings=outputs)
+    out = prepare_out(d + "/out")  # as `interlace run` does before it solves
+    result = interlace.solve(design)
+    solved = time.perf_counter()
+    cpu = time.process_time()
+    outputs = {}
+    write_outputs(result, out, timings=outputs)
 timings = {"import": imported - t, **result.timings}
 timings["outputs"] = time.perf_counter() - solved
 timings["outputs_cpu"] = time.process_time() - cpu
 timings["wall"] = time.perf_counter() - t
+timings["cpu"] = time.process_time()  # the whole process, all threads, from its start
 timings["outside"] = timings["wall"] - sum(result.timings.get(s, 0.0) for s in ("I", "II", "III", "shell"))
 print(json.dumps({"timings": timings, "outputs": outputs, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """

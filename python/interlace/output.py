@@ -14,6 +14,7 @@ marker ``.interlace-output``, ``result.json`` or a ``last_iterate_*.json``).
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import ctypes
 import ctypes.util
@@ -21,6 +22,7 @@ import errno
 import os
 import shutil
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -31,6 +33,7 @@ from .result import Result, dumps, write_atomic
 
 if TYPE_CHECKING:
     from .export import PanelMesh
+    from .plots import PngWriter
 
 MARKER = ".interlace-output"
 _STAGING = ".staging-"
@@ -108,7 +111,65 @@ def prepare_out(out: str | Path) -> Path:
     except OSError as e:
         raise DesignError("--out", f"{short(text)}: cannot write in {short(str(parent))} ({e.strerror})") from None
     probe.rmdir()
+    preload()
     return path
+
+
+# What write_outputs imports (matplotlib, ezdxf, rhino3dm, pygltflib and the modules that
+# use them: ~0.6 s), in the order they are first used.
+PRELOAD = (
+    "interlace.export",
+    "matplotlib.colors",
+    "interlace.gltf",
+    "interlace.rhino",
+    "interlace.ply",
+    "interlace.report",
+    "interlace.plots",
+    "interlace.dxf",
+)
+_preloading: threading.Thread | None = None
+
+
+def preload() -> None:
+    """Starts importing the libraries of the exports (:data:`PRELOAD`) on a thread, so the
+    import runs while the solve's Rust and IPOPT code, which release the GIL, run.
+    ``prepare_out`` calls it: ``interlace run`` checks the output folder before solving.
+    :func:`write_exports` waits for it, so no export ever runs beside an import.
+
+    Only where a core is free (load average below the cores less one half): on a busy
+    machine the importing thread, preempted while it holds the GIL, stalls the solve
+    (measured at load ≈ 7 on 2 cores: the gridshell's solve 3.5 s slower)."""
+    global _preloading
+    if _preloading is None and _free_core():
+        _preloading = threading.Thread(target=_import_exports, name="interlace-preload", daemon=True)
+        _preloading.start()
+        # A run that ends before writing (a failed solve) waits for the import to end
+        # rather than leave the interpreter while a thread is inside an import.
+        atexit.register(_preloaded)
+
+
+def _free_core() -> bool:
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # not available here: no preload
+        return False
+    return load < (os.cpu_count() or 1) - 0.5
+
+
+def _import_exports() -> None:
+    import importlib
+
+    for name in PRELOAD:
+        try:
+            importlib.import_module(name)
+        except Exception:  # the import where it is needed raises it, not this thread
+            return
+
+
+def _preloaded() -> None:
+    """Waits for a preload started earlier (an import is never run twice at once)."""
+    if _preloading is not None:
+        _preloading.join()
 
 
 def _staging(out: Path) -> Path:
@@ -242,12 +303,17 @@ def write_exports(
     """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result.
     ``saved``: ``result.to_dict()``, if already made; ``timings``: as in
     :func:`write_outputs`."""
+    _preloaded()
     from .export import view_meshes, write_meshes
 
     meshes = view_meshes(result)
+    figures = _Figures()
     todo: list[Job] = [("meshes", lambda: write_meshes(result, directory / "meshes", meshes))]
-    todo += _report_jobs(result, directory, scale, saved, meshes["final"])
-    _run(todo, timings)
+    todo += _report_jobs(result, directory, scale, saved, meshes["final"], figures)
+    try:
+        _run(todo, timings)
+    finally:
+        figures.abandon()
 
 
 def write_report(
@@ -261,7 +327,40 @@ def write_report(
     """Report, figures and cutting sheets (also from a saved result: no solving).
     ``saved`` and ``final_meshes``: ``result.to_dict()`` and ``panel_meshes(result,
     "final")``, if already made; ``timings``: as in :func:`write_outputs`."""
-    _run(_report_jobs(result, directory, scale, saved, final_meshes), timings)
+    _preloaded()
+    figures = _Figures()
+    try:
+        _run(_report_jobs(result, directory, scale, saved, final_meshes, figures), timings)
+    finally:
+        figures.abandon()
+
+
+class _Figures:
+    """The one PNG writer of a run's figure jobs, made on first use: each figure's PNG is
+    encoded on its thread while the next figure, or the next group of files, is drawn;
+    the last job waits for it."""
+
+    def __init__(self) -> None:
+        self._png: PngWriter | None = None
+
+    def png(self) -> PngWriter:
+        if self._png is None:
+            from .plots import PngWriter
+
+            self._png = PngWriter()
+        return self._png
+
+    def close(self) -> None:
+        """Waits for every queued PNG; raises the first failed write's error."""
+        if self._png is not None:
+            png, self._png = self._png, None
+            png.close()
+
+    def abandon(self) -> None:
+        """After a failed job: stops the thread, the files it wrote go with the staging folder."""
+        if self._png is not None:
+            png, self._png = self._png, None
+            png.__exit__(RuntimeError, None, None)
 
 
 Job = tuple[str, Callable[[], None]]  # (group name for the timings, what writes its files)
@@ -281,10 +380,12 @@ def _report_jobs(
     scale: float,
     saved: dict[str, Any] | None,
     final_meshes: list[PanelMesh] | None,
+    figures: _Figures,
 ) -> list[Job]:
     """The report, each group of figures and the fabrication files, as independent
-    jobs; each imports what it draws with."""
-    figures = directory / "figures"
+    jobs; each imports what it draws with. The figures' PNGs are encoded meanwhile, on
+    one thread (``figures``); the last job, ``figures: png``, waits for the last of them."""
+    folder = directory / "figures"
 
     def report() -> None:
         from .report import write_report as write_report_files
@@ -294,22 +395,22 @@ def _report_jobs(
     def diagram() -> None:
         from .plots import write_diagram
 
-        write_diagram(result, figures)
+        write_diagram(result, folder, figures.png())
 
     def renders() -> None:
         from .plots import write_renders
 
-        write_renders(result, figures)
+        write_renders(result, folder, figures.png())
 
     def utilisation() -> None:
         from .plots import write_utilisation
 
-        write_utilisation(result, figures, final_meshes)
+        write_utilisation(result, folder, final_meshes, figures.png())
 
     def panels() -> None:
         from .plots import write_panel_figures
 
-        write_panel_figures(result, figures)
+        write_panel_figures(result, folder, figures.png())
 
     def fabrication() -> None:
         from .fabrication import write_fabrication
@@ -323,6 +424,7 @@ def _report_jobs(
         ("figures: utilisation", utilisation),
         ("figures: panels", panels),
         ("fabrication", fabrication),
+        ("figures: png", figures.close),
     ]
 
 
