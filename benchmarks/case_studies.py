@@ -6,12 +6,10 @@ in total, and the peak memory of the process that ran it.
 Each run happens in a fresh subprocess so that peak memory (ru_maxrss) is its own.
 ``total`` runs from before ``import interlace`` to the last output file; ``import`` is
 that import. Each run does what ``interlace run`` does: load the design, check the output
-folder (``prepare_out``, which starts importing the exports' libraries on a thread while
-the solve runs), solve, write. ``outputs`` is ``write_outputs`` (every file `interlace run`
+folder (``prepare_out``), solve, write. ``outputs`` is ``write_outputs`` (every file `interlace run`
 writes) in wall time, ``outputs_cpu`` the same in
 process CPU time (all threads), ``cpu`` the process CPU time of the whole run (read
-these two on a loaded machine; the exports' imports, run beside the solve, count in
-``cpu`` but not in ``outputs_cpu``), ``outside`` is everything but the solvers' own
+these two on a loaded machine), ``outside`` is everything but the solvers' own
 stage times. The second line splits ``outputs`` by group of files
 (wall time).
 """

@@ -229,38 +229,3 @@ def test_diagram_is_the_tight_crop_of_one_draw(tmp_path, monkeypatch):
     monkeypatch.setattr(Figure, "get_tightbbox", lambda self, renderer=None: Bbox([[-1.0, -0.5], [9.5, 7.2]]))
     plots.write_diagram(result, tmp_path / "wide")
     assert imread(tmp_path / "wide" / "diagram.png").shape[:2] == (round(7.9 * 150), round(10.7 * 150))
-
-
-def test_prepare_out_starts_the_exports_imports_and_write_outputs_waits(tmp_path, monkeypatch):
-    import sys
-    import threading
-
-    started: list[threading.Thread] = []
-    real = threading.Thread.start
-
-    def start(self: threading.Thread) -> None:
-        started.append(self)
-        real(self)
-
-    import os
-
-    monkeypatch.setattr(output, "_preloading", None)
-    monkeypatch.setattr(threading.Thread, "start", start)
-    cores = os.cpu_count() or 1
-    monkeypatch.setattr(os, "getloadavg", lambda: (cores - 0.4, 0.0, 0.0))  # no core free
-    output.prepare_out(tmp_path / "busy")
-    assert started == []
-    monkeypatch.setattr(os, "getloadavg", lambda: (cores - 0.6, 0.0, 0.0))
-    out = output.prepare_out(tmp_path / "out")
-    assert [t.name for t in started] == ["interlace-preload"]
-    output.prepare_out(tmp_path / "out")  # once per process
-    assert len(started) == 1
-    write_outputs(rods(), out)
-    assert not started[0].is_alive()
-    assert all(name in sys.modules for name in output.PRELOAD)
-    # An import that fails on the thread is raised where it is needed, not there.
-    monkeypatch.setattr(output, "_preloading", None)
-    monkeypatch.setattr(output, "PRELOAD", ("interlace.no_such_module", *output.PRELOAD))
-    output.preload()
-    output._preloaded()
-    assert not started[-1].is_alive()

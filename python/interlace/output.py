@@ -14,7 +14,6 @@ marker ``.interlace-output``, ``result.json`` or a ``last_iterate_*.json``).
 
 from __future__ import annotations
 
-import atexit
 import contextlib
 import ctypes
 import ctypes.util
@@ -22,7 +21,6 @@ import errno
 import os
 import shutil
 import tempfile
-import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -111,65 +109,7 @@ def prepare_out(out: str | Path) -> Path:
     except OSError as e:
         raise DesignError("--out", f"{short(text)}: cannot write in {short(str(parent))} ({e.strerror})") from None
     probe.rmdir()
-    preload()
     return path
-
-
-# What write_outputs imports (matplotlib, ezdxf, rhino3dm, pygltflib and the modules that
-# use them: ~0.6 s), in the order they are first used.
-PRELOAD = (
-    "interlace.export",
-    "matplotlib.colors",
-    "interlace.gltf",
-    "interlace.rhino",
-    "interlace.ply",
-    "interlace.report",
-    "interlace.plots",
-    "interlace.dxf",
-)
-_preloading: threading.Thread | None = None
-
-
-def preload() -> None:
-    """Starts importing the libraries of the exports (:data:`PRELOAD`) on a thread, so the
-    import runs while the solve's Rust and IPOPT code, which release the GIL, run.
-    ``prepare_out`` calls it: ``interlace run`` checks the output folder before solving.
-    :func:`write_exports` waits for it, so no export ever runs beside an import.
-
-    Only where a core is free (load average below the cores less one half): on a busy
-    machine the importing thread, preempted while it holds the GIL, stalls the solve
-    (measured at load ≈ 7 on 2 cores: the gridshell's solve 3.5 s slower)."""
-    global _preloading
-    if _preloading is None and _free_core():
-        _preloading = threading.Thread(target=_import_exports, name="interlace-preload", daemon=True)
-        _preloading.start()
-        # A run that ends before writing (a failed solve) waits for the import to end
-        # rather than leave the interpreter while a thread is inside an import.
-        atexit.register(_preloaded)
-
-
-def _free_core() -> bool:
-    try:
-        load = os.getloadavg()[0]
-    except OSError:  # not available here: no preload
-        return False
-    return load < (os.cpu_count() or 1) - 0.5
-
-
-def _import_exports() -> None:
-    import importlib
-
-    for name in PRELOAD:
-        try:
-            importlib.import_module(name)
-        except Exception:  # the import where it is needed raises it, not this thread
-            return
-
-
-def _preloaded() -> None:
-    """Waits for a preload started earlier (an import is never run twice at once)."""
-    if _preloading is not None:
-        _preloading.join()
 
 
 def _staging(out: Path) -> Path:
@@ -303,7 +243,6 @@ def write_exports(
     """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result.
     ``saved``: ``result.to_dict()``, if already made; ``timings``: as in
     :func:`write_outputs`."""
-    _preloaded()
     from .export import view_meshes, write_meshes
 
     meshes = view_meshes(result)
@@ -327,7 +266,6 @@ def write_report(
     """Report, figures and cutting sheets (also from a saved result: no solving).
     ``saved`` and ``final_meshes``: ``result.to_dict()`` and ``panel_meshes(result,
     "final")``, if already made; ``timings``: as in :func:`write_outputs`."""
-    _preloaded()
     figures = _Figures()
     try:
         _run(_report_jobs(result, directory, scale, saved, final_meshes, figures), timings)
