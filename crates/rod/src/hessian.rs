@@ -10,8 +10,10 @@
 
 use std::collections::HashMap;
 
-use crate::energy::stencil::{edge_dual, vertex_energy_d2, StencilConsts};
+use crate::energy::stencil::StencilConsts;
+use crate::energy::stencil_chain::vertex_derivatives;
 use crate::frame;
+use crate::hyperdual::EdgeJet;
 use crate::system::edge_error;
 use crate::{RodError, System};
 
@@ -305,10 +307,11 @@ impl System {
                 p(j + 1, 1) - p(j, 1),
                 p(j + 1, 2) - p(j, 2),
             ];
-            edge_dual(e, xr[np + j], &rod.src_t[j], &rod.src_d1[j])
+            EdgeJet::new(e, xr[np + j], &rod.src_t[j], &rod.src_d1[j])
         };
         let mut f0 = frame_of(0)?;
-        let mut d0 = edge(0);
+        // The two edges' jets, in turns (no copy of the ~1 kB jets).
+        let mut jets = [edge(0), edge(0)];
         for i in 1..n {
             let f1 = frame_of(i)?;
             let opc = 1.0 + f0.t.dot(&f1.t);
@@ -326,18 +329,18 @@ impl System {
                 stretch_first: i == 1,
                 stiffness: rod.stiffness,
             };
-            let d1 = edge(i);
-            let e = vertex_energy_d2(&d0, &d1, &c);
+            jets[i % 2] = edge(i);
+            let target = xr[np + i] - xr[np + i - 1] + raw + shift;
+            let e = vertex_derivatives(&jets[(i - 1) % 2], &jets[i % 2], target, &c);
             let idx = &self.hess.stencils[r][i - 1];
             let mut hs = [0.0; SP];
             for &(k, m, w) in &self.hess.local_to_stencil {
-                hs[m as usize] += w * e.h[k as usize];
+                hs[m as usize] += w * e.hess[k as usize];
             }
             for (&j, &h) in idx.iter().zip(&hs) {
                 out[j as usize] += scale * h;
             }
             f0 = f1;
-            d0 = d1;
         }
         Ok(())
     }

@@ -285,6 +285,17 @@ fn mul_c<T: Real>(c: &V3, s: T) -> R3<T> {
 /// with it).
 #[inline]
 pub(crate) fn material_frame<T: Real>(e: R3<T>, theta: T, st: &V3, sd1: &V3) -> (T, [R3<T>; 4]) {
+    let (len, [t, d1, d2]) = reference_frame(e, st, sd1);
+    let (s, co) = theta.sin_cos();
+    let m1 = add3(mul3(d1, co), mul3(d2, s));
+    let m2 = sub3(mul3(d2, co), mul3(d1, s));
+    (len, [t, d1, m1, m2])
+}
+
+/// Length and reference frame [t, d₁, d₂] of edge vector `e` (see
+/// [`material_frame`]).
+#[inline]
+pub(crate) fn reference_frame<T: Real>(e: R3<T>, st: &V3, sd1: &V3) -> (T, [R3<T>; 3]) {
     let len = dot3(e, e).sqrt();
     let t = mul3(e, len.recip());
     let k = cross_c(st, t);
@@ -294,10 +305,67 @@ pub(crate) fn material_frame<T: Real>(e: R3<T>, theta: T, st: &V3, sd1: &V3) -> 
         mul3(k, dot_c(sd1, k) * (c + T::cst(1.0)).recip()),
     );
     let d2 = cross3(t, d1);
-    let (s, co) = theta.sin_cos();
-    let m1 = add3(mul3(d1, co), mul3(d2, s));
-    let m2 = sub3(mul3(d2, co), mul3(d1, s));
-    (len, [t, d1, m1, m2])
+    (len, [t, d1, d2])
+}
+
+/// One edge's length and material vectors (t, m₁, m₂) over its own four
+/// variables (e, θ), for the stencil's chain rule. The reference frame
+/// depends on e alone, so it is a 3-variable dual, and the turn by θ is
+/// lifted in closed form: ∂θ m₁ = m₂, ∂θ m₂ = −m₁ (a third fewer operations
+/// than [`material_frame`] over all four).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct EdgeJet {
+    pub len: D2<4, 10>,
+    pub t: R3<D2<4, 10>>,
+    pub m1: R3<D2<4, 10>>,
+    pub m2: R3<D2<4, 10>>,
+}
+
+impl EdgeJet {
+    #[inline(always)]
+    pub fn new(e: [f64; 3], theta: f64, st: &V3, sd1: &V3) -> Self {
+        let v: [D2<3, 6>; 3] = std::array::from_fn(|k| D2::var(e[k], k));
+        let (len, [t, d1, d2]) = reference_frame(v, st, sd1);
+        let (s, co) = theta.sin_cos();
+        let lift = |a: &D2<3, 6>| {
+            let mut out = D2::<4, 10>::cst(a.v);
+            out.g[..3].copy_from_slice(&a.g);
+            out.h[..6].copy_from_slice(&a.h);
+            out
+        };
+        // (m₁, m₂) = R(θ)(d₁, d₂) and its θ-derivatives, entry by entry:
+        // g[3] = ∂θ, h[6..9] = ∂θ∇ₑ, h[9] = ∂θ².
+        let turn = |a: &D2<3, 6>, b: &D2<3, 6>, sign: f64| {
+            // c·a + sign·s·b, whose θ-derivative is c·b' − ... given by the caller
+            let mut out = D2::<4, 10>::cst(co * a.v + sign * s * b.v);
+            for i in 0..3 {
+                out.g[i] = co * a.g[i] + sign * s * b.g[i];
+            }
+            for i in 0..6 {
+                out.h[i] = co * a.h[i] + sign * s * b.h[i];
+            }
+            out
+        };
+        let mut m1: R3<D2<4, 10>> = std::array::from_fn(|k| turn(&d1[k], &d2[k], 1.0));
+        let mut m2: R3<D2<4, 10>> = std::array::from_fn(|k| turn(&d2[k], &d1[k], -1.0));
+        for k in 0..3 {
+            let (a, b) = (m1[k], m2[k]);
+            m1[k].g[3] = b.v;
+            m2[k].g[3] = -a.v;
+            for i in 0..3 {
+                m1[k].h[6 + i] = b.g[i];
+                m2[k].h[6 + i] = -a.g[i];
+            }
+            m1[k].h[9] = -a.v;
+            m2[k].h[9] = -b.v;
+        }
+        Self {
+            len: lift(&len),
+            t: [lift(&t[0]), lift(&t[1]), lift(&t[2])],
+            m1,
+            m2,
+        }
+    }
 }
 
 impl D2<4, 10> {

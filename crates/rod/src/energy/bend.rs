@@ -86,6 +86,47 @@ pub(crate) fn energy_generic<T: Real>(
     ((d[0] * d[0]).scale(b11) + (d[1] * d[1]).scale(b22)).scale(inv_lbar)
 }
 
+/// The vertex energy with its gradient and Hessian in the strains
+/// (ω⁰₁, ω⁰₂, m), for the stencil's chain rule ([`super::stencil_chain`]).
+/// With ω = R(m/2) ω⁰, A = dE/dω and D = d²E/dω²: ∂ω/∂ω⁰ = R,
+/// ∂ω/∂m = ½ (ω₂, −ω₁), ∂²ω/∂m² = −¼ ω, ∂R/∂m = ½ [[−s, c], [−c, −s]].
+#[inline(always)]
+pub(crate) fn strain_derivatives(
+    w0: [f64; 2],
+    m: f64,
+    rest: &[f64; 4],
+    inv_lbar: f64,
+    b11: f64,
+    b22: f64,
+) -> (f64, [f64; 3], [[f64; 3]; 3]) {
+    let (s, c) = (0.5 * m).sin_cos();
+    let w = rotate_half(w0, (c, s));
+    let r = rest_of(rest);
+    let d = [w[0] - r[0], w[1] - r[1]];
+    let dd = [2.0 * b11 * inv_lbar, 2.0 * b22 * inv_lbar];
+    let a = [dd[0] * d[0], dd[1] * d[1]];
+    let energy = 0.5 * (a[0] * d[0] + a[1] * d[1]);
+    let grad = [
+        c * a[0] - s * a[1],
+        s * a[0] + c * a[1],
+        0.5 * (a[0] * w[1] - a[1] * w[0]),
+    ];
+    // Rᵀ D ∂ω/∂m + (∂R/∂m)ᵀ A.
+    let v = [0.5 * dd[0] * w[1], -0.5 * dd[1] * w[0]];
+    let h02 = c * v[0] - s * v[1] + 0.5 * (-s * a[0] - c * a[1]);
+    let h12 = s * v[0] + c * v[1] + 0.5 * (c * a[0] - s * a[1]);
+    let h00 = dd[0] * c * c + dd[1] * s * s;
+    let h11 = dd[0] * s * s + dd[1] * c * c;
+    let h01 = (dd[0] - dd[1]) * c * s;
+    let h22 =
+        0.25 * (dd[0] * w[1] * w[1] + dd[1] * w[0] * w[0]) - 0.25 * (a[0] * w[0] + a[1] * w[1]);
+    (
+        energy,
+        grad,
+        [[h00, h01, h02], [h01, h11, h12], [h02, h12, h22]],
+    )
+}
+
 /// Energy and partials of one vertex: `m` the twist; `inv_lbar` = 1/l̄ᵢ;
 /// (b11, b22) the bending stiffnesses.
 #[inline]

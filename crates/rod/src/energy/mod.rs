@@ -10,6 +10,7 @@ pub mod bend;
 pub mod clamp;
 pub mod load;
 pub(crate) mod stencil;
+pub(crate) mod stencil_chain;
 pub mod stretch;
 pub mod twist;
 

@@ -87,6 +87,7 @@ pub(crate) fn finish<T: Real>(s: Strains<T>, len: [T; 2], c: &StencilConsts) -> 
 /// ω⁰ = 2(b₀, b₁)/(1 + c); the twist θ¹ − θ⁰ + m_ref is the angle of the turn
 /// (cos m, sin m) = [`bend::turn`] of b and m₁⁰·m₁¹, m₁⁰·m₂¹ (the angle about t¹
 /// from u = P(t⁰ → t¹) m₁⁰ to m₁¹) + the 2π multiple of the f64 reference twist.
+#[cfg_attr(not(test), allow(dead_code))]
 #[inline(always)]
 pub(crate) fn strains_d2(
     f0: &EdgeDual<D2<4, 10>>,
@@ -118,6 +119,8 @@ pub(crate) fn strains_d2(
 }
 
 /// The vertex energy over the stencil's 8 variables ([`strains_d2`], [`finish`]).
+/// The kernel's Hessian comes from [`super::stencil_chain`]; this is its oracle.
+#[cfg_attr(not(test), allow(dead_code))]
 #[inline(always)]
 pub(crate) fn vertex_energy_d2(
     f0: &EdgeDual<D2<4, 10>>,

@@ -29,3 +29,10 @@ pub(crate) fn energy_generic<T: crate::hyperdual::Real>(
     let d = m - T::cst(rest);
     (d * d).scale(beta * inv_lbar)
 }
+
+/// (energy, dE/dm, d²E/dm²) of one interior vertex.
+#[inline(always)]
+pub(crate) fn strain_derivatives(m: f64, rest: f64, inv_lbar: f64, beta: f64) -> (f64, f64, f64) {
+    let (e, d) = vertex(m, rest, inv_lbar, beta);
+    (e, d, 2.0 * beta * inv_lbar)
+}
