@@ -172,16 +172,12 @@ impl EdgeFrame {
     #[inline(always)]
     pub fn new(e: &V3, rest_len: f64, st: &V3, sd1: &V3, theta: f64) -> Result<Self, EdgeFault> {
         let len = e.norm();
-        if len.is_nan() || len <= ZERO_LENGTH_FRACTION * rest_len {
-            return Err(EdgeFault::ZeroLength(len));
-        }
+        check_length(len, rest_len)?;
         let inv_len = 1.0 / len;
         let t = e * inv_len;
         let c = st.dot(&t);
         let opc = 1.0 + c;
-        if opc.is_nan() || opc < REVERSED_TOLERANCE {
-            return Err(EdgeFault::Reversed(opc));
-        }
+        check_source_angle(opc)?;
         let k = st.cross(&t);
         let inv_opc = 1.0 / opc;
         let d1 = sd1 * c + k.cross(sd1) + k * (k.dot(sd1) * inv_opc);
@@ -198,6 +194,24 @@ impl EdgeFrame {
             g: k * (-inv_opc * inv_len),
         })
     }
+}
+
+/// An edge of length `len` against its rest length: zero-length (or NaN)?
+#[inline(always)]
+pub(crate) fn check_length(len: f64, rest_len: f64) -> Result<(), EdgeFault> {
+    if len.is_nan() || len <= ZERO_LENGTH_FRACTION * rest_len {
+        return Err(EdgeFault::ZeroLength(len));
+    }
+    Ok(())
+}
+
+/// A tangent against its source, from 1 + t̂·t: reversed (or NaN)?
+#[inline(always)]
+pub(crate) fn check_source_angle(opc: f64) -> Result<(), EdgeFault> {
+    if opc.is_nan() || opc < REVERSED_TOLERANCE {
+        return Err(EdgeFault::Reversed(opc));
+    }
+    Ok(())
 }
 
 /// Angle (degrees) between a tangent and its source, given 1 + t̂·t.

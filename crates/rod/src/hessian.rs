@@ -299,7 +299,7 @@ impl System {
         let xr = &x[rod.offset..rod.offset + 4 * n + 3];
         let np = 3 * (n + 1);
         let zero4 = [0.0; 4];
-        let frame_of = |j: usize| rod.frame_at(xr, np, j).map_err(|f| edge_error(r, j, f));
+        // The edge's jet and the checks of its f64 frame (EdgeFrame::new).
         let edge = |j: usize| {
             let p = |v: usize, c: usize| xr[3 * v + c];
             let e = [
@@ -307,31 +307,39 @@ impl System {
                 p(j + 1, 1) - p(j, 1),
                 p(j + 1, 2) - p(j, 2),
             ];
-            EdgeJet::new(e, xr[np + j], &rod.src_t[j], &rod.src_d1[j])
+            let (st, sd1) = (&rod.src_t[j], &rod.src_d1[j]);
+            let len = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+            frame::check_length(len, rod.rest_len[j]).map_err(|f| edge_error(r, j, f))?;
+            let jet = EdgeJet::new(e, xr[np + j], st, sd1);
+            let opc = 1.0 + st.dot(&jet.tangent());
+            frame::check_source_angle(opc).map_err(|f| edge_error(r, j, f))?;
+            Ok(jet)
         };
-        let mut f0 = frame_of(0)?;
         // The two edges' jets, in turns (no copy of the ~1 kB jets).
-        let mut jets = [edge(0), edge(0)];
+        let first = edge(0)?;
+        let mut jets = [first, first];
         for i in 1..n {
-            let f1 = frame_of(i)?;
-            let opc = 1.0 + f0.t.dot(&f1.t);
+            jets[i % 2] = edge(i)?;
+            let (j0, j1) = (&jets[(i - 1) % 2], &jets[i % 2]);
+            let opc = 1.0 + j0.tangent().dot(&j1.tangent());
             if opc.is_nan() || opc <= frame::FOLD_TOLERANCE {
                 return Err(RodError::FoldedBack { rod: r, vertex: i });
             }
-            let raw = frame::raw_reference_twist(&f0, &f1);
-            let shift = frame::unwrap_near(raw, rod.twist_ref[i - 1]) - raw;
             let c = StencilConsts {
                 rest_len: [rod.rest_len[i - 1], rod.rest_len[i]],
                 rest_curvature: rod.rest_curvature.as_ref().map_or(&zero4, |v| &v[i - 1]),
                 rest_twist: rod.rest_twist.as_ref().map_or(0.0, |v| v[i - 1]),
                 inv_lbar: rod.inv_lbar[i - 1],
-                twist_shift: shift,
+                twist_shift: 0.0, // (the dual oracle's; `unwrap` below here)
                 stretch_first: i == 1,
                 stiffness: rod.stiffness,
             };
-            jets[i % 2] = edge(i);
-            let target = xr[np + i] - xr[np + i - 1] + raw + shift;
-            let e = vertex_derivatives(&jets[(i - 1) % 2], &jets[i % 2], target, &c);
+            // atan2(S, C) ≡ θ¹ − θ⁰ + the reference twist (mod 2π): the latter
+            // unwrapped near its stored reference, as in the energy pass.
+            let dth = xr[np + i] - xr[np + i - 1];
+            let reference = rod.twist_ref[i - 1];
+            let unwrap = |raw: f64| dth + frame::unwrap_near(raw - dth, reference);
+            let e = vertex_derivatives(j0, j1, unwrap, &c);
             let idx = &self.hess.stencils[r][i - 1];
             let mut hs = [0.0; SP];
             for &(k, m, w) in &self.hess.local_to_stencil {
@@ -340,7 +348,6 @@ impl System {
             for (&j, &h) in idx.iter().zip(&hs) {
                 out[j as usize] += scale * h;
             }
-            f0 = f1;
         }
         Ok(())
     }

@@ -300,12 +300,15 @@ pub(crate) fn reference_frame<T: Real>(e: R3<T>, st: &V3, sd1: &V3) -> (T, [R3<T
     let t = mul3(e, len.recip());
     let k = cross_c(st, t);
     let c = dot_c(st, t);
-    let d1 = add3(
-        sub3(mul_c(sd1, c), cross_c(sd1, k)),
-        mul3(k, dot_c(sd1, k) * (c + T::cst(1.0)).recip()),
-    );
+    let d1 = transport_c(sd1, k, c, (c + T::cst(1.0)).recip());
     let d2 = cross3(t, d1);
     (len, [t, d1, d2])
+}
+
+/// P(t̂ → t) v of a constant v, given k = t̂ × t, c = t̂·t and 1/(1 + c).
+#[inline(always)]
+fn transport_c<T: Real>(v: &V3, k: R3<T>, c: T, inv_opc: T) -> R3<T> {
+    add3(sub3(mul_c(v, c), cross_c(v, k)), mul3(k, dot_c(v, k) * inv_opc))
 }
 
 /// One edge's length and material vectors (t, m₁, m₂) over its own four
@@ -322,10 +325,24 @@ pub(crate) struct EdgeJet {
 }
 
 impl EdgeJet {
+    /// The tangent's value.
+    #[inline(always)]
+    pub fn tangent(&self) -> V3 {
+        V3::new(self.t[0].v, self.t[1].v, self.t[2].v)
+    }
+
     #[inline(always)]
     pub fn new(e: [f64; 3], theta: f64, st: &V3, sd1: &V3) -> Self {
         let v: [D2<3, 6>; 3] = std::array::from_fn(|k| D2::var(e[k], k));
-        let (len, [t, d1, d2]) = reference_frame(v, st, sd1);
+        let len = dot3(v, v).sqrt();
+        let t = mul3(v, len.recip());
+        let k = cross_c(st, t);
+        let c = dot_c(st, t);
+        let inv_opc = (c + D2::cst(1.0)).recip();
+        // d₂ = P(t̂ → t)(t̂ × d̂₁): transport keeps cross products, and this is
+        // cheaper than t × d₁.
+        let d1 = transport_c(sd1, k, c, inv_opc);
+        let d2 = transport_c(&st.cross(sd1), k, c, inv_opc);
         let (s, co) = theta.sin_cos();
         let lift = |a: &D2<3, 6>| {
             let mut out = D2::<4, 10>::cst(a.v);

@@ -54,16 +54,17 @@ fn sym(m: &mut [[f64; Q]; Q], k: usize, l: usize, w: f64) {
 
 /// The energy of one vertex (bending, twisting, and the stencil's stretching
 /// as in [`super::stencil::finish`]) with its exact gradient and Hessian over
-/// the 8 local variables. `target` is the value the twist is unwrapped near:
-/// θ¹ − θ⁰ + the (unwrapped) reference twist of the f64 frames.
+/// the 8 local variables. `unwrap` takes the twist's angle atan2(S, C) in
+/// [−π, π] to the twist m (its 2π multiple from the reference twist's
+/// unwrapping).
 #[inline(always)]
 pub(crate) fn vertex_derivatives(
     f0: &EdgeJet,
     f1: &EdgeJet,
-    target: f64,
+    unwrap: impl Fn(f64) -> f64,
     c: &StencilConsts,
 ) -> VertexDerivatives {
-    assemble::<KEEP_ALL>(f0, f1, target, c)
+    assemble::<KEEP_ALL>(f0, f1, unwrap, c)
 }
 
 /// Which term [`assemble`] leaves out: none in the kernel; the others show
@@ -80,7 +81,7 @@ const DROP_HALF_TURN_COUPLING: u8 = 3;
 fn assemble<const DROP: u8>(
     f0: &EdgeJet,
     f1: &EdgeJet,
-    target: f64,
+    unwrap: impl Fn(f64) -> f64,
     c: &StencilConsts,
 ) -> VertexDerivatives {
     let EdgeJet {
@@ -116,7 +117,7 @@ fn assemble<const DROP: u8>(
             }
         }
     }
-    let (mut energy, gam, big) = energy_in_products::<DROP>(&q, target, c);
+    let (mut energy, gam, big) = energy_in_products::<DROP>(&q, unwrap, c);
 
     let mut grad = [0.0; 8];
     for k in 0..Q {
@@ -226,7 +227,7 @@ fn assemble<const DROP: u8>(
 #[inline(always)]
 fn energy_in_products<const DROP: u8>(
     q: &[f64; Q],
-    target: f64,
+    unwrap: impl Fn(f64) -> f64,
     c: &StencilConsts,
 ) -> (f64, [f64; Q], [[f64; Q]; Q]) {
     let [cs, b0, b1, b2, b3, p, r] = *q;
@@ -234,7 +235,7 @@ fn energy_in_products<const DROP: u8>(
     let (i2, i3) = (i1 * i1, i1 * i1 * i1);
     let w0 = [2.0 * b0 * i1, 2.0 * b1 * i1];
     let (cm, sm) = bend::turn(cs, i1, &[b0, b1, b2, b3], p, r);
-    let m = frame::unwrap_near(sm.atan2(cm), target);
+    let m = unwrap(frame::atan2(sm, cm));
     let st = c.stiffness;
     let (mut e, mut es, mut ess) =
         bend::strain_derivatives(w0, m, c.rest_curvature, c.inv_lbar, st.b11, st.b22);
@@ -390,7 +391,7 @@ mod tests {
             same_jet(&j1, &f1);
             let want = vertex_energy_d2(&f0, &f1, &c);
             let target = want_target(&f0, &f1, &c);
-            let got = vertex_derivatives(&j0, &j1, target, &c);
+            let got = vertex_derivatives(&j0, &j1, near(target), &c);
             let hs = want.h.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let gs = want.g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             assert!(
@@ -410,6 +411,10 @@ mod tests {
             }
         }
         eprintln!("worst relative Hessian difference {worst:.1e}");
+    }
+
+    fn near(target: f64) -> impl Fn(f64) -> f64 {
+        move |raw| frame::unwrap_near(raw, target)
     }
 
     /// The jet's closed-form turn by θ gives the 4-variable dual frame.
@@ -479,11 +484,11 @@ mod tests {
                 .fold(0.0, f64::max)
                 / hs
         };
-        let right = assemble::<KEEP_ALL>(&f0, &f1, target, &c);
+        let right = assemble::<KEEP_ALL>(&f0, &f1, near(target), &c);
         let dropped = [
-            diff(&assemble::<DROP_PRODUCT_CURVATURE>(&f0, &f1, target, &c).hess),
-            diff(&assemble::<DROP_MIXED_BLOCK>(&f0, &f1, target, &c).hess),
-            diff(&assemble::<DROP_HALF_TURN_COUPLING>(&f0, &f1, target, &c).hess),
+            diff(&assemble::<DROP_PRODUCT_CURVATURE>(&f0, &f1, near(target), &c).hess),
+            diff(&assemble::<DROP_MIXED_BLOCK>(&f0, &f1, near(target), &c).hess),
+            diff(&assemble::<DROP_HALF_TURN_COUPLING>(&f0, &f1, near(target), &c).hess),
         ];
         eprintln!("right {:.1e}, dropped {dropped:?}", diff(&right.hess));
         assert!(diff(&right.hess) < 1e-12);
