@@ -31,8 +31,6 @@ pub(crate) struct Pattern {
     stencils: Vec<Vec<[u32; SP]>>,
     /// Constraint entries (in emission order of all items) → entry index.
     item_map: Vec<usize>,
-    /// See [`stencil_map`].
-    local_to_stencil: Vec<(u8, u8, f64)>,
     /// Per clamp: entry index of each packed pair of its 7 variables
     /// (x_a, x_{a+1}, θ_a of the clamped edge a).
     clamps: Vec<[u32; CP]>,
@@ -62,6 +60,7 @@ impl Pattern {
 /// Each stencil variable as a combination of the local (e⁰, θ⁰, e¹, θ¹):
 /// ∂/∂x_{i−1} = −∂/∂e⁰, ∂/∂x_i = ∂/∂e⁰ − ∂/∂e¹, ∂/∂x_{i+1} = ∂/∂e¹.
 /// Inverted: the stencil variables each local one enters, with their weights.
+#[cfg(test)]
 fn stencil_uses(p: usize) -> [(usize, f64); 2] {
     match p {
         0..=2 => [(p, -1.0), (p + 3, 1.0)],
@@ -71,9 +70,59 @@ fn stencil_uses(p: usize) -> [(usize, f64); 2] {
     }
 }
 
+/// The congruence of [`stencil_map`] written out block by block (no table,
+/// no index loads): with A = H[e⁰e⁰], B = H[e¹e⁰], D = H[e¹e¹] the position
+/// blocks are A; B − A; A − B − Bᵀ + D; −B; B − D; D, and each angle's row
+/// against (x_{i−1}, x_i, x_{i+1}) is (−u, u − v, v) for its (e⁰, e¹) parts (u, v).
+#[inline(always)]
+fn to_stencil(h: &[f64; 36]) -> [f64; SP] {
+    let l = |i: usize, j: usize| {
+        if i >= j {
+            h[i * (i + 1) / 2 + j]
+        } else {
+            h[j * (j + 1) / 2 + i]
+        }
+    };
+    // local indices of e⁰ and e¹'s components; θ⁰ = 3, θ¹ = 7
+    let (e0, e1) = ([0, 1, 2], [4, 5, 6]);
+    let mut s = [0.0; SP];
+    let mut put = |a: usize, b: usize, v: f64| s[a * (a + 1) / 2 + b] = v;
+    for r in 0..3 {
+        for c in 0..3 {
+            let (a, b, bt, d) = (
+                l(e0[r], e0[c]),
+                l(e1[r], e0[c]),
+                l(e1[c], e0[r]),
+                l(e1[r], e1[c]),
+            );
+            if c <= r {
+                put(r, c, a);
+                put(3 + r, 3 + c, a - b - bt + d);
+                put(6 + r, 6 + c, d);
+            }
+            put(3 + r, c, b - a);
+            put(6 + r, c, -b);
+            put(6 + r, 3 + c, b - d);
+        }
+    }
+    for (row, th) in [(9, 3), (10, 7)] {
+        for c in 0..3 {
+            let (u, v) = (l(th, e0[c]), l(th, e1[c]));
+            put(row, c, -u);
+            put(row, 3 + c, u - v);
+            put(row, 6 + c, v);
+        }
+    }
+    put(9, 9, l(3, 3));
+    put(10, 9, l(7, 3));
+    put(10, 10, l(7, 7));
+    s
+}
+
 /// The map of the local packed 8×8 Hessian onto the packed 11×11 stencil
 /// one, H_s = T H Tᵀ with T's ±1 entries, as (local entry, stencil entry,
-/// weight) triples: computed once so the per-vertex loop has no branches.
+/// weight) triples: the reference [`to_stencil`] is tested against.
+#[cfg(test)]
 fn stencil_map() -> Vec<(u8, u8, f64)> {
     let mut map = Vec::new();
     for p in 0..8 {
@@ -145,9 +194,6 @@ impl System {
     pub(crate) fn register_rod_hessian(&mut self, r: usize) {
         debug_assert_eq!(self.hess.stencils.len(), r);
         self.note_non_item();
-        if self.hess.local_to_stencil.is_empty() {
-            self.hess.local_to_stencil = stencil_map();
-        }
         let (n, offset) = (self.rods[r].n, self.rods[r].offset);
         let np = 3 * (n + 1);
         let mut per = Vec::with_capacity(n.saturating_sub(1));
@@ -300,7 +346,7 @@ impl System {
         let np = 3 * (n + 1);
         let zero4 = [0.0; 4];
         // The edge's jet and the checks of its f64 frame (EdgeFrame::new).
-        let edge = |j: usize| {
+        let edge = |j: usize, jet: &mut EdgeJet| {
             let p = |v: usize, c: usize| xr[3 * v + c];
             let e = [
                 p(j + 1, 0) - p(j, 0),
@@ -310,16 +356,15 @@ impl System {
             let (st, sd1) = (&rod.src_t[j], &rod.src_d1[j]);
             let len = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
             frame::check_length(len, rod.rest_len[j]).map_err(|f| edge_error(r, j, f))?;
-            let jet = EdgeJet::new(e, xr[np + j], st, sd1);
+            jet.set(e, xr[np + j], st, sd1);
             let opc = 1.0 + st.dot(&jet.tangent());
-            frame::check_source_angle(opc).map_err(|f| edge_error(r, j, f))?;
-            Ok(jet)
+            frame::check_source_angle(opc).map_err(|f| edge_error(r, j, f))
         };
         // The two edges' jets, in turns (no copy of the ~1 kB jets).
-        let first = edge(0)?;
-        let mut jets = [first, first];
+        let mut jets = [EdgeJet::blank(), EdgeJet::blank()];
+        edge(0, &mut jets[0])?;
         for i in 1..n {
-            jets[i % 2] = edge(i)?;
+            edge(i, &mut jets[i % 2])?;
             let (j0, j1) = (&jets[(i - 1) % 2], &jets[i % 2]);
             let opc = 1.0 + j0.tangent().dot(&j1.tangent());
             if opc.is_nan() || opc <= frame::FOLD_TOLERANCE {
@@ -341,10 +386,7 @@ impl System {
             let unwrap = |raw: f64| dth + frame::unwrap_near(raw - dth, reference);
             let e = vertex_derivatives(j0, j1, unwrap, &c);
             let idx = &self.hess.stencils[r][i - 1];
-            let mut hs = [0.0; SP];
-            for &(k, m, w) in &self.hess.local_to_stencil {
-                hs[m as usize] += w * e.hess[k as usize];
-            }
+            let hs = to_stencil(&e.hess);
             for (&j, &h) in idx.iter().zip(&hs) {
                 out[j as usize] += scale * h;
             }
@@ -416,5 +458,35 @@ mod tests {
         wrong[5].2 = -wrong[5].2;
         let bad = apply(&wrong, &h);
         assert!((0..SP).any(|k| (want[k] - bad[k]).abs() > 1e-3));
+    }
+
+    /// The written-out congruence the kernel uses is the table's, entry for
+    /// entry, and sees a changed local entry.
+    #[test]
+    fn written_out_congruence_equals_the_table() {
+        let mut packed = [0.0; 36];
+        for (k, v) in packed.iter_mut().enumerate() {
+            *v = (k as f64 * 0.61).sin() + 0.05 * k as f64;
+        }
+        let mut h = [[0.0; 8]; 8];
+        for p in 0..8 {
+            for q in 0..=p {
+                h[p][q] = packed[p * (p + 1) / 2 + q];
+                h[q][p] = h[p][q];
+            }
+        }
+        let (want, got) = (dense_map(&h), to_stencil(&packed));
+        for k in 0..SP {
+            assert!((want[k] - got[k]).abs() < 1e-14, "entry {k}");
+        }
+        for k in 0..36 {
+            let mut other = packed;
+            other[k] += 1.0;
+            let moved = to_stencil(&other);
+            assert!(
+                (0..SP).any(|m| (moved[m] - got[m]).abs() > 0.5),
+                "local {k}"
+            );
+        }
     }
 }

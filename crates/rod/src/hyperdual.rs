@@ -308,14 +308,18 @@ pub(crate) fn reference_frame<T: Real>(e: R3<T>, st: &V3, sd1: &V3) -> (T, [R3<T
 /// P(t̂ → t) v of a constant v, given k = t̂ × t, c = t̂·t and 1/(1 + c).
 #[inline(always)]
 fn transport_c<T: Real>(v: &V3, k: R3<T>, c: T, inv_opc: T) -> R3<T> {
-    add3(sub3(mul_c(v, c), cross_c(v, k)), mul3(k, dot_c(v, k) * inv_opc))
+    add3(
+        sub3(mul_c(v, c), cross_c(v, k)),
+        mul3(k, dot_c(v, k) * inv_opc),
+    )
 }
 
 /// One edge's length and material vectors (t, m₁, m₂) over its own four
-/// variables (e, θ), for the stencil's chain rule. The reference frame
-/// depends on e alone, so it is a 3-variable dual, and the turn by θ is
-/// lifted in closed form: ∂θ m₁ = m₂, ∂θ m₂ = −m₁ (a third fewer operations
-/// than [`material_frame`] over all four).
+/// variables (e, θ), for the stencil's chain rule: |e| and t in closed form,
+/// the transport of the turned source directors as a 3-variable dual (it
+/// depends on e alone), and the turn's θ-derivatives in closed form,
+/// ∂θ m₁ = m₂, ∂θ m₂ = −m₁ (several times fewer operations than
+/// [`material_frame`] over all four).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct EdgeJet {
     pub len: D2<4, 10>,
@@ -331,57 +335,90 @@ impl EdgeJet {
         V3::new(self.t[0].v, self.t[1].v, self.t[2].v)
     }
 
-    #[inline(always)]
+    #[cfg_attr(not(test), allow(dead_code))]
     pub fn new(e: [f64; 3], theta: f64, st: &V3, sd1: &V3) -> Self {
-        let v: [D2<3, 6>; 3] = std::array::from_fn(|k| D2::var(e[k], k));
-        let len = dot3(v, v).sqrt();
-        let t = mul3(v, len.recip());
+        let mut jet = Self::blank();
+        jet.set(e, theta, st, sd1);
+        jet
+    }
+
+    /// A jet of zeros, to [`set`](Self::set).
+    pub fn blank() -> Self {
+        let z = D2::cst(0.0);
+        Self {
+            len: z,
+            t: [z; 3],
+            m1: [z; 3],
+            m2: [z; 3],
+        }
+    }
+
+    /// [`new`](Self::new) in place (the kernel's jets are ~1 kB).
+    #[inline(always)]
+    pub fn set(&mut self, e: [f64; 3], theta: f64, st: &V3, sd1: &V3) {
+        // |e| and t = e/|e| in closed form: ∂ₐ|e| = tₐ, ∂ₐ∂_b|e| = (δₐ_b − tₐt_b)/|e|,
+        // ∂_b tₐ = (δₐ_b − tₐt_b)/|e|,
+        // ∂_b∂_c tₐ = (3tₐt_bt_c − δₐ_b t_c − δₐ_c t_b − δ_bc tₐ)/|e|².
+        let l = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+        let il = 1.0 / l;
+        let tv = [e[0] * il, e[1] * il, e[2] * il];
+        let delta = |a: usize, b: usize| if a == b { 1.0 } else { 0.0 };
+        let mut len = D2::<3, 6>::cst(l);
+        let mut t = [D2::<3, 6>::cst(0.0); 3];
+        for a in 0..3 {
+            len.g[a] = tv[a];
+            t[a].v = tv[a];
+        }
+        let mut n = 0;
+        for b in 0..3 {
+            for c in 0..=b {
+                len.h[n] = (delta(b, c) - tv[b] * tv[c]) * il;
+                for a in 0..3 {
+                    t[a].h[n] = (3.0 * tv[a] * tv[b] * tv[c]
+                        - delta(a, b) * tv[c]
+                        - delta(a, c) * tv[b]
+                        - delta(b, c) * tv[a])
+                        * il
+                        * il;
+                }
+                n += 1;
+            }
+            for a in 0..3 {
+                t[a].g[b] = (delta(a, b) - tv[a] * tv[b]) * il;
+            }
+        }
         let k = cross_c(st, t);
         let c = dot_c(st, t);
         let inv_opc = (c + D2::cst(1.0)).recip();
-        // d₂ = P(t̂ → t)(t̂ × d̂₁): transport keeps cross products, and this is
-        // cheaper than t × d₁.
-        let d1 = transport_c(sd1, k, c, inv_opc);
-        let d2 = transport_c(&st.cross(sd1), k, c, inv_opc);
+        // m₁ = P(t̂ → t)(cos θ d̂₁ + sin θ d̂₂), m₂ = P(t̂ → t)(cos θ d̂₂ − sin θ d̂₁)
+        // with d̂₂ = t̂ × d̂₁: transport is linear and keeps cross products.
         let (s, co) = theta.sin_cos();
+        let sd2 = st.cross(sd1);
+        let m1 = transport_c(&(sd1 * co + sd2 * s), k, c, inv_opc);
+        let m2 = transport_c(&(sd2 * co - sd1 * s), k, c, inv_opc);
         let lift = |a: &D2<3, 6>| {
             let mut out = D2::<4, 10>::cst(a.v);
             out.g[..3].copy_from_slice(&a.g);
             out.h[..6].copy_from_slice(&a.h);
             out
         };
-        // (m₁, m₂) = R(θ)(d₁, d₂) and its θ-derivatives, entry by entry:
-        // g[3] = ∂θ, h[6..9] = ∂θ∇ₑ, h[9] = ∂θ².
-        let turn = |a: &D2<3, 6>, b: &D2<3, 6>, sign: f64| {
-            // c·a + sign·s·b, whose θ-derivative is c·b' − ... given by the caller
-            let mut out = D2::<4, 10>::cst(co * a.v + sign * s * b.v);
-            for i in 0..3 {
-                out.g[i] = co * a.g[i] + sign * s * b.g[i];
-            }
-            for i in 0..6 {
-                out.h[i] = co * a.h[i] + sign * s * b.h[i];
-            }
-            out
-        };
-        let mut m1: R3<D2<4, 10>> = std::array::from_fn(|k| turn(&d1[k], &d2[k], 1.0));
-        let mut m2: R3<D2<4, 10>> = std::array::from_fn(|k| turn(&d2[k], &d1[k], -1.0));
+        // θ-derivatives (g[3] = ∂θ, h[6..9] = ∂θ∇ₑ, h[9] = ∂θ²): ∂θ m₁ = m₂, ∂θ m₂ = −m₁.
         for k in 0..3 {
-            let (a, b) = (m1[k], m2[k]);
-            m1[k].g[3] = b.v;
-            m2[k].g[3] = -a.v;
+            let (a, b) = (&m1[k], &m2[k]);
+            let (o1, o2) = (&mut self.m1[k], &mut self.m2[k]);
+            *o1 = lift(a);
+            *o2 = lift(b);
+            o1.g[3] = b.v;
+            o2.g[3] = -a.v;
             for i in 0..3 {
-                m1[k].h[6 + i] = b.g[i];
-                m2[k].h[6 + i] = -a.g[i];
+                o1.h[6 + i] = b.g[i];
+                o2.h[6 + i] = -a.g[i];
             }
-            m1[k].h[9] = -a.v;
-            m2[k].h[9] = -b.v;
+            o1.h[9] = -a.v;
+            o2.h[9] = -b.v;
+            self.t[k] = lift(&t[k]);
         }
-        Self {
-            len: lift(&len),
-            t: [lift(&t[0]), lift(&t[1]), lift(&t[2])],
-            m1,
-            m2,
-        }
+        self.len = lift(&len);
     }
 }
 
