@@ -144,6 +144,10 @@ fn report_hessian_ns_per_vertex() {
 }
 
 fn main() {
+    if std::env::args().any(|a| a == "--energy-only") {
+        report_ns_per_vertex();
+        return;
+    }
     if std::env::args().any(|a| a == "--hessian-only") {
         report_hessian_ns_per_vertex();
         return;

@@ -78,6 +78,7 @@ const DROP_MIXED_BLOCK: u8 = 2;
 const DROP_HALF_TURN_COUPLING: u8 = 3;
 
 #[inline(always)]
+#[allow(clippy::needless_range_loop)] // index loops read like the formulas
 fn assemble<const DROP: u8>(
     f0: &EdgeJet,
     f1: &EdgeJet,
