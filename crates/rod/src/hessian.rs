@@ -2,9 +2,11 @@
 //! sparsity structure fixed when rods and constraint rows are added.
 //!
 //! Energy: each interior vertex's bending, twisting (and stretching) energy
-//! is a function of its two edges' (e, θ); its 8×8 Hessian comes from
-//! second-order dual numbers ([`crate::hyperdual`]) and is mapped onto the
-//! 11 variables x_{i−1}, x_i, x_{i+1}, θ_{i−1}, θ_i. Vertex loads are linear
+//! is a function of its two edges' (e, θ); its 8×8 Hessian comes from the
+//! chain rule through the edges' frame products
+//! (`energy::stencil_chain`, over per-edge jets; the 8-variable
+//! second-order duals of [`crate::hyperdual`] are its test oracle) and is
+//! mapped onto the 11 variables x_{i−1}, x_i, x_{i+1}, θ_{i−1}, θ_i. Vertex loads are linear
 //! (no Hessian). Constraints: each family emits its own entries
 //! ([`crate::constraints`]).
 
@@ -70,8 +72,8 @@ fn stencil_uses(p: usize) -> [(usize, f64); 2] {
     }
 }
 
-/// The congruence of [`stencil_map`] written out block by block (no table,
-/// no index loads): with A = H[e⁰e⁰], B = H[e¹e⁰], D = H[e¹e¹] the position
+/// The congruence of `stencil_map` (the tests' table) written out block by block (no table,
+/// no index loads): with A = H(e⁰, e⁰), B = H(e¹, e⁰), D = H(e¹, e¹) the position
 /// blocks are A; B − A; A − B − Bᵀ + D; −B; B − D; D, and each angle's row
 /// against (x_{i−1}, x_i, x_{i+1}) is (−u, u − v, v) for its (e⁰, e¹) parts (u, v).
 #[inline(always)]

@@ -1,7 +1,8 @@
 //! The energy of one interior vertex as a function of its two edges' local
 //! variables (e⁰, θ⁰, e¹, θ¹) — each edge's frame over its own four, then
 //! lifted to the stencil's eight — generic over [`Real`] so that second-order
-//! dual numbers give its exact Hessian: bending, twisting, and the stretching
+//! dual numbers give its exact Hessian (the oracle of the kernel's chain rule,
+//! [`super::stencil_chain`], and the clamp's term): bending, twisting, and the stretching
 //! of edge i (and of edge 0 at vertex 1), so each edge's stretch is counted
 //! once. The frames are time-parallel transported from fixed sources, so the
 //! second derivatives of the transported director and of the reference twist
