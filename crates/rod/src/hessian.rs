@@ -2,16 +2,20 @@
 //! sparsity structure fixed when rods and constraint rows are added.
 //!
 //! Energy: each interior vertex's bending, twisting (and stretching) energy
-//! is a function of its two edges' (e, θ); its 8×8 Hessian comes from
-//! second-order dual numbers ([`crate::hyperdual`]) and is mapped onto the
-//! 11 variables x_{i−1}, x_i, x_{i+1}, θ_{i−1}, θ_i. Vertex loads are linear
+//! is a function of its two edges' (e, θ); its 8×8 Hessian comes from the
+//! chain rule through the edges' frame products
+//! (`energy::stencil_chain`, over per-edge jets; the 8-variable
+//! second-order duals of [`crate::hyperdual`] are its test oracle) and is
+//! mapped onto the 11 variables x_{i−1}, x_i, x_{i+1}, θ_{i−1}, θ_i. Vertex loads are linear
 //! (no Hessian). Constraints: each family emits its own entries
 //! ([`crate::constraints`]).
 
 use std::collections::HashMap;
 
-use crate::energy::stencil::{edge_dual, vertex_energy_d2, StencilConsts};
+use crate::energy::stencil::StencilConsts;
+use crate::energy::stencil_chain::vertex_derivatives;
 use crate::frame;
+use crate::hyperdual::EdgeJet;
 use crate::system::edge_error;
 use crate::{RodError, System};
 
@@ -29,8 +33,6 @@ pub(crate) struct Pattern {
     stencils: Vec<Vec<[u32; SP]>>,
     /// Constraint entries (in emission order of all items) → entry index.
     item_map: Vec<usize>,
-    /// See [`stencil_map`].
-    local_to_stencil: Vec<(u8, u8, f64)>,
     /// Per clamp: entry index of each packed pair of its 7 variables
     /// (x_a, x_{a+1}, θ_a of the clamped edge a).
     clamps: Vec<[u32; CP]>,
@@ -60,6 +62,7 @@ impl Pattern {
 /// Each stencil variable as a combination of the local (e⁰, θ⁰, e¹, θ¹):
 /// ∂/∂x_{i−1} = −∂/∂e⁰, ∂/∂x_i = ∂/∂e⁰ − ∂/∂e¹, ∂/∂x_{i+1} = ∂/∂e¹.
 /// Inverted: the stencil variables each local one enters, with their weights.
+#[cfg(test)]
 fn stencil_uses(p: usize) -> [(usize, f64); 2] {
     match p {
         0..=2 => [(p, -1.0), (p + 3, 1.0)],
@@ -69,9 +72,59 @@ fn stencil_uses(p: usize) -> [(usize, f64); 2] {
     }
 }
 
+/// The congruence of `stencil_map` (the tests' table) written out block by block (no table,
+/// no index loads): with A = H(e⁰, e⁰), B = H(e¹, e⁰), D = H(e¹, e¹) the position
+/// blocks are A; B − A; A − B − Bᵀ + D; −B; B − D; D, and each angle's row
+/// against (x_{i−1}, x_i, x_{i+1}) is (−u, u − v, v) for its (e⁰, e¹) parts (u, v).
+#[inline(always)]
+fn to_stencil(h: &[f64; 36]) -> [f64; SP] {
+    let l = |i: usize, j: usize| {
+        if i >= j {
+            h[i * (i + 1) / 2 + j]
+        } else {
+            h[j * (j + 1) / 2 + i]
+        }
+    };
+    // local indices of e⁰ and e¹'s components; θ⁰ = 3, θ¹ = 7
+    let (e0, e1) = ([0, 1, 2], [4, 5, 6]);
+    let mut s = [0.0; SP];
+    let mut put = |a: usize, b: usize, v: f64| s[a * (a + 1) / 2 + b] = v;
+    for r in 0..3 {
+        for c in 0..3 {
+            let (a, b, bt, d) = (
+                l(e0[r], e0[c]),
+                l(e1[r], e0[c]),
+                l(e1[c], e0[r]),
+                l(e1[r], e1[c]),
+            );
+            if c <= r {
+                put(r, c, a);
+                put(3 + r, 3 + c, a - b - bt + d);
+                put(6 + r, 6 + c, d);
+            }
+            put(3 + r, c, b - a);
+            put(6 + r, c, -b);
+            put(6 + r, 3 + c, b - d);
+        }
+    }
+    for (row, th) in [(9, 3), (10, 7)] {
+        for c in 0..3 {
+            let (u, v) = (l(th, e0[c]), l(th, e1[c]));
+            put(row, c, -u);
+            put(row, 3 + c, u - v);
+            put(row, 6 + c, v);
+        }
+    }
+    put(9, 9, l(3, 3));
+    put(10, 9, l(7, 3));
+    put(10, 10, l(7, 7));
+    s
+}
+
 /// The map of the local packed 8×8 Hessian onto the packed 11×11 stencil
 /// one, H_s = T H Tᵀ with T's ±1 entries, as (local entry, stencil entry,
-/// weight) triples: computed once so the per-vertex loop has no branches.
+/// weight) triples: the reference [`to_stencil`] is tested against.
+#[cfg(test)]
 fn stencil_map() -> Vec<(u8, u8, f64)> {
     let mut map = Vec::new();
     for p in 0..8 {
@@ -143,9 +196,6 @@ impl System {
     pub(crate) fn register_rod_hessian(&mut self, r: usize) {
         debug_assert_eq!(self.hess.stencils.len(), r);
         self.note_non_item();
-        if self.hess.local_to_stencil.is_empty() {
-            self.hess.local_to_stencil = stencil_map();
-        }
         let (n, offset) = (self.rods[r].n, self.rods[r].offset);
         let np = 3 * (n + 1);
         let mut per = Vec::with_capacity(n.saturating_sub(1));
@@ -297,47 +347,51 @@ impl System {
         let xr = &x[rod.offset..rod.offset + 4 * n + 3];
         let np = 3 * (n + 1);
         let zero4 = [0.0; 4];
-        let frame_of = |j: usize| rod.frame_at(xr, np, j).map_err(|f| edge_error(r, j, f));
-        let edge = |j: usize| {
+        // The edge's jet and the checks of its f64 frame (EdgeFrame::new).
+        let edge = |j: usize, jet: &mut EdgeJet| {
             let p = |v: usize, c: usize| xr[3 * v + c];
             let e = [
                 p(j + 1, 0) - p(j, 0),
                 p(j + 1, 1) - p(j, 1),
                 p(j + 1, 2) - p(j, 2),
             ];
-            edge_dual(e, xr[np + j], &rod.src_t[j], &rod.src_d1[j])
+            let (st, sd1) = (&rod.src_t[j], &rod.src_d1[j]);
+            let len = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+            frame::check_length(len, rod.rest_len[j]).map_err(|f| edge_error(r, j, f))?;
+            jet.set(e, xr[np + j], st, sd1);
+            let opc = 1.0 + st.dot(&jet.tangent());
+            frame::check_source_angle(opc).map_err(|f| edge_error(r, j, f))
         };
-        let mut f0 = frame_of(0)?;
-        let mut d0 = edge(0);
+        // The two edges' jets, in turns (no copy of the ~1 kB jets).
+        let mut jets = [EdgeJet::blank(), EdgeJet::blank()];
+        edge(0, &mut jets[0])?;
         for i in 1..n {
-            let f1 = frame_of(i)?;
-            let opc = 1.0 + f0.t.dot(&f1.t);
+            edge(i, &mut jets[i % 2])?;
+            let (j0, j1) = (&jets[(i - 1) % 2], &jets[i % 2]);
+            let opc = 1.0 + j0.tangent().dot(&j1.tangent());
             if opc.is_nan() || opc <= frame::FOLD_TOLERANCE {
                 return Err(RodError::FoldedBack { rod: r, vertex: i });
             }
-            let raw = frame::raw_reference_twist(&f0, &f1);
-            let shift = frame::unwrap_near(raw, rod.twist_ref[i - 1]) - raw;
             let c = StencilConsts {
                 rest_len: [rod.rest_len[i - 1], rod.rest_len[i]],
                 rest_curvature: rod.rest_curvature.as_ref().map_or(&zero4, |v| &v[i - 1]),
                 rest_twist: rod.rest_twist.as_ref().map_or(0.0, |v| v[i - 1]),
                 inv_lbar: rod.inv_lbar[i - 1],
-                twist_shift: shift,
+                twist_shift: 0.0, // (the dual oracle's; `unwrap` below here)
                 stretch_first: i == 1,
                 stiffness: rod.stiffness,
             };
-            let d1 = edge(i);
-            let e = vertex_energy_d2(&d0, &d1, &c);
+            // atan2(S, C) ≡ θ¹ − θ⁰ + the reference twist (mod 2π): the latter
+            // unwrapped near its stored reference, as in the energy pass.
+            let dth = xr[np + i] - xr[np + i - 1];
+            let reference = rod.twist_ref[i - 1];
+            let unwrap = |raw: f64| dth + frame::unwrap_near(raw - dth, reference);
+            let e = vertex_derivatives(j0, j1, unwrap, &c);
             let idx = &self.hess.stencils[r][i - 1];
-            let mut hs = [0.0; SP];
-            for &(k, m, w) in &self.hess.local_to_stencil {
-                hs[m as usize] += w * e.h[k as usize];
-            }
+            let hs = to_stencil(&e.hess);
             for (&j, &h) in idx.iter().zip(&hs) {
                 out[j as usize] += scale * h;
             }
-            f0 = f1;
-            d0 = d1;
         }
         Ok(())
     }
@@ -406,5 +460,35 @@ mod tests {
         wrong[5].2 = -wrong[5].2;
         let bad = apply(&wrong, &h);
         assert!((0..SP).any(|k| (want[k] - bad[k]).abs() > 1e-3));
+    }
+
+    /// The written-out congruence the kernel uses is the table's, entry for
+    /// entry, and sees a changed local entry.
+    #[test]
+    fn written_out_congruence_equals_the_table() {
+        let mut packed = [0.0; 36];
+        for (k, v) in packed.iter_mut().enumerate() {
+            *v = (k as f64 * 0.61).sin() + 0.05 * k as f64;
+        }
+        let mut h = [[0.0; 8]; 8];
+        for p in 0..8 {
+            for q in 0..=p {
+                h[p][q] = packed[p * (p + 1) / 2 + q];
+                h[q][p] = h[p][q];
+            }
+        }
+        let (want, got) = (dense_map(&h), to_stencil(&packed));
+        for k in 0..SP {
+            assert!((want[k] - got[k]).abs() < 1e-14, "entry {k}");
+        }
+        for k in 0..36 {
+            let mut other = packed;
+            other[k] += 1.0;
+            let moved = to_stencil(&other);
+            assert!(
+                (0..SP).any(|m| (moved[m] - got[m]).abs() > 0.5),
+                "local {k}"
+            );
+        }
     }
 }

@@ -285,19 +285,141 @@ fn mul_c<T: Real>(c: &V3, s: T) -> R3<T> {
 /// with it).
 #[inline]
 pub(crate) fn material_frame<T: Real>(e: R3<T>, theta: T, st: &V3, sd1: &V3) -> (T, [R3<T>; 4]) {
-    let len = dot3(e, e).sqrt();
-    let t = mul3(e, len.recip());
-    let k = cross_c(st, t);
-    let c = dot_c(st, t);
-    let d1 = add3(
-        sub3(mul_c(sd1, c), cross_c(sd1, k)),
-        mul3(k, dot_c(sd1, k) * (c + T::cst(1.0)).recip()),
-    );
-    let d2 = cross3(t, d1);
+    let (len, [t, d1, d2]) = reference_frame(e, st, sd1);
     let (s, co) = theta.sin_cos();
     let m1 = add3(mul3(d1, co), mul3(d2, s));
     let m2 = sub3(mul3(d2, co), mul3(d1, s));
     (len, [t, d1, m1, m2])
+}
+
+/// Length and reference frame [t, d₁, d₂] of edge vector `e` (see
+/// [`material_frame`]).
+#[inline]
+pub(crate) fn reference_frame<T: Real>(e: R3<T>, st: &V3, sd1: &V3) -> (T, [R3<T>; 3]) {
+    let len = dot3(e, e).sqrt();
+    let t = mul3(e, len.recip());
+    let k = cross_c(st, t);
+    let c = dot_c(st, t);
+    let d1 = transport_c(sd1, k, c, (c + T::cst(1.0)).recip());
+    let d2 = cross3(t, d1);
+    (len, [t, d1, d2])
+}
+
+/// P(t̂ → t) v of a constant v, given k = t̂ × t, c = t̂·t and 1/(1 + c).
+#[inline(always)]
+fn transport_c<T: Real>(v: &V3, k: R3<T>, c: T, inv_opc: T) -> R3<T> {
+    add3(
+        sub3(mul_c(v, c), cross_c(v, k)),
+        mul3(k, dot_c(v, k) * inv_opc),
+    )
+}
+
+/// One edge's length and material vectors (t, m₁, m₂) over its own four
+/// variables (e, θ), for the stencil's chain rule: |e| and t in closed form,
+/// the transport of the turned source directors as a 3-variable dual (it
+/// depends on e alone), and the turn's θ-derivatives in closed form,
+/// ∂θ m₁ = m₂, ∂θ m₂ = −m₁ (several times fewer operations than
+/// [`material_frame`] over all four).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct EdgeJet {
+    pub len: D2<4, 10>,
+    pub t: R3<D2<4, 10>>,
+    pub m1: R3<D2<4, 10>>,
+    pub m2: R3<D2<4, 10>>,
+}
+
+impl EdgeJet {
+    /// The tangent's value.
+    #[inline(always)]
+    pub fn tangent(&self) -> V3 {
+        V3::new(self.t[0].v, self.t[1].v, self.t[2].v)
+    }
+
+    #[cfg_attr(not(test), allow(dead_code))]
+    pub fn new(e: [f64; 3], theta: f64, st: &V3, sd1: &V3) -> Self {
+        let mut jet = Self::blank();
+        jet.set(e, theta, st, sd1);
+        jet
+    }
+
+    /// A jet of zeros, to [`set`](Self::set).
+    pub fn blank() -> Self {
+        let z = D2::cst(0.0);
+        Self {
+            len: z,
+            t: [z; 3],
+            m1: [z; 3],
+            m2: [z; 3],
+        }
+    }
+
+    /// [`new`](Self::new) in place (the kernel's jets are ~1 kB).
+    #[inline(always)]
+    pub fn set(&mut self, e: [f64; 3], theta: f64, st: &V3, sd1: &V3) {
+        // |e| and t = e/|e| in closed form: ∂ₐ|e| = tₐ, ∂ₐ∂_b|e| = (δₐ_b − tₐt_b)/|e|,
+        // ∂_b tₐ = (δₐ_b − tₐt_b)/|e|,
+        // ∂_b∂_c tₐ = (3tₐt_bt_c − δₐ_b t_c − δₐ_c t_b − δ_bc tₐ)/|e|².
+        let l = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+        let il = 1.0 / l;
+        let tv = [e[0] * il, e[1] * il, e[2] * il];
+        let delta = |a: usize, b: usize| if a == b { 1.0 } else { 0.0 };
+        let mut len = D2::<3, 6>::cst(l);
+        let mut t = [D2::<3, 6>::cst(0.0); 3];
+        for a in 0..3 {
+            len.g[a] = tv[a];
+            t[a].v = tv[a];
+        }
+        let mut n = 0;
+        for b in 0..3 {
+            for c in 0..=b {
+                len.h[n] = (delta(b, c) - tv[b] * tv[c]) * il;
+                for a in 0..3 {
+                    t[a].h[n] = (3.0 * tv[a] * tv[b] * tv[c]
+                        - delta(a, b) * tv[c]
+                        - delta(a, c) * tv[b]
+                        - delta(b, c) * tv[a])
+                        * il
+                        * il;
+                }
+                n += 1;
+            }
+            for a in 0..3 {
+                t[a].g[b] = (delta(a, b) - tv[a] * tv[b]) * il;
+            }
+        }
+        let k = cross_c(st, t);
+        let c = dot_c(st, t);
+        let inv_opc = (c + D2::cst(1.0)).recip();
+        // m₁ = P(t̂ → t)(cos θ d̂₁ + sin θ d̂₂), m₂ = P(t̂ → t)(cos θ d̂₂ − sin θ d̂₁)
+        // with d̂₂ = t̂ × d̂₁: transport is linear and keeps cross products.
+        let (s, co) = theta.sin_cos();
+        let sd2 = st.cross(sd1);
+        let m1 = transport_c(&(sd1 * co + sd2 * s), k, c, inv_opc);
+        let m2 = transport_c(&(sd2 * co - sd1 * s), k, c, inv_opc);
+        let lift = |a: &D2<3, 6>| {
+            let mut out = D2::<4, 10>::cst(a.v);
+            out.g[..3].copy_from_slice(&a.g);
+            out.h[..6].copy_from_slice(&a.h);
+            out
+        };
+        // θ-derivatives (g[3] = ∂θ, h[6..9] = ∂θ∇ₑ, h[9] = ∂θ²): ∂θ m₁ = m₂, ∂θ m₂ = −m₁.
+        for k in 0..3 {
+            let (a, b) = (&m1[k], &m2[k]);
+            let (o1, o2) = (&mut self.m1[k], &mut self.m2[k]);
+            *o1 = lift(a);
+            *o2 = lift(b);
+            o1.g[3] = b.v;
+            o2.g[3] = -a.v;
+            for i in 0..3 {
+                o1.h[6 + i] = b.g[i];
+                o2.h[6 + i] = -a.g[i];
+            }
+            o1.h[9] = -a.v;
+            o2.h[9] = -b.v;
+            self.t[k] = lift(&t[k]);
+        }
+        self.len = lift(&len);
+    }
 }
 
 impl D2<4, 10> {

@@ -1,7 +1,8 @@
 //! The energy of one interior vertex as a function of its two edges' local
 //! variables (e⁰, θ⁰, e¹, θ¹) — each edge's frame over its own four, then
 //! lifted to the stencil's eight — generic over [`Real`] so that second-order
-//! dual numbers give its exact Hessian: bending, twisting, and the stretching
+//! dual numbers give its exact Hessian (the oracle of the kernel's chain rule,
+//! [`super::stencil_chain`], and the clamp's term): bending, twisting, and the stretching
 //! of edge i (and of edge 0 at vertex 1), so each edge's stretch is counted
 //! once. The frames are time-parallel transported from fixed sources, so the
 //! second derivatives of the transported director and of the reference twist
@@ -87,6 +88,7 @@ pub(crate) fn finish<T: Real>(s: Strains<T>, len: [T; 2], c: &StencilConsts) -> 
 /// ω⁰ = 2(b₀, b₁)/(1 + c); the twist θ¹ − θ⁰ + m_ref is the angle of the turn
 /// (cos m, sin m) = [`bend::turn`] of b and m₁⁰·m₁¹, m₁⁰·m₂¹ (the angle about t¹
 /// from u = P(t⁰ → t¹) m₁⁰ to m₁¹) + the 2π multiple of the f64 reference twist.
+#[cfg_attr(not(test), allow(dead_code))]
 #[inline(always)]
 pub(crate) fn strains_d2(
     f0: &EdgeDual<D2<4, 10>>,
@@ -118,6 +120,8 @@ pub(crate) fn strains_d2(
 }
 
 /// The vertex energy over the stencil's 8 variables ([`strains_d2`], [`finish`]).
+/// The kernel's Hessian comes from [`super::stencil_chain`]; this is its oracle.
+#[cfg_attr(not(test), allow(dead_code))]
 #[inline(always)]
 pub(crate) fn vertex_energy_d2(
     f0: &EdgeDual<D2<4, 10>>,
