@@ -38,7 +38,7 @@ def test_strip_mesh_follows_the_rod():
     assert m["triangles"].dtype == np.int64 and m["triangles"].max() < len(v)
     s = m["rest_vertices"][m["supports"], 0]
     h = lay["edge_length"]  # the clamped edge ends at the column nearest its vertex
-    assert np.all((s <= 0.2 + h / 2) | (s >= 1.8 - h / 2)) and s.min() == 0.0 and s.max() == 2.0
+    assert np.all((s <= 0.2 + h / 2) | (s >= 1.8 - h / 2)) and s.min() == 0.0 and abs(s.max() - 2.0) < 1e-12
     assert 0.95 < lay["min_aspect"] <= lay["max_aspect"] < 1.05
     assert abs(np.ptp(v[:, 1]) - 0.24) < 1e-12
 

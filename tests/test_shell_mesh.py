@@ -44,40 +44,53 @@ def max_turning(d: Design, st: StageResult) -> float:
     )
 
 
-# The gridshell at 25 and 38 edges are the variants whose rods are under-resolved: their
-# centrelines turn by up to 0.85 and 0.59 rad at a vertex (the others at most 0.47), where
-# the rod's discrete curvature 2 tan(φ/2)/l and any smooth surface through its vertices
-# part ways; their shell energies are 1.25× and 1.07× the plate reference
-# (docs/shell-calibration.md; 1.04 / 0.66 rad and 1.27× / 1.07× with per-edge curvatures).
-UNDER_RESOLVED_TURN = 0.55
-UNDER_RESOLVED = (("gridshell", 0.5), ("gridshell", 0.75))
-RESOLVED = [(n, f) for n in EDGES for f in FACTORS if (n, f) not in UNDER_RESOLVED]
+def coupling_offset(d: Design, st: StageResult, mesh: Any) -> float:
+    """Largest difference (m), over the overlaps, between the coupling's relative position
+    as meshed (what the shell holds) and the rod's."""
+    worst = 0.0
+    x = np.asarray(mesh.vertices)
+    for ov in st.overlaps:
+        ko, ku = d.panel_index(ov["over"]), d.panel_index(ov["under"])
+        a = S.point_at(x, S.coupled_point(mesh, ko, ov["over_point"]))
+        b = S.point_at(x, S.coupled_point(mesh, ku, ov["under_point"]))
+        rod = np.asarray(ov["over_position"]) - np.asarray(ov["under_position"])
+        worst = max(worst, float(np.linalg.norm((a - b) - rod)))
+    return worst
 
 
-@pytest.mark.parametrize(("name", "factor"), RESOLVED)
-def test_shell_energy_of_the_rod_shape_is_the_plate_energy_of_the_rod(name, factor):
+def table_row(name: str, factor: float) -> str:
+    """One row of docs/shell-calibration.md's table, from this test's own numbers."""
     d, st = stage_three(name, factor)
-    assert max_turning(d, st) < UNDER_RESOLVED_TURN
     out = rod_shape_energy(d, st)
     e = out["energy"]
     elastic = e["bend"] + e["membrane"] + e["gauss"]
-    # Within 5 % of the rod's energy after the plate factor (S.rod_plate_energy).
+    rod = st.energy["total"]
+    return (
+        f"| {name} | {d.panels[0].edges} | {rod:.0f} | {elastic:.0f} | {out['shell_to_plate_reference']:.3f} "
+        f"| {elastic / rod:.3f} | {100 * e['membrane'] / elastic:.1f} % | {max_turning(d, st):.2f} "
+        f"| {1000 * coupling_offset(d, st, out['mesh']):.2f} |"
+    )
+
+
+@pytest.mark.parametrize(("name", "factor"), [(n, f) for n in EDGES for f in FACTORS])
+def test_shell_energy_of_the_rod_shape_is_the_plate_energy_of_the_rod(name, factor):
+    d, st = stage_three(name, factor)
+    out = rod_shape_energy(d, st)
+    e = out["energy"]
+    elastic = e["bend"] + e["membrane"] + e["gauss"]
+    # Within 5 % of the rod's energy after the plate factor (S.rod_plate_energy), also
+    # for the gridshell at 25 edges, whose rods turn by up to 1.04 rad at a vertex.
     assert out["shell_to_plate_reference"] == pytest.approx(1.0, abs=0.05), (e, out)
     # The raw ratio is the plate factor's doing: 1/(1−ν²) on bending = 1.099 at most.
-    assert 0.95 < elastic / st.energy["total"] < 1.25
+    assert 0.95 < elastic / st.energy["total"] < 1.2
+    # The membrane is the helicoid's stretch and the strong-axis bending, no more than at
+    # the finest edges (the mesher's in-plane kinks took 26 % at 25 gridshell edges).
+    assert e["membrane"] < 0.1 * elastic
     # The couplings start satisfied: they hold the coupled mesh points as meshed.
     assert np.max(out["sim"].coupling_violations(), initial=0.0) < 1e-9
     for k in range(out["mesh"].n_panels):
         lay = out["mesh"].panel(k)["strip"]
         assert 0.9 < lay["min_aspect"] <= lay["max_aspect"] < 1.12, lay
-
-
-@pytest.mark.parametrize(("name", "factor"), UNDER_RESOLVED)
-def test_the_under_resolved_gridshells_are_the_exception(name, factor):
-    d, st = stage_three(name, factor)
-    assert max_turning(d, st) > UNDER_RESOLVED_TURN
-    out = rod_shape_energy(d, st)
-    assert 1.05 < out["shell_to_plate_reference"] < 1.35
 
 
 @pytest.mark.parametrize("name", ["trefoil", "gridshell"])
@@ -97,7 +110,7 @@ def test_couplings_sit_at_the_rods_coupled_points_and_clamps_at_the_rods(name):
             assert line.index(ids[1]) == line.index(ids[0]) + 1
             assert all(0.0 <= w <= 1.0 for _, w in point)
             # ... at the rod point's rest arc length ...
-            arc = (1 - s) * lay["rod_vertex_s"][e] + s * lay["rod_vertex_s"][e + 1]
+            arc = np.interp(2 * (e + s), np.arange(2 * d.panels[k].edges + 1), lay["rod_s"])
             assert S.point_at(mesh.rest_vertices, point)[0] == pytest.approx(arc, abs=1e-12)
             # ... and in the Stage III shape off the rod's chord point by no more than the
             # rod edge's sagitta (the mesh's centreline is the smooth curve through the
@@ -130,3 +143,9 @@ def test_plate_reference_is_the_rod_energy_with_the_stated_factors():
     one = replace(st, panels=[flat], energy=dict(p.energy))
     one_design = replace(d, panels=d.panels[:1], overlaps=())
     assert S.rod_plate_energy(one_design, one) == pytest.approx(p.energy["bend"] / (1 - nu**2))
+
+
+if __name__ == "__main__":  # the table of docs/shell-calibration.md
+    for n in EDGES:
+        for f in FACTORS:
+            print(table_row(n, f))

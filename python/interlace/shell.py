@@ -391,13 +391,15 @@ def rod_plate_energy(design: Design, stage: StageResult) -> float:
 
 
 def coupled_point(mesh: _core.ShellMesh, panel: int, point: tuple[int, float]) -> tuple[tuple[int, float], ...]:
-    """The mesh point at the rod point (edge e, s) of a strip panel: its rest arc length
-    s_e + s (s_e+1 − s_e) between two centreline vertices, as (vertex, weight) pairs."""
+    """The mesh point at the rod point (edge e, s) of a strip panel, as (vertex, weight)
+    pairs of two centreline vertices: at the rest arc length interpolated linearly between
+    the rod's vertices and edge midpoints (the layout's ``rod_s``; the mesh's curve runs
+    from edge midpoint to edge midpoint around each rod vertex)."""
     info = mesh.panel(panel)
     ids = np.asarray(info["centreline"], dtype=np.int64)
-    at = np.asarray(info["strip"]["rod_vertex_s"], dtype=float)
+    at = np.asarray(info["strip"]["rod_s"], dtype=float)
     e, s = point
-    arc = (1.0 - s) * at[e] + s * at[e + 1]
+    arc = float(np.interp(2.0 * (e + s), np.arange(len(at), dtype=float), at))
     rest = np.asarray(mesh.rest_vertices, dtype=float)[ids, 0]
     j = int(np.clip(np.searchsorted(rest, arc) - 1, 0, len(ids) - 2))
     t = float(np.clip((arc - rest[j]) / (rest[j + 1] - rest[j]), 0.0, 1.0))

@@ -254,6 +254,7 @@ impl PyShellMesh {
                 l.set_item("edge_length", s.edge_length)?;
                 l.set_item("rod_edges", s.rod_edges)?;
                 l.set_item("rod_vertex_s", s.rod_vertex_s.clone())?;
+                l.set_item("rod_s", s.rod_s.clone())?;
                 l.set_item("min_aspect", s.min_aspect)?;
                 l.set_item("max_aspect", s.max_aspect)?;
                 d.set_item("strip", l)?;

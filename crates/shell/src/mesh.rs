@@ -1,10 +1,10 @@
 //! Panel mid-surface meshes.
 //!
 //! A panel is a strip of width `w` around a rod centreline. Its mesh lies on
-//! the ruled surface through the rod's own vertices, x(s) + u·m₁(s), and has
-//! `2k+1` rows of vertices running along the panel, evenly spaced across the
-//! width; the middle row (row `k`) is the centreline, through every rod
-//! vertex. Rows alternate between *regular* rows (vertices at s = j·h) and
+//! the ruled surface x(s) + u·m₁(s) of the smooth ribbon the rod's edges and
+//! material frames discretise (see [`RodCurve`]), and has `2k+1` rows of
+//! vertices running along the panel, evenly spaced across the width; the
+//! middle row (row `k`) is the centreline. Rows alternate between *regular* rows (vertices at s = j·h) and
 //! *staggered* rows (vertices at s = (j+½)·h, plus one vertex at each end so
 //! the panel ends are straight cross-sections), s being arc length. Rows are
 //! w/(2k) ≈ √3/2·h apart, so the triangles are near-equilateral: the hinge
@@ -18,7 +18,7 @@
 //! unstrained), u the distance across.
 
 use crate::error::ShellError;
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Rotation3, Vector3};
 use std::collections::HashMap;
 
 /// 3-vector of f64, the coordinate type of the kernel.
@@ -94,8 +94,14 @@ pub struct StripLayout {
     pub edge_length: f64,
     /// Number of edges n of the rod the strip was built from.
     pub rod_edges: usize,
-    /// Rest arc length s of every rod vertex along the panel (m), n+1 of them.
+    /// Rest arc length s of every rod vertex along the panel (m), n+1 of
+    /// them: the middle of the arc that rounds the vertex.
     pub rod_vertex_s: Vec<f64>,
+    /// Rest arc length of the rod's vertices and edge midpoints, 2n+1 of
+    /// them (entry 2i is vertex i, 2i+1 the midpoint of edge i): a rod point
+    /// (edge e, fraction f) is at the rest arc length interpolated linearly
+    /// at 2(e + f) (the curve's pieces run from midpoint to midpoint).
+    pub rod_s: Vec<f64>,
     /// Aspect h/h_eq of the longest interior segment (1 = equilateral).
     pub max_aspect: f64,
     /// Aspect h/h_eq of the shortest interior segment.
@@ -349,23 +355,51 @@ struct StripMesh {
     layout: StripLayout,
 }
 
-/// The smooth centreline through the rod's own vertices and its width
-/// direction: the cubic Hermite (Catmull–Rom) curve through x₀…xₙ with
-/// one-sided tangents at the ends, and m₁ blended between edge midpoints
-/// (where it is the rod's material frame of that edge), so that at a rod
-/// vertex it is the mean of the two adjacent edges' m₁, made normal to the
-/// tangent. A polyline would put all of the rod's curvature into the hinges
-/// at its vertices, whose hinge energy is then the smooth value times (rod
-/// edge / mesh edge). The mesh samples this ruled surface at equal *arc
-/// length* and takes that arc length as the flat rest state, so a
-/// developable rod shape (planar elastica: a cylinder) is meshed with no
-/// membrane strain; sampling at equal curve parameter, with the polyline's
-/// length as rest length, stretched the planar elastica by up to 16 % of its
-/// bending energy.
-struct RodCurve<'a> {
-    x: &'a [V3],
-    m1: &'a [V3],
-    tangent: Vec<V3>,
+/// The smooth centreline and width direction of a rod: the shape the
+/// discrete rod stands for, built from its edge frames (tangent tᵢ, m₁ᵢ,
+/// m₂ᵢ = tᵢ × m₁ᵢ) rather than interpolated through its vertices.
+///
+/// A discrete rod is straight along each edge and turns and twists at the
+/// vertices. The curve follows each clamped half end edge exactly and, from
+/// the midpoint of edge j−1 to the midpoint of edge j, rotates the frame at a
+/// constant rate in the material frame, from frame j−1 to frame j: the
+/// rotation F₍ⱼ₋₁₎ᵀFⱼ = exp([ψ]×) split evenly along the piece. Its bending
+/// part turns the tangent by the vertex's turning angle φ over the piece's
+/// length lφ/(2 tan(φ/2)), so the curvature is the rod's own discrete
+/// 2 tan(φ/2)/l; its twist part twists at the same time, so the width
+/// direction keeps its angle to the curvature and the ribbon has the rod's
+/// strong-axis curvature only (≈ 0 on the case studies), and the rows carry
+/// only the helicoid's stretch. Interpolating m₁ between edges while a spline
+/// through the vertices bends (the previous mesher) left the curvature
+/// leaning into the width by up to ±sin(Δθ/2) of a vertex's twist Δθ: on the
+/// gridshell at 25 edges (0.8 rad turning, 0.3 rad twist per edge) that is
+/// in-plane bending with 1–3 % edge strain, three quarters of its excess
+/// energy. A pure bend closes onto the next edge midpoint exactly (a
+/// circular arc tangent to both edges there); twist and bend together do
+/// not quite (the helix's chord leans along its axis by ~θ²/12 of the piece
+/// length). Those closure errors are summed along the panel and removed by
+/// one smooth (smoothstep) displacement over the interior pieces, so no
+/// piece is kinked into the width; the clamped half edges stay exact. The
+/// curve passes within that sum (0.7–12 mm on the case studies, ∝ l²) of the
+/// edge midpoints and cuts the rod's corners by ≈ lφ/8.
+struct RodCurve {
+    /// Pieces: the first half edge, one per interior vertex, the last half edge.
+    pieces: Vec<Piece>,
+    /// Unit-speed parameter (length before the closure correction) at the
+    /// start of every piece, and the total at the end (pieces + 1 values).
+    start: Vec<f64>,
+    /// Closure correction D applied as D·g(σ) with g the smoothstep from
+    /// `ramp.0` to `ramp.1` (the interior pieces).
+    closure: V3,
+    ramp: (f64, f64),
+}
+
+/// A piece of [`RodCurve`]: frame rotating at constant body rate ψ/length.
+struct Piece {
+    origin: V3,
+    frame: Matrix3<f64>,
+    psi: V3,
+    length: f64,
 }
 
 /// 4-point Gauss–Legendre nodes and weights on [0, 1].
@@ -376,71 +410,118 @@ const GAUSS4: [(f64, f64); 4] = [
     (0.930_568_155_797_026_3, 0.173_927_422_568_726_93),
 ];
 
-impl<'a> RodCurve<'a> {
-    fn new(x: &'a [V3], m1: &'a [V3]) -> Self {
-        let n = m1.len();
-        // Clamped C² cubic spline: end tangents along the end edges (the
-        // rods clamp them), interior tangents from the tridiagonal system
-        // T₍ᵢ₋₁₎ + 4Tᵢ + T₍ᵢ₊₁₎ = 3(x₍ᵢ₊₁₎ − x₍ᵢ₋₁₎) (Thomas algorithm). A
-        // Catmull–Rom curve is only C¹: its curvature jumps at the vertices,
-        // and where the rod's weak-axis curvature changes fast under strong
-        // twist the jumps tilt it into the width direction, straining the
-        // panel's edges in-plane (up to 2 % on the gridshell).
-        let mut tangent = vec![V3::zeros(); n + 1];
-        tangent[0] = x[1] - x[0];
-        tangent[n] = x[n] - x[n - 1];
-        if n >= 2 {
-            let m = n - 1; // unknowns T₁ … Tₙ₋₁
-            let mut c = vec![0.0; m];
-            let mut d = vec![V3::zeros(); m];
-            for r in 0..m {
-                let i = r + 1;
-                let mut rhs = (x[i + 1] - x[i - 1]) * 3.0;
-                if i == 1 {
-                    rhs -= tangent[0];
-                }
-                if i == n - 1 {
-                    rhs -= tangent[n];
-                }
-                let (cp, dp) = if r == 0 {
-                    (0.0, V3::zeros())
-                } else {
-                    (c[r - 1], d[r - 1])
-                };
-                let denom = 4.0 - cp;
-                c[r] = 1.0 / denom;
-                d[r] = (rhs - dp) / denom;
-            }
-            for r in (0..m).rev() {
-                let next = if r + 1 < m {
-                    tangent[r + 2]
-                } else {
-                    V3::zeros()
-                };
-                tangent[r + 1] = d[r] - next * c[r];
-            }
+/// exp(f[ψ]×)·v and ∫₀ᶠ exp(σ[ψ]×) dσ·v (Rodrigues; series for small angles).
+fn rotate_and_integrate(psi: &V3, f: f64, v: &V3) -> (V3, V3) {
+    let th = psi.norm();
+    if th < 1e-6 {
+        let k = psi.cross(v);
+        let kk = psi.cross(&k);
+        return (
+            v + k * f + kk * (f * f / 2.0),
+            v * f + k * (f * f / 2.0) + kk * (f * f * f / 6.0),
+        );
+    }
+    let a = psi / th;
+    let (k, along) = (a.cross(v), a * a.dot(v));
+    let perp = v - along;
+    let (s, c) = (f * th).sin_cos();
+    let rot = perp * c + k * s + along;
+    let int = perp * (s / th) + k * ((1.0 - c) / th) + along * f;
+    (rot, int)
+}
+
+impl Piece {
+    /// Point, derivative d/df and width direction at local parameter f ∈ [0, 1].
+    fn eval(&self, f: f64) -> (V3, V3, V3) {
+        let (t, int) = rotate_and_integrate(&self.psi, f, &V3::x());
+        let (m1, _) = rotate_and_integrate(&self.psi, f, &V3::y());
+        (
+            self.origin + self.frame * int * self.length,
+            self.frame * t * self.length,
+            self.frame * m1,
+        )
+    }
+}
+
+impl RodCurve {
+    /// `x`: the rod's vertices; `frames`: each edge's (t, m₁, m₂) as columns.
+    fn new(x: &[V3], frames: &[Matrix3<f64>]) -> Self {
+        let n = frames.len();
+        let half = |j: usize| 0.5 * (x[j + 1] - x[j]).norm();
+        let mut pieces = Vec::with_capacity(n + 1);
+        pieces.push(Piece {
+            origin: x[0],
+            frame: frames[0],
+            psi: V3::zeros(),
+            length: half(0),
+        });
+        // Chain the pieces end to end; `target` is where each should end.
+        let mut end = x[0] + frames[0].column(0) * half(0);
+        for j in 1..n {
+            let q = Rotation3::from_matrix_unchecked(frames[j - 1].transpose() * frames[j]);
+            let psi = q.scaled_axis();
+            let chord = frames[j - 1] * rotate_and_integrate(&psi, 1.0, &V3::x()).1;
+            let target = 0.5 * (x[j + 1] - x[j - 1]);
+            // Length whose chord best matches the rod's half edges (exact
+            // for a pure bend: lφ/(2 tan(φ/2)) with equal edges).
+            let length = target.dot(&chord) / chord.norm_squared();
+            pieces.push(Piece {
+                origin: end,
+                frame: frames[j - 1],
+                psi,
+                length,
+            });
+            end += chord * length;
         }
-        RodCurve { x, m1, tangent }
+        pieces.push(Piece {
+            origin: end,
+            frame: frames[n - 1],
+            psi: V3::zeros(),
+            length: half(n - 1),
+        });
+        end += frames[n - 1].column(0) * half(n - 1);
+        let mut start = vec![0.0];
+        for p in &pieces {
+            start.push(start.last().copied().unwrap_or(0.0) + p.length);
+        }
+        let ramp = (start[1], start[n]);
+        let closure = if ramp.1 > ramp.0 {
+            x[n] - end
+        } else {
+            V3::zeros()
+        };
+        RodCurve {
+            pieces,
+            start,
+            closure,
+            ramp,
+        }
     }
 
-    /// Point and derivative d/df on rod edge j at local parameter f ∈ [0, 1].
-    fn eval(&self, j: usize, f: f64) -> (V3, V3) {
-        let (x0, x1) = (self.x[j], self.x[j + 1]);
-        let (t0, t1) = (self.tangent[j], self.tangent[j + 1]);
-        let (f2, f3) = (f * f, f * f * f);
-        let c = x0 * (2.0 * f3 - 3.0 * f2 + 1.0)
-            + t0 * (f3 - 2.0 * f2 + f)
-            + x1 * (-2.0 * f3 + 3.0 * f2)
-            + t1 * (f3 - f2);
-        let dc = x0 * (6.0 * f2 - 6.0 * f)
-            + t0 * (3.0 * f2 - 4.0 * f + 1.0)
-            + x1 * (-6.0 * f2 + 6.0 * f)
-            + t1 * (3.0 * f2 - 2.0 * f);
-        (c, dc)
+    /// Smoothstep g and dg/dσ of the closure correction.
+    fn ramp(&self, sigma: f64) -> (f64, f64) {
+        let (a, b) = self.ramp;
+        if b <= a {
+            return (0.0, 0.0);
+        }
+        let r = ((sigma - a) / (b - a)).clamp(0.0, 1.0);
+        (r * r * (3.0 - 2.0 * r), 6.0 * r * (1.0 - r) / (b - a))
     }
 
-    /// Arc length of edge j from f = 0 to f = b (composite Gauss–Legendre;
-    /// the speed of a cubic is smooth, so 8 panels of 4 points are exact to
+    /// Point, derivative d/df and unit width direction (normal to the
+    /// tangent) on piece j at local parameter f.
+    fn eval(&self, j: usize, f: f64) -> (V3, V3, V3) {
+        let p = &self.pieces[j];
+        let (c, dc, m) = p.eval(f);
+        let (g, dg) = self.ramp(self.start[j] + f * p.length);
+        let (c, dc) = (c + self.closure * g, dc + self.closure * (dg * p.length));
+        let t = dc.normalize();
+        let m = (m - t * t.dot(&m)).normalize();
+        (c, dc, m)
+    }
+
+    /// Arc length of piece j from f = 0 to f = b (composite Gauss–Legendre;
+    /// the speed is smooth on a piece, so 8 panels of 4 points are exact to
     /// round-off at mesh scale).
     fn arc(&self, j: usize, b: f64) -> f64 {
         const PANELS: usize = 8;
@@ -454,7 +535,7 @@ impl<'a> RodCurve<'a> {
         s
     }
 
-    /// Local parameter f on edge j at arc length `target` from the edge's
+    /// Local parameter f on piece j at arc length `target` from the piece's
     /// start (Newton steps safeguarded by bisection; the speed is positive).
     fn param_at(&self, j: usize, target: f64, total: f64) -> f64 {
         let (mut lo, mut hi) = (0.0, 1.0);
@@ -478,32 +559,6 @@ impl<'a> RodCurve<'a> {
             };
         }
         f
-    }
-
-    /// Point and unit width direction on edge j at local parameter f.
-    fn frame(&self, j: usize, f: f64) -> (V3, V3) {
-        let n = self.m1.len();
-        let sigma = j as f64 + f;
-        let (c, dc) = self.eval(j, f);
-        let m = if sigma <= 0.5 || n == 1 {
-            self.m1[0]
-        } else if sigma >= n as f64 - 0.5 {
-            self.m1[n - 1]
-        } else {
-            let t = sigma - 0.5;
-            let i = (t.floor() as usize).min(n - 2);
-            let g = t - i as f64;
-            self.m1[i] * (1.0 - g) + self.m1[i + 1] * g
-        };
-        let dn = dc.norm();
-        let m = if dn > 0.0 {
-            let t = dc / dn;
-            m - t * t.dot(&m)
-        } else {
-            m
-        };
-        let nm = m.norm();
-        (c, if nm > 1e-12 { m / nm } else { self.m1[j] })
     }
 }
 
@@ -535,20 +590,30 @@ fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, Shel
             rod.width
         )));
     }
-    let mut m1 = Vec::with_capacity(n);
-    for (j, m) in rod.m1.iter().enumerate() {
-        let nm = m.norm();
-        if nm < 1e-12 {
-            return Err(ShellError::InvalidInput(format!("m1 of edge {j} is zero")));
-        }
-        m1.push(m / nm);
-    }
     for (j, e) in x.windows(2).enumerate() {
         if (e[1] - e[0]).norm() <= 0.0 {
             return Err(ShellError::InvalidInput(format!(
                 "centreline edge {j} has zero length"
             )));
         }
+    }
+    // Each edge's frame (t, m₁, m₂ = t × m₁), m₁ made normal to the edge.
+    let mut frames = Vec::with_capacity(n);
+    for (j, m) in rod.m1.iter().enumerate() {
+        let t = (x[j + 1] - x[j]).normalize();
+        let nm = m.norm();
+        if nm < 1e-12 {
+            return Err(ShellError::InvalidInput(format!("m1 of edge {j} is zero")));
+        }
+        let m = m / nm;
+        let m = m - t * t.dot(&m);
+        if m.norm() < 1e-6 {
+            return Err(ShellError::InvalidInput(format!(
+                "m1 of edge {j} is along the edge"
+            )));
+        }
+        let m = m.normalize();
+        frames.push(Matrix3::from_columns(&[t, m, t.cross(&m)]));
     }
     if let Some(l) = opts.rest_length {
         if !(l.is_finite() && l > 0.0) {
@@ -557,9 +622,10 @@ fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, Shel
             )));
         }
     }
-    let curve = RodCurve::new(x, &m1);
-    let edge_arc: Vec<f64> = (0..n).map(|j| curve.arc(j, 1.0)).collect();
-    let arc_length: f64 = edge_arc.iter().sum();
+    let curve = RodCurve::new(x, &frames);
+    let pieces = curve.pieces.len();
+    let piece_arc: Vec<f64> = (0..pieces).map(|j| curve.arc(j, 1.0)).collect();
+    let arc_length: f64 = piece_arc.iter().sum();
     // Rest arc lengths are the curve's own (scaled to `rest_length` if the
     // caller asks for another flat length, e.g. a pre-stressed panel).
     let scale = opts.rest_length.map_or(1.0, |l| l / arc_length);
@@ -604,11 +670,28 @@ fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, Shel
     }
     anchors.sort_unstable();
     anchors.dedup();
-    let mut vertex_s = Vec::with_capacity(n + 1);
-    vertex_s.push(0.0);
-    for &arc in &edge_arc {
-        vertex_s.push(vertex_s.last().copied().unwrap_or(0.0) + arc);
+    // Arc length at the start of every piece (the rod's edge midpoints
+    // after the first), and of every rod point k/2 along the rod: a vertex
+    // sits in the middle of its piece (where the arc is nearest to it).
+    let mut piece_s = Vec::with_capacity(pieces + 1);
+    piece_s.push(0.0);
+    for &arc in &piece_arc {
+        piece_s.push(piece_s.last().copied().unwrap_or(0.0) + arc);
     }
+    let mut half_rod_s = Vec::with_capacity(2 * n + 1);
+    for j in 0..=n {
+        half_rod_s.push(if j == 0 {
+            0.0
+        } else if j == n {
+            arc_length
+        } else {
+            piece_s[j] + curve.arc(j, 0.5)
+        });
+        if j < n {
+            half_rod_s.push(piece_s[j + 1]);
+        }
+    }
+    let vertex_s: Vec<f64> = half_rod_s.iter().step_by(2).copied().collect();
     // Half-columns (curve arc length): regular rows take the even ones,
     // staggered rows the odd ones; each is a ruling of the surface.
     let mut half_s = vec![0.0];
@@ -629,20 +712,21 @@ fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, Shel
         }
     }
     let segments = (half_s.len() - 1) / 2;
-    let mut edge = 0;
+    let mut piece = 0;
     let col_frame: Vec<(V3, V3)> = half_s
         .iter()
         .map(|&sc| {
-            while edge + 1 < n && vertex_s[edge + 1] <= sc {
-                edge += 1;
+            while piece + 1 < pieces && piece_s[piece + 1] <= sc {
+                piece += 1;
             }
-            let local = sc - vertex_s[edge];
+            let local = sc - piece_s[piece];
             let f = if local <= 0.0 {
                 0.0
             } else {
-                curve.param_at(edge, local, edge_arc[edge])
+                curve.param_at(piece, local, piece_arc[piece])
             };
-            curve.frame(edge, f)
+            let (c, _, m) = curve.eval(piece, f);
+            (c, m)
         })
         .collect();
     let col_s: Vec<f64> = half_s.iter().map(|v| v * scale).collect();
@@ -738,6 +822,7 @@ fn build_strip(rod: RodStrip<'_>, opts: &StripOptions) -> Result<StripMesh, Shel
             edge_length: length / segments as f64,
             rod_edges: n,
             rod_vertex_s: vertex_s.iter().map(|v| v * scale).collect(),
+            rod_s: half_rod_s.iter().map(|v| v * scale).collect(),
             max_aspect,
             min_aspect,
         },

@@ -167,10 +167,16 @@ fn max_edge_strain(mesh: &ShellMesh) -> f64 {
 }
 
 /// A strip meshed from a rod bent into a circular arc of radius R (the rod's
-/// vertices on the arc, any resolution): the anchored rod vertices are
-/// centreline vertices, every other one lies on the meshed centreline, the
-/// membrane is unstrained (the arc is developable) and the bending energy is
-/// plate theory D·A/(2R²), i.e. 1/(1−ν²) times the rod's EI/(2R²) per length.
+/// vertices on the arc, any resolution): the mesh's centreline rounds each
+/// rod vertex by the arc tangent to both of its edges at their midpoints
+/// (radius R cos(φ/2) for the turning φ per edge, curvature the rod's own
+/// 2 tan(φ/2)/l), so an anchored rod vertex is the centreline vertex in the
+/// middle of that arc, R(1 − cos(φ/2)) inside the rod's vertex; the membrane
+/// is unstrained (the arc is developable) and the bending energy is plate
+/// theory D·w/2·κ²·length on those arcs, i.e. 1/(1−ν²) times the rod's
+/// discrete Σ EI(2 tan(φ/2))²/(2l) (the clamped half end edges stay
+/// straight, as the rod's end edges are: the rod, and the mesh, store
+/// (n−1)/n of the continuous arc's EI/(2R²)·L).
 /// Meshing on the rod's polyline gave 3.2× at 10 rod edges and 1.18× at 30;
 /// the Catmull–Rom mesher sampled at equal curve parameter with the
 /// polyline's length at rest put membrane strain into this arc, and its
@@ -179,8 +185,11 @@ fn max_edge_strain(mesh: &ShellMesh) -> f64 {
 fn arc_meshed_from_a_coarse_rod_carries_the_plate_bending_energy() {
     let mat = Material::timber(0.015);
     let (w, l, r) = (0.24, 3.0, 2.0);
-    let plate = mat.flexural_rigidity() / (2.0 * r * r) * w * l;
     for n in [10, 17, 30, 90] {
+        let phi = l / n as f64 / r;
+        let le = 2.0 * r * (phi / 2.0).sin();
+        let kappa = 2.0 * (phi / 2.0).tan() / le;
+        let plate = mat.flexural_rigidity() / 2.0 * kappa * kappa * w * le * (n - 1) as f64;
         let x: Vec<V3> = (0..=n)
             .map(|i| {
                 let a = l * i as f64 / n as f64 / r;
@@ -192,14 +201,19 @@ fn arc_meshed_from_a_coarse_rod_carries_the_plate_bending_energy() {
         let info = &mesh.panels()[0];
         let lay = info.strip.clone().unwrap();
         let pos = mesh.positions();
+        // How far the rounding arcs pass inside the rod's vertices.
+        let cut = r * (1.0 - (l / n as f64 / r / 2.0).cos());
         for &i in &anchors {
             let v = mesh.centreline_vertex(0, i).unwrap();
-            assert!((pos[v] - x[i]).norm() < 1e-12, "anchor {i} of {n}");
+            let d = (pos[v] - x[i]).norm();
+            assert!(
+                (d - cut).abs() < 1e-9,
+                "anchor {i} of {n}: {d:e} vs {cut:e}"
+            );
         }
-        // Other rod vertices: on the centreline polyline to within twice its
-        // sagitta (the end tangents along the clamped end edges bend the
-        // curve a little more near the ends).
-        let sag = lay.edge_length.powi(2) / (4.0 * r) + 1e-12;
+        // Other rod vertices: that far from the centreline polyline, to
+        // within the polyline's own sagitta.
+        let sag = lay.edge_length.powi(2) / (8.0 * r * 0.9) + 1e-12;
         for (i, xi) in x.iter().enumerate() {
             let d = info
                 .centreline
@@ -210,9 +224,10 @@ fn arc_meshed_from_a_coarse_rod_carries_the_plate_bending_energy() {
                     (a + (b - a) * t - xi).norm()
                 })
                 .fold(f64::INFINITY, f64::min);
+            let want = if i == 0 || i == n { 0.0 } else { cut };
             assert!(
-                d <= sag,
-                "rod vertex {i} of {n}: {d:e} m off the centreline"
+                (d - want).abs() <= sag,
+                "rod vertex {i} of {n}: {d:e} m off the centreline (rounding {want:e})"
             );
         }
         let ratio = e.bending / plate;
@@ -222,7 +237,15 @@ fn arc_meshed_from_a_coarse_rod_carries_the_plate_bending_energy() {
             lay.min_aspect,
             lay.max_aspect
         );
-        assert!((ratio - 1.0).abs() < 0.03, "{n} rod edges: ratio {ratio}");
+        // The hinges' anisotropy: bending moves by ≈ +1.3 % per 1 % of h/h_eq
+        // (here up to 3 %: the anchors leave about 15 segments per span).
+        let aspect = (lay.max_aspect - 1.0)
+            .abs()
+            .max((lay.min_aspect - 1.0).abs());
+        assert!(
+            (ratio - 1.0).abs() < 0.015 + 1.5 * aspect,
+            "{n} rod edges: ratio {ratio}"
+        );
         assert!(e.membrane < 1e-3 * e.bending, "membrane {:e}", e.membrane);
         assert!(max_edge_strain(&mesh) < 2e-4);
     }
@@ -238,9 +261,13 @@ fn planar_elastica_is_meshed_without_membrane_strain() {
     let mat = Material::timber(0.015);
     let (w, l) = (0.24, 8.0);
     let ei = mat.young * w * mat.thickness.powi(3) / 12.0;
-    // The smooth centreline's ∫κ² converges to the rod's discrete sum as the
-    // turning angles shrink (0.24, 0.11, 0.06 rad at most here).
-    for (n, tol) in [(20, 0.08), (45, 0.04), (80, 0.01)] {
+    // The centreline's arcs have the rod's own discrete curvature, so their
+    // ∫κ² is the rod's sum times φ/(2 tan(φ/2)) ≈ 1 − φ²/12 (φ ≤ 0.24, 0.11,
+    // 0.06 rad here); what is left is the hinges' sampling of it (the
+    // curvature steps from 0 on the clamped half edges to the most at
+    // vertex 1: −0.5 to −1 % on 5 rows) and their anisotropy (+1.3 % per 1 %
+    // of h/h_eq). The spline through the vertices gave 1.06 / 1.03 / 1.002.
+    for n in [20, 45, 80] {
         let le = l / n as f64;
         // Turning angles of a buckled strip: curvature ∝ cos(πs/L), both signs.
         let phi: Vec<f64> = (1..n)
@@ -267,7 +294,14 @@ fn planar_elastica_is_meshed_without_membrane_strain() {
             "elastica {n} edges: bending / (rod/(1−ν²)) {ratio:.4}, membrane / bending {:.2e}, max strain {strain:.2e}",
             e.membrane / e.bending
         );
-        assert!((ratio - 1.0).abs() < tol, "{n}: {ratio}");
+        let lay = mesh.panels()[0].strip.clone().unwrap();
+        let aspect = (lay.max_aspect - 1.0)
+            .abs()
+            .max((lay.min_aspect - 1.0).abs());
+        assert!(
+            (ratio - 1.0).abs() < 0.012 + 1.5 * aspect,
+            "{n}: {ratio} (aspect {aspect})"
+        );
         assert!(
             e.membrane < 1e-3 * e.bending,
             "{n}: membrane {:e}",
@@ -315,6 +349,77 @@ fn twisted_rod_is_meshed_as_its_helicoid() {
         last = stretch;
     }
     assert!(last < 1.1, "17 rows: {last}");
+}
+
+/// Rotates `v` about the unit axis `a` by `angle` (Rodrigues).
+fn rotate(v: V3, a: V3, angle: f64) -> V3 {
+    let (s, c) = angle.sin_cos();
+    v * c + a.cross(&v) * s + a * a.dot(&v) * (1.0 - c)
+}
+
+/// A discrete rod bent about its weak axis and twisted at once, at constant
+/// discrete strains: each edge's frame is the last one turned by ψ = (τl, κl,
+/// 0) in its own axes (half the twist, the bend, the other half), so the rod
+/// has no strong-axis curvature. Meshed coarsely (the gridshell at 25 edges: 0.8
+/// rad turning and 0.3 rad twist per edge), the ribbon's rows carry only the
+/// helicoid's stretch, and bending + Gaussian term is the rod's plate energy
+/// times φ/(2 tan(φ/2)) (the arcs that round the vertices have the rod's
+/// curvature over lφ/(2 tan(φ/2)) of each edge). The previous mesher (m₁
+/// blended between edges on a spline through the vertices) leaned the
+/// curvature into the width by up to ±sin(Δθ/2): on such a rod at 25 edges
+/// (turned by exp(ψ) at each vertex) its membrane was 2.8× the helicoid's
+/// and bending + Gaussian term 0.90 of the rod's plate energy.
+#[test]
+fn bent_and_twisted_coarse_rod_carries_only_the_helicoid_stretch() {
+    let mat = Material::timber(0.015);
+    let (w, len) = (0.24, 10.0);
+    let nu = mat.poisson;
+    let ei = mat.young * w * mat.thickness.powi(3) / 12.0;
+    let gj = mat.young / (2.0 * (1.0 + nu)) * w * mat.thickness.powi(3) / 3.0;
+    for n in [25, 50, 100] {
+        let l = len / n as f64;
+        let (tw, bend) = (0.75 * l, 2.0 * l);
+        let mut frame = [V3::x(), V3::y(), V3::z()];
+        let (mut x, mut m1) = (vec![V3::zeros()], Vec::new());
+        for _ in 0..n {
+            let last = x[x.len() - 1];
+            x.push(last + frame[0] * l);
+            m1.push(frame[1]);
+            // Half the twist about t, the bend about the half-twisted m₁, the
+            // other half about the new t: the turning's axis is the mean of
+            // the two edges' m₁, so the rod's strong-axis curvature is zero.
+            let [t, a, b] = frame;
+            let (a, b) = (rotate(a, t, tw / 2.0), rotate(b, t, tw / 2.0));
+            let (t, b) = (rotate(t, a, bend), rotate(b, a, bend));
+            frame = [t, rotate(a, t, tw / 2.0), rotate(b, t, tw / 2.0)];
+        }
+        // The rod's discrete energies: turning φ and twist against parallel
+        // transport at every interior vertex.
+        let (mut rod_bend, mut rod_twist, mut helicoid) = (0.0, 0.0, 0.0);
+        for j in 1..n {
+            let (ta, tb) = ((x[j] - x[j - 1]) / l, (x[j + 1] - x[j]) / l);
+            let axis = ta.cross(&tb);
+            let phi = axis.norm().atan2(ta.dot(&tb));
+            let moved = rotate(m1[j - 1], axis.normalize(), phi);
+            let twist = moved.cross(&m1[j]).dot(&tb).atan2(moved.dot(&m1[j]));
+            rod_bend += ei * (2.0 * (phi / 2.0).tan() / l).powi(2) * l / 2.0;
+            rod_twist += gj * (twist / l).powi(2) * l / 2.0;
+            helicoid += mat.young * mat.thickness * w.powi(5) / (640.0 * (1.0 - nu * nu))
+                * (twist / l).powi(4)
+                * l;
+        }
+        let phi = 2.0 * (bend / 2.0).tan().atan(); // ≈ the turning per vertex
+        let smooth = phi / (2.0 * (phi / 2.0).tan());
+        let (_, e) = rod_shape_energy(&x, &m1, w, 5, &[], mat);
+        let plate = (rod_bend / (1.0 - nu * nu) + rod_twist) * smooth;
+        let bending = (e.bending + e.gauss) / plate;
+        let stretch = e.membrane / helicoid;
+        eprintln!(
+            "bent and twisted rod, {n} edges: (bending+gauss) / (plate × φ/(2tan(φ/2))) {bending:.4}, membrane / helicoid stretch {stretch:.3}"
+        );
+        assert!((bending - 1.0).abs() < 0.02, "{n} edges: {bending}");
+        assert!(stretch > 0.7 && stretch < 1.15, "{n} edges: {stretch}");
+    }
 }
 
 /// The aspect h/h_eq between anchors is within 1/(2m) of 1 for m segments
