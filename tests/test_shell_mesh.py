@@ -113,8 +113,9 @@ def test_couplings_sit_at_the_rods_coupled_points_and_clamps_at_the_rods(name):
             arc = np.interp(2 * (e + s), np.arange(2 * d.panels[k].edges + 1), lay["rod_s"])
             assert S.point_at(mesh.rest_vertices, point)[0] == pytest.approx(arc, abs=1e-12)
             # ... and in the Stage III shape off the rod's chord point by no more than the
-            # rod edge's sagitta (the mesh's centreline is the smooth curve through the
-            # rod's vertices): about h·φ/8 with φ the larger turning at the edge's ends.
+            # rounding of the rod's vertices (the mesh's centreline is the ribbon of arcs
+            # from edge midpoint to edge midpoint): about h·φ/8 with φ the larger turning
+            # at the edge's ends.
             kappa = np.linalg.norm(st.panels[k].curvature, axis=1)  # at vertices 1..n−1
             h = d.panels[k].edge_length
             phi = h * max(kappa[e - 1], kappa[e])

@@ -4,6 +4,8 @@ overlap's order kept."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from woven import basket_weave, braided_strips
@@ -65,8 +67,10 @@ def test_two_strips_braided_0_22_m_apart_end_at_rest():
     """0.22 m apart the resolution phase clears all 188 crossing pairs, leaving a coupling
     stretched 1.8 mm (2.5e8 N) and faces overlapping; the Newton static solve with the
     log-barrier contact brings it to rest from there (IPOPT's restoration phase did not:
-    docs/shell-calibration.md, "Woven designs")."""
+    docs/shell-calibration.md, "Woven designs"). On 7 rows: on 5 the static solve is on a
+    knife edge at this spacing (0.21 and 0.23 m failed on 5 rows with either mesher)."""
     d = braided_strips(spacing=0.22)
+    d = replace(d, shell=replace(d.shell, rows=7))
     res = interlace.solve(d)
     check_woven(d, res)
     assert res.shell["static"]["method"] == "newton"

@@ -353,9 +353,9 @@ def relax(
 
 
 def rod_panels(design: Design, stage: StageResult) -> list[StripPanel]:
-    """Mid-surface strips of a rod stage's panels on the ruled surfaces through the rods'
-    own vertices and material frames (rest state: the flat panels, unstrained by a
-    developable rod shape), with at least the design's ``shell.rows`` vertex rows across the
+    """Mid-surface strips of a rod stage's panels on the ruled surfaces of the ribbons the
+    rods' edges and material frames discretise (docs/shell-calibration.md; rest state: the
+    flat panels, unstrained by a developable rod shape), with at least the design's ``shell.rows`` vertex rows across the
     width. No anchors but the ends: the couplings sit at weighted places along the mesh's
     centreline (:func:`coupled_point`), wherever its vertices fall."""
     rows = design.shell.rows or StripPanel.min_rows
@@ -415,9 +415,10 @@ def rod_couplings(design: Design, stage: StageResult, mesh: _core.ShellMesh) -> 
     """Stage III's overlaps as stiff springs between the mesh points at the rod's coupled
     points (:func:`coupled_point`), holding their relative position as meshed: a fixed
     vector for stacked/vertical, a distance for proximity. The rod couples points of its
-    chords; the mesh's centreline is the smooth curve through the rod's vertices, off the
-    chord by at most the sagitta h²κ/8, so the vector is the mesh's own (the couplings
-    start satisfied) and differs from the rod's offset by about that."""
+    chords; the mesh's centreline is the ribbon that rounds the rod's vertices (≈ hφ/8
+    inside a vertex turning by φ, near the edge midpoints within the rod's own position
+    error), so the vector is the mesh's own (the couplings start satisfied) and differs
+    from the rod's offset by about that."""
     out = []
     x = np.asarray(mesh.vertices, dtype=float)
     for ov in stage.overlaps:

@@ -46,9 +46,10 @@ pub struct StripOptions {
     /// mesh is never (noticeably) coarser than asked.
     pub edge_length: Option<f64>,
     /// Rest length L of the flat panel (m). Default: the arc length of the
-    /// smooth centreline through the rod's vertices (which then carries no
-    /// membrane strain; it exceeds the polyline's length by O(φ²/24) per rod
-    /// edge turning by φ). Another value scales the rest state uniformly.
+    /// smooth centreline (which then carries no membrane strain; it is
+    /// shorter than the rod's polyline by ≈ lφ²/12 per vertex turning by φ,
+    /// the arcs rounding the vertices). Another value scales the rest state
+    /// uniformly.
     pub rest_length: Option<f64>,
     /// How many rod edges at each end are clamped: every mesh vertex up to
     /// the column nearest rod vertex `clamp_edges` (from either end) is a
@@ -59,7 +60,8 @@ pub struct StripOptions {
     /// Bending accuracy depends on it: a cantilever strip of 3 rows deflects
     /// ~13 % more than beam theory, 5 rows ~3 %, 7 rows ~2 %.
     pub min_rows: usize,
-    /// Rod vertices that must be mesh vertices of the centreline (e.g. the
+    /// Rod vertices that must be mesh columns (a centreline vertex in the
+    /// middle of the arc rounding the rod vertex, ≈ lφ/8 inside it; e.g. the
     /// coupled vertices of overlaps). The panel ends and the ends of the
     /// clamped edges always are; between these anchors the mesh segments
     /// are equal, as near the equilateral edge as a whole number of them
