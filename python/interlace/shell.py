@@ -353,9 +353,9 @@ def relax(
 
 
 def rod_panels(design: Design, stage: StageResult) -> list[StripPanel]:
-    """Mid-surface strips of a rod stage's panels on the ruled surfaces through the rods'
-    own vertices and material frames (rest state: the flat panels, unstrained by a
-    developable rod shape), with at least the design's ``shell.rows`` vertex rows across the
+    """Mid-surface strips of a rod stage's panels on the ruled surfaces of the ribbons the
+    rods' edges and material frames discretise (docs/shell-calibration.md; rest state: the
+    flat panels, unstrained by a developable rod shape), with at least the design's ``shell.rows`` vertex rows across the
     width. No anchors but the ends: the couplings sit at weighted places along the mesh's
     centreline (:func:`coupled_point`), wherever its vertices fall."""
     rows = design.shell.rows or StripPanel.min_rows
@@ -391,13 +391,15 @@ def rod_plate_energy(design: Design, stage: StageResult) -> float:
 
 
 def coupled_point(mesh: _core.ShellMesh, panel: int, point: tuple[int, float]) -> tuple[tuple[int, float], ...]:
-    """The mesh point at the rod point (edge e, s) of a strip panel: its rest arc length
-    s_e + s (s_e+1 − s_e) between two centreline vertices, as (vertex, weight) pairs."""
+    """The mesh point at the rod point (edge e, s) of a strip panel, as (vertex, weight)
+    pairs of two centreline vertices: at the rest arc length interpolated linearly between
+    the rod's vertices and edge midpoints (the layout's ``rod_s``; the mesh's curve runs
+    from edge midpoint to edge midpoint around each rod vertex)."""
     info = mesh.panel(panel)
     ids = np.asarray(info["centreline"], dtype=np.int64)
-    at = np.asarray(info["strip"]["rod_vertex_s"], dtype=float)
+    at = np.asarray(info["strip"]["rod_s"], dtype=float)
     e, s = point
-    arc = (1.0 - s) * at[e] + s * at[e + 1]
+    arc = float(np.interp(2.0 * (e + s), np.arange(len(at), dtype=float), at))
     rest = np.asarray(mesh.rest_vertices, dtype=float)[ids, 0]
     j = int(np.clip(np.searchsorted(rest, arc) - 1, 0, len(ids) - 2))
     t = float(np.clip((arc - rest[j]) / (rest[j + 1] - rest[j]), 0.0, 1.0))
@@ -413,9 +415,10 @@ def rod_couplings(design: Design, stage: StageResult, mesh: _core.ShellMesh) -> 
     """Stage III's overlaps as stiff springs between the mesh points at the rod's coupled
     points (:func:`coupled_point`), holding their relative position as meshed: a fixed
     vector for stacked/vertical, a distance for proximity. The rod couples points of its
-    chords; the mesh's centreline is the smooth curve through the rod's vertices, off the
-    chord by at most the sagitta h²κ/8, so the vector is the mesh's own (the couplings
-    start satisfied) and differs from the rod's offset by about that."""
+    chords; the mesh's centreline is the ribbon that rounds the rod's vertices (≈ hφ/8
+    inside a vertex turning by φ, near the edge midpoints within the rod's own position
+    error), so the vector is the mesh's own (the couplings start satisfied) and differs
+    from the rod's offset by about that."""
     out = []
     x = np.asarray(mesh.vertices, dtype=float)
     for ov in stage.overlaps:
