@@ -433,20 +433,49 @@ def rod_couplings(design: Design, stage: StageResult, mesh: _core.ShellMesh) -> 
 def _other_panel_pairs(
     vertices: np.ndarray, triangles: np.ndarray, tri_panels: np.ndarray, reach: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Candidate (vertex, triangle of another panel) pairs (k, 2): every triangle whose
-    centroid is within ``reach`` + the largest circumradius of the vertex (a superset of
-    the pairs closer than ``reach``), and the vertices' panels."""
-    from scipy.spatial import cKDTree
+    """Candidate (vertex, triangle of another panel) pairs (k, 2), sorted: every triangle
+    whose centroid is within ``reach`` + the largest circumradius of the vertex (a
+    superset of the pairs closer than ``reach``), and the vertices' panels.
 
+    A uniform grid of that cell size over the centroids, each vertex looking into its
+    27 cells, in blocks: the same pairs as a k-d tree's ball query, without importing
+    scipy.spatial (0.25–0.5 s a process, most of a trefoil run's time outside its
+    stages)."""
     vert_panel = np.full(len(vertices), -1)
     vert_panel[triangles.ravel()] = np.repeat(tri_panels, 3)
     centroids = vertices[triangles].mean(axis=1)
     radius = float(np.linalg.norm(vertices[triangles] - centroids[:, None], axis=2).max(initial=0.0))
-    near = cKDTree(centroids).query_ball_point(vertices, reach + radius)
-    vs = np.repeat(np.arange(len(vertices)), [len(c) for c in near])
-    ts = np.fromiter((t for c in near for t in c), dtype=np.int64, count=len(vs))
+    r = reach + radius
+    empty = np.zeros((0, 2), dtype=np.int64)
+    if len(centroids) == 0 or len(vertices) == 0 or not r > 0.0:
+        return empty, vert_panel
+    origin = np.minimum(centroids.min(axis=0), vertices.min(axis=0))
+    cells = np.floor((centroids - origin) / r).astype(np.int64)
+    dims = np.floor((np.maximum(centroids.max(axis=0), vertices.max(axis=0)) - origin) / r).astype(np.int64) + 3
+    key = lambda c: (c[:, 0] * dims[1] + c[:, 1]) * dims[2] + c[:, 2]  # noqa: E731
+    order = np.argsort(key(cells + 1), kind="stable")
+    sorted_keys = key(cells + 1)[order]
+    offsets = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
+    vs_all, ts_all = [], []
+    block = 2048
+    for start in range(0, len(vertices), block):
+        v = vertices[start : start + block]
+        vc = np.floor((v - origin) / r).astype(np.int64) + 1
+        keys = key((vc[:, None, :] + offsets[None]).reshape(-1, 3))
+        lo = np.searchsorted(sorted_keys, keys, side="left")
+        hi = np.searchsorted(sorted_keys, keys, side="right")
+        counts = hi - lo
+        owner = np.repeat(np.arange(len(keys)) // len(offsets), counts)
+        # the k-th candidate of each (vertex, cell): positions lo .. hi−1 of `order`
+        first = np.repeat(lo - np.cumsum(counts) + counts, counts)
+        tri = order[first + np.arange(counts.sum())]
+        near = np.einsum("ij,ij->i", v[owner] - centroids[tri], v[owner] - centroids[tri]) <= r * r
+        vs_all.append(owner[near] + start)
+        ts_all.append(tri[near])
+    vs, ts = np.concatenate(vs_all), np.concatenate(ts_all)
     keep = tri_panels[ts] != vert_panel[vs]
-    return np.column_stack([vs[keep], ts[keep]]).astype(np.int64), vert_panel
+    pairs = np.column_stack([vs[keep], ts[keep]]).astype(np.int64)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))], vert_panel
 
 
 def min_clearance(
