@@ -455,7 +455,10 @@ def _other_panel_pairs(
     origin = np.minimum(centroids.min(axis=0), vertices.min(axis=0))
     cells = np.floor((centroids - origin) / r).astype(np.int64)
     dims = np.floor((np.maximum(centroids.max(axis=0), vertices.max(axis=0)) - origin) / r).astype(np.int64) + 3
-    key = lambda c: (c[:, 0] * dims[1] + c[:, 1]) * dims[2] + c[:, 2]  # noqa: E731
+
+    def key(c: np.ndarray) -> np.ndarray:
+        return np.asarray((c[:, 0] * dims[1] + c[:, 1]) * dims[2] + c[:, 2], dtype=np.int64)
+
     order = np.argsort(key(cells + 1), kind="stable")
     sorted_keys = key(cells + 1)[order]
     offsets = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
