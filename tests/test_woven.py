@@ -45,35 +45,61 @@ def test_basket_weave_with_alternating_order():
     check_woven(d, interlace.solve(d))
 
 
-def test_two_strips_braided_with_three_inversions_get_an_answer_in_bounded_time():
-    """Braided 0.1 m apart, the strips' widths overlap at their clamped supports, where no
-    push can part them: the resolution phase stops once the crossing count stalls, well
-    inside its budget, and names the supports. (Set 0.22 m apart they end at rest: the
-    next test.)"""
-    d = braided_strips(spacing=0.1)
-    assert [(o.over, o.under) for o in d.overlaps] == [("A", "B"), ("B", "A"), ("A", "B")]
-    with pytest.raises(interlace.SolveError) as err:
-        interlace.solve(d)
-    msg = str(err.value)
-    assert "crossing triangle pairs remain" in msg and "no fewer for the last" in msg, msg
-    assert "start support of" in msg or "end support of" in msg, msg
-    steps = err.value.last_iterate["steps"]
-    _, rs = run_stages(d)
-    assert steps < S.step_budget(S.build_mesh(S.rod_panels(d, rs["III"])))
-
-
 @pytest.mark.slow
 def test_two_strips_braided_0_22_m_apart_end_at_rest():
     """0.22 m apart the resolution phase clears all 188 crossing pairs, leaving a coupling
     stretched 1.8 mm (2.5e8 N) and faces overlapping; the Newton static solve with the
     log-barrier contact brings it to rest from there (IPOPT's restoration phase did not:
-    docs/shell-calibration.md, "Woven designs"). On 7 rows: on 5 the static solve is on a
-    knife edge at this spacing (0.21 and 0.23 m failed on 5 rows with either mesher)."""
+    docs/shell-calibration.md, "Woven designs"), in 128 iterations on 7 rows."""
     d = braided_strips(spacing=0.22)
     d = replace(d, shell=replace(d.shell, rows=7))
     res = interlace.solve(d)
     check_woven(d, res)
     assert res.shell["static"]["method"] == "newton"
+
+
+@pytest.mark.slow
+def test_two_strips_braided_0_23_m_apart_on_7_rows_end_at_rest():
+    """The Newton static solve descends monotonically here from a start 6x its rest energy
+    (8.4 kJ -> 1.43 kJ) and needs 202 iterations: with the former limit of 200 it stopped
+    3.5e5 N from rest on the way (docs/shell-solver.md, "The braid")."""
+    d = braided_strips(spacing=0.23)
+    d = replace(d, shell=replace(d.shell, rows=7))
+    res = interlace.solve(d)
+    check_woven(d, res)
+    assert res.shell["static"]["iterations"] > 200  # what the former limit cut off
+
+
+@pytest.mark.parametrize(
+    ("spacing", "rows", "near", "mm"), [(0.1, None, "B.end", 9.68), (0.21, 7, "A.start", 0.05)]
+)
+def test_braid_whose_clamped_supports_overlap_within_the_thickness_fails_early(spacing, rows, near, mm):
+    """0.1 m apart the 0.2 m wide strips overlap in plan at their clamped supports; 0.21 m
+    apart their clamped edges are 10 mm apart in plan, their gap (t_a + t_b)/2 exactly, and
+    on 7 rows the clamped vertices sit 0.05 mm inside it. No solve can move fixed vertices:
+    the run fails before the shell stage's relaxation, naming the supports (before: 0.1 m
+    ran the resolution phase until its crossing count stalled, 0.21 m ended after ~2900
+    steps with the faces still 0.1 mm too close)."""
+    d = braided_strips(spacing=spacing)
+    assert [(o.over, o.under) for o in d.overlaps] == [("A", "B"), ("B", "A"), ("A", "B")]
+    if rows is not None:
+        d = replace(d, shell=replace(d.shell, rows=rows))
+    with pytest.raises(interlace.DesignError) as err:
+        interlace.solve(d)
+    msg = str(err.value)
+    head = f"panels: the clamped supports of A and B (near {near}) are {mm:.2f} mm closer"
+    assert msg.startswith(head), msg
+    assert "closer than their half-thicknesses" in msg and "move the supports" in msg, msg
+
+
+def test_braid_supports_0_22_m_apart_pass_the_support_check():
+    """0.22 m apart the clamped edges are 20 mm apart in plan: the check lets it through."""
+    ok = braided_strips(spacing=0.22)
+    ok = replace(ok, shell=replace(ok.shell, rows=7))
+    _, rs = run_stages(ok)
+    mesh = S.build_mesh(S.rod_panels(ok, rs["III"]))
+    sim = S.simulation(mesh, fix_supports=True)
+    S._check_supports_apart(ok, mesh, sim, [p.thickness for p in ok.panels])
 
 
 @pytest.mark.parametrize("build", [basket_weave, braided_strips])

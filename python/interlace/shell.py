@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import _core
-from .errors import InterlaceError
+from .errors import DesignError, InterlaceError
 from .interrupt import stop_reason
 from .stages import coupling_normal, overlap_point
 
@@ -886,8 +886,10 @@ STATIC_METHOD = "newton"
 # in the IPOPT path, and the barrier only takes over where the repulsion would let the
 # faces through.
 BARRIER_WIDTH = 0.05
-# Newton iterations of the static solve (the case studies take 5-30).
-NEWTON_MAX_ITER = 200
+# Newton iterations of the static solve (the case studies take 5-60).
+# 1000, not 200: the braided strips 0.21-0.23 m apart descend monotonically from a start
+# 6x their rest energy and need 200-210 iterations (docs/shell-solver.md, "The braid").
+NEWTON_MAX_ITER = 1000
 # Whether the Newton matrix has the repulsion's full Hessian (its −k(δ − d)∇²d part is
 # indefinite per pair, but the assembled Hessian at a stable rest state is positive
 # definite, and the diagonal shift handles the iterates where it is not).
@@ -1144,6 +1146,7 @@ def run_shell_stage(
         mesh, materials, couplings=rod_couplings(design, stage, mesh), gravity=gravity, require_rest=False
     )
     thickness = [m.thickness for m in materials]
+    _check_supports_apart(design, mesh, sim, thickness)
     initial = sim.intersection_count()
     # Faces, not mid-surfaces: panels closer than their half-thicknesses go to the shell
     # stage too (its thickness-aware repulsion and contact constraints part the faces).
@@ -1382,6 +1385,42 @@ def _describe_sites(design: Design, stage: StageResult, sites: list[dict[str, An
             f"({centre[0]:.2f}, {centre[1]:.2f}, {centre[2]:.2f}){near}"
         )
     return "; ".join(parts)
+
+
+def _check_supports_apart(
+    design: Design, mesh: _core.ShellMesh, sim: _core.ShellSimulation, thickness: Sequence[float]
+) -> None:
+    """Raises DesignError where the clamped vertices of two panels (a vertex and a triangle
+    with every vertex fixed) are closer than their half-thicknesses: no solve can move them,
+    the barrier of the static solve is infinite there, and the run would otherwise end at
+    its limits with the faces still too close (the braid 0.21 m apart on 7 rows)."""
+    fixed = np.asarray(sim.fixed, dtype=bool)
+    tris = np.asarray(mesh.triangles)
+    keep = fixed[tris].all(axis=1)
+    if not keep.any():
+        return
+    thin = _thin_places(design, mesh.vertices, tris[keep], np.asarray(mesh.triangle_panels)[keep], thickness)
+    if not thin:
+        return
+    parts = []
+    for p in thin:
+        point = np.asarray(p["point"], dtype=float)
+        ends = [
+            (float(np.linalg.norm(np.asarray(end, dtype=float) - point)), f"{q.name}.{where}")
+            for q in design.panels if q.name in p["panels"]
+            for end, where in ((q.start, "start"), (q.end, "end"))
+        ]
+        near = min(ends)[1]
+        parts.append(
+            f"the clamped supports of {p['panels'][0]} and {p['panels'][1]} (near {near}) are "
+            f"{1e3 * -p['gap']:.2f} mm closer than their half-thicknesses at "
+            f"({point[0]:.3f}, {point[1]:.3f}, {point[2]:.3f})"
+        )
+    raise DesignError(
+        "panels",
+        "; ".join(parts) + ": the shell stage cannot move fixed vertices; move the supports "
+        "(start/end) further apart or make the panels thinner",
+    )
 
 
 def _places(thin: list[dict[str, Any]]) -> str:
