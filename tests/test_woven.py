@@ -102,6 +102,21 @@ def test_braid_supports_0_22_m_apart_pass_the_support_check():
     S._check_supports_apart(ok, mesh, sim, [p.thickness for p in ok.panels])
 
 
+def test_a_free_vertex_next_to_its_own_clamp_is_not_a_support_too_close():
+    """Thick panels on a fine mesh: the free vertices next to a clamp lie closer to their own
+    panel's fixed triangles than the thickness; only fixed vertices against another panel's
+    fixed triangles count."""
+    d = braided_strips(spacing=0.5)
+    d = replace(d, panels=tuple(replace(p, thickness=0.06) for p in d.panels))
+    d = replace(d, shell=replace(d.shell, rows=11))
+    _, rs = run_stages(d)
+    mesh = S.build_mesh(S.rod_panels(d, rs["III"]))
+    sim = S.simulation(mesh, fix_supports=True)
+    h = float(np.linalg.norm(np.diff(np.asarray(mesh.vertices)[:2], axis=0)))
+    assert h < 0.06  # the case the check must not flag
+    S._check_supports_apart(d, mesh, sim, [p.thickness for p in d.panels])
+
+
 @pytest.mark.parametrize("build", [basket_weave, braided_strips])
 def test_woven_designs_cross_in_stage_three(build):
     """Without the shell stage these designs are not done: their Stage III meshes cross."""

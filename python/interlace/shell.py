@@ -1322,16 +1322,24 @@ def step_budget(mesh: _core.ShellMesh) -> int:
 
 
 def _thin_places(
-    design: Design, vertices: np.ndarray, triangles: np.ndarray, tri_panels: np.ndarray, thickness: Sequence[float]
+    design: Design,
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    tri_panels: np.ndarray,
+    thickness: Sequence[float],
+    only: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> list[dict[str, Any]]:
     """Where the faces of two panels are closer than their half-thicknesses (mid-surface
     distance < (t_a + t_b)/2): per pair of panels, the deepest place, its gap (m, negative)
-    and position, deepest first."""
+    and position, deepest first. ``only`` = (vertex mask, triangle mask) keeps the pairs of
+    a selected vertex and a selected triangle."""
     x = np.asarray(vertices)
     tris = np.asarray(triangles)
     tp = np.asarray(tri_panels)
     reach = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max())
     pairs, vert_panel = _other_panel_pairs(x, tris, tp, reach)
+    if only is not None:
+        pairs = pairs[only[0][pairs[:, 0]] & only[1][pairs[:, 1]]]
     if len(pairs) == 0:
         return []
     t = np.asarray(thickness, dtype=float)
@@ -1399,10 +1407,14 @@ def _check_supports_apart(
     its limits with the faces still too close (the braid 0.21 m apart on 7 rows)."""
     fixed = np.asarray(sim.fixed, dtype=bool)
     tris = np.asarray(mesh.triangles)
-    keep = fixed[tris].all(axis=1)
+    keep = np.asarray(fixed[tris].all(axis=1), dtype=bool)
     if not keep.any():
         return
-    thin = _thin_places(design, mesh.vertices, tris[keep], np.asarray(mesh.triangle_panels)[keep], thickness)
+    # Every triangle gives each vertex its panel; only fixed vertices against fixed
+    # triangles count (a free vertex next to its own panel's clamp is not a support).
+    thin = _thin_places(
+        design, mesh.vertices, tris, np.asarray(mesh.triangle_panels), thickness, only=(fixed, keep)
+    )
     if not thin:
         return
     parts = []
