@@ -154,6 +154,26 @@ pub(crate) fn lift_edge(f: &EdgeDual<D2<4, 10>>, offset: usize) -> EdgeDual<D2<8
     )
 }
 
+/// A vertex with a strong axis 256× the weak one, rest curvature `rest`, twist
+/// and no stretch: the configuration the stencil tests check their derivatives at.
+#[cfg(test)]
+pub(crate) fn strong_axis_test_consts(rest: &[f64; 4]) -> StencilConsts<'_> {
+    StencilConsts {
+        rest_len: [1.0, 1.1],
+        rest_curvature: rest,
+        rest_twist: 0.2,
+        inv_lbar: 0.45,
+        twist_shift: 0.0,
+        stretch_first: false,
+        stiffness: Stiffness {
+            b11: 256.0,
+            b22: 1.0,
+            beta: 0.7,
+            stretch: 0.0,
+        },
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -182,20 +202,7 @@ mod tests {
             assert!(a > 60.0 && a < 110.0, "turned {a}°");
         }
         for rest in [[0.0; 4], [0.1, -0.2, 0.05, 0.3]] {
-            let c = StencilConsts {
-                rest_len: [1.0, 1.1],
-                rest_curvature: &rest,
-                rest_twist: 0.2,
-                inv_lbar: 0.45,
-                twist_shift: 0.0,
-                stretch_first: false,
-                stiffness: Stiffness {
-                    b11: 256.0,
-                    b22: 1.0,
-                    beta: 0.7,
-                    stretch: 0.0,
-                },
-            };
+            let c = strong_axis_test_consts(&rest);
             // variant 0: right; 1: the twist held in the bending; 2: the bending's
             // frame turned the wrong way (1 and 2 without torsion stiffness, so
             // that only the bending sees them)

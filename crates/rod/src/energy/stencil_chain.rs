@@ -457,20 +457,7 @@ mod tests {
             .map(|(d, t)| (d - t * t.dot(d)).normalize())
             .collect();
         let rest = [0.1, -0.2, 0.05, 0.3];
-        let c = StencilConsts {
-            rest_len: [1.0, 1.1],
-            rest_curvature: &rest,
-            rest_twist: 0.2,
-            inv_lbar: 0.45,
-            twist_shift: 0.0,
-            stretch_first: false,
-            stiffness: Stiffness {
-                b11: 256.0,
-                b22: 1.0,
-                beta: 0.7,
-                stretch: 0.0,
-            },
-        };
+        let c = crate::energy::stencil::strong_axis_test_consts(&rest);
         let f0 = edge_dual([0.9, 0.35, -0.4], 0.7, &st[0], &sd[0]);
         let f1 = edge_dual([0.9, 0.8, -0.2], 1.6, &st[1], &sd[1]);
         let want = vertex_energy_d2(&f0, &f1, &c);
