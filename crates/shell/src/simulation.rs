@@ -27,6 +27,7 @@ use crate::contact::barrier::Barrier;
 use crate::contact::edge_edge;
 use crate::contact::edge_pairs::{edge_contact_pairs, EdgePair};
 use crate::contact::edge_repulsion::EdgeRepulsion;
+use crate::contact::order_push::{add_order_push, order_sites, OrderSite};
 use crate::contact::point_triangle::distance_hessian;
 use crate::contact::repulsion::{distance_gradient, point_triangle_distance};
 use crate::contact::{
@@ -72,6 +73,9 @@ pub struct ContactOptions {
     /// Margin added to (t_a + t_b)/2 (m). Default: 10 % of the larger
     /// thickness of each panel pair.
     pub repulsion_margin: Option<f64>,
+    /// Push crossings near a stacked or vertical coupling towards the
+    /// coupling's order (default on; see contact/order_push.rs).
+    pub order_push: bool,
 }
 
 impl Default for ContactOptions {
@@ -84,6 +88,7 @@ impl Default for ContactOptions {
             repulsion: true,
             repulsion_stiffness: None,
             repulsion_margin: None,
+            order_push: true,
         }
     }
 }
@@ -215,6 +220,9 @@ pub struct Simulation {
     last: StepReport,
     crossings: Vec<Crossing>,
     push: Vec<V3>,
+    /// The couplings that fix a side, for the order push.
+    order_sites: Vec<OrderSite>,
+    vertex_panel: Vec<usize>,
     force: Vec<V3>,
     scratch: Scratch,
 }
@@ -425,6 +433,7 @@ impl Simulation {
             None => contact,
         };
         let n = mesh.vertex_count();
+        let vertex_panel = mesh.vertex_panels();
         Ok(Simulation {
             mesh,
             topology,
@@ -451,6 +460,8 @@ impl Simulation {
             last: StepReport::default(),
             crossings: Vec::new(),
             push: vec![V3::zeros(); n],
+            order_sites: Vec::new(),
+            vertex_panel,
             force: vec![V3::zeros(); n],
             scratch: Scratch::default(),
         })
@@ -608,6 +619,7 @@ impl Simulation {
         }
         self.couplings.push(c);
         self.coupling_k.push(k);
+        self.order_sites = order_sites(&self.couplings, &self.vertex_panel, self.mesh.panels());
         self.masses_dirty = true;
         Ok(self.couplings.len() - 1)
     }
@@ -1430,6 +1442,19 @@ impl Simulation {
         self.push.iter_mut().for_each(|p| *p = V3::zeros());
         self.contact
             .accumulate_push(&self.integrator.x, &self.crossings, &mut self.push);
+        if self.options.contact.order_push {
+            for c in &self.crossings {
+                add_order_push(
+                    &self.integrator.x,
+                    self.mesh.triangles(),
+                    self.mesh.triangle_panels(),
+                    &self.vertex_panel,
+                    &self.order_sites,
+                    c,
+                    &mut self.push,
+                );
+            }
+        }
         let opts = ContourOptions {
             h0: self.h0,
             g0: self.options.contact.g0,

@@ -13,6 +13,8 @@
 //! * [`edge_pairs`], [`edge_repulsion`]: the static solve's edge–edge
 //!   contact rows (boundary edges of different panels that the vertex–face
 //!   rows do not hold) and the repulsion on the same pairs.
+//! * [`order_push`]: near a stacked or vertical coupling, crossings pushed
+//!   towards the coupling's order (where the contour length is flat).
 //! * [`mollifier`]: the factor that fades edge–edge terms out as the edges
 //!   turn parallel (IPC's edge–edge mollifier).
 //!
@@ -31,6 +33,7 @@ pub mod edge_pairs;
 pub mod edge_repulsion;
 pub mod mollifier;
 pub mod narrow;
+pub mod order_push;
 pub mod point_triangle;
 pub mod repulsion;
 
