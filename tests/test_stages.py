@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +11,9 @@ from conftest import design, panel, pinned_elastica
 
 import interlace
 from interlace.design import Material
-from interlace.stages import coupling_normal, point_position
+from interlace.stages import coupling_normal, point_position, run_stages
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 B22 = Material().E * 0.24 * 0.015**3 / 12  # weak-axis EI of the paper's panel
 
@@ -258,7 +261,34 @@ def test_limited_memory_solves_the_pair_like_the_exact_hessian(crossing_pair):
         assert lbfgs[s].energy["total"] == pytest.approx(exact[s].energy["total"], rel=1e-5), s
         for a, b in zip(lbfgs[s].panels, exact[s].panels, strict=True):
             assert np.abs(a.vertices - b.vertices).max() < 1e-3, s
-    # The exact path's tolerances are what failed: with them Stage II fails again.
+    # The exact path's tolerances are what failed: with them Stage III fails.
     strict = {k: DEFAULT_IPOPT[k] for k in ("tol", "acceptable_tol")}
-    with pytest.raises(interlace.SolveError, match="stage II"):
-        run_stages(crossing_pair(edges=12), ("I", "II"), {"hessian_approximation": "limited-memory", **strict})
+    with pytest.raises(interlace.SolveError, match="stage III"):
+        run_stages(crossing_pair(edges=12), ipopt_options={"hessian_approximation": "limited-memory", **strict})
+
+
+@pytest.mark.parametrize("kind", ["vertical", "proximity"])
+def test_limited_memory_solves_vertical_and_proximity_couplings(crossing_pair, kind):
+    """L-BFGS's Stage III with a vertical coupling ended in restoration failure (status
+    −2) at 12 edges with IPOPT's second-order corrections; without them (max_soc 0 in
+    LIMITED_MEMORY_IPOPT) both kinds end where Newton does."""
+    d = crossing_pair(kind=kind, edges=12)
+    _, exact = run_stages(d)
+    _, lbfgs = run_stages(d, ipopt_options={"hessian_approximation": "limited-memory"})
+    assert lbfgs["III"].ipopt["status"] in (0, 1), lbfgs["III"].ipopt["message"]
+    assert lbfgs["III"].energy["total"] == pytest.approx(exact["III"].energy["total"], rel=1e-5)
+    for a, b in zip(lbfgs["III"].panels, exact["III"].panels, strict=True):
+        assert np.abs(a.vertices - b.vertices).max() < 1e-3
+
+
+def test_stage_two_without_second_order_corrections_reaches_the_same_equilibrium_sooner():
+    """STAGE_TWO_IPOPT (max_soc 0): on the trefoil IPOPT's default second-order
+    corrections accepted a step that raised the energy fiftyfold and cost 12 iterations;
+    without them Stage II ends at the same energy."""
+    d = interlace.load(EXAMPLES / "trefoil.json")
+    _, ours = run_stages(d, ("I", "II"))
+    _, soc = run_stages(d, ("I", "II"), {"max_soc": 4})  # IPOPT's default
+    assert ours["II"].energy["total"] == pytest.approx(soc["II"].energy["total"], rel=1e-9)
+    for a, b in zip(ours["II"].panels, soc["II"].panels, strict=True):
+        assert np.abs(a.vertices - b.vertices).max() < 1e-6
+    assert ours["II"].ipopt["iterations"] < soc["II"].ipopt["iterations"]

@@ -54,7 +54,20 @@ DEFAULT_IPOPT: dict[str, Any] = {
 # feasible point, fails too (status −2, the pair of tests/conftest.py in Stage I at 30
 # edges and in Stage II at 12). With these it ends within 1e-6 of the exact path's
 # energies in hundreds to thousands of iterations (tests/test_stages.py).
-LIMITED_MEMORY_IPOPT: dict[str, Any] = {"tol": 1e-5, "acceptable_tol": 1e-4, "max_iter": 20000}
+# Without second-order corrections (max_soc 0, as STAGE_TWO_IPOPT) its Stage III with a
+# vertical coupling no longer ends in restoration failure (the pair of tests/conftest.py
+# at 12 edges), and it takes 7-33 % fewer iterations with stacked, vertical and proximity
+# couplings at 8 and 12 edges (docs/rod-speed.md).
+LIMITED_MEMORY_IPOPT: dict[str, Any] = {"tol": 1e-5, "acceptable_tol": 1e-4, "max_iter": 20000, "max_soc": 0}
+# Stage II (only edge-length rows, the twist in the clamps) without second-order
+# corrections: on the trefoil a corrected step was accepted for its lower infeasibility
+# while the energy rose from 0.77 to 41 kJ, and 10 more iterations came back down. Over
+# the four case studies at 0.5-2x their edges, the Fig. 2 elastica and the woven designs
+# the Stage II energies are the same to 9 digits and the iterations 22 -> 10 (trefoil),
+# 23 -> 19 (gridshell), 45 -> 42 and 28 -> 18 (Fig. 2), 252 -> 214 over the 20 case
+# study variants (one 24 -> 26). In Stage III it moves the gridshell to another
+# equilibrium (14 633 J against 14 443 J), so it stays the default there.
+STAGE_TWO_IPOPT: dict[str, Any] = {"max_soc": 0}
 # Stage II turns the end frames at most this much per continuation step. 30° before:
 # 90° halves Stage II's iterations (gridshell 20 → 10, pentafoil 8 → 4; a single
 # panel turned 90°/90°, 90°/−90°, 180°/0°, 120°/60°, −90°/45°: 17/19/75/23/21 → 10/13/38/21/12)
@@ -643,6 +656,8 @@ def ipopt_solve(
         for p in asm.design.panels
     )
     opts["obj_scaling_factor"] = 1.0 / euler
+    if stage == "II":
+        opts.update(STAGE_TWO_IPOPT)
     if (options or {}).get("hessian_approximation") == "limited-memory":
         opts.update(LIMITED_MEMORY_IPOPT)
     opts.update(options or {})
