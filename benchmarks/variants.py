@@ -4,7 +4,12 @@ row per variant: pass/fail, the stage that failed, wall time, rod and shell ener
 the shell's residual against its tolerance, min_clearance, and whether every overlap
 order is kept.
 
-    .venv/bin/python benchmarks/variants.py [--json out.json] [filters ...]
+    .venv/bin/python benchmarks/variants.py [--wide] [--json out.json] [filters ...]
+
+``--wide`` runs instead a family none of the tests was tuned on: each case study at
+0.6x, 0.9x, 1.25x, 1.75x its edges and 0.9x, 1.2x, 1.4x, 2x its offsets, and woven
+designs built in tests/woven.py (the 3 x 3 basket weave at 12-80 edges and at other
+offsets, widths and thicknesses, 2 x 2 and 4 x 4 baskets, the braid 0.25 m apart).
 
 ``filters`` keep the variants whose label contains one of them, e.g. ``gridshell``
 or ``pentafoil-offsets``. The variants run one after the other in this process.
@@ -16,11 +21,14 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "python"))
+sys.path.insert(1, str(ROOT / "tests"))
 
 import interlace  # noqa: E402
 from interlace.design import Design, validate  # noqa: E402
@@ -30,6 +38,8 @@ EXAMPLES = ROOT / "examples"
 EDGES = {"trefoil": 60, "pentafoil": 60, "gridshell": 50, "twisted-truss": 40}
 EDGE_FACTORS = (0.5, 0.75, 1.5, 2.0)
 OFFSET_FACTORS = (0.8, 1.6)
+WIDE_EDGE_FACTORS = (0.6, 0.9, 1.25, 1.75)
+WIDE_OFFSET_FACTORS = (0.9, 1.2, 1.4, 2.0)
 
 
 def variant(name: str, kind: str, factor: float) -> Design:
@@ -44,16 +54,37 @@ def variant(name: str, kind: str, factor: float) -> Design:
     return validate(d)
 
 
-def variants() -> list[tuple[str, str, str, float]]:
-    out = []
+def variants(wide: bool = False) -> list[tuple[str, Callable[[], Design]]]:
+    edges, offsets = (WIDE_EDGE_FACTORS, WIDE_OFFSET_FACTORS) if wide else (EDGE_FACTORS, OFFSET_FACTORS)
+    out: list[tuple[str, Callable[[], Design]]] = []
     for name in EDGES:
-        out += [(f"{name}-edges-{round(EDGES[name] * f)}", name, "edges", f) for f in EDGE_FACTORS]
-        out += [(f"{name}-offsets-x{f:g}", name, "offsets", f) for f in OFFSET_FACTORS]
+        out += [(f"{name}-edges-{round(EDGES[name] * f)}", partial(variant, name, "edges", f)) for f in edges]
+        out += [(f"{name}-offsets-x{f:g}", partial(variant, name, "offsets", f)) for f in offsets]
+    if wide:
+        out += woven_variants()
     return out
 
 
-def run(label: str, name: str, kind: str, factor: float) -> dict[str, Any]:
-    d = variant(name, kind, factor)
+def woven_variants() -> list[tuple[str, Callable[[], Design]]]:
+    import woven  # tests/woven.py: its handles come from the designs' own Stage II
+
+    out: list[tuple[str, Callable[[], Design]]] = [
+        (f"basket-edges-{e}", partial(woven.basket_weave, e)) for e in (12, 16, 20, 24, 36, 45, 60, 80)
+    ]
+    out += [
+        ("basket-offset-0.02", partial(woven.basket, offset=0.02)),
+        ("basket-offset-0.05", partial(woven.basket, offset=0.05)),
+        ("basket-width-0.3", partial(woven.basket, width=0.3)),
+        ("basket-thickness-0.02", partial(woven.basket, thickness=0.02, offset=0.04)),
+        ("basket-2x2", partial(woven.basket, n=2, spacing=1.2)),
+        ("basket-4x4", partial(woven.basket, n=4, spacing=0.8)),
+        ("braid-0.25", partial(woven.braided_strips, 40, 0.25)),
+    ]
+    return out
+
+
+def run(label: str, make: Callable[[], Design]) -> dict[str, Any]:
+    d = make()
     t = time.perf_counter()
     row: dict[str, Any] = {"variant": label}
     try:
@@ -105,6 +136,7 @@ def fmt(row: dict[str, Any]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--json", type=Path, help="also write the rows as JSON here")
+    ap.add_argument("--wide", action="store_true", help="the wider family (see the module docstring)")
     ap.add_argument("filters", nargs="*")
     args = ap.parse_args()
     rows = []
@@ -113,10 +145,10 @@ def main() -> None:
         "| min clearance mm | orders |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
-    for label, name, kind, factor in variants():
+    for label, make in variants(args.wide):
         if args.filters and not any(f in label for f in args.filters):
             continue
-        row = run(label, name, kind, factor)
+        row = run(label, make)
         rows.append(row)
         print(fmt(row), flush=True)
         if args.json:

@@ -34,16 +34,33 @@ def _handles(panels: list[dict[str, Any]], crossings: list[tuple[str, str, float
 def basket_weave(edges: int = 30) -> Design:
     """Three panels along x and three along y over a 5 m square, crossing at 9 places with
     alternating order (X_i over Y_j where i + j is even)."""
+    return basket(edges=edges)
+
+
+def basket(
+    n: int = 3,
+    edges: int = 30,
+    spacing: float = 0.9,
+    width: float = 0.2,
+    thickness: float = 0.01,
+    offset: float = 0.03,
+    span: float = 5.0,
+    length: float = 6.0,
+) -> Design:
+    """n panels along x and n along y, ``spacing`` apart, each ``length`` long over
+    ``span``, crossing at n² places with alternating order (X_i over Y_j where i + j is
+    even), every overlap stacked at ``offset``."""
     panels = []
-    for k, c in enumerate((-0.9, 0.0, 0.9)):
-        common = {"length": 6.0, "width": 0.2, "thickness": 0.01, "edges": edges}
-        panels.append({"name": f"X{k}", "start": [-2.5, c, 0.0], "end": [2.5, c, 0.0], **common})
-        panels.append({"name": f"Y{k}", "start": [c, -2.5, 0.0], "end": [c, 2.5, 0.0], **common})
+    common = {"length": length, "width": width, "thickness": thickness, "edges": edges}
+    for k in range(n):
+        c = spacing * (k - (n - 1) / 2)
+        panels.append({"name": f"X{k}", "start": [-span / 2, c, 0.0], "end": [span / 2, c, 0.0], **common})
+        panels.append({"name": f"Y{k}", "start": [c, -span / 2, 0.0], "end": [c, span / 2, 0.0], **common})
     crossings = []
-    for i in range(3):
-        for j in range(3):
+    for i in range(n):
+        for j in range(n):
             x, y = f"X{i}", f"Y{j}"
-            crossings.append((x, y, 0.03) if (i + j) % 2 == 0 else (y, x, 0.03))
+            crossings.append((x, y, offset) if (i + j) % 2 == 0 else (y, x, offset))
     return _crossings(panels, crossings, "basket-weave")
 
 
