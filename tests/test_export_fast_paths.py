@@ -2,7 +2,8 @@
 read back by trimesh, the .3dm meshes' vertices, the stage renders drawn over one kept
 background against each figure drawn whole, ``final`` sharing its meshes with the view
 it repeats, the panel figures drawn on one figure, and write_outputs' jobs: in order,
-timed per group, the first error raised with nothing left behind."""
+timed per group, shared by two processes writing what one writes, the first error
+raised with nothing left behind."""
 
 from __future__ import annotations
 
@@ -53,6 +54,7 @@ def test_3dm_mesh_vertices_faces_normals_colours():
         n = np.array([[p.X, p.Y, p.Z] for p in (g.Normals[i] for i in range(len(g.Normals)))])
         assert np.allclose(n, m.normals, atol=1e-6)
         assert g.VertexColors.Count == len(m.vertices)
+        assert not g.Vertices.UseDoublePrecisionVertices  # the copy whose write is slow, dropped
         solid = objs[f"{m.name} solid"]
         assert solid.IsClosed and len(solid.Vertices) == 2 * len(m.vertices)
 
@@ -101,16 +103,33 @@ def test_stage_renders_are_the_whole_figures_pixel_for_pixel(case, tmp_path):
     assert not np.array_equal(imread(tmp_path / "final.png"), _pixels(other))
 
 
-def test_write_outputs_reports_each_group_of_files(tmp_path):
+@pytest.mark.parametrize("fork", [False, True])
+def test_write_outputs_reports_each_group_of_files(tmp_path, monkeypatch, fork):
+    monkeypatch.setattr(output, "_forking", lambda: fork)
     timings: dict[str, float] = {}
     out = write_outputs(rods(), tmp_path / "out", timings=timings)
     groups = {"result.json", "meshes", "report", "fabrication", "swap"}
     groups |= {"figures: diagram", "figures: renders", "figures: utilisation", "figures: panels", "figures: png"}
-    assert set(timings) == groups
+    assert set(timings) == groups | ({"figures: wait"} if fork else set())
     assert all(t >= 0 for t in timings.values())
     assert (out / "figures" / "panel_A.png").is_file() and (out / "meshes" / "final.3dm").is_file()
     f = r3.File3dm.Read(str(out / "meshes" / "final.3dm"))
     assert {o.Attributes.GetUserString("stage") for o in f.Objects} == {"final"}
+
+
+def test_two_processes_write_the_files_one_writes(tmp_path, monkeypatch):
+    # Every file but the .3dm and .dxf (which hold their time of writing) byte for byte.
+    result = shelled()
+    for fork in (False, True):
+        monkeypatch.setattr(output, "_forking", lambda fork=fork: fork)
+        write_outputs(result, tmp_path / str(fork))
+    one, two = tmp_path / "False", tmp_path / "True"
+    files = sorted(p.relative_to(one) for p in one.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(two) for p in two.rglob("*") if p.is_file())
+    assert len([f for f in files if f.suffix == ".png"]) == 4 + 2 + len(result.design.panels)
+    for f in files:
+        if f.suffix not in (".3dm", ".dxf"):
+            assert (one / f).read_bytes() == (two / f).read_bytes(), f
 
 
 def test_jobs_run_in_order_with_summed_timings():
@@ -126,16 +145,69 @@ class Broken(Exception):
     pass
 
 
-def test_a_failing_job_stops_the_run_and_leaves_nothing(tmp_path, monkeypatch):
+@pytest.mark.parametrize("fork", [False, True])
+def test_a_failing_job_stops_the_run_and_leaves_nothing(tmp_path, monkeypatch, fork):
     def fail(*args: object, **kwargs: object) -> None:
         raise Broken("the diagram failed")
 
+    monkeypatch.setattr(output, "_forking", lambda: fork)
     monkeypatch.setattr(plots, "write_diagram", fail)
     timings: dict[str, float] = {}
     with pytest.raises(Broken, match="the diagram failed"):
         write_outputs(rods(), tmp_path / "out", timings=timings)
-    assert "figures: diagram" in timings and "figures: renders" not in timings  # the jobs after it did not run
+    if not fork:  # one process: the jobs after it did not run
+        assert "figures: diagram" in timings and "figures: renders" not in timings
     assert list(tmp_path.iterdir()) == []  # no output folder, no staging folder
+
+
+def _wait_for(path, seconds: float = 60.0) -> None:
+    import time
+
+    end = time.monotonic() + seconds
+    while not path.exists():
+        assert time.monotonic() < end, f"{path} never appeared"
+        time.sleep(0.01)
+
+
+def test_the_second_process_takes_jobs_and_its_error_is_raised_here(tmp_path, monkeypatch):
+    import os
+
+    monkeypatch.setattr(output, "_forking", lambda: True)
+    here, marker = os.getpid(), tmp_path / "child took a job"
+
+    def job() -> None:
+        # Whichever job this process takes first, it waits here, so the child takes the other.
+        if os.getpid() == here:
+            _wait_for(marker)
+        else:
+            marker.touch()
+            raise Broken("failed in the child")
+
+    timings: dict[str, float] = {}
+    with pytest.raises(Broken, match="failed in the child") as caught:
+        output._run_jobs([("x", job), ("x", job)], output._Figures(), timings)
+    assert any("second process" in note and "Broken" in note for note in caught.value.__notes__)
+    assert "figures: png" in timings
+
+
+def test_an_error_here_ends_the_second_process(tmp_path, monkeypatch):
+    import os
+    import time
+
+    monkeypatch.setattr(output, "_forking", lambda: True)
+    here, started, finished = os.getpid(), tmp_path / "started", tmp_path / "finished"
+
+    def job() -> None:
+        if os.getpid() == here:
+            _wait_for(started)
+            raise Broken("failed here")
+        started.touch()
+        time.sleep(30)  # ended by the parent long before
+        finished.touch()
+
+    with pytest.raises(Broken, match="failed here"):
+        output._run_jobs([("x", job), ("x", job)], output._Figures(), None)
+    assert started.exists() and not finished.exists()
 
 
 def test_panel_figures_on_one_sheet_are_the_new_figures_pixel_for_pixel():

@@ -19,7 +19,9 @@ the .3dm's user strings carry that sentence).
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -256,19 +258,35 @@ def write_meshes(result: Result, directory: Path, meshes: dict[str, list[PanelMe
     """Per view: ``<view>.glb`` (upright, lit, one node per panel), ``<view>.3dm`` (Rhino)
     and ``<view>.ply``; per rod stage and shell, the centrelines as ``<view>_centrelines.json``.
     ``meshes``: :func:`view_meshes`, if already built."""
+    for job in mesh_jobs(result, directory, meshes):
+        job()
+
+
+def mesh_jobs(
+    result: Result, directory: Path, meshes: dict[str, list[PanelMesh]] | None = None
+) -> list[Callable[[], None]]:
+    """:func:`write_meshes` as independent jobs, one per set of meshes: the views that
+    share one (``final`` and the view it repeats) are written by one job, which converts
+    them for Rhino and PLY once."""
+    by_view = meshes if meshes is not None else view_meshes(result)
+    groups: dict[int, list[str]] = {}
+    for view, panels in by_view.items():
+        groups.setdefault(id(panels), []).append(view)
+    return [partial(_write_views, result, directory, names, by_view[names[0]]) for names in groups.values()]
+
+
+def _write_views(result: Result, directory: Path, names: list[str], panels: list[PanelMesh]) -> None:
+    """The mesh files of the views ``names``, which all show ``panels``."""
     from .gltf import write_glb
     from .ply import ply_bytes
     from .rhino import RhinoMeshes, write_3dm
 
     directory.mkdir(parents=True, exist_ok=True)
-    by_view = meshes if meshes is not None else view_meshes(result)
     rhino = RhinoMeshes()  # a view repeated as `final` is converted once
-    ply: dict[int, bytes] = {}
-    for view, panels in by_view.items():
+    ply = ply_bytes(panels)
+    for view in names:
         write_glb(result, view, panels, directory / f"{view}.glb")
-        if id(panels) not in ply:
-            ply[id(panels)] = ply_bytes(panels)
-        (directory / f"{view}.ply").write_bytes(ply[id(panels)])
+        (directory / f"{view}.ply").write_bytes(ply)
         write_3dm(result, view, panels, directory / f"{view}.3dm", rhino)
         if view != "final":
             lines = {m.name: m.centreline.tolist() for m in panels}

@@ -31,7 +31,7 @@ from .result import Result, dumps, write_atomic
 
 if TYPE_CHECKING:
     from .export import PanelMesh
-    from .plots import PngWriter
+    from .plots import PngWriter, _PanelSheet
 
 MARKER = ".interlace-output"
 _STAGING = ".staging-"
@@ -243,14 +243,14 @@ def write_exports(
     """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result.
     ``saved``: ``result.to_dict()``, if already made; ``timings``: as in
     :func:`write_outputs`."""
-    from .export import view_meshes, write_meshes
+    from .export import mesh_jobs, view_meshes
 
     meshes = view_meshes(result)
     figures = _Figures()
-    todo: list[Job] = [("meshes", lambda: write_meshes(result, directory / "meshes", meshes))]
+    todo: list[Job] = [("meshes", job) for job in mesh_jobs(result, directory / "meshes", meshes)]
     todo += _report_jobs(result, directory, scale, saved, meshes["final"], figures)
     try:
-        _run(todo, timings)
+        _run_jobs(todo, figures, timings)
     finally:
         figures.abandon()
 
@@ -268,18 +268,20 @@ def write_report(
     "final")``, if already made; ``timings``: as in :func:`write_outputs`."""
     figures = _Figures()
     try:
-        _run(_report_jobs(result, directory, scale, saved, final_meshes, figures), timings)
+        _run_jobs(_report_jobs(result, directory, scale, saved, final_meshes, figures), figures, timings)
     finally:
         figures.abandon()
 
 
 class _Figures:
-    """The one PNG writer of a run's figure jobs, made on first use: each figure's PNG is
-    encoded on its thread while the next figure, or the next group of files, is drawn;
-    the last job waits for it."""
+    """What a process's figure jobs share, made on first use: one PNG writer (each
+    figure's PNG is encoded on its thread while the next figure, or the next group of
+    files, is drawn; :meth:`close` waits for it) and one sheet for the panel figures.
+    Made before the jobs' processes fork, so each process makes its own."""
 
     def __init__(self) -> None:
         self._png: PngWriter | None = None
+        self._sheet: _PanelSheet | None = None
 
     def png(self) -> PngWriter:
         if self._png is None:
@@ -287,6 +289,13 @@ class _Figures:
 
             self._png = PngWriter()
         return self._png
+
+    def sheet(self) -> _PanelSheet:
+        if self._sheet is None:
+            from .plots import _PanelSheet
+
+            self._sheet = _PanelSheet()
+        return self._sheet
 
     def close(self) -> None:
         """Waits for every queued PNG; raises the first failed write's error."""
@@ -302,6 +311,7 @@ class _Figures:
 
 
 Job = tuple[str, Callable[[], None]]  # (group name for the timings, what writes its files)
+_PNG = "figures: png"  # the group of the last step of each process: waiting for its PNGs
 
 
 def _run(todo: list[Job], timings: dict[str, float] | None) -> None:
@@ -312,6 +322,106 @@ def _run(todo: list[Job], timings: dict[str, float] | None) -> None:
             job()
 
 
+def _forking() -> bool:
+    """Whether :func:`_run_jobs` may use a second process: on a POSIX system with two or
+    more CPUs this process may run on, unless ``INTERLACE_OUTPUT_FORK=0``."""
+    if os.environ.get("INTERLACE_OUTPUT_FORK", "1") == "0" or not hasattr(os, "fork"):
+        return False
+    try:
+        return len(os.sched_getaffinity(0)) >= 2
+    except AttributeError:  # no sched_getaffinity (macOS)
+        return (os.cpu_count() or 1) >= 2
+
+
+def _run_jobs(todo: list[Job], figures: _Figures, timings: dict[str, float] | None) -> None:
+    """Runs the jobs, then waits for the PNGs (the group ``figures: png``). Where
+    :func:`_forking`, two processes share the jobs: this one and a child forked here
+    each take the next job not yet taken, in the list's order, until none is left,
+    then each waits for its own PNGs. The jobs write files into one folder and return
+    nothing, so the child reports only its timings, or its error, which is raised here
+    (the same exception, the child's traceback in a note). An error in either process
+    stops the other one's taking of jobs; an error here also ends the child at once.
+
+    Why a process: the figures are drawn by matplotlib in Python, holding the GIL, so
+    a thread would not draw beside the meshes (rhino3dm, also called per vertex); a
+    fork shares everything already built and imported (matplotlib is imported before
+    it, once for both)."""
+    if len(todo) < 2 or not _forking():
+        _run([*todo, (_PNG, figures.close)], timings)
+        return
+    import pickle
+    import signal
+    import traceback
+
+    from . import plots  # noqa: F401  (imported once, for both processes)
+
+    # The queue: one 2-byte job number each, in a pipe (written whole before the fork,
+    # far below its 64 kB buffer); a read of 2 bytes takes one job, whichever process reads.
+    queue, fill = os.pipe()
+    os.write(fill, b"".join(k.to_bytes(2, "big") for k in range(len(todo))))
+    os.close(fill)
+    report, tell = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: jobs from the queue, then its timings or error down `tell`
+        code = 1
+        try:
+            os.close(report)
+            done: dict[str, float] = {}
+            try:
+                _take_jobs(todo, queue, done)
+                _run([(_PNG, figures.close)], done)
+                message: tuple[Any, ...] = (done, None, "")
+                code = 0
+            except BaseException as e:
+                message = (done, e, traceback.format_exc())
+            try:
+                data = pickle.dumps(message)
+            except Exception:  # an exception that does not pickle: its text
+                data = pickle.dumps((done, RuntimeError(repr(message[1])), message[2]))
+            with os.fdopen(tell, "wb") as pipe:
+                pipe.write(data)
+        finally:
+            os._exit(code)  # none of the parent's cleanup (its staging folder stays)
+    os.close(tell)
+    try:
+        try:
+            _take_jobs(todo, queue, timings)
+            _run([(_PNG, figures.close)], timings)
+        except BaseException:
+            os.kill(pid, signal.SIGKILL)  # the folder is about to go: stop writing into it
+            raise
+        with _Clock(timings)("figures: wait"), os.fdopen(report, "rb", closefd=False) as pipe:
+            data = pipe.read()
+    finally:
+        os.close(report)
+        os.close(queue)
+        _, status = os.waitpid(pid, 0)
+    if not data:
+        raise RuntimeError(f"the second process writing the outputs ended with status {status} and no report")
+    done, error, trace = pickle.loads(data)
+    if timings is not None:
+        for group, t in done.items():
+            timings[group] = timings.get(group, 0.0) + t
+    if error is not None:
+        error.add_note(f"raised in the second process writing the outputs:\n{trace}")
+        raise error
+
+
+def _take_jobs(todo: list[Job], queue: int, timings: dict[str, float] | None) -> None:
+    """Runs the jobs whose numbers this process reads from ``queue`` until it is empty;
+    after a failed job, empties it (the other process then stops after its job)."""
+    clock = _Clock(timings)
+    while len(taken := os.read(queue, 2)) == 2:
+        group, job = todo[int.from_bytes(taken, "big")]
+        try:
+            with clock(group):
+                job()
+        except BaseException:
+            while os.read(queue, 1 << 16):
+                pass
+            raise
+
+
 def _report_jobs(
     result: Result,
     directory: Path,
@@ -320,9 +430,9 @@ def _report_jobs(
     final_meshes: list[PanelMesh] | None,
     figures: _Figures,
 ) -> list[Job]:
-    """The report, each group of figures and the fabrication files, as independent
-    jobs; each imports what it draws with. The figures' PNGs are encoded meanwhile, on
-    one thread (``figures``); the last job, ``figures: png``, waits for the last of them."""
+    """The report, each group of figures (one job per panel figure) and the fabrication
+    files, as independent jobs; each imports what it draws with. The figures' PNGs are
+    encoded meanwhile, on one thread per process (``figures``)."""
     folder = directory / "figures"
 
     def report() -> None:
@@ -345,24 +455,27 @@ def _report_jobs(
 
         write_utilisation(result, folder, final_meshes, figures.png())
 
-    def panels() -> None:
-        from .plots import write_panel_figures
+    def panel(k: int) -> Callable[[], None]:
+        def draw() -> None:
+            from .plots import write_panel_figures
 
-        write_panel_figures(result, folder, figures.png())
+            write_panel_figures(result, folder, figures.png(), [k], figures.sheet())
+
+        return draw
 
     def fabrication() -> None:
         from .fabrication import write_fabrication
 
         write_fabrication(result, directory / "fabrication", scale)
 
+    panels = range(len(result.design.panels)) if result.stages else range(0)
     return [
         ("report", report),
         ("figures: diagram", diagram),
         ("figures: renders", renders),
         ("figures: utilisation", utilisation),
-        ("figures: panels", panels),
+        *[("figures: panels", panel(k)) for k in panels],
         ("fabrication", fabrication),
-        ("figures: png", figures.close),
     ]
 
 

@@ -652,16 +652,23 @@ def write_utilisation(
         writer.save(utilisation_figure(result, final, limits, caption, final_meshes), directory / "utilisation.png")
 
 
-def write_panel_figures(result: Result, directory: Path, png: PngWriter | None = None) -> None:
-    """panel_<name>.png for each panel."""
+def write_panel_figures(
+    result: Result,
+    directory: Path,
+    png: PngWriter | None = None,
+    panels: list[int] | None = None,
+    sheet: _PanelSheet | None = None,
+) -> None:
+    """panel_<name>.png for each panel, or for the panels of the indices ``panels``;
+    ``sheet``: the figure to draw on, if one is kept from call to call."""
     if not result.stages:
         return
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     stems = sheet_names(result)
-    sheet = _PanelSheet()
+    sheet = sheet if sheet is not None else _PanelSheet()
     with _writer(png) as writer:
-        for k in range(len(result.design.panels)):
+        for k in range(len(result.design.panels)) if panels is None else panels:
             writer.save(sheet.figure(result, k), directory / f"panel_{stems[result.design.panels[k].name]}.png")
 
 

@@ -37,13 +37,16 @@ def _points(xyz: np.ndarray) -> list[r3.Point3d]:
 
 def _mesh(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None, rgb: np.ndarray | None) -> r3.Mesh:
     m = r3.Mesh()
-    # Single-precision vertices, set in place: ``Vertices.Add`` keeps a double-precision
-    # copy whose write costs ~40 µs a vertex (0.15 s for one shell panel's solid), and the
-    # file read back held only the single-precision values anyway.
-    vlist: Any = m.Vertices  # SetCount and item assignment are missing from rhino3dm's stubs
-    vlist.SetCount(len(vertices))
-    for i, (x, y, z) in enumerate(np.asarray(vertices, dtype=float).tolist()):
-        vlist[i] = r3.Point3f(x, y, z)
+    # Single-precision vertices: ``Vertices.Add`` keeps a double-precision copy whose
+    # write costs ~40 µs a vertex (0.15 s for one shell panel's solid), and the file read
+    # back held only the single-precision values anyway. So the copy is dropped once all
+    # are added (what is left are the same float32 values as setting Point3f items, in a
+    # quarter of the time: no Point3f made per vertex).
+    vlist: Any = m.Vertices  # UseDoublePrecisionVertices is missing from rhino3dm's stubs
+    add_vertex = vlist.Add
+    for x, y, z in np.asarray(vertices, dtype=float).tolist():
+        add_vertex(x, y, z)
+    vlist.UseDoublePrecisionVertices = False
     add_face = m.Faces.AddFace
     for a, b, c in np.asarray(faces, dtype=np.int64).tolist():
         add_face(a, b, c)
