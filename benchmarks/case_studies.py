@@ -8,16 +8,19 @@ Each run happens in a fresh subprocess so that peak memory (ru_maxrss) is its ow
 that import. Each run does what ``interlace run`` does: load the design, check the output
 folder (``prepare_out``), solve, write. ``outputs`` is ``write_outputs`` (every file `interlace run`
 writes) in wall time, ``outputs_cpu`` the same in
-process CPU time (all threads), ``cpu`` the process CPU time of the whole run (read
-these two on a loaded machine), ``outside`` is everything but the solvers' own
+CPU time (all threads, and the second process that shares the output jobs: see
+``interlace.output``), ``cpu`` the CPU time of the whole run (read these two on a
+loaded machine; ``INTERLACE_OUTPUT_FORK=0`` writes the outputs in one process), ``outside`` is everything but the solvers' own
 stage times. The second line splits ``outputs`` by group of files
-(wall time).
+(wall time, summed over both processes; ``figures: wait`` is this process waiting for
+the other at the end), and gives the load average at the start of the case.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -29,7 +32,7 @@ CASES = ["trefoil", "pentafoil", "gridshell", "twisted-truss", "fig2-zero-twist"
 CHILD = r"""
 import time
 t = time.perf_counter()
-import json, resource, sys, tempfile
+import json, os, resource, sys, tempfile
 import interlace
 from interlace.output import prepare_out, write_outputs
 imported = time.perf_counter()
@@ -38,14 +41,14 @@ with tempfile.TemporaryDirectory() as d:
     out = prepare_out(d + "/out")  # as `interlace run` does before it solves
     result = interlace.solve(design)
     solved = time.perf_counter()
-    cpu = time.process_time()
+    cpu = sum(os.times()[:4])  # user and system time, this process and its waited-for children
     outputs = {}
     write_outputs(result, out, timings=outputs)
 timings = {"import": imported - t, **result.timings}
 timings["outputs"] = time.perf_counter() - solved
-timings["outputs_cpu"] = time.process_time() - cpu
+timings["outputs_cpu"] = sum(os.times()[:4]) - cpu
 timings["wall"] = time.perf_counter() - t
-timings["cpu"] = time.process_time()  # the whole process, all threads, from its start
+timings["cpu"] = sum(os.times()[:4])  # the whole process, all threads, and its children, from its start
 timings["outside"] = timings["wall"] - sum(result.timings.get(s, 0.0) for s in ("I", "II", "III", "shell"))
 print(json.dumps({"timings": timings, "outputs": outputs, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """
@@ -57,6 +60,7 @@ def main() -> None:
     ap.add_argument("names", nargs="*", default=CASES)
     args = ap.parse_args()
     for name in args.names:
+        load = os.getloadavg()[0]
         runs = []
         for _ in range(args.repeat):
             out = subprocess.run(
@@ -71,7 +75,7 @@ def main() -> None:
         print(f"{name:<16} total {med['wall']:.2f} s  ({parts})  peak {peak:.0f} MB")
         groups = list(runs[0]["outputs"])
         out = {k: statistics.median(r["outputs"].get(k, 0.0) for r in runs) for k in groups}
-        print(f"{'':<16} outputs: " + "  ".join(f"{k} {v:.2f}s" for k, v in out.items()))
+        print(f"{'':<16} outputs: " + "  ".join(f"{k} {v:.2f}s" for k, v in out.items()) + f"  (load {load:.2f})")
 
 
 if __name__ == "__main__":

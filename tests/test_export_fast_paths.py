@@ -160,6 +160,23 @@ def test_a_failing_job_stops_the_run_and_leaves_nothing(tmp_path, monkeypatch, f
     assert list(tmp_path.iterdir()) == []  # no output folder, no staging folder
 
 
+def test_a_second_process_only_where_two_cpus_are_free(monkeypatch):
+    import os
+
+    cpus = len(os.sched_getaffinity(0))
+    assert output._running_elsewhere() >= 0  # this machine's /proc/loadavg, read
+    monkeypatch.delenv("INTERLACE_OUTPUT_FORK", raising=False)
+    monkeypatch.setattr(output, "_running_elsewhere", lambda: 0)
+    assert output._forking() == (cpus >= 2)
+    monkeypatch.setattr(output, "_running_elsewhere", lambda: cpus - 1)  # a busy machine
+    assert not output._forking()
+    monkeypatch.setenv("INTERLACE_OUTPUT_FORK", "1")  # asked for: busy or not
+    assert output._forking() == (cpus >= 2)
+    monkeypatch.setenv("INTERLACE_OUTPUT_FORK", "0")
+    monkeypatch.setattr(output, "_running_elsewhere", lambda: 0)
+    assert not output._forking()
+
+
 def _wait_for(path, seconds: float = 60.0) -> None:
     import time
 

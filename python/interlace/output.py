@@ -170,8 +170,11 @@ def write_outputs(
     try:
         with clock("result.json"):
             saved = result.to_dict()
+
+        def save() -> None:  # written with the exports, by either process
             result.save(staging, saved)
-        write_exports(result, staging, scale, saved=saved, timings=timings)
+
+        write_exports(result, staging, scale, saved=saved, timings=timings, jobs=[("result.json", save)])
         with clock("swap"):
             swap_in(staging, out)
     finally:
@@ -239,15 +242,17 @@ def write_exports(
     scale: float = 1.0,
     saved: dict[str, Any] | None = None,
     timings: dict[str, float] | None = None,
+    jobs: list[Job] | None = None,
 ) -> None:
     """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result.
     ``saved``: ``result.to_dict()``, if already made; ``timings``: as in
-    :func:`write_outputs`."""
+    :func:`write_outputs`; ``jobs``: the caller's own files, written first, with these."""
     from .export import mesh_jobs, view_meshes
 
     meshes = view_meshes(result)
     figures = _Figures()
-    todo: list[Job] = [("meshes", job) for job in mesh_jobs(result, directory / "meshes", meshes)]
+    todo: list[Job] = list(jobs or [])
+    todo += [("meshes", job) for job in mesh_jobs(result, directory / "meshes", meshes)]
     todo += _report_jobs(result, directory, scale, saved, meshes["final"], figures)
     try:
         _run_jobs(todo, figures, timings)
@@ -323,14 +328,33 @@ def _run(todo: list[Job], timings: dict[str, float] | None) -> None:
 
 
 def _forking() -> bool:
-    """Whether :func:`_run_jobs` may use a second process: on a POSIX system with two or
-    more CPUs this process may run on, unless ``INTERLACE_OUTPUT_FORK=0``."""
-    if os.environ.get("INTERLACE_OUTPUT_FORK", "1") == "0" or not hasattr(os, "fork"):
+    """Whether :func:`_run_jobs` uses a second process: on Linux, where two of the CPUs
+    this process may run on are free. On a busy machine a second process gains nothing
+    (Linux shares the CPUs out by session, so this run's share stays what it is) and
+    costs the few things both processes set up (fonts, the panel figure), so then one
+    process writes them all. ``INTERLACE_OUTPUT_FORK=0``: never, ``=1``: whenever this
+    process may run on two CPUs (to measure)."""
+    choice = os.environ.get("INTERLACE_OUTPUT_FORK", "auto")
+    if choice == "0" or not hasattr(os, "sched_getaffinity"):
         return False
+    cpus = len(os.sched_getaffinity(0))
+    return cpus >= 2 if choice == "1" else cpus - _running_elsewhere() >= 2
+
+
+def _running_elsewhere() -> int:
+    """Threads running or waiting for a CPU now, on the whole machine, but this one: the
+    least of three readings of /proc/loadavg's ``running/total``, 1 ms apart (a blip is
+    not load); a large number where it cannot be read."""
+    least = 1 << 20
     try:
-        return len(os.sched_getaffinity(0)) >= 2
-    except AttributeError:  # no sched_getaffinity (macOS)
-        return (os.cpu_count() or 1) >= 2
+        for k in range(3):
+            if k:
+                time.sleep(0.001)
+            with open("/proc/loadavg") as f:
+                least = min(least, int(f.read().split()[3].split("/")[0]) - 1)
+    except (OSError, ValueError, IndexError):
+        pass
+    return least
 
 
 def _run_jobs(todo: list[Job], figures: _Figures, timings: dict[str, float] | None) -> None:
