@@ -177,6 +177,23 @@ def test_a_second_process_only_where_two_cpus_are_free(monkeypatch):
     assert not output._forking()
 
 
+def test_the_collector_is_restored_after_the_outputs(tmp_path):
+    import gc
+
+    before, frozen = gc.get_threshold(), gc.get_freeze_count()
+    seen: list[tuple[tuple[int, int, int], int]] = []
+
+    def job() -> None:
+        seen.append((gc.get_threshold(), gc.get_freeze_count()))
+
+    output._run_jobs([("x", job)], output._Figures(), None)
+    assert seen[0][0] == (20000, 10, 10) and seen[0][1] > frozen  # while writing
+    assert gc.get_threshold() == before and gc.get_freeze_count() == frozen
+    with pytest.raises(Broken):
+        output._run_jobs([("x", lambda: (_ for _ in ()).throw(Broken("x")))], output._Figures(), None)
+    assert gc.get_threshold() == before and gc.get_freeze_count() == frozen
+
+
 def _wait_for(path, seconds: float = 60.0) -> None:
     import time
 

@@ -370,14 +370,43 @@ def _run_jobs(todo: list[Job], figures: _Figures, timings: dict[str, float] | No
     a thread would not draw beside the meshes (rhino3dm, also called per vertex); a
     fork shares everything already built and imported (matplotlib is imported before
     it, once for both)."""
-    if len(todo) < 2 or not _forking():
-        _run([*todo, (_PNG, figures.close)], timings)
-        return
+    with _collecting_less():
+        if len(todo) < 2 or not _forking():
+            _run([*todo, (_PNG, figures.close)], timings)
+        else:
+            _run_forked(todo, figures, timings)
+
+
+@contextlib.contextmanager
+def _collecting_less() -> Iterator[None]:
+    """Python's cycle collector, while the outputs are written: the objects made before
+    (the result, matplotlib's modules) left out of its scans (``gc.freeze``), and a
+    young collection every 20000 allocations instead of 700. Matplotlib makes many
+    small objects; the collector's scans of them cost ~10 % of the outputs' time (0.2 s
+    of the trefoil's, 0.35 s of the gridshell's), and a second process forked with the
+    old objects frozen does not copy their pages when it runs. Restored after."""
+    import gc
+
+    thresholds = gc.get_threshold()
+    own = gc.get_freeze_count() == 0  # else the caller froze objects: theirs to unfreeze
+    if own:
+        gc.freeze()
+    gc.set_threshold(20000, 10, 10)
+    try:
+        yield
+    finally:
+        gc.set_threshold(*thresholds)
+        if own:
+            gc.unfreeze()
+
+
+def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | None) -> None:
+    """:func:`_run_jobs` in two processes."""
     import pickle
     import signal
     import traceback
 
-    from . import plots  # noqa: F401  (imported once, for both processes)
+    from . import gltf, plots, rhino  # noqa: F401  (imported once, for both processes)
 
     # The queue: one 2-byte job number each, in a pipe (written whole before the fork,
     # far below its 64 kB buffer); a read of 2 bytes takes one job, whichever process reads.
