@@ -175,6 +175,24 @@ def test_a_second_process_only_where_two_cpus_are_free(monkeypatch):
     monkeypatch.setenv("INTERLACE_OUTPUT_FORK", "0")
     monkeypatch.setattr(output, "_running_elsewhere", lambda: 0)
     assert not output._forking()
+    # Never beside another Python thread (its locks would stay held in the child).
+    import threading
+
+    monkeypatch.setenv("INTERLACE_OUTPUT_FORK", "1")
+    assert output._forking() == (cpus >= 2)
+    seen: list[bool] = []
+    other = threading.Thread(target=lambda: seen.append(output._forking()))
+    other.start()
+    other.join()
+    assert seen == [False]  # not from a thread but the main one
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert not output._forking()  # not while another thread runs
+    finally:
+        stop.set()
+        other.join()
 
 
 def test_the_collector_is_restored_after_the_outputs(tmp_path):

@@ -335,10 +335,21 @@ def _forking() -> bool:
     process writes them all. ``INTERLACE_OUTPUT_FORK=0``: never, ``=1``: whenever this
     process may run on two CPUs (to measure)."""
     choice = os.environ.get("INTERLACE_OUTPUT_FORK", "auto")
-    if choice == "0" or not hasattr(os, "sched_getaffinity"):
+    if choice == "0" or not hasattr(os, "sched_getaffinity") or not _alone():
         return False
     cpus = len(os.sched_getaffinity(0))
     return cpus >= 2 if choice == "1" else cpus - _running_elsewhere() >= 2
+
+
+def _alone() -> bool:
+    """Whether this process runs no Python thread but this one. A fork copies only the
+    calling thread: a lock another thread holds (a stream's, a library's) would stay
+    held in the child for good. What runs no Python code is left: numpy's BLAS threads
+    (OpenBLAS stops its pool around a fork) and IPOPT's, which the child never calls;
+    the Rust core starts no thread."""
+    import threading
+
+    return threading.active_count() == 1 and threading.current_thread() is threading.main_thread()
 
 
 def _running_elsewhere() -> int:
