@@ -242,6 +242,28 @@ def test_the_second_process_takes_jobs_and_its_error_is_raised_here(tmp_path, mo
     assert "figures: png" in timings
 
 
+class Unpicklable(Exception):
+    def __init__(self, what: str, *, where: str) -> None:
+        super().__init__(f"{what} in {where}")
+
+
+def test_an_error_of_the_child_that_does_not_pickle_comes_as_its_text(tmp_path, monkeypatch):
+    import os
+
+    monkeypatch.setattr(output, "_forking", lambda: True)
+    here, marker = os.getpid(), tmp_path / "child took a job"
+
+    def job() -> None:
+        if os.getpid() == here:
+            _wait_for(marker)
+        else:
+            marker.touch()
+            raise Unpicklable("failed", where="the child")
+
+    with pytest.raises(RuntimeError, match="failed in the child"):
+        output._run_jobs([("x", job), ("x", job)], output._Figures(), None)
+
+
 def test_an_error_here_ends_the_second_process(tmp_path, monkeypatch):
     import os
     import time

@@ -10,6 +10,9 @@ Staging folders left by killed runs are removed by the next run into the same pl
 
 An existing folder is only replaced if it is an interlace output folder (it holds the
 marker ``.interlace-output``, ``result.json`` or a ``last_iterate_*.json``).
+
+The files are written by independent jobs, shared with a forked second process where
+two CPUs are free (:func:`_run_jobs`; docs/outputs-speed.md).
 """
 
 from __future__ import annotations
@@ -440,7 +443,8 @@ def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | 
                 message = (done, e, traceback.format_exc())
             try:
                 data = pickle.dumps(message)
-            except Exception:  # an exception that does not pickle: its text
+                pickle.loads(data)  # an exception whose class cannot be made again from its args fails here
+            except Exception:  # then its text
                 data = pickle.dumps((done, RuntimeError(repr(message[1])), message[2]))
             with os.fdopen(tell, "wb") as pipe:
                 pipe.write(data)
@@ -448,14 +452,13 @@ def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | 
             os._exit(code)  # none of the parent's cleanup (its staging folder stays)
     os.close(tell)
     try:
-        try:
-            _take_jobs(todo, queue, timings)
-            _run([(_PNG, figures.close)], timings)
-        except BaseException:
-            os.kill(pid, signal.SIGKILL)  # the folder is about to go: stop writing into it
-            raise
+        _take_jobs(todo, queue, timings)
+        _run([(_PNG, figures.close)], timings)
         with _Clock(timings)("figures: wait"), os.fdopen(report, "rb", closefd=False) as pipe:
             data = pipe.read()
+    except BaseException:
+        os.kill(pid, signal.SIGKILL)  # the folder is about to go: stop writing into it
+        raise
     finally:
         os.close(report)
         os.close(queue)
