@@ -10,6 +10,9 @@ Staging folders left by killed runs are removed by the next run into the same pl
 
 An existing folder is only replaced if it is an interlace output folder (it holds the
 marker ``.interlace-output``, ``result.json`` or a ``last_iterate_*.json``).
+
+The files are written by independent jobs, shared with a forked second process where
+two CPUs are free (:func:`_run_jobs`; docs/outputs-speed.md).
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from .result import Result, dumps, write_atomic
 
 if TYPE_CHECKING:
     from .export import PanelMesh
-    from .plots import PngWriter
+    from .plots import PngWriter, _PanelSheet
 
 MARKER = ".interlace-output"
 _STAGING = ".staging-"
@@ -170,8 +173,11 @@ def write_outputs(
     try:
         with clock("result.json"):
             saved = result.to_dict()
+
+        def save() -> None:  # written with the exports, by either process
             result.save(staging, saved)
-        write_exports(result, staging, scale, saved=saved, timings=timings)
+
+        write_exports(result, staging, scale, saved=saved, timings=timings, jobs=[("result.json", save)])
         with clock("swap"):
             swap_in(staging, out)
     finally:
@@ -239,18 +245,20 @@ def write_exports(
     scale: float = 1.0,
     saved: dict[str, Any] | None = None,
     timings: dict[str, float] | None = None,
+    jobs: list[Job] | None = None,
 ) -> None:
     """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result.
     ``saved``: ``result.to_dict()``, if already made; ``timings``: as in
-    :func:`write_outputs`."""
-    from .export import view_meshes, write_meshes
+    :func:`write_outputs`; ``jobs``: the caller's own files, written first, with these."""
+    from .export import mesh_jobs, view_meshes
 
     meshes = view_meshes(result)
     figures = _Figures()
-    todo: list[Job] = [("meshes", lambda: write_meshes(result, directory / "meshes", meshes))]
+    todo: list[Job] = list(jobs or [])
+    todo += [("meshes", job) for job in mesh_jobs(result, directory / "meshes", meshes)]
     todo += _report_jobs(result, directory, scale, saved, meshes["final"], figures)
     try:
-        _run(todo, timings)
+        _run_jobs(todo, figures, timings)
     finally:
         figures.abandon()
 
@@ -268,18 +276,20 @@ def write_report(
     "final")``, if already made; ``timings``: as in :func:`write_outputs`."""
     figures = _Figures()
     try:
-        _run(_report_jobs(result, directory, scale, saved, final_meshes, figures), timings)
+        _run_jobs(_report_jobs(result, directory, scale, saved, final_meshes, figures), figures, timings)
     finally:
         figures.abandon()
 
 
 class _Figures:
-    """The one PNG writer of a run's figure jobs, made on first use: each figure's PNG is
-    encoded on its thread while the next figure, or the next group of files, is drawn;
-    the last job waits for it."""
+    """What a process's figure jobs share, made on first use: one PNG writer (each
+    figure's PNG is encoded on its thread while the next figure, or the next group of
+    files, is drawn; :meth:`close` waits for it) and one sheet for the panel figures.
+    Made before the jobs' processes fork, so each process makes its own."""
 
     def __init__(self) -> None:
         self._png: PngWriter | None = None
+        self._sheet: _PanelSheet | None = None
 
     def png(self) -> PngWriter:
         if self._png is None:
@@ -287,6 +297,13 @@ class _Figures:
 
             self._png = PngWriter()
         return self._png
+
+    def sheet(self) -> _PanelSheet:
+        if self._sheet is None:
+            from .plots import _PanelSheet
+
+            self._sheet = _PanelSheet()
+        return self._sheet
 
     def close(self) -> None:
         """Waits for every queued PNG; raises the first failed write's error."""
@@ -302,6 +319,7 @@ class _Figures:
 
 
 Job = tuple[str, Callable[[], None]]  # (group name for the timings, what writes its files)
+_PNG = "figures: png"  # the group of the last step of each process: waiting for its PNGs
 
 
 def _run(todo: list[Job], timings: dict[str, float] | None) -> None:
@@ -312,6 +330,165 @@ def _run(todo: list[Job], timings: dict[str, float] | None) -> None:
             job()
 
 
+def _forking() -> bool:
+    """Whether :func:`_run_jobs` uses a second process: on Linux, where two of the CPUs
+    this process may run on are free. On a busy machine a second process gains nothing
+    (Linux shares the CPUs out by session, so this run's share stays what it is) and
+    costs the few things both processes set up (fonts, the panel figure), so then one
+    process writes them all. ``INTERLACE_OUTPUT_FORK=0``: never, ``=1``: whenever this
+    process may run on two CPUs (to measure)."""
+    choice = os.environ.get("INTERLACE_OUTPUT_FORK", "auto")
+    if choice == "0" or not hasattr(os, "sched_getaffinity") or not _alone():
+        return False
+    cpus = len(os.sched_getaffinity(0))
+    return cpus >= 2 if choice == "1" else cpus - _running_elsewhere() >= 2
+
+
+def _alone() -> bool:
+    """Whether this process runs no Python thread but this one. A fork copies only the
+    calling thread: a lock another thread holds (a stream's, a library's) would stay
+    held in the child for good. What runs no Python code is left: numpy's BLAS threads
+    (OpenBLAS stops its pool around a fork) and IPOPT's, which the child never calls;
+    the Rust core starts no thread."""
+    import threading
+
+    return threading.active_count() == 1 and threading.current_thread() is threading.main_thread()
+
+
+def _running_elsewhere() -> int:
+    """Threads running or waiting for a CPU now, on the whole machine, but this one: the
+    least of three readings of /proc/loadavg's ``running/total``, 1 ms apart (a blip is
+    not load); a large number where it cannot be read."""
+    least = 1 << 20
+    try:
+        for k in range(3):
+            if k:
+                time.sleep(0.001)
+            with open("/proc/loadavg") as f:
+                least = min(least, int(f.read().split()[3].split("/")[0]) - 1)
+    except (OSError, ValueError, IndexError):
+        pass
+    return least
+
+
+def _run_jobs(todo: list[Job], figures: _Figures, timings: dict[str, float] | None) -> None:
+    """Runs the jobs, then waits for the PNGs (the group ``figures: png``). Where
+    :func:`_forking`, two processes share the jobs: this one and a child forked here
+    each take the next job not yet taken, in the list's order, until none is left,
+    then each waits for its own PNGs. The jobs write files into one folder and return
+    nothing, so the child reports only its timings, or its error, which is raised here
+    (the same exception, the child's traceback in a note). An error in either process
+    stops the other one's taking of jobs; an error here also ends the child at once.
+
+    Why a process: the figures are drawn by matplotlib in Python, holding the GIL, so
+    a thread would not draw beside the meshes (rhino3dm, also called per vertex); a
+    fork shares everything already built and imported (matplotlib is imported before
+    it, once for both)."""
+    with _collecting_less():
+        if len(todo) < 2 or not _forking():
+            _run([*todo, (_PNG, figures.close)], timings)
+        else:
+            _run_forked(todo, figures, timings)
+
+
+@contextlib.contextmanager
+def _collecting_less() -> Iterator[None]:
+    """Python's cycle collector, while the outputs are written: the objects made before
+    (the result, matplotlib's modules) left out of its scans (``gc.freeze``), and a
+    young collection every 20000 allocations instead of 700. Matplotlib makes many
+    small objects; the collector's scans of them cost ~10 % of the outputs' time (0.2 s
+    of the trefoil's, 0.35 s of the gridshell's), and a second process forked with the
+    old objects frozen does not copy their pages when it runs. Restored after."""
+    import gc
+
+    thresholds = gc.get_threshold()
+    own = gc.get_freeze_count() == 0  # else the caller froze objects: theirs to unfreeze
+    if own:
+        gc.freeze()
+    gc.set_threshold(20000, 10, 10)
+    try:
+        yield
+    finally:
+        gc.set_threshold(*thresholds)
+        if own:
+            gc.unfreeze()
+
+
+def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | None) -> None:
+    """:func:`_run_jobs` in two processes."""
+    import pickle
+    import signal
+    import traceback
+
+    from . import gltf, plots, rhino  # noqa: F401  (imported once, for both processes)
+
+    # The queue: one 2-byte job number each, in a pipe (written whole before the fork,
+    # far below its 64 kB buffer); a read of 2 bytes takes one job, whichever process reads.
+    queue, fill = os.pipe()
+    os.write(fill, b"".join(k.to_bytes(2, "big") for k in range(len(todo))))
+    os.close(fill)
+    report, tell = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: jobs from the queue, then its timings or error down `tell`
+        code = 1
+        try:
+            os.close(report)
+            done: dict[str, float] = {}
+            try:
+                _take_jobs(todo, queue, done)
+                _run([(_PNG, figures.close)], done)
+                message: tuple[Any, ...] = (done, None, "")
+                code = 0
+            except BaseException as e:
+                message = (done, e, traceback.format_exc())
+            try:
+                data = pickle.dumps(message)
+                pickle.loads(data)  # an exception whose class cannot be made again from its args fails here
+            except Exception:  # then its text
+                data = pickle.dumps((done, RuntimeError(repr(message[1])), message[2]))
+            with os.fdopen(tell, "wb") as pipe:
+                pipe.write(data)
+        finally:
+            os._exit(code)  # none of the parent's cleanup (its staging folder stays)
+    os.close(tell)
+    try:
+        _take_jobs(todo, queue, timings)
+        _run([(_PNG, figures.close)], timings)
+        with _Clock(timings)("figures: wait"), os.fdopen(report, "rb", closefd=False) as pipe:
+            data = pipe.read()
+    except BaseException:
+        os.kill(pid, signal.SIGKILL)  # the folder is about to go: stop writing into it
+        raise
+    finally:
+        os.close(report)
+        os.close(queue)
+        _, status = os.waitpid(pid, 0)
+    if not data:
+        raise RuntimeError(f"the second process writing the outputs ended with status {status} and no report")
+    done, error, trace = pickle.loads(data)
+    if timings is not None:
+        for group, t in done.items():
+            timings[group] = timings.get(group, 0.0) + t
+    if error is not None:
+        error.add_note(f"raised in the second process writing the outputs:\n{trace}")
+        raise error
+
+
+def _take_jobs(todo: list[Job], queue: int, timings: dict[str, float] | None) -> None:
+    """Runs the jobs whose numbers this process reads from ``queue`` until it is empty;
+    after a failed job, empties it (the other process then stops after its job)."""
+    clock = _Clock(timings)
+    while len(taken := os.read(queue, 2)) == 2:
+        group, job = todo[int.from_bytes(taken, "big")]
+        try:
+            with clock(group):
+                job()
+        except BaseException:
+            while os.read(queue, 1 << 16):
+                pass
+            raise
+
+
 def _report_jobs(
     result: Result,
     directory: Path,
@@ -320,9 +497,9 @@ def _report_jobs(
     final_meshes: list[PanelMesh] | None,
     figures: _Figures,
 ) -> list[Job]:
-    """The report, each group of figures and the fabrication files, as independent
-    jobs; each imports what it draws with. The figures' PNGs are encoded meanwhile, on
-    one thread (``figures``); the last job, ``figures: png``, waits for the last of them."""
+    """The report, each group of figures (one job per panel figure) and the fabrication
+    files, as independent jobs; each imports what it draws with. The figures' PNGs are
+    encoded meanwhile, on one thread per process (``figures``)."""
     folder = directory / "figures"
 
     def report() -> None:
@@ -345,24 +522,27 @@ def _report_jobs(
 
         write_utilisation(result, folder, final_meshes, figures.png())
 
-    def panels() -> None:
-        from .plots import write_panel_figures
+    def panel(k: int) -> Callable[[], None]:
+        def draw() -> None:
+            from .plots import write_panel_figures
 
-        write_panel_figures(result, folder, figures.png())
+            write_panel_figures(result, folder, figures.png(), [k], figures.sheet())
+
+        return draw
 
     def fabrication() -> None:
         from .fabrication import write_fabrication
 
         write_fabrication(result, directory / "fabrication", scale)
 
+    panels = range(len(result.design.panels)) if result.stages else range(0)
     return [
         ("report", report),
         ("figures: diagram", diagram),
         ("figures: renders", renders),
         ("figures: utilisation", utilisation),
-        ("figures: panels", panels),
+        *[("figures: panels", panel(k)) for k in panels],
         ("fabrication", fabrication),
-        ("figures: png", figures.close),
     ]
 
 
