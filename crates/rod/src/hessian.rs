@@ -13,9 +13,8 @@
 use std::collections::HashMap;
 
 use crate::energy::stencil::StencilConsts;
-use crate::energy::stencil_chain::vertex_derivatives;
-use crate::frame;
-use crate::hyperdual::EdgeJet;
+use crate::energy::stencil_chain::{vertex_derivatives, EdgeRot};
+use crate::frame::{self, V3};
 use crate::system::edge_error;
 use crate::{RodError, System};
 
@@ -347,28 +346,25 @@ impl System {
         let xr = &x[rod.offset..rod.offset + 4 * n + 3];
         let np = 3 * (n + 1);
         let zero4 = [0.0; 4];
-        // The edge's jet and the checks of its f64 frame (EdgeFrame::new).
-        let edge = |j: usize, jet: &mut EdgeJet| {
-            let p = |v: usize, c: usize| xr[3 * v + c];
-            let e = [
-                p(j + 1, 0) - p(j, 0),
-                p(j + 1, 1) - p(j, 1),
-                p(j + 1, 2) - p(j, 2),
-            ];
-            let (st, sd1) = (&rod.src_t[j], &rod.src_d1[j]);
-            let len = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
-            frame::check_length(len, rod.rest_len[j]).map_err(|f| edge_error(r, j, f))?;
-            jet.set(e, xr[np + j], st, sd1);
-            let opc = 1.0 + st.dot(&jet.tangent());
-            frame::check_source_angle(opc).map_err(|f| edge_error(r, j, f))
+        // The edge's frame and rotation data, with the checks of EdgeFrame::new.
+        let edge = |j: usize| {
+            let p = &xr[3 * j..3 * j + 6];
+            let e = V3::new(p[3] - p[0], p[4] - p[1], p[5] - p[2]);
+            EdgeRot::new(
+                &e,
+                rod.rest_len[j],
+                &rod.src_t[j],
+                &rod.src_d1[j],
+                xr[np + j],
+            )
+            .map_err(|f| edge_error(r, j, f))
         };
-        // The two edges' jets, in turns (no copy of the ~1 kB jets).
-        let mut jets = [EdgeJet::blank(), EdgeJet::blank()];
-        edge(0, &mut jets[0])?;
+        let mut j1 = edge(0)?;
         for i in 1..n {
-            edge(i, &mut jets[i % 2])?;
-            let (j0, j1) = (&jets[(i - 1) % 2], &jets[i % 2]);
-            let opc = 1.0 + j0.tangent().dot(&j1.tangent());
+            let j0 = j1;
+            j1 = edge(i)?;
+            let (j0, j1) = (&j0, &j1);
+            let opc = 1.0 + j0.f.t.dot(&j1.f.t);
             if opc.is_nan() || opc <= frame::FOLD_TOLERANCE {
                 return Err(RodError::FoldedBack { rod: r, vertex: i });
             }

@@ -11,20 +11,75 @@
 //!
 //!   H = Gᵀ Γ G + Σₖ γₖ ∇²qₖ,
 //!
-//! and Σₖ γₖ ∇²qₖ needs only each edge's own 4-variable frame derivatives
-//! (computed once per edge, shared by the two vertices that use it): the
-//! edge-i−1 block is Σ (Σₖ γₖ bₖ)·∇²aₖ for qₖ = aₖ·bₖ, likewise for edge i,
-//! and the mixed block Σₖ γₖ ∇bₖᵀ∇aₖ. This is a few times fewer operations
-//! than 8-variable second-order duals of the energy (docs/rod-speed.md);
-//! those remain the test oracle ([`super::stencil::vertex_energy_d2`]).
+//! Each edge's material frame turns rigidly with its variables: ∂ⱼv = Ωⱼ × v
+//! for v = t, m₁, m₂, with Ω = A·(δe, δθ) a 3×4 matrix per edge ([`EdgeRot`]).
+//! So the rows of G are ±Aᵀ(aₖ × bₖ) for qₖ = aₖ·bₖ, Gᵀ Γ G = ±Aᵀ (C Γ Cᵀ) A
+//! with a 3×3 middle, the mixed part of Σₖ γₖ ∇²qₖ is A¹ᵀ N A⁰ with N 3×3, and
+//! the edge blocks Σ_v w_v·∇²v come from ∂ᵢ∂ⱼv = ∂ᵢΩⱼ × v + Ωⱼ × (Ωᵢ × v): A and
+//! ∂ₑA (through the transport's ∂g/∂e) are computed once per edge and shared by
+//! the two vertices that use it. No dual numbers run in the kernel; the
+//! 8-variable second-order duals of the energy remain the test oracle
+//! ([`super::stencil::vertex_energy_d2`]).
 
 use crate::energy::stencil::StencilConsts;
 use crate::energy::{bend, stretch, twist};
-use crate::frame;
-use crate::hyperdual::{EdgeJet, D2, R3};
+use crate::frame::{self, EdgeFault, EdgeFrame, V3};
 
 /// Number of frame products.
 const Q: usize = 7;
+
+/// One edge's f64 frame ([`EdgeFrame`], with its checks) and what the chain
+/// rule needs of its derivatives over the edge's (e, θ): the angular velocity
+/// Ω = A·(δe, δθ) = t × δe/|e| + (g·δe + δθ) t (`a[c][j]`, g the
+/// finite-transport gradient −(t̂ × t)/((1 + t̂·t)|e|), see [`crate::frame`]),
+/// and `dg[i][j]` = ∂gⱼ/∂eᵢ.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct EdgeRot {
+    pub f: EdgeFrame,
+    pub a: [[f64; 4]; 3],
+    pub dg: [[f64; 3]; 3],
+}
+
+impl EdgeRot {
+    /// The edge vector `e` with source (`st`, `sd1`) and angle `theta`.
+    #[inline(always)]
+    pub fn new(e: &V3, rest_len: f64, st: &V3, sd1: &V3, theta: f64) -> Result<Self, EdgeFault> {
+        let f = EdgeFrame::new(e, rest_len, st, sd1, theta)?;
+        let (t, g, il) = (&f.t, &f.g, f.inv_len);
+        let rho = il / (1.0 + st.dot(t));
+        let mut a = [[0.0; 4]; 3];
+        for r in 0..3 {
+            for j in 0..3 {
+                a[r][j] = t[r] * g[j];
+            }
+            a[r][3] = t[r];
+        }
+        // + [t]ₓ/|e|
+        a[0][1] -= t[2] * il;
+        a[0][2] += t[1] * il;
+        a[1][0] += t[2] * il;
+        a[1][2] -= t[0] * il;
+        a[2][0] -= t[1] * il;
+        a[2][1] += t[0] * il;
+        // g = −(t̂ × t) ρ, ρ = 1/((1 + t̂·t)|e|): with ∂ᵢt = (êᵢ − t tᵢ)/|e| and
+        // ∂ᵢρ = −ρ²(t̂ᵢ + tᵢ), ∂ᵢg = −ρ/|e| t̂ × êᵢ − (tᵢ/|e| + ρ(t̂ᵢ + tᵢ)) g.
+        let mut dg = [[0.0; 3]; 3];
+        for i in 0..3 {
+            let w = il * t[i] + rho * (st[i] + t[i]);
+            for j in 0..3 {
+                dg[i][j] = -w * g[j];
+            }
+        }
+        let w = rho * il;
+        dg[0][1] -= w * st[2];
+        dg[0][2] += w * st[1];
+        dg[1][0] += w * st[2];
+        dg[1][2] -= w * st[0];
+        dg[2][0] -= w * st[1];
+        dg[2][1] += w * st[0];
+        Ok(Self { f, a, dg })
+    }
+}
 
 /// Energy, gradient and packed lower Hessian over the stencil's 8 local
 /// variables (e⁰, θ⁰, e¹, θ¹). The kernel reads the Hessian (its energy and
@@ -59,8 +114,8 @@ fn sym(m: &mut [[f64; Q]; Q], k: usize, l: usize, w: f64) {
 /// unwrapping).
 #[inline(always)]
 pub(crate) fn vertex_derivatives(
-    f0: &EdgeJet,
-    f1: &EdgeJet,
+    f0: &EdgeRot,
+    f1: &EdgeRot,
     unwrap: impl Fn(f64) -> f64,
     c: &StencilConsts,
 ) -> VertexDerivatives {
@@ -77,28 +132,73 @@ const DROP_MIXED_BLOCK: u8 = 2;
 #[cfg(test)]
 const DROP_HALF_TURN_COUPLING: u8 = 3;
 
+/// (M A)[d][j] = Σ_b M[d][b] A[b][j].
+#[inline(always)]
+fn mul_ma(m: &[[f64; 3]; 3], a: &[[f64; 4]; 3]) -> [[f64; 4]; 3] {
+    std::array::from_fn(|d| {
+        std::array::from_fn(|j| m[d][0] * a[0][j] + m[d][1] * a[1][j] + m[d][2] * a[2][j])
+    })
+}
+
+/// Σ_v w_v·∇²v over one edge's (e, θ), packed lower 4×4, for its frame vectors v
+/// paired with weights w_v: ∂ᵢ∂ⱼv = ∂ᵢΩⱼ × v + Ωⱼ × (Ωᵢ × v) gives
+/// ∂ᵢΩⱼ·s + Ωᵢᵀ P Ωⱼ with s = Σ v × w_v and P = Σ w_v vᵀ − (Σ w_v·v) I, and
+/// ∂ᵢΩⱼ·s = (s × ∂ᵢt)ⱼ/|e| − (s × t)ⱼ tᵢ/|e|² + (s·∂ᵢt) gⱼ + (s·t) ∂ᵢgⱼ (zero
+/// for i = θ: A depends on e alone).
+#[inline(always)]
+fn edge_block(r: &EdgeRot, vw: [(&V3, &V3); 3]) -> [f64; 10] {
+    let mut s = V3::zeros();
+    let mut p = [[0.0; 3]; 3];
+    let mut wv = 0.0;
+    for (v, w) in vw {
+        s += v.cross(w);
+        wv += w.dot(v);
+        for a in 0..3 {
+            for b in 0..3 {
+                p[a][b] += w[a] * v[b];
+            }
+        }
+    }
+    for (a, row) in p.iter_mut().enumerate() {
+        row[a] -= wv;
+    }
+    let pa = mul_ma(&p, &r.a);
+    let a = &r.a;
+    let mut h = [0.0; 10];
+    for i in 0..4 {
+        for j in 0..=i {
+            h[pk(i, j)] = a[0][i] * pa[0][j] + a[1][i] * pa[1][j] + a[2][i] * pa[2][j];
+        }
+    }
+    let (t, g, il) = (&r.f.t, &r.f.g, r.f.inv_len);
+    let u = s.cross(t);
+    let sig = s.dot(t);
+    let il2 = il * il;
+    // (s × êᵢ)ⱼ for i > j; zero on the diagonal
+    let y = [[0.0, 0.0, 0.0], [-s[2], 0.0, 0.0], [s[1], -s[0], 0.0]];
+    for i in 0..3 {
+        let q = il * (s[i] - sig * t[i]);
+        for j in 0..=i {
+            h[pk(i, j)] += il2 * (y[i][j] - 2.0 * t[i] * u[j]) + q * g[j] + sig * r.dg[i][j];
+        }
+    }
+    h
+}
+
 #[inline(always)]
 #[allow(clippy::needless_range_loop)] // index loops read like the formulas
 fn assemble<const DROP: u8>(
-    f0: &EdgeJet,
-    f1: &EdgeJet,
+    f0: &EdgeRot,
+    f1: &EdgeRot,
     unwrap: impl Fn(f64) -> f64,
     c: &StencilConsts,
 ) -> VertexDerivatives {
-    let EdgeJet {
-        len: len0,
-        t: t0,
-        m1: m10,
-        m2: m20,
-    } = f0;
-    let EdgeJet {
-        len: len1,
-        t: t1,
-        m1: m11,
-        m2: m21,
-    } = f1;
-    // qₖ = aₖ·bₖ, aₖ of edge i−1, bₖ of edge i.
-    let pairs: [(&R3<D2<4, 10>>, &R3<D2<4, 10>>); Q] = [
+    let (t0, m10, m20) = (&f0.f.t, &f0.f.m1, &f0.f.m2);
+    let (t1, m11, m21) = (&f1.f.t, &f1.f.m1, &f1.f.m2);
+    // qₖ = aₖ·bₖ, aₖ of edge i−1, bₖ of edge i: ∂qₖ = Ω⁰·cₖ − Ω¹·cₖ with
+    // cₖ = aₖ × bₖ, so G = [Cᵀ A⁰, −Cᵀ A¹] and Gᵀ Γ G has the blocks
+    // ±Aᵀ (C Γ Cᵀ) A.
+    let pairs: [(&V3, &V3); Q] = [
         (t0, t1),
         (m10, t1),
         (m20, t1),
@@ -108,109 +208,113 @@ fn assemble<const DROP: u8>(
         (m10, m21),
     ];
     let mut q = [0.0; Q];
-    let mut g = [[0.0; 8]; Q];
+    let mut cm = [[0.0; Q]; 3]; // cm[d][k] = (aₖ × bₖ)[d]
     for (k, (a, b)) in pairs.iter().enumerate() {
+        q[k] = a.dot(b);
+        let x = a.cross(b);
         for d in 0..3 {
-            q[k] += a[d].v * b[d].v;
-            for i in 0..4 {
-                g[k][i] += b[d].v * a[d].g[i];
-                g[k][4 + i] += a[d].v * b[d].g[i];
-            }
+            cm[d][k] = x[d];
         }
     }
     let (mut energy, gam, big) = energy_in_products::<DROP>(&q, unwrap, c);
+    let (a0, a1) = (&f0.a, &f1.a);
 
+    // The gradient: ±Aᵀ Σₖ γₖ cₖ.
+    let gc: [f64; 3] = std::array::from_fn(|d| (0..Q).map(|k| gam[k] * cm[d][k]).sum());
     let mut grad = [0.0; 8];
-    for k in 0..Q {
-        for i in 0..8 {
-            grad[i] += gam[k] * g[k][i];
-        }
+    for j in 0..4 {
+        grad[j] = a0[0][j] * gc[0] + a0[1][j] * gc[1] + a0[2][j] * gc[2];
+        grad[4 + j] = -(a1[0][j] * gc[0] + a1[1][j] * gc[1] + a1[2][j] * gc[2]);
     }
-    // Gᵀ Γ G = Σₖ Gₖ Yₖᵀ with Yₖ = Σₗ Γₖₗ Gₗ.
-    let mut y = [[0.0; 8]; Q];
-    for k in 0..Q {
-        for l in 0..Q {
-            let w = big[k][l];
-            for i in 0..8 {
-                y[k][i] += w * g[l][i];
-            }
-        }
-    }
-    let mut h = [0.0; 36];
-    for k in 0..Q {
-        let mut n = 0;
-        for i in 0..8 {
-            for j in 0..=i {
-                h[n] += g[k][i] * y[k][j];
-                n += 1;
-            }
-        }
-    }
-    // Σₖ γₖ ∇²qₖ. Edge i−1's block: each of its vectors weighted by the
-    // edge-i vectors it meets in q; edge i's likewise.
-    let val = |v: &R3<D2<4, 10>>| [v[0].v, v[1].v, v[2].v];
-    let (vt0, vm10, vm20) = (val(t0), val(m10), val(m20));
-    let (vt1, vm11, vm21) = (val(t1), val(m11), val(m21));
-    let comb = |w: [(f64, &[f64; 3]); 3]| -> [f64; 3] {
-        std::array::from_fn(|d| w[0].0 * w[0].1[d] + w[1].0 * w[1].1[d] + w[2].0 * w[2].1[d])
-    };
-    let z = [0.0; 3];
-    let gam1 = if DROP == 1 { [0.0; Q] } else { gam };
-    let gam = gam1;
-    let w_t0 = comb([(gam[0], &vt1), (gam[3], &vm11), (gam[4], &vm21)]);
-    let w_m10 = comb([(gam[1], &vt1), (gam[5], &vm11), (gam[6], &vm21)]);
-    let w_m20 = comb([(gam[2], &vt1), (0.0, &z), (0.0, &z)]);
-    let w_t1 = comb([(gam[0], &vt0), (gam[1], &vm10), (gam[2], &vm20)]);
-    let w_m11 = comb([(gam[3], &vt0), (gam[5], &vm10), (0.0, &z)]);
-    let w_m21 = comb([(gam[4], &vt0), (gam[6], &vm10), (0.0, &z)]);
+    // M = C Γ Cᵀ.
+    let mut wc = [[0.0; Q]; 3];
     for d in 0..3 {
-        for n in 0..10 {
-            h[n] += w_t0[d] * t0[d].h[n] + w_m10[d] * m10[d].h[n] + w_m20[d] * m20[d].h[n];
-        }
-        let mut n = 0;
-        for i in 0..4 {
-            for j in 0..=i {
-                h[pk(4 + i, 4 + j)] +=
-                    w_t1[d] * t1[d].h[n] + w_m11[d] * m11[d].h[n] + w_m21[d] * m21[d].h[n];
-                n += 1;
-            }
+        for l in 0..Q {
+            wc[d][l] = (0..Q).map(|k| cm[d][k] * big[k][l]).sum();
         }
     }
-    // The mixed block: Σₖ γₖ Σ_d ∇bₖ[d] ∇aₖ[d]ᵀ, grouped by the edge-(i−1) vector.
-    for d in 0..if DROP == 2 { 0 } else { 3 } {
-        let u: [[f64; 4]; 3] = std::array::from_fn(|v| {
-            std::array::from_fn(|i| match v {
-                0 => gam[0] * t1[d].g[i] + gam[3] * m11[d].g[i] + gam[4] * m21[d].g[i],
-                1 => gam[1] * t1[d].g[i] + gam[5] * m11[d].g[i] + gam[6] * m21[d].g[i],
-                _ => gam[2] * t1[d].g[i],
-            })
-        });
-        let a = [&t0[d].g, &m10[d].g, &m20[d].g];
-        for i in 0..4 {
-            for j in 0..4 {
-                h[pk(4 + i, j)] += u[0][i] * a[0][j] + u[1][i] * a[1][j] + u[2][i] * a[2][j];
-            }
+    let mut mm = [[0.0; 3]; 3];
+    for d in 0..3 {
+        for e in 0..=d {
+            let v: f64 = (0..Q).map(|l| wc[d][l] * cm[e][l]).sum();
+            mm[d][e] = v;
+            mm[e][d] = v;
         }
     }
-    // Stretching: a function of each edge's own length.
+    // Σₖ γₖ ∇²qₖ: its mixed part Σₖ γₖ (Ω¹ × bₖ)·(Ω⁰ × aₖ) = Ω¹ᵀ N Ω⁰ with
+    // N = (Σ γₖ qₖ) I − Σₖ γₖ aₖ bₖᵀ; with Gᵀ Γ G's −A¹ᵀ M A⁰ the edge–edge
+    // block is A¹ᵀ (N − M) A⁰.
+    let gam = if DROP == 1 { [0.0; Q] } else { gam };
+    let mut nm = [[0.0; 3]; 3]; // nm[d][e] multiplies Ω¹[d] Ω⁰[e]
+    if DROP != 2 {
+        let gq: f64 = (0..Q).map(|k| gam[k] * q[k]).sum();
+        for (k, (a, b)) in pairs.iter().enumerate() {
+            for d in 0..3 {
+                for e in 0..3 {
+                    nm[d][e] -= gam[k] * a[d] * b[e];
+                }
+            }
+        }
+        for d in 0..3 {
+            nm[d][d] += gq;
+        }
+    }
+    for d in 0..3 {
+        for e in 0..3 {
+            nm[d][e] -= mm[d][e];
+        }
+    }
+    let (ma0, ma1, na0) = (mul_ma(&mm, a0), mul_ma(&mm, a1), mul_ma(&nm, a0));
+    // ... and the edge blocks, each frame vector weighted by the other edge's
+    // vectors it meets in q.
+    let b0 = edge_block(
+        f0,
+        [
+            (t0, &(t1 * gam[0] + m11 * gam[3] + m21 * gam[4])),
+            (m10, &(t1 * gam[1] + m11 * gam[5] + m21 * gam[6])),
+            (m20, &(t1 * gam[2])),
+        ],
+    );
+    let b1 = edge_block(
+        f1,
+        [
+            (t1, &(t0 * gam[0] + m10 * gam[1] + m20 * gam[2])),
+            (m11, &(t0 * gam[3] + m10 * gam[5])),
+            (m21, &(t0 * gam[4] + m10 * gam[6])),
+        ],
+    );
+    let mut h = [0.0; 36];
+    for i in 0..4 {
+        for j in 0..=i {
+            h[pk(i, j)] =
+                a0[0][i] * ma0[0][j] + a0[1][i] * ma0[1][j] + a0[2][i] * ma0[2][j] + b0[pk(i, j)];
+            h[pk(4 + i, 4 + j)] =
+                a1[0][i] * ma1[0][j] + a1[1][i] * ma1[1][j] + a1[2][i] * ma1[2][j] + b1[pk(i, j)];
+        }
+        for j in 0..4 {
+            h[pk(4 + i, j)] = a1[0][i] * na0[0][j] + a1[1][i] * na0[1][j] + a1[2][i] * na0[2][j];
+        }
+    }
+    // Stretching: a function of each edge's own length, ∇|e| = t,
+    // ∇²|e| = (I − t tᵀ)/|e| over e.
     let ea = c.stiffness.stretch;
     if ea > 0.0 {
-        let mut edge = |len: &D2<4, 10>, k: usize, off: usize| {
-            let (e, de) = stretch::edge(len.v, c.rest_len[k], ea);
+        let mut edge = |r: &EdgeRot, k: usize, off: usize| {
+            let (e, de) = stretch::edge(r.f.len, c.rest_len[k], ea);
             let dde = stretch::edge_second(c.rest_len[k], ea);
+            let (t, il) = (&r.f.t, r.f.inv_len);
             energy += e;
-            let mut n = 0;
-            for i in 0..4 {
-                grad[off + i] += de * len.g[i];
+            for i in 0..3 {
+                grad[off + i] += de * t[i];
                 for j in 0..=i {
-                    h[pk(off + i, off + j)] += de * len.h[n] + dde * len.g[i] * len.g[j];
-                    n += 1;
+                    let d = if i == j { 1.0 } else { 0.0 };
+                    h[pk(off + i, off + j)] += de * il * (d - t[i] * t[j]) + dde * t[i] * t[j];
                 }
             }
         };
-        edge(len1, 1, 4);
+        edge(f1, 1, 4);
         if c.stretch_first {
-            edge(len0, 0, 0);
+            edge(f0, 0, 0);
         }
     }
     VertexDerivatives {
@@ -327,7 +431,7 @@ fn energy_in_products<const DROP: u8>(
 mod tests {
     use super::*;
     use crate::energy::stencil::{edge_dual, vertex_energy_d2, EdgeDual};
-    use crate::frame::V3;
+    use crate::hyperdual::{D2, R3};
     use crate::Stiffness;
 
     fn rand01(s: &mut u64) -> f64 {
@@ -386,10 +490,10 @@ mod tests {
             };
             let f0 = edge_dual([e0.x, e0.y, e0.z], th0, &st[0], &sd[0]);
             let f1 = edge_dual([e1.x, e1.y, e1.z], th1, &st[1], &sd[1]);
-            let j0 = EdgeJet::new([e0.x, e0.y, e0.z], th0, &st[0], &sd[0]);
-            let j1 = EdgeJet::new([e1.x, e1.y, e1.z], th1, &st[1], &sd[1]);
-            same_jet(&j0, &f0);
-            same_jet(&j1, &f1);
+            let j0 = EdgeRot::new(&e0, 1e-3, &st[0], &sd[0], th0).unwrap();
+            let j1 = EdgeRot::new(&e1, 1e-3, &st[1], &sd[1], th1).unwrap();
+            same_rot(&j0, &f0);
+            same_rot(&j1, &f1);
             let want = vertex_energy_d2(&f0, &f1, &c);
             let target = want_target(&f0, &f1, &c);
             let got = vertex_derivatives(&j0, &j1, near(target), &c);
@@ -418,17 +522,21 @@ mod tests {
         move |raw| frame::unwrap_near(raw, target)
     }
 
-    /// The jet's closed-form turn by θ gives the 4-variable dual frame.
-    fn same_jet(j: &EdgeJet, f: &EdgeDual<D2<4, 10>>) {
+    /// The edge's frame is the 4-variable dual frame's value, and its first
+    /// derivatives are the rigid turn ∂ⱼv = Aⱼ × v (the second derivatives are
+    /// checked through the stencil's Hessian).
+    fn same_rot(r: &EdgeRot, f: &EdgeDual<D2<4, 10>>) {
         let (len, [t, _, m1, m2], _) = f;
-        let close = |a: &D2<4, 10>, b: &D2<4, 10>| {
-            (a.v - b.v).abs() < 1e-14
-                && (0..4).all(|i| (a.g[i] - b.g[i]).abs() < 1e-13)
-                && (0..10).all(|i| (a.h[i] - b.h[i]).abs() < 1e-12)
-        };
-        assert!(close(&j.len, len));
-        for d in 0..3 {
-            assert!(close(&j.t[d], &t[d]) && close(&j.m1[d], &m1[d]) && close(&j.m2[d], &m2[d]));
+        assert!((r.f.len - len.v).abs() < 1e-14);
+        for (v, d) in [(&r.f.t, t), (&r.f.m1, m1), (&r.f.m2, m2)] {
+            for j in 0..4 {
+                let om = V3::new(r.a[0][j], r.a[1][j], r.a[2][j]);
+                let dv = om.cross(v);
+                for c in 0..3 {
+                    assert!((v[c] - d[c].v).abs() < 1e-14);
+                    assert!((dv[c] - d[c].g[j]).abs() < 1e-13, "∂{j} of component {c}");
+                }
+            }
         }
     }
 
@@ -462,8 +570,8 @@ mod tests {
         let f1 = edge_dual([0.9, 0.8, -0.2], 1.6, &st[1], &sd[1]);
         let want = vertex_energy_d2(&f0, &f1, &c);
         let target = want_target(&f0, &f1, &c);
-        let j0 = EdgeJet::new([0.9, 0.35, -0.4], 0.7, &st[0], &sd[0]);
-        let j1 = EdgeJet::new([0.9, 0.8, -0.2], 1.6, &st[1], &sd[1]);
+        let j0 = EdgeRot::new(&V3::new(0.9, 0.35, -0.4), 1.0, &st[0], &sd[0], 0.7).unwrap();
+        let j1 = EdgeRot::new(&V3::new(0.9, 0.8, -0.2), 1.0, &st[1], &sd[1], 1.6).unwrap();
         let (f0, f1) = (j0, j1);
         let hs = want.h.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let diff = |h: &[f64; 36]| {
