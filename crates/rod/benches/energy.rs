@@ -1,6 +1,8 @@
 //! Energy + gradient of 1, 5 and 20 rods × 100 edges at a curved, twisted
 //! configuration away from the sources. Prints ns per vertex at the end
-//! (median of repeated timings), the figure the ≤ 100 ns target refers to.
+//! (median of repeated timings), the figure issue 11's ≤ 50 ns target refers to.
+//! `ENERGY_REPS=n` / `HESSIAN_REPS=n`: only n evaluations of the 20-rod case, for
+//! `perf stat` (fixed work, steadier than the wall clock on a shared machine).
 
 use criterion::{black_box, BenchmarkId, Criterion, Throughput};
 use nalgebra::{Rotation3, Unit, Vector3};
@@ -159,6 +161,17 @@ fn main() {
         for _ in 0..n.parse::<usize>().unwrap() {
             sys.hessian_values(black_box(&x), 1.0, &[], black_box(&mut h))
                 .unwrap();
+        }
+        return;
+    }
+    if let Ok(n) = std::env::var("ENERGY_REPS") {
+        let (sys, x) = setup(20);
+        let mut g = vec![0.0; sys.n_vars()];
+        for _ in 0..n.parse::<usize>().unwrap() {
+            black_box(
+                sys.energy_gradient(black_box(&x), black_box(&mut g))
+                    .unwrap(),
+            );
         }
         return;
     }

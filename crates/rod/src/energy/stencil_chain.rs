@@ -99,7 +99,7 @@ const fn pk(i: usize, j: usize) -> usize {
 }
 
 /// Γ += w (eₖ eₗᵀ + eₗ eₖᵀ) for k ≠ l, or w eₖ eₖᵀ for k = l.
-#[inline(always)]
+#[cfg(test)]
 fn sym(m: &mut [[f64; Q]; Q], k: usize, l: usize, w: f64) {
     m[k][l] += w;
     if k != l {
@@ -140,13 +140,10 @@ fn mul_ma(m: &[[f64; 3]; 3], a: &[[f64; 4]; 3]) -> [[f64; 4]; 3] {
     })
 }
 
-/// Σ_v w_v·∇²v over one edge's (e, θ), packed lower 4×4, for its frame vectors v
-/// paired with weights w_v: ∂ᵢ∂ⱼv = ∂ᵢΩⱼ × v + Ωⱼ × (Ωᵢ × v) gives
-/// ∂ᵢΩⱼ·s + Ωᵢᵀ P Ωⱼ with s = Σ v × w_v and P = Σ w_v vᵀ − (Σ w_v·v) I, and
-/// ∂ᵢΩⱼ·s = (s × ∂ᵢt)ⱼ/|e| − (s × t)ⱼ tᵢ/|e|² + (s·∂ᵢt) gⱼ + (s·t) ∂ᵢgⱼ (zero
-/// for i = θ: A depends on e alone).
+/// s = Σ v × w_v and P = Σ w_v vᵀ − (Σ w_v·v) I of an edge's frame vectors v
+/// paired with weights w_v (see [`edge_block`]).
 #[inline(always)]
-fn edge_block(r: &EdgeRot, vw: [(&V3, &V3); 3]) -> [f64; 10] {
+fn turn_weights(vw: [(&V3, &V3); 3]) -> (V3, [[f64; 3]; 3]) {
     let mut s = V3::zeros();
     let mut p = [[0.0; 3]; 3];
     let mut wv = 0.0;
@@ -162,7 +159,16 @@ fn edge_block(r: &EdgeRot, vw: [(&V3, &V3); 3]) -> [f64; 10] {
     for (a, row) in p.iter_mut().enumerate() {
         row[a] -= wv;
     }
-    let pa = mul_ma(&p, &r.a);
+    (s, p)
+}
+
+/// Σ_v w_v·∇²v over one edge's (e, θ), packed lower 4×4, from [`turn_weights`]: ∂ᵢ∂ⱼv = ∂ᵢΩⱼ × v + Ωⱼ × (Ωᵢ × v) gives
+/// ∂ᵢΩⱼ·s + Ωᵢᵀ P Ωⱼ with s = Σ v × w_v and P = Σ w_v vᵀ − (Σ w_v·v) I, and
+/// ∂ᵢΩⱼ·s = (s × ∂ᵢt)ⱼ/|e| − (s × t)ⱼ tᵢ/|e|² + (s·∂ᵢt) gⱼ + (s·t) ∂ᵢgⱼ (zero
+/// for i = θ: A depends on e alone).
+#[inline(always)]
+fn edge_block(r: &EdgeRot, (s, p): &(V3, [[f64; 3]; 3])) -> [f64; 10] {
+    let pa = mul_ma(p, &r.a);
     let a = &r.a;
     let mut h = [0.0; 10];
     for i in 0..4 {
@@ -216,7 +222,7 @@ fn assemble<const DROP: u8>(
             cm[d][k] = x[d];
         }
     }
-    let (mut energy, gam, big) = energy_in_products::<DROP>(&q, unwrap, c);
+    let (mut energy, gam, gamma) = energy_in_products::<DROP>(&q, unwrap, c);
     let (a0, a1) = (&f0.a, &f1.a);
 
     // The gradient: ±Aᵀ Σₖ γₖ cₖ.
@@ -227,62 +233,27 @@ fn assemble<const DROP: u8>(
         grad[4 + j] = -(a1[0][j] * gc[0] + a1[1][j] * gc[1] + a1[2][j] * gc[2]);
     }
     // M = C Γ Cᵀ.
-    let mut wc = [[0.0; Q]; 3];
-    for d in 0..3 {
-        for l in 0..Q {
-            wc[d][l] = (0..Q).map(|k| cm[d][k] * big[k][l]).sum();
-        }
-    }
-    let mut mm = [[0.0; 3]; 3];
-    for d in 0..3 {
-        for e in 0..=d {
-            let v: f64 = (0..Q).map(|l| wc[d][l] * cm[e][l]).sum();
-            mm[d][e] = v;
-            mm[e][d] = v;
-        }
-    }
-    // Σₖ γₖ ∇²qₖ: its mixed part Σₖ γₖ (Ω¹ × bₖ)·(Ω⁰ × aₖ) = Ω¹ᵀ N Ω⁰ with
-    // N = (Σ γₖ qₖ) I − Σₖ γₖ aₖ bₖᵀ; with Gᵀ Γ G's −A¹ᵀ M A⁰ the edge–edge
-    // block is A¹ᵀ (N − M) A⁰.
+    let mm = gamma.congruence(&cm);
+    // Σₖ γₖ ∇²qₖ, each frame vector weighted by the other edge's vectors it
+    // meets in q: the edge blocks ...
     let gam = if DROP == 1 { [0.0; Q] } else { gam };
-    let mut nm = [[0.0; 3]; 3]; // nm[d][e] multiplies Ω¹[d] Ω⁰[e]
-    if DROP != 2 {
-        let gq: f64 = (0..Q).map(|k| gam[k] * q[k]).sum();
-        for (k, (a, b)) in pairs.iter().enumerate() {
-            for d in 0..3 {
-                for e in 0..3 {
-                    nm[d][e] -= gam[k] * a[d] * b[e];
-                }
-            }
-        }
-        for d in 0..3 {
-            nm[d][d] += gq;
-        }
-    }
-    for d in 0..3 {
-        for e in 0..3 {
-            nm[d][e] -= mm[d][e];
-        }
-    }
+    let w0 = turn_weights([
+        (t0, &(t1 * gam[0] + m11 * gam[3] + m21 * gam[4])),
+        (m10, &(t1 * gam[1] + m11 * gam[5] + m21 * gam[6])),
+        (m20, &(t1 * gam[2])),
+    ]);
+    let w1 = turn_weights([
+        (t1, &(t0 * gam[0] + m10 * gam[1] + m20 * gam[2])),
+        (m11, &(t0 * gam[3] + m10 * gam[5])),
+        (m21, &(t0 * gam[4] + m10 * gam[6])),
+    ]);
+    let (b0, b1) = (edge_block(f0, &w0), edge_block(f1, &w1));
+    // ... and the mixed part Σₖ γₖ (Ω¹ × bₖ)·(Ω⁰ × aₖ) = Ω¹ᵀ N Ω⁰ with
+    // N = (Σ γₖ qₖ) I − Σₖ γₖ aₖ bₖᵀ = −P⁰ᵀ (edge i−1's [`turn_weights`]); with
+    // Gᵀ Γ G's −A¹ᵀ M A⁰ the edge–edge block is A¹ᵀ (N − M) A⁰.
+    let p0 = if DROP == 2 { [[0.0; 3]; 3] } else { w0.1 };
+    let nm: [[f64; 3]; 3] = std::array::from_fn(|d| std::array::from_fn(|e| -p0[e][d] - mm[d][e]));
     let (ma0, ma1, na0) = (mul_ma(&mm, a0), mul_ma(&mm, a1), mul_ma(&nm, a0));
-    // ... and the edge blocks, each frame vector weighted by the other edge's
-    // vectors it meets in q.
-    let b0 = edge_block(
-        f0,
-        [
-            (t0, &(t1 * gam[0] + m11 * gam[3] + m21 * gam[4])),
-            (m10, &(t1 * gam[1] + m11 * gam[5] + m21 * gam[6])),
-            (m20, &(t1 * gam[2])),
-        ],
-    );
-    let b1 = edge_block(
-        f1,
-        [
-            (t1, &(t0 * gam[0] + m10 * gam[1] + m20 * gam[2])),
-            (m11, &(t0 * gam[3] + m10 * gam[5])),
-            (m21, &(t0 * gam[4] + m10 * gam[6])),
-        ],
-    );
     let mut h = [0.0; 36];
     for i in 0..4 {
         for j in 0..=i {
@@ -334,7 +305,7 @@ fn energy_in_products<const DROP: u8>(
     q: &[f64; Q],
     unwrap: impl Fn(f64) -> f64,
     c: &StencilConsts,
-) -> (f64, [f64; Q], [[f64; Q]; Q]) {
+) -> (f64, [f64; Q], Gamma) {
     let [cs, b0, b1, b2, b3, p, r] = *q;
     let i1 = 1.0 / (1.0 + cs);
     let (i2, i3) = (i1 * i1, i1 * i1 * i1);
@@ -374,19 +345,24 @@ fn energy_in_products<const DROP: u8>(
     let gam: [f64; Q] =
         std::array::from_fn(|k| es[0] * da[k] + es[1] * db[k] + ks * ds[k] + kc * dc[k]);
     // Γ: the strains' own second derivatives in q, weighted by the energy's
-    // first derivatives in them ...
-    let mut big = [[0.0; Q]; Q];
-    big[0][0] = 4.0 * i3 * (es[0] * b0 + es[1] * b1) - 2.0 * i3 * b1 * (ks * b2 + kc * b3);
-    sym(&mut big, 0, 1, -2.0 * i2 * es[0]);
-    sym(&mut big, 0, 2, -2.0 * i2 * es[1] + i2 * (ks * b2 + kc * b3));
-    sym(&mut big, 0, 3, i2 * b1 * ks);
-    sym(&mut big, 0, 4, i2 * b1 * kc);
-    sym(&mut big, 0, 5, kc);
-    sym(&mut big, 0, 6, -ks);
-    sym(&mut big, 1, 3, -kc);
-    sym(&mut big, 1, 4, ks);
-    sym(&mut big, 2, 3, -i1 * ks);
-    sym(&mut big, 2, 4, -i1 * kc);
+    // first derivatives in them (the sparse part) ...
+    let sparse = [
+        (
+            0,
+            0,
+            0.5 * (4.0 * i3 * (es[0] * b0 + es[1] * b1) - 2.0 * i3 * b1 * (ks * b2 + kc * b3)),
+        ),
+        (0, 1, -2.0 * i2 * es[0]),
+        (0, 2, -2.0 * i2 * es[1] + i2 * (ks * b2 + kc * b3)),
+        (0, 3, i2 * b1 * ks),
+        (0, 4, i2 * b1 * kc),
+        (0, 5, kc),
+        (0, 6, -ks),
+        (1, 3, -kc),
+        (1, 4, ks),
+        (2, 3, -i1 * ks),
+        (2, 4, -i1 * kc),
+    ];
     // ... plus Vᵀ K V over V = (∇ω⁰₁, ∇ω⁰₂, ∇S, ∇C), K the energy's second
     // derivatives in (ω⁰₁, ω⁰₂, m) with ∇m = m_S ∇S + m_C ∇C, and m's own
     // second derivatives in (S, C).
@@ -395,7 +371,7 @@ fn energy_in_products<const DROP: u8>(
         (ess[0][2], ess[1][2], ess[2][0], ess[2][1]) = (0.0, 0.0, 0.0, 0.0);
     }
     let e2m = ess[2][2];
-    let kmat = [
+    let k = [
         [ess[0][0], ess[0][1], ess[0][2] * m_s, ess[0][2] * m_c],
         [ess[0][1], ess[1][1], ess[1][2] * m_s, ess[1][2] * m_c],
         [
@@ -411,20 +387,81 @@ fn energy_in_products<const DROP: u8>(
             e2m * m_c * m_c + em * m_cc,
         ],
     ];
-    let v = [&da, &db, &ds, &dc];
-    let kv: [[f64; Q]; 4] = std::array::from_fn(|a| {
-        std::array::from_fn(|k| (0..4).map(|b| kmat[a][b] * v[b][k]).sum())
-    });
-    for k in 0..Q {
-        for l in 0..=k {
-            let s: f64 = (0..4).map(|a| v[a][k] * kv[a][l]).sum();
-            big[k][l] += s;
-            if l != k {
-                big[l][k] += s;
+    (
+        e,
+        gam,
+        Gamma {
+            sparse,
+            v: [da, db, ds, dc],
+            k,
+        },
+    )
+}
+
+/// The energy's Hessian Γ in the products q: Σ w (eₖ eₗᵀ + eₗ eₖᵀ) over
+/// `sparse` (k ≤ l; the diagonal's w is half its entry) + Vᵀ K V.
+struct Gamma {
+    sparse: [(usize, usize, f64); 11],
+    v: [[f64; Q]; 4],
+    k: [[f64; 4]; 4],
+}
+
+impl Gamma {
+    /// C Γ Cᵀ for the 3×7 `cm`, lower triangle filled both ways: through
+    /// C Vᵀ (3×4) and the sparse pairs, without forming the 7×7 Γ.
+    #[inline(always)]
+    fn congruence(&self, cm: &[[f64; Q]; 3]) -> [[f64; 3]; 3] {
+        let cv: [[f64; 4]; 3] = std::array::from_fn(|d| {
+            std::array::from_fn(|a| (0..Q).map(|k| cm[d][k] * self.v[a][k]).sum())
+        });
+        let cvk: [[f64; 4]; 3] = std::array::from_fn(|d| {
+            std::array::from_fn(|b| (0..4).map(|a| cv[d][a] * self.k[a][b]).sum())
+        });
+        // The sparse pairs are (0, l) and (1|2, 3|4): Σ cᵢ zᵢᵀ + zᵢ cᵢᵀ over
+        // i = 0, 1, 2 with zᵢ the w-weighted sums of the cₗ they pair with.
+        let col = |k: usize| [cm[0][k], cm[1][k], cm[2][k]];
+        let mut z = [[0.0; 3]; 3];
+        for &(k, l, w) in &self.sparse {
+            let (i, o) = if k == 0 { (0, l) } else { (k, l) };
+            let c = col(o);
+            for d in 0..3 {
+                z[i][d] += w * c[d];
             }
         }
+        let ci = [col(0), col(1), col(2)];
+        let mut m = [[0.0; 3]; 3];
+        for d in 0..3 {
+            for e in 0..=d {
+                let mut v: f64 = (0..4).map(|b| cvk[d][b] * cv[e][b]).sum();
+                for i in 0..3 {
+                    v += ci[i][d] * z[i][e] + z[i][d] * ci[i][e];
+                }
+                m[d][e] = v;
+                m[e][d] = v;
+            }
+        }
+        m
     }
-    (e, gam, big)
+
+    /// The dense 7×7 Γ (tests).
+    #[cfg(test)]
+    #[allow(clippy::needless_range_loop)]
+    fn dense(&self) -> [[f64; Q]; Q] {
+        let mut g = [[0.0; Q]; Q];
+        for &(k, l, w) in &self.sparse {
+            sym(&mut g, k, l, if k == l { 2.0 * w } else { w });
+        }
+        for k in 0..Q {
+            for l in 0..Q {
+                for a in 0..4 {
+                    for b in 0..4 {
+                        g[k][l] += self.v[a][k] * self.k[a][b] * self.v[b][l];
+                    }
+                }
+            }
+        }
+        g
+    }
 }
 
 #[cfg(test)]
@@ -516,6 +553,34 @@ mod tests {
             }
         }
         eprintln!("worst relative Hessian difference {worst:.1e}");
+    }
+
+    /// C Γ Cᵀ through the structured Γ equals the product with the dense 7×7 Γ.
+    #[test]
+    fn structured_congruence_equals_the_dense_one() {
+        let q = [0.3, 0.2, -0.4, 0.1, 0.5, 0.7, -0.6];
+        let rest = [0.1, -0.2, 0.05, 0.3];
+        let c = crate::energy::stencil::strong_axis_test_consts(&rest);
+        let (_, _, gamma) = energy_in_products::<KEEP_ALL>(&q, |m| m, &c);
+        let cm = [
+            [0.3, -1.0, 0.2, 0.8, -0.5, 0.1, 0.9],
+            [0.7, 0.4, -0.3, 0.2, 0.6, -0.8, 0.05],
+            [-0.2, 0.9, 0.5, -0.7, 0.3, 0.4, -0.1],
+        ];
+        let g = gamma.dense();
+        let m = gamma.congruence(&cm);
+        let scale = g.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
+        for d in 0..3 {
+            for e in 0..3 {
+                let mut want = 0.0;
+                for k in 0..Q {
+                    for l in 0..Q {
+                        want += cm[d][k] * g[k][l] * cm[e][l];
+                    }
+                }
+                assert!((m[d][e] - want).abs() < 1e-12 * scale, "{d}{e}");
+            }
+        }
     }
 
     fn near(target: f64) -> impl Fn(f64) -> f64 {
