@@ -4,7 +4,7 @@
 //! Energy: each interior vertex's bending, twisting (and stretching) energy
 //! is a function of its two edges' (e, θ); its 8×8 Hessian comes from the
 //! chain rule through the edges' frame products
-//! (`energy::stencil_chain`, over per-edge jets; the 8-variable
+//! (`energy::stencil_chain`, through each edge's rigid turn; the 8-variable
 //! second-order duals of [`crate::hyperdual`] are its test oracle) and is
 //! mapped onto the 11 variables x_{i−1}, x_i, x_{i+1}, θ_{i−1}, θ_i. Vertex loads are linear
 //! (no Hessian). Constraints: each family emits its own entries
