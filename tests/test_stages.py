@@ -292,3 +292,16 @@ def test_stage_two_without_second_order_corrections_reaches_the_same_equilibrium
     for a, b in zip(ours["II"].panels, soc["II"].panels, strict=True):
         assert np.abs(a.vertices - b.vertices).max() < 1e-6
     assert ours["II"].ipopt["iterations"] < soc["II"].ipopt["iterations"]
+
+
+def test_a_solve_on_the_round_off_floor_stops_once_the_energy_stops_changing():
+    """The pentafoil's Stage III reaches its minimum at iteration ~6 with the scaled dual
+    infeasibility at its round-off floor, just above tol; with IPOPT's default 15
+    acceptable iterations it took 12 more steps that change nothing."""
+    d = interlace.load(EXAMPLES / "pentafoil.json")
+    _, ours = run_stages(d)
+    _, slow = run_stages(d, ipopt_options={"acceptable_iter": 15, "acceptable_obj_change_tol": 1e20})
+    assert ours["III"].energy["total"] == pytest.approx(slow["III"].energy["total"], rel=1e-11)
+    for a, b in zip(ours["III"].panels, slow["III"].panels, strict=True):
+        assert np.abs(a.vertices - b.vertices).max() < 1e-7
+    assert ours["III"].ipopt["iterations"] < slow["III"].ipopt["iterations"]

@@ -37,6 +37,13 @@ DEFAULT_IPOPT: dict[str, Any] = {
     "hessian_approximation": "exact",
     "tol": 1e-8,  # on forces relative to the Euler force scale (see ipopt_solve)
     "acceptable_tol": 1e-6,
+    # Where tol sits on the round-off floor of the forces (the trefoil at 120 edges, the
+    # pentafoil at 60 and 120: 1.1e-8 at iteration 4-6), IPOPT took 12 more steps of
+    # ~1e-15 before its 15 acceptable iterations ran out. Two acceptable iterations in
+    # which the energy changes by less than 1e-12 (relative) say the same: 18 -> 6
+    # iterations there, the energies the same to 12 digits (docs/rod-speed.md).
+    "acceptable_iter": 2,
+    "acceptable_obj_change_tol": 1e-12,
     "constr_viol_tol": 1e-10,
     "max_iter": 5000,
     "mu_strategy": "adaptive",
