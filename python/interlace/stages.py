@@ -51,6 +51,11 @@ DEFAULT_IPOPT: dict[str, Any] = {
     # the same iterates and energies on the case studies, ~15-20 % less IPOPT time
     # (docs/rod-speed.md).
     "mumps_scaling": 0,
+    # Iterative refinement only where a solve's residual asks for it (Ipopt refines at
+    # least once by default): the same energies to 12 digits and iterations (476 against
+    # 477 over the case studies at 0.5/1/2x edges), 8-10 % less CPU on the pentafoil and
+    # the gridshell (docs/rod-speed.md).
+    "min_refinement_steps": 0,
     "print_level": 0,
     "sb": "yes",
 }
