@@ -403,3 +403,22 @@ def test_edge_contact_pairs_are_boundary_edges_of_different_panels():
         sim.edge_contact_pairs([0.01], 0.2)
     with pytest.raises(ValueError, match="reach"):
         sim.edge_contact_pairs([0.01, 0.01], -1.0)
+
+
+def test_newton_solve_that_cannot_reach_its_tolerance_ends_as_stalled(monkeypatch):
+    """A tolerance of 0 is below the forces' round-off: the solve stops as stalled after
+    a few iterations without progress (without the check it runs to its limit of
+    NEWTON_MAX_ITER = 1000 iterations), and says so with the residual and the places."""
+    sim, _ = _sagging()
+    first = S.static_settle(sim, [0.01, 0.01])
+    assert first["status_name"] == "converged" and first["at_rest"]
+    monkeypatch.setattr(S, "STATIC_TOL", 0.0)
+    monkeypatch.setattr(S, "_force_floor", lambda sim: 0.0)
+    x0 = sim.positions.copy()
+    out = S.static_settle(sim, [0.01, 0.01])
+    assert out["status_name"] == "stalled" and out["status"] == -4 and not out["ok"]
+    assert out["iterations"] <= 30 < S.NEWTON_MAX_ITER
+    msg = out["message"]
+    assert "stalled" in msg and "> tolerance 0 N" in msg and "round-off" in msg
+    assert "panel 1 vertex" in msg  # the free strip carries the residual
+    assert np.array_equal(sim.positions, x0)  # back at the start, as on every failure

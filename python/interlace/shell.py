@@ -941,6 +941,10 @@ def _newton_settle(
             break
         more = sim.static_newton(int(max_iter) - int(out["iterations"]), 0.1 * final, poll,
                                  NEWTON_REPULSION_CURVATURE)
+        if more["status"] == "stalled" and more["residual"] <= tol:
+            # the tighter tolerance is below what the forces resolve (their round-off);
+            # the first one is still met
+            more["status"] = "converged"
         more["iterations"] += out["iterations"]
         for k in ("evaluations", "rejected", "impact_limited", "projected", "shifted",
                   "factorisations", "structures"):
@@ -959,8 +963,37 @@ def _newton_settle(
         "stopped": "Newton: stopped",
     }
     status = str(out["status"])
+    if status == "stalled":
+        messages["stalled"] = (
+            f"Newton: stalled: no progress in {out['stall_window']} iterations (the potential "
+            f"not lower by more than its round-off, the residual not lower) at residual "
+            f"{out['residual']:.3g} N > tolerance {tol:.3g} N after {out['iterations']} "
+            f"iterations; largest net forces {_largest_forces(sim)}. "
+            + (
+                f"That is within the forces' round-off (below 1e-6 of the reactions, {scale:.3g} N): "
+                "the tolerance is below what they resolve"
+                if out["residual"] <= 1e-6 * scale
+                else "A contact pressed harder than the panels can balance does this: check the "
+                "supports and couplings of the panels named, give the overlaps there a larger "
+                "offset, or refine the mesh there"
+            )
+        )
     return {**out, "x": np.asarray(sim.positions, dtype=float).ravel(), "status_name": status,
             "message": messages.get(status, status), "edge_pairs": len(edge_pairs)}
+
+
+def _largest_forces(sim: _core.ShellSimulation, most: int = 3) -> str:
+    """Where the residual is: the free vertices with the largest net force, with their
+    panel, position (m) and force (N)."""
+    f = np.linalg.norm(np.asarray(sim.forces(), dtype=float), axis=1)
+    panels = np.asarray(sim.current_mesh().vertex_panels)
+    x = np.asarray(sim.positions, dtype=float)
+    top = np.argsort(-f, kind="stable")[:most]
+    return "; ".join(
+        f"panel {int(panels[v])} vertex {int(v)} at ({x[v, 0]:.3f}, {x[v, 1]:.3f}, {x[v, 2]:.3f}) m: "
+        f"{f[v]:.3g} N"
+        for v in top
+    )
 
 
 def static_settle(
@@ -983,7 +1016,9 @@ def static_settle(
     and IPOPT ``options``). Without ``thickness`` the Newton solve has no barrier (the
     potential alone, steps kept from crossing). Same return fields either way
     (``status`` is 0 for a converged Newton solve, −1 at its iteration limit, −2 for a
-    failed line search or factorisation, −3 stopped; ``status_name`` names it); either
+    failed line search or factorisation, −3 stopped, −4 stalled — no progress in
+    ``stall_window`` iterations, crates/shell/src/newton.rs; ``status_name`` names it,
+    ``message`` says where the largest forces are); either
     leaves ``sim`` at the solution if it is accepted, else at the starting positions.
     The Newton path leaves the barrier set on ``sim`` (its residual is the model's)."""
     method = STATIC_METHOD if method is None else method
@@ -1010,7 +1045,7 @@ def static_settle(
     residual = float(sim.residual())
     tolerance = at_rest_tolerance(sim)
     codes = {"converged": 0, "max_iterations": -1, "line_search_failed": -2,
-             "factorisation_failed": -2, "stopped": -3}
+             "factorisation_failed": -2, "stopped": -3, "stalled": -4}
     return {
         "ok": ok,
         "method": "newton",

@@ -898,6 +898,7 @@ impl PyShellSimulation {
         d.set_item("lowered_pairs", r.lowered_pairs)?;
         d.set_item("contact_pairs", r.contact_pairs)?;
         d.set_item("active_pairs", r.active_pairs)?;
+        d.set_item("stall_window", ::shell::newton::STALL_WINDOW)?;
         let [a, f, c, l] = r.seconds;
         let t = PyDict::new(py);
         t.set_item("hessian", a)?;

@@ -33,9 +33,19 @@
 //! 4. Stop when the residual (largest net force on a free vertex, barrier
 //!    forces included) is at most the tolerance.
 //!
+//! 5. Stop as stalled when [`STALL_WINDOW`] iterations in a row made no
+//!    progress: the potential not below its lowest value by more than its
+//!    round-off (cumulatively, from the last iterate that lowered it by
+//!    more), and the residual not below its lowest value. The line search
+//!    accepts steps that lower Π by less than its round-off, so a solve that
+//!    is stuck (a residual floor above the tolerance, a contact it cannot
+//!    balance) would otherwise go on to `max_iterations` with the residual
+//!    wandering. The solve then ends at the iterate of lowest residual since
+//!    the potential last fell.
+//!
 //! Bounded: at most `max_iterations` iterations, 12 shifts per iteration,
-//! 40 halvings per line search, and `poll` (called every iteration) may
-//! stop it.
+//! 40 halvings per line search, [`STALL_WINDOW`] iterations without
+//! progress, and `poll` (called every iteration) may stop it.
 
 use faer::linalg::solvers::SolveCore;
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
@@ -72,6 +82,8 @@ pub enum NewtonStatus {
     Factorisation,
     /// `poll` returned false.
     Stopped,
+    /// [`STALL_WINDOW`] iterations without progress (module docs, 5.).
+    Stalled,
 }
 
 impl NewtonStatus {
@@ -83,6 +95,7 @@ impl NewtonStatus {
             NewtonStatus::LineSearchFailed => "line_search_failed",
             NewtonStatus::Factorisation => "factorisation_failed",
             NewtonStatus::Stopped => "stopped",
+            NewtonStatus::Stalled => "stalled",
         }
     }
 }
@@ -309,6 +322,63 @@ const MAX_SHIFTS: usize = 12;
 const FIRST_SHIFT: f64 = 1e-8;
 /// Largest shift τ tried on the unprojected matrix before projecting.
 const MAX_SMALL_SHIFT: f64 = 1e-2;
+/// Iterations in a row without progress (module docs, 5.) after which the
+/// solve stops as [`NewtonStatus::Stalled`]. What carries over from one
+/// iteration to the next besides the positions is the Levenberg–Marquardt
+/// shift: after a step shifted by the largest small shift (10⁻²) the next
+/// ones start from a tenth of the last, down to 10⁻⁸, and then the exact
+/// matrix again: log₁₀(10⁻²/10⁻⁸) + 1 = 7 iterations. A window that long has
+/// been through every matrix the fallback chain would use from where the
+/// progress stopped.
+pub const STALL_WINDOW: usize = 7;
+
+/// Progress of the iterates (module docs, 5.).
+struct Progress {
+    /// Potential at the last iterate that lowered it by more than its round-off.
+    energy: f64,
+    /// Lowest residual so far.
+    residual: f64,
+    /// Last iteration with progress.
+    at: usize,
+    /// Lowest residual since the potential last fell, and its iterate.
+    window_residual: f64,
+    window_x: Vec<V3>,
+}
+
+impl Progress {
+    fn new(energy: f64, residual: f64, x: &[V3]) -> Self {
+        Progress {
+            energy,
+            residual,
+            at: 0,
+            window_residual: residual,
+            window_x: x.to_vec(),
+        }
+    }
+
+    /// Records iterate `it`; true if it made progress.
+    fn update(&mut self, it: usize, energy: f64, residual: f64, x: &[V3]) -> bool {
+        let mut made = false;
+        if energy < self.energy - ENERGY_ROUND_OFF * self.energy.abs() {
+            self.energy = energy;
+            self.window_residual = f64::INFINITY;
+            made = true;
+        }
+        if residual < self.residual {
+            self.residual = residual;
+            made = true;
+        }
+        if residual < self.window_residual {
+            self.window_residual = residual;
+            self.window_x.clear();
+            self.window_x.extend_from_slice(x);
+        }
+        if made {
+            self.at = it;
+        }
+        made
+    }
+}
 
 /// Minimises the potential of `sim` (with its barrier, if set) from the
 /// current positions, which must be intersection-free (module docs). Leaves
@@ -375,6 +445,7 @@ pub fn solve(
         residual: r,
         ..Default::default()
     };
+    let mut progress = Progress::new(energy, r, &x);
     for it in 0..=options.max_iterations {
         last.iteration = it;
         report.iterations = it;
@@ -383,6 +454,23 @@ pub fn solve(
             break;
         }
         if it == options.max_iterations {
+            break;
+        }
+        if it - progress.at >= STALL_WINDOW {
+            report.status = NewtonStatus::Stalled;
+            if progress.window_residual < r {
+                // back to the iterate of lowest residual, unless the ratchet has
+                // since raised an offset past it (its potential infinite)
+                let back = std::mem::take(&mut progress.window_x);
+                sim.set_positions(&back)?;
+                if sim.refresh_contact()? > 0 || !sim.potential().is_finite() {
+                    sim.set_positions(&x)?;
+                    sim.refresh_contact()?;
+                }
+                energy = sim.potential();
+                f = sim.forces();
+                r = residual(&f);
+            }
             break;
         }
         if !poll(&last) {
@@ -557,6 +645,7 @@ pub fn solve(
         energy = sim.potential();
         f = sim.forces();
         r = residual(&f);
+        progress.update(it + 1, energy, r, &x);
         last = NewtonIteration {
             iteration: it + 1,
             energy,
@@ -574,4 +663,29 @@ pub fn solve(
         sim.proximity_pairs().len() + sim.barrier().map_or(0, |b| b.edge_pairs().len());
     report.active_pairs = sim.active_barrier_pairs();
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stall_window_spans_the_shift_schedule() {
+        let steps = (MAX_SMALL_SHIFT / FIRST_SHIFT).log10().round() as usize;
+        assert_eq!(STALL_WINDOW, steps + 1);
+    }
+
+    #[test]
+    fn progress_is_a_fall_of_the_potential_beyond_round_off_or_a_new_lowest_residual() {
+        let x = vec![V3::zeros(); 2];
+        let mut p = Progress::new(100.0, 1.0, &x);
+        // the potential lower by less than its round-off, the residual higher
+        assert!(!p.update(1, 100.0 - 1e-10, 2.0, &x));
+        // the falls add up from the last progress: 2·10⁻⁹ > 10⁻¹¹·100
+        assert!(p.update(2, 100.0 - 2e-9, 2.0, &x));
+        assert_eq!(p.at, 2);
+        assert!(!p.update(3, 100.0, 1.5, &x));
+        assert_eq!(p.window_residual, 1.5);
+        assert!(p.update(4, 100.0, 0.5, &x));
+    }
 }

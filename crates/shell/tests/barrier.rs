@@ -6,8 +6,9 @@
 //! b'∇²d part (or with its sign flipped) failing the same check; the
 //! projection giving a positive semi-definite matrix that is the Hessian
 //! itself where that already is; the assembled simulation barrier against
-//! differences of its forces; and a Newton solve of two panels pressed
-//! together ending at rest with the faces apart.
+//! differences of its forces; a Newton solve of two panels pressed
+//! together ending at rest with the faces apart; and the same solve with a
+//! tolerance it cannot reach ending as stalled.
 
 mod common;
 
@@ -17,7 +18,7 @@ use shell::contact::barrier::{
     barrier, barrier_derivatives, pair_energy, pair_gradient, pair_hessian, project_psd,
     BarrierParams, PairKind,
 };
-use shell::newton::{solve, NewtonOptions, NewtonStatus};
+use shell::newton::{solve, NewtonOptions, NewtonStatus, STALL_WINDOW};
 use shell::{Material, RodStrip, ShellMesh, Simulation, SimulationOptions, StripOptions, V3};
 
 type P3 = [f64; 3];
@@ -306,6 +307,55 @@ fn newton_rests_two_pressed_strips_with_the_faces_apart() {
     .unwrap();
     assert_eq!(stopped.status, NewtonStatus::Stopped);
     assert_eq!(stopped.iterations, 2);
+}
+
+/// A solve that cannot reach its tolerance (0: below the forces' round-off, at
+/// rest on the barrier) ends as stalled within a few stall windows. Without
+/// the check it goes on for 82 iterations, the line searches accepting steps
+/// whose potential change is round-off, until one fails (on the strip
+/// resting on another of `tests/test_shell_static.py` it runs to the limit).
+#[test]
+fn newton_stops_a_stalled_solve_well_before_its_iteration_limit() {
+    let mut sim = crossing(0.012, 0.03);
+    sim.set_barrier(&[0.01, 0.01], 0.05, None, &[]).unwrap();
+    let tol = 1e-6 * sim.reactions().iter().map(|r| r.norm()).fold(1.0, f64::max);
+    let options = |tolerance| NewtonOptions {
+        max_iterations: 1000,
+        tolerance,
+        repulsion_curvature: true,
+    };
+    let first = solve(&mut sim, options(tol), |_| true).unwrap();
+    assert_eq!(first.status, NewtonStatus::Converged, "{first:?}");
+    let start = sim.residual();
+    let mut residuals = Vec::new();
+    let out = solve(&mut sim, options(0.0), |it| {
+        residuals.push(it.residual);
+        true
+    })
+    .unwrap();
+    assert_eq!(out.status, NewtonStatus::Stalled, "{out:?}");
+    assert!(
+        out.iterations >= STALL_WINDOW && out.iterations <= 4 * STALL_WINDOW,
+        "stalled after {} iterations",
+        out.iterations
+    );
+    // the last STALL_WINDOW iterates lowered neither the residual's record
+    // nor the potential beyond its round-off
+    let best = residuals.iter().copied().fold(f64::INFINITY, f64::min);
+    let before = residuals[..residuals.len() - STALL_WINDOW + 1]
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(best, before);
+    // it ends at an iterate of the stalled window with the lowest residual,
+    // intersection-free with the faces apart
+    assert!(out.residual <= residuals[residuals.len() - STALL_WINDOW]);
+    assert!(out.residual == sim.residual() && out.residual.is_finite());
+    assert!(sim.intersections().is_empty() && sim.potential().is_finite());
+    println!(
+        "converged in {}, then stalled after {} iterations at {:.3e} N (from {start:.3e} N)",
+        first.iterations, out.iterations, out.residual
+    );
 }
 
 #[test]
