@@ -59,15 +59,19 @@ def test_two_strips_braided_0_22_m_apart_end_at_rest():
 
 
 @pytest.mark.slow
-def test_two_strips_braided_0_23_m_apart_on_7_rows_end_at_rest():
-    """The Newton static solve descends monotonically here from a start 6x its rest energy
-    (8.4 kJ -> 1.43 kJ) and needs 202 iterations: with the former limit of 200 it stopped
-    3.5e5 N from rest on the way (docs/shell-solver.md, "The braid")."""
-    d = braided_strips(spacing=0.23)
-    d = replace(d, shell=replace(d.shell, rows=7))
+@pytest.mark.parametrize(("spacing", "rows", "most"), [(0.23, 7, 120), (0.21, 5, 190)])
+def test_two_strips_braided_0_21_and_0_23_m_apart_end_at_rest(spacing, rows, most):
+    """The Newton static solve descends monotonically here from a start 6-18x its rest
+    energy; without the contacts ahead (crates/shell/src/newton.rs) it needed 202 (0.23 m, 7
+    rows) and 204 (0.21 m, 5 rows) iterations, more than the former limit of 200, with them
+    94 and 170 (docs/shell-solver.md, "Contacts ahead"). Slow but steady: the stall check
+    must not stop it."""
+    d = braided_strips(spacing=spacing)
+    d = replace(d, shell=replace(d.shell, rows=rows))
     res = interlace.solve(d)
     check_woven(d, res)
-    assert res.shell["static"]["iterations"] > 200  # what the former limit cut off
+    assert res.shell["static"]["status"] == 0
+    assert res.shell["static"]["iterations"] <= most  # the contacts ahead at work
 
 
 @pytest.mark.parametrize(

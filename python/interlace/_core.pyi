@@ -230,6 +230,7 @@ class ShellSimulation:
         tolerance: float,
         callback: Callable[[dict[str, Any]], Any] | None = None,
         repulsion_curvature: bool = True,
+        contacts_ahead: bool = True,
     ) -> dict[str, Any]: ...
     def edge_contact_pairs(self, thickness: Sequence[float], reach: float) -> tuple[_I64, _F64]: ...
     def hessian_structure(

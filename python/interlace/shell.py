@@ -897,6 +897,10 @@ NEWTON_MAX_ITER = 1000
 # indefinite per pair, but the assembled Hessian at a stable rest state is positive
 # definite, and the diagonal shift handles the iterates where it is not).
 NEWTON_REPULSION_CURVATURE = True
+# Whether a Newton direction whose step the time of impact cuts short is solved again
+# with the contacts that step reaches (crates/shell/src/newton.rs, docs/shell-solver.md
+# "Contacts ahead"): 17 % fewer iterations on the braids, 10 % on the gridshell.
+NEWTON_CONTACTS_AHEAD = True
 
 
 def _newton_settle(
@@ -932,7 +936,8 @@ def _newton_settle(
             return True
         return progress({"stage": "shell", "objective": it["energy"], **it}) is not False
 
-    out = sim.static_newton(int(max_iter), float(tol), poll, NEWTON_REPULSION_CURVATURE)
+    out = sim.static_newton(int(max_iter), float(tol), poll, NEWTON_REPULSION_CURVATURE,
+                            NEWTON_CONTACTS_AHEAD)
     # The tolerance is relative to the reactions at the start; where they fell on the
     # way (a start far from equilibrium), go on to a tenth of the final one.
     for _ in range(3):
@@ -940,14 +945,14 @@ def _newton_settle(
         if out["status"] != "converged" or out["residual"] <= 0.5 * final:
             break
         more = sim.static_newton(int(max_iter) - int(out["iterations"]), 0.1 * final, poll,
-                                 NEWTON_REPULSION_CURVATURE)
+                                 NEWTON_REPULSION_CURVATURE, NEWTON_CONTACTS_AHEAD)
         if more["status"] == "stalled" and more["residual"] <= tol:
             # the tighter tolerance is below what the forces resolve (their round-off);
             # the first one is still met
             more["status"] = "converged"
         more["iterations"] += out["iterations"]
         for k in ("evaluations", "rejected", "impact_limited", "projected", "shifted",
-                  "factorisations", "structures"):
+                  "factorisations", "structures", "ahead_pairs"):
             more[k] += out[k]
         more["residual_before"] = out["residual_before"]
         out = more
@@ -1065,6 +1070,8 @@ def static_settle(
         "shifted": int(out["shifted"]),
         "lowered_pairs": int(out["lowered_pairs"]),
         "structures": int(out["structures"]),
+        "factorisations": int(out["factorisations"]),
+        "ahead_pairs": int(out["ahead_pairs"]),
         "rust_seconds": dict(out["seconds"]),
         "seconds": time.perf_counter() - start,
         "residual_before": before,

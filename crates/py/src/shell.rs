@@ -826,8 +826,12 @@ impl PyShellSimulation {
     /// Python's signal handlers, polled every iteration). Returns {"status",
     /// "iterations", "residual_before", "residual", "energy_before",
     /// "energy", "evaluations", "rejected", "impact_limited", "shifted",
-    /// "factorisations", "structures", "matrix_nonzeros", "lowered_pairs"}.
-    #[pyo3(signature = (max_iterations, tolerance, callback=None, repulsion_curvature=true))]
+    /// "factorisations", "structures", "ahead_pairs", "matrix_nonzeros",
+    /// "lowered_pairs", "stall_window"}; status "stalled" after
+    /// `stall_window` iterations without progress. `contacts_ahead`: a
+    /// direction cut short by the time of impact is solved again with the
+    /// contacts its step reaches (crates/shell/src/newton.rs).
+    #[pyo3(signature = (max_iterations, tolerance, callback=None, repulsion_curvature=true, contacts_ahead=true))]
     fn static_newton<'py>(
         &mut self,
         py: Python<'py>,
@@ -835,6 +839,7 @@ impl PyShellSimulation {
         tolerance: f64,
         callback: Option<Py<PyAny>>,
         repulsion_curvature: bool,
+        contacts_ahead: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let sim = &mut self.inner;
         let mut cb_err: Option<PyErr> = None;
@@ -842,6 +847,7 @@ impl PyShellSimulation {
             max_iterations,
             tolerance,
             repulsion_curvature,
+            contacts_ahead,
         };
         let result = py.detach(|| {
             guard(|| {
@@ -894,6 +900,7 @@ impl PyShellSimulation {
         d.set_item("shifted", r.shifted)?;
         d.set_item("factorisations", r.factorisations)?;
         d.set_item("structures", r.structures)?;
+        d.set_item("ahead_pairs", r.ahead_pairs)?;
         d.set_item("matrix_nonzeros", r.matrix_nonzeros)?;
         d.set_item("lowered_pairs", r.lowered_pairs)?;
         d.set_item("contact_pairs", r.contact_pairs)?;

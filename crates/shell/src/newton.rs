@@ -23,6 +23,23 @@
 //!    stiffer than the bending). A positive definite matrix makes p a
 //!    descent direction; at a stable equilibrium H itself is positive
 //!    definite and the steps are Newton's (quadratic convergence).
+//!
+//!    **Contacts ahead** (with `contacts_ahead`). H only holds the repulsion
+//!    pairs in range at x, so a long step of a soft mode (strips sliding
+//!    through each other's width) runs into faces H knows nothing of: the
+//!    time of impact caps it and Armijo halves it 4–6 times. Where the time
+//!    of impact t* of x → x + p is below 1, the vertex–triangle candidates
+//!    out of range at x (d ≥ δ) whose linearised distance d + t*∇d·p is in
+//!    range enter the model with ½k(δ − d − ∇d·q)², the repulsion's own
+//!    energy with d linearised at x, and the direction is solved again:
+//!    (M + Σ k∇d∇dᵀ) q = f − Σ k(d − δ)∇d, M the matrix p came from (same
+//!    shift). The model is convex and its gradient at q = 0 is −f, so q is
+//!    a descent direction of Π, kept only if −f·q < 0; it goes through the
+//!    same time of impact and line search as p (every iterate stays
+//!    intersection-free with the faces apart), and the energy, forces and
+//!    Hessian of Π are unchanged: the model changes the direction, not what
+//!    is minimised. Near a solution the step is not capped and the
+//!    iteration is Newton's.
 //! 3. Line search: α₀ = min(1, t*), t* the conservative time of impact of
 //!    the step x → x + p (additive CCD keeping every barrier pair outside its
 //!    offset and every other pair of different panels from crossing), then
@@ -32,7 +49,6 @@
 //!    residual instead.
 //! 4. Stop when the residual (largest net force on a free vertex, barrier
 //!    forces included) is at most the tolerance.
-//!
 //! 5. Stop as stalled when [`STALL_WINDOW`] iterations in a row made no
 //!    progress: the potential not below its lowest value by more than its
 //!    round-off (cumulatively, from the last iterate that lowered it by
@@ -52,6 +68,7 @@ use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Side};
 
+use crate::contact::repulsion::distance_gradient;
 use crate::error::ShellError;
 use crate::hessian::HessianStructure;
 use crate::mesh::V3;
@@ -67,6 +84,9 @@ pub struct NewtonOptions {
     /// Whether the repulsion enters with its full Hessian
     /// k∇d∇dᵀ − k(δ − d)∇²d (else its Gauss–Newton part k∇d∇dᵀ).
     pub repulsion_curvature: bool,
+    /// Whether a direction whose step the time of impact cuts short is solved
+    /// again with the contacts that step reaches (module docs, 2.).
+    pub contacts_ahead: bool,
 }
 
 /// Why [`solve`] stopped.
@@ -140,6 +160,9 @@ pub struct NewtonReport {
     pub factorisations: usize,
     /// Hessian structures built (1 + rebuilds for new contact pairs).
     pub structures: usize,
+    /// Contact pairs ahead taken into the directions (module docs, 2.), summed
+    /// over the solves of the active set.
+    pub ahead_pairs: usize,
     /// Stored lower-triangle entries of the last matrix (free coordinates).
     pub matrix_nonzeros: usize,
     /// Barrier pairs still below their gap at the end.
@@ -223,12 +246,18 @@ impl Matrix {
 
     /// Loads the free part of `slot_values`.
     fn load(&mut self) {
-        self.values.iter_mut().for_each(|v| *v = 0.0);
-        for (&p, &v) in self.position.iter().zip(&self.slot_values) {
+        self.values = self.free_values(&self.slot_values);
+    }
+
+    /// The free part of structure values `slots`, in CSC.
+    fn free_values(&self, slots: &[f64]) -> Vec<f64> {
+        let mut values = vec![0.0; self.values.len()];
+        for (&p, &v) in self.position.iter().zip(slots) {
             if p != usize::MAX {
-                self.values[p] += v;
+                values[p] += v;
             }
         }
+        values
     }
 
     /// |diagonal| of the loaded matrix (the shift's scale), kept positive.
@@ -241,7 +270,11 @@ impl Matrix {
 
     /// Cholesky of the loaded matrix + τ·diag (of the loaded matrix).
     fn factor(&self, tau: f64, scale: &[f64]) -> Option<Llt<usize, f64>> {
-        let mut v = self.values.clone();
+        self.factor_values(self.values.clone(), tau, scale)
+    }
+
+    /// Cholesky of free values `v` + τ·scale.
+    fn factor_values(&self, mut v: Vec<f64>, tau: f64, scale: &[f64]) -> Option<Llt<usize, f64>> {
         if tau > 0.0 {
             for (&p, &d) in self.diagonal.iter().zip(scale) {
                 v[p] += tau * d;
@@ -290,6 +323,52 @@ fn assemble(
     ))
 }
 
+/// A vertex–triangle pair out of the repulsion's range at the iterate that
+/// the direction's linearised distance puts into it (module docs, 2.).
+struct Ahead {
+    ids: [usize; 4],
+    /// d − δ > 0 at the iterate.
+    clearance: f64,
+    /// ∇d at the iterate.
+    grad: [V3; 4],
+}
+
+/// The vertex–triangle candidates of the repulsion out of its range at `x`:
+/// each with d − δ and ∇d.
+fn out_of_range(sim: &Simulation, x: &[V3], vertex_panel: &[usize]) -> Vec<Ahead> {
+    let Some(r) = sim.repulsion() else {
+        return Vec::new();
+    };
+    let tris = sim.mesh().triangles();
+    let tp = sim.mesh().triangle_panels();
+    sim.proximity_pairs()
+        .iter()
+        .filter(|&&(v, t)| !r.is_excluded(v, t))
+        .filter_map(|&(v, t)| {
+            let tri = tris[t];
+            let (d, grad, _) = distance_gradient(&x[v], [&x[tri[0]], &x[tri[1]], &x[tri[2]]])?;
+            let clearance = d - r.delta(vertex_panel[v], tp[t]);
+            (clearance >= 0.0).then_some(Ahead {
+                ids: [v, tri[0], tri[1], tri[2]],
+                clearance,
+                grad,
+            })
+        })
+        .collect()
+}
+
+/// Whether the linearised distance d + ∇d·p of pair `a` along the step
+/// `dx` is inside the repulsion's range.
+fn enters(a: &Ahead, dx: &[V3]) -> bool {
+    let along: f64 = a.ids.iter().zip(&a.grad).map(|(&i, g)| g.dot(&dx[i])).sum();
+    a.clearance + along < 0.0
+}
+
+/// k∇d∇dᵀ over a pair's 12 coordinates.
+fn gauss_newton_block(k: f64, g: &[V3; 4]) -> [[f64; 12]; 12] {
+    std::array::from_fn(|i| std::array::from_fn(|j| k * g[i / 3][i % 3] * g[j / 3][j % 3]))
+}
+
 /// Free coordinate index of each of the 3n coordinates (usize::MAX: fixed).
 fn free_map(fixed: &[bool]) -> (Vec<usize>, usize) {
     let mut map = vec![usize::MAX; 3 * fixed.len()];
@@ -320,6 +399,8 @@ const ARMIJO: f64 = 1e-4;
 const MAX_HALVINGS: usize = 40;
 const MAX_SHIFTS: usize = 12;
 const FIRST_SHIFT: f64 = 1e-8;
+/// Most solves of the contacts-ahead model's active set per iteration.
+const AHEAD_ROUNDS: usize = 1;
 /// Largest shift τ tried on the unprojected matrix before projecting.
 const MAX_SMALL_SHIFT: f64 = 1e-2;
 /// Iterations in a row without progress (module docs, 5.) after which the
@@ -426,6 +507,7 @@ pub fn solve(
         shifted: 0,
         factorisations: 0,
         structures: 0,
+        ahead_pairs: 0,
         matrix_nonzeros: 0,
         lowered_pairs: 0,
         contact_pairs: 0,
@@ -439,6 +521,7 @@ pub fn solve(
         clock = now;
     };
     let mut matrix: Option<Matrix> = None;
+    let vertex_panel = sim.mesh().vertex_panels();
     let mut last_shift: f64 = 0.0;
     let mut last = NewtonIteration {
         energy,
@@ -575,31 +658,104 @@ pub fn solve(
                 }
             }
         }
-        let mut p = rhs.clone();
-        llt.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(&mut p, n_free, 1),
-        );
+        let solve_with = |llt: &Llt<usize, f64>, b: &[f64]| {
+            let mut p = b.to_vec();
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(&mut p, n_free, 1),
+            );
+            let mut dx = vec![V3::zeros(); x.len()];
+            for (i, d) in dx.iter_mut().enumerate() {
+                for c in 0..3 {
+                    let k = free[3 * i + c];
+                    if k != usize::MAX {
+                        d[c] = p[k];
+                    }
+                }
+            }
+            // ∇Π·p = −f·p < 0 for a positive definite matrix
+            let slope: f64 = -rhs.iter().zip(&p).map(|(a, b)| a * b).sum::<f64>();
+            (dx, slope)
+        };
+        let (mut dx, mut slope) = solve_with(&llt, &rhs);
+        lap(1, &mut report);
+        // contacts ahead (module docs, 2.): pairs the step's linearised distance
+        // puts into the repulsion's range enter the model with their quadratic
+        // ½k(δ − d − ∇d·p)², semi-smooth Newton on the model's active set
+        let capped = {
+            let full: Vec<V3> = x.iter().zip(&dx).map(|(a, d)| a + d).collect();
+            sim.barrier_time_of_impact(&x, &full)?
+        };
+        let mut toi = Some(capped);
+        lap(2, &mut report);
+        let ahead = (options.contacts_ahead && capped < 1.0)
+            .then(|| {
+                sim.repulsion()
+                    .map(|r| (r.stiffness(), out_of_range(sim, &x, &vertex_panel)))
+            })
+            .flatten();
+        if let Some((k, ahead)) = ahead {
+            let scale = m.diagonal_scale();
+            let reach: Vec<V3> = dx.iter().map(|d| d * capped).collect();
+            let mut set: Vec<usize> = (0..ahead.len())
+                .filter(|&i| enters(&ahead[i], &reach))
+                .collect();
+            for _ in 0..AHEAD_ROUNDS {
+                if set.is_empty() {
+                    break;
+                }
+                let mut slots = m.slot_values.clone();
+                let mut b = rhs.clone();
+                for &i in &set {
+                    let a = &ahead[i];
+                    m.structure.add_element_unprojected(
+                        &a.ids,
+                        &gauss_newton_block(k, &a.grad),
+                        1.0,
+                        &mut slots,
+                    );
+                    for (&v, g) in a.ids.iter().zip(&a.grad) {
+                        for c in 0..3 {
+                            let j = free[3 * v + c];
+                            if j != usize::MAX {
+                                b[j] -= k * a.clearance * g[c];
+                            }
+                        }
+                    }
+                }
+                report.factorisations += 1;
+                let Some(l) = m.factor_values(m.free_values(&slots), tau, &scale) else {
+                    break;
+                };
+                let (dx2, slope2) = solve_with(&l, &b);
+                if !(slope2 < 0.0 && slope2.is_finite()) {
+                    break;
+                }
+                report.ahead_pairs += set.len();
+                dx = dx2;
+                toi = None;
+                slope = slope2;
+                let next: Vec<usize> = (0..ahead.len())
+                    .filter(|&i| enters(&ahead[i], &dx))
+                    .collect();
+                if next == set {
+                    break;
+                }
+                set = next;
+            }
+        }
         matrix = Some(m);
         lap(1, &mut report);
-        // ∇Π·p = −f·p < 0 for a positive definite matrix
-        let slope: f64 = -rhs.iter().zip(&p).map(|(a, b)| a * b).sum::<f64>();
         if !(slope < 0.0 && slope.is_finite()) {
             report.status = NewtonStatus::LineSearchFailed;
             break;
         }
-        let mut dx = vec![V3::zeros(); x.len()];
-        for (i, d) in dx.iter_mut().enumerate() {
-            for c in 0..3 {
-                let k = free[3 * i + c];
-                if k != usize::MAX {
-                    d[c] = p[k];
-                }
-            }
-        }
         let full: Vec<V3> = x.iter().zip(&dx).map(|(a, d)| a + d).collect();
         // 3. the line search, from the time of impact
-        let toi = sim.barrier_time_of_impact(&x, &full)?;
+        let toi = match toi {
+            Some(t) => t,
+            None => sim.barrier_time_of_impact(&x, &full)?,
+        };
         lap(2, &mut report);
         let mut alpha = toi.min(1.0);
         if alpha < 1.0 {
@@ -668,6 +824,68 @@ pub fn solve(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A vertex 12 mm over a triangle's interior, the repulsion's range 10 mm.
+    fn pair() -> (Vec<V3>, [usize; 4], f64) {
+        let x = vec![
+            V3::new(0.2, 0.3, 0.012),
+            V3::new(0.0, 0.0, 0.0),
+            V3::new(1.0, 0.1, 0.0),
+            V3::new(0.1, 1.0, 0.0),
+        ];
+        (x, [0, 1, 2, 3], 0.01)
+    }
+
+    #[test]
+    fn the_contact_ahead_block_is_the_repulsions_gauss_newton_part_once_in_range() {
+        use crate::contact::repulsion::pair_hessian;
+        let (x, _, delta) = pair();
+        let k = 3.0e5;
+        let (d, g, _) = distance_gradient(&x[0], [&x[1], &x[2], &x[3]]).unwrap();
+        // the repulsion's own Hessian (without its −k(δ − d)∇²d) just inside its range
+        let h = pair_hessian(&x[0], [&x[1], &x[2], &x[3]], k, d * (1.0 + 1e-12), false).unwrap();
+        let b = gauss_newton_block(k, &g);
+        let err = (0..12)
+            .flat_map(|i| (0..12).map(move |j| (i, j)))
+            .map(|(i, j)| (b[i][j] - h[i][j]).abs())
+            .fold(0.0, f64::max);
+        assert!(err <= 1e-9 * k, "{err:.3e}");
+        assert!(d > delta && b[2][2] > 0.5 * k); // out of range at x, the normal ~z
+    }
+
+    #[test]
+    fn a_contact_ahead_enters_where_its_linearised_distance_is_in_range() {
+        let (x, ids, delta) = pair();
+        let (d, grad, _) = distance_gradient(&x[0], [&x[1], &x[2], &x[3]]).unwrap();
+        let a = Ahead {
+            ids,
+            clearance: d - delta,
+            grad,
+        };
+        let down = |s: f64| {
+            let mut dx = vec![V3::zeros(); 4];
+            dx[0] = V3::new(0.01, 0.0, -s);
+            dx
+        };
+        // 2 mm clearance: a 1 mm step down stays out, 3 mm enters
+        assert!(!enters(&a, &down(0.001)) && enters(&a, &down(0.003)));
+        // the linearisation against the distance itself, to second order
+        for s in [1e-3, 1e-4] {
+            let dx = down(s);
+            let lin: f64 = a.clearance
+                + ids
+                    .iter()
+                    .zip(&grad)
+                    .map(|(&i, g)| g.dot(&dx[i]))
+                    .sum::<f64>();
+            let y: Vec<V3> = x.iter().zip(&dx).map(|(p, q)| p + q).collect();
+            let (dy, _, _) = distance_gradient(&y[0], [&y[1], &y[2], &y[3]]).unwrap();
+            assert!(
+                ((dy - delta) - lin).abs() < 10.0 * (0.01f64.hypot(s)).powi(2),
+                "{s}"
+            );
+        }
+    }
 
     #[test]
     fn the_stall_window_spans_the_shift_schedule() {

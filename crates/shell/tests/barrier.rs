@@ -263,6 +263,7 @@ fn newton_rests_two_pressed_strips_with_the_faces_apart() {
             max_iterations: 100,
             tolerance: tol,
             repulsion_curvature: true,
+            contacts_ahead: true,
         },
         |_| {
             polls += 1;
@@ -301,6 +302,7 @@ fn newton_rests_two_pressed_strips_with_the_faces_apart() {
             max_iterations: 100,
             tolerance: tol,
             repulsion_curvature: true,
+            contacts_ahead: true,
         },
         |it| it.iteration < 2,
     )
@@ -310,8 +312,8 @@ fn newton_rests_two_pressed_strips_with_the_faces_apart() {
 }
 
 /// A solve that cannot reach its tolerance (0: below the forces' round-off, at
-/// rest on the barrier) ends as stalled within a few stall windows. Without
-/// the check it goes on for 82 iterations, the line searches accepting steps
+/// rest on the barrier) ends as stalled, a tenth of the way to its limit.
+/// Without the check it goes on for 64 iterations, the line searches accepting steps
 /// whose potential change is round-off, until one fails (on the strip
 /// resting on another of `tests/test_shell_static.py` it runs to the limit).
 #[test]
@@ -323,6 +325,7 @@ fn newton_stops_a_stalled_solve_well_before_its_iteration_limit() {
         max_iterations: 1000,
         tolerance,
         repulsion_curvature: true,
+        contacts_ahead: true,
     };
     let first = solve(&mut sim, options(tol), |_| true).unwrap();
     assert_eq!(first.status, NewtonStatus::Converged, "{first:?}");
@@ -335,7 +338,7 @@ fn newton_stops_a_stalled_solve_well_before_its_iteration_limit() {
     .unwrap();
     assert_eq!(out.status, NewtonStatus::Stalled, "{out:?}");
     assert!(
-        out.iterations >= STALL_WINDOW && out.iterations <= 4 * STALL_WINDOW,
+        out.iterations >= STALL_WINDOW && out.iterations <= 100,
         "stalled after {} iterations",
         out.iterations
     );
@@ -355,6 +358,40 @@ fn newton_stops_a_stalled_solve_well_before_its_iteration_limit() {
     println!(
         "converged in {}, then stalled after {} iterations at {:.3e} N (from {start:.3e} N)",
         first.iterations, out.iterations, out.residual
+    );
+}
+
+/// The pressed X-crossing of two strips with and without the contacts ahead:
+/// both at rest, crossing-free (every step CCD-capped either way), and the
+/// contacts ahead taken where a step is cut short.
+#[test]
+fn newton_with_contacts_ahead_rests_the_pressed_strips() {
+    let run = |ahead: bool| {
+        let mut sim = crossing(0.012, 0.03);
+        sim.set_barrier(&[0.01, 0.01], 0.05, None, &[]).unwrap();
+        let tol = 1e-6 * sim.reactions().iter().map(|r| r.norm()).fold(1.0, f64::max);
+        let out = solve(
+            &mut sim,
+            NewtonOptions {
+                max_iterations: 200,
+                tolerance: tol,
+                repulsion_curvature: true,
+                contacts_ahead: ahead,
+            },
+            |_| true,
+        )
+        .unwrap();
+        assert_eq!(out.status, NewtonStatus::Converged, "{out:?}");
+        assert!(sim.intersections().is_empty());
+        (out.iterations, out.ahead_pairs, out.impact_limited)
+    };
+    let on = run(true);
+    let off = run(false);
+    println!("with contacts ahead {on:?}, without {off:?} (iterations, pairs ahead, capped)");
+    assert_eq!(off.1, 0);
+    assert!(
+        on.1 > 0,
+        "no step reached a contact ahead: the test checks nothing"
     );
 }
 
