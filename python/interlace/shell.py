@@ -899,7 +899,8 @@ NEWTON_MAX_ITER = 1000
 NEWTON_REPULSION_CURVATURE = True
 # Whether a Newton direction whose step the time of impact cuts short is solved again
 # with the contacts that step reaches (crates/shell/src/newton.rs, docs/shell-solver.md
-# "Contacts ahead"): 17 % fewer iterations on the braids, 10 % on the gridshell.
+# "Contacts ahead"): 770 -> 566 Newton iterations over five braids of tests/woven.py,
+# gridshell 82 -> 74, the basket weave 22 -> 30.
 NEWTON_CONTACTS_AHEAD = True
 
 

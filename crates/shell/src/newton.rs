@@ -161,7 +161,7 @@ pub struct NewtonReport {
     /// Hessian structures built (1 + rebuilds for new contact pairs).
     pub structures: usize,
     /// Contact pairs ahead taken into the directions (module docs, 2.), summed
-    /// over the solves of the active set.
+    /// over the iterations.
     pub ahead_pairs: usize,
     /// Stored lower-triangle entries of the last matrix (free coordinates).
     pub matrix_nonzeros: usize,
@@ -399,8 +399,6 @@ const ARMIJO: f64 = 1e-4;
 const MAX_HALVINGS: usize = 40;
 const MAX_SHIFTS: usize = 12;
 const FIRST_SHIFT: f64 = 1e-8;
-/// Most solves of the contacts-ahead model's active set per iteration.
-const AHEAD_ROUNDS: usize = 1;
 /// Largest shift τ tried on the unprojected matrix before projecting.
 const MAX_SMALL_SHIFT: f64 = 1e-2;
 /// Iterations in a row without progress (module docs, 5.) after which the
@@ -679,9 +677,10 @@ pub fn solve(
         };
         let (mut dx, mut slope) = solve_with(&llt, &rhs);
         lap(1, &mut report);
-        // contacts ahead (module docs, 2.): pairs the step's linearised distance
-        // puts into the repulsion's range enter the model with their quadratic
-        // ½k(δ − d − ∇d·p)², semi-smooth Newton on the model's active set
+        // contacts ahead (module docs, 2.): where the time of impact cuts the step
+        // short, the pairs its linearised distance puts into the repulsion's range
+        // enter the model with their ½k(δ − d − ∇d·q)², and the direction is
+        // solved again
         let capped = {
             let full: Vec<V3> = x.iter().zip(&dx).map(|(a, d)| a + d).collect();
             sim.barrier_time_of_impact(&x, &full)?
@@ -697,23 +696,20 @@ pub fn solve(
         if let Some((k, ahead)) = ahead {
             let scale = m.diagonal_scale();
             let reach: Vec<V3> = dx.iter().map(|d| d * capped).collect();
-            let mut set: Vec<usize> = (0..ahead.len())
-                .filter(|&i| enters(&ahead[i], &reach))
-                .collect();
-            for _ in 0..AHEAD_ROUNDS {
-                if set.is_empty() {
-                    break;
-                }
+            let set: Vec<&Ahead> = ahead.iter().filter(|a| enters(a, &reach)).collect();
+            if !set.is_empty() {
                 let mut slots = m.slot_values.clone();
                 let mut b = rhs.clone();
-                for &i in &set {
-                    let a = &ahead[i];
-                    m.structure.add_element_unprojected(
-                        &a.ids,
-                        &gauss_newton_block(k, &a.grad),
-                        1.0,
-                        &mut slots,
-                    );
+                let mut taken = 0;
+                for a in set {
+                    let h = gauss_newton_block(k, &a.grad);
+                    if !m
+                        .structure
+                        .add_element_unprojected(&a.ids, &h, 1.0, &mut slots)
+                    {
+                        continue; // not in the structure: left out of the model
+                    }
+                    taken += 1;
                     for (&v, g) in a.ids.iter().zip(&a.grad) {
                         for c in 0..3 {
                             let j = free[3 * v + c];
@@ -724,24 +720,15 @@ pub fn solve(
                     }
                 }
                 report.factorisations += 1;
-                let Some(l) = m.factor_values(m.free_values(&slots), tau, &scale) else {
-                    break;
-                };
-                let (dx2, slope2) = solve_with(&l, &b);
-                if !(slope2 < 0.0 && slope2.is_finite()) {
-                    break;
+                if let Some(l) = m.factor_values(m.free_values(&slots), tau, &scale) {
+                    let (dx2, slope2) = solve_with(&l, &b);
+                    if slope2 < 0.0 && slope2.is_finite() {
+                        report.ahead_pairs += taken;
+                        dx = dx2;
+                        slope = slope2;
+                        toi = None;
+                    }
                 }
-                report.ahead_pairs += set.len();
-                dx = dx2;
-                toi = None;
-                slope = slope2;
-                let next: Vec<usize> = (0..ahead.len())
-                    .filter(|&i| enters(&ahead[i], &dx))
-                    .collect();
-                if next == set {
-                    break;
-                }
-                set = next;
             }
         }
         matrix = Some(m);
