@@ -64,7 +64,7 @@ def test_two_strips_braided_0_21_and_0_23_m_apart_end_at_rest(spacing, rows, mos
     """The Newton static solve descends monotonically here from a start 6-18x its rest
     energy; without the contacts ahead (crates/shell/src/newton.rs) it needed 202 (0.23 m, 7
     rows) and 204 (0.21 m, 5 rows) iterations, more than the former limit of 200, with them
-    94 and 170 (docs/shell-solver.md, "Contacts ahead"). Slow but steady: the stall check
+    96 and 164 (docs/shell-solver.md, "Contacts ahead"). Slow but steady: the stall check
     must not stop it."""
     d = braided_strips(spacing=spacing)
     d = replace(d, shell=replace(d.shell, rows=rows))

@@ -899,8 +899,8 @@ NEWTON_MAX_ITER = 1000
 NEWTON_REPULSION_CURVATURE = True
 # Whether a Newton direction whose step the time of impact cuts short is solved again
 # with the contacts that step reaches (crates/shell/src/newton.rs, docs/shell-solver.md
-# "Contacts ahead"): 770 -> 566 Newton iterations over five braids of tests/woven.py,
-# gridshell 82 -> 74, the basket weave 22 -> 30.
+# "Contacts ahead"): 770 -> 570 Newton iterations over five braids of tests/woven.py,
+# gridshell 82 -> 76, the basket weave 22 -> 28.
 NEWTON_CONTACTS_AHEAD = True
 
 
