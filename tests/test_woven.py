@@ -75,9 +75,9 @@ def test_two_strips_braided_0_21_and_0_23_m_apart_end_at_rest(spacing, rows, mos
 
 
 @pytest.mark.parametrize(
-    ("spacing", "rows", "near", "mm"), [(0.1, None, "B.end", 9.68), (0.21, 7, "A.start", 0.05)]
+    ("spacing", "rows", "mm"), [(0.1, None, 9.68), (0.21, 7, 0.05)]
 )
-def test_braid_whose_clamped_supports_overlap_within_the_thickness_fails_early(spacing, rows, near, mm):
+def test_braid_whose_clamped_supports_overlap_within_the_thickness_fails_early(spacing, rows, mm):
     """0.1 m apart the 0.2 m wide strips overlap in plan at their clamped supports; 0.21 m
     apart their clamped edges are 10 mm apart in plan, their gap (t_a + t_b)/2 exactly, and
     on 7 rows the clamped vertices sit 0.05 mm inside it. No solve can move fixed vertices:
@@ -91,8 +91,11 @@ def test_braid_whose_clamped_supports_overlap_within_the_thickness_fails_early(s
     with pytest.raises(interlace.DesignError) as err:
         interlace.solve(d)
     msg = str(err.value)
-    head = f"panels: the clamped supports of A and B (near {near}) are {mm:.2f} mm closer"
-    assert msg.startswith(head), msg
+    # both ends, each pair of supports once (the braid is symmetric)
+    assert msg.startswith("panels: the clamped supports A.start and B.start are "), msg
+    for ends in ("A.start and B.start", "A.end and B.end"):
+        assert msg.count(f"the clamped supports {ends} are {mm:.2f} mm closer") == 1, msg
+    assert msg.count("the clamped supports") == 2, msg
     assert "closer than their half-thicknesses" in msg and "move the supports" in msg, msg
 
 

@@ -1364,6 +1364,31 @@ def step_budget(mesh: _core.ShellMesh) -> int:
     return int(min(max(20 * longest, 2000), 20000))
 
 
+def _thin_pairs(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    tri_panels: np.ndarray,
+    thickness: Sequence[float],
+    only: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The (vertex, triangle of another panel) pairs closer than their half-thicknesses:
+    (pairs, gaps (m, negative), each vertex's panel); ``only`` as in :func:`_thin_places`."""
+    x = np.asarray(vertices)
+    tris = np.asarray(triangles)
+    tp = np.asarray(tri_panels)
+    reach = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max())
+    pairs, vert_panel = _other_panel_pairs(x, tris, tp, reach)
+    if only is not None:
+        pairs = pairs[only[0][pairs[:, 0]] & only[1][pairs[:, 1]]]
+    if len(pairs) == 0:
+        return pairs, np.zeros(0), vert_panel
+    t = np.asarray(thickness, dtype=float)
+    d = _point_triangle_distance(x[pairs[:, 0]], x[tris[pairs[:, 1]]])
+    gap = d - 0.5 * (t[vert_panel[pairs[:, 0]]] + t[tp[pairs[:, 1]]])
+    close = gap < 0
+    return pairs[close], gap[close], vert_panel
+
+
 def _thin_places(
     design: Design,
     vertices: np.ndarray,
@@ -1377,19 +1402,10 @@ def _thin_places(
     and position, deepest first. ``only`` = (vertex mask, triangle mask) keeps the pairs of
     a selected vertex and a selected triangle."""
     x = np.asarray(vertices)
-    tris = np.asarray(triangles)
     tp = np.asarray(tri_panels)
-    reach = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max())
-    pairs, vert_panel = _other_panel_pairs(x, tris, tp, reach)
-    if only is not None:
-        pairs = pairs[only[0][pairs[:, 0]] & only[1][pairs[:, 1]]]
-    if len(pairs) == 0:
-        return []
-    t = np.asarray(thickness, dtype=float)
-    d = _point_triangle_distance(x[pairs[:, 0]], x[tris[pairs[:, 1]]])
-    gap = d - 0.5 * (t[vert_panel[pairs[:, 0]]] + t[tp[pairs[:, 1]]])
+    pairs, gap, vert_panel = _thin_pairs(vertices, triangles, tri_panels, thickness, only)
     out: dict[tuple[int, int], dict[str, Any]] = {}
-    for j in np.flatnonzero(gap < 0):
+    for j in range(len(pairs)):
         a, b = int(vert_panel[pairs[j, 0]]), int(tp[pairs[j, 1]])
         key = (min(a, b), max(a, b))
         if key not in out or gap[j] < out[key]["gap"]:
@@ -1455,25 +1471,36 @@ def _check_supports_apart(
         return
     # Every triangle gives each vertex its panel; only fixed vertices against fixed
     # triangles count (a free vertex next to its own panel's clamp is not a support).
-    thin = _thin_places(
-        design, mesh.vertices, tris, np.asarray(mesh.triangle_panels), thickness, only=(fixed, keep)
-    )
-    if not thin:
-        return
+    # Each pair of supports (a panel's start or end) too close is named once, at its
+    # deepest place (a symmetric design has them in pairs).
+    x = np.asarray(mesh.vertices, dtype=float)
+    tp = np.asarray(mesh.triangle_panels)
+    pairs, gap, vertex_panel = _thin_pairs(x, tris, tp, thickness, only=(fixed, keep))
+    ends = np.array([[q.start, q.end] for q in design.panels], dtype=float)  # (panels, 2, 3)
+
+    def support(v: np.ndarray, panel: np.ndarray) -> np.ndarray:  # 2·panel + (0 start, 1 end)
+        out: np.ndarray = 2 * panel + np.argmin(np.linalg.norm(v[:, None, :] - ends[panel], axis=2), axis=1)
+        return out
+
+    a = support(x[pairs[:, 0]], vertex_panel[pairs[:, 0]])
+    b = support(x[tris[pairs[:, 1]]].mean(axis=1), tp[pairs[:, 1]])
+    deepest: dict[tuple[int, int], int] = {}
+    for j in np.argsort(gap, kind="stable"):
+        deepest.setdefault((int(min(a[j], b[j])), int(max(a[j], b[j]))), int(j))
+
+    def name(g: int) -> str:
+        return f"{design.panels[g // 2].name}.{('start', 'end')[g % 2]}"
+
     parts = []
-    for p in thin:
-        point = np.asarray(p["point"], dtype=float)
-        ends = [
-            (float(np.linalg.norm(np.asarray(end, dtype=float) - point)), f"{q.name}.{where}")
-            for q in design.panels if q.name in p["panels"]
-            for end, where in ((q.start, "start"), (q.end, "end"))
-        ]
-        near = min(ends)[1]
+    # deepest first, ties (symmetric supports, equal to round-off) in the supports' order
+    for (ga, gb), j in sorted(deepest.items(), key=lambda kv: (round(float(gap[kv[1]]), 6), kv[0])):
+        point = x[pairs[j, 0]]
         parts.append(
-            f"the clamped supports of {p['panels'][0]} and {p['panels'][1]} (near {near}) are "
-            f"{1e3 * -p['gap']:.2f} mm closer than their half-thicknesses at "
-            f"({point[0]:.3f}, {point[1]:.3f}, {point[2]:.3f})"
+            f"the clamped supports {name(ga)} and {name(gb)} are {1e3 * -gap[j]:.2f} mm closer "
+            f"than their half-thicknesses at ({point[0]:.3f}, {point[1]:.3f}, {point[2]:.3f})"
         )
+    if not parts:
+        return
     raise DesignError(
         "panels",
         "; ".join(parts) + ": the shell stage cannot move fixed vertices; move the supports "
