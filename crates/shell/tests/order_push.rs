@@ -153,9 +153,20 @@ fn the_order_push_moves_the_wrong_side_vertex_towards_the_couplings_side_and_sum
             radius: 1.0,
         };
         let mut push = vec![V3::zeros(); 5];
-        assert!(add_order_push(&x, &tris, &tri_panel, &vertex_panel, &[site], &c, &mut push));
+        assert!(add_order_push(
+            &x,
+            &tris,
+            &tri_panel,
+            &vertex_panel,
+            &[site],
+            &c,
+            &mut push
+        ));
         let side = vector.z.signum();
-        assert!((push[wrong] - V3::new(0.0, 0.0, side)).norm() < 1e-15, "{push:?}");
+        assert!(
+            (push[wrong] - V3::new(0.0, 0.0, side)).norm() < 1e-15,
+            "{push:?}"
+        );
         let other = 7 - wrong;
         assert_eq!(push[other], V3::zeros());
         let total: V3 = push.iter().sum();
@@ -170,11 +181,30 @@ fn the_order_push_moves_the_wrong_side_vertex_towards_the_couplings_side_and_sum
             ..site
         };
         let mut again = vec![V3::zeros(); 5];
-        add_order_push(&x, &tris, &tri_panel, &vertex_panel, &[swapped], &c, &mut again);
+        add_order_push(
+            &x,
+            &tris,
+            &tri_panel,
+            &vertex_panel,
+            &[swapped],
+            &c,
+            &mut again,
+        );
         assert_eq!(push, again);
         // out of the site's reach: nothing
-        let far = OrderSite { radius: 0.1, ..site };
+        let far = OrderSite {
+            radius: 0.1,
+            ..site
+        };
         let mut none = vec![V3::zeros(); 5];
-        assert!(!add_order_push(&x, &tris, &tri_panel, &vertex_panel, &[far], &c, &mut none));
+        assert!(!add_order_push(
+            &x,
+            &tris,
+            &tri_panel,
+            &vertex_panel,
+            &[far],
+            &c,
+            &mut none
+        ));
     }
 }
