@@ -1,6 +1,8 @@
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import pytest
 from scipy.optimize import brentq
@@ -64,3 +66,23 @@ def crossing_pair():
 @pytest.fixture
 def solve():
     return interlace.solve
+
+
+def big_design(tmp_path: Path) -> Path:
+    """A design whose Stage I takes seconds (2.5 s on a quiet machine, iterations of
+    ~0.5 s), for the tests that stop a run mid-solve: the 11 panels of Fig. 2 and a copy
+    of them 20 m aside, 2000 edges each."""
+    root = Path(__file__).resolve().parent.parent
+    d = json.loads((root / "examples" / "fig2-zero-twist.json").read_text())
+    copies = []
+    for p in d["panels"]:
+        p["edges"] = 2000
+        q = json.loads(json.dumps(p))
+        q["name"] = f"{p['name']}-copy"
+        q["start"][1] += 20.0
+        q["end"][1] += 20.0
+        copies.append(q)
+    d["panels"] += copies
+    path = tmp_path / "big.json"
+    path.write_text(json.dumps(d))
+    return path

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import big_design
 
 # numpy's RuntimeWarnings are not for users: each one is a bug to fix at its source.
 pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
@@ -205,23 +206,15 @@ def test_progress_is_printed_off_a_terminal(tmp_path):
     assert "stage I     done: converged" in r.stderr
 
 
-def _big(tmp_path) -> Path:
-    """A design whose Stage I takes several seconds: 11 panels of 1500 edges."""
-    d = json.loads((ROOT / "examples" / "fig2-zero-twist.json").read_text())
-    for p in d["panels"]:
-        p["edges"] = 1500
-    path = tmp_path / "big.json"
-    path.write_text(json.dumps(d))
-    return path
 
 
 def test_time_limit_stops_with_the_last_iterate(tmp_path):
     out = tmp_path / "o"
-    r = run("run", _big(tmp_path), "--out", out, "--stages", "I", "--time-limit", "0.5", "--quiet")
+    r = run("run", big_design(tmp_path), "--out", out, "--stages", "I", "--time-limit", "0.5", "--quiet")
     assert r.returncode == 130, r.stderr
     assert "wall-clock limit of 0.5 s" in r.stderr
     doc = json.loads((out / "last_iterate_stage_I.json").read_text())
-    assert len(doc["last_iterate"]["panels"]) == 11
+    assert len(doc["last_iterate"]["panels"]) == 22
     assert not (out / "result.json").exists()
 
 
@@ -229,7 +222,7 @@ def test_time_limit_stops_with_the_last_iterate(tmp_path):
 def test_sigint_stops_the_run_with_exit_130(tmp_path, stage):
     out = tmp_path / "o"
     if stage == "ipopt":
-        args, wait_for = [_big(tmp_path), "--stages", "I"], "stage I     it"
+        args, wait_for = [big_design(tmp_path), "--stages", "I"], "stage I     it"
     else:
         args, wait_for = [ROOT / "examples" / "trefoil.json"], "stage III   done"
     p = subprocess.Popen(

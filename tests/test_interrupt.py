@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import big_design
 
 import interlace
 from interlace import stages
@@ -70,21 +71,13 @@ def test_a_sigint_inside_a_callback_stops_before_the_kernel_runs_again(monkeypat
     assert last is not None and all(np.all(np.isfinite(p.vertices)) for p in last.panels)
 
 
-def _big(tmp_path: Path) -> Path:
-    """Stage I of 11 panels at 1500 edges: seconds of solve, iterations of ~0.3 s."""
-    d = json.loads((ROOT / "examples" / "fig2-zero-twist.json").read_text())
-    for p in d["panels"]:
-        p["edges"] = 1500
-    path = tmp_path / "big.json"
-    path.write_text(json.dumps(d))
-    return path
 
 
 @pytest.mark.parametrize("delay", [0.05, 0.3])
 def test_sigint_mid_iteration_exits_130_with_the_last_iterate(tmp_path, delay):
     out = tmp_path / "o"
     p = subprocess.Popen(
-        [sys.executable, "-m", "interlace", "run", str(_big(tmp_path)), "--stages", "I,II", "--out", str(out)],
+        [sys.executable, "-m", "interlace", "run", str(big_design(tmp_path)), "--stages", "I,II", "--out", str(out)],
         stderr=subprocess.PIPE,
         text=True,
     )
@@ -102,4 +95,4 @@ def test_sigint_mid_iteration_exits_130_with_the_last_iterate(tmp_path, delay):
     names = [n for n in os.listdir(out) if n != ".interlace-output"]
     assert len(names) == 1 and names[0].startswith("last_iterate_stage_"), names
     doc = json.loads((out / names[0]).read_text())
-    assert len(doc["last_iterate"]["panels"]) == 11
+    assert len(doc["last_iterate"]["panels"]) == 22
