@@ -221,20 +221,26 @@ def _wait_for(path, seconds: float = 60.0) -> None:
         time.sleep(0.01)
 
 
-def test_the_second_process_takes_jobs_and_its_error_is_raised_here(tmp_path, monkeypatch):
+def _failing_in_the_child(tmp_path, error: Exception):
+    """A job that raises ``error`` in the forked child: whichever of two such jobs this
+    process takes first, it waits there until the child has taken the other."""
     import os
 
-    monkeypatch.setattr(output, "_forking", lambda: True)
     here, marker = os.getpid(), tmp_path / "child took a job"
 
     def job() -> None:
-        # Whichever job this process takes first, it waits here, so the child takes the other.
         if os.getpid() == here:
             _wait_for(marker)
         else:
             marker.touch()
-            raise Broken("failed in the child")
+            raise error
 
+    return job
+
+
+def test_the_second_process_takes_jobs_and_its_error_is_raised_here(tmp_path, monkeypatch):
+    monkeypatch.setattr(output, "_forking", lambda: True)
+    job = _failing_in_the_child(tmp_path, Broken("failed in the child"))
     timings: dict[str, float] = {}
     with pytest.raises(Broken, match="failed in the child") as caught:
         output._run_jobs([("x", job), ("x", job)], output._Figures(), timings)
@@ -248,17 +254,8 @@ class Unpicklable(Exception):
 
 
 def test_an_error_of_the_child_that_does_not_pickle_comes_as_its_text(tmp_path, monkeypatch):
-    import os
-
     monkeypatch.setattr(output, "_forking", lambda: True)
-    here, marker = os.getpid(), tmp_path / "child took a job"
-
-    def job() -> None:
-        if os.getpid() == here:
-            _wait_for(marker)
-        else:
-            marker.touch()
-            raise Unpicklable("failed", where="the child")
+    job = _failing_in_the_child(tmp_path, Unpicklable("failed", where="the child"))
 
     with pytest.raises(RuntimeError, match="failed in the child"):
         output._run_jobs([("x", job), ("x", job)], output._Figures(), None)

@@ -70,29 +70,6 @@ fn relax(order_push: bool, steps: usize) -> (Simulation, usize) {
     (sim, start)
 }
 
-/// Whether every vertex of B above A's footprint (in plan) is above A there.
-fn b_over_a(sim: &Simulation) -> usize {
-    let x = sim.positions();
-    let na = sim.mesh().panels()[1].vertex_offset;
-    let tris = sim.mesh().triangles();
-    let mut checked = 0;
-    for p in &x[na..] {
-        for t in tris.iter().filter(|t| t[0] < na) {
-            let (a, b, c) = (x[t[0]], x[t[1]], x[t[2]]);
-            let det = (b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y);
-            let l1 = ((p.x - a.x) * (c.y - a.y) - (c.x - a.x) * (p.y - a.y)) / det;
-            let l2 = ((b.x - a.x) * (p.y - a.y) - (p.x - a.x) * (b.y - a.y)) / det;
-            if l1 >= 0.0 && l2 >= 0.0 && l1 + l2 <= 1.0 {
-                let z = a.z + l1 * (b.z - a.z) + l2 * (c.z - a.z);
-                assert!(p.z > z, "a vertex of B at z {} is below A ({z})", p.z);
-                checked += 1;
-                break;
-            }
-        }
-    }
-    checked
-}
-
 #[test]
 fn a_strip_through_the_others_width_at_a_coupling_is_parted_in_the_couplings_order() {
     let (sim, start) = relax(true, 4000);
@@ -103,7 +80,8 @@ fn a_strip_through_the_others_width_at_a_coupling_is_parted_in_the_couplings_ord
         sim.intersections().len(),
         sim.steps()
     );
-    assert!(b_over_a(&sim) > 20);
+    let first_b = sim.mesh().panels()[1].vertex_offset;
+    assert!(common::assert_b_over_a(sim.positions(), sim.mesh().triangles(), first_b) > 20);
     eprintln!("parted after {} steps from {start} pairs", sim.steps());
 }
 

@@ -185,25 +185,7 @@ fn interpenetrating_strips_are_separated_with_the_order_kept() {
     assert!(reports > 0 || rep.steps < 50);
 
     // Order: every vertex of B above A's footprint is above A there.
-    let x = sim.positions();
-    let tris = sim.mesh().triangles();
-    let mut checked = 0;
-    for vb in na..x.len() {
-        let p = x[vb];
-        for t in tris.iter().filter(|t| t[0] < na) {
-            let (a, b, c) = (x[t[0]], x[t[1]], x[t[2]]);
-            // barycentric in xy
-            let det = (b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y);
-            let l1 = ((p.x - a.x) * (c.y - a.y) - (c.x - a.x) * (p.y - a.y)) / det;
-            let l2 = ((b.x - a.x) * (p.y - a.y) - (p.x - a.x) * (b.y - a.y)) / det;
-            if l1 >= 0.0 && l2 >= 0.0 && l1 + l2 <= 1.0 {
-                let z = a.z + l1 * (b.z - a.z) + l2 * (c.z - a.z);
-                assert!(p.z > z, "B vertex {vb} at z {} below A ({z})", p.z);
-                checked += 1;
-                break;
-            }
-        }
-    }
+    let checked = common::assert_b_over_a(sim.positions(), sim.mesh().triangles(), na);
     assert!(checked > 50, "only {checked} B vertices over A");
 }
 

@@ -203,3 +203,25 @@ pub fn stencil_fd_errors(
     }
     (eg, eh)
 }
+
+/// Asserts that every vertex from `first_b` on (panel B) above the plan footprint of
+/// the triangles before it (panel A) lies above A there; returns how many were over A.
+pub fn assert_b_over_a(x: &[V3], tris: &[[usize; 3]], first_b: usize) -> usize {
+    let mut checked = 0;
+    for (vb, p) in x.iter().enumerate().skip(first_b) {
+        for t in tris.iter().filter(|t| t[0] < first_b) {
+            let (a, b, c) = (x[t[0]], x[t[1]], x[t[2]]);
+            // barycentric in xy
+            let det = (b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y);
+            let l1 = ((p.x - a.x) * (c.y - a.y) - (c.x - a.x) * (p.y - a.y)) / det;
+            let l2 = ((b.x - a.x) * (p.y - a.y) - (p.x - a.x) * (b.y - a.y)) / det;
+            if l1 >= 0.0 && l2 >= 0.0 && l1 + l2 <= 1.0 {
+                let z = a.z + l1 * (b.z - a.z) + l2 * (c.z - a.z);
+                assert!(p.z > z, "B vertex {vb} at z {} below A ({z})", p.z);
+                checked += 1;
+                break;
+            }
+        }
+    }
+    checked
+}
