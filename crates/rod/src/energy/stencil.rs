@@ -154,6 +154,19 @@ pub(crate) fn lift_edge(f: &EdgeDual<D2<4, 10>>, offset: usize) -> EdgeDual<D2<8
     )
 }
 
+/// The two edges' source tangents and directors (unit, orthogonal) the stencil tests
+/// start from.
+#[cfg(test)]
+pub(crate) fn test_sources() -> ([V3; 2], [V3; 2]) {
+    let st = [
+        V3::new(0.3, -0.8, 0.5).normalize(),
+        V3::new(-0.2, 0.1, 1.0).normalize(),
+    ];
+    let sd = [V3::new(1.0, 0.4, 0.2), V3::new(0.5, -1.0, 0.3)];
+    let sd = [0, 1].map(|i| (sd[i] - st[i] * st[i].dot(&sd[i])).normalize());
+    (st, sd)
+}
+
 /// A vertex with a strong axis 256× the weak one, rest curvature `rest`, twist
 /// and no stretch: the configuration the stencil tests check their derivatives at.
 #[cfg(test)]
@@ -186,15 +199,7 @@ mod tests {
     /// turn dropped from the derivatives) and where the frame turns the wrong way.
     #[test]
     fn vertex_frame_hessian_matches_differences_and_the_check_can_fail() {
-        let st = [
-            V3::new(0.3, -0.8, 0.5).normalize(),
-            V3::new(-0.2, 0.1, 1.0).normalize(),
-        ];
-        let sd: Vec<V3> = [V3::new(1.0, 0.4, 0.2), V3::new(0.5, -1.0, 0.3)]
-            .iter()
-            .zip(&st)
-            .map(|(d, t)| (d - t * t.dot(d)).normalize())
-            .collect();
+        let (st, sd) = test_sources();
         let x0 = [0.9, 0.35, -0.4, 0.7, 0.9, 0.8, -0.2, 1.6];
         for i in 0..2 {
             let e = V3::new(x0[4 * i], x0[4 * i + 1], x0[4 * i + 2]).normalize();
@@ -275,14 +280,7 @@ mod tests {
     /// reference twist unwrapped by ±2π multiples (the twist, so the energy, differs).
     #[test]
     fn mixed_products_give_the_plain_stencil() {
-        let st = [
-            V3::new(0.3, -0.8, 0.5).normalize(),
-            V3::new(-0.2, 0.1, 1.0).normalize(),
-        ];
-        let raw_d = [V3::new(1.0, 0.4, 0.2), V3::new(0.5, -1.0, 0.3)];
-        let sd: Vec<V3> = (0..2)
-            .map(|k| (raw_d[k] - st[k] * st[k].dot(&raw_d[k])).normalize())
-            .collect();
+        let (st, sd) = test_sources();
         let e = [[0.9, 0.35, -0.4], [0.2, 0.8, 0.7]];
         let tau = std::f64::consts::TAU;
         for (beta, ea, shift) in [

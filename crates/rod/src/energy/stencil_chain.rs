@@ -620,15 +620,7 @@ mod tests {
     /// Hessian far beyond round-off.
     #[test]
     fn the_comparison_catches_a_dropped_term() {
-        let st = [
-            V3::new(0.3, -0.8, 0.5).normalize(),
-            V3::new(-0.2, 0.1, 1.0).normalize(),
-        ];
-        let sd: Vec<V3> = [V3::new(1.0, 0.4, 0.2), V3::new(0.5, -1.0, 0.3)]
-            .iter()
-            .zip(&st)
-            .map(|(d, t)| (d - t * t.dot(d)).normalize())
-            .collect();
+        let (st, sd) = crate::energy::stencil::test_sources();
         let rest = [0.1, -0.2, 0.05, 0.3];
         let c = crate::energy::stencil::strong_axis_test_consts(&rest);
         let f0 = edge_dual([0.9, 0.35, -0.4], 0.7, &st[0], &sd[0]);
