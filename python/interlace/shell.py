@@ -1201,6 +1201,8 @@ def run_shell_stage(
         return _stage_dict(
             design, stage, mesh, _result(sim, mesh, 0.0, converged=True), initial, ran=False, sim=sim
         )
+    # the relaxation holds the couplings' vectors as meshed: the wrong way round, it ends so
+    _check_orders(design, stage, mesh, sim, start=True)
     limit = int(max_steps or design.shell.max_steps or step_budget(mesh))
     start = time.perf_counter()
 
@@ -1270,6 +1272,7 @@ def run_shell_stage(
             result,
             hint=faces_hint,
         )
+    _check_orders(design, stage, mesh, sim, start=False)
     out = _stage_dict(design, stage, mesh, result, initial, ran=True, sim=sim)
     out.update(
         residual_before=before,  # N, at the first intersection-free state
@@ -1550,6 +1553,60 @@ def _energies(design: Design, stage: StageResult, sim: _core.ShellSimulation) ->
     }
 
 
+def _overlap_sides(design: Design, stage: StageResult, mesh: _core.ShellMesh, x: np.ndarray) -> list[dict[str, Any]]:
+    """Per Stage III overlap, at mesh positions ``x``: the coupled mesh points' distance
+    (m), clearance (distance less the half-thicknesses), ``side`` (m: p_over − p_under
+    along the over panel's Stage III normal there, or vertical) and ``order_ok``."""
+    thickness = np.array([p.thickness for p in design.panels])
+    out = []
+    for ov in stage.overlaps:
+        ko, ku = design.panel_index(ov["over"]), design.panel_index(ov["under"])
+        po = overlap_point(ov, "over", design.panels[ko].edges)
+        a = coupled_point(mesh, ko, po)
+        b = coupled_point(mesh, ku, overlap_point(ov, "under", design.panels[ku].edges))
+        v = point_at(x, a) - point_at(x, b)
+        m2 = coupling_normal(stage.panels[ko].m2, po)
+        side = float(v[2] if ov["kind"] == "vertical" else v @ m2)
+        dist = float(np.linalg.norm(v))
+        out.append(
+            {
+                "over": ov["over"],
+                "under": ov["under"],
+                "distance": dist,
+                "clearance": dist - 0.5 * (thickness[ko] + thickness[ku]),
+                "side": side,
+                "order_ok": bool(side > 0) if ov["kind"] != "proximity" else True,
+            }
+        )
+    return out
+
+
+def _check_orders(
+    design: Design, stage: StageResult, mesh: _core.ShellMesh, sim: _core.ShellSimulation, start: bool
+) -> None:
+    """Raises ShellNotConvergedError where an overlap's coupled mesh points are the wrong
+    way round (the couplings hold their vector, so a start the wrong way round ends so).
+    The mesh's centreline rounds the rod's vertices: on long rod edges it can pass the
+    rod's coupled point by more than a small offset."""
+    sides = _overlap_sides(design, stage, mesh, np.asarray(sim.positions, dtype=float))
+    flipped = [(j, o) for j, o in enumerate(sides) if not o["order_ok"]]
+    if not flipped:
+        return
+    edges = {p.name: p.length / p.edges for p in design.panels}
+    places = "; ".join(
+        f"overlaps[{j}] ({o['over']} over {o['under']}): {1e3 * -o['side']:.1f} mm on the wrong side"
+        for j, o in flipped
+    )
+    when = "in the shell mesh of the Stage III shape" if start else "after the shell stage"
+    longest = max(max(edges[o["over"]], edges[o["under"]]) for _, o in flipped)
+    raise ShellNotConvergedError(
+        f"the coupled points of {len(flipped)} overlap(s) are the wrong way round {when}: {places}",
+        _result(sim, mesh, 0.0, converged=False),
+        hint=f"The mesh follows the rod between its vertices ({longest:.2f} m apart on these panels) "
+        "less closely than the offset: give these panels more edges, or the overlaps a larger offset.",
+    )
+
+
 def _stage_dict(
     design: Design,
     stage: StageResult,
@@ -1562,26 +1619,8 @@ def _stage_dict(
     """stages.shell of result.json; without ``ran`` only the check of the Stage III meshes.
     With ``sim``, the energies at its current positions (see :func:`_energies`)."""
     thickness = np.array([p.thickness for p in design.panels])
-    overlaps = []
     x = result.vertices
-    for ov in stage.overlaps:
-        ko, ku = design.panel_index(ov["over"]), design.panel_index(ov["under"])
-        po = overlap_point(ov, "over", design.panels[ko].edges)
-        a = coupled_point(mesh, ko, po)
-        b = coupled_point(mesh, ku, overlap_point(ov, "under", design.panels[ku].edges))
-        v = point_at(x, a) - point_at(x, b)
-        m2 = coupling_normal(stage.panels[ko].m2, po)
-        side = v[2] if ov["kind"] == "vertical" else v @ m2
-        dist = float(np.linalg.norm(v))
-        overlaps.append(
-            {
-                "over": ov["over"],
-                "under": ov["under"],
-                "distance": dist,
-                "clearance": dist - 0.5 * (thickness[ko] + thickness[ku]),
-                "order_ok": bool(side > 0) if ov["kind"] != "proximity" else True,
-            }
-        )
+    overlaps = [{k: v for k, v in o.items() if k != "side"} for o in _overlap_sides(design, stage, mesh, x)]
     out = {
         "ran": ran,
         "initial_intersections": int(initial),
