@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import interlace
+from interlace import _core
 from interlace import shell as S
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -19,6 +20,40 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 @pytest.fixture(scope="module")
 def trefoil_shell():
     return interlace.solve(interlace.load(EXAMPLES / "trefoil.json")).shell
+
+
+
+# numpy's Ericson region tests: the reference the Rust distances are checked against
+def point_triangle_distance(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Distances from p (3,) to each triangle (m, 3, 3), or from each point p (m, 3) to
+    its triangle, exactly (Ericson's region tests)."""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    bp, cp = p - b, p - c
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = va + vb + vc
+        v, w = vb / denom, vc / denom
+        closest = a + ab * v[:, None] + ac * w[:, None]  # inside the face
+        t_ab = np.clip(d1 / (d1 - d3), 0, 1)
+        t_ac = np.clip(d2 / (d2 - d6), 0, 1)
+        t_bc = np.clip((d4 - d3) / ((d4 - d3) + (d5 - d6)), 0, 1)
+    cases = [
+        ((d1 <= 0) & (d2 <= 0), a),
+        ((d3 >= 0) & (d4 <= d3), b),
+        ((d6 >= 0) & (d5 <= d6), c),
+        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[:, None]),
+        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[:, None]),
+        ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), b + (c - b) * t_bc[:, None]),
+    ]
+    out = closest
+    for mask, point in reversed(cases):
+        out = np.where(mask[:, None], point, out)
+    d: np.ndarray = np.linalg.norm(p - out, axis=1)
+    return d
 
 
 def test_trefoil_shell_reaches_static_equilibrium(trefoil_shell):
@@ -134,13 +169,13 @@ def test_contact_pairs_are_every_nearby_vertex_triangle_pair_of_two_panels():
     # brute force over every (vertex, triangle of the other panel) pair
     v, t = (a.ravel() for a in np.meshgrid(np.arange(len(x)), np.arange(len(tris)), indexing="ij"))
     v, t = v[tp[t] != vp[v]], t[tp[t] != vp[v]]
-    dist = S._point_triangle_distance(x[v], x[tris[t]])
+    dist = point_triangle_distance(x[v], x[tris[t]])
     want = set(zip(v[dist < reach].tolist(), t[dist < reach].tolist(), strict=True))
     assert len(want) > 0 and set(map(tuple, pairs.tolist())) == want
     assert np.allclose(gaps, 0.015)
     d, ids, g = sim.pair_distances(pairs)
     assert np.allclose(
-        d, S._point_triangle_distance(x[pairs[:, 0]], x[tris[pairs[:, 1]]]), rtol=0, atol=1e-12
+        d, point_triangle_distance(x[pairs[:, 0]], x[tris[pairs[:, 1]]]), rtol=0, atol=1e-12
     )
     assert np.array_equal(ids[:, 0], pairs[:, 0]) and np.array_equal(ids[:, 1:], tris[pairs[:, 1]])
     # ∇d: unit along the vertex, balanced over the four points
@@ -156,6 +191,13 @@ def test_contact_pairs_are_every_nearby_vertex_triangle_pair_of_two_panels():
     assert not np.any(np.asarray(sim.fixed)[sim.pair_distances(fixed_b)[1]].all(axis=1))
     with pytest.raises(ValueError, match="thickness"):
         S.contact_pairs(sim, [0.02], reach)
+    # the query's own input errors name what is wrong
+    with pytest.raises(ValueError, match="vertex mask"):
+        _core.near_pairs(x, tris, tp, reach, vertex_mask=np.ones(3))
+    with pytest.raises(ValueError, match="reach"):
+        _core.near_pairs(x, tris, tp, -1.0)
+    with pytest.raises(ValueError, match="triangles"):
+        _core.near_pairs(x, tris[:, :2], tp, reach)
     with pytest.raises(ValueError, match="triangle"):
         sim.pair_distances(np.array([[0, len(tris)]]))
 

@@ -6,7 +6,7 @@ from typing import Any, TypeAlias, final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["__version__", "RodSystem", "section_stiffness", "ShellMesh", "ShellSimulation", "ShellNotConverged"]
+__all__ = ["__version__", "RodSystem", "section_stiffness", "near_pairs", "ShellMesh", "ShellSimulation", "ShellNotConverged"]
 
 __version__: str
 
@@ -26,6 +26,17 @@ def section_stiffness(
     stretch: bool = False,
 ) -> tuple[float, float, float, float]:
     """(b11 strong axis E t w³/12, b22 weak axis E w t³/12, beta = G J, EA or 0)."""
+
+def near_pairs(
+    vertices: _Reals,
+    triangles: _Ids,
+    triangle_panels: _Ids,
+    reach: float,
+    vertex_mask: _Reals | None = None,
+    triangle_mask: _Reals | None = None,
+) -> tuple[_I64, _F64]:
+    """(vertex, triangle) pairs of different panels closer than reach (k, 2), sorted, and
+    their exact distances (k,)."""
 
 @final
 class RodSystem:

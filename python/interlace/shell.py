@@ -433,55 +433,46 @@ def rod_couplings(design: Design, stage: StageResult, mesh: _core.ShellMesh) -> 
     return out
 
 
-def _other_panel_pairs(
-    vertices: np.ndarray, triangles: np.ndarray, tri_panels: np.ndarray, reach: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Candidate (vertex, triangle of another panel) pairs (k, 2), sorted: every triangle
-    whose centroid is within ``reach`` + the largest circumradius of the vertex (a
-    superset of the pairs closer than ``reach``), and the vertices' panels.
+def _near_pairs(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    tri_panels: np.ndarray,
+    reach: float,
+    only: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every (vertex, triangle of another panel) pair closer than ``reach`` (k, 2), sorted,
+    their exact distances (k,) and each vertex's panel (−1: in no triangle);
+    ``only`` = (vertex mask, triangle mask) keeps the pairs of a selected vertex and a
+    selected triangle (``_core.near_pairs``: a grid in Rust, 0.1 s of numpy a call
+    before on the trefoil)."""
+    x = np.asarray(vertices, dtype=float)
+    tris = np.asarray(triangles, dtype=np.int64)
+    tp = np.asarray(tri_panels, dtype=np.int64)
+    vert_panel = np.full(len(x), -1, dtype=np.int64)
+    vert_panel[tris.ravel()] = np.repeat(tp, 3)
+    masks = (None, None) if only is None else (np.asarray(only[0], bool), np.asarray(only[1], bool))
+    pairs, d = _core.near_pairs(x, tris, tp, float(reach), *masks)
+    return pairs, d, vert_panel
 
-    A uniform grid of that cell size over the centroids, each vertex looking into its
-    27 cells, in blocks: the same pairs as a k-d tree's ball query, without importing
-    scipy.spatial (0.25–0.5 s a process, most of a trefoil run's time outside its
-    stages)."""
-    vert_panel = np.full(len(vertices), -1)
-    vert_panel[triangles.ravel()] = np.repeat(tri_panels, 3)
-    centroids = vertices[triangles].mean(axis=1)
-    radius = float(np.linalg.norm(vertices[triangles] - centroids[:, None], axis=2).max(initial=0.0))
-    r = reach + radius
-    empty = np.zeros((0, 2), dtype=np.int64)
-    if len(centroids) == 0 or len(vertices) == 0 or not r > 0.0:
-        return empty, vert_panel
-    origin = np.minimum(centroids.min(axis=0), vertices.min(axis=0))
-    cells = np.floor((centroids - origin) / r).astype(np.int64)
-    dims = np.floor((np.maximum(centroids.max(axis=0), vertices.max(axis=0)) - origin) / r).astype(np.int64) + 3
 
-    def key(c: np.ndarray) -> np.ndarray:
-        return np.asarray((c[:, 0] * dims[1] + c[:, 1]) * dims[2] + c[:, 2], dtype=np.int64)
-
-    order = np.argsort(key(cells + 1), kind="stable")
-    sorted_keys = key(cells + 1)[order]
-    offsets = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
-    vs_all, ts_all = [], []
-    block = 2048
-    for start in range(0, len(vertices), block):
-        v = vertices[start : start + block]
-        vc = np.floor((v - origin) / r).astype(np.int64) + 1
-        keys = key((vc[:, None, :] + offsets[None]).reshape(-1, 3))
-        lo = np.searchsorted(sorted_keys, keys, side="left")
-        hi = np.searchsorted(sorted_keys, keys, side="right")
-        counts = hi - lo
-        owner = np.repeat(np.arange(len(keys)) // len(offsets), counts)
-        # the k-th candidate of each (vertex, cell): positions lo .. hi−1 of `order`
-        first = np.repeat(lo - np.cumsum(counts) + counts, counts)
-        tri = order[first + np.arange(counts.sum())]
-        near = np.einsum("ij,ij->i", v[owner] - centroids[tri], v[owner] - centroids[tri]) <= r * r
-        vs_all.append(owner[near] + start)
-        ts_all.append(tri[near])
-    vs, ts = np.concatenate(vs_all), np.concatenate(ts_all)
-    keep = tri_panels[ts] != vert_panel[vs]
-    pairs = np.column_stack([vs[keep], ts[keep]]).astype(np.int64)
-    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))], vert_panel
+def _face_gaps(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    tri_panels: np.ndarray,
+    thickness: Sequence[float] | np.ndarray,
+    only: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The (vertex, triangle of another panel) pairs within the longest edge, their face
+    gaps (m: mid-surface distance minus the half-thicknesses, negative where the faces
+    overlap) and each vertex's panel; ``only`` as in :func:`_near_pairs`."""
+    x = np.asarray(vertices, dtype=float)
+    tris = np.asarray(triangles, dtype=np.int64)
+    tp = np.asarray(tri_panels, dtype=np.int64)
+    reach = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max(initial=0.0))
+    pairs, d, vert_panel = _near_pairs(x, tris, tp, reach, only)
+    t = np.asarray(thickness, dtype=float)
+    gap = d - 0.5 * (t[vert_panel[pairs[:, 0]]] + t[tp[pairs[:, 1]]])
+    return pairs, gap, vert_panel
 
 
 def min_clearance(
@@ -493,46 +484,8 @@ def min_clearance(
     """Smallest gap (m) between the faces of two different panels: the mid-surface
     distance of every vertex to the nearby triangles of the other panels, minus half of
     each thickness. Negative where panels overlap within their thickness."""
-    reach = float(np.linalg.norm(vertices[triangles[:, 0]] - vertices[triangles[:, 1]], axis=1).max())
-    pairs, vert_panel = _other_panel_pairs(vertices, triangles, tri_panels, reach)
-    if len(pairs) == 0:
-        return np.inf
-    per_panel = np.asarray(thickness, dtype=float)
-    d = _point_triangle_distance(vertices[pairs[:, 0]], vertices[triangles[pairs[:, 1]]])
-    gaps = 0.5 * (per_panel[vert_panel[pairs[:, 0]]] + per_panel[tri_panels[pairs[:, 1]]])
-    return float((d - gaps).min())
-
-
-def _point_triangle_distance(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Distances from p (3,) to each triangle (m, 3, 3), or from each point p (m, 3) to
-    its triangle, exactly (Ericson's region tests)."""
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-    bp, cp = p - b, p - c
-    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
-    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        denom = va + vb + vc
-        v, w = vb / denom, vc / denom
-        closest = a + ab * v[:, None] + ac * w[:, None]  # inside the face
-        t_ab = np.clip(d1 / (d1 - d3), 0, 1)
-        t_ac = np.clip(d2 / (d2 - d6), 0, 1)
-        t_bc = np.clip((d4 - d3) / ((d4 - d3) + (d5 - d6)), 0, 1)
-    cases = [
-        ((d1 <= 0) & (d2 <= 0), a),
-        ((d3 >= 0) & (d4 <= d3), b),
-        ((d6 >= 0) & (d5 <= d6), c),
-        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[:, None]),
-        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[:, None]),
-        ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), b + (c - b) * t_bc[:, None]),
-    ]
-    out = closest
-    for mask, point in reversed(cases):
-        out = np.where(mask[:, None], point, out)
-    d: np.ndarray = np.linalg.norm(p - out, axis=1)
-    return d
+    gap = _face_gaps(vertices, triangles, tri_panels, thickness)[1]
+    return float(gap.min()) if len(gap) else np.inf
 
 
 # -- static equilibrium after separation -----------------------------------------------
@@ -584,14 +537,12 @@ def contact_pairs(
     per_panel = np.asarray(thickness, dtype=float)
     if per_panel.shape != (int(tri_panel.max(initial=-1)) + 1,):
         raise ValueError(f"thickness: expected one per panel, got {per_panel.shape}")
-    pairs, vert_panel = _other_panel_pairs(
-        np.asarray(sim.positions), np.asarray(sim.triangles, dtype=np.int64), tri_panel, reach
-    )
-    d, ids, _ = sim.pair_distances(pairs)
+    tris = np.asarray(sim.triangles, dtype=np.int64)
+    pairs, _, vert_panel = _near_pairs(np.asarray(sim.positions), tris, tri_panel, reach)
     # A pair of fixed vertices only (two supports side by side) is a constant, which
     # IPOPT would find infeasible if the supports overlap within the thickness.
-    movable = ~np.asarray(sim.fixed, dtype=bool)[ids].all(axis=1)
-    pairs = pairs[(d < reach) & movable]
+    fixed = np.asarray(sim.fixed, dtype=bool)
+    pairs = pairs[~(fixed[pairs[:, 0]] & fixed[tris[pairs[:, 1]]].all(axis=1))]
     gaps = 0.5 * (per_panel[vert_panel[pairs[:, 0]]] + per_panel[tri_panel[pairs[:, 1]]])
     return pairs, gaps
 
@@ -1298,11 +1249,10 @@ def run_shell_stage(
     return out
 
 
-# The damped settle after the resolution phase: windows of this many Newmark steps, until
-# the potential falls by less than SETTLE_DROP over a window (then Newton's steps do better
-# than the explicit relaxation) with the faces apart.
-SETTLE_WINDOW = 100
-SETTLE_DROP = 0.05
+# The damped settle after the resolution phase runs in windows of this many Newmark steps
+# and stops at the end of the first one without crossings in which the faces are apart
+# (see settle_contact).
+SETTLE_WINDOW = 20
 
 
 def _faces_apart(sim: _core.ShellSimulation, thickness: Sequence[float]) -> bool:
@@ -1321,17 +1271,22 @@ def settle_contact(sim: _core.ShellSimulation, thickness: Sequence[float], most:
     panels are strained far from their shape (the pentafoil at 0.8x offsets: 2.0 MJ
     against 19 kJ, 8.5·10⁶ N) and their faces still overlap (the twisted truss at 1.6x
     offsets: 108 contact pairs up to 1.9 mm too close), so the static solve's contact
-    constraints start infeasible and IPOPT's Newton steps from there stalled at its
-    iteration limit. The explicit relaxation removes most of that cheaply (1-3 ms a
-    step): 2.0 MJ → 67 kJ in 200 steps on the pentafoil, every face apart after
-    300 steps on the twisted truss. It stops, at the end of a window without crossings,
-    once the faces are apart and the potential fell by less than :data:`SETTLE_DROP`
-    over the window, or after ``most`` steps; where the last window ends with panels
-    crossing (or a step fails), it goes back to the last intersection-free state.
+    constraints start infeasible (the log barrier needs them to hold). The explicit
+    relaxation parts the faces cheaply (1-3 ms a
+    step) until the faces are apart: it stops at the end of the first window of
+    :data:`SETTLE_WINDOW` steps without crossings in which every static-solve contact
+    pair is at least its gap apart, or after ``most`` steps; where the last window ends
+    with panels crossing (or a step fails), it goes back to the last intersection-free
+    state. It used to go on until the potential fell by less than 5 % over 100 steps
+    (the trefoil: 500 steps, 52 kJ → 1.2 kJ): over the case studies, their near variants
+    and the woven designs the Newton solve reached the same equilibria from the first
+    faces-apart state, with 0–40 more iterations where the settle had saved some, and
+    at 20–40 steps per Newton iteration's cost the early stop was as fast or faster in
+    all but one (docs/shell-solver.md).
 
     Returns {"steps", "residual" (N), "energy_before", "energy" (J, the potential)}."""
     saved = np.asarray(sim.positions, dtype=float).copy()
-    start_energy = last = float(sim.potential())
+    start_energy = float(sim.potential())
     steps = 0
     most = max(int(most), 0)
     while steps < most:
@@ -1344,10 +1299,8 @@ def settle_contact(sim: _core.ShellSimulation, thickness: Sequence[float], most:
         if report["crossing_pairs"] > 0 or sim.intersection_count() > 0:
             continue
         saved = np.asarray(sim.positions, dtype=float).copy()
-        potential = float(sim.potential())
-        if last - potential < SETTLE_DROP * abs(last) and _faces_apart(sim, thickness):
+        if _faces_apart(sim, thickness):
             break
-        last = potential
     sim.set_positions(saved)
     sim.refresh_contact()
     return {
@@ -1376,18 +1329,7 @@ def _thin_pairs(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The (vertex, triangle of another panel) pairs closer than their half-thicknesses:
     (pairs, gaps (m, negative), each vertex's panel); ``only`` as in :func:`_thin_places`."""
-    x = np.asarray(vertices)
-    tris = np.asarray(triangles)
-    tp = np.asarray(tri_panels)
-    reach = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max())
-    pairs, vert_panel = _other_panel_pairs(x, tris, tp, reach)
-    if only is not None:
-        pairs = pairs[only[0][pairs[:, 0]] & only[1][pairs[:, 1]]]
-    if len(pairs) == 0:
-        return pairs, np.zeros(0), vert_panel
-    t = np.asarray(thickness, dtype=float)
-    d = _point_triangle_distance(x[pairs[:, 0]], x[tris[pairs[:, 1]]])
-    gap = d - 0.5 * (t[vert_panel[pairs[:, 0]]] + t[tp[pairs[:, 1]]])
+    pairs, gap, vert_panel = _face_gaps(vertices, triangles, tri_panels, thickness, only)
     close = gap < 0
     return pairs[close], gap[close], vert_panel
 

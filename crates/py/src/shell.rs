@@ -1131,7 +1131,69 @@ impl PyShellSimulation {
     }
 }
 
+/// (pairs (k, 2), distances (k,)) of `near_pairs`.
+type NearPairArrays<'py> = (Bound<'py, PyArray2<i64>>, Bound<'py, PyArray1<f64>>);
+
+/// Every (vertex, triangle) pair of different panels closer than `reach`
+/// (m) at `vertices` (n, 3), with `triangles` (m, 3) and one panel per
+/// triangle; `vertex_mask` (n,) / `triangle_mask` (m,) keep the pairs of a
+/// selected vertex and a selected triangle. Returns (pairs (k, 2) sorted,
+/// exact distances (k,)).
+#[pyfunction]
+#[pyo3(signature = (vertices, triangles, triangle_panels, reach, vertex_mask=None, triangle_mask=None))]
+fn near_pairs<'py>(
+    py: Python<'py>,
+    vertices: &Bound<'_, PyAny>,
+    triangles: &Bound<'_, PyAny>,
+    triangle_panels: &Bound<'_, PyAny>,
+    reach: f64,
+    vertex_mask: Option<&Bound<'_, PyAny>>,
+    triangle_mask: Option<&Bound<'_, PyAny>>,
+) -> PyResult<NearPairArrays<'py>> {
+    let x = arrays::rows::<3>(vertices, "vertices")?;
+    let tris = arrays::id_rows::<3>(triangles, "triangles")?;
+    let panels: Vec<usize> = arrays::id_rows::<1>(
+        &triangle_panels.call_method1("reshape", ((-1i64, 1i64),))?,
+        "triangle_panels",
+    )?
+    .into_iter()
+    .map(|r| r[0])
+    .collect();
+    let mask = |m: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<Option<Vec<bool>>> {
+        m.map(|m| {
+            Ok(arrays::vector(m, name)?
+                .into_iter()
+                .map(|v| v != 0.0)
+                .collect())
+        })
+        .transpose()
+    };
+    let (vm, tm) = (
+        mask(vertex_mask, "vertex_mask")?,
+        mask(triangle_mask, "triangle_mask")?,
+    );
+    let (pairs, d) = py.detach(|| {
+        guard(|| {
+            ::shell::contact::proximity::near_pairs(
+                &x,
+                &tris,
+                &panels,
+                reach,
+                vm.as_deref(),
+                tm.as_deref(),
+            )
+        })
+    })?;
+    let k = pairs.len();
+    let flat: Vec<i64> = pairs.iter().flat_map(|p| p.map(|i| i as i64)).collect();
+    Ok((
+        PyArray1::from_vec(py, flat).reshape([k, 2])?,
+        PyArray1::from_vec(py, d),
+    ))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(near_pairs, m)?)?;
     m.add_class::<PyShellMesh>()?;
     m.add_class::<PyShellSimulation>()?;
     m.add("ShellNotConverged", m.py().get_type::<ShellNotConverged>())?;

@@ -63,10 +63,14 @@
 //! 40 halvings per line search, [`STALL_WINDOW`] iterations without
 //! progress, and `poll` (called every iteration) may stop it.
 
-use faer::linalg::solvers::SolveCore;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymmetricOrdering,
+};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
-use faer::{Conj, MatMut, Side};
+use faer::{Conj, MatMut, Par, Side};
 
 use crate::contact::repulsion::distance_gradient;
 use crate::error::ShellError;
@@ -183,7 +187,7 @@ pub struct NewtonReport {
 struct Matrix {
     structure: HessianStructure,
     symbolic: SymbolicSparseColMat<usize>,
-    llt: SymbolicLlt<usize>,
+    llt: SymbolicCholesky<usize>,
     /// CSC position of each structure slot (usize::MAX: a fixed coordinate).
     position: Vec<usize>,
     /// CSC position of each free coordinate's diagonal.
@@ -229,8 +233,20 @@ impl Matrix {
             ));
         }
         let symbolic = SymbolicSparseColMat::new_checked(n_free, n_free, col_ptr, None, row_idx);
-        let llt = SymbolicLlt::try_new(symbolic.as_ref(), Side::Lower)
-            .map_err(|e| shell_err("symbolic factorisation", e))?;
+        // Supernodal always: faer's flop-ratio rule picks the simplicial
+        // factorisation for these meshes, 2.6-3.9x slower per factorisation
+        // (gridshell: 7.5 against 29 ms; trefoil: 4.9 against 12.7 ms).
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        };
+        let llt = factorize_symbolic_cholesky(
+            symbolic.as_ref(),
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            params,
+        )
+        .map_err(|e| shell_err("symbolic factorisation", e))?;
         let nnz = entries.len();
         let slots = structure.nnz();
         Ok(Matrix {
@@ -269,21 +285,51 @@ impl Matrix {
     }
 
     /// Cholesky of the loaded matrix + τ·diag (of the loaded matrix).
-    fn factor(&self, tau: f64, scale: &[f64]) -> Option<Llt<usize, f64>> {
+    fn factor(&self, tau: f64, scale: &[f64]) -> Option<Factor> {
         self.factor_values(self.values.clone(), tau, scale)
     }
 
     /// Cholesky of free values `v` + τ·scale.
-    fn factor_values(&self, mut v: Vec<f64>, tau: f64, scale: &[f64]) -> Option<Llt<usize, f64>> {
+    fn factor_values(&self, mut v: Vec<f64>, tau: f64, scale: &[f64]) -> Option<Factor> {
         if tau > 0.0 {
             for (&p, &d) in self.diagonal.iter().zip(scale) {
                 v[p] += tau * d;
             }
         }
         let m = SparseColMatRef::new(self.symbolic.as_ref(), &v);
-        Llt::try_new_with_symbolic(self.llt.clone(), m, Side::Lower).ok()
+        let mut values = vec![0.0; self.llt.len_val()];
+        let mut scratch = MemBuffer::new(
+            self.llt
+                .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+        );
+        self.llt
+            .factorize_numeric_llt(
+                &mut values,
+                m,
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut scratch),
+                Default::default(),
+            )
+            .ok()?;
+        Some(Factor(values))
+    }
+
+    /// Solves L Lᵀ p = b in place.
+    fn solve(&self, factor: &Factor, b: &mut [f64]) {
+        let mut scratch = MemBuffer::new(self.llt.solve_in_place_scratch::<f64>(1, Par::Seq));
+        LltRef::new(&self.llt, &factor.0).solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(b, self.diagonal.len(), 1),
+            Par::Seq,
+            MemStack::new(&mut scratch),
+        );
     }
 }
+
+/// The numeric values of one Cholesky factor of a [`Matrix`].
+struct Factor(Vec<f64>);
 
 /// The Hessian at `x` into `m` (rebuilding its structure if an active pair
 /// lies outside it), loaded on the free coordinates.
@@ -656,12 +702,9 @@ pub fn solve(
                 }
             }
         }
-        let solve_with = |llt: &Llt<usize, f64>, b: &[f64]| {
+        let solve_with = |m: &Matrix, llt: &Factor, b: &[f64]| {
             let mut p = b.to_vec();
-            llt.solve_in_place_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(&mut p, n_free, 1),
-            );
+            m.solve(llt, &mut p);
             let mut dx = vec![V3::zeros(); x.len()];
             for (i, d) in dx.iter_mut().enumerate() {
                 for c in 0..3 {
@@ -675,7 +718,7 @@ pub fn solve(
             let slope: f64 = -rhs.iter().zip(&p).map(|(a, b)| a * b).sum::<f64>();
             (dx, slope)
         };
-        let (mut dx, mut slope) = solve_with(&llt, &rhs);
+        let (mut dx, mut slope) = solve_with(&m, &llt, &rhs);
         lap(1, &mut report);
         // contacts ahead (module docs, 2.): where the time of impact cuts the step
         // short, the pairs its linearised distance puts into the repulsion's range
@@ -721,7 +764,7 @@ pub fn solve(
                 }
                 report.factorisations += 1;
                 if let Some(l) = m.factor_values(m.free_values(&slots), tau, &scale) {
-                    let (dx2, slope2) = solve_with(&l, &b);
+                    let (dx2, slope2) = solve_with(&m, &l, &b);
                     if slope2 < 0.0 && slope2.is_finite() {
                         report.ahead_pairs += taken;
                         dx = dx2;

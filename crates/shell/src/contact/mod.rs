@@ -15,6 +15,9 @@
 //!   rows do not hold) and the repulsion on the same pairs.
 //! * [`order_push`]: near a stacked or vertical coupling, crossings pushed
 //!   towards the coupling's order (where the contour length is flat).
+//! * [`proximity`]: every (vertex, triangle of another panel) pair within a
+//!   reach at any positions, with exact distances (the shell stage's face
+//!   checks and contact rows).
 //! * [`mollifier`]: the factor that fades edge–edge terms out as the edges
 //!   turn parallel (IPC's edge–edge mollifier).
 //!
@@ -35,6 +38,7 @@ pub mod mollifier;
 pub mod narrow;
 pub mod order_push;
 pub mod point_triangle;
+pub mod proximity;
 pub mod repulsion;
 
 use broad::overlap;
