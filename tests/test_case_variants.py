@@ -115,6 +115,20 @@ def test_settle_parts_the_faces_the_pushes_left_overlapping() -> None:
     assert st["ok"] and st["at_rest"], st["message"]
 
 
+def test_settle_stops_at_the_first_window_with_the_faces_apart() -> None:
+    # The Newton solve reaches the same rest from there: more steps only cost time.
+    sim, thickness, most = _handoff("twisted-truss", "offsets", 1.6)
+    out = S.settle_contact(sim, thickness, most)
+    assert S._faces_apart(sim, thickness)
+    n = out["steps"]
+    assert n % S.SETTLE_WINDOW == 0 and n < most
+    # one window earlier (the same steps from the same hand-off) they were not apart yet
+    sim, thickness, _ = _handoff("twisted-truss", "offsets", 1.6)
+    for _ in range(n - S.SETTLE_WINDOW):
+        sim.step()
+    assert not (sim.intersection_count() == 0 and S._faces_apart(sim, thickness))
+
+
 def test_settle_goes_back_to_the_last_intersection_free_state_at_its_bound() -> None:
     sim, thickness, _ = _handoff("twisted-truss", "offsets", 1.6)
     x0 = np.asarray(sim.positions).copy()
