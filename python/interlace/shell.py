@@ -98,13 +98,16 @@ class Coupling:
     """A stiff spring between the points a and b holding p_a − p_b = ``vector`` or
     |p_a − p_b| = ``distance`` (exactly one), stiffness in N/m (default: the simulation's).
     A point is a global vertex id or one or two (vertex, weight) pairs, weights summing
-    to 1 (a place along a mesh edge)."""
+    to 1 (a place along a mesh edge). With ``frame`` = (P, Q, R, S), vertex ids of the
+    over panel (x_Q − x_P along it, x_S − x_R across it), the vector is held in that
+    frame, as meshed, and turns with the panel (crates/shell/src/framed_coupling.rs)."""
 
     a: int | tuple[tuple[int, float], ...]
     b: int | tuple[tuple[int, float], ...]
     vector: tuple[float, float, float] | None = None
     distance: float | None = None
     stiffness: float | None = None
+    frame: tuple[int, int, int, int] | None = None
 
 
 @dataclass
@@ -285,7 +288,9 @@ def simulation(
         sim.fix_vertices([int(i) for i in np.asarray(fixed, dtype=np.int64).ravel()])
     for c in couplings:
         vec = None if c.vector is None else tuple(float(v) for v in c.vector)
-        sim.add_coupling(_point_arg(c.a), _point_arg(c.b), vector=vec, distance=c.distance, stiffness=c.stiffness)
+        sim.add_coupling(
+            _point_arg(c.a), _point_arg(c.b), vector=vec, distance=c.distance, stiffness=c.stiffness, frame=c.frame
+        )
     return sim
 
 
@@ -411,10 +416,32 @@ def point_at(x: np.ndarray, point: Sequence[tuple[int, float]]) -> np.ndarray:
     return sum((w * x[i] for i, w in point), np.zeros(3))
 
 
+def coupling_frame(mesh: _core.ShellMesh, panel: int, point: Sequence[tuple[int, float]]) -> tuple[int, int, int, int]:
+    """The frame (P, Q, R, S) of a strip panel at its centreline point ``point``: P, Q the
+    two centreline vertices around it, R, S the vertices of its two boundary rows nearest
+    to it in the flat rest state (the section's chord, as the rod's m₁)."""
+    info = mesh.panel(panel)
+    rest = np.asarray(mesh.rest_vertices, dtype=float)
+    own = np.arange(info["vertex_offset"], info["vertex_offset"] + info["vertex_count"])
+    (p, _), (q, _) = point[0], point[-1]
+    at = sum(w * rest[i] for i, w in point)
+    half = 0.5 * float(info["strip"]["width"])
+    across = [int(own[np.argmin(np.linalg.norm(rest[own] - (at + [0.0, side, 0.0]), axis=1))]) for side in (-half, half)]
+    return int(p), int(q), across[0], across[1]
+
+
+# Whether a stacked overlap's offset turns with the over panel (its frame at the coupled
+# point) as in the rod stages, rather than staying a fixed world vector (a ball joint;
+# docs/shell-solver.md, "Couplings that turn with the panel").
+FRAMED_COUPLINGS = True
+
+
 def rod_couplings(design: Design, stage: StageResult, mesh: _core.ShellMesh) -> list[Coupling]:
     """Stage III's overlaps as stiff springs between the mesh points at the rod's coupled
-    points (:func:`coupled_point`), holding their relative position as meshed: a fixed
-    vector for stacked/vertical, a distance for proximity. The rod couples points of its
+    points (:func:`coupled_point`), holding their relative position as meshed: for stacked,
+    the offset in the over panel's frame at its point (:func:`coupling_frame`; it turns
+    with the panel, as the rod's v = δ m₂ does), for vertical a fixed world vector, for
+    proximity a distance. The rod couples points of its
     chords; the mesh's centreline is the ribbon that rounds the rod's vertices (≈ hφ/8
     inside a vertex turning by φ, near the edge midpoints within the rod's own position
     error), so the vector is the mesh's own (the couplings start satisfied) and differs
@@ -426,10 +453,13 @@ def rod_couplings(design: Design, stage: StageResult, mesh: _core.ShellMesh) -> 
         a = coupled_point(mesh, ko, overlap_point(ov, "over", design.panels[ko].edges))
         b = coupled_point(mesh, ku, overlap_point(ov, "under", design.panels[ku].edges))
         v = point_at(x, a) - point_at(x, b)
+        vector = (float(v[0]), float(v[1]), float(v[2]))
         if ov["kind"] == "proximity":
             out.append(Coupling(a, b, distance=float(np.linalg.norm(v))))
+        elif ov["kind"] == "stacked" and FRAMED_COUPLINGS:
+            out.append(Coupling(a, b, vector=vector, frame=coupling_frame(mesh, ko, a)))
         else:
-            out.append(Coupling(a, b, vector=(float(v[0]), float(v[1]), float(v[2]))))
+            out.append(Coupling(a, b, vector=vector))
     return out
 
 
@@ -1471,8 +1501,7 @@ def _energies(design: Design, stage: StageResult, sim: _core.ShellSimulation) ->
     e = sim.energy()
     sim.refresh_contact()
     x = np.asarray(sim.positions)
-    k = sim.default_coupling_stiffness
-    coupling = 0.5 * k * float(np.sum(np.asarray(sim.coupling_violations()) ** 2))
+    coupling = float(sim.coupling_energy())
     g = np.array([0.0, 0.0, -9.81]) if design.gravity else np.zeros(3)
     gravity = -float(np.asarray(sim.physical_masses) @ (x @ g))
     contact = max(float(sim.potential()) - e["total"] - coupling - gravity, 0.0)

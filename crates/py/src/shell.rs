@@ -474,7 +474,10 @@ impl PyShellSimulation {
     /// returns its index. A point is a vertex id or one or two
     /// (vertex, weight) pairs with weights summing to 1 (a place along a
     /// mesh edge).
-    #[pyo3(signature = (a, b, *, vector=None, distance=None, stiffness=None))]
+    /// With `frame` = [P, Q, R, S] (vertex ids of the over panel, t = x_Q −
+    /// x_P along it, x_S − x_R across it) the vector is held in that frame
+    /// at the current positions and turns with the panel.
+    #[pyo3(signature = (a, b, *, vector=None, distance=None, stiffness=None, frame=None))]
     fn add_coupling(
         &mut self,
         a: PointArg,
@@ -482,22 +485,26 @@ impl PyShellSimulation {
         vector: Option<&Bound<'_, PyAny>>,
         distance: Option<f64>,
         stiffness: Option<f64>,
+        frame: Option<[usize; 4]>,
     ) -> PyResult<usize> {
         let vector = vector.map(|v| arrays::point(v, "vector")).transpose()?;
-        let kind = match (vector, distance) {
-            (Some(v), None) => CouplingKind::Vector(V3::new(v[0], v[1], v[2])),
-            (None, Some(d)) => CouplingKind::Distance(d),
-            _ => {
-                return Err(PyValueError::new_err(
-                    "add_coupling: give exactly one of vector= or distance=",
-                ))
-            }
-        };
         let (a, b) = (a.point("a")?, b.point("b")?);
+        let coupling = match (vector, distance, frame) {
+            (Some(v), None, None) => {
+                Coupling::new(a, b, CouplingKind::Vector(V3::new(v[0], v[1], v[2])))
+            }
+            (Some(v), None, Some(f)) => guard(|| {
+                Coupling::framed(a, b, V3::new(v[0], v[1], v[2]), f, self.inner.positions())
+            })?,
+            (None, Some(d), None) => Coupling::new(a, b, CouplingKind::Distance(d)),
+            _ => return Err(PyValueError::new_err(
+                "add_coupling: give exactly one of vector= or distance= (frame= only with vector=)",
+            )),
+        };
         guard(|| {
             self.inner.add_coupling(Coupling {
                 stiffness,
-                ..Coupling::new(a, b, kind)
+                ..coupling
             })
         })
     }
@@ -1039,6 +1046,11 @@ impl PyShellSimulation {
             PyArray1::from_vec(py, ids).reshape([c.len(), 2, 2])?,
             PyArray1::from_vec(py, w).reshape([c.len(), 2, 2])?,
         ))
+    }
+
+    /// Energy of the couplings (J), each at its own stiffness.
+    fn coupling_energy(&self) -> f64 {
+        self.inner.coupling_energy()
     }
 
     /// Violation of every coupling (m).

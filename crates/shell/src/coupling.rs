@@ -5,10 +5,11 @@
 //! vertex that happens to be nearest.
 
 use crate::error::ShellError;
+use crate::framed_coupling::{self, Slots};
 use crate::hessian::HessianStructure;
 use crate::mesh::V3;
-use crate::real::{element_hessian, Real};
-use crate::vec3::{cst3, norm, norm2, scale, sub};
+use crate::real::{element_hessian, Dual, Real};
+use crate::vec3::{cst3, dot, norm, norm2, scale, sub};
 
 /// What a coupling holds, for d = p_a − p_b.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -18,7 +19,20 @@ pub enum CouplingKind {
     Vector(V3),
     /// |d| = δ (*proximity*): E = ½ k (|d| − δ)².
     Distance(f64),
+    /// d = l₁ t̂ + l₂ b̂ + l₃ n̂: the offset `local` held in the frame of the
+    /// over panel at the vertices `frame` = [P, Q, R, S]
+    /// ([`crate::framed_coupling`]), turning with the panel as the rod's
+    /// stacked coupling does. `vector` is the offset as meshed (world), for
+    /// the order push. Made by [`Coupling::framed`].
+    Framed {
+        vector: V3,
+        local: [f64; 3],
+        frame: [usize; 4],
+    },
 }
+
+/// Most distinct vertices of a framed coupling: two per point, four of the frame.
+const FRAMED: usize = 8;
 
 /// A point of the mesh: w₀ x_{i₀} + w₁ x_{i₁} (weights summing to one).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -103,6 +117,103 @@ impl Coupling {
         )
     }
 
+    /// A coupling of the points `a` and `b` holding the offset `vector`
+    /// (world, at positions `x`) in the over panel's frame at `frame` =
+    /// [P, Q, R, S] (t = x_Q − x_P along the panel, x_S − x_R across it).
+    pub fn framed(
+        a: Point,
+        b: Point,
+        vector: V3,
+        frame: [usize; 4],
+        x: &[V3],
+    ) -> Result<Self, ShellError> {
+        if let Some(&i) = frame.iter().find(|&&i| i >= x.len()) {
+            return Err(ShellError::IndexOutOfRange {
+                index: i,
+                len: x.len(),
+            });
+        }
+        let at = |i: usize| [x[i].x, x[i].y, x[i].z];
+        let Some(axes) =
+            framed_coupling::axes(at(frame[0]), at(frame[1]), at(frame[2]), at(frame[3]))
+        else {
+            return Err(ShellError::InvalidInput(format!(
+                "coupling frame {frame:?}: its vertices span no plane (t = x_Q - x_P or (x_Q - x_P) x (x_S - x_R) is zero)"
+            )));
+        };
+        let v = [vector.x, vector.y, vector.z];
+        let local = axes.map(|e| dot(e, v));
+        Ok(Self::new(
+            a,
+            b,
+            CouplingKind::Framed {
+                vector,
+                local,
+                frame,
+            },
+        ))
+    }
+
+    /// The distinct vertices of a framed coupling and where its terms sit.
+    fn framed_slots(&self, frame: &[usize; 4]) -> (Vec<usize>, Slots) {
+        let t = self.terms();
+        let mut ids: Vec<usize> = t.ids[..t.len].to_vec();
+        let mut slot = |i: usize| match ids.iter().position(|&j| j == i) {
+            Some(k) => k,
+            None => {
+                ids.push(i);
+                ids.len() - 1
+            }
+        };
+        let f = frame.map(&mut slot);
+        let mut d = [(0, 0.0); 4];
+        for (m, slot) in d.iter_mut().enumerate().take(t.len) {
+            *slot = (m, t.w[m]);
+        }
+        (
+            ids,
+            Slots {
+                d,
+                d_len: t.len,
+                frame: f,
+            },
+        )
+    }
+
+    /// E and ∂E/∂x over the stencil of a framed coupling.
+    fn framed_gradient(&self, x: &[V3], k: f64) -> Option<(f64, Vec<usize>, [[f64; 3]; FRAMED])> {
+        let CouplingKind::Framed { local, frame, .. } = self.kind else {
+            return None;
+        };
+        let (ids, slots) = self.framed_slots(&frame);
+        let mut y = [[0.0; 3]; FRAMED];
+        for (m, &i) in ids.iter().enumerate() {
+            y[m] = [x[i].x, x[i].y, x[i].z];
+        }
+        let (e, g) = framed_coupling::energy_gradient(&y, &slots, local, k)?;
+        Some((e, ids, g))
+    }
+
+    /// The framed coupling's Hessian over its stencil (3m × 3m).
+    fn framed_hessian(&self, x: &[V3], k: f64) -> Option<Vec<Vec<f64>>> {
+        let CouplingKind::Framed { local, frame, .. } = self.kind else {
+            return None;
+        };
+        let (ids, slots) = self.framed_slots(&frame);
+        let mut y = [[0.0; 3]; FRAMED];
+        for (m, &i) in ids.iter().enumerate() {
+            y[m] = [x[i].x, x[i].y, x[i].z];
+        }
+        let h = element_hessian::<FRAMED, { 3 * FRAMED }>(
+            &y,
+            |yd: &[[Dual<{ 3 * FRAMED }>; 3]; FRAMED]| {
+                framed_coupling::energy_gradient(yd, &slots, local, k).map(|(_, g)| g)
+            },
+        )?;
+        let m = 3 * ids.len();
+        Some((0..m).map(|i| h[i][..m].to_vec()).collect())
+    }
+
     fn terms(&self) -> Terms {
         let mut t = Terms {
             ids: [0; 4],
@@ -130,6 +241,9 @@ impl Coupling {
 
     /// The distinct vertices the coupling acts on (its Hessian stencil).
     pub fn stencil(&self) -> Vec<usize> {
+        if let CouplingKind::Framed { frame, .. } = self.kind {
+            return self.framed_slots(&frame).0;
+        }
         let t = self.terms();
         t.ids[..t.len].to_vec()
     }
@@ -166,6 +280,21 @@ impl Coupling {
             CouplingKind::Distance(d) if !(d.is_finite() && d >= 0.0) => Err(
                 ShellError::InvalidInput(format!("coupling distance must be >= 0, got {d}")),
             ),
+            CouplingKind::Framed {
+                vector,
+                local,
+                frame,
+            } => {
+                if let Some(&i) = frame.iter().find(|&&i| i >= n) {
+                    return Err(ShellError::IndexOutOfRange { index: i, len: n });
+                }
+                if !(vector.iter().chain(&local).all(|v| v.is_finite())) {
+                    return Err(ShellError::NonFinite {
+                        what: "coupling vector".into(),
+                    });
+                }
+                Ok(())
+            }
             _ => Ok(()),
         }
     }
@@ -179,7 +308,8 @@ impl Coupling {
     #[inline(always)]
     fn gradient_raw<S: Real>(&self, v: [S; 3], k: f64) -> (S, [S; 3]) {
         match self.kind {
-            CouplingKind::Vector(r) => {
+            // framed couplings go through framed_gradient; their meshed vector here
+            CouplingKind::Vector(r) | CouplingKind::Framed { vector: r, .. } => {
                 let d = sub(v, cst3([r.x, r.y, r.z]));
                 (norm2(d) * (0.5 * k), scale(d, S::cst(k)))
             }
@@ -198,12 +328,24 @@ impl Coupling {
 
     /// Energy with stiffness `k`.
     pub fn energy(&self, x: &[V3], k: f64) -> f64 {
+        if matches!(self.kind, CouplingKind::Framed { .. }) {
+            return self.framed_gradient(x, k).map_or(f64::INFINITY, |g| g.0);
+        }
         let d = self.difference(x);
         self.gradient_raw([d.x, d.y, d.z], k).0
     }
 
     /// Adds ∂E/∂x with stiffness `k` (∂E/∂x_i = wᵢ ∂E/∂d); returns E.
     pub fn add_gradient(&self, x: &[V3], k: f64, grad: &mut [V3]) -> f64 {
+        if matches!(self.kind, CouplingKind::Framed { .. }) {
+            let Some((e, ids, g)) = self.framed_gradient(x, k) else {
+                return f64::INFINITY; // a collapsed frame: no valid state
+            };
+            for (m, &i) in ids.iter().enumerate() {
+                grad[i] += V3::new(g[m][0], g[m][1], g[m][2]);
+            }
+            return e;
+        }
         let d = self.difference(x);
         let (e, g) = self.gradient_raw([d.x, d.y, d.z], k);
         let g = V3::new(g[0], g[1], g[2]);
@@ -228,6 +370,9 @@ impl Coupling {
     /// (blocks wᵢ wⱼ ∂²E/∂d², row-major 3·len × 3·len); `None` as
     /// [`Coupling::hessian_d`].
     pub fn hessian(&self, x: &[V3], k: f64) -> Option<Vec<Vec<f64>>> {
+        if matches!(self.kind, CouplingKind::Framed { .. }) {
+            return self.framed_hessian(x, k);
+        }
         let h = self.hessian_d(x, k)?;
         let t = self.terms();
         let mut out = vec![vec![0.0; 3 * t.len]; 3 * t.len];
@@ -246,45 +391,41 @@ impl Coupling {
     /// Adds the Hessian into `values` laid out by `s`; false when a block of
     /// the stencil is not in the structure.
     pub fn add_hessian(&self, x: &[V3], k: f64, s: &HessianStructure, values: &mut [f64]) -> bool {
+        if matches!(self.kind, CouplingKind::Framed { .. }) {
+            let Some(h) = self.framed_hessian(x, k) else {
+                return true;
+            };
+            let ids = self.stencil();
+            return add_blocks(&ids, |a, b, p, q| h[3 * a + p][3 * b + q], s, values);
+        }
         let Some(h) = self.hessian_d(x, k) else {
             return true;
         };
         let t = self.terms();
-        // One element per block pair (a vertex block alone, or an off-diagonal
-        // pair with zero diagonal blocks), so any stencil size goes through
-        // the one fixed-size `add_element`.
-        for a in 0..t.len {
-            let mut diag = [[0.0; 3]; 3];
-            for p in 0..3 {
-                for q in 0..3 {
-                    diag[p][q] = t.w[a] * t.w[a] * h[p][q];
-                }
-            }
-            if !s.add_element_unprojected(&[t.ids[a]], &diag, 1.0, values) {
-                return false;
-            }
-            for b in 0..a {
-                let mut off = [[0.0; 6]; 6];
-                for p in 0..3 {
-                    for q in 0..3 {
-                        let v = t.w[a] * t.w[b] * h[p][q];
-                        off[p][3 + q] = v;
-                        off[3 + q][p] = v;
-                    }
-                }
-                if !s.add_element_unprojected(&[t.ids[a], t.ids[b]], &off, 1.0, values) {
-                    return false;
-                }
-            }
-        }
-        true
+        add_blocks(
+            &t.ids[..t.len],
+            |a, b, p, q| t.w[a] * t.w[b] * h[p][q],
+            s,
+            values,
+        )
     }
 
     /// Adds a bound of the coupling's stiffness per vertex (the Hessian rows'
     /// absolute sums: k (1 + |1 − δ/|d||) |wᵢ| Σⱼ |wⱼ|) into `bound`.
     pub fn add_stiffness_bound(&self, x: &[V3], k: f64, bound: &mut [f64]) {
+        if matches!(self.kind, CouplingKind::Framed { .. }) {
+            // the Hessian's rows' absolute sums themselves (its frame terms
+            // scale with the offset over the frame's edges)
+            if let Some(h) = self.framed_hessian(x, k) {
+                for (m, &i) in self.stencil().iter().enumerate() {
+                    let row = (0..3).map(|p| h[3 * m + p].iter().map(|v| v.abs()).sum::<f64>());
+                    bound[i] += row.fold(0.0, f64::max);
+                }
+            }
+            return;
+        }
         let extra = match self.kind {
-            CouplingKind::Vector(_) => 0.0,
+            CouplingKind::Vector(_) | CouplingKind::Framed { .. } => 0.0,
             CouplingKind::Distance(d) => {
                 let l = self.difference(x).norm();
                 if l > 0.0 {
@@ -307,6 +448,42 @@ impl Coupling {
         match self.kind {
             CouplingKind::Vector(r) => (v - r).norm(),
             CouplingKind::Distance(d) => (v.norm() - d).abs(),
+            CouplingKind::Framed { .. } => self
+                .framed_gradient(x, 2.0)
+                .map_or(f64::INFINITY, |(e, _, _)| e.sqrt()),
         }
     }
+}
+
+/// Adds the blocks h(a, b, p, q) of a stencil `ids` into `values`: one
+/// element per block pair (a vertex block alone, or an off-diagonal pair
+/// with zero diagonal blocks), so any stencil size goes through the one
+/// fixed-size `add_element`; false when a block is not in the structure.
+#[allow(clippy::needless_range_loop)] // fills (p, 3 + q) and (3 + q, p) together
+fn add_blocks(
+    ids: &[usize],
+    h: impl Fn(usize, usize, usize, usize) -> f64,
+    s: &HessianStructure,
+    values: &mut [f64],
+) -> bool {
+    for a in 0..ids.len() {
+        let diag: [[f64; 3]; 3] = std::array::from_fn(|p| std::array::from_fn(|q| h(a, a, p, q)));
+        if !s.add_element_unprojected(&[ids[a]], &diag, 1.0, values) {
+            return false;
+        }
+        for b in 0..a {
+            let mut off = [[0.0; 6]; 6];
+            for p in 0..3 {
+                for q in 0..3 {
+                    let v = h(a, b, p, q);
+                    off[p][3 + q] = v;
+                    off[3 + q][p] = v;
+                }
+            }
+            if !s.add_element_unprojected(&[ids[a], ids[b]], &off, 1.0, values) {
+                return false;
+            }
+        }
+    }
+    true
 }

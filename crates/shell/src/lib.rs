@@ -19,6 +19,7 @@ pub mod contact;
 pub mod coupling;
 pub mod energy;
 pub mod error;
+pub mod framed_coupling;
 pub mod hessian;
 pub mod material;
 pub mod mesh;

@@ -33,7 +33,7 @@ use crate::contact::repulsion::{distance_gradient, point_triangle_distance};
 use crate::contact::{
     saturate, ContactModel, ContourOptions, Crossing, IntersectionPair, Repulsion,
 };
-use crate::coupling::Coupling;
+use crate::coupling::{Coupling, CouplingKind};
 use crate::energy::{EnergyBreakdown, EnergyOptions, ShellEnergy};
 use crate::error::{IntersectionSite, ShellError};
 use crate::hessian::HessianStructure;
@@ -92,6 +92,15 @@ impl Default for ContactOptions {
         }
     }
 }
+
+/// A framed coupling's default stiffness is the vector couplings' over this.
+/// Its offset v turns with the frame, so against the frame's rotation it is
+/// stiffer by (|v|/h)² (up to ~10 on the case studies, v their 0.2 m
+/// offsets, h the mesh edge): at the vector couplings' stiffness the static
+/// Newton solve took 102 / 27 / 53 iterations (gridshell / trefoil /
+/// pentafoil), at a hundredth 34 / 16 / 37 to the same rest, the couplings
+/// then held to within 2.3 µm (docs/shell-solver.md).
+pub const FRAMED_SOFTER: f64 = 100.0;
 
 /// Options of a [`Simulation`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -611,7 +620,11 @@ impl Simulation {
     /// Adds a coupling spring; returns its index.
     pub fn add_coupling(&mut self, c: Coupling) -> Result<usize, ShellError> {
         c.validate(self.integrator.x.len())?;
-        let k = c.stiffness.unwrap_or(self.default_coupling_k);
+        let default = match c.kind {
+            CouplingKind::Framed { .. } => self.default_coupling_k / FRAMED_SOFTER,
+            _ => self.default_coupling_k,
+        };
+        let k = c.stiffness.unwrap_or(default);
         if !(k.is_finite() && k >= 0.0) {
             return Err(ShellError::InvalidInput(format!(
                 "coupling stiffness must be >= 0, got {k}"
@@ -622,6 +635,15 @@ impl Simulation {
         self.order_sites = order_sites(&self.couplings, &self.vertex_panel, self.mesh.panels());
         self.masses_dirty = true;
         Ok(self.couplings.len() - 1)
+    }
+
+    /// Energy of the couplings (J), each at its own stiffness.
+    pub fn coupling_energy(&self) -> f64 {
+        self.couplings
+            .iter()
+            .zip(&self.coupling_k)
+            .map(|(c, &k)| c.energy(&self.integrator.x, k))
+            .sum()
     }
 
     /// Violation of every coupling (m).

@@ -439,3 +439,108 @@ fn simulation_hessian_matches_differences_of_the_forces() {
         .unwrap();
     assert!(fd_hessian_error(&x, &s.to_dense(&values), &cgrad, 1e-3) > 1.0);
 }
+
+/// A coupling held in the over panel's frame: its gradient against
+/// differences of its energy and its Hessian against differences of its
+/// gradient (directly and assembled), at random configurations, with the
+/// points sharing the frame's vertices or not; the Hessian without the
+/// frame's across vertices fails.
+#[test]
+fn framed_coupling_derivatives_match() {
+    use shell::{CouplingKind, Point};
+    let mut r = rng(11);
+    let cases = [
+        // a on the frame's own edge P–Q, b elsewhere
+        (
+            Point::between(0, 1, 0.3),
+            Point::between(4, 5, 0.6),
+            [0, 1, 2, 3],
+        ),
+        // a at a vertex of the frame, b at one vertex
+        (Point::vertex(1), Point::vertex(6), [0, 1, 2, 3]),
+        // frame apart from both points
+        (
+            Point::between(4, 5, 0.5),
+            Point::between(6, 7, 0.2),
+            [0, 1, 2, 3],
+        ),
+    ];
+    for (a, b, frame) in cases {
+        for _ in 0..4 {
+            let x: Vec<V3> = (0..8).map(|_| random_v3(&mut r, 0.5)).collect();
+            let v = V3::new(0.05, -0.1, 0.2);
+            let c = Coupling::framed(a, b, v, frame, &x).unwrap();
+            // evaluated away from where it was made (it holds there: E = 0)
+            let y: Vec<V3> = x.iter().map(|p| p + random_v3(&mut r, 0.1)).collect();
+            let k = 7.0;
+            let energy = |z: &[V3]| c.energy(z, k);
+            let grad = |z: &[V3]| {
+                let mut g = vec![V3::zeros(); 8];
+                c.add_gradient(z, k, &mut g);
+                g
+            };
+            let g = grad(&y);
+            let err = fd_gradient_error(&y, &g, &energy, 1.0);
+            assert!(err <= TOL, "{c:?} gradient: {err:e}");
+            let ids = c.stencil();
+            let hs = c.hessian(&y, k).unwrap();
+            let mut h = vec![vec![0.0; 24]; 24];
+            let mut no_across = vec![vec![0.0; 24]; 24];
+            for (p, &i) in ids.iter().enumerate() {
+                for (q, &j) in ids.iter().enumerate() {
+                    for u in 0..3 {
+                        for w in 0..3 {
+                            h[3 * i + u][3 * j + w] = hs[3 * p + u][3 * q + w];
+                            if ![2, 3].contains(&i) && ![2, 3].contains(&j) {
+                                no_across[3 * i + u][3 * j + w] = hs[3 * p + u][3 * q + w];
+                            }
+                        }
+                    }
+                }
+            }
+            let err = fd_hessian_error(&y, &h, &grad, 1.0);
+            assert!(err <= TOL, "{c:?} Hessian: {err:e}");
+            let s = HessianStructure::new(8, std::iter::once(&ids[..])).unwrap();
+            let mut values = vec![0.0; s.nnz()];
+            assert!(c.add_hessian(&y, k, &s, &mut values));
+            let err = fd_hessian_error(&y, &s.to_dense(&values), &grad, 1.0);
+            assert!(err <= TOL, "{c:?} assembled: {err:e}");
+            let bad = fd_hessian_error(&y, &no_across, &grad, 1.0);
+            assert!(
+                bad > 1e-2,
+                "{c:?}: the frame's across vertices dropped still pass ({bad:e})"
+            );
+            // a world vector's gradient is not this energy's
+            let fixed = Coupling::new(a, b, CouplingKind::Vector(v));
+            let mut gw = vec![V3::zeros(); 8];
+            fixed.add_gradient(&y, k, &mut gw);
+            assert!(fd_gradient_error(&y, &gw, &energy, 1.0) > 1e-2);
+        }
+    }
+}
+
+/// Made where it holds, a framed coupling still holds after the whole
+/// configuration turns rigidly (its offset turns with the panel); a fixed
+/// world vector does not.
+#[test]
+fn a_framed_coupling_turns_with_its_panel() {
+    use shell::{CouplingKind, Point};
+    let mut r = rng(12);
+    let x: Vec<V3> = (0..8).map(|_| random_v3(&mut r, 0.5)).collect();
+    let (a, b) = (Point::between(0, 1, 0.4), Point::between(4, 5, 0.7));
+    let v = a.at(&x) - b.at(&x);
+    let framed = Coupling::framed(a, b, v, [0, 1, 2, 3], &x).unwrap();
+    let fixed = Coupling::new(a, b, CouplingKind::Vector(v));
+    assert!(framed.energy(&x, 1.0) <= 1e-28 && fixed.energy(&x, 1.0) <= 1e-28);
+    let turn = nalgebra::Rotation3::from_euler_angles(0.3, -0.5, 1.1);
+    let y: Vec<V3> = x
+        .iter()
+        .map(|p| turn * p + V3::new(1.0, 2.0, -0.5))
+        .collect();
+    assert!(framed.violation(&y) <= 1e-13, "{}", framed.violation(&y));
+    assert!(fixed.violation(&y) > 0.05 * v.norm());
+    // a frame whose vertices span no plane is refused
+    let flat = vec![V3::zeros(); 8];
+    assert!(Coupling::framed(a, b, v, [0, 1, 2, 3], &flat).is_err());
+    assert!(Coupling::framed(a, b, v, [0, 1, 2, 9], &x).is_err());
+}

@@ -47,7 +47,8 @@ pub fn order_sites(
     couplings
         .iter()
         .filter_map(|c| {
-            let CouplingKind::Vector(vector) = c.kind else {
+            let (CouplingKind::Vector(vector) | CouplingKind::Framed { vector, .. }) = c.kind
+            else {
                 return None;
             };
             let pa = vertex_panel[c.a.nearest()];
