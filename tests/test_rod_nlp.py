@@ -131,3 +131,30 @@ def test_a_refused_starting_point_is_status_minus_13() -> None:
     assert out.status == -13 and not out.ok and out.iterations == 0
     with pytest.raises(interlace.SolveError, match="status -13"):
         nlp.raise_for_status(out, "x")
+
+
+def test_starting_multipliers_are_handed_to_ipopt() -> None:
+    """``mult_g0`` is IPOPT's starting multiplier under warm_start_init_point: a re-solve
+    from the solution with its multipliers ends sooner than one from zero multipliers."""
+    first = run(Rosenbrock(), 1.5)
+    assert first.ok and first.mult_g is not None and abs(first.mult_g[0]) > 1e-3
+    big = np.full(2, 1e19)
+    opts = {"print_level": 0, "sb": "yes", "tol": 1e-10, "warm_start_init_point": "yes"}
+
+    def resolve(mult: np.ndarray) -> nlp.Outcome:
+        return nlp.solve(
+            Rosenbrock(), first.x, -big, big, np.array([-1e19]), np.array([1.5]), opts, mult_g0=mult
+        )
+
+    again, cold = resolve(first.mult_g), resolve(np.zeros(1))
+    assert again.ok and cold.ok
+    assert np.abs(again.x - first.x).max() < 1e-8 and np.abs(cold.x - first.x).max() < 1e-8
+    assert again.iterations < cold.iterations
+
+
+def test_a_refused_option_prints_nothing(capfd: pytest.CaptureFixture[str]) -> None:
+    """Ipopt complains about a refused option on C stdout; the options are set inside
+    one redirect of fd 1 (not one per option), and it still hushes that."""
+    with pytest.raises(interlace.DesignError):
+        run(Rosenbrock(), 2.0, options={"max_iter": 50, "no_such_option": 1})
+    assert capfd.readouterr().out == ""

@@ -10,6 +10,7 @@ import pytest
 from conftest import design, panel, pinned_elastica
 
 import interlace
+from interlace import nlp
 from interlace.design import Material
 from interlace.stages import coupling_normal, point_position, run_stages
 
@@ -305,3 +306,37 @@ def test_a_solve_on_the_round_off_floor_stops_once_the_energy_stops_changing():
     for a, b in zip(ours["III"].panels, slow["III"].panels, strict=True):
         assert np.abs(a.vertices - b.vertices).max() < 1e-7
     assert ours["III"].ipopt["iterations"] < slow["III"].ipopt["iterations"]
+
+
+def test_later_stages_start_from_the_last_solves_multipliers(monkeypatch):
+    """Stages II and III hand IPOPT the previous solve's multipliers of the rows they
+    keep (edge lengths; a new coupling starts at 0) instead of its least-squares
+    estimate: the same equilibrium, and the trefoil's Stage II in fewer iterations."""
+    d = interlace.load(EXAMPLES / "trefoil.json")
+    seen = []
+    solve = nlp.solve
+
+    def spy(*args, **kw):
+        out = solve(*args, **kw)
+        seen.append((kw.get("stage"), kw.get("mult_g0"), out.mult_g))
+        return out
+
+    monkeypatch.setattr(nlp, "solve", spy)
+    asm, ours = run_stages(d)
+    monkeypatch.setattr(nlp, "solve", solve)
+    (s1, m1_in, m1), (s2, m2_in, m2), (s3, m3_in, _) = seen
+    assert (s1, s2, s3) == ("I", "II", "III") and m1_in is None
+    # Stage I's rows per panel: its edge lengths, then the two end planes.
+    n = [p.edges for p in d.panels]
+    firsts = np.cumsum([0] + [e + 2 for e in n])[:-1]
+    stage_one_edges = np.concatenate([m1[f : f + e] for f, e in zip(firsts, n, strict=True)])
+    assert np.array_equal(m2_in, stage_one_edges) and np.abs(m2_in).max() > 0
+    # Stage III: Stage II's edge multipliers, then zeros for the couplings.
+    edges = sum(n)
+    assert np.array_equal(m3_in[:edges], m2[:edges]) and not np.any(m3_in[edges:])
+    _, cold = run_stages(d, ipopt_options={"warm_start_init_point": "no"})
+    for s in ("I", "II", "III"):
+        assert ours[s].energy["total"] == pytest.approx(cold[s].energy["total"], rel=1e-9)
+    for a, b in zip(ours["III"].panels, cold["III"].panels, strict=True):
+        assert np.abs(a.vertices - b.vertices).max() < 1e-6
+    assert ours["II"].ipopt["iterations"] < cold["II"].ipopt["iterations"]

@@ -203,18 +203,22 @@ def solve(
     stage: str = "",
     progress: Progress | None = None,
     reject: Callable[[np.ndarray], bool] | None = None,
+    mult_g0: np.ndarray | None = None,
 ) -> Outcome:
     """Runs IPOPT once from ``x0``; never raises for a failed solve (see
-    :func:`raise_for_status`), only for a refused option."""
+    :func:`raise_for_status`), only for a refused option. ``mult_g0`` are the starting
+    constraint multipliers IPOPT takes under ``warm_start_init_point=yes``."""
     t0 = time.perf_counter()
     exact = options.get("hessian_approximation", "exact") == "exact"
     cb = (_CallbacksWithHessian if exact else _Callbacks)(problem, stage, progress, reject)
     run = _Run(cb, len(x0), len(cl), exact)
     try:
         run.create(lb, ub, cl, cu)
-        for key, value in options.items():
-            add_option(run, key, value)
-        x, info = run.solve(np.asarray(x0, dtype=float))
+        # One redirect for all options (one per option cost ~20 µs each, ~0.3 ms a solve).
+        with _silenced_stdout():
+            for key, value in options.items():
+                add_option(run, key, value)
+        x, info = run.solve(np.asarray(x0, dtype=float), mult_g0)
     finally:
         run.close()
     message = info["status_msg"]
@@ -340,6 +344,7 @@ class _Run:
         self.lib = library()
         self.handle: int | None = None
         self.error: BaseException | None = None
+        self._views: dict[tuple[int, int], np.ndarray] = {}
         self.jac = tuple(np.asarray(a, dtype=np.intc).ravel() for a in cb.jacobianstructure())
         self.hess = (
             tuple(np.asarray(a, dtype=np.intc).ravel() for a in cb.hessianstructure())  # type: ignore[attr-defined]
@@ -367,25 +372,36 @@ class _Run:
                 self.error = e
             return 0
 
+    def _buf(self, address: int, n: int) -> np.ndarray:
+        """Ipopt's buffer at ``address`` as a numpy view, kept by address: Ipopt hands
+        the callbacks the same few vectors again and again, and a view costs ~3 µs
+        (a ctypes array, then numpy's wrapper). A kept view is only used when Ipopt
+        passes its address again, so it points at memory Ipopt owns at that time."""
+        key = (address, n)
+        v = self._views.get(key)
+        if v is None:
+            v = self._views[key] = _view(address, n)
+        return v
+
     def _x(self, address: int) -> np.ndarray:
-        return _view(address, self.n).copy()
+        return self._buf(address, self.n).copy()
 
     def _f(self, n: int, x: int, new_x: int, out: int, user: int) -> int:
         def run() -> None:
-            _view(out, 1)[0] = self.cb.objective(self._x(x))
+            self._buf(out, 1)[0] = self.cb.objective(self._x(x))
 
         return self._guard(run)
 
     def _grad(self, n: int, x: int, new_x: int, out: int, user: int) -> int:
         def run() -> None:
-            _view(out, self.n)[:] = self.cb.gradient(self._x(x))
+            self._buf(out, self.n)[:] = self.cb.gradient(self._x(x))
 
         return self._guard(run)
 
     def _g(self, n: int, x: int, new_x: int, m: int, out: int, user: int) -> int:
         def run() -> None:
             if self.m:
-                _view(out, self.m)[:] = self.cb.constraints(self._x(x))
+                self._buf(out, self.m)[:] = self.cb.constraints(self._x(x))
 
         return self._guard(run)
 
@@ -395,7 +411,7 @@ class _Run:
                 _index_view(rows, nele)[:] = self.jac[0]
                 _index_view(cols, nele)[:] = self.jac[1]
             else:
-                _view(values, nele)[:] = self.cb.jacobian(self._x(x))
+                self._buf(values, nele)[:] = self.cb.jacobian(self._x(x))
 
         return self._guard(run) if nele else 1
 
@@ -411,9 +427,9 @@ class _Run:
                 _index_view(rows, nele)[:] = self.hess[0]
                 _index_view(cols, nele)[:] = self.hess[1]
             else:
-                lagrange = _view(lam, self.m).copy()
+                lagrange = self._buf(lam, self.m).copy()
                 h = self.cb.hessian(self._x(x), lagrange, sigma)  # type: ignore[attr-defined]
-                _view(values, nele)[:] = h
+                self._buf(values, nele)[:] = h
 
         return self._guard(run) if nele else 1
 
@@ -445,24 +461,26 @@ class _Run:
         self.lib.SetIntermediateCallback(self.handle, fns[5])
 
     def add(self, key: str, value: Any) -> bool:
-        """One option as IPOPT types it; False when refused."""
+        """One option as IPOPT types it; False when refused (IPOPT then prints to C
+        stdout: :func:`solve` sets the options inside :func:`_silenced_stdout`)."""
         k = key.encode()
-        with _silenced_stdout():
-            if isinstance(value, str):
-                return bool(self.lib.AddIpoptStrOption(self.handle, k, value.encode()))
-            if isinstance(value, bool):
-                return False
-            if isinstance(value, int):
-                return bool(self.lib.AddIpoptIntOption(self.handle, k, value))
-            if isinstance(value, float):
-                return bool(self.lib.AddIpoptNumOption(self.handle, k, value))
+        if isinstance(value, str):
+            return bool(self.lib.AddIpoptStrOption(self.handle, k, value.encode()))
+        if isinstance(value, bool):
+            return False
+        if isinstance(value, int):
+            return bool(self.lib.AddIpoptIntOption(self.handle, k, value))
+        if isinstance(value, float):
+            return bool(self.lib.AddIpoptNumOption(self.handle, k, value))
         return False
 
-    def solve(self, x0: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+    def solve(self, x0: np.ndarray, mult_g0: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         x = np.array(x0, dtype=np.float64)
         g = np.zeros(self.m)
         obj = ctypes.c_double(0.0)
         mult_g, zl, zu = np.zeros(self.m), np.zeros(self.n), np.zeros(self.n)
+        if mult_g0 is not None:
+            mult_g[:] = mult_g0
         addr = [a.ctypes.data if a.size else None for a in (x, g, mult_g, zl, zu)]
         status = int(
             self.lib.IpoptSolve(self.handle, addr[0], addr[1], ctypes.addressof(obj), addr[2], addr[3], addr[4], None)

@@ -97,7 +97,10 @@ def circular_arc(panel: Panel) -> np.ndarray:
     lo, hi = 1e-9, math.pi - 1e-12
     for _ in range(200):  # φ / sin φ = L / s, increasing on (0, π)
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if mid / math.sin(mid) < ratio else (lo, mid)
+        bracket = (mid, hi) if mid / math.sin(mid) < ratio else (lo, mid)
+        if bracket == (lo, hi):  # a fixed point (after ~55 halvings): the rest change nothing
+            break
+        lo, hi = bracket
     phi = 0.5 * (lo + hi)
     radius = panel.span / (2 * math.sin(phi))
     mid = 0.5 * (np.asarray(panel.start, float) + np.asarray(panel.end, float))
@@ -178,15 +181,18 @@ def vertex_tangents(verts: np.ndarray) -> np.ndarray:
     return t / np.linalg.norm(t, axis=1)[:, None]
 
 
-def nearest_point(verts: np.ndarray, q: np.ndarray, first: int, last: int) -> tuple[int, float, float]:
+def nearest_point(
+    verts: np.ndarray, q: np.ndarray, first: int, last: int, tangents: np.ndarray | None = None
+) -> tuple[int, float, float]:
     """(edge, s, distance) of the foot of q on the polyline verts[first..last]: the point
     (1 − s) x_e + s x_{e+1} where q − x is normal to the tangent interpolated linearly
     between the two vertices' tangents. Unlike the closest point of the polyline, which
     sticks to a vertex for every q in a wedge of the vertex's turning angle φ (an error
     of d·φ along the panel for a handle d away: first order in the edge length), the
-    foot moves continuously with q and is off the smooth curve's by O(h²)."""
+    foot moves continuously with q and is off the smooth curve's by O(h²).
+    ``tangents``: ``vertex_tangents(verts)``, when the caller has them."""
     a, b = verts[first:last], verts[first + 1 : last + 1]
-    tv = vertex_tangents(verts)[first : last + 1]
+    tv = (vertex_tangents(verts) if tangents is None else tangents)[first : last + 1]
     ta, dt = tv[:-1], tv[1:] - tv[:-1]
     e, r = b - a, q - a
     dot = lambda u, v: np.einsum("ij,ij->i", u, v)  # noqa: E731
@@ -263,14 +269,16 @@ class Assembly:
     def __init__(self, design: Design):
         self.design = design
         self.system = _core.RodSystem()
-        for p in design.panels:
+        # Panel.n0 is a property with a cross product (~30 µs): once per panel.
+        self.n0 = [p.n0 for p in design.panels]
+        for p, n0 in zip(design.panels, self.n0, strict=True):
             b11, b22, beta, _ = _core.section_stiffness(
                 p.material.E, p.material.nu, p.width, p.thickness, p.material.torsion
             )
             self.system.add_rod(
                 circular_arc(p),
                 np.zeros(p.edges),
-                np.tile(p.n0, (p.edges, 1)),
+                np.tile(n0, (p.edges, 1)),
                 np.full(p.edges, p.edge_length),
                 b11,
                 b22,
@@ -287,6 +295,10 @@ class Assembly:
         self.base_clamps: dict[tuple[int, str], ClampFrame] | None = None
         self.clamps: dict[tuple[int, str], ClampFrame] = {}
         self.clamp_start: dict[tuple[int, str], float] = {}
+        # Constraint row ranges by what they hold (("edges", k), ("coupling", j)), and the
+        # multipliers of the last solve by the same keys: a later solve starts from them.
+        self.row_keys: list[tuple[tuple[str, int], tuple[int, int]]] = []
+        self.multipliers: dict[tuple[str, int], np.ndarray] = {}
 
     def vertices(self, x: np.ndarray, k: int) -> np.ndarray:
         n = self.system.n_edges(k)
@@ -327,11 +339,12 @@ class Assembly:
         s.clear_constraints()
         s.clear_clamps()
         self.support_rows = {}
+        self.row_keys, self.multipliers = [], {}
         self.base_clamps, self.clamps, self.clamp_start = None, {}, {}
         for k, p in enumerate(self.design.panels):
             n = p.edges
-            s.add_edge_lengths(k, 0, n)
-            n0 = p.n0.tolist()
+            self.row_keys.append((("edges", k), s.add_edge_lengths(k, 0, n)))
+            n0 = self.n0[k].tolist()
             self.support_rows[k, "start"] = [s.add_plane(k, 0, 1, n0)]
             self.support_rows[k, "end"] = [s.add_plane(k, n, n - 1, n0)]
         return self._bounds(lambda k: [0, self.design.panels[k].edges], {})
@@ -348,7 +361,7 @@ class Assembly:
         f = self.system.frames(x, k)
         t, d1 = np.asarray(f["tangents"]), np.asarray(f["d1"])
         th = self.thetas(x, k)
-        n0 = p.n0
+        n0 = self.n0[k]
         out = {}
         for end, e, inner in (("start", 0, 1), ("end", p.edges - 1, p.edges - 2)):
             if tangents is None:
@@ -381,6 +394,7 @@ class Assembly:
         s = self.system
         s.clear_constraints()
         self.support_rows = {}
+        self.row_keys = []
         if twist:
             if self.base_clamps is None or tangents is not None:
                 self.base_clamps = {}
@@ -395,9 +409,11 @@ class Assembly:
                 self.clamps[k, end] = ClampFrame(c.tangent, c.director, c.angle + tw)
                 # A re-solve (the viewer) turns on from the twists it had.
                 self.clamp_start[k, end] = previous[k, end].angle if (k, end) in previous else c.angle
-        for k, p in enumerate(self.design.panels):
-            s.add_edge_lengths(k, 0, p.edges)
+        # Clamps before rows: the Hessian pattern then ends with the rows, and the next
+        # clear_constraints cuts them off instead of rebuilding the pattern (~0.4 ms).
         self.apply_clamps()
+        for k, p in enumerate(self.design.panels):
+            self.row_keys.append((("edges", k), s.add_edge_lengths(k, 0, p.edges)))
         return self._bounds(lambda k: [0, self.design.panels[k].edges], {})
 
     def find_couplings(self, x: np.ndarray) -> list[Coupling]:
@@ -405,6 +421,7 @@ class Assembly:
         overlap's handle, anywhere along an edge: the coupling then does not depend
         on where the vertices happen to fall."""
         out = []
+        tangents: dict[int, np.ndarray] = {}
         for j, o in enumerate(self.design.overlaps):
             idx: list[Any] = []
             for role in ("over", "under"):
@@ -412,7 +429,9 @@ class Assembly:
                 p = self.design.panels[k]
                 verts = self.vertices(x, k)
                 n = len(verts) - 1
-                edge, t, dist = nearest_point(verts, np.asarray(o.handle, float), 2, n - 2)
+                if k not in tangents:
+                    tangents[k] = vertex_tangents(verts)
+                edge, t, dist = nearest_point(verts, np.asarray(o.handle, float), 2, n - 2, tangents[k])
                 allowed = self.design.handle_tolerance * p.length
                 if dist > allowed:
                     at = point_position(verts, (edge, t))
@@ -447,7 +466,25 @@ class Assembly:
             c.rows = self.system.add_overlap_at(
                 o.kind, c.over, *c.over_point, c.under, *c.under_point, o.offset
             )
+            self.row_keys.append((("coupling", c.index), c.rows))
         return lb, ub
+
+    def start_multipliers(self) -> np.ndarray | None:
+        """Multipliers for the current rows from the last solve's, by row key (0 for a
+        row it did not have); None when there are none, or when the recorded row ranges
+        are not the system's rows (a caller edited the rows directly)."""
+        ends = [hi for _, (_, hi) in self.row_keys]
+        tiled = bool(ends) and ends[-1] == self.system.n_constraints and all(
+            lo == prev for (_, (lo, _)), prev in zip(self.row_keys, [0, *ends[:-1]], strict=True)
+        )
+        if not (self.multipliers and tiled):
+            return None
+        mult = np.zeros(self.system.n_constraints)
+        for key, (lo, hi) in self.row_keys:
+            m = self.multipliers.get(key)
+            if m is not None and len(m) == hi - lo:
+                mult[lo:hi] = m
+        return mult
 
     # -- outcome ---------------------------------------------------------------------
 
@@ -529,7 +566,15 @@ class Assembly:
         o = self.system.rod_offset(k)
         fv = gen[o : o + 3 * (n + 1)].reshape(n + 1, 3)
         ti = self.system.theta_index(k, 0)
-        moment = np.cross(self.vertices(x, k) - np.asarray(point, float), fv).sum(axis=0)
+        r = self.vertices(x, k) - np.asarray(point, float)
+        # Σ r × f without np.cross (its axis handling costs more than the product here).
+        moment = np.array(
+            [
+                r[:, 1] @ fv[:, 2] - r[:, 2] @ fv[:, 1],
+                r[:, 2] @ fv[:, 0] - r[:, 0] @ fv[:, 2],
+                r[:, 0] @ fv[:, 1] - r[:, 1] @ fv[:, 0],
+            ]
+        )
         moment += gen[ti : ti + n] @ np.asarray(frames["tangents"])
         return fv.sum(axis=0), moment
 
@@ -684,10 +729,17 @@ def ipopt_solve(
     }
     x = np.clip(asm.x, lb, ub)
     zeros = np.zeros(s.n_constraints)
+    # Stages II and III start from the last solve's multipliers of the rows they keep
+    # (the edge lengths; a new coupling's are 0), not IPOPT's least-squares estimate:
+    # one factorisation less per solve and the trefoil's Stage II 10 -> 8 iterations,
+    # the same energies to 1e-11 over the case studies at 0.5-2x edges (docs/rod-speed.md).
+    mult0 = asm.start_multipliers() if stage != "I" else None
+    if mult0 is not None:
+        opts.setdefault("warm_start_init_point", "yes")
     for attempt in range(MAX_REANCHORS + 1):
         s.reanchor(x)
         prob = _Problem(s, stage, progress)
-        out = nlp.solve(prob, x, lb, ub, zeros, zeros, opts, stage=stage, progress=progress)
+        out = nlp.solve(prob, x, lb, ub, zeros, zeros, opts, stage=stage, progress=progress, mult_g0=mult0)
         total["iterations"] += out.iterations
         total["seconds"] += out.seconds
         total["kernel_seconds"] += out.kernel_seconds
@@ -712,6 +764,8 @@ def ipopt_solve(
         nlp.raise_for_status(out, stage, last)
     asm.x = x
     s.reanchor(x)
+    if out.mult_g is not None:
+        asm.multipliers = {key: out.mult_g[lo:hi].copy() for key, (lo, hi) in asm.row_keys}
     return asm.stage_result(stage, x, out.mult_g, lb, ub, ipopt_info)
 
 
