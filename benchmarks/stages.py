@@ -4,7 +4,7 @@
 
 Prints the time of loading libipopt, then, per
 case, the first solve in this process (cold, the import excluded) and the median of
-the warm ones, with IPOPT iterations and the split between the kernel callbacks
+the warm ones, with IPOPT iterations (in all, and stages I+II+III) and the split between the kernel callbacks
 (values and first derivatives, Rust through the handle), the exact Hessian (Rust),
 and the rest (IPOPT itself and Python glue), and the warm median in process CPU
 time (steadier than the wall clock on a shared machine). The shell stage is not run.
@@ -48,12 +48,13 @@ def main() -> None:
             k: statistics.median(sum(r[1][s].ipopt[k] for s in ("I", "II", "III")) for r in warm)
             for k in KEYS
         }
+        per_stage = "+".join(f"{warm[-1][1][s].ipopt['iterations']}" for s in ("I", "II", "III"))
         total = statistics.median(r[0] for r in warm)
         cpu = statistics.median(r[2] for r in warm)
         rest = total - med["kernel_seconds"] - med["hessian_seconds"]
         print(
             f"{name} ({vertices} vertices): warm median {total * 1e3:.1f} ms over {len(warm)} runs, "
-            f"first {cold[0] * 1e3:.1f} ms; {med['iterations']:.0f} it; kernel "
+            f"first {cold[0] * 1e3:.1f} ms; {med['iterations']:.0f} it ({per_stage}); kernel "
             f"{med['kernel_seconds'] * 1e3:.1f} ms, hessian {med['hessian_seconds'] * 1e3:.1f} ms, "
             f"ipopt+glue {rest * 1e3:.1f} ms; process CPU time {cpu * 1e3:.1f} ms"
         )
