@@ -340,3 +340,27 @@ def test_later_stages_start_from_the_last_solves_multipliers(monkeypatch):
     for a, b in zip(ours["III"].panels, cold["III"].panels, strict=True):
         assert np.abs(a.vertices - b.vertices).max() < 1e-6
     assert ours["II"].ipopt["iterations"] < cold["II"].ipopt["iterations"]
+
+
+def test_mumps_workspace_is_not_faulted_in_at_every_factorisation():
+    """DEFAULT_IPOPT's mumps_mem_percent 100 (Ipopt's default 1000): MUMPS's workspace,
+    11x its estimate, was a fresh mapping at every factorisation whose pages faulted in
+    again; at 2x it is reused. Counted as the process's minor page faults over one warm
+    gridshell run (the same equilibrium either way)."""
+    import resource
+
+    d = interlace.load(EXAMPLES / "gridshell.json")
+    ipopt_default = {"mumps_mem_percent": 1000}
+    run_stages(d)
+    run_stages(d, ipopt_options=ipopt_default)
+
+    def faults(options):
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        _, res = run_stages(d, ipopt_options=options)
+        return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before, res
+
+    ours, a = faults(None)
+    theirs, b = faults(ipopt_default)
+    assert a["III"].energy["total"] == b["III"].energy["total"]
+    assert a["III"].ipopt["iterations"] == b["III"].ipopt["iterations"]
+    assert ours < 0.3 * theirs, (ours, theirs)
