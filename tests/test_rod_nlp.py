@@ -158,3 +158,8 @@ def test_a_refused_option_prints_nothing(capfd: pytest.CaptureFixture[str]) -> N
     with pytest.raises(interlace.DesignError):
         run(Rosenbrock(), 2.0, options={"max_iter": 50, "no_such_option": 1})
     assert capfd.readouterr().out == ""
+
+
+def test_starting_multipliers_of_the_wrong_length_are_refused() -> None:
+    with pytest.raises(ValueError, match="mult_g0 has shape"):
+        run(Rosenbrock(), 2.0, mult_g0=np.zeros(3))

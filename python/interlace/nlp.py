@@ -480,7 +480,10 @@ class _Run:
         obj = ctypes.c_double(0.0)
         mult_g, zl, zu = np.zeros(self.m), np.zeros(self.n), np.zeros(self.n)
         if mult_g0 is not None:
-            mult_g[:] = mult_g0
+            m0 = np.asarray(mult_g0, dtype=np.float64)
+            if m0.shape != (self.m,):
+                raise ValueError(f"mult_g0 has shape {m0.shape}, expected ({self.m},)")
+            mult_g[:] = m0
         addr = [a.ctypes.data if a.size else None for a in (x, g, mult_g, zl, zu)]
         status = int(
             self.lib.IpoptSolve(self.handle, addr[0], addr[1], ctypes.addressof(obj), addr[2], addr[3], addr[4], None)
