@@ -344,23 +344,27 @@ def test_later_stages_start_from_the_last_solves_multipliers(monkeypatch):
 
 def test_mumps_workspace_is_not_faulted_in_at_every_factorisation():
     """DEFAULT_IPOPT's mumps_mem_percent 100 (Ipopt's default 1000): MUMPS's workspace,
-    11x its estimate, was a fresh mapping at every factorisation whose pages faulted in
-    again; at 2x it is reused. Counted as the process's minor page faults over one warm
-    gridshell run (the same equilibrium either way)."""
-    import resource
+    11x its estimate, was given back to the system after every factorisation and its
+    pages faulted in again; at 2x it is reused. Counted as minor page faults over one
+    warm gridshell run in a fresh process (glibc's malloc thresholds grow with a
+    process's history: in a long-lived one both can be 0), with the same equilibrium."""
+    import subprocess
+    import sys
 
-    d = interlace.load(EXAMPLES / "gridshell.json")
-    ipopt_default = {"mumps_mem_percent": 1000}
-    run_stages(d)
-    run_stages(d, ipopt_options=ipopt_default)
-
-    def faults(options):
-        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-        _, res = run_stages(d, ipopt_options=options)
-        return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before, res
-
-    ours, a = faults(None)
-    theirs, b = faults(ipopt_default)
-    assert a["III"].energy["total"] == b["III"].energy["total"]
-    assert a["III"].ipopt["iterations"] == b["III"].ipopt["iterations"]
-    assert ours < 0.3 * theirs, (ours, theirs)
+    script = f"""
+import resource, interlace
+from interlace.stages import run_stages
+d = interlace.load({str(EXAMPLES / "gridshell.json")!r})
+ipopt_default = {{"mumps_mem_percent": 1000}}
+run_stages(d)
+run_stages(d, ipopt_options=ipopt_default)
+for options in (None, ipopt_default):
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    _, res = run_stages(d, ipopt_options=options)
+    after = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    print(after - before, repr(res["III"].energy["total"]), res["III"].ipopt["iterations"])
+"""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
+    (ours, e_ours, it_ours), (theirs, e_theirs, it_theirs) = (line.split() for line in out.splitlines())
+    assert (e_ours, it_ours) == (e_theirs, it_theirs)
+    assert int(ours) < 0.3 * int(theirs), (ours, theirs)

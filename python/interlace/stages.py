@@ -56,9 +56,10 @@ DEFAULT_IPOPT: dict[str, Any] = {
     # 477 over the case studies at 0.5/1/2x edges), 8-10 % less CPU on the pentafoil and
     # the gridshell (docs/rod-speed.md).
     "min_refinement_steps": 0,
-    # MUMPS's workspace at 2x its estimate instead of Ipopt's 11x (1000 %): a workspace
-    # that large is a fresh mmap at every factorisation, whose pages fault in again
-    # (17 700 page faults per gridshell run against 2 700; trefoil 590 against 320).
+    # MUMPS's workspace at 2x its estimate instead of Ipopt's 11x (1000 %): in a fresh
+    # process glibc gave a workspace that large back after every factorisation and its
+    # pages faulted in again (17 700 page faults per gridshell run against 2 700;
+    # trefoil 590 against 320).
     # The same factorisations and bitwise the same iterates on the case studies; where
     # MUMPS runs short it says so and Ipopt doubles the percentage and refactorises
     # (docs/rod-speed.md).
