@@ -10,6 +10,7 @@ import pytest
 from conftest import design, panel, pinned_elastica
 
 import interlace
+from interlace import nlp
 from interlace.design import Material
 from interlace.stages import coupling_normal, point_position, run_stages
 
@@ -305,3 +306,65 @@ def test_a_solve_on_the_round_off_floor_stops_once_the_energy_stops_changing():
     for a, b in zip(ours["III"].panels, slow["III"].panels, strict=True):
         assert np.abs(a.vertices - b.vertices).max() < 1e-7
     assert ours["III"].ipopt["iterations"] < slow["III"].ipopt["iterations"]
+
+
+def test_later_stages_start_from_the_last_solves_multipliers(monkeypatch):
+    """Stages II and III hand IPOPT the previous solve's multipliers of the rows they
+    keep (edge lengths; a new coupling starts at 0) instead of its least-squares
+    estimate: the same equilibrium, and the trefoil's Stage II in fewer iterations."""
+    d = interlace.load(EXAMPLES / "trefoil.json")
+    seen = []
+    solve = nlp.solve
+
+    def spy(*args, **kw):
+        out = solve(*args, **kw)
+        seen.append((kw.get("stage"), kw.get("mult_g0"), out.mult_g))
+        return out
+
+    monkeypatch.setattr(nlp, "solve", spy)
+    asm, ours = run_stages(d)
+    monkeypatch.setattr(nlp, "solve", solve)
+    (s1, m1_in, m1), (s2, m2_in, m2), (s3, m3_in, _) = seen
+    assert (s1, s2, s3) == ("I", "II", "III") and m1_in is None
+    # Stage I's rows per panel: its edge lengths, then the two end planes.
+    n = [p.edges for p in d.panels]
+    firsts = np.cumsum([0] + [e + 2 for e in n])[:-1]
+    stage_one_edges = np.concatenate([m1[f : f + e] for f, e in zip(firsts, n, strict=True)])
+    assert np.array_equal(m2_in, stage_one_edges) and np.abs(m2_in).max() > 0
+    # Stage III: Stage II's edge multipliers, then zeros for the couplings.
+    edges = sum(n)
+    assert np.array_equal(m3_in[:edges], m2[:edges]) and not np.any(m3_in[edges:])
+    _, cold = run_stages(d, ipopt_options={"warm_start_init_point": "no"})
+    for s in ("I", "II", "III"):
+        assert ours[s].energy["total"] == pytest.approx(cold[s].energy["total"], rel=1e-9)
+    for a, b in zip(ours["III"].panels, cold["III"].panels, strict=True):
+        assert np.abs(a.vertices - b.vertices).max() < 1e-6
+    assert ours["II"].ipopt["iterations"] < cold["II"].ipopt["iterations"]
+
+
+def test_mumps_workspace_is_not_faulted_in_at_every_factorisation():
+    """DEFAULT_IPOPT's mumps_mem_percent 100 (Ipopt's default 1000): MUMPS's workspace,
+    11x its estimate, was given back to the system after every factorisation and its
+    pages faulted in again; at 2x it is reused. Counted as minor page faults over one
+    warm gridshell run in a fresh process (glibc's malloc thresholds grow with a
+    process's history: in a long-lived one both can be 0), with the same equilibrium."""
+    import subprocess
+    import sys
+
+    script = f"""
+import resource, interlace
+from interlace.stages import run_stages
+d = interlace.load({str(EXAMPLES / "gridshell.json")!r})
+ipopt_default = {{"mumps_mem_percent": 1000}}
+run_stages(d)
+run_stages(d, ipopt_options=ipopt_default)
+for options in (None, ipopt_default):
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    _, res = run_stages(d, ipopt_options=options)
+    after = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    print(after - before, repr(res["III"].energy["total"]), res["III"].ipopt["iterations"])
+"""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
+    (ours, e_ours, it_ours), (theirs, e_theirs, it_theirs) = (line.split() for line in out.splitlines())
+    assert (e_ours, it_ours) == (e_theirs, it_theirs)
+    assert int(ours) < 0.3 * int(theirs), (ours, theirs)
