@@ -16,12 +16,16 @@ from typing import Any, cast
 
 import numpy as np
 from matplotlib import colormaps
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 from matplotlib.cm import ScalarMappable
 from matplotlib.collections import LineCollection, PolyCollection
+from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
+from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
+from matplotlib.transforms import Bbox
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from mpl_toolkits.mplot3d.axes3d import Axes3D
 
@@ -250,7 +254,7 @@ def _legend(ax: Axes3D, result: Result, colours: np.ndarray) -> None:
     if len(names) > 20:
         return
     handles = [Line2D([], [], color=c, lw=6) for c in colours]
-    ax.legend(handles, names, loc="upper left", fontsize=8, ncol=1 + len(names) // 8, frameon=False)
+    _legend_layer(ax, handles, names, loc="upper left", fontsize=8, ncol=1 + len(names) // 8, frameon=False)
 
 
 def _fill_render(fig: Figure, ax: Axes3D, result: Result, scene: Scene, stage: str, caption: str) -> None:
@@ -306,7 +310,7 @@ class _Renders:
             t.draw(renderer)
         png.write(self.canvas, path)
         for a in own:
-            a.remove()
+            a.remove()  # the lines, collections and the legend's layer
         for t in list(fig.texts):
             t.remove()
         vars(fig)["_suptitle"] = None  # removed above: the next suptitle() makes a new one
@@ -410,7 +414,7 @@ PANEL_LAYOUT = {"left": 0.105, "right": 0.97, "bottom": 0.065, "top": 0.95, "hsp
 
 class _PanelSheet:
     """The per-panel figures, drawn one after another on one figure. Between panels it
-    goes back to a new figure's state — no lines, collections, texts or legend, data limits reset,
+    goes back to a new figure's state — no lines, collections, texts or legend (layers), data limits reset,
     autoscaling on, colour cycles restarted — so each
     panel is drawn exactly as :func:`panel_figure` draws it (same pixels) without
     building four axes and their ticks again."""
@@ -424,7 +428,7 @@ class _PanelSheet:
         fig = self.fig
         if self.used:
             for a in self.axes:
-                for artist in [*a.lines, *a.collections, *a.texts]:
+                for artist in [*a.lines, *a.collections, *a.texts, *a.artists]:
                     artist.remove()
                 if a.legend_ is not None:
                     a.legend_.remove()
@@ -491,7 +495,7 @@ def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int) -> None:
         )
     for a in axes:
         a.grid(True, color="0.92", lw=0.6)
-        a.legend(fontsize=7, loc="upper right")
+        _legend_layer(a, *a.get_legend_handles_labels(), fontsize=7, loc="upper right")
         a.set_xlim(0.0, panel.length)
     ub, ut = sigma.max(initial=0.0) / m.f_m, stress["torsional_shear"].max(initial=0.0) / m.f_v
     fig.suptitle(
@@ -499,6 +503,75 @@ def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int) -> None:
         f"utilisation bending {ub:.2f}, torsion {ut:.2f}",
         fontsize=11,
     )
+
+
+class _Layer(Artist):
+    """Pixels drawn once and composited where they were drawn: ``rgba`` (h, w, 4) uint8,
+    not premultiplied, its top row first, its lower left corner at (x0, y0) in display
+    pixels. It draws through a gc of its own: no clip, no alpha of its own."""
+
+    def __init__(self, rgba: np.ndarray, x0: int, y0: int, zorder: float) -> None:
+        super().__init__()
+        self.rgba, self.x0, self.y0 = rgba, x0, y0
+        self.set_zorder(zorder)
+
+    def draw(self, renderer: Any) -> None:
+        gc = renderer.new_gc()
+        renderer.draw_image(gc, self.x0, self.y0, self.rgba[::-1])  # Agg's images: bottom row first
+        gc.restore()
+
+    def get_window_extent(self, renderer: Any = None) -> Bbox:
+        h, w = self.rgba.shape[:2]
+        return Bbox.from_bounds(self.x0, self.y0, w, h)
+
+
+# Each legend drawn, by what decides its pixels (see _legend_layer); per process.
+_LEGENDS: dict[tuple[Any, ...], tuple[np.ndarray, int, int]] = {}
+_LEGENDS_KEPT = 64  # at most this many kept: a sweep draws many designs in one process
+
+
+def _legend_layer(ax: Axes, handles: list[Any], labels: list[str], **kwargs: Any) -> None:
+    """``ax.legend(handles, labels, **kwargs)``, drawn once per process and then put down
+    as its pixels (:class:`_Layer`) wherever the same legend comes at the same place: a
+    legend was ~30 % of a panel figure's drawing, and the panel figures' four legends
+    read the same on every panel. Its pixels are those of the legend drawn alone on a
+    transparent layer, composited over the axes (a legend's frame is translucent): within
+    one level of 255 of drawing it in place, and the same whether the layer was just
+    drawn or kept (so which process draws which figure changes nothing). Handles other
+    than plain lines are drawn as a legend, as before."""
+    fig = cast(Figure, ax.figure)
+    if not all(type(h) is Line2D for h in handles):
+        ax.legend(handles, labels, **kwargs)
+        return
+    styles = tuple(
+        (to_rgba(h.get_color(), h.get_alpha()), h.get_linestyle(), h.get_linewidth(), h.get_marker(), h.get_markersize())
+        for h in handles
+    )
+    ax.apply_aspect()  # where the axes will be drawn (a 3D axes shrinks to its box)
+    place = (tuple(ax.get_position().bounds), tuple(fig.get_size_inches()), fig.dpi)
+    key = (tuple(labels), styles, tuple(sorted(kwargs.items())), place)
+    if key not in _LEGENDS:
+        legend = ax.legend(handles, labels, **kwargs)
+        _LEGENDS[key] = _drawn_alone(legend, fig)
+        legend.remove()
+        while len(_LEGENDS) > _LEGENDS_KEPT:
+            del _LEGENDS[next(iter(_LEGENDS))]
+    rgba, x0, y0 = _LEGENDS[key]
+    ax.add_artist(_Layer(rgba, x0, y0, zorder=Legend.zorder))
+
+
+def _drawn_alone(artist: Any, fig: Figure) -> tuple[np.ndarray, int, int]:
+    """An artist drawn alone on a transparent layer the size of ``fig``: the pixels of
+    its box (and a 2 px margin for antialiasing) and their lower left corner."""
+    width, height = (int(round(v)) for v in fig.bbox.size)
+    layer = RendererAgg(width, height, fig.dpi)
+    layer.clear()
+    artist.draw(layer)
+    box = artist.get_window_extent(layer)
+    x0, y0 = max(int(np.floor(box.x0)) - 2, 0), max(int(np.floor(box.y0)) - 2, 0)
+    x1, y1 = min(int(np.ceil(box.x1)) + 2, width), min(int(np.ceil(box.y1)) + 2, height)
+    rgba = np.asarray(layer.buffer_rgba())[height - y1 : height - y0, x0:x1].copy()
+    return rgba, x0, y0
 
 
 class PngWriter:
