@@ -37,6 +37,7 @@ def test_dxf_layers_units_and_outline_is_the_rest_length(out):
     for dp in saved["design"]["panels"]:
         doc = ezdxf.readfile(out / "fabrication" / f"{dp['name']}.dxf")
         assert doc.units == ezdxf.units.MM
+        assert not doc.audit().has_errors  # a valid file without ezdxf's standard styles (setup)
         assert {"cut", "drill", "mark"} <= {layer.dxf.name for layer in doc.layers}
         msp = doc.modelspace()
         cuts = msp.query("*[layer=='cut']")

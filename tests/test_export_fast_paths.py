@@ -372,3 +372,52 @@ def test_diagram_is_the_tight_crop_of_one_draw(tmp_path, monkeypatch):
     monkeypatch.setattr(Figure, "get_tightbbox", lambda self, renderer=None: Bbox([[-1.0, -0.5], [9.5, 7.2]]))
     plots.write_diagram(result, tmp_path / "wide")
     assert imread(tmp_path / "wide" / "diagram.png").shape[:2] == (round(7.9 * 150), round(10.7 * 150))
+
+
+def _legend_figure(labels: list[str], kept: bool, left: float = 0.1) -> np.ndarray:
+    """One axes with a line per label and its legend (upper right, translucent frame over
+    the data): drawn in place, or as the kept layer (plots._legend_layer); RGB 0–255."""
+    fig = plots._figure((6.0, 4.0))
+    ax = fig.add_axes((left, 0.1, 0.85, 0.85))
+    x = np.linspace(0.0, 10.0, 200)
+    for k, label in enumerate(labels):
+        ax.plot(x, np.sin(x + k) * (k + 1), label=label)
+    ax.grid(True, color="0.92", lw=0.6)
+    if kept:
+        plots._legend_layer(ax, *ax.get_legend_handles_labels(), fontsize=7, loc="upper right")
+    else:
+        ax.legend(fontsize=7, loc="upper right")
+    return np.round(_pixels(fig) * 255).astype(int)
+
+
+def test_a_kept_legend_is_the_legend_drawn_in_place():
+    plots._LEGENDS.clear()
+    labels = ["κ₂ weak axis", "twist rate τ (rad/m)", "f_m = 24 MPa"]
+    fresh, kept = _legend_figure(labels, True), _legend_figure(labels, True)  # drawn, then from the cache
+    assert np.array_equal(fresh, kept)  # which process drew it first changes nothing
+    in_place = _legend_figure(labels, False)
+    assert np.abs(kept - in_place).max() <= 2  # composited over the data: rounding only
+    # The check can fail: with a line and its label fewer, the figure is far off.
+    assert np.abs(_legend_figure(labels[:2], True) - in_place).max() > 100
+
+
+def test_a_kept_legend_never_stands_in_for_another():
+    # Other labels, or the same legend at another place: each drawn as it would be with
+    # nothing kept, not as the legend kept before it.
+    plots._LEGENDS.clear()
+    first = _legend_figure(["σ weak axis", "f_m = 24 MPa"], True)
+    for labels, left in ((["σ weak axis", "f_m = 30 MPa"], 0.1), (["σ weak axis", "f_m = 24 MPa"], 0.05)):
+        after = _legend_figure(labels, True, left)
+        plots._LEGENDS.clear()
+        assert np.array_equal(after, _legend_figure(labels, True, left)), (labels, left)
+        assert not np.array_equal(after, first)
+        _legend_figure(["σ weak axis", "f_m = 24 MPa"], True)  # the first one kept again
+
+
+def test_panel_sheet_keeps_no_legend_layer_of_the_panel_before():
+    result = shelled()
+    sheet = plots._PanelSheet()
+    for k in [0, 1, 0]:
+        fig = sheet.figure(result, k)
+        # One legend layer an axes: the previous panel's were removed with its lines.
+        assert [sum(isinstance(a, plots._Layer) for a in ax.artists) for ax in fig.axes] == [1, 1, 1, 1]

@@ -30,7 +30,9 @@ TEXT = 20.0  # mm, lettering on the mark layer
 
 def panel_dxf(panel: Panel, marks: list[Connector], clamped: bool) -> ezdxf.document.Drawing:
     """The cut file of one panel (see the module's docstring)."""
-    doc = ezdxf.new("R2010", setup=True)  # type: ignore[attr-defined]  # ezdxf re-exports new() implicitly
+    # No setup=True: its standard linetypes, text styles and dimension styles (none used
+    # here; the TEXT entities use "Standard") were ~60 % of writing a file.
+    doc = ezdxf.new("R2010")  # type: ignore[attr-defined]  # ezdxf re-exports new() implicitly
     doc.units = units.MM
     doc.header["$MEASUREMENT"] = 1  # metric
     for name, colour in LAYERS.items():

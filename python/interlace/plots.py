@@ -26,7 +26,7 @@ from matplotlib.figure import Figure
 from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
 from matplotlib.transforms import Bbox
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 from mpl_toolkits.mplot3d.axes3d import Axes3D
 
 from .export import (
@@ -206,8 +206,10 @@ def _axes(fig: Figure, limits: np.ndarray) -> Axes3D:
 
 def _draw(ax: Axes3D, scene: Scene, face_rgb: list[np.ndarray], ambient: float) -> None:
     z0 = ax.get_zlim()[0]
-    for _, _, _, line in scene:  # shadows: the plan of each centreline on the ground
-        ax.plot(line[:, 0], line[:, 1], np.full(len(line), z0), color="0.78", lw=1.2, zorder=1)
+    # Shadows: the plan of each centreline on the ground. One collection for all, drawn
+    # as ``ax.plot`` draws each (projecting caps, round joins): one artist, not one a panel.
+    shadows = [np.column_stack([line[:, :2], np.full(len(line), z0)]) for *_, line in scene]
+    ax.add_collection3d(_lines3d(shadows, colors="0.78", linewidths=1.2, zorder=1), autolim=False)
     tris = np.concatenate([pts[faces] for _, pts, faces, _ in scene])
     colours = np.concatenate(
         [_shaded(rgb, pts, faces, ambient) for (_, pts, faces, _), rgb in zip(scene, face_rgb, strict=True)]
@@ -241,12 +243,20 @@ def _connectors(ax: Axes3D, result: Result, scene: Scene, stage: str) -> None:
         nearest: np.ndarray = line[np.argmin(np.linalg.norm(line - target, axis=1))]
         return nearest
 
-    for o in st.overlaps:
-        a, b = at(o["over"], "over", o), at(o["under"], "under", o)
-        if stage == "II":
-            ax.scatter(*np.stack([a, b]).T, s=22, color="crimson", depthshade=False, zorder=5)
-        else:
-            ax.plot(*np.stack([a, b]).T, color="k", lw=2.0, zorder=5)
+    pairs = [np.stack([at(o["over"], "over", o), at(o["under"], "under", o)]) for o in st.overlaps]
+    if not pairs:
+        return
+    # One artist for all the overlaps (was one each).
+    if stage == "II":
+        ax.scatter(*np.concatenate(pairs).T, s=22, color="crimson", depthshade=False, zorder=5)
+    else:
+        ax.add_collection3d(_lines3d(pairs, colors="k", linewidths=2.0, zorder=5), autolim=False)
+
+
+def _lines3d(lines: list[np.ndarray], **kwargs: Any) -> Line3DCollection:
+    """Polylines as one collection, drawn as ``Axes3D.plot`` draws lines: projecting caps,
+    round joins (a collection's own defaults are butt caps)."""
+    return Line3DCollection(lines, capstyle="projecting", joinstyle="round", **kwargs)
 
 
 def _legend(ax: Axes3D, result: Result, colours: np.ndarray) -> None:
@@ -329,7 +339,11 @@ def _projection(ax: Axes, tris: np.ndarray, colours: np.ndarray, axes: tuple[int
     poly = PolyCollection(
         cast(Any, tris[order][:, :, list(axes)]), facecolors=colours[order], edgecolors=colours[order], lw=0.2
     )
-    ax.add_collection(poly)
+    # The data limits from the corners' extremes (what the collection's paths would give,
+    # without a path object a face).
+    ax.add_collection(poly, autolim=False)
+    xy = tris[:, :, list(axes)].reshape(-1, 2)
+    ax.update_datalim([xy.min(axis=0), xy.max(axis=0)])
     ax.set_aspect("equal")
     ax.autoscale_view()
     ax.margins(0.04)
@@ -560,11 +574,17 @@ def _legend_layer(ax: Axes, handles: list[Any], labels: list[str], **kwargs: Any
     ax.add_artist(_Layer(rgba, x0, y0, zorder=Legend.zorder))
 
 
+_LAYER: dict[str, Any] = {}
+
+
 def _drawn_alone(artist: Any, fig: Figure) -> tuple[np.ndarray, int, int]:
     """An artist drawn alone on a transparent layer the size of ``fig``: the pixels of
     its box (and a 2 px margin for antialiasing) and their lower left corner."""
     width, height = (int(round(v)) for v in fig.bbox.size)
-    layer = RendererAgg(width, height, fig.dpi)
+    key = (width, height, fig.dpi)
+    if _LAYER.get("key") != key:  # one layer kept (allocating a figure's pixels is not free)
+        _LAYER.update(key=key, renderer=cast(Any, RendererAgg)(width, height, fig.dpi))  # untyped
+    layer = _LAYER["renderer"]
     layer.clear()
     artist.draw(layer)
     box = artist.get_window_extent(layer)
