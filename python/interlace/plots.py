@@ -574,17 +574,11 @@ def _legend_layer(ax: Axes, handles: list[Any], labels: list[str], **kwargs: Any
     ax.add_artist(_Layer(rgba, x0, y0, zorder=Legend.zorder))
 
 
-_LAYER: dict[str, Any] = {}
-
-
 def _drawn_alone(artist: Any, fig: Figure) -> tuple[np.ndarray, int, int]:
     """An artist drawn alone on a transparent layer the size of ``fig``: the pixels of
     its box (and a 2 px margin for antialiasing) and their lower left corner."""
     width, height = (int(round(v)) for v in fig.bbox.size)
-    key = (width, height, fig.dpi)
-    if _LAYER.get("key") != key:  # one layer kept (allocating a figure's pixels is not free)
-        _LAYER.update(key=key, renderer=cast(Any, RendererAgg)(width, height, fig.dpi))  # untyped
-    layer = _LAYER["renderer"]
+    layer: Any = cast(Any, RendererAgg)(width, height, fig.dpi)  # untyped; ~1.4 ms, a few a run
     layer.clear()
     artist.draw(layer)
     box = artist.get_window_extent(layer)
