@@ -421,3 +421,18 @@ def test_panel_sheet_keeps_no_legend_layer_of_the_panel_before():
         fig = sheet.figure(result, k)
         # One legend layer an axes: the previous panel's were removed with its lines.
         assert [sum(isinstance(a, plots._Layer) for a in ax.artists) for ax in fig.axes] == [1, 1, 1, 1]
+
+
+def test_panel_sheet_takes_each_results_own_connectors():
+    # The sheet keeps one result's connectors for its panels: another result's panel
+    # gets its own, as a new figure draws them (here: panel A's connector moved).
+    import copy
+
+    result = rods()
+    other = copy.deepcopy(result)
+    other.stages["III"].overlaps[0]["over_point"] = [4, 0.5]
+    sheet = plots._PanelSheet()
+    sheet.figure(result, 0)
+    got = _pixels(sheet.figure(other, 0))
+    assert np.array_equal(got, _pixels(plots.panel_figure(other, 0)))
+    assert not np.array_equal(got, _pixels(plots.panel_figure(result, 0)))

@@ -39,7 +39,7 @@ from .export import (
     utilisation_norm,
     utilisation_warnings,
 )
-from .fabrication import connectors, sheet_names
+from .fabrication import Connector, connectors, sheet_names
 from .names import plot_text
 from .report import STAGE_TITLES
 from .result import Result
@@ -416,7 +416,8 @@ def panel_figure(result: Result, k: int) -> Figure:
     """One panel's curvature, bending moments, bending stresses and torsional shear against
     arc length in the last rod stage, with the strengths and the connectors marked."""
     fig = _figure(PANEL_SIZE)
-    _fill_panel(fig, list(fig.subplots(4, 1, sharex=True, gridspec_kw=PANEL_LAYOUT)), result, k)
+    axes = list(fig.subplots(4, 1, sharex=True, gridspec_kw=PANEL_LAYOUT))
+    _fill_panel(fig, axes, result, k, connectors(result)[result.design.panels[k].name])
     return fig
 
 
@@ -437,6 +438,7 @@ class _PanelSheet:
         self.fig = _figure(PANEL_SIZE)
         self.axes = list(self.fig.subplots(4, 1, sharex=True, gridspec_kw=PANEL_LAYOUT))
         self.used = False
+        self._marks: tuple[Result, dict[str, list[Connector]]] | None = None
 
     def figure(self, result: Result, k: int) -> Figure:
         fig = self.fig
@@ -453,11 +455,14 @@ class _PanelSheet:
                 t.remove()
             vars(fig)["_suptitle"] = None
         self.used = True
-        _fill_panel(fig, self.axes, result, k)
+        if self._marks is None or self._marks[0] is not result:  # all panels' connectors at once
+            self._marks = (result, connectors(result))
+        _fill_panel(fig, self.axes, result, k, self._marks[1][result.design.panels[k].name])
         return fig
 
 
-def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int) -> None:
+def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int, marks: list[Connector]) -> None:
+    """Panel ``k``'s figure on ``fig`` and its four ``axes``; ``marks``: its connectors."""
     from ._core import section_stiffness
 
     panel, state = result.design.panels[k], result.final.panels[k]
@@ -483,7 +488,6 @@ def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int) -> None:
     axes[3].axhline(m.f_v / 1e6, color="firebrick", lw=1.5, label=f"f_v = {m.f_v / 1e6:g} MPa")
     axes[3].set_ylabel("τ (MPa)")
     axes[3].set_xlabel(f"arc length s from the start support (m), 0 … {panel.length:g}")
-    marks = connectors(result)[panel.name]
     if marks:
         # The connectors as dotted lines across each axes: one collection per axes, drawn
         # as axvline draws them (butt caps, dashes scaled by the width), and left out of
