@@ -436,3 +436,18 @@ def test_panel_sheet_takes_each_results_own_connectors():
     got = _pixels(sheet.figure(other, 0))
     assert np.array_equal(got, _pixels(plots.panel_figure(other, 0)))
     assert not np.array_equal(got, _pixels(plots.panel_figure(result, 0)))
+
+
+def test_nearest_vertex_is_the_brute_force_argmin_across_blocks():
+    from interlace.export import nearest_vertex
+
+    rng = np.random.default_rng(7)
+    line = np.cumsum(rng.normal(size=(300, 3)), axis=0)
+    # More points than one block holds (1e6 pairs), some exactly on the line's vertices.
+    points = np.concatenate([rng.normal(size=(4000, 3)) * 10.0, line[::7]])
+    d = points[:, None, :] - line[None, :, :]
+    want = np.argmin((d * d).sum(axis=2), axis=1)
+    got = nearest_vertex(points, line)
+    assert np.array_equal(got, want)
+    assert np.array_equal(got[4000:], np.arange(0, 300, 7))
+    assert not np.array_equal(nearest_vertex(points, line[::-1]), want)  # the check can fail

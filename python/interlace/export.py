@@ -174,8 +174,15 @@ def nearest_vertex(points: np.ndarray, line: np.ndarray) -> np.ndarray:
     out = np.empty(len(points), dtype=np.int64)
     step = max(1, 1_000_000 // max(len(line), 1))
     for i in range(0, len(points), step):
-        d = points[i : i + step, None, :] - line[None, :, :]
-        out[i : i + step] = np.argmin((d * d).sum(axis=2), axis=1)
+        p = points[i : i + step]
+        # x² + y² + z² summed per coordinate, in that order (the sum over an (n, m, 3)
+        # array's last axis gives the same numbers, ~6x slower).
+        d = p[:, 0, None] - line[None, :, 0]
+        square = d * d
+        for k in (1, 2):
+            np.subtract(p[:, k, None], line[None, :, k], out=d)
+            square += d * d
+        out[i : i + step] = np.argmin(square, axis=1)
     return out
 
 
