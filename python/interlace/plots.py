@@ -656,11 +656,19 @@ def _legend_layer(ax: Axes, handles: list[Any], labels: list[str], **kwargs: Any
     ax.add_artist(_Layer(rgba, x0, y0, zorder=Legend.zorder))
 
 
+_LAYER: dict[str, Any] = {}
+
+
 def _drawn_alone(artist: Any, fig: Figure) -> tuple[np.ndarray, int, int]:
     """An artist drawn alone on a transparent layer the size of ``fig``: the pixels of
     its box (and a 2 px margin for antialiasing) and their lower left corner."""
     width, height = (int(round(v)) for v in fig.bbox.size)
-    layer: Any = cast(Any, RendererAgg)(width, height, fig.dpi)  # untyped; ~1.4 ms, a few a run
+    # One layer kept, cleared for each legend: the texts drawn on a layer keep it (a Text
+    # holds its last renderer), so one made per legend stayed until the cycle collector
+    # ran (+23 MB at the gridshell's peak).
+    if _LAYER.get("size") != (width, height, fig.dpi):
+        _LAYER.update(size=(width, height, fig.dpi), renderer=cast(Any, RendererAgg)(width, height, fig.dpi))
+    layer = _LAYER["renderer"]
     layer.clear()
     artist.draw(layer)
     box = artist.get_window_extent(layer)
