@@ -372,3 +372,114 @@ def test_diagram_is_the_tight_crop_of_one_draw(tmp_path, monkeypatch):
     monkeypatch.setattr(Figure, "get_tightbbox", lambda self, renderer=None: Bbox([[-1.0, -0.5], [9.5, 7.2]]))
     plots.write_diagram(result, tmp_path / "wide")
     assert imread(tmp_path / "wide" / "diagram.png").shape[:2] == (round(7.9 * 150), round(10.7 * 150))
+
+
+def _legend_figure(labels: list[str], kept: bool, left: float = 0.1) -> np.ndarray:
+    """One axes with a line per label and its legend (upper right, translucent frame over
+    the data): drawn in place, or as the kept layer (plots._legend_layer); RGB 0–255."""
+    fig = plots._figure((6.0, 4.0))
+    ax = fig.add_axes((left, 0.1, 0.85, 0.85))
+    x = np.linspace(0.0, 10.0, 200)
+    for k, label in enumerate(labels):
+        ax.plot(x, np.sin(x + k) * (k + 1), label=label)
+    ax.grid(True, color="0.92", lw=0.6)
+    if kept:
+        plots._legend_layer(ax, *ax.get_legend_handles_labels(), fontsize=7, loc="upper right")
+    else:
+        ax.legend(fontsize=7, loc="upper right")
+    return np.round(_pixels(fig) * 255).astype(int)
+
+
+def test_a_kept_legend_is_the_legend_drawn_in_place():
+    plots._LEGENDS.clear()
+    labels = ["κ₂ weak axis", "twist rate τ (rad/m)", "f_m = 24 MPa"]
+    fresh, kept = _legend_figure(labels, True), _legend_figure(labels, True)  # drawn, then from the cache
+    assert np.array_equal(fresh, kept)  # which process drew it first changes nothing
+    in_place = _legend_figure(labels, False)
+    assert np.abs(kept - in_place).max() <= 2  # composited over the data: rounding only
+    # The check can fail: with a line and its label fewer, the figure is far off.
+    assert np.abs(_legend_figure(labels[:2], True) - in_place).max() > 100
+
+
+def test_a_kept_legend_never_stands_in_for_another():
+    # Other labels, or the same legend at another place: each drawn as it would be with
+    # nothing kept, not as the legend kept before it.
+    plots._LEGENDS.clear()
+    first = _legend_figure(["σ weak axis", "f_m = 24 MPa"], True)
+    for labels, left in ((["σ weak axis", "f_m = 30 MPa"], 0.1), (["σ weak axis", "f_m = 24 MPa"], 0.05)):
+        after = _legend_figure(labels, True, left)
+        plots._LEGENDS.clear()
+        assert np.array_equal(after, _legend_figure(labels, True, left)), (labels, left)
+        assert not np.array_equal(after, first)
+        _legend_figure(["σ weak axis", "f_m = 24 MPa"], True)  # the first one kept again
+
+
+def test_panel_sheet_keeps_no_legend_layer_of_the_panel_before():
+    result = shelled()
+    sheet = plots._PanelSheet()
+    for k in [0, 1, 0]:
+        fig = sheet.figure(result, k)
+        # One legend layer an axes: the previous panel's were removed with its lines.
+        assert [sum(isinstance(a, plots._Layer) for a in ax.artists) for ax in fig.axes] == [1, 1, 1, 1]
+
+
+def test_panel_sheet_takes_each_results_own_connectors():
+    # The sheet keeps one result's connectors for its panels: another result's panel
+    # gets its own, as a new figure draws them (here: panel A's connector moved).
+    import copy
+
+    result = rods()
+    other = copy.deepcopy(result)
+    other.stages["III"].overlaps[0]["over_point"] = [4, 0.5]
+    sheet = plots._PanelSheet()
+    sheet.figure(result, 0)
+    got = _pixels(sheet.figure(other, 0))
+    assert np.array_equal(got, _pixels(plots.panel_figure(other, 0)))
+    assert not np.array_equal(got, _pixels(plots.panel_figure(result, 0)))
+
+
+def test_nearest_vertex_is_the_brute_force_argmin_across_blocks():
+    from interlace.export import nearest_vertex
+
+    rng = np.random.default_rng(7)
+    line = np.cumsum(rng.normal(size=(300, 3)), axis=0)
+    # More points than one block holds (1e6 pairs), some exactly on the line's vertices.
+    points = np.concatenate([rng.normal(size=(4000, 3)) * 10.0, line[::7]])
+    d = points[:, None, :] - line[None, :, :]
+    want = np.argmin((d * d).sum(axis=2), axis=1)
+    got = nearest_vertex(points, line)
+    assert np.array_equal(got, want)
+    assert np.array_equal(got[4000:], np.arange(0, 300, 7))
+    assert not np.array_equal(nearest_vertex(points, line[::-1]), want)  # the check can fail
+
+
+def _text_figure(canvas: type, shift: float = 0.0) -> np.ndarray:
+    """Text of several kinds (sizes, bold, rotated, mathtext with its fraction bar, the
+    same string at many sub-pixel offsets) on ``canvas``; its RGBA pixels."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5.0, 4.0), dpi=150)
+    canvas(fig)
+    ax = fig.add_axes((0.12, 0.12, 0.8, 0.8))
+    ax.plot([0.0, 1.0], [0.0, 1.0], label="κ₂ weak axis (out of the panel's plane)")
+    ax.legend(fontsize=7, loc="upper right")
+    for k in range(12):
+        ax.text(0.05 + 0.0137 * k + shift, 0.1 + 0.05 * k, "1.25 MPa", fontsize=7 + k % 3)
+    ax.text(0.6, 0.2, "A ↔ B", fontweight="bold", rotation=90)
+    ax.text(0.7, 0.3, r"$\frac{M_2}{W}$ = σ", fontsize=10)
+    ax.set_title("panel P1 — stage III", fontsize=11)
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba()).copy()
+
+
+def test_kept_glyphs_draw_the_pixels_matplotlib_draws():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    plots._GLYPHS.clear()
+    stock = _text_figure(FigureCanvasAgg)
+    first = _text_figure(plots._Canvas)  # glyphs rasterised and kept
+    assert not plots._GLYPHS_CACHEABLE or len(plots._GLYPHS) > 0
+    again = _text_figure(plots._Canvas)  # every glyph from the kept ones
+    assert np.array_equal(first, stock) and np.array_equal(again, stock)
+    # The check can fail: the same text a third of a pixel to the side is other pixels.
+    assert not np.array_equal(_text_figure(plots._Canvas, shift=0.33 / 600), stock)

@@ -10,19 +10,30 @@ so the stage pictures can be flipped through like the paper's figures (b)–(e).
 from __future__ import annotations
 
 import contextlib
+import math
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
 from matplotlib import colormaps
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
 from matplotlib.cm import ScalarMappable
 from matplotlib.collections import LineCollection, PolyCollection
+from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
+from matplotlib.ft2font import FT2Font
+
+try:
+    from matplotlib.ft2font import RenderMode
+except ImportError:  # an older matplotlib: no glyph-by-glyph drawing to keep (see _GlyphRenderer)
+    RenderMode = None  # type: ignore[misc, assignment]
+from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from matplotlib.transforms import Bbox
+from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 from mpl_toolkits.mplot3d.axes3d import Axes3D
 
 from .export import (
@@ -35,7 +46,7 @@ from .export import (
     utilisation_norm,
     utilisation_warnings,
 )
-from .fabrication import connectors, sheet_names
+from .fabrication import Connector, connectors, sheet_names
 from .names import plot_text
 from .report import STAGE_TITLES
 from .result import Result
@@ -53,8 +64,79 @@ def _figure(size: tuple[float, float]) -> Figure:
     """A figure on its Agg canvas from the start: ``tight_layout`` and the final draw then
     share one renderer (and its cache of text extents) instead of making one each."""
     fig = Figure(figsize=size, dpi=DPI)
-    FigureCanvasAgg(fig)
+    _Canvas(fig)
     return fig
+
+
+# Each glyph rasterised, by what decides its pixels (see _GlyphRenderer); per process.
+_GLYPHS: dict[tuple[Any, ...], tuple[np.ndarray, int, int]] = {}
+_GLYPHS_KEPT = 20000  # emptied beyond this (~50 MB at worst; a run keeps ~1000)
+
+
+class _GlyphRenderer(RendererAgg):
+    """Agg's renderer keeping each glyph's bitmap: matplotlib (3.11, here) rasterises text
+    glyph by glyph at its position to 1/64 px, with a few Python calls per glyph (~45 µs),
+    and the figures of a run draw the same glyphs at the same sub-pixel offsets again and
+    again (tick labels, legends, axis labels: ~60 % of them). A glyph's bitmap depends on
+    its font, size, transform, the position's fraction of a pixel and the hinting; a
+    whole-pixel move shifts it by as many pixels (FreeType translates the outline by
+    whole 26.6 units), so a kept bitmap put down shifted is the pixels matplotlib's
+    method (``RendererAgg._draw_text_glyphs_and_boxes``, followed here step by step)
+    draws. Mathtext's boxes and anything else go to that method."""
+
+    def _draw_text_glyphs_and_boxes(self, gc: Any, x: float, y: float, angle: float, glyphs: Any, boxes: Any) -> None:
+        boxes = list(boxes)
+        if boxes:
+            cast(Any, super())._draw_text_glyphs_and_boxes(gc, x, y, angle, glyphs, boxes)
+            return
+        cos, sin = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+        flags = cast(Any, get_hinting_flag)()  # untyped
+        antialiased = gc.get_antialiased()
+        height = self.height
+        draw = self._renderer.draw_text_image
+        for font, size, index, slant, extend, dx, dy in glyphs:  # dy is upwards
+            # FreeType's origin in 26.6 fixed point, its y upwards (as matplotlib's).
+            px = round(0x40 * (x + dx * cos - dy * sin))
+            py = round(0x40 * (height - y + dx * sin + dy * cos))
+            key = (font, size, self.dpi, index, angle, slant, extend, px & 63, py & 63, flags, antialiased)
+            kept = _GLYPHS.get(key)
+            if kept is None:
+                font.set_size(size, self.dpi)
+                font._set_transform(
+                    (0x10000 * np.array([[cos, -sin], [sin, cos]]) @ [[extend, extend * slant], [0, 1]])
+                    .round()
+                    .astype(int),
+                    [px, py],
+                )
+                bitmap = font._render_glyph(index, flags, RenderMode.NORMAL if antialiased else RenderMode.MONO)
+                buffer = bitmap.buffer
+                if not antialiased:
+                    buffer *= 0xFF
+                if len(_GLYPHS) >= _GLYPHS_KEPT:
+                    _GLYPHS.clear()
+                kept = _GLYPHS[key] = (buffer, bitmap.left - (px >> 6), bitmap.top - (py >> 6))
+            buffer, left, top = kept
+            # draw_text_image's y is downwards, at the bitmap's bottom side.
+            draw(buffer, left + (px >> 6), int(height) - (top + (py >> 6)) + buffer.shape[0], 0, gc)
+
+
+# The renderer's method and the FreeType calls it makes, as matplotlib 3.11 has them;
+# other versions draw text their own way (and keep nothing).
+_GLYPHS_CACHEABLE = (
+    RenderMode is not None
+    and hasattr(RendererAgg, "_draw_text_glyphs_and_boxes")
+    and all(hasattr(FT2Font, name) for name in ("_set_transform", "_render_glyph"))
+)
+
+
+class _Canvas(FigureCanvasAgg):
+    """An Agg canvas drawing with :class:`_GlyphRenderer` where this matplotlib allows."""
+
+    def get_renderer(self, *args: Any, **kwargs: Any) -> Any:
+        renderer = cast(Any, super()).get_renderer(*args, **kwargs)  # untyped
+        if _GLYPHS_CACHEABLE and type(renderer) is RendererAgg:  # a new one: only methods added
+            renderer.__class__ = _GlyphRenderer
+        return renderer
 
 
 def _title(result: Result) -> str:
@@ -202,8 +284,10 @@ def _axes(fig: Figure, limits: np.ndarray) -> Axes3D:
 
 def _draw(ax: Axes3D, scene: Scene, face_rgb: list[np.ndarray], ambient: float) -> None:
     z0 = ax.get_zlim()[0]
-    for _, _, _, line in scene:  # shadows: the plan of each centreline on the ground
-        ax.plot(line[:, 0], line[:, 1], np.full(len(line), z0), color="0.78", lw=1.2, zorder=1)
+    # Shadows: the plan of each centreline on the ground. One collection for all, drawn
+    # as ``ax.plot`` draws each (projecting caps, round joins): one artist, not one a panel.
+    shadows = [np.column_stack([line[:, :2], np.full(len(line), z0)]) for *_, line in scene]
+    ax.add_collection3d(_lines3d(shadows, colors="0.78", linewidths=1.2, zorder=1), autolim=False)
     tris = np.concatenate([pts[faces] for _, pts, faces, _ in scene])
     colours = np.concatenate(
         [_shaded(rgb, pts, faces, ambient) for (_, pts, faces, _), rgb in zip(scene, face_rgb, strict=True)]
@@ -237,12 +321,20 @@ def _connectors(ax: Axes3D, result: Result, scene: Scene, stage: str) -> None:
         nearest: np.ndarray = line[np.argmin(np.linalg.norm(line - target, axis=1))]
         return nearest
 
-    for o in st.overlaps:
-        a, b = at(o["over"], "over", o), at(o["under"], "under", o)
-        if stage == "II":
-            ax.scatter(*np.stack([a, b]).T, s=22, color="crimson", depthshade=False, zorder=5)
-        else:
-            ax.plot(*np.stack([a, b]).T, color="k", lw=2.0, zorder=5)
+    pairs = [np.stack([at(o["over"], "over", o), at(o["under"], "under", o)]) for o in st.overlaps]
+    if not pairs:
+        return
+    # One artist for all the overlaps (was one each).
+    if stage == "II":
+        ax.scatter(*np.concatenate(pairs).T, s=22, color="crimson", depthshade=False, zorder=5)
+    else:
+        ax.add_collection3d(_lines3d(pairs, colors="k", linewidths=2.0, zorder=5), autolim=False)
+
+
+def _lines3d(lines: list[np.ndarray], **kwargs: Any) -> Line3DCollection:
+    """Polylines as one collection, drawn as ``Axes3D.plot`` draws lines: projecting caps,
+    round joins (a collection's own defaults are butt caps)."""
+    return Line3DCollection(lines, capstyle="projecting", joinstyle="round", **kwargs)
 
 
 def _legend(ax: Axes3D, result: Result, colours: np.ndarray) -> None:
@@ -250,7 +342,7 @@ def _legend(ax: Axes3D, result: Result, colours: np.ndarray) -> None:
     if len(names) > 20:
         return
     handles = [Line2D([], [], color=c, lw=6) for c in colours]
-    ax.legend(handles, names, loc="upper left", fontsize=8, ncol=1 + len(names) // 8, frameon=False)
+    _legend_layer(ax, handles, names, loc="upper left", fontsize=8, ncol=1 + len(names) // 8, frameon=False)
 
 
 def _fill_render(fig: Figure, ax: Axes3D, result: Result, scene: Scene, stage: str, caption: str) -> None:
@@ -306,7 +398,7 @@ class _Renders:
             t.draw(renderer)
         png.write(self.canvas, path)
         for a in own:
-            a.remove()
+            a.remove()  # the lines, collections and the legend's layer
         for t in list(fig.texts):
             t.remove()
         vars(fig)["_suptitle"] = None  # removed above: the next suptitle() makes a new one
@@ -325,7 +417,11 @@ def _projection(ax: Axes, tris: np.ndarray, colours: np.ndarray, axes: tuple[int
     poly = PolyCollection(
         cast(Any, tris[order][:, :, list(axes)]), facecolors=colours[order], edgecolors=colours[order], lw=0.2
     )
-    ax.add_collection(poly)
+    # The data limits from the corners' extremes (what the collection's paths would give,
+    # without a path object a face).
+    ax.add_collection(poly, autolim=False)
+    xy = tris[:, :, list(axes)].reshape(-1, 2)
+    ax.update_datalim([xy.min(axis=0), xy.max(axis=0)])
     ax.set_aspect("equal")
     ax.autoscale_view()
     ax.margins(0.04)
@@ -398,7 +494,8 @@ def panel_figure(result: Result, k: int) -> Figure:
     """One panel's curvature, bending moments, bending stresses and torsional shear against
     arc length in the last rod stage, with the strengths and the connectors marked."""
     fig = _figure(PANEL_SIZE)
-    _fill_panel(fig, list(fig.subplots(4, 1, sharex=True, gridspec_kw=PANEL_LAYOUT)), result, k)
+    axes = list(fig.subplots(4, 1, sharex=True, gridspec_kw=PANEL_LAYOUT))
+    _fill_panel(fig, axes, result, k, connectors(result)[result.design.panels[k].name])
     return fig
 
 
@@ -410,7 +507,7 @@ PANEL_LAYOUT = {"left": 0.105, "right": 0.97, "bottom": 0.065, "top": 0.95, "hsp
 
 class _PanelSheet:
     """The per-panel figures, drawn one after another on one figure. Between panels it
-    goes back to a new figure's state — no lines, collections, texts or legend, data limits reset,
+    goes back to a new figure's state — no lines, collections, texts or legend (layers), data limits reset,
     autoscaling on, colour cycles restarted — so each
     panel is drawn exactly as :func:`panel_figure` draws it (same pixels) without
     building four axes and their ticks again."""
@@ -419,12 +516,13 @@ class _PanelSheet:
         self.fig = _figure(PANEL_SIZE)
         self.axes = list(self.fig.subplots(4, 1, sharex=True, gridspec_kw=PANEL_LAYOUT))
         self.used = False
+        self._marks: tuple[Result, dict[str, list[Connector]]] | None = None
 
     def figure(self, result: Result, k: int) -> Figure:
         fig = self.fig
         if self.used:
             for a in self.axes:
-                for artist in [*a.lines, *a.collections, *a.texts]:
+                for artist in [*a.lines, *a.collections, *a.texts, *a.artists]:
                     artist.remove()
                 if a.legend_ is not None:
                     a.legend_.remove()
@@ -435,11 +533,14 @@ class _PanelSheet:
                 t.remove()
             vars(fig)["_suptitle"] = None
         self.used = True
-        _fill_panel(fig, self.axes, result, k)
+        if self._marks is None or self._marks[0] is not result:  # all panels' connectors at once
+            self._marks = (result, connectors(result))
+        _fill_panel(fig, self.axes, result, k, self._marks[1][result.design.panels[k].name])
         return fig
 
 
-def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int) -> None:
+def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int, marks: list[Connector]) -> None:
+    """Panel ``k``'s figure on ``fig`` and its four ``axes``; ``marks``: its connectors."""
     from ._core import section_stiffness
 
     panel, state = result.design.panels[k], result.final.panels[k]
@@ -465,7 +566,6 @@ def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int) -> None:
     axes[3].axhline(m.f_v / 1e6, color="firebrick", lw=1.5, label=f"f_v = {m.f_v / 1e6:g} MPa")
     axes[3].set_ylabel("τ (MPa)")
     axes[3].set_xlabel(f"arc length s from the start support (m), 0 … {panel.length:g}")
-    marks = connectors(result)[panel.name]
     if marks:
         # The connectors as dotted lines across each axes: one collection per axes, drawn
         # as axvline draws them (butt caps, dashes scaled by the width), and left out of
@@ -491,7 +591,7 @@ def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int) -> None:
         )
     for a in axes:
         a.grid(True, color="0.92", lw=0.6)
-        a.legend(fontsize=7, loc="upper right")
+        _legend_layer(a, *a.get_legend_handles_labels(), fontsize=7, loc="upper right")
         a.set_xlim(0.0, panel.length)
     ub, ut = sigma.max(initial=0.0) / m.f_m, stress["torsional_shear"].max(initial=0.0) / m.f_v
     fig.suptitle(
@@ -499,6 +599,83 @@ def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int) -> None:
         f"utilisation bending {ub:.2f}, torsion {ut:.2f}",
         fontsize=11,
     )
+
+
+class _Layer(Artist):
+    """Pixels drawn once and composited where they were drawn: ``rgba`` (h, w, 4) uint8,
+    not premultiplied, its top row first, its lower left corner at (x0, y0) in display
+    pixels. It draws through a gc of its own: no clip, no alpha of its own."""
+
+    def __init__(self, rgba: np.ndarray, x0: int, y0: int, zorder: float) -> None:
+        super().__init__()
+        self.rgba, self.x0, self.y0 = rgba, x0, y0
+        self.set_zorder(zorder)
+
+    def draw(self, renderer: Any) -> None:
+        gc = renderer.new_gc()
+        renderer.draw_image(gc, self.x0, self.y0, self.rgba[::-1])  # Agg's images: bottom row first
+        gc.restore()
+
+    def get_window_extent(self, renderer: Any = None) -> Bbox:
+        h, w = self.rgba.shape[:2]
+        return Bbox.from_bounds(self.x0, self.y0, w, h)
+
+
+# Each legend drawn, by what decides its pixels (see _legend_layer); per process.
+_LEGENDS: dict[tuple[Any, ...], tuple[np.ndarray, int, int]] = {}
+_LEGENDS_KEPT = 64  # at most this many kept: a sweep draws many designs in one process
+
+
+def _legend_layer(ax: Axes, handles: list[Any], labels: list[str], **kwargs: Any) -> None:
+    """``ax.legend(handles, labels, **kwargs)``, drawn once per process and then put down
+    as its pixels (:class:`_Layer`) wherever the same legend comes at the same place: a
+    legend was ~30 % of a panel figure's drawing, and the panel figures' four legends
+    read the same on every panel. Its pixels are those of the legend drawn alone on a
+    transparent layer, composited over the axes (a legend's frame is translucent): within
+    one level of 255 of drawing it in place, and the same whether the layer was just
+    drawn or kept (so which process draws which figure changes nothing). Handles other
+    than plain lines are drawn as a legend, as before."""
+    fig = cast(Figure, ax.figure)
+    if not all(type(h) is Line2D for h in handles):
+        ax.legend(handles, labels, **kwargs)
+        return
+    styles = tuple(
+        (to_rgba(h.get_color(), h.get_alpha()), h.get_linestyle(), h.get_linewidth(), h.get_marker(), h.get_markersize())
+        for h in handles
+    )
+    ax.apply_aspect()  # where the axes will be drawn (a 3D axes shrinks to its box)
+    place = (tuple(ax.get_position().bounds), tuple(fig.get_size_inches()), fig.dpi)
+    key = (tuple(labels), styles, tuple(sorted(kwargs.items())), place)
+    if key not in _LEGENDS:
+        legend = ax.legend(handles, labels, **kwargs)
+        _LEGENDS[key] = _drawn_alone(legend, fig)
+        legend.remove()
+        while len(_LEGENDS) > _LEGENDS_KEPT:
+            del _LEGENDS[next(iter(_LEGENDS))]
+    rgba, x0, y0 = _LEGENDS[key]
+    ax.add_artist(_Layer(rgba, x0, y0, zorder=Legend.zorder))
+
+
+_LAYER: dict[str, Any] = {}
+
+
+def _drawn_alone(artist: Any, fig: Figure) -> tuple[np.ndarray, int, int]:
+    """An artist drawn alone on a transparent layer the size of ``fig``: the pixels of
+    its box (and a 2 px margin for antialiasing) and their lower left corner."""
+    width, height = (int(round(v)) for v in fig.bbox.size)
+    # One layer kept, cleared for each legend: the texts drawn on a layer keep it (a Text
+    # holds its last renderer), so one made per legend stayed until the cycle collector
+    # ran (+23 MB at the gridshell's peak).
+    if _LAYER.get("size") != (width, height, fig.dpi):
+        _LAYER.update(size=(width, height, fig.dpi), renderer=cast(Any, RendererAgg)(width, height, fig.dpi))
+    layer = _LAYER["renderer"]
+    layer.clear()
+    artist.draw(layer)
+    box = artist.get_window_extent(layer)
+    x0, y0 = max(int(np.floor(box.x0)) - 2, 0), max(int(np.floor(box.y0)) - 2, 0)
+    x1, y1 = min(int(np.ceil(box.x1)) + 2, width), min(int(np.ceil(box.y1)) + 2, height)
+    rgba = np.asarray(layer.buffer_rgba())[height - y1 : height - y0, x0:x1].copy()
+    return rgba, x0, y0
 
 
 class PngWriter:
