@@ -28,7 +28,7 @@ from matplotlib.ft2font import FT2Font
 
 try:
     from matplotlib.ft2font import RenderMode
-except ImportError:  # an older matplotlib: no glyph-by-glyph drawing to keep (see _GlyphRenderer)
+except ImportError:  # matplotlib < 3.10: no glyph-by-glyph drawing to keep (see _GlyphRenderer)
     RenderMode = None  # type: ignore[misc, assignment]
 from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
@@ -74,7 +74,7 @@ _GLYPHS_KEPT = 20000  # emptied beyond this (~50 MB at worst; a run keeps ~1000)
 
 
 class _GlyphRenderer(RendererAgg):
-    """Agg's renderer keeping each glyph's bitmap: matplotlib (3.11, here) rasterises text
+    """Agg's renderer keeping each glyph's bitmap: matplotlib (3.11 on) rasterises text
     glyph by glyph at its position to 1/64 px, with a few Python calls per glyph (~45 µs),
     and the figures of a run draw the same glyphs at the same sub-pixel offsets again and
     again (tick labels, legends, axis labels: ~60 % of them). A glyph's bitmap depends on
