@@ -451,35 +451,3 @@ def test_nearest_vertex_is_the_brute_force_argmin_across_blocks():
     assert np.array_equal(got, want)
     assert np.array_equal(got[4000:], np.arange(0, 300, 7))
     assert not np.array_equal(nearest_vertex(points, line[::-1]), want)  # the check can fail
-
-
-def _text_figure(canvas: type, shift: float = 0.0) -> np.ndarray:
-    """Text of several kinds (sizes, bold, rotated, mathtext with its fraction bar, the
-    same string at many sub-pixel offsets) on ``canvas``; its RGBA pixels."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(5.0, 4.0), dpi=150)
-    canvas(fig)
-    ax = fig.add_axes((0.12, 0.12, 0.8, 0.8))
-    ax.plot([0.0, 1.0], [0.0, 1.0], label="κ₂ weak axis (out of the panel's plane)")
-    ax.legend(fontsize=7, loc="upper right")
-    for k in range(12):
-        ax.text(0.05 + 0.0137 * k + shift, 0.1 + 0.05 * k, "1.25 MPa", fontsize=7 + k % 3)
-    ax.text(0.6, 0.2, "A ↔ B", fontweight="bold", rotation=90)
-    ax.text(0.7, 0.3, r"$\frac{M_2}{W}$ = σ", fontsize=10)
-    ax.set_title("panel P1 — stage III", fontsize=11)
-    fig.canvas.draw()
-    return np.asarray(fig.canvas.buffer_rgba()).copy()
-
-
-def test_kept_glyphs_draw_the_pixels_matplotlib_draws():
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    plots._GLYPHS.clear()
-    stock = _text_figure(FigureCanvasAgg)
-    first = _text_figure(plots._Canvas)  # glyphs rasterised and kept
-    assert not plots._GLYPHS_CACHEABLE or len(plots._GLYPHS) > 0
-    again = _text_figure(plots._Canvas)  # every glyph from the kept ones
-    assert np.array_equal(first, stock) and np.array_equal(again, stock)
-    # The check can fail: the same text a third of a pixel to the side is other pixels.
-    assert not np.array_equal(_text_figure(plots._Canvas, shift=0.33 / 600), stock)

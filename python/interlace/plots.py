@@ -10,7 +10,6 @@ so the stage pictures can be flipped through like the paper's figures (b)–(e).
 from __future__ import annotations
 
 import contextlib
-import math
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, cast
@@ -19,17 +18,11 @@ import numpy as np
 from matplotlib import colormaps
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
+from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 from matplotlib.cm import ScalarMappable
 from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
-from matplotlib.ft2font import FT2Font
-
-try:
-    from matplotlib.ft2font import RenderMode
-except ImportError:  # matplotlib < 3.10: no glyph-by-glyph drawing to keep (see _GlyphRenderer)
-    RenderMode = None  # type: ignore[misc, assignment]
 from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
 from matplotlib.transforms import Bbox
@@ -64,79 +57,8 @@ def _figure(size: tuple[float, float]) -> Figure:
     """A figure on its Agg canvas from the start: ``tight_layout`` and the final draw then
     share one renderer (and its cache of text extents) instead of making one each."""
     fig = Figure(figsize=size, dpi=DPI)
-    _Canvas(fig)
+    FigureCanvasAgg(fig)
     return fig
-
-
-# Each glyph rasterised, by what decides its pixels (see _GlyphRenderer); per process.
-_GLYPHS: dict[tuple[Any, ...], tuple[np.ndarray, int, int]] = {}
-_GLYPHS_KEPT = 20000  # emptied beyond this (~50 MB at worst; a run keeps ~1000)
-
-
-class _GlyphRenderer(RendererAgg):
-    """Agg's renderer keeping each glyph's bitmap: matplotlib (3.11 on) rasterises text
-    glyph by glyph at its position to 1/64 px, with a few Python calls per glyph (~45 µs),
-    and the figures of a run draw the same glyphs at the same sub-pixel offsets again and
-    again (tick labels, legends, axis labels: ~60 % of them). A glyph's bitmap depends on
-    its font, size, transform, the position's fraction of a pixel and the hinting; a
-    whole-pixel move shifts it by as many pixels (FreeType translates the outline by
-    whole 26.6 units), so a kept bitmap put down shifted is the pixels matplotlib's
-    method (``RendererAgg._draw_text_glyphs_and_boxes``, followed here step by step)
-    draws. Mathtext's boxes and anything else go to that method."""
-
-    def _draw_text_glyphs_and_boxes(self, gc: Any, x: float, y: float, angle: float, glyphs: Any, boxes: Any) -> None:
-        boxes = list(boxes)
-        if boxes:
-            cast(Any, super())._draw_text_glyphs_and_boxes(gc, x, y, angle, glyphs, boxes)
-            return
-        cos, sin = math.cos(math.radians(angle)), math.sin(math.radians(angle))
-        flags = cast(Any, get_hinting_flag)()  # untyped
-        antialiased = gc.get_antialiased()
-        height = self.height
-        draw = self._renderer.draw_text_image
-        for font, size, index, slant, extend, dx, dy in glyphs:  # dy is upwards
-            # FreeType's origin in 26.6 fixed point, its y upwards (as matplotlib's).
-            px = round(0x40 * (x + dx * cos - dy * sin))
-            py = round(0x40 * (height - y + dx * sin + dy * cos))
-            key = (font, size, self.dpi, index, angle, slant, extend, px & 63, py & 63, flags, antialiased)
-            kept = _GLYPHS.get(key)
-            if kept is None:
-                font.set_size(size, self.dpi)
-                font._set_transform(
-                    (0x10000 * np.array([[cos, -sin], [sin, cos]]) @ [[extend, extend * slant], [0, 1]])
-                    .round()
-                    .astype(int),
-                    [px, py],
-                )
-                bitmap = font._render_glyph(index, flags, RenderMode.NORMAL if antialiased else RenderMode.MONO)
-                buffer = bitmap.buffer
-                if not antialiased:
-                    buffer *= 0xFF
-                if len(_GLYPHS) >= _GLYPHS_KEPT:
-                    _GLYPHS.clear()
-                kept = _GLYPHS[key] = (buffer, bitmap.left - (px >> 6), bitmap.top - (py >> 6))
-            buffer, left, top = kept
-            # draw_text_image's y is downwards, at the bitmap's bottom side.
-            draw(buffer, left + (px >> 6), int(height) - (top + (py >> 6)) + buffer.shape[0], 0, gc)
-
-
-# The renderer's method and the FreeType calls it makes, as matplotlib 3.11 has them;
-# other versions draw text their own way (and keep nothing).
-_GLYPHS_CACHEABLE = (
-    RenderMode is not None
-    and hasattr(RendererAgg, "_draw_text_glyphs_and_boxes")
-    and all(hasattr(FT2Font, name) for name in ("_set_transform", "_render_glyph"))
-)
-
-
-class _Canvas(FigureCanvasAgg):
-    """An Agg canvas drawing with :class:`_GlyphRenderer` where this matplotlib allows."""
-
-    def get_renderer(self, *args: Any, **kwargs: Any) -> Any:
-        renderer = cast(Any, super()).get_renderer(*args, **kwargs)  # untyped
-        if _GLYPHS_CACHEABLE and type(renderer) is RendererAgg:  # a new one: only methods added
-            renderer.__class__ = _GlyphRenderer
-        return renderer
 
 
 def _title(result: Result) -> str:
