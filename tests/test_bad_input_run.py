@@ -222,9 +222,11 @@ def test_time_limit_stops_with_the_last_iterate(tmp_path):
 def test_sigint_stops_the_run_with_exit_130(tmp_path, stage):
     out = tmp_path / "o"
     if stage == "ipopt":
-        args, wait_for = [big_design(tmp_path), "--stages", "I"], "stage I     it"
+        args, wait_for, wait = [big_design(tmp_path), "--stages", "I"], "stage I     it", 0.5
     else:
-        args, wait_for = [ROOT / "examples" / "trefoil.json"], "stage III   done"
+        # the gridshell's shell stage takes 1.5 s on a quiet machine (the trefoil's, 0.4 s,
+        # ended before a signal 0.5 s after Stage III arrived)
+        args, wait_for, wait = [ROOT / "examples" / "gridshell.json"], "stage III   done", 0.2
     p = subprocess.Popen(
         [sys.executable, "-m", "interlace", "run", *map(str, args), "--out", str(out)],
         stderr=subprocess.PIPE,
@@ -234,7 +236,7 @@ def test_sigint_stops_the_run_with_exit_130(tmp_path, stage):
     for line in p.stderr:
         if line.startswith(wait_for):
             break
-    time.sleep(0.5)
+    time.sleep(wait)
     p.send_signal(signal.SIGINT)
     err = p.communicate(timeout=300)[1]
     assert p.returncode == 130, err
