@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+import interlace
 from interlace import _core
 from interlace import shell as S
 from interlace.errors import InterlaceError
@@ -235,3 +238,26 @@ def test_anchored_rod_vertices_are_mesh_vertices_and_bad_anchors_are_errors():
         assert np.min(np.linalg.norm(c - x[i], axis=1)) < 1e-12
     with pytest.raises(ValueError, match=r"anchor 11 is not a rod vertex \(0..=10\)"):
         S.strip_mesh(x, m1, 0.24, anchors=(11,))
+
+
+def test_framed_couplings_bring_the_gridshell_to_the_rods_rest(monkeypatch):
+    # A stacked coupling held as a fixed world vector lets the panels roll about it (up
+    # to 60 deg on the gridshell) and the shell rests 0.37 m from the rod's equilibrium at
+    # 0.972 of its energy; held in the over panel's frame it turns with the panel, as in
+    # the rod stages.
+    from interlace.stages import run_stages
+
+    d = interlace.load(Path(__file__).resolve().parent.parent / "examples" / "gridshell.json")
+    _, st = run_stages(d)
+    mesh = S.build_mesh(S.rod_panels(d, st["III"]))
+    rod = np.asarray(mesh.vertices).copy()
+    out = {}
+    for framed in (False, True):
+        monkeypatch.setattr(S, "FRAMED_COUPLINGS", framed)
+        sh = S.run_shell_stage(d, st["III"])
+        assert sh["at_rest"] and sh["intersections"] == 0
+        e = sh["energy"]
+        moved = np.linalg.norm(np.asarray(sh["mesh"]["vertices"]) - rod, axis=1).max()
+        out[framed] = ((e["bend"] + e["membrane"] + e["gauss"]) / sh["rod_energy"], moved)
+    assert abs(out[True][0] - 1.0) < 0.02 < abs(out[False][0] - 1.0)
+    assert out[True][1] < 0.25 < out[False][1]

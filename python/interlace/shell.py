@@ -431,17 +431,20 @@ def coupling_frame(mesh: _core.ShellMesh, panel: int, point: Sequence[tuple[int,
 
 
 # Whether a stacked overlap's offset turns with the over panel (its frame at the coupled
-# point) as in the rod stages, rather than staying a fixed world vector (a ball joint;
-# docs/shell-solver.md, "Couplings that turn with the panel").
-FRAMED_COUPLINGS = True
+# point) as in the rod stages, rather than staying a fixed world vector (a ball joint).
+# On the gridshell it brings the shell's rest to 1.012 of the rod's energy (0.972 with
+# the world vector) in 34 Newton iterations instead of 76, but the braided strips 0.23 m
+# apart on 7 rows then end in a failed line search (docs/shell-solver.md, "Couplings
+# that turn with the panel"): off by default until that is understood.
+FRAMED_COUPLINGS = False
 
 
 def rod_couplings(design: Design, stage: StageResult, mesh: _core.ShellMesh) -> list[Coupling]:
     """Stage III's overlaps as stiff springs between the mesh points at the rod's coupled
-    points (:func:`coupled_point`), holding their relative position as meshed: for stacked,
-    the offset in the over panel's frame at its point (:func:`coupling_frame`; it turns
-    with the panel, as the rod's v = δ m₂ does), for vertical a fixed world vector, for
-    proximity a distance. The rod couples points of its
+    points (:func:`coupled_point`), holding their relative position as meshed: a fixed
+    world vector for stacked and vertical (with :data:`FRAMED_COUPLINGS`, for stacked the
+    offset in the over panel's frame at its point, :func:`coupling_frame`, turning with the
+    panel as the rod's v = δ m₂ does), for proximity a distance. The rod couples points of its
     chords; the mesh's centreline is the ribbon that rounds the rod's vertices (≈ hφ/8
     inside a vertex turning by φ, near the edge midpoints within the rod's own position
     error), so the vector is the mesh's own (the couplings start satisfied) and differs
