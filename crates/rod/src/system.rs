@@ -10,7 +10,7 @@
 
 use crate::constraints::{self, Item};
 use crate::energy::clamp::{self, Clamp, ClampEnd};
-use crate::energy::{self, bend, load, stretch, twist};
+use crate::energy::{self, bend, chunk, load, twist};
 use crate::frame::{self, EdgeFault, EdgeFrame, V3};
 use crate::hyperdual::D2;
 use crate::{RodError, Stiffness};
@@ -141,9 +141,6 @@ pub struct System {
 fn v3(a: &[f64; 3]) -> V3 {
     V3::new(a[0], a[1], a[2])
 }
-
-/// Edges per chunk of the energy pass (a stack buffer, no allocation).
-const CHUNK: usize = 32;
 
 #[inline]
 fn add3(g: &mut [f64], v: usize, d: &V3) {
@@ -380,7 +377,8 @@ impl System {
 
     pub(crate) fn check_x(&self, x: &[f64]) -> Result<(), RodError> {
         buffer_len("x", self.n_vars, x.len())?;
-        if x.iter().all(|v| v.is_finite()) {
+        // No early exit: the scan compiles to SIMD code.
+        if x.iter().fold(true, |ok, v| ok & v.is_finite()) {
             return Ok(());
         }
         let k = x.iter().position(|v| !v.is_finite()).unwrap_or(0);
@@ -442,8 +440,9 @@ impl System {
     pub fn energy(&self, x: &[f64]) -> Result<EnergyTerms, RodError> {
         self.check_x(x)?;
         let mut total = EnergyTerms::default();
+        let sc = &mut chunk::Scratch::new();
         for r in 0..self.rods.len() {
-            total.add(&self.eval_rod::<false>(r, x, &mut [])?);
+            total.add(&self.eval_rod::<false>(r, x, &mut [], sc)?);
         }
         for k in 0..self.clamps.len() {
             total.add(&self.clamp_terms(k, x, None)?);
@@ -456,10 +455,11 @@ impl System {
         self.check_x(x)?;
         buffer_len("gradient buffer", self.n_vars, grad.len())?;
         let mut total = EnergyTerms::default();
+        let sc = &mut chunk::Scratch::new();
         for r in 0..self.rods.len() {
             let rod = &self.rods[r];
             let g = &mut grad[rod.offset..rod.offset + 4 * rod.n + 3];
-            total.add(&self.eval_rod::<true>(r, x, g)?);
+            total.add(&self.eval_rod::<true>(r, x, g, sc)?);
         }
         for k in 0..self.clamps.len() {
             total.add(&self.clamp_terms(k, x, Some(grad))?);
@@ -474,7 +474,9 @@ impl System {
     pub fn rod_energy(&self, x: &[f64], rod: usize) -> Result<EnergyTerms, RodError> {
         self.check_rod(rod)?;
         self.check_x(x)?;
-        Ok(self.eval_rod::<false>(rod, x, &mut [])?.finish())
+        Ok(self
+            .eval_rod::<false>(rod, x, &mut [], &mut chunk::Scratch::new())?
+            .finish())
     }
 
     // ---- clamps --------------------------------------------------------------
@@ -637,120 +639,40 @@ impl System {
         r: usize,
         x: &[f64],
         g: &mut [f64],
+        sc: &mut chunk::Scratch,
     ) -> Result<EnergyTerms, RodError> {
         let rod = &self.rods[r];
         let n = rod.n;
         let xr = &x[rod.offset..rod.offset + 4 * n + 3];
-        let np = 3 * (n + 1);
-        let Stiffness {
-            b11,
-            b22,
-            beta,
-            stretch: ea,
-        } = rod.stiffness;
-        let pos = |v: usize| V3::new(xr[3 * v], xr[3 * v + 1], xr[3 * v + 2]);
-        let frame_of = |j: usize| match rod.frame_at(xr, np, j) {
-            Ok(f) => Ok(f),
-            Err(f) => Err(edge_error(r, j, f)),
+        let input = chunk::RodInput {
+            x: xr,
+            n,
+            rest_len: &rod.rest_len,
+            inv_lbar: &rod.inv_lbar,
+            src_t: &rod.src_t,
+            src_d1: &rod.src_d1,
+            twist_ref: &rod.twist_ref,
+            rest_curvature: rod.rest_curvature.as_deref(),
+            rest_twist: rod.rest_twist.as_deref(),
+            stiffness: rod.stiffness,
         };
-        if GRAD {
-            g.fill(0.0);
-        }
-        let zero4 = [0.0; 4];
-        let mut terms = EnergyTerms::default();
-
-        // Frames are computed a chunk of edges at a time, then the vertices
-        // of the chunk: independent iterations pipeline far better than one
-        // long dependency chain per vertex. buf[0] is the previous chunk's last.
-        let mut buf = [EdgeFrame::ZERO; CHUNK + 1];
-        buf[0] = frame_of(0)?;
-        // Accumulated dE/de and rate coefficient of the window's two edges.
-        let mut ge0 = V3::zeros();
-        let mut c0 = 0.0;
-        if ea > 0.0 {
-            let (e, de) = stretch::edge(buf[0].len, rod.rest_len[0], ea);
-            terms.stretch += e;
-            ge0 += buf[0].t * de;
-        }
-        let mut gpos: [V3; 2] = [V3::zeros(); 2]; // pending gradient of vertices i−1, i
-        let mut start = 1;
-        while start < n {
-            let end = (start + CHUNK).min(n);
-            for j in start..end {
-                buf[j - start + 1] = frame_of(j)?;
-            }
-            // Reference twists of the chunk's vertices, in their own loop for
-            // the same reason (atan2 is a long chain).
-            // (The bending's vertex frame needs the twist even without β.)
-            let mut mref = [0.0; CHUNK];
-            {
-                for i in start..end {
-                    let raw = frame::raw_reference_twist(&buf[i - start], &buf[i - start + 1]);
-                    mref[i - start] = frame::unwrap_near(raw, rod.twist_ref[i - 1]);
-                }
-            }
-            for i in start..end {
-                let (f0, f1) = (&buf[i - start], &buf[i - start + 1]);
-                let mut ge1 = V3::zeros();
-                let mut c1 = 0.0;
-                if ea > 0.0 {
-                    let (e, de) = stretch::edge(f1.len, rod.rest_len[i], ea);
-                    terms.stretch += e;
-                    ge1 += f1.t * de;
-                }
-                let c = f0.t.dot(&f1.t);
-                let opc = 1.0 + c;
-                if opc.is_nan() || opc <= frame::FOLD_TOLERANCE {
-                    return Err(RodError::FoldedBack { rod: r, vertex: i });
-                }
-                let k = f0.t.cross(&f1.t);
-                let inv_opc = 1.0 / opc;
-                let kb = energy::curvature_binormal(&k, inv_opc);
-                let il = rod.inv_lbar[i - 1];
-                let rest = rod.rest_curvature.as_ref().map_or(&zero4, |v| &v[i - 1]);
-                let m = twist::twist(xr[np + i - 1], xr[np + i], mref[i - start]);
-                let bv = bend::vertex(&kb, f0, m, rest, il, (b11, b22));
-                terms.bend += bv.energy;
-                // dE/dm of bending and twisting together: both chain through m.
-                let mut tau = bv.dm;
-                if beta != 0.0 {
-                    let rest = rod.rest_twist.as_ref().map_or(0.0, |v| v[i - 1]);
-                    let (e, t) = twist::vertex(m, rest, il, beta);
-                    terms.twist += e;
-                    tau += t;
-                }
-                if GRAD {
-                    let (a0, a1) = energy::kb_pullback(f0, f1, &kb, inv_opc, &bv.gkb);
-                    ge0 += a0 + kb * (0.5 * tau * f0.inv_len);
-                    ge1 += a1 + kb * (0.5 * tau * f1.inv_len);
-                    c0 += bv.c0 - tau;
-                    c1 += tau;
-                    // Edge i−1 is complete: θ gradient, finite transport, scatter.
-                    g[np + i - 1] = c0;
-                    let ge = ge0 + f0.g * c0;
-                    gpos[0] -= ge;
-                    gpos[1] += ge;
-                    add3(g, i - 1, &gpos[0]);
-                    gpos = [gpos[1], V3::zeros()];
-                }
-                ge0 = ge1;
-                c0 = c1;
-            }
-            buf[0] = buf[end - start];
-            start = end;
-        }
-        let f0 = &buf[0];
-        if GRAD {
-            g[np + n - 1] = c0;
-            let ge = ge0 + f0.g * c0;
-            gpos[0] -= ge;
-            gpos[1] += ge;
-            add3(g, n - 1, &gpos[0]);
-            add3(g, n, &gpos[1]);
-        }
+        let [bend, twist, stretch] =
+            chunk::rod_terms(&input, if GRAD { Some(&mut *g) } else { None }, sc).map_err(
+                |f| match f {
+                    chunk::Fault::Edge(j, f) => edge_error(r, j, f),
+                    chunk::Fault::Folded(i) => RodError::FoldedBack { rod: r, vertex: i },
+                },
+            )?;
+        let mut terms = EnergyTerms {
+            bend,
+            twist,
+            stretch,
+            ..Default::default()
+        };
         if let Some(f) = &rod.loads {
             for (v, fv) in f.iter().enumerate() {
-                terms.load += load::vertex(&pos(v), fv);
+                let p = V3::new(xr[3 * v], xr[3 * v + 1], xr[3 * v + 2]);
+                terms.load += load::vertex(&p, fv);
                 if GRAD {
                     add3(g, v, &(-fv));
                 }

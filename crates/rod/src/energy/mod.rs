@@ -7,7 +7,9 @@
 //! coefficients of those rates; the loop does the rest.
 
 pub mod bend;
+pub(crate) mod chunk;
 pub mod clamp;
+pub(crate) mod lanes;
 pub mod load;
 pub(crate) mod stencil;
 pub(crate) mod stencil_chain;

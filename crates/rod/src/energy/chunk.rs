@@ -1,0 +1,524 @@
+//! The energy and gradient pass of one rod, a chunk of edges at a time, in
+//! loops over structure-of-arrays buffers that compile to SIMD code.
+//!
+//! Per chunk of up to [`CHUNK`] edges: (1) each edge's frame (length, tangent,
+//! time-parallel transported director d₁ and material frame; [`EdgeFrame::new`]'s
+//! formulas), (2) each vertex's reference twist and twist, (3) its bending,
+//! twisting and stretching with their partials (the formulas of
+//! [`super::bend::vertex`], [`super::twist::vertex`], [`super::stretch::edge`] and
+//! [`super::kb_pullback`]), written per lane into arrays; then a short scalar
+//! loop sums the energies and scatters the gradient in the order of the
+//! one-vertex-at-a-time pass, so the numbers are those of the f64 formulas up to
+//! the lane functions' sin/cos and atan2 ([`super::lanes`], ≤ 1 ulp and a few).
+//! Each edge's frame is built once and read by its two vertices.
+//!
+//! The loops have no early exits: a chunk's checks (zero-length edge, tangent
+//! reversed against its source, edges folded back) are reduced to one flag, and
+//! only a chunk that fails is scanned again, edge by edge and vertex by vertex
+//! with the scalar checks, for the error the caller reports.
+//!
+//! [`EdgeFrame::new`]: crate::frame::EdgeFrame::new
+
+use crate::energy::lanes;
+use crate::frame::{self, V3};
+use crate::Stiffness;
+
+/// Edges per chunk (the stack buffers hold one more, the previous chunk's last).
+pub(crate) const CHUNK: usize = 32;
+const L: usize = CHUNK + 1;
+
+/// One rod's data the pass reads.
+pub(crate) struct RodInput<'a> {
+    /// 3(n+1) positions, then n angles θ.
+    pub x: &'a [f64],
+    pub n: usize,
+    pub rest_len: &'a [f64],
+    pub inv_lbar: &'a [f64],
+    pub src_t: &'a [V3],
+    pub src_d1: &'a [V3],
+    pub twist_ref: &'a [f64],
+    pub rest_curvature: Option<&'a [[f64; 4]]>,
+    pub rest_twist: Option<&'a [f64]>,
+    pub stiffness: Stiffness,
+}
+
+/// Frames of a chunk's edges (slot 0: the previous chunk's last edge).
+#[derive(Clone, Copy)]
+struct Edges {
+    len: [f64; L],
+    il: [f64; L],
+    t: [[f64; L]; 3],
+    d1: [[f64; L]; 3],
+    m1: [[f64; L]; 3],
+    m2: [[f64; L]; 3],
+    /// The finite-transport gradient ([`crate::frame::EdgeFrame::g`]).
+    g: [[f64; L]; 3],
+}
+
+/// What each vertex of a chunk hands to the scalar sums.
+struct Vertices {
+    bend: [f64; CHUNK],
+    twist: [f64; CHUNK],
+    stretch: [f64; CHUNK],
+    /// Vertex i's dE/deⁱ⁻¹ with the frames' rotations held fixed, and the
+    /// coefficient of edge i−1's frame rotation rate.
+    a0: [[f64; CHUNK]; 3],
+    c0: [f64; CHUNK],
+    /// Edge i's (slot l + 1) pending dE/deⁱ and rate coefficient: its
+    /// stretch and vertex i's terms (vertex i + 1 adds the rest); slot 0 the
+    /// previous chunk's last.
+    pend: [[f64; L]; 3],
+    ctau: [f64; L],
+    /// Complete dE/de of the chunk's edges (slot l + 1 is edge start − 1 + l;
+    /// slot 0 the previous one) and their θ gradients.
+    tot: [[f64; L]; 3],
+    theta: [f64; CHUNK],
+}
+
+/// The pass's buffers, zeroed once per evaluation of a system and reused by
+/// each of its rods (zeroing them per rod cost a fifth of the pass).
+pub(crate) struct Scratch {
+    e: Edges,
+    v: Vertices,
+    /// sin θ, cos θ of the chunk's edges.
+    sn: [f64; L],
+    cs: [f64; L],
+    /// Rest curvature (the vertex frame's: the mean of the halves) and rest twist.
+    rw: [[f64; CHUNK]; 2],
+    rt: [f64; CHUNK],
+    /// The twist m, m/2 and sin, cos of m/2.
+    m: [f64; CHUNK],
+    half: [f64; CHUNK],
+    sh: [f64; CHUNK],
+    ch: [f64; CHUNK],
+}
+
+impl Scratch {
+    pub(crate) fn new() -> Box<Self> {
+        Box::new(Self {
+            e: Edges {
+                len: [0.0; L],
+                il: [0.0; L],
+                t: [[0.0; L]; 3],
+                d1: [[0.0; L]; 3],
+                m1: [[0.0; L]; 3],
+                m2: [[0.0; L]; 3],
+                g: [[0.0; L]; 3],
+            },
+            v: Vertices {
+                bend: [0.0; CHUNK],
+                twist: [0.0; CHUNK],
+                stretch: [0.0; CHUNK],
+                a0: [[0.0; CHUNK]; 3],
+                c0: [0.0; CHUNK],
+                pend: [[0.0; L]; 3],
+                ctau: [0.0; L],
+                tot: [[0.0; L]; 3],
+                theta: [0.0; CHUNK],
+            },
+            sn: [0.0; L],
+            cs: [0.0; L],
+            rw: [[0.0; CHUNK]; 2],
+            rt: [0.0; CHUNK],
+            m: [0.0; CHUNK],
+            half: [0.0; CHUNK],
+            sh: [0.0; CHUNK],
+            ch: [0.0; CHUNK],
+        })
+    }
+}
+
+/// Why a chunk failed, found by the scalar rescan.
+pub(crate) enum Fault {
+    Edge(usize, frame::EdgeFault),
+    Folded(usize),
+}
+
+/// Energy terms of one rod (bend, twist, stretch) and, with `grad` given, its
+/// gradient written (not added) into the rod's block (4n + 3); the first failing
+/// check otherwise. The AVX2 build where the CPU has it (the same operations,
+/// four lanes wide instead of two: the same bits).
+pub(crate) fn rod_terms(
+    r: &RodInput,
+    grad: Option<&mut [f64]>,
+    sc: &mut Scratch,
+) -> Result<[f64; 3], Fault> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { rod_pass_avx2(r, grad, sc) };
+    }
+    rod_pass(r, grad, sc)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn rod_pass_avx2(
+    r: &RodInput,
+    grad: Option<&mut [f64]>,
+    sc: &mut Scratch,
+) -> Result<[f64; 3], Fault> {
+    rod_pass(r, grad, sc)
+}
+
+/// [`rod_terms`] for the build's baseline instruction set.
+#[inline(always)]
+pub(crate) fn rod_pass(
+    r: &RodInput,
+    mut grad: Option<&mut [f64]>,
+    sc: &mut Scratch,
+) -> Result<[f64; 3], Fault> {
+    let n = r.n;
+    let np = 3 * (n + 1);
+    assert!(r.x.len() >= np + n && r.rest_len.len() >= n && r.inv_lbar.len() + 1 >= n);
+    assert!(r.src_t.len() >= n && r.src_d1.len() >= n && r.twist_ref.len() + 1 >= n);
+    if let Some(g) = &grad {
+        assert!(g.len() >= np + n);
+    }
+    let theta = &r.x[np..np + n];
+    let ea = r.stiffness.stretch;
+    let (mut e_bend, mut e_twist, mut e_stretch) = (0.0, 0.0, 0.0);
+    if !edge_frames(sc, 0, r, 0, 1) {
+        return Err(rescan_edges(r, 0, 1));
+    }
+    // Edge 0's stretch (the vertices add edge i's).
+    let e = &sc.e;
+    let (es0, de0) = stretch_edge(e.len[0], r.rest_len[0], ea);
+    e_stretch += es0;
+    let t0 = [e.t[0][0], e.t[1][0], e.t[2][0]];
+    // Slot 0 of the pending sums carries edge `start − 1`'s: dE/de so far
+    // (its stretch and its first vertex's terms), its rate coefficient, and the
+    // previous edge's complete dE/de (none before edge 0).
+    for d in 0..3 {
+        sc.v.pend[d][0] = t0[d] * de0;
+        sc.v.tot[d][0] = 0.0;
+    }
+    sc.v.ctau[0] = 0.0;
+    let mut start = 1;
+    while start < n {
+        let end = (start + CHUNK).min(n);
+        let cnt = end - start;
+        if !edge_frames(sc, 1, r, start, cnt) {
+            return Err(rescan_edges(r, start, cnt));
+        }
+        if !vertex_terms(sc, r, start, cnt, theta) {
+            return Err(rescan_vertices(&sc.e, start, cnt));
+        }
+        let v = &sc.v;
+        for l in 0..cnt {
+            e_stretch += v.stretch[l];
+            e_bend += v.bend[l];
+            e_twist += v.twist[l];
+        }
+        if let Some(g) = grad.as_deref_mut() {
+            complete_edges(&sc.e, &mut sc.v, cnt);
+            scatter(&sc.v, g, np, start - 1, cnt);
+        }
+        shift_last(&mut sc.e, &mut sc.v, cnt);
+        start = end;
+    }
+    if let Some(g) = grad {
+        // The last edge has only its first vertex's terms.
+        let (e, v) = (&sc.e, &sc.v);
+        let c = v.ctau[0];
+        g[np + n - 1] = c;
+        for d in 0..3 {
+            let ge = v.pend[d][0] + e.g[d][0] * c;
+            g[3 * (n - 1) + d] = v.tot[d][0] - ge;
+            g[3 * n + d] = 0.0 + ge;
+        }
+    }
+    Ok([e_bend, e_twist, e_stretch])
+}
+
+/// Edges `start − 1 + l` (slot l), l < `cnt`, are complete once vertex
+/// `start + l` has added its terms: their dE/de with the finite transport
+/// (the frame's rate g·δe times the rate coefficient) into `tot` slot l + 1.
+#[inline(always)]
+fn complete_edges(e: &Edges, v: &mut Vertices, cnt: usize) {
+    let cnt = cnt.min(CHUNK);
+    let Vertices {
+        pend,
+        ctau,
+        tot,
+        a0,
+        c0,
+        theta,
+        ..
+    } = v;
+    for l in 0..cnt {
+        let c = ctau[l] + c0[l];
+        theta[l] = c;
+        for d in 0..3 {
+            tot[d][l + 1] = (pend[d][l] + a0[d][l]) + e.g[d][l] * c;
+        }
+    }
+}
+
+/// The gradient of edges `j0`.. `j0 + cnt` (θ) and of their first vertices
+/// (dE/dxⱼ = dE/deʲ⁻¹ − dE/deʲ) into the rod's block `g`.
+#[inline(always)]
+fn scatter(v: &Vertices, g: &mut [f64], np: usize, j0: usize, cnt: usize) {
+    let cnt = cnt.min(CHUNK);
+    g[np + j0..np + j0 + cnt].copy_from_slice(&v.theta[..cnt]);
+    let gp = &mut g[3 * j0..3 * (j0 + cnt)];
+    for l in 0..cnt {
+        for d in 0..3 {
+            gp[3 * l + d] = v.tot[d][l] - v.tot[d][l + 1];
+        }
+    }
+}
+
+/// Moves slot `cnt` (the chunk's last edge) to slot 0, with its pending sums.
+#[inline(always)]
+fn shift_last(e: &mut Edges, v: &mut Vertices, cnt: usize) {
+    v.ctau[0] = v.ctau[cnt];
+    for d in 0..3 {
+        v.pend[d][0] = v.pend[d][cnt];
+        v.tot[d][0] = v.tot[d][cnt];
+    }
+    e.len[0] = e.len[cnt];
+    e.il[0] = e.il[cnt];
+    for d in 0..3 {
+        e.t[d][0] = e.t[d][cnt];
+        e.d1[d][0] = e.d1[d][cnt];
+        e.m1[d][0] = e.m1[d][cnt];
+        e.m2[d][0] = e.m2[d][cnt];
+        e.g[d][0] = e.g[d][cnt];
+    }
+}
+
+/// (energy, dE/d|e|) of one edge's stretch ([`super::stretch::edge`]; zero for EA = 0).
+#[inline(always)]
+fn stretch_edge(len: f64, rest_len: f64, ea: f64) -> (f64, f64) {
+    let strain = len / rest_len - 1.0;
+    (0.5 * ea * strain * strain * rest_len, ea * strain)
+}
+
+#[inline(always)]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline(always)]
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+#[inline(always)]
+fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+#[inline(always)]
+fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+#[inline(always)]
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline(always)]
+fn get(a: &[[f64; L]; 3], l: usize) -> [f64; 3] {
+    [a[0][l], a[1][l], a[2][l]]
+}
+
+#[inline(always)]
+fn put(a: &mut [[f64; L]; 3], l: usize, v: [f64; 3]) {
+    a[0][l] = v[0];
+    a[1][l] = v[1];
+    a[2][l] = v[2];
+}
+
+/// Frames of edges `first`.. `first + cnt` into slots `slot`..; false if one
+/// fails its checks.
+#[inline(always)]
+fn edge_frames(sc: &mut Scratch, slot: usize, r: &RodInput, first: usize, cnt: usize) -> bool {
+    let cnt = cnt.min(L - slot);
+    let x = &r.x[3 * first..3 * (first + cnt) + 3];
+    let np = 3 * (r.n + 1);
+    let th = &r.x[np + first..np + first + cnt];
+    let (rest, st, sd) = (
+        &r.rest_len[first..first + cnt],
+        &r.src_t[first..first + cnt],
+        &r.src_d1[first..first + cnt],
+    );
+    let Scratch { e, sn, cs, .. } = sc;
+    lanes::sin_cos_all(th, &mut sn[..cnt], &mut cs[..cnt]);
+    let mut ok = true;
+    for k in 0..cnt {
+        let l = slot + k;
+        let ev = [
+            x[3 * k + 3] - x[3 * k],
+            x[3 * k + 4] - x[3 * k + 1],
+            x[3 * k + 5] - x[3 * k + 2],
+        ];
+        let len = (ev[0] * ev[0] + ev[1] * ev[1] + ev[2] * ev[2]).sqrt();
+        ok &= len > frame::ZERO_LENGTH_FRACTION * rest[k];
+        let il = 1.0 / len;
+        let t = scale(ev, il);
+        let (stk, sdk) = ([st[k].x, st[k].y, st[k].z], [sd[k].x, sd[k].y, sd[k].z]);
+        let c = dot(stk, t);
+        let opc = 1.0 + c;
+        ok &= opc >= frame::REVERSED_TOLERANCE;
+        let kk = cross(stk, t);
+        let inv_opc = 1.0 / opc;
+        // Parallel transport of the source director from t̂ to t.
+        let d1 = add(
+            add(scale(sdk, c), cross(kk, sdk)),
+            scale(kk, dot(kk, sdk) * inv_opc),
+        );
+        let d2 = cross(t, d1);
+        let (s, co) = (sn[k], cs[k]);
+        e.len[l] = len;
+        e.il[l] = il;
+        put(&mut e.t, l, t);
+        put(&mut e.d1, l, d1);
+        put(&mut e.m1, l, add(scale(d1, co), scale(d2, s)));
+        put(&mut e.m2, l, sub(scale(d2, co), scale(d1, s)));
+        put(&mut e.g, l, scale(kk, -inv_opc * il));
+    }
+    ok
+}
+
+/// Each vertex `first + l` (edges in slots l, l + 1) for l < `cnt`; false if
+/// two of its edges fold back.
+#[inline(always)]
+fn vertex_terms(
+    sc: &mut Scratch,
+    r: &RodInput,
+    first: usize,
+    cnt: usize,
+    theta: &[f64],
+) -> bool {
+    let cnt = cnt.min(CHUNK);
+    let Stiffness {
+        b11,
+        b22,
+        beta,
+        stretch: ea,
+    } = r.stiffness;
+    let th0 = &theta[first - 1..first - 1 + cnt];
+    let th1 = &theta[first..first + cnt];
+    let tref = &r.twist_ref[first - 1..first - 1 + cnt];
+    let ilb = &r.inv_lbar[first - 1..first - 1 + cnt];
+    let rest_len = &r.rest_len[first..first + cnt];
+    let Scratch {
+        e,
+        v,
+        rw,
+        rt,
+        m: m_of,
+        half,
+        sh,
+        ch,
+        ..
+    } = sc;
+    // Rest strains: the vertex frame's rest curvature is the mean of the halves.
+    if let Some(rc) = r.rest_curvature {
+        for (l, c) in rc[first - 1..first - 1 + cnt].iter().enumerate() {
+            rw[0][l] = 0.5 * (c[0] + c[2]);
+            rw[1][l] = 0.5 * (c[1] + c[3]);
+        }
+    } else {
+        rw[0][..cnt].fill(0.0);
+        rw[1][..cnt].fill(0.0);
+    }
+    match r.rest_twist {
+        Some(rts) => rt[..cnt].copy_from_slice(&rts[first - 1..first - 1 + cnt]),
+        None => rt[..cnt].fill(0.0),
+    }
+    // The twist mᵢ (the bending's vertex frame turns by mᵢ/2).
+    let mut ok = true;
+    for l in 0..cnt {
+        let (t0, t1) = (get(&e.t, l), get(&e.t, l + 1));
+        let opc = 1.0 + dot(t0, t1);
+        ok &= opc > frame::FOLD_TOLERANCE;
+        let k = cross(t0, t1);
+        let d10 = get(&e.d1, l);
+        // (1 + c)·P(t⁰ → t¹) d₁⁰ (as frame::raw_reference_twist).
+        let u = add(
+            add(scale(d10, (opc - 1.0) * opc), scale(cross(k, d10), opc)),
+            scale(k, dot(k, d10)),
+        );
+        let d11 = get(&e.d1, l + 1);
+        let raw = lanes::atan2(dot(t1, cross(u, d11)), dot(u, d11));
+        let m = th1[l] - th0[l] + lanes::unwrap_near(raw, tref[l]);
+        m_of[l] = m;
+        half[l] = 0.5 * m;
+    }
+    lanes::sin_cos_all(&half[..cnt], &mut sh[..cnt], &mut ch[..cnt]);
+    for l in 0..cnt {
+        let (t0, t1) = (get(&e.t, l), get(&e.t, l + 1));
+        let opc = 1.0 + dot(t0, t1);
+        let inv_opc = 1.0 / opc;
+        let kb = scale(cross(t0, t1), 2.0 * inv_opc);
+        let (m10, m20) = (get(&e.m1, l), get(&e.m2, l));
+        let il = ilb[l];
+        // Bending in the vertex frame: ω = R(m/2) ω⁰, then dE/dω back through R.
+        let w0 = [dot(kb, m20), -dot(kb, m10)];
+        let (s, c) = (sh[l], ch[l]);
+        let w = [c * w0[0] + s * w0[1], c * w0[1] - s * w0[0]];
+        let d = [w[0] - rw[0][l], w[1] - rw[1][l]];
+        let a = [2.0 * b11 * d[0] * il, 2.0 * b22 * d[1] * il];
+        let gw = [c * a[0] - s * a[1], s * a[0] + c * a[1]];
+        v.bend[l] = il * (b11 * d[0] * d[0] + b22 * d[1] * d[1]);
+        let gkb = sub(scale(m20, gw[0]), scale(m10, gw[1]));
+        let c0b = gw[0] * w0[1] - gw[1] * w0[0];
+        let dm = 0.5 * (a[0] * w[1] - a[1] * w[0]);
+        // Twisting (zero for β = 0).
+        let dt = m_of[l] - rt[l];
+        v.twist[l] = beta * dt * dt * il;
+        let tau = dm + 2.0 * beta * dt * il;
+        // dE/dκb to the edge vectors, plus the twist's dependence on κb.
+        let (il0, il1) = (e.il[l], e.il[l + 1]);
+        let kg = dot(kb, gkb);
+        let sk = scale(add(t0, t1), kg);
+        let p0 = scale(sub(scale(cross(t1, gkb), 2.0), sk), il0 * inv_opc);
+        let p1 = scale(sub(scale(cross(gkb, t0), 2.0), sk), il1 * inv_opc);
+        let a0 = add(p0, scale(kb, 0.5 * tau * il0));
+        let a1 = add(p1, scale(kb, 0.5 * tau * il1));
+        let (es, de) = stretch_edge(e.len[l + 1], rest_len[l], ea);
+        v.stretch[l] = es;
+        for dd in 0..3 {
+            v.a0[dd][l] = a0[dd];
+            v.pend[dd][l + 1] = t1[dd] * de + a1[dd];
+        }
+        v.c0[l] = c0b - tau;
+        v.ctau[l + 1] = 0.0 + tau;
+    }
+    ok
+}
+
+/// The first failing edge of a chunk, by the scalar frame's checks.
+#[cold]
+fn rescan_edges(r: &RodInput, first: usize, cnt: usize) -> Fault {
+    let np = 3 * (r.n + 1);
+    for j in first..first + cnt {
+        let p = &r.x[3 * j..3 * j + 6];
+        let ev = V3::new(p[3] - p[0], p[4] - p[1], p[5] - p[2]);
+        if let Err(f) = frame::EdgeFrame::new(&ev, r.rest_len[j], &r.src_t[j], &r.src_d1[j], r.x[np + j]) {
+            return Fault::Edge(j, f);
+        }
+    }
+    // The lanes' and the scalar checks agree; this is not reached.
+    Fault::Edge(first, frame::EdgeFault::ZeroLength(f64::NAN))
+}
+
+/// The first vertex of a chunk whose two edges fold back.
+#[cold]
+fn rescan_vertices(e: &Edges, first: usize, cnt: usize) -> Fault {
+    for l in 0..cnt {
+        let opc = 1.0 + dot(get(&e.t, l), get(&e.t, l + 1));
+        if opc.is_nan() || opc <= frame::FOLD_TOLERANCE {
+            return Fault::Folded(first + l);
+        }
+    }
+    Fault::Folded(first)
+}
