@@ -157,33 +157,30 @@ pub(crate) enum EdgeFault {
 }
 
 impl EdgeFrame {
-    pub const ZERO: Self = Self {
-        len: 0.0,
-        inv_len: 0.0,
-        t: V3::new(0.0, 0.0, 0.0),
-        d1: V3::new(0.0, 0.0, 0.0),
-        d2: V3::new(0.0, 0.0, 0.0),
-        m1: V3::new(0.0, 0.0, 0.0),
-        m2: V3::new(0.0, 0.0, 0.0),
-        g: V3::new(0.0, 0.0, 0.0),
-    };
-
     /// Frame of edge vector `e` with source (`st`, `sd1`) and angle `theta`.
     #[inline(always)]
     pub fn new(e: &V3, rest_len: f64, st: &V3, sd1: &V3, theta: f64) -> Result<Self, EdgeFault> {
-        let len = e.norm();
-        check_length(len, rest_len)?;
+        let (f, opc) = Self::unchecked(e, st, sd1, theta.sin_cos());
+        check_length(f.len, rest_len)?;
+        check_source_angle(opc)?;
+        Ok(f)
+    }
+
+    /// The frame's formulas without the checks, from (sin θ, cos θ), with
+    /// 1 + t̂·t for [`check_source_angle`] (the lane-parallel energy pass,
+    /// [`crate::energy::chunk`], checks a chunk's edges at once).
+    #[inline(always)]
+    pub(crate) fn unchecked(e: &V3, st: &V3, sd1: &V3, (s, co): (f64, f64)) -> (Self, f64) {
+        let len = (e.x * e.x + e.y * e.y + e.z * e.z).sqrt();
         let inv_len = 1.0 / len;
         let t = e * inv_len;
         let c = st.dot(&t);
         let opc = 1.0 + c;
-        check_source_angle(opc)?;
         let k = st.cross(&t);
         let inv_opc = 1.0 / opc;
         let d1 = sd1 * c + k.cross(sd1) + k * (k.dot(sd1) * inv_opc);
         let d2 = t.cross(&d1);
-        let (s, co) = theta.sin_cos();
-        Ok(Self {
+        let f = Self {
             len,
             t,
             d1,
@@ -192,7 +189,8 @@ impl EdgeFrame {
             m2: d2 * co - d1 * s,
             inv_len,
             g: k * (-inv_opc * inv_len),
-        })
+        };
+        (f, opc)
     }
 }
 
@@ -223,11 +221,24 @@ pub(crate) fn reversed_angle_deg(one_plus_cos: f64) -> f64 {
 /// caller has checked 1 + t⁰·t¹ > 0).
 #[inline(always)]
 pub(crate) fn raw_reference_twist(f0: &EdgeFrame, f1: &EdgeFrame) -> f64 {
-    let k = f0.t.cross(&f1.t);
-    let opc = 1.0 + f0.t.dot(&f1.t);
+    reference_twist_with(&f0.t, &f0.d1, &f1.t, &f1.d1, atan2)
+}
+
+/// The same from the tangents and reference directors, with the given atan2
+/// (the lane-parallel pass's is branch-free).
+#[inline(always)]
+pub(crate) fn reference_twist_with(
+    t0: &V3,
+    d10: &V3,
+    t1: &V3,
+    d11: &V3,
+    atan2: impl Fn(f64, f64) -> f64,
+) -> f64 {
+    let k = t0.cross(t1);
+    let opc = 1.0 + t0.dot(t1);
     // (1 + c)·P(t⁰ → t¹) d₁⁰: the angle is scale-free, so skip the division.
-    let u = f0.d1 * ((opc - 1.0) * opc) + k.cross(&f0.d1) * opc + k * k.dot(&f0.d1);
-    signed_angle(&u, &f1.d1, &f1.t)
+    let u = d10 * ((opc - 1.0) * opc) + k.cross(d10) * opc + k * k.dot(d10);
+    atan2(t1.dot(&u.cross(d11)), u.dot(d11))
 }
 
 #[cfg(test)]

@@ -5,8 +5,8 @@
 //! (n = its number of edges):
 //! `[x₀, y₀, z₀, x₁, y₁, z₁, …, xₙ, yₙ, zₙ, θ₀, θ₁, …, θₙ₋₁]`.
 //!
-//! Energy and gradient come from one pass over each rod's vertices with a
-//! two-edge rolling window (no allocation).
+//! Energy and gradient come from one pass over each rod, a chunk of edges at
+//! a time in SIMD lanes ([`crate::energy::chunk`]; one buffer per evaluation).
 
 use crate::constraints::{self, Item};
 use crate::energy::clamp::{self, Clamp, ClampEnd};
@@ -102,22 +102,6 @@ pub(crate) struct Rod {
     pub twist_ref: Vec<f64>,
     init_positions: Vec<[f64; 3]>,
     init_theta: Vec<f64>,
-}
-
-impl Rod {
-    /// Frame of edge j from the rod's block `xr` (θ's start at `np`).
-    #[inline(always)]
-    pub(crate) fn frame_at(&self, xr: &[f64], np: usize, j: usize) -> Result<EdgeFrame, EdgeFault> {
-        let p = &xr[3 * j..3 * j + 6];
-        let e = V3::new(p[3] - p[0], p[4] - p[1], p[5] - p[2]);
-        EdgeFrame::new(
-            &e,
-            self.rest_len[j],
-            &self.src_t[j],
-            &self.src_d1[j],
-            xr[np + j],
-        )
-    }
 }
 
 /// A set of rods, their energy, and the constraint rows posed on them.
@@ -657,12 +641,12 @@ impl System {
             stiffness: rod.stiffness,
         };
         let [bend, twist, stretch] =
-            chunk::rod_terms(&input, if GRAD { Some(&mut *g) } else { None }, sc).map_err(
-                |f| match f {
+            chunk::rod_terms(&input, if GRAD { Some(&mut *g) } else { None }, sc).map_err(|f| {
+                match f {
                     chunk::Fault::Edge(j, f) => edge_error(r, j, f),
                     chunk::Fault::Folded(i) => RodError::FoldedBack { rod: r, vertex: i },
-                },
-            )?;
+                }
+            })?;
         let mut terms = EnergyTerms {
             bend,
             twist,

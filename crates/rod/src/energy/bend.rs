@@ -44,8 +44,8 @@ pub(crate) fn turn<T: Real>(c: T, inv_opc: T, b: &[T; 4], m11: T, m12: T) -> (T,
 
 /// The rest curvature of the vertex frame: the mean of the two halves of the
 /// [`curvatures`] layout (they agree for a rest state taken from a shape).
-#[inline]
-fn rest_of(rest: &[f64; 4]) -> [f64; 2] {
+#[inline(always)]
+pub(crate) fn rest_of(rest: &[f64; 4]) -> [f64; 2] {
     [0.5 * (rest[0] + rest[2]), 0.5 * (rest[1] + rest[3])]
 }
 
@@ -127,28 +127,30 @@ pub(crate) fn strain_derivatives(
     )
 }
 
-/// Energy and partials of one vertex: `m` the twist; `inv_lbar` = 1/l̄ᵢ;
-/// (b11, b22) the bending stiffnesses.
-#[inline]
+/// Energy and partials of one vertex from κb and edge i−1's material
+/// directors (`m1`, `m2`): `half` = (sin, cos) of m/2 (m the twist), `rest` the
+/// vertex frame's rest curvature ([`rest_of`]), `inv_lbar` = 1/l̄ᵢ, (b11, b22)
+/// the bending stiffnesses.
+#[inline(always)]
 pub(crate) fn vertex(
     kb: &V3,
-    f0: &EdgeFrame,
-    m: f64,
-    rest: &[f64; 4],
+    m1: &V3,
+    m2: &V3,
+    half: (f64, f64),
+    r: [f64; 2],
     inv_lbar: f64,
     (b11, b22): (f64, f64),
 ) -> BendVertex {
-    let w0 = [kb.dot(&f0.m2), -kb.dot(&f0.m1)];
-    let (s, c) = (0.5 * m).sin_cos();
+    let w0 = [kb.dot(m2), -kb.dot(m1)];
+    let (s, c) = half;
     let w = rotate_half(w0, (c, s));
-    let r = rest_of(rest);
     let d = [w[0] - r[0], w[1] - r[1]];
     // dE/dω, then through R(m/2) to ω⁰ (Rᵀ) and to m (∂ω/∂m = ½ (ω₂, −ω₁)).
     let a = [2.0 * b11 * d[0] * inv_lbar, 2.0 * b22 * d[1] * inv_lbar];
     let g = [c * a[0] - s * a[1], s * a[0] + c * a[1]];
     BendVertex {
         energy: inv_lbar * (b11 * d[0] * d[0] + b22 * d[1] * d[1]),
-        gkb: f0.m2 * g[0] - f0.m1 * g[1],
+        gkb: m2 * g[0] - m1 * g[1],
         // Rotating a material frame by δφ about t maps ω⁰ ↦ ω⁰ + δφ (ω⁰₂, −ω⁰₁).
         c0: g[0] * w0[1] - g[1] * w0[0],
         dm: 0.5 * (a[0] * w[1] - a[1] * w[0]),
@@ -187,11 +189,28 @@ mod tests {
         for rest in [[0.0; 4], [0.2, -0.1, 0.3, 0.05]] {
             let e = |kb: &V3, phi: f64, m: f64| {
                 let f0 = frame(t, d1, 0.4 + phi);
-                vertex(kb, &f0, m, &rest, il, (b11, b22)).energy
+                vertex(
+                    kb,
+                    &f0.m1,
+                    &f0.m2,
+                    (0.5 * m).sin_cos(),
+                    rest_of(&rest),
+                    il,
+                    (b11, b22),
+                )
+                .energy
             };
             let m: f64 = 0.9;
             let f0 = frame(t, d1, 0.4);
-            let v = vertex(&kb, &f0, m, &rest, il, (b11, b22));
+            let v = vertex(
+                &kb,
+                &f0.m1,
+                &f0.m2,
+                (0.5 * m).sin_cos(),
+                rest_of(&rest),
+                il,
+                (b11, b22),
+            );
             // the definition, directly
             let w = curvatures(&kb, &f0, m);
             let r = rest_of(&rest);

@@ -19,8 +19,8 @@
 //!
 //! [`EdgeFrame::new`]: crate::frame::EdgeFrame::new
 
-use crate::energy::lanes;
-use crate::frame::{self, V3};
+use crate::energy::{self, bend, lanes, stretch, twist};
+use crate::frame::{self, EdgeFrame, V3};
 use crate::Stiffness;
 
 /// Edges per chunk (the stack buffers hold one more, the previous chunk's last).
@@ -183,15 +183,14 @@ pub(crate) fn rod_pass(
     }
     // Edge 0's stretch (the vertices add edge i's).
     let e = &sc.e;
-    let (es0, de0) = stretch_edge(e.len[0], r.rest_len[0], ea);
+    let (es0, de0) = stretch::edge(e.len[0], r.rest_len[0], ea);
     e_stretch += es0;
-    let t0 = [e.t[0][0], e.t[1][0], e.t[2][0]];
     // Slot 0 of the pending sums carries edge `start − 1`'s: dE/de so far
     // (its stretch and its first vertex's terms), its rate coefficient, and the
     // previous edge's complete dE/de (none before edge 0).
-    for d in 0..3 {
-        sc.v.pend[d][0] = t0[d] * de0;
-        sc.v.tot[d][0] = 0.0;
+    for ((p, q), t) in sc.v.pend.iter_mut().zip(&mut sc.v.tot).zip(&sc.e.t) {
+        p[0] = t[0] * de0;
+        q[0] = 0.0;
     }
     sc.v.ctau[0] = 0.0;
     let mut start = 1;
@@ -288,52 +287,16 @@ fn shift_last(e: &mut Edges, v: &mut Vertices, cnt: usize) {
     }
 }
 
-/// (energy, dE/d|e|) of one edge's stretch ([`super::stretch::edge`]; zero for EA = 0).
 #[inline(always)]
-fn stretch_edge(len: f64, rest_len: f64, ea: f64) -> (f64, f64) {
-    let strain = len / rest_len - 1.0;
-    (0.5 * ea * strain * strain * rest_len, ea * strain)
+fn get(a: &[[f64; L]; 3], l: usize) -> V3 {
+    V3::new(a[0][l], a[1][l], a[2][l])
 }
 
 #[inline(always)]
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-#[inline(always)]
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-#[inline(always)]
-fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
-#[inline(always)]
-fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-#[inline(always)]
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-#[inline(always)]
-fn get(a: &[[f64; L]; 3], l: usize) -> [f64; 3] {
-    [a[0][l], a[1][l], a[2][l]]
-}
-
-#[inline(always)]
-fn put(a: &mut [[f64; L]; 3], l: usize, v: [f64; 3]) {
-    a[0][l] = v[0];
-    a[1][l] = v[1];
-    a[2][l] = v[2];
+fn put(a: &mut [[f64; L]; 3], l: usize, v: &V3) {
+    a[0][l] = v.x;
+    a[1][l] = v.y;
+    a[2][l] = v.z;
 }
 
 /// Frames of edges `first`.. `first + cnt` into slots `slot`..; false if one
@@ -354,35 +317,22 @@ fn edge_frames(sc: &mut Scratch, slot: usize, r: &RodInput, first: usize, cnt: u
     let mut ok = true;
     for k in 0..cnt {
         let l = slot + k;
-        let ev = [
+        let ev = V3::new(
             x[3 * k + 3] - x[3 * k],
             x[3 * k + 4] - x[3 * k + 1],
             x[3 * k + 5] - x[3 * k + 2],
-        ];
-        let len = (ev[0] * ev[0] + ev[1] * ev[1] + ev[2] * ev[2]).sqrt();
-        ok &= len > frame::ZERO_LENGTH_FRACTION * rest[k];
-        let il = 1.0 / len;
-        let t = scale(ev, il);
-        let (stk, sdk) = ([st[k].x, st[k].y, st[k].z], [sd[k].x, sd[k].y, sd[k].z]);
-        let c = dot(stk, t);
-        let opc = 1.0 + c;
-        ok &= opc >= frame::REVERSED_TOLERANCE;
-        let kk = cross(stk, t);
-        let inv_opc = 1.0 / opc;
-        // Parallel transport of the source director from t̂ to t.
-        let d1 = add(
-            add(scale(sdk, c), cross(kk, sdk)),
-            scale(kk, dot(kk, sdk) * inv_opc),
         );
-        let d2 = cross(t, d1);
-        let (s, co) = (sn[k], cs[k]);
-        e.len[l] = len;
-        e.il[l] = il;
-        put(&mut e.t, l, t);
-        put(&mut e.d1, l, d1);
-        put(&mut e.m1, l, add(scale(d1, co), scale(d2, s)));
-        put(&mut e.m2, l, sub(scale(d2, co), scale(d1, s)));
-        put(&mut e.g, l, scale(kk, -inv_opc * il));
+        let (f, opc) = EdgeFrame::unchecked(&ev, &st[k], &sd[k], (sn[k], cs[k]));
+        // frame::check_length and check_source_angle, as flags.
+        ok &= f.len > frame::ZERO_LENGTH_FRACTION * rest[k];
+        ok &= opc >= frame::REVERSED_TOLERANCE;
+        e.len[l] = f.len;
+        e.il[l] = f.inv_len;
+        put(&mut e.t, l, &f.t);
+        put(&mut e.d1, l, &f.d1);
+        put(&mut e.m1, l, &f.m1);
+        put(&mut e.m2, l, &f.m2);
+        put(&mut e.g, l, &f.g);
     }
     ok
 }
@@ -390,13 +340,7 @@ fn edge_frames(sc: &mut Scratch, slot: usize, r: &RodInput, first: usize, cnt: u
 /// Each vertex `first + l` (edges in slots l, l + 1) for l < `cnt`; false if
 /// two of its edges fold back.
 #[inline(always)]
-fn vertex_terms(
-    sc: &mut Scratch,
-    r: &RodInput,
-    first: usize,
-    cnt: usize,
-    theta: &[f64],
-) -> bool {
+fn vertex_terms(sc: &mut Scratch, r: &RodInput, first: usize, cnt: usize, theta: &[f64]) -> bool {
     let cnt = cnt.min(CHUNK);
     let Stiffness {
         b11,
@@ -423,8 +367,7 @@ fn vertex_terms(
     // Rest strains: the vertex frame's rest curvature is the mean of the halves.
     if let Some(rc) = r.rest_curvature {
         for (l, c) in rc[first - 1..first - 1 + cnt].iter().enumerate() {
-            rw[0][l] = 0.5 * (c[0] + c[2]);
-            rw[1][l] = 0.5 * (c[1] + c[3]);
+            [rw[0][l], rw[1][l]] = bend::rest_of(c);
         }
     } else {
         rw[0][..cnt].fill(0.0);
@@ -438,59 +381,46 @@ fn vertex_terms(
     let mut ok = true;
     for l in 0..cnt {
         let (t0, t1) = (get(&e.t, l), get(&e.t, l + 1));
-        let opc = 1.0 + dot(t0, t1);
+        let opc = 1.0 + t0.dot(&t1);
         ok &= opc > frame::FOLD_TOLERANCE;
-        let k = cross(t0, t1);
-        let d10 = get(&e.d1, l);
-        // (1 + c)·P(t⁰ → t¹) d₁⁰ (as frame::raw_reference_twist).
-        let u = add(
-            add(scale(d10, (opc - 1.0) * opc), scale(cross(k, d10), opc)),
-            scale(k, dot(k, d10)),
-        );
-        let d11 = get(&e.d1, l + 1);
-        let raw = lanes::atan2(dot(t1, cross(u, d11)), dot(u, d11));
-        let m = th1[l] - th0[l] + lanes::unwrap_near(raw, tref[l]);
+        let raw =
+            frame::reference_twist_with(&t0, &get(&e.d1, l), &t1, &get(&e.d1, l + 1), lanes::atan2);
+        let m = twist::twist(th0[l], th1[l], lanes::unwrap_near(raw, tref[l]));
         m_of[l] = m;
         half[l] = 0.5 * m;
     }
     lanes::sin_cos_all(&half[..cnt], &mut sh[..cnt], &mut ch[..cnt]);
     for l in 0..cnt {
         let (t0, t1) = (get(&e.t, l), get(&e.t, l + 1));
-        let opc = 1.0 + dot(t0, t1);
-        let inv_opc = 1.0 / opc;
-        let kb = scale(cross(t0, t1), 2.0 * inv_opc);
-        let (m10, m20) = (get(&e.m1, l), get(&e.m2, l));
+        let inv_opc = 1.0 / (1.0 + t0.dot(&t1));
+        let kb = energy::curvature_binormal(&t0.cross(&t1), inv_opc);
         let il = ilb[l];
-        // Bending in the vertex frame: ω = R(m/2) ω⁰, then dE/dω back through R.
-        let w0 = [dot(kb, m20), -dot(kb, m10)];
-        let (s, c) = (sh[l], ch[l]);
-        let w = [c * w0[0] + s * w0[1], c * w0[1] - s * w0[0]];
-        let d = [w[0] - rw[0][l], w[1] - rw[1][l]];
-        let a = [2.0 * b11 * d[0] * il, 2.0 * b22 * d[1] * il];
-        let gw = [c * a[0] - s * a[1], s * a[0] + c * a[1]];
-        v.bend[l] = il * (b11 * d[0] * d[0] + b22 * d[1] * d[1]);
-        let gkb = sub(scale(m20, gw[0]), scale(m10, gw[1]));
-        let c0b = gw[0] * w0[1] - gw[1] * w0[0];
-        let dm = 0.5 * (a[0] * w[1] - a[1] * w[0]);
-        // Twisting (zero for β = 0).
-        let dt = m_of[l] - rt[l];
-        v.twist[l] = beta * dt * dt * il;
-        let tau = dm + 2.0 * beta * dt * il;
+        let bv = bend::vertex(
+            &kb,
+            &get(&e.m1, l),
+            &get(&e.m2, l),
+            (sh[l], ch[l]),
+            [rw[0][l], rw[1][l]],
+            il,
+            (b11, b22),
+        );
+        v.bend[l] = bv.energy;
+        // Twisting (zero for β = 0); dE/dm of both chains through m.
+        let (et, dt) = twist::vertex(m_of[l], rt[l], il, beta);
+        v.twist[l] = et;
+        let tau = bv.dm + dt;
         // dE/dκb to the edge vectors, plus the twist's dependence on κb.
         let (il0, il1) = (e.il[l], e.il[l + 1]);
-        let kg = dot(kb, gkb);
-        let sk = scale(add(t0, t1), kg);
-        let p0 = scale(sub(scale(cross(t1, gkb), 2.0), sk), il0 * inv_opc);
-        let p1 = scale(sub(scale(cross(gkb, t0), 2.0), sk), il1 * inv_opc);
-        let a0 = add(p0, scale(kb, 0.5 * tau * il0));
-        let a1 = add(p1, scale(kb, 0.5 * tau * il1));
-        let (es, de) = stretch_edge(e.len[l + 1], rest_len[l], ea);
+        let (p0, p1) = energy::kb_pullback((&t0, &t1), [il0, il1], &kb, inv_opc, &bv.gkb);
+        let a0 = p0 + kb * (0.5 * tau * il0);
+        let a1 = p1 + kb * (0.5 * tau * il1);
+        let (es, de) = stretch::edge(e.len[l + 1], rest_len[l], ea);
         v.stretch[l] = es;
         for dd in 0..3 {
             v.a0[dd][l] = a0[dd];
             v.pend[dd][l + 1] = t1[dd] * de + a1[dd];
         }
-        v.c0[l] = c0b - tau;
+        v.c0[l] = bv.c0 - tau;
         v.ctau[l + 1] = 0.0 + tau;
     }
     ok
@@ -503,7 +433,9 @@ fn rescan_edges(r: &RodInput, first: usize, cnt: usize) -> Fault {
     for j in first..first + cnt {
         let p = &r.x[3 * j..3 * j + 6];
         let ev = V3::new(p[3] - p[0], p[4] - p[1], p[5] - p[2]);
-        if let Err(f) = frame::EdgeFrame::new(&ev, r.rest_len[j], &r.src_t[j], &r.src_d1[j], r.x[np + j]) {
+        if let Err(f) =
+            frame::EdgeFrame::new(&ev, r.rest_len[j], &r.src_t[j], &r.src_d1[j], r.x[np + j])
+        {
             return Fault::Edge(j, f);
         }
     }
@@ -515,7 +447,7 @@ fn rescan_edges(r: &RodInput, first: usize, cnt: usize) -> Fault {
 #[cold]
 fn rescan_vertices(e: &Edges, first: usize, cnt: usize) -> Fault {
     for l in 0..cnt {
-        let opc = 1.0 + dot(get(&e.t, l), get(&e.t, l + 1));
+        let opc = 1.0 + get(&e.t, l).dot(&get(&e.t, l + 1));
         if opc.is_nan() || opc <= frame::FOLD_TOLERANCE {
             return Fault::Folded(first + l);
         }

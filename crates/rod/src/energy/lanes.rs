@@ -28,7 +28,6 @@ pub(crate) fn round(x: f64) -> f64 {
 /// quadrant from q's two low bits.
 #[inline(always)]
 pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
-    const FRAC_2_PI: f64 = 6.366_197_723_675_813_4e-1;
     const PIO2_1: f64 = 1.570_796_326_734_125_6; // first 33 bits of π/2
     const PIO2_2: f64 = 6.077_100_506_303_966e-11; // next 33 bits
     const PIO2_3: f64 = 2.022_266_248_711_166_5e-21; // next 33 bits
@@ -38,13 +37,13 @@ pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
     const S4: f64 = 2.755_731_370_707_006_8e-6;
     const S5: f64 = -2.505_076_025_340_686_3e-8;
     const S6: f64 = 1.589_690_995_211_55e-10;
-    const C1: f64 = 4.166_666_666_666_660_2e-2;
+    const C1: f64 = 4.166_666_666_666_66e-2;
     const C2: f64 = -1.388_888_888_887_411e-3;
     const C3: f64 = 2.480_158_728_947_673e-5;
     const C4: f64 = -2.755_731_435_139_066_3e-7;
     const C5: f64 = 2.087_572_321_298_175e-9;
     const C6: f64 = -1.135_964_755_778_819_5e-11;
-    let qm = x * FRAC_2_PI + MAGIC;
+    let qm = x * std::f64::consts::FRAC_2_PI + MAGIC;
     let n = qm.to_bits();
     let q = qm - MAGIC;
     let r = ((x - q * PIO2_1) - q * PIO2_2) - q * PIO2_3;
@@ -52,7 +51,8 @@ pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
     let sr = r + z * r * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
     let hz = 0.5 * z;
     let w = 1.0 - hz;
-    let cr = w + (((1.0 - w) - hz) + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
+    let cr =
+        w + (((1.0 - w) - hz) + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
     let swap = n & 1 == 1;
     let (s, c) = if swap { (cr, sr) } else { (sr, cr) };
     // sin is negated in quadrants 2, 3, cos in 1, 2.
@@ -115,7 +115,11 @@ pub(crate) fn atan2(y: f64, x: f64) -> f64 {
     let p = (((P0 * z + P1) * z + P2) * z + P3) * z + P4;
     let q = ((((z + Q0) * z + Q1) * z + Q2) * z + Q3) * z + Q4;
     let a = t + t * (z * p / q);
-    let a = if mid { FRAC_PI_4 + (a + 0.5 * MOREBITS) } else { a };
+    let a = if mid {
+        FRAC_PI_4 + (a + 0.5 * MOREBITS)
+    } else {
+        a
+    };
     let a = if swap { FRAC_PI_2 - a + MOREBITS } else { a };
     let a = if x.is_sign_negative() { PI - a } else { a };
     a.copysign(y)
@@ -171,7 +175,10 @@ mod tests {
             let x = k as f64 * FRAC_PI_2;
             let (s, c) = sin_cos(x);
             let (ls, lc) = x.sin_cos();
-            assert!((s - ls).abs() < 1e-16 * (1.0 + x.abs()) && (c - lc).abs() < 1e-16 * (1.0 + x.abs()));
+            assert!(
+                (s - ls).abs() < 1e-16 * (1.0 + x.abs())
+                    && (c - lc).abs() < 1e-16 * (1.0 + x.abs())
+            );
         }
         assert_eq!(sin_cos(0.0), (0.0, 1.0));
         let x = [0.3, 2e5, -7.0];
@@ -214,7 +221,11 @@ mod tests {
                 (a - b).abs() <= 2.0 * f64::EPSILON * b.abs(),
                 "atan2({y}, {x}) = {a}, libm {b}"
             );
-            assert_eq!(a.is_sign_negative(), b.is_sign_negative(), "sign of atan2({y}, {x})");
+            assert_eq!(
+                a.is_sign_negative(),
+                b.is_sign_negative(),
+                "sign of atan2({y}, {x})"
+            );
         }
     }
 

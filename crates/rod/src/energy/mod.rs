@@ -16,7 +16,7 @@ pub(crate) mod stencil_chain;
 pub mod stretch;
 pub mod twist;
 
-use crate::frame::{EdgeFrame, V3};
+use crate::frame::V3;
 
 /// κb = 2 t⁰ × t¹ / (1 + t⁰·t¹), identical to 2 e⁰ × e¹ / (|e⁰||e¹| + e⁰·e¹)
 /// (current lengths). `k` = t⁰ × t¹ and `inv_opc` = 1/(1 + t⁰·t¹).
@@ -25,19 +25,19 @@ pub(crate) fn curvature_binormal(k: &V3, inv_opc: f64) -> V3 {
     k * (2.0 * inv_opc)
 }
 
-/// Pulls dE/dκb = `gk` back to the two edge vectors: (dE/de⁰, dE/de¹).
-/// `inv_opc` = 1/(1 + t⁰·t¹).
+/// Pulls dE/dκb = `gk` back to the two edge vectors: (dE/de⁰, dE/de¹), from
+/// the tangents, the inverse lengths `il` and `inv_opc` = 1/(1 + t⁰·t¹).
 #[inline(always)]
 pub(crate) fn kb_pullback(
-    f0: &EdgeFrame,
-    f1: &EdgeFrame,
+    (t0, t1): (&V3, &V3),
+    il: [f64; 2],
     kb: &V3,
     inv_opc: f64,
     gk: &V3,
 ) -> (V3, V3) {
     let kg = kb.dot(gk);
-    let s = (f0.t + f1.t) * kg;
-    let ge0 = (f1.t.cross(gk) * 2.0 - s) * (f0.inv_len * inv_opc);
-    let ge1 = (gk.cross(&f0.t) * 2.0 - s) * (f1.inv_len * inv_opc);
+    let s = (t0 + t1) * kg;
+    let ge0 = (t1.cross(gk) * 2.0 - s) * (il[0] * inv_opc);
+    let ge1 = (gk.cross(t0) * 2.0 - s) * (il[1] * inv_opc);
     (ge0, ge1)
 }
