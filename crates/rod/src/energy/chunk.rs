@@ -454,3 +454,180 @@ fn rescan_vertices(e: &Edges, first: usize, cnt: usize) -> Fault {
     }
     Fault::Folded(first)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::energy::stencil::StencilConsts;
+    use crate::energy::stencil_chain::{vertex_derivatives, EdgeRot};
+    use crate::{RodSpec, System};
+
+    fn uniform(s: &mut u64) -> f64 {
+        *s ^= *s << 13;
+        *s ^= *s >> 7;
+        *s ^= *s << 17;
+        (*s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+
+    /// Rods of 3 to 100 edges (chunks full, partial, one edge past a boundary),
+    /// bent up to ~0.5 rad per vertex, θ up to ±40 rad, with and without rest
+    /// curvature, rest twist, torsion and stretch stiffness; x moved off the
+    /// sources so that the transport and the reference twist are not trivial.
+    fn system() -> (System, Vec<f64>) {
+        let mut s = 0x1234_5678_9abc_def1_u64;
+        let mut sys = System::new();
+        for (k, n) in [3usize, 31, 32, 33, 34, 65, 100].into_iter().enumerate() {
+            let mut t = V3::new(1.0, 0.2, -0.1).normalize();
+            let mut p = V3::zeros();
+            let mut positions = vec![[0.0; 3]];
+            for _ in 0..n {
+                let w = V3::new(uniform(&mut s), uniform(&mut s), uniform(&mut s));
+                t = (t + w * 0.25).normalize();
+                p += t * 0.1;
+                positions.push([p.x, p.y, p.z]);
+            }
+            let spec = RodSpec {
+                positions,
+                theta: (0..n)
+                    .map(|j| 40.0 * uniform(&mut s) + 0.1 * j as f64)
+                    .collect(),
+                directors: (0..n)
+                    .map(|_| [uniform(&mut s), uniform(&mut s), 1.0])
+                    .collect(),
+                rest_lengths: (0..n)
+                    .map(|_| 0.1 * (1.0 + 0.1 * uniform(&mut s)))
+                    .collect(),
+                stiffness: Stiffness {
+                    b11: 40.0,
+                    b22: 0.3,
+                    beta: if k == 2 { 0.0 } else { 0.5 },
+                    stretch: if k % 2 == 0 { 200.0 } else { 0.0 },
+                },
+                rest_curvature: (k % 3 != 1).then(|| {
+                    (1..n)
+                        .map(|_| [0.3 * uniform(&mut s), 0.1, 0.2, -0.1])
+                        .collect()
+                }),
+                rest_twist: (k % 2 == 1).then(|| (1..n).map(|_| 0.4 * uniform(&mut s)).collect()),
+                vertex_loads: None,
+                reference_twist: None,
+            };
+            sys.add_rod(spec).unwrap();
+        }
+        let mut x = sys.initial_x();
+        for v in x.iter_mut() {
+            *v += 0.02 * uniform(&mut s);
+        }
+        (sys, x)
+    }
+
+    /// Energy and gradient of every rod as sums over its vertices of the
+    /// chain-rule stencil (libm's sin/cos, `frame::atan2`, the products of the
+    /// two frames: other formulas than the pass's).
+    fn stencil_sums(sys: &System, x: &[f64]) -> (f64, Vec<f64>) {
+        let mut g = vec![0.0; x.len()];
+        let mut energy = 0.0;
+        let zero4 = [0.0; 4];
+        for rod in &sys.rods {
+            let (n, o) = (rod.n, rod.offset);
+            let np = 3 * (n + 1);
+            let edge = |j: usize| {
+                let p = &x[o + 3 * j..o + 3 * j + 6];
+                let e = V3::new(p[3] - p[0], p[4] - p[1], p[5] - p[2]);
+                EdgeRot::new(
+                    &e,
+                    rod.rest_len[j],
+                    &rod.src_t[j],
+                    &rod.src_d1[j],
+                    x[o + np + j],
+                )
+                .unwrap()
+            };
+            for i in 1..n {
+                let c = StencilConsts {
+                    rest_len: [rod.rest_len[i - 1], rod.rest_len[i]],
+                    rest_curvature: rod.rest_curvature.as_ref().map_or(&zero4, |v| &v[i - 1]),
+                    rest_twist: rod.rest_twist.as_ref().map_or(0.0, |v| v[i - 1]),
+                    inv_lbar: rod.inv_lbar[i - 1],
+                    twist_shift: 0.0,
+                    stretch_first: i == 1,
+                    stiffness: rod.stiffness,
+                };
+                let dth = x[o + np + i] - x[o + np + i - 1];
+                let reference = rod.twist_ref[i - 1];
+                let unwrap = |raw: f64| dth + frame::unwrap_near(raw - dth, reference);
+                let d = vertex_derivatives(&edge(i - 1), &edge(i), unwrap, &c);
+                energy += d.energy;
+                for a in 0..3 {
+                    g[o + 3 * (i - 1) + a] -= d.grad[a];
+                    g[o + 3 * i + a] += d.grad[a] - d.grad[4 + a];
+                    g[o + 3 * (i + 1) + a] += d.grad[4 + a];
+                }
+                g[o + np + i - 1] += d.grad[3];
+                g[o + np + i] += d.grad[7];
+            }
+        }
+        (energy, g)
+    }
+
+    #[test]
+    fn pass_equals_the_chain_rule_stencils_to_round_off() {
+        let (sys, x) = system();
+        let mut g = vec![0.0; x.len()];
+        let e = sys.energy_gradient(&x, &mut g).unwrap();
+        let (e_ref, g_ref) = stencil_sums(&sys, &x);
+        let scale = g_ref.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let worst = g
+            .iter()
+            .zip(&g_ref)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        eprintln!(
+            "energy {:.3e} relative, gradient {:.3e} of its largest entry",
+            (e.total - e_ref).abs() / e_ref,
+            worst / scale
+        );
+        assert!(
+            (e.total - e_ref).abs() <= 1e-13 * e_ref,
+            "{} vs {e_ref}",
+            e.total
+        );
+        assert!(
+            worst <= 1e-12 * scale,
+            "gradient off by {worst:e} (largest {scale:e})"
+        );
+        // The comparison sees a gradient entry off by a part in 10⁹.
+        let mut h = g.clone();
+        h[17] += 1e-9 * scale;
+        assert!(h
+            .iter()
+            .zip(&g_ref)
+            .any(|(a, b)| (a - b).abs() > 1e-12 * scale));
+    }
+
+    /// The AVX2 build and the baseline build give the same bits.
+    #[test]
+    fn baseline_and_dispatched_builds_agree_bitwise() {
+        let (sys, x) = system();
+        let mut sc = Scratch::new();
+        for rod in &sys.rods {
+            let xr = &x[rod.offset..rod.offset + 4 * rod.n + 3];
+            let input = RodInput {
+                x: xr,
+                n: rod.n,
+                rest_len: &rod.rest_len,
+                inv_lbar: &rod.inv_lbar,
+                src_t: &rod.src_t,
+                src_d1: &rod.src_d1,
+                twist_ref: &rod.twist_ref,
+                rest_curvature: rod.rest_curvature.as_deref(),
+                rest_twist: rod.rest_twist.as_deref(),
+                stiffness: rod.stiffness,
+            };
+            let (mut ga, mut gb) = (vec![0.0; xr.len()], vec![0.0; xr.len()]);
+            let a = rod_pass(&input, Some(&mut ga), &mut sc).ok().unwrap();
+            let b = rod_terms(&input, Some(&mut gb), &mut sc).ok().unwrap();
+            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+            assert!(ga.iter().zip(&gb).all(|(p, q)| p.to_bits() == q.to_bits()));
+        }
+    }
+}
