@@ -2,10 +2,10 @@
 
     .venv/bin/python benchmarks/rod_kernel.py [--repeat 2000]
 
-Prints the median time per energy+gradient evaluation, then the median time of one
-exact Lagrangian Hessian (energy only, as in an unconstrained solve; also in thread
-CPU time) as the last-but-one line hessian_ns_per_vertex=<n>, and last
-ns_per_vertex=<n>.
+Prints the median time per energy+gradient evaluation (also in thread CPU time, steadier
+on a shared machine), then the median time of one exact Lagrangian Hessian (energy only,
+as in an unconstrained solve; also in thread CPU time) as the last-but-one line
+hessian_ns_per_vertex=<n>, and last ns_per_vertex=<n> (energy + gradient, wall clock).
 """
 
 from __future__ import annotations
@@ -47,13 +47,14 @@ def main() -> None:
     args = ap.parse_args()
     s, x, vertices = build()
     xs = [x, x + 1e-9]  # alternate so the energy/gradient cache never hits
-    times = []
+    times, cpu = [], []
     for i in range(args.repeat):
         xi = xs[i % 2]
-        t = time.perf_counter_ns()
+        t, c = time.perf_counter_ns(), time.thread_time_ns()
         s.energy(xi)
         s.gradient(xi)
         times.append(time.perf_counter_ns() - t)
+        cpu.append(time.thread_time_ns() - c)
     med = statistics.median(times)
     lam = np.zeros(s.n_constraints)
     htimes, hcpu = [], []
@@ -67,6 +68,7 @@ def main() -> None:
     print(f"rods=20 edges=100 vertices={vertices} repeat={args.repeat}")
     print(f"median energy+gradient: {med / 1e3:.1f} us, exact Hessian: {hmed / 1e3:.1f} us")
     # CPU time of the calling thread: steadier than the wall clock on a shared machine.
+    print(f"energy+gradient, thread CPU time: {statistics.median(cpu) / vertices:.1f} ns per vertex")
     print(f"exact Hessian, thread CPU time: {statistics.median(hcpu) / vertices:.1f} ns per vertex")
     print(f"hessian_ns_per_vertex={hmed / vertices:.1f}")
     print(f"ns_per_vertex={med / vertices:.1f}")
