@@ -118,12 +118,13 @@ fn values<T: numpy::Element + Copy>(
             .cast_into::<PyArrayDyn<T>>()?,
     };
     let ro = typed.readonly();
-    // A contiguous array is one copy (iterating a dynamic-dimension view costs
-    // ~10× more: a tenth of an energy+gradient evaluation of 8000 variables).
-    if let Ok(s) = ro.as_slice() {
+    let view = ro.as_array();
+    // A C-ordered array is one copy (iterating a dynamic-dimension view costs
+    // ~10× more: a fifth of an energy+gradient evaluation of 8000 variables).
+    if let Some(s) = view.as_slice() {
         return Ok(s.to_vec());
     }
-    Ok(ro.as_array().iter().copied().collect())
+    Ok(view.iter().copied().collect())
 }
 
 const REAL: &[u8] = b"fiub";
