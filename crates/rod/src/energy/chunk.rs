@@ -6,11 +6,12 @@
 //! formulas), (2) each vertex's reference twist and twist, (3) its bending,
 //! twisting and stretching with their partials (the formulas of
 //! [`super::bend::vertex`], [`super::twist::vertex`], [`super::stretch::edge`] and
-//! [`super::kb_pullback`]), written per lane into arrays; then a short scalar
-//! loop sums the energies and scatters the gradient in the order of the
-//! one-vertex-at-a-time pass, so the numbers are those of the f64 formulas up to
-//! the lane functions' sin/cos and atan2 ([`super::lanes`], ≤ 1 ulp and a few).
-//! Each edge's frame is built once and read by its two vertices.
+//! [`super::kb_pullback`]), written per lane into arrays; (4) each edge's
+//! complete dE/de and the scatter to the gradient. The energies are summed and
+//! the gradient assembled in the order of the one-vertex-at-a-time pass, so the
+//! numbers are those of the f64 formulas up to the lane functions' sin/cos and
+//! atan2 ([`super::lanes`], within a few ε of libm). Each edge's frame is built
+//! once and read by its two vertices.
 //!
 //! The loops have no early exits: a chunk's checks (zero-length edge, tangent
 //! reversed against its source, edges folded back) are reduced to one flag, and
