@@ -118,7 +118,13 @@ fn values<T: numpy::Element + Copy>(
             .cast_into::<PyArrayDyn<T>>()?,
     };
     let ro = typed.readonly();
-    Ok(ro.as_array().iter().copied().collect())
+    let view = ro.as_array();
+    // A C-ordered array is one copy (iterating a dynamic-dimension view costs
+    // ~10× more: a fifth of an energy+gradient evaluation of 8000 variables).
+    if let Some(s) = view.as_slice() {
+        return Ok(s.to_vec());
+    }
+    Ok(view.iter().copied().collect())
 }
 
 const REAL: &[u8] = b"fiub";
