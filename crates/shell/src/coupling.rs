@@ -180,8 +180,9 @@ impl Coupling {
         )
     }
 
-    /// E and ∂E/∂x over the stencil of a framed coupling.
-    fn framed_gradient(&self, x: &[V3], k: f64) -> Option<(f64, Vec<usize>, [[f64; 3]; FRAMED])> {
+    /// A framed coupling's stencil, its slots, its points' positions (padded
+    /// to [`FRAMED`]) and its local offset; `None` for the other kinds.
+    fn framed_inputs(&self, x: &[V3]) -> Option<(Vec<usize>, Slots, [[f64; 3]; FRAMED], [f64; 3])> {
         let CouplingKind::Framed { local, frame, .. } = self.kind else {
             return None;
         };
@@ -190,20 +191,19 @@ impl Coupling {
         for (m, &i) in ids.iter().enumerate() {
             y[m] = [x[i].x, x[i].y, x[i].z];
         }
+        Some((ids, slots, y, local))
+    }
+
+    /// E and ∂E/∂x over the stencil of a framed coupling.
+    fn framed_gradient(&self, x: &[V3], k: f64) -> Option<(f64, Vec<usize>, [[f64; 3]; FRAMED])> {
+        let (ids, slots, y, local) = self.framed_inputs(x)?;
         let (e, g) = framed_coupling::energy_gradient(&y, &slots, local, k)?;
         Some((e, ids, g))
     }
 
     /// The framed coupling's Hessian over its stencil (3m × 3m).
     fn framed_hessian(&self, x: &[V3], k: f64) -> Option<Vec<Vec<f64>>> {
-        let CouplingKind::Framed { local, frame, .. } = self.kind else {
-            return None;
-        };
-        let (ids, slots) = self.framed_slots(&frame);
-        let mut y = [[0.0; 3]; FRAMED];
-        for (m, &i) in ids.iter().enumerate() {
-            y[m] = [x[i].x, x[i].y, x[i].z];
-        }
+        let (ids, slots, y, local) = self.framed_inputs(x)?;
         let h = element_hessian::<FRAMED, { 3 * FRAMED }>(
             &y,
             |yd: &[[Dual<{ 3 * FRAMED }>; 3]; FRAMED]| {
