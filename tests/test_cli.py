@@ -116,7 +116,11 @@ def test_solver_failure_exit_3_keeps_last_iterate_and_no_result(pair_file, tmp_p
 def test_ipopt_derivative_checker_through_the_cli(pair_file, tmp_path):
     # IPOPT's checker takes forward differences: on stiff panels it needs a point
     # off equilibrium and a step that balances truncation against round-off: here one
-    # small entry is 4e-4 off at 1e-7 (truncation), another 2.9e-4 at 1e-8 (round-off).
+    # small entry is 4e-4 off at 1e-7 (truncation), another 2.9e-4 at 1e-8 (round-off);
+    # at 2e-8 Stage III's largest forward-difference error is 1.2e-4 on some builds
+    # (the kernel's round-off), above IPOPT's default 1e-4. A wrong sign or a missing term
+    # is off by O(1); the exact derivatives' own checks are central differences in the
+    # Rust and Python tests.
     r = run(
         "run",
         pair_file,
@@ -130,6 +134,8 @@ def test_ipopt_derivative_checker_through_the_cli(pair_file, tmp_path):
         "derivative_test_perturbation=2e-8",
         "--ipopt",
         "point_perturbation_radius=0.1",
+        "--ipopt",
+        "derivative_test_tol=1e-3",
     )
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("Starting derivative checker for first derivatives") == 3
