@@ -104,6 +104,24 @@ pub(crate) struct Rod {
     init_theta: Vec<f64>,
 }
 
+impl Rod {
+    /// This rod's slice of `x` and its data, as the chunked energy pass reads them.
+    pub(crate) fn input<'a>(&'a self, x: &'a [f64]) -> chunk::RodInput<'a> {
+        chunk::RodInput {
+            x: &x[self.offset..self.offset + 4 * self.n + 3],
+            n: self.n,
+            rest_len: &self.rest_len,
+            inv_lbar: &self.inv_lbar,
+            src_t: &self.src_t,
+            src_d1: &self.src_d1,
+            twist_ref: &self.twist_ref,
+            rest_curvature: self.rest_curvature.as_deref(),
+            rest_twist: self.rest_twist.as_deref(),
+            stiffness: self.stiffness,
+        }
+    }
+}
+
 /// A set of rods, their energy, and the constraint rows posed on them.
 #[derive(Clone, Debug, Default)]
 pub struct System {
@@ -626,20 +644,8 @@ impl System {
         sc: &mut chunk::Scratch,
     ) -> Result<EnergyTerms, RodError> {
         let rod = &self.rods[r];
-        let n = rod.n;
-        let xr = &x[rod.offset..rod.offset + 4 * n + 3];
-        let input = chunk::RodInput {
-            x: xr,
-            n,
-            rest_len: &rod.rest_len,
-            inv_lbar: &rod.inv_lbar,
-            src_t: &rod.src_t,
-            src_d1: &rod.src_d1,
-            twist_ref: &rod.twist_ref,
-            rest_curvature: rod.rest_curvature.as_deref(),
-            rest_twist: rod.rest_twist.as_deref(),
-            stiffness: rod.stiffness,
-        };
+        let input = rod.input(x);
+        let xr = input.x;
         let [bend, twist, stretch] =
             chunk::rod_terms(&input, if GRAD { Some(&mut *g) } else { None }, sc).map_err(|f| {
                 match f {

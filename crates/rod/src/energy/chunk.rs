@@ -611,19 +611,8 @@ mod tests {
         let (sys, x) = system();
         let mut sc = Scratch::new();
         for rod in &sys.rods {
-            let xr = &x[rod.offset..rod.offset + 4 * rod.n + 3];
-            let input = RodInput {
-                x: xr,
-                n: rod.n,
-                rest_len: &rod.rest_len,
-                inv_lbar: &rod.inv_lbar,
-                src_t: &rod.src_t,
-                src_d1: &rod.src_d1,
-                twist_ref: &rod.twist_ref,
-                rest_curvature: rod.rest_curvature.as_deref(),
-                rest_twist: rod.rest_twist.as_deref(),
-                stiffness: rod.stiffness,
-            };
+            let input = rod.input(&x);
+            let xr = input.x;
             let (mut ga, mut gb) = (vec![0.0; xr.len()], vec![0.0; xr.len()]);
             let a = rod_pass(&input, Some(&mut ga), &mut sc).ok().unwrap();
             let b = rod_terms(&input, Some(&mut gb), &mut sc).ok().unwrap();
