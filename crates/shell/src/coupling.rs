@@ -34,6 +34,9 @@ pub enum CouplingKind {
 /// Most distinct vertices of a framed coupling: two per point, four of the frame.
 const FRAMED: usize = 8;
 
+/// (stencil, slots, positions padded to [`FRAMED`], local offset) of a framed coupling.
+type FramedInputs = (Vec<usize>, Slots, [[f64; 3]; FRAMED], [f64; 3]);
+
 /// A point of the mesh: w₀ x_{i₀} + w₁ x_{i₁} (weights summing to one).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Point {
@@ -182,7 +185,7 @@ impl Coupling {
 
     /// A framed coupling's stencil, its slots, its points' positions (padded
     /// to [`FRAMED`]) and its local offset; `None` for the other kinds.
-    fn framed_inputs(&self, x: &[V3]) -> Option<(Vec<usize>, Slots, [[f64; 3]; FRAMED], [f64; 3])> {
+    fn framed_inputs(&self, x: &[V3]) -> Option<FramedInputs> {
         let CouplingKind::Framed { local, frame, .. } = self.kind else {
             return None;
         };
