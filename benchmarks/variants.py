@@ -8,8 +8,9 @@ order is kept.
 
 ``--wide`` runs instead a family none of the tests was tuned on: each case study at
 0.6x, 0.9x, 1.25x, 1.75x its edges and 0.9x, 1.2x, 1.4x, 2x its offsets, and woven
-designs built in tests/woven.py (the 3 x 3 basket weave at 12-80 edges and at other
-offsets, widths and thicknesses, 2 x 2 and 4 x 4 baskets, the braid 0.25 m apart).
+designs built in tests/woven.py (the 3 x 3 basket weave at 12-80 edges, with its
+handles at the plan crossings at 16-30 edges, at other offsets, widths and thicknesses,
+2 x 2 and 4 x 4 baskets, the braid 0.25 m apart).
 
 ``filters`` keep the variants whose label contains one of them, e.g. ``gridshell``
 or ``pentafoil-offsets``. The variants run one after the other in this process.
@@ -71,6 +72,7 @@ def woven_variants() -> list[tuple[str, Callable[[], Design]]]:
     out: list[tuple[str, Callable[[], Design]]] = [
         (f"basket-edges-{e}", partial(woven.basket_weave, e)) for e in (12, 16, 20, 24, 36, 45, 60, 80)
     ]
+    out += [(f"basket-plan-edges-{e}", partial(woven.basket, edges=e, handles="plan")) for e in (16, 20, 30)]
     out += [
         ("basket-offset-0.02", partial(woven.basket, offset=0.02)),
         ("basket-offset-0.05", partial(woven.basket, offset=0.05)),

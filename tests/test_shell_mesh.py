@@ -44,18 +44,22 @@ def max_turning(d: Design, st: StageResult) -> float:
     )
 
 
-def coupling_offset(d: Design, st: StageResult, mesh: Any) -> float:
-    """Largest difference (m), over the overlaps, between the coupling's relative position
-    as meshed (what the shell holds) and the rod's."""
-    worst = 0.0
+def coupling_offsets(d: Design, st: StageResult, mesh: Any) -> list[float]:
+    """Per overlap, how far (m) the coupled mesh points' relative position differs from
+    the rod's (what the shell's coupling holds): the vector's difference, for proximity
+    the distance's."""
+    out = []
     x = np.asarray(mesh.vertices)
     for ov in st.overlaps:
         ko, ku = d.panel_index(ov["over"]), d.panel_index(ov["under"])
         a = S.point_at(x, S.coupled_point(mesh, ko, ov["over_point"]))
         b = S.point_at(x, S.coupled_point(mesh, ku, ov["under_point"]))
         rod = np.asarray(ov["over_position"]) - np.asarray(ov["under_position"])
-        worst = max(worst, float(np.linalg.norm((a - b) - rod)))
-    return worst
+        if ov["kind"] == "proximity":
+            out.append(abs(float(np.linalg.norm(a - b) - np.linalg.norm(rod))))
+        else:
+            out.append(float(np.linalg.norm((a - b) - rod)))
+    return out
 
 
 def table_row(name: str, factor: float) -> str:
@@ -68,7 +72,7 @@ def table_row(name: str, factor: float) -> str:
     return (
         f"| {name} | {d.panels[0].edges} | {rod:.0f} | {elastic:.0f} | {out['shell_to_plate_reference']:.3f} "
         f"| {elastic / rod:.3f} | {100 * e['membrane'] / elastic:.1f} % | {max_turning(d, st):.2f} "
-        f"| {1000 * coupling_offset(d, st, out['mesh']):.2f} |"
+        f"| {1000 * max(coupling_offsets(d, st, out['mesh']), default=0.0):.2f} |"
     )
 
 
@@ -86,8 +90,10 @@ def test_shell_energy_of_the_rod_shape_is_the_plate_energy_of_the_rod(name, fact
     # The membrane is the helicoid's stretch and the strong-axis bending, no more than at
     # the finest edges (the mesher's in-plane kinks took 26 % at 25 gridshell edges).
     assert e["membrane"] < 0.1 * elastic
-    # The couplings start satisfied: they hold the coupled mesh points as meshed.
-    assert np.max(out["sim"].coupling_violations(), initial=0.0) < 1e-9
+    # The couplings hold the rod's offsets, so they start stretched by the mesh's own
+    # offset at the coupled points, no more.
+    start = out["sim"].coupling_violations()
+    assert start == pytest.approx(coupling_offsets(d, st, out["mesh"]), abs=1e-9)
     for k in range(out["mesh"].n_panels):
         lay = out["mesh"].panel(k)["strip"]
         assert 0.9 < lay["min_aspect"] <= lay["max_aspect"] < 1.12, lay

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 from test_woven import check_woven
-from woven import basket_weave
+from woven import basket, basket_weave
 
 import interlace
 
@@ -16,6 +16,16 @@ import interlace
 @pytest.mark.parametrize("edges", [20, 45])
 def test_basket_weave_at_other_edge_counts(edges):
     d = basket_weave(edges)
+    check_woven(d, interlace.solve(d))
+
+
+@pytest.mark.parametrize("edges", [16, 20])
+def test_basket_weave_with_its_handles_at_the_plan_crossings(edges):
+    """At 16 edges (rod edges 0.375 m) the shell mesh's centreline, which rounds the rod's
+    vertices, sits 24 mm nearer the under panel than the rod does at two couplings. The
+    couplings held that meshed offset, 6 mm where the faces need 10 mm, and the run failed
+    with those faces 4.6 mm inside their gap; they now hold the rod's 30 mm offset."""
+    d = basket(edges=edges, handles="plan")
     check_woven(d, interlace.solve(d))
 
 

@@ -30,7 +30,7 @@ import numpy as np
 from . import _core
 from .errors import DesignError, InterlaceError
 from .interrupt import stop_reason
-from .stages import coupling_normal, overlap_point
+from .stages import coupling_normal, overlap_point, point_position
 
 if TYPE_CHECKING:
     from .design import Design
@@ -100,7 +100,8 @@ class Coupling:
     A point is a global vertex id or one or two (vertex, weight) pairs, weights summing
     to 1 (a place along a mesh edge). With ``frame`` = (P, Q, R, S), vertex ids of the
     over panel (x_Q − x_P along it, x_S − x_R across it), the vector is held in that
-    frame, as meshed, and turns with the panel (crates/shell/src/framed_coupling.rs)."""
+    frame (its components there at the positions it is added at) and turns with the panel
+    (crates/shell/src/framed_coupling.rs)."""
 
     a: int | tuple[tuple[int, float], ...]
     b: int | tuple[tuple[int, float], ...]
@@ -431,31 +432,31 @@ def coupling_frame(mesh: _core.ShellMesh, panel: int, point: Sequence[tuple[int,
 
 
 # Whether a stacked overlap's offset turns with the over panel (its frame at the coupled
-# point) as in the rod stages, rather than staying a fixed world vector (a ball joint).
-# On the gridshell it brings the shell's rest to 1.012 of the rod's energy (0.972 with
-# the world vector) in 34 Newton iterations instead of 76, but the braided strips 0.23 m
-# apart on 7 rows then end in a failed line search (docs/shell-solver.md, "Couplings
-# that turn with the panel"): off by default until that is understood.
-FRAMED_COUPLINGS = False
+# point) as in the rod stages, rather than staying a fixed world vector (a ball joint):
+# docs/shell-solver.md, "Couplings that turn with the panel".
+FRAMED_COUPLINGS = True
 
 
 def rod_couplings(design: Design, stage: StageResult, mesh: _core.ShellMesh) -> list[Coupling]:
     """Stage III's overlaps as stiff springs between the mesh points at the rod's coupled
-    points (:func:`coupled_point`), holding their relative position as meshed: a fixed
-    world vector for stacked and vertical (with :data:`FRAMED_COUPLINGS`, for stacked the
-    offset in the over panel's frame at its point, :func:`coupling_frame`, turning with the
-    panel as the rod's v = δ m₂ does), for proximity a distance. The rod couples points of its
-    chords; the mesh's centreline is the ribbon that rounds the rod's vertices (≈ hφ/8
-    inside a vertex turning by φ, near the edge midpoints within the rod's own position
-    error), so the vector is the mesh's own (the couplings start satisfied) and differs
-    from the rod's offset by about that."""
+    points (:func:`coupled_point`), holding the rod's offset there: for stacked the
+    vector p_over − p_under of Stage III, in the over panel's frame at its point
+    (:func:`coupling_frame`, turning with the panel as the rod's v = δ m₂ does; a fixed
+    world vector without :data:`FRAMED_COUPLINGS`), for vertical the same vector fixed in
+    the world, for proximity its length.
+
+    The mesh's centreline is the ribbon that rounds the rod's vertices (≈ hφ/8 inside a
+    vertex turning by φ), so the mesh points are not quite the rod's: on the 3 × 3 basket
+    at 30 edges their offset is 0.69–1.26 of the design's 30 mm. The couplings hold the
+    design's offset, not the meshed one, so the relaxation starts them stretched by that
+    difference (docs/shell-solver.md, "Couplings hold the design's offset")."""
     out = []
-    x = np.asarray(mesh.vertices, dtype=float)
     for ov in stage.overlaps:
         ko, ku = design.panel_index(ov["over"]), design.panel_index(ov["under"])
-        a = coupled_point(mesh, ko, overlap_point(ov, "over", design.panels[ko].edges))
-        b = coupled_point(mesh, ku, overlap_point(ov, "under", design.panels[ku].edges))
-        v = point_at(x, a) - point_at(x, b)
+        po = overlap_point(ov, "over", design.panels[ko].edges)
+        pu = overlap_point(ov, "under", design.panels[ku].edges)
+        a, b = coupled_point(mesh, ko, po), coupled_point(mesh, ku, pu)
+        v = point_position(stage.panels[ko].vertices, po) - point_position(stage.panels[ku].vertices, pu)
         vector = (float(v[0]), float(v[1]), float(v[2]))
         if ov["kind"] == "proximity":
             out.append(Coupling(a, b, distance=float(np.linalg.norm(v))))
@@ -936,7 +937,7 @@ def _newton_settle(
             # the first one is still met
             more["status"] = "converged"
         more["iterations"] += out["iterations"]
-        for k in ("evaluations", "rejected", "impact_limited", "projected", "shifted",
+        for k in ("evaluations", "rejected", "impact_limited", "projected", "shifted", "rescued",
                   "factorisations", "structures", "ahead_pairs"):
             more[k] += out[k]
         more["residual_before"] = out["residual_before"]
@@ -1053,6 +1054,7 @@ def static_settle(
         "hessian_dropped": 0,
         "projected": int(out["projected"]),
         "shifted": int(out["shifted"]),
+        "rescued": int(out["rescued"]),
         "lowered_pairs": int(out["lowered_pairs"]),
         "structures": int(out["structures"]),
         "factorisations": int(out["factorisations"]),
@@ -1172,9 +1174,10 @@ def run_shell_stage(
         ShellMaterial(p.material.E, p.material.nu, p.thickness, p.material.rho) for p in design.panels
     ]
     gravity = (0.0, 0.0, -9.81) if design.gravity else None
-    sim = simulation(
-        mesh, materials, couplings=rod_couplings(design, stage, mesh), gravity=gravity, require_rest=False
-    )
+    # The rod's shape holds its couplings exactly; the mesh of it holds them up to its
+    # rounding of the rod (rod_couplings), which is no energy of the design: without a
+    # relaxation the shell's energies are the mesh's alone.
+    sim = simulation(mesh, materials, gravity=gravity, require_rest=False)
     thickness = [m.thickness for m in materials]
     _check_supports_apart(design, mesh, sim, thickness)
     initial = sim.intersection_count()
@@ -1185,7 +1188,10 @@ def run_shell_stage(
         return _stage_dict(
             design, stage, mesh, _result(sim, mesh, 0.0, converged=True), initial, ran=False, sim=sim
         )
-    # the relaxation holds the couplings' vectors as meshed: the wrong way round, it ends so
+    sim = simulation(
+        mesh, materials, couplings=rod_couplings(design, stage, mesh), gravity=gravity, require_rest=False
+    )
+    # a start the wrong way round would have to pass through itself to reach the offset
     _check_orders(design, stage, mesh, sim, start=True)
     limit = int(max_steps or design.shell.max_steps or step_budget(mesh))
     start = time.perf_counter()

@@ -905,6 +905,7 @@ impl PyShellSimulation {
         d.set_item("impact_limited", r.impact_limited)?;
         d.set_item("projected", r.projected)?;
         d.set_item("shifted", r.shifted)?;
+        d.set_item("rescued", r.rescued)?;
         d.set_item("factorisations", r.factorisations)?;
         d.set_item("structures", r.structures)?;
         d.set_item("ahead_pairs", r.ahead_pairs)?;

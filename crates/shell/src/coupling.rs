@@ -22,8 +22,8 @@ pub enum CouplingKind {
     /// d = l₁ t̂ + l₂ b̂ + l₃ n̂: the offset `local` held in the frame of the
     /// over panel at the vertices `frame` = [P, Q, R, S]
     /// ([`crate::framed_coupling`]), turning with the panel as the rod's
-    /// stacked coupling does. `vector` is the offset as meshed (world), for
-    /// the order push. Made by [`Coupling::framed`].
+    /// stacked coupling does. `vector` is the offset it was made with (world),
+    /// for the order push. Made by [`Coupling::framed`].
     Framed {
         vector: V3,
         local: [f64; 3],

@@ -160,6 +160,9 @@ pub struct NewtonReport {
     pub projected: usize,
     /// Of them, iterations that needed a shift as well.
     pub shifted: usize,
+    /// Iterations solved again with a larger shift after a failed line search
+    /// ([`RESCUE_SHIFTS`]).
+    pub rescued: usize,
     /// Numeric factorisations.
     pub factorisations: usize,
     /// Hessian structures built (1 + rebuilds for new contact pairs).
@@ -447,6 +450,14 @@ const MAX_SHIFTS: usize = 12;
 const FIRST_SHIFT: f64 = 1e-8;
 /// Largest shift τ tried on the unprojected matrix before projecting.
 const MAX_SMALL_SHIFT: f64 = 1e-2;
+/// Shifts τ (relative to the diagonal) with which an iteration whose line
+/// search failed is solved again, in turn, before the solve gives up: a
+/// larger shift turns the direction towards the forces and shortens it, so
+/// that a step along it lowers the potential before it meets a contact or
+/// the round-off. On the braided strips 0.22 m apart an ill-conditioned
+/// Newton direction (every trial point rose or crossed, down to 2⁻⁴⁰ of it)
+/// ended the solve at 10⁴ N from a steady descent.
+const RESCUE_SHIFTS: [f64; 4] = [1e-1, 1e0, 1e1, 1e2];
 /// Iterations in a row without progress (module docs, 5.) after which the
 /// solve stops as [`NewtonStatus::Stalled`]. What carries over from one
 /// iteration to the next besides the positions is the Levenberg–Marquardt
@@ -549,6 +560,7 @@ pub fn solve(
         impact_limited: 0,
         projected: 0,
         shifted: 0,
+        rescued: 0,
         factorisations: 0,
         structures: 0,
         ahead_pairs: 0,
@@ -567,6 +579,9 @@ pub fn solve(
     let mut matrix: Option<Matrix> = None;
     let vertex_panel = sim.mesh().vertex_panels();
     let mut last_shift: f64 = 0.0;
+    // the shift forced on this iteration after a failed line search, as an index
+    // into RESCUE_SHIFTS (0: none)
+    let mut rescue = 0usize;
     let mut last = NewtonIteration {
         energy,
         residual: r,
@@ -618,7 +633,8 @@ pub fn solve(
         // exact first (module docs for the fallbacks); right after a shifted step
         // (a Levenberg–Marquardt schedule: τ falls tenfold per step) straight to
         // the shifted Gauss–Newton matrix, until τ/10 is below 10⁻⁸
-        let resume = 0.1 * last_shift >= FIRST_SHIFT;
+        let floor = rescue.checked_sub(1).map_or(0.0, |k| RESCUE_SHIFTS[k]);
+        let resume = 0.1 * last_shift >= FIRST_SHIFT || floor > 0.0;
         m.structure.set_projection(false);
         assemble(
             sim,
@@ -651,8 +667,9 @@ pub fn solve(
             // one that worked, keeps the elastic terms' curvature where it is only
             // slightly indefinite (projection clamps it, and crawls there)
             let scale = m.diagonal_scale();
-            let mut t = (0.1 * last_shift).max(FIRST_SHIFT);
-            while t <= MAX_SMALL_SHIFT {
+            let first = (0.1 * last_shift).max(FIRST_SHIFT).max(floor);
+            let mut t = first;
+            while t <= MAX_SMALL_SHIFT.max(first) {
                 report.factorisations += 1;
                 if let Some(l) = m.factor(t, &scale) {
                     llt = Some(l);
@@ -777,6 +794,11 @@ pub fn solve(
         matrix = Some(m);
         lap(1, &mut report);
         if !(slope < 0.0 && slope.is_finite()) {
+            if rescue < RESCUE_SHIFTS.len() {
+                rescue += 1;
+                report.rescued += 1;
+                continue;
+            }
             report.status = NewtonStatus::LineSearchFailed;
             break;
         }
@@ -823,9 +845,15 @@ pub fn solve(
         let Some((trial, _, _)) = accepted else {
             sim.set_positions(&x)?;
             sim.refresh_contact()?;
+            if rescue < RESCUE_SHIFTS.len() {
+                rescue += 1;
+                report.rescued += 1;
+                continue;
+            }
             report.status = NewtonStatus::LineSearchFailed;
             break;
         };
+        rescue = 0;
         x = trial;
         sim.ratchet_barrier();
         energy = sim.potential();
