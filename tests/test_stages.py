@@ -368,3 +368,32 @@ for options in (None, ipopt_default):
     (ours, e_ours, it_ours), (theirs, e_theirs, it_theirs) = (line.split() for line in out.splitlines())
     assert (e_ours, it_ours) == (e_theirs, it_theirs)
     assert int(ours) < 0.3 * int(theirs), (ours, theirs)
+
+
+def _trial_factorisations(path: Path) -> int:
+    """IPOPT's own count (file_print_level 6): factorisations tried per search direction."""
+    lines = path.read_text().splitlines()
+    return sum(int(s.split()[-1]) for s in lines if s.startswith("Number of trial factorizations performed"))
+
+
+@pytest.mark.parametrize("stages", [("I",), ("I", "II")])
+def test_first_hessian_perturbation_skips_the_small_trials_on_the_same_path(stages, tmp_path):
+    """DEFAULT_IPOPT's first_hessian_perturbation 1 (Ipopt's 1e-4): the trefoil's first
+    perturbation in Stages I and II is 1, which IPOPT reached from 1e-4 through 1e-2
+    (two factorisations more per solve); from 1 the same perturbations, bitwise the
+    same iterates. The file holds the last solve's output (Stage I, then Stage II)."""
+    d = interlace.load(EXAMPLES / "trefoil.json")
+    runs = []
+    for first in (None, 1e-4):
+        out = tmp_path / f"ipopt-{first}.txt"
+        opts: dict[str, object] = {"output_file": str(out), "file_print_level": 6}
+        if first is not None:
+            opts["first_hessian_perturbation"] = first
+        _, res = run_stages(d, stages, opts)
+        runs.append((res[stages[-1]], _trial_factorisations(out)))
+    (ours, n_ours), (ipopts, n_ipopts) = runs
+    assert ours.energy["total"] == ipopts.energy["total"]
+    assert ours.ipopt["iterations"] == ipopts.ipopt["iterations"]
+    for a, b in zip(ours.panels, ipopts.panels, strict=True):
+        assert np.array_equal(a.vertices, b.vertices)
+    assert n_ours == n_ipopts - 2, (n_ours, n_ipopts)
