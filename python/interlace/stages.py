@@ -66,11 +66,11 @@ DEFAULT_IPOPT: dict[str, Any] = {
     "mumps_mem_percent": 100,
     # The first Hessian perturbation IPOPT tries when the KKT matrix has the wrong
     # inertia (Ipopt's default 1e-4, then x100 until enough). With the energy in Euler
-    # units (obj_scaling_factor) a solve's first perturbation was 1 or more on every
-    # design measured (1 in Stage I, 1-100 in Stage II, 1e6 in the gridshell's Stage III),
+    # units (obj_scaling_factor) a solve's first perturbation was 1 or more on 74 of 75
+    # designs measured (1 in Stage I, 1-100 in Stage II, 1e6 in the gridshell's Stage III),
     # so 1e-4 and 1e-2 were two factorisations spent to reach it. From 1 the ladder
-    # reaches the same values (1e-4 x 100^k is exact): 74 of 75 designs bitwise the same,
-    # trefoil 27 -> 23 factorisations a run (docs/rod-speed.md).
+    # reaches the same values (1e-4 x 100^k is exact): those 74 bitwise the same, the
+    # other 1e-13 apart; trefoil 27 -> 23 factorisations a run (docs/rod-speed.md).
     "first_hessian_perturbation": 1.0,
     "print_level": 0,
     "sb": "yes",
