@@ -156,3 +156,29 @@ if __name__ == "__main__":  # the table of docs/shell-calibration.md
     for n in EDGES:
         for f in FACTORS:
             print(table_row(n, f))
+
+
+@pytest.mark.parametrize(("name", "factor"), [(n, f) for n in EDGES for f in (0.5, 1.0)])
+def test_the_snap_puts_every_coupled_mesh_point_on_the_rods(name, factor):
+    d, st = stage_three(name, factor)
+    mesh = S.build_mesh(S.rod_panels(d, st))
+    x0 = np.asarray(mesh.vertices)
+    x = S.snap_to_rod_points(d, st, mesh)
+    rest = np.asarray(mesh.rest_vertices)
+    near, apart = np.zeros(len(x0), dtype=bool), []
+    for ov in st.overlaps:
+        for role in ("over", "under"):
+            k = d.panel_index(ov[role])
+            point = S.coupled_point(mesh, k, ov[f"{role}_point"])
+            apart.append(np.linalg.norm(S.point_at(x0, point) - ov[f"{role}_position"]))
+            assert np.allclose(S.point_at(x, point), ov[f"{role}_position"], atol=1e-9, rtol=0)
+            info = mesh.panel(k)
+            own = np.arange(info["vertex_offset"], info["vertex_offset"] + info["vertex_count"])
+            reach = S.SNAP_WIDTH * d.panels[k].edge_length
+            near[own[np.abs(rest[own, 0] - S.point_at(rest, point)[0]) < reach]] = True
+    moved = np.linalg.norm(x - x0, axis=1)
+    supports = np.concatenate([mesh.panel(k)["supports"] for k in range(mesh.n_panels)])
+    assert np.all(moved[supports] == 0.0)  # the clamps stay where the rod put them
+    assert np.all(moved[~near] == 0.0)  # only around the coupled points (compact bumps)
+    # no overshoot beyond the mesh's own distance from the rod at the points
+    assert moved.max() <= 1.5 * max(apart) + 1e-12, (moved.max(), max(apart))

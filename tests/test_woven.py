@@ -46,17 +46,16 @@ def test_basket_weave_with_alternating_order():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("spacing", "rows", "most"), [(0.23, 7, 240), (0.22, 7, None), (0.21, 5, None)])
+@pytest.mark.parametrize(("spacing", "rows", "most"), [(0.23, 7, 240), (0.22, 7, 200), (0.21, 5, 180)])
 def test_two_strips_braided_0_21_to_0_23_m_apart_end_at_rest(spacing, rows, most):
     """0.22 m apart the resolution phase clears all 188 crossing pairs, leaving a coupling
     stretched 1.8 mm (2.5e8 N) and faces overlapping; the Newton static solve with the
     log-barrier contact brings it to rest from there (IPOPT's restoration phase did not:
     docs/shell-calibration.md, "Woven designs"). It descends from a start 6-18x its rest
-    energy in 210, 206 and 120 iterations (0.23 and 0.22 m on 7 rows, 0.21 m on 5); on
-    0.22 m its line search failed at iteration 54 until a failed one was solved again
-    with a larger shift (crates/shell/src/newton.rs, RESCUE_SHIFTS). Without the contacts
-    ahead 0.23 m takes 270 (docs/shell-solver.md, "Contacts ahead"). Slow but steady:
-    the stall check must not stop it."""
+    energy in 214, 133 and 149 iterations (0.23 and 0.22 m on 7 rows, 0.21 m on 5),
+    without the contacts ahead (crates/shell/src/newton.rs) in 266, 264 and 212
+    (docs/shell-solver.md, "Contacts ahead"). Slow but steady: the stall check must not
+    stop it."""
     d = braided_strips(spacing=spacing)
     d = replace(d, shell=replace(d.shell, rows=rows))
     res = interlace.solve(d)

@@ -29,15 +29,12 @@ def test_basket_weave_with_its_handles_at_the_plan_crossings(edges):
     check_woven(d, interlace.solve(d))
 
 
-def test_a_coarse_basket_whose_mesh_flips_an_order_fails_saying_so():
+@pytest.mark.parametrize("handles", ["closest", "plan"])
+def test_a_coarse_basket_whose_mesh_flipped_an_order_ends_at_rest(handles):
     """At 12 edges (0.5 m rod edges against a 0.03 m offset) the shell mesh's centreline,
-    which rounds the rod's vertices, puts the coupled points of two overlaps 19 mm the
-    wrong way round; the couplings hold that, so the run used to end "at rest" with those
-    orders flipped. It now fails before the relaxation, naming them."""
-    d = basket_weave(12)
-    with pytest.raises(interlace.SolveError) as err:
-        interlace.solve(d)
-    msg = str(err.value)
-    assert "stage shell" in msg and "wrong way round in the shell mesh" in msg, msg
-    assert "overlaps[1] (Y1 over X0)" in msg and "overlaps[7] (Y1 over X2)" in msg, msg
-    assert "more edges" in msg, msg
+    which rounds the rod's vertices, puts the coupled points of two overlaps 13-19 mm the
+    wrong way round. The couplings held that, so the run once ended "at rest" with those
+    orders flipped; then it failed before the relaxation, naming them. The mesh now
+    starts with every coupled point snapped onto the rod's (shell.snap_to_rod_points)."""
+    d = basket(edges=12, handles=handles)
+    check_woven(d, interlace.solve(d))

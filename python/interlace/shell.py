@@ -274,15 +274,20 @@ def simulation(
     fixed: Sequence[int] | None = None,
     couplings: Sequence[Coupling] = (),
     gravity: Sequence[float] | None = None,
+    positions: np.ndarray | None = None,
     **options: Any,
 ) -> _core.ShellSimulation:
-    """A ready :class:`interlace._core.ShellSimulation` (for stepping by hand); ``options`` are
-    the keyword options of ``ShellSimulation`` (dt, stability, h0, residual_tolerance, ...)."""
+    """A ready :class:`interlace._core.ShellSimulation` (for stepping by hand), starting
+    from ``positions`` (default: the mesh's own; the couplings are added there);
+    ``options`` are the keyword options of ``ShellSimulation`` (dt, stability, h0,
+    residual_tolerance, ...)."""
     if not isinstance(mesh, _core.ShellMesh):
         mesh = build_mesh(mesh)
     if gravity is not None:
         options["gravity"] = tuple(float(g) for g in gravity)
     sim = _core.ShellSimulation(mesh, _materials(material, mesh.n_panels), **options)
+    if positions is not None:
+        sim.set_positions(np.ascontiguousarray(positions, dtype=float))
     if fix_supports:
         sim.fix_supports()
     if fixed is not None:
@@ -465,6 +470,79 @@ def rod_couplings(design: Design, stage: StageResult, mesh: _core.ShellMesh) -> 
         else:
             out.append(Coupling(a, b, vector=vector))
     return out
+
+
+def _wendland(r: np.ndarray) -> np.ndarray:
+    """Wendland's C² bump (1 − r)⁴(4r + 1) on r < 1: positive definite as an
+    interpolation kernel, so the snap's small system always has a solution."""
+    r = np.minimum(np.abs(r), 1.0)
+    out: np.ndarray = (1.0 - r) ** 4 * (4.0 * r + 1.0)
+    return out
+
+
+def _smoothstep(t: np.ndarray) -> np.ndarray:
+    t = np.clip(t, 0.0, 1.0)
+    out: np.ndarray = t * t * (3.0 - 2.0 * t)
+    return out
+
+
+# Half-width of the snap's bump around a coupled point, in rod edges: the mesh's
+# difference from the rod varies over an edge (it rounds each vertex).
+SNAP_WIDTH = 2.0
+
+
+def snap_to_rod_points(design: Design, stage: StageResult, mesh: _core.ShellMesh) -> np.ndarray:
+    """The mesh's positions with every coupled mesh point (:func:`coupled_point`) moved
+    onto the rod's coupled point of Stage III: each panel's cross-sections translated by a
+    smooth field along its rest arc length (Wendland bumps of half-width
+    :data:`SNAP_WIDTH` rod edges at its coupled points, solved to hit each one exactly,
+    tapered to zero over as much at the clamped ends, which do not move).
+
+    The mesh's centreline rounds the rod's vertices (≈ hφ/8 inside a vertex turning by
+    φ), the rod's coupled point lies on the cubic through them: at 12 edges on the basket
+    weave that put two coupled points 19 mm the wrong way round against a 30 mm offset.
+    Snapped, the couplings start satisfied at the rod's offsets, in the rod's order."""
+    x = np.asarray(mesh.vertices, dtype=float).copy()
+    rest = np.asarray(mesh.rest_vertices, dtype=float)
+    points: dict[int, list[tuple[tuple[tuple[int, float], ...], np.ndarray]]] = {}
+    for ov in stage.overlaps:
+        for role in ("over", "under"):
+            k = design.panel_index(ov[role])
+            at = overlap_point(ov, role, design.panels[k].edges)
+            point = coupled_point(mesh, k, at)
+            move = point_position(stage.panels[k].vertices, at) - point_at(x, point)
+            points.setdefault(k, []).append((point, move))
+    for k, items in points.items():
+        info = mesh.panel(k)
+        own = np.arange(info["vertex_offset"], info["vertex_offset"] + info["vertex_count"])
+        width = SNAP_WIDTH * design.panels[k].edge_length
+        s_own = rest[own, 0]
+        half = 0.5 * float(info["strip"]["rest_length"])
+        clamped = rest[np.asarray(info["supports"], dtype=np.int64), 0]
+        lo = float(clamped[clamped < half].max(initial=-np.inf))
+        hi = float(clamped[clamped > half].min(initial=np.inf))
+
+        def taper(s: np.ndarray, lo: float = lo, hi: float = hi, w: float = width) -> np.ndarray:
+            out: np.ndarray = _smoothstep((s - lo) / w) * _smoothstep((hi - s) / w)
+            return out
+
+        # a coupling next to a clamp keeps its meshed place
+        items = [(p, m) for p, m in items if taper(point_at(rest, p)[:1])[0] > 0.1]
+        if not items:
+            continue
+        centres = np.array([point_at(rest, p)[0] for p, _ in items])
+
+        def field(s: np.ndarray, c: np.ndarray = centres, taper: Any = taper, w: float = width) -> np.ndarray:
+            """The bumps' values (len(s), len(c)) at rest arc lengths s, tapered."""
+            out: np.ndarray = taper(s)[:, None] * _wendland((s[:, None] - c[None, :]) / w)
+            return out
+
+        # each row the field at the point as the mesh has it (the weighted mean of its
+        # two vertices), so that the snapped point lands on the rod's exactly
+        basis = np.array([sum(w * field(rest[[i], 0])[0] for i, w in p) for p, _ in items])
+        weights = np.linalg.lstsq(basis, np.array([m for _, m in items]), rcond=None)[0]
+        x[own] += field(s_own) @ weights
+    return x
 
 
 def _near_pairs(
@@ -1189,7 +1267,12 @@ def run_shell_stage(
             design, stage, mesh, _result(sim, mesh, 0.0, converged=True), initial, ran=False, sim=sim
         )
     sim = simulation(
-        mesh, materials, couplings=rod_couplings(design, stage, mesh), gravity=gravity, require_rest=False
+        mesh,
+        materials,
+        couplings=rod_couplings(design, stage, mesh),
+        gravity=gravity,
+        positions=snap_to_rod_points(design, stage, mesh),
+        require_rest=False,
     )
     # a start the wrong way round would have to pass through itself to reach the offset
     _check_orders(design, stage, mesh, sim, start=True)
