@@ -8,9 +8,9 @@ order is kept.
 
 ``--wide`` runs instead a family none of the tests was tuned on: each case study at
 0.6x, 0.9x, 1.25x, 1.75x its edges and 0.9x, 1.2x, 1.4x, 2x its offsets, and woven
-designs built in tests/woven.py (the 3 x 3 basket weave at 12-80 edges, with its
-handles at the plan crossings at 16-30 edges, at other offsets, widths and thicknesses,
-2 x 2 and 4 x 4 baskets, the braid 0.25 m apart).
+designs built in tests/woven.py (the 3 x 3 basket weave at 10-80 edges, with its
+handles at the plan crossings at 10-30 edges, at other offsets, widths and thicknesses,
+2 x 2, 4 x 4 and 5 x 5 baskets, braids 0.24 m apart at 25 edges and 0.25 m apart).
 
 ``filters`` keep the variants whose label contains one of them, e.g. ``gridshell``
 or ``pentafoil-offsets``. The variants run one after the other in this process.
@@ -70,9 +70,9 @@ def woven_variants() -> list[tuple[str, Callable[[], Design]]]:
     import woven  # tests/woven.py: its handles come from the designs' own Stage II
 
     out: list[tuple[str, Callable[[], Design]]] = [
-        (f"basket-edges-{e}", partial(woven.basket_weave, e)) for e in (12, 16, 20, 24, 36, 45, 60, 80)
+        (f"basket-edges-{e}", partial(woven.basket_weave, e)) for e in (10, 12, 16, 20, 24, 36, 45, 60, 80)
     ]
-    out += [(f"basket-plan-edges-{e}", partial(woven.basket, edges=e, handles="plan")) for e in (16, 20, 30)]
+    out += [(f"basket-plan-edges-{e}", partial(woven.basket, edges=e, handles="plan")) for e in (10, 12, 16, 20, 30)]
     out += [
         ("basket-offset-0.02", partial(woven.basket, offset=0.02)),
         ("basket-offset-0.05", partial(woven.basket, offset=0.05)),
@@ -80,6 +80,9 @@ def woven_variants() -> list[tuple[str, Callable[[], Design]]]:
         ("basket-thickness-0.02", partial(woven.basket, thickness=0.02, offset=0.04)),
         ("basket-2x2", partial(woven.basket, n=2, spacing=1.2)),
         ("basket-4x4", partial(woven.basket, n=4, spacing=0.8)),
+        ("basket-5x5", partial(woven.basket, n=5, spacing=0.7)),
+        ("basket-offset-0.015", partial(woven.basket, offset=0.015)),
+        ("braid-0.24-edges-25", partial(woven.braided_strips, 25, 0.24)),
         ("braid-0.25", partial(woven.braided_strips, 40, 0.25)),
     ]
     return out
