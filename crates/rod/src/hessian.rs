@@ -13,8 +13,8 @@
 use std::collections::HashMap;
 
 use crate::energy::stencil::StencilConsts;
-use crate::energy::stencil_chain::{vertex_derivatives, EdgeRot};
-use crate::frame::{self, V3};
+use crate::energy::stencil_chain::vertex_derivatives;
+use crate::frame;
 use crate::system::edge_error;
 use crate::{RodError, System};
 
@@ -346,19 +346,7 @@ impl System {
         let xr = &x[rod.offset..rod.offset + 4 * n + 3];
         let np = 3 * (n + 1);
         let zero4 = [0.0; 4];
-        // The edge's frame and rotation data, with the checks of EdgeFrame::new.
-        let edge = |j: usize| {
-            let p = &xr[3 * j..3 * j + 6];
-            let e = V3::new(p[3] - p[0], p[4] - p[1], p[5] - p[2]);
-            EdgeRot::new(
-                &e,
-                rod.rest_len[j],
-                &rod.src_t[j],
-                &rod.src_d1[j],
-                xr[np + j],
-            )
-            .map_err(|f| edge_error(r, j, f))
-        };
+        let edge = |j: usize| rod.edge_rot(xr, j).map_err(|f| edge_error(r, j, f));
         let mut j1 = edge(0)?;
         for i in 1..n {
             let j0 = j1;

@@ -10,6 +10,7 @@
 
 use crate::constraints::{self, Item};
 use crate::energy::clamp::{self, Clamp, ClampEnd};
+use crate::energy::stencil_chain::EdgeRot;
 use crate::energy::{self, bend, chunk, load, twist};
 use crate::frame::{self, EdgeFault, EdgeFrame, V3};
 use crate::hyperdual::D2;
@@ -119,6 +120,16 @@ impl Rod {
             rest_twist: self.rest_twist.as_deref(),
             stiffness: self.stiffness,
         }
+    }
+
+    /// Edge `j`'s frame and rotation data from this rod's slice `xr` of the
+    /// variables (positions, then one angle per edge), with the checks of
+    /// `EdgeFrame::new`.
+    pub(crate) fn edge_rot(&self, xr: &[f64], j: usize) -> Result<EdgeRot, EdgeFault> {
+        let p = &xr[3 * j..3 * j + 6];
+        let e = V3::new(p[3] - p[0], p[4] - p[1], p[5] - p[2]);
+        let theta = xr[3 * (self.n + 1) + j];
+        EdgeRot::new(&e, self.rest_len[j], &self.src_t[j], &self.src_d1[j], theta)
     }
 }
 

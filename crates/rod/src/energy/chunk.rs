@@ -460,7 +460,7 @@ fn rescan_vertices(e: &Edges, first: usize, cnt: usize) -> Fault {
 mod tests {
     use super::*;
     use crate::energy::stencil::StencilConsts;
-    use crate::energy::stencil_chain::{vertex_derivatives, EdgeRot};
+    use crate::energy::stencil_chain::vertex_derivatives;
     use crate::{RodSpec, System};
 
     fn uniform(s: &mut u64) -> f64 {
@@ -532,18 +532,8 @@ mod tests {
         for rod in &sys.rods {
             let (n, o) = (rod.n, rod.offset);
             let np = 3 * (n + 1);
-            let edge = |j: usize| {
-                let p = &x[o + 3 * j..o + 3 * j + 6];
-                let e = V3::new(p[3] - p[0], p[4] - p[1], p[5] - p[2]);
-                EdgeRot::new(
-                    &e,
-                    rod.rest_len[j],
-                    &rod.src_t[j],
-                    &rod.src_d1[j],
-                    x[o + np + j],
-                )
-                .unwrap()
-            };
+            let xr = &x[o..o + np + n];
+            let edge = |j: usize| rod.edge_rot(xr, j).unwrap();
             for i in 1..n {
                 let c = StencilConsts {
                     rest_len: [rod.rest_len[i - 1], rod.rest_len[i]],
