@@ -6,7 +6,7 @@ in total, and the peak memory of the process that ran it.
 Each run happens in a fresh subprocess so that peak memory (ru_maxrss) is its own.
 ``total`` runs from before ``import interlace`` to the last output file; ``import`` is
 that import. Each run does what ``interlace run`` does: load the design, check the output
-folder (``prepare_out``), solve, write. ``outputs`` is ``write_outputs`` (every file `interlace run`
+folder and start the process that writes the outputs (``open_out``), solve, write. ``outputs`` is ``write_outputs`` (every file `interlace run`
 writes) in wall time, ``outputs_cpu`` the same in
 CPU time (all threads, and the second process that shares the output jobs: see
 ``interlace.output``), ``cpu`` the CPU time of the whole run (read these two on a
@@ -34,16 +34,16 @@ import time
 t = time.perf_counter()
 import json, os, resource, sys, tempfile
 import interlace
-from interlace.output import prepare_out, write_outputs
+from interlace.output import open_out, write_outputs
 imported = time.perf_counter()
 design = interlace.load(sys.argv[1])
 with tempfile.TemporaryDirectory() as d:
-    out = prepare_out(d + "/out")  # as `interlace run` does before it solves
-    result = interlace.solve(design)
-    solved = time.perf_counter()
-    cpu = sum(os.times()[:4])  # user and system time, this process and its waited-for children
-    outputs = {}
-    write_outputs(result, out, timings=outputs)
+    with open_out(d + "/out") as out:  # as `interlace run` does before it solves
+        result = interlace.solve(design)
+        solved = time.perf_counter()
+        cpu = sum(os.times()[:4])  # user and system time, this process and its waited-for children
+        outputs = {}
+        write_outputs(result, out, timings=outputs)
 timings = {"import": imported - t, **result.timings}
 timings["outputs"] = time.perf_counter() - solved
 timings["outputs_cpu"] = sum(os.times()[:4]) - cpu

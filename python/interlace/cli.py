@@ -138,7 +138,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     """``run DESIGN``: a folder of outputs (``--out``, default out/<design name>); with
     DESIGN ``-`` the design is read from standard input, and with ``--json`` the result
     JSON goes to standard output (then a folder is written only if ``--out`` is given)."""
-    from .output import default_out, prepare_out, summary, write_failure, write_outputs
+    from .output import OutFolder, default_out, open_out, summary, write_failure, write_outputs
     from .pipeline import solve
 
     design = _read_design(args.design)
@@ -148,41 +148,47 @@ def _cmd_run(args: argparse.Namespace) -> int:
     options = parse_ipopt(args.ipopt or [])
     if args.time_limit is not None and not args.time_limit > 0:
         raise DesignError("--time-limit", f"{args.time_limit!r} is not allowed: must be > 0 seconds")
-    out: Path | None = None
+    out: OutFolder | None = None
     if args.out is not None or not args.json:
         if args.out is None and args.design == "-":
             raise DesignError("--out", "is required with a design on standard input (or --json)")
-        out = prepare_out(args.out if args.out is not None else default_out(design.name, args.design))
-    progress = ConsoleProgress(quiet=args.quiet)
+        # Checked now; where a CPU is free, the process that writes the files sets itself
+        # up while the design is solved (ended when this block is left).
+        out = open_out(args.out if args.out is not None else default_out(design.name, args.design))
     try:
-        result = solve(
-            design,
-            stages=stages,
-            ipopt_options=options,
-            progress=progress,
-            shell=args.shell,
-            time_limit=args.time_limit,
-        )
-    except SolveError as e:
-        path = write_failure(e, out) if out is not None else None
-        print(f"\nerror: {e}" if isinstance(e, Interrupted) else f"error: {e}", file=sys.stderr)
-        if path:
-            print(f"the last iterate is in {path}", file=sys.stderr)
+        progress = ConsoleProgress(quiet=args.quiet)
+        try:
+            result = solve(
+                design,
+                stages=stages,
+                ipopt_options=options,
+                progress=progress,
+                shell=args.shell,
+                time_limit=args.time_limit,
+            )
+        except SolveError as e:
+            path = write_failure(e, out) if out is not None else None
+            print(f"\nerror: {e}" if isinstance(e, Interrupted) else f"error: {e}", file=sys.stderr)
+            if path:
+                print(f"the last iterate is in {path}", file=sys.stderr)
+            if args.json:
+                print(json.dumps({"error": str(e), "stage": e.stage, "status": e.status, "hint": e.hint}))
+            return 130 if isinstance(e, Interrupted) else 3
+        if out is not None:
+            write_outputs(result, out, scale=args.scale)
+        for line in result.balance_warnings():
+            print(f"warning: {line}", file=sys.stderr)
         if args.json:
-            print(json.dumps({"error": str(e), "stage": e.stage, "status": e.status, "hint": e.hint}))
-        return 130 if isinstance(e, Interrupted) else 3
-    if out is not None:
-        write_outputs(result, out, scale=args.scale)
-    for line in result.balance_warnings():
-        print(f"warning: {line}", file=sys.stderr)
-    if args.json:
-        from .result import dumps
+            from .result import dumps
 
-        sys.stdout.write(dumps(result.to_dict(), indent=None) + "\n")
-        sys.stdout.flush()
-    if out is not None and not args.quiet:
-        print(summary(out), file=sys.stderr)
-    return 0
+            sys.stdout.write(dumps(result.to_dict(), indent=None) + "\n")
+            sys.stdout.flush()
+        if out is not None and not args.quiet:
+            print(summary(out.path), file=sys.stderr)
+        return 0
+    finally:
+        if out is not None:
+            out.close()
 
 
 def _cmd_report(args: argparse.Namespace) -> int:

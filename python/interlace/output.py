@@ -12,7 +12,9 @@ An existing folder is only replaced if it is an interlace output folder (it hold
 marker ``.interlace-output``, ``result.json`` or a ``last_iterate_*.json``).
 
 The files are written by independent jobs, shared with a forked second process where
-two CPUs are free (:func:`_run_jobs`; docs/outputs-speed.md).
+two CPUs are free (:func:`_run_jobs`; docs/outputs-speed.md). :func:`open_out` starts
+that process before the solve, so that it imports and sets up what writes the files
+while the design is solved (:class:`OutFolder`).
 """
 
 from __future__ import annotations
@@ -23,11 +25,14 @@ import ctypes.util
 import errno
 import os
 import shutil
+import signal
 import tempfile
 import time
+import weakref
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from types import TracebackType
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from .errors import DesignError, SolveError, short
 from .result import Result, dumps, write_atomic
@@ -160,29 +165,96 @@ def swap_in(staging: Path, out: Path) -> None:
 
 def write_outputs(
     result: Result,
-    out: str | Path,
+    out: str | os.PathLike[str],
     scale: float = 1.0,
     timings: dict[str, float] | None = None,
 ) -> Path:
     """Writes result.json and every export into ``out``, replacing the whole folder;
     ``scale``: the SVG cutting sheets are 1:scale. ``timings``, if given, receives the
-    seconds spent on each group of files (see :func:`write_exports`)."""
+    seconds spent on each group of files (see :func:`write_exports`). ``out`` may be
+    an :class:`OutFolder` from :func:`open_out`: then its early process writes them
+    (once; it is ended either way)."""
+    worker = out.take_worker() if isinstance(out, OutFolder) else None
     out = Path(out)
     staging = _staging(out)
-    clock = _Clock(timings)
     try:
-        with clock("result.json"):
-            saved = result.to_dict()
-
-        def save() -> None:  # written with the exports, by either process
-            result.save(staging, saved)
-
-        write_exports(result, staging, scale, saved=saved, timings=timings, jobs=[("result.json", save)])
-        with clock("swap"):
+        if worker is None or not worker.write(result, staging, scale, timings):
+            _write_files(result, staging, scale, timings)
+        with _Clock(timings)("swap"):
             swap_in(staging, out)
     finally:
+        if worker is not None:
+            worker.end()
         shutil.rmtree(staging, ignore_errors=True)
     return out
+
+
+def _write_files(
+    result: Result, staging: Path, scale: float, timings: dict[str, float] | None, figures: _Figures | None = None
+) -> None:
+    """Everything :func:`write_outputs` writes, into ``staging``."""
+    with _Clock(timings)("result.json"):
+        saved = result.to_dict()
+
+    def save() -> None:  # written with the exports, by either process
+        result.save(staging, saved)
+
+    _write_exports(result, staging, scale, saved, timings, [("result.json", save)], figures or _Figures())
+
+
+def open_out(out: str | Path) -> OutFolder:
+    """:func:`prepare_out`, and where a second CPU is free (:func:`_forking`), a process
+    forked now, before the solve, that imports and sets up what writes the outputs
+    (matplotlib, the panel sheet, ezdxf, rhino3dm, pygltflib) while the design is
+    solved, then writes them when the result is handed to it (:func:`write_outputs`).
+    Use it as a context manager around the solve: leaving it (a failed or interrupted
+    solve, or no :func:`write_outputs`) ends that process at once."""
+    path = prepare_out(out)
+    return OutFolder(path, _Worker.start() if _forking() else None)
+
+
+class OutFolder(os.PathLike[str]):
+    """An output folder checked by :func:`prepare_out` (``path``) and the process started
+    early to write its files, if any (:func:`open_out`). A path wherever one is taken;
+    :meth:`close`, or leaving its ``with`` block, ends the process if it has not written."""
+
+    def __init__(self, path: Path, worker: _Worker | None = None) -> None:
+        self.path = path
+        self._worker = worker
+        # Also ended when this object goes, and at exit (weakref.finalize runs then).
+        self._end = weakref.finalize(self, worker.end) if worker is not None else None
+
+    def __fspath__(self) -> str:
+        return os.fspath(self.path)
+
+    def __repr__(self) -> str:
+        return f"OutFolder({str(self.path)!r}, early={self._worker is not None})"
+
+    @property
+    def early(self) -> bool:
+        """Whether a process started early waits to write the files."""
+        return self._worker is not None
+
+    def take_worker(self) -> _Worker | None:
+        """The early process, for one :func:`write_outputs`; None after the first call."""
+        worker, self._worker = self._worker, None
+        if self._end is not None:
+            self._end.detach()
+        return worker
+
+    def close(self) -> None:
+        """Ends the early process unless it was taken; it has written nothing."""
+        if self._end is not None:
+            self._worker = None
+            self._end()
+
+    def __enter__(self) -> OutFolder:
+        return self
+
+    def __exit__(
+        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
 
 
 class _Clock:
@@ -201,9 +273,12 @@ class _Clock:
                 self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t
 
 
-def write_failure(error: SolveError, out: str | Path) -> Path | None:
+def write_failure(error: SolveError, out: str | os.PathLike[str]) -> Path | None:
     """A failed run's folder: ``last_iterate_stage_<S>.json`` only, replacing the whole
-    folder (so no older result.json stays beside it). Returns the file's path."""
+    folder (so no older result.json stays beside it). Returns the file's path. An
+    :class:`OutFolder`'s early process is ended first (it has nothing to write)."""
+    if isinstance(out, OutFolder):
+        out.close()
     if error.last_iterate is None:
         return None
     out = Path(out)
@@ -250,10 +325,22 @@ def write_exports(
     """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result.
     ``saved``: ``result.to_dict()``, if already made; ``timings``: as in
     :func:`write_outputs`; ``jobs``: the caller's own files, written first, with these."""
+    _write_exports(result, directory, scale, saved, timings, jobs, _Figures())
+
+
+def _write_exports(
+    result: Result,
+    directory: Path,
+    scale: float,
+    saved: dict[str, Any] | None,
+    timings: dict[str, float] | None,
+    jobs: list[Job] | None,
+    figures: _Figures,
+) -> None:
+    """:func:`write_exports` with this process's ``figures`` (set up ahead, or new)."""
     from .export import mesh_jobs, view_meshes
 
     meshes = view_meshes(result)
-    figures = _Figures()
     todo: list[Job] = list(jobs or [])
     todo += [("meshes", job) for job in mesh_jobs(result, directory / "meshes", meshes)]
     todo += _report_jobs(result, directory, scale, saved, meshes["final"], figures)
@@ -416,8 +503,6 @@ def _collecting_less() -> Iterator[None]:
 
 def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | None) -> None:
     """:func:`_run_jobs` in two processes."""
-    import pickle
-    import signal
     import traceback
 
     from . import gltf, plots, rhino  # noqa: F401  (imported once, for both processes)
@@ -428,10 +513,12 @@ def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | 
     os.write(fill, b"".join(k.to_bytes(2, "big") for k in range(len(todo))))
     os.close(fill)
     report, tell = os.pipe()
+    parent = os.getpid()
     pid = os.fork()
     if pid == 0:  # the child: jobs from the queue, then its timings or error down `tell`
         code = 1
         try:
+            _die_with(parent)
             os.close(report)
             done: dict[str, float] = {}
             try:
@@ -441,13 +528,7 @@ def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | 
                 code = 0
             except BaseException as e:
                 message = (done, e, traceback.format_exc())
-            try:
-                data = pickle.dumps(message)
-                pickle.loads(data)  # an exception whose class cannot be made again from its args fails here
-            except Exception:  # then its text
-                data = pickle.dumps((done, RuntimeError(repr(message[1])), message[2]))
-            with os.fdopen(tell, "wb") as pipe:
-                pipe.write(data)
+            _write_all(tell, _report_bytes(message))
         finally:
             os._exit(code)  # none of the parent's cleanup (its staging folder stays)
     os.close(tell)
@@ -463,15 +544,173 @@ def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | 
         os.close(report)
         os.close(queue)
         _, status = os.waitpid(pid, 0)
+    _reported(data, status, "the second process writing the outputs", timings)
+
+
+def _report_bytes(message: tuple[dict[str, float], BaseException | None, str]) -> bytes:
+    """A child's report (its timings, its error or None, the error's traceback), pickled."""
+    import pickle
+
+    try:
+        data = pickle.dumps(message)
+        pickle.loads(data)  # an exception whose class cannot be made again from its args fails here
+    except Exception:  # then its text
+        data = pickle.dumps((message[0], RuntimeError(repr(message[1])), message[2]))
+    return data
+
+
+def _reported(data: bytes, status: int, who: str, timings: dict[str, float] | None) -> None:
+    """A child's report read here: its timings added to ``timings``, its error raised."""
+    import pickle
+
     if not data:
-        raise RuntimeError(f"the second process writing the outputs ended with status {status} and no report")
+        raise RuntimeError(f"{who} ended with status {status} and no report")
     done, error, trace = pickle.loads(data)
     if timings is not None:
         for group, t in done.items():
             timings[group] = timings.get(group, 0.0) + t
     if error is not None:
-        error.add_note(f"raised in the second process writing the outputs:\n{trace}")
+        error.add_note(f"raised in {who}:\n{trace}")
         raise error
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view) :]
+
+
+def _read_all(fd: int, n: int | None = None) -> bytes:
+    """``n`` bytes from ``fd`` (fewer if it ends first), or all of them up to its end."""
+    parts: list[bytes] = []
+    left = n if n is not None else -1
+    while left:
+        part = os.read(fd, min(left, 1 << 20) if left > 0 else 1 << 20)
+        if not part:
+            break
+        parts.append(part)
+        left = max(left - len(part), 0) if left > 0 else left
+    return b"".join(parts)
+
+
+def _die_with(parent: int) -> None:
+    """In a forked child: to be killed when ``parent`` (the thread that forked it) ends,
+    however it ends (Linux PR_SET_PDEATHSIG), so that no child outlives its run; ends
+    now if it has ended already."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+_WORKER_FDS: set[int] = set()  # the parent's ends of the early processes' pipes
+
+
+class _Worker:
+    """A process forked before the solve (:func:`open_out`) that sets up the outputs'
+    libraries, then waits for one result to write: a pickled ``(result, staging, scale)``
+    down one pipe (its length first), answered, once the files are in ``staging``, by
+    its timings or error up the other (as :func:`_run_forked`'s child answers). It
+    writes the files as this process would (:func:`_write_files`), forking its own
+    second process for them where two CPUs are free then. It ignores SIGINT (the
+    parent's Ctrl-C ends it) and dies with the parent; :meth:`end` kills it at once."""
+
+    def __init__(self, pid: int, send: int, report: int) -> None:
+        self.pid: int | None = pid
+        self.send, self.report = send, report
+        _WORKER_FDS.update((send, report))
+
+    @staticmethod
+    def start() -> _Worker:
+        parent = os.getpid()
+        take, send = os.pipe()
+        report, tell = os.pipe()
+        pid = os.fork()
+        if pid == 0:
+            for fd in (send, report, *_WORKER_FDS):
+                os.close(fd)
+            _serve(parent, take, tell)
+        os.close(take)
+        os.close(tell)
+        return _Worker(pid, send, report)
+
+    def write(self, result: Result, staging: Path, scale: float, timings: dict[str, float] | None) -> bool:
+        """Has the files written into ``staging``; raises what failed there. False if the
+        process had ended before it took the result (nothing written: write them here)."""
+        import pickle
+
+        data = pickle.dumps((result, os.fspath(staging), scale), protocol=pickle.HIGHEST_PROTOCOL)
+        try:
+            with _Clock(timings)("early: hand-off"):  # waits for the set-up if it is not done
+                _write_all(self.send, len(data).to_bytes(8, "big") + data)
+        except BrokenPipeError:
+            return False
+        with _Clock(timings)("early: wait"):
+            data = _read_all(self.report)
+        assert self.pid is not None
+        _, status = os.waitpid(self.pid, 0)
+        self.pid = None
+        _reported(data, status, "the process writing the outputs", timings)
+        return True
+
+    def end(self) -> None:
+        """Kills the process if it still runs and waits for it, and for its own second
+        process (which dies with it), so that nothing is left behind. Idempotent."""
+        if self.pid is not None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, signal.SIGKILL)
+            os.waitpid(self.pid, 0)
+            self.pid = None
+            # Its end of `report` is closed once it and its child are gone (bounded wait).
+            import select
+
+            deadline = time.monotonic() + 5.0
+            while (left := deadline - time.monotonic()) > 0 and select.select([self.report], [], [], left)[0]:
+                if not os.read(self.report, 1 << 16):
+                    break
+        for fd in (self.send, self.report):
+            if fd in _WORKER_FDS:
+                _WORKER_FDS.discard(fd)
+                os.close(fd)
+
+
+def _serve(parent: int, take: int, tell: int) -> NoReturn:
+    """The early process: set-up, then one result's files (see :class:`_Worker`)."""
+    import pickle
+    import traceback
+
+    code = 1
+    try:
+        _die_with(parent)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        figures = _set_up()
+        head = _read_all(take, 8)
+        if len(head) < 8:  # not used: the parent closed the pipe
+            os._exit(0)
+        data = _read_all(take, int.from_bytes(head, "big"))
+        os.close(take)
+        done: dict[str, float] = {}
+        try:
+            result, staging, scale = pickle.loads(data)
+            _write_files(result, Path(staging), scale, done, figures)
+            message: tuple[Any, ...] = (done, None, "")
+            code = 0
+        except BaseException as e:
+            message = (done, e, traceback.format_exc())
+        _write_all(tell, _report_bytes(message))
+    finally:
+        os._exit(code)  # none of the parent's cleanup
+
+
+def _set_up() -> _Figures:
+    """What writing any result's files needs first: the libraries imported, fonts and
+    the panel figures' sheet made. A failure here is left to the job that meets it."""
+    figures = _Figures()
+    with contextlib.suppress(Exception):
+        from . import dxf, export, fabrication, gltf, plots, ply, report, rhino  # noqa: F401
+
+        figures.sheet()
+    return figures
 
 
 def _take_jobs(todo: list[Job], queue: int, timings: dict[str, float] | None) -> None:
