@@ -1,5 +1,6 @@
 """Runs each shipped case study end to end and prints median wall time per stage,
-in total, and the peak memory of the process that ran it.
+in total, and the peak memory of the process that ran it (or of the largest process it
+started, the one that writes the outputs, if that is larger).
 
     .venv/bin/python benchmarks/case_studies.py [--repeat 3] [names ...]
 
@@ -50,7 +51,8 @@ timings["outputs_cpu"] = sum(os.times()[:4]) - cpu
 timings["wall"] = time.perf_counter() - t
 timings["cpu"] = sum(os.times()[:4])  # the whole process, all threads, and its children, from its start
 timings["outside"] = timings["wall"] - sum(result.timings.get(s, 0.0) for s in ("I", "II", "III", "shell"))
-print(json.dumps({"timings": timings, "outputs": outputs, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+peak = max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+print(json.dumps({"timings": timings, "outputs": outputs, "peak_mb": peak / 1024}))
 """
 
 

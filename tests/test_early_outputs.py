@@ -300,3 +300,17 @@ def test_out_folder_is_a_path_where_one_is_taken(tmp_path):
     out = OutFolder(tmp_path / "x")
     assert Path(out) == tmp_path / "x" and os.fspath(out) == str(tmp_path / "x") and not out.early
     out.close()
+
+
+def test_the_run_parent_is_told_apart_running_or_waiting():
+    # The early process leaves its parent out of the machine's running threads only
+    # while that parent runs (its two files), not while it sleeps waiting.
+    sleeper = subprocess.Popen(["sleep", "30"])
+    try:
+        assert _until(lambda: Path(f"/proc/{sleeper.pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "S")
+        assert not output._running(sleeper.pid)
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    assert output._running(os.getpid())  # reading its own state, it runs
+    assert not output._running(sleeper.pid)  # gone

@@ -23,6 +23,7 @@ import contextlib
 import ctypes
 import ctypes.util
 import errno
+import fcntl
 import os
 import shutil
 import signal
@@ -178,7 +179,16 @@ def write_outputs(
     out = Path(out)
     staging = _staging(out)
     try:
-        if worker is None or not worker.write(result, staging, scale, timings):
+        if worker is not None and worker.hand_off(result, staging, scale, timings):
+            # Meanwhile, here: the two files that need no library set up.
+            try:
+                with _collecting_less():
+                    _run(_own_jobs(result, staging, timings), timings)
+            except BaseException:
+                worker.end()  # the folder is about to go: stop writing into it
+                raise
+            worker.wait(timings)
+        else:
             _write_files(result, staging, scale, timings)
         with _Clock(timings)("swap"):
             swap_in(staging, out)
@@ -189,17 +199,28 @@ def write_outputs(
     return out
 
 
-def _write_files(
-    result: Result, staging: Path, scale: float, timings: dict[str, float] | None, figures: _Figures | None = None
-) -> None:
-    """Everything :func:`write_outputs` writes, into ``staging``."""
+def _own_jobs(result: Result, staging: Path, timings: dict[str, float] | None) -> list[Job]:
+    """result.json and the report (``result.to_dict()`` made for both, timed as the first)."""
     with _Clock(timings)("result.json"):
         saved = result.to_dict()
 
-    def save() -> None:  # written with the exports, by either process
+    def save() -> None:
         result.save(staging, saved)
 
-    _write_exports(result, staging, scale, saved, timings, [("result.json", save)], figures or _Figures())
+    return [("result.json", save), ("report", _report_job(result, staging, saved))]
+
+
+def _write_files(
+    result: Result, staging: Path, scale: float, timings: dict[str, float] | None, figures: _Figures | None = None
+) -> None:
+    """Everything :func:`write_outputs` writes, into ``staging``; without ``figures``
+    (this process's, set up ahead) all of it, with them what the early process writes
+    (all but :func:`_own_jobs`)."""
+    if figures is None:
+        save, report = _own_jobs(result, staging, timings)
+        _write_exports(result, staging, scale, timings, [save], [report], _Figures())
+    else:
+        _write_exports(result, staging, scale, timings, [], [], figures)
 
 
 def open_out(out: str | Path) -> OutFolder:
@@ -325,25 +346,26 @@ def write_exports(
     """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result.
     ``saved``: ``result.to_dict()``, if already made; ``timings``: as in
     :func:`write_outputs`; ``jobs``: the caller's own files, written first, with these."""
-    _write_exports(result, directory, scale, saved, timings, jobs, _Figures())
+    report = [("report", _report_job(result, directory, saved))]
+    _write_exports(result, directory, scale, timings, jobs or [], report, _Figures())
 
 
 def _write_exports(
     result: Result,
     directory: Path,
     scale: float,
-    saved: dict[str, Any] | None,
     timings: dict[str, float] | None,
-    jobs: list[Job] | None,
+    first: list[Job],
+    report: list[Job],
     figures: _Figures,
 ) -> None:
-    """:func:`write_exports` with this process's ``figures`` (set up ahead, or new)."""
+    """:func:`write_exports`: the jobs ``first``, the meshes, ``report`` (the report's
+    job, or none), figures and fabrication files, with this process's ``figures``."""
     from .export import mesh_jobs, view_meshes
 
     meshes = view_meshes(result)
-    todo: list[Job] = list(jobs or [])
-    todo += [("meshes", job) for job in mesh_jobs(result, directory / "meshes", meshes)]
-    todo += _report_jobs(result, directory, scale, saved, meshes["final"], figures)
+    todo: list[Job] = [*first, *[("meshes", job) for job in mesh_jobs(result, directory / "meshes", meshes)], *report]
+    todo += _figure_jobs(result, directory, scale, meshes["final"], figures)
     try:
         _run_jobs(todo, figures, timings)
     finally:
@@ -363,7 +385,8 @@ def write_report(
     "final")``, if already made; ``timings``: as in :func:`write_outputs`."""
     figures = _Figures()
     try:
-        _run_jobs(_report_jobs(result, directory, scale, saved, final_meshes, figures), figures, timings)
+        todo = [("report", _report_job(result, directory, saved))]
+        _run_jobs(todo + _figure_jobs(result, directory, scale, final_meshes, figures), figures, timings)
     finally:
         figures.abandon()
 
@@ -442,8 +465,12 @@ def _alone() -> bool:
     return threading.active_count() == 1 and threading.current_thread() is threading.main_thread()
 
 
+_RUN_PARENT: list[int] = []  # in the early process: the run's own process, which forked it
+
+
 def _running_elsewhere() -> int:
-    """Threads running or waiting for a CPU now, on the whole machine, but this one: the
+    """Threads running or waiting for a CPU now, on the whole machine, but this one (and
+    in the early process its parent, which writes two files of the run meanwhile): the
     least of three readings of /proc/loadavg's ``running/total``, 1 ms apart (a blip is
     not load); a large number where it cannot be read."""
     least = 1 << 20
@@ -452,10 +479,20 @@ def _running_elsewhere() -> int:
             if k:
                 time.sleep(0.001)
             with open("/proc/loadavg") as f:
-                least = min(least, int(f.read().split()[3].split("/")[0]) - 1)
+                running = int(f.read().split()[3].split("/")[0]) - 1
+            least = min(least, running - sum(_running(pid) for pid in _RUN_PARENT))
     except (OSError, ValueError, IndexError):
         pass
     return least
+
+
+def _running(pid: int) -> bool:
+    """Whether the process ``pid``'s main thread runs or waits for a CPU (state R)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] == "R"
+    except (OSError, IndexError):
+        return False
 
 
 def _run_jobs(todo: list[Job], figures: _Figures, timings: dict[str, float] | None) -> None:
@@ -604,6 +641,8 @@ def _die_with(parent: int) -> None:
 
 
 _WORKER_FDS: set[int] = set()  # the parent's ends of the early processes' pipes
+_F_SETPIPE_SZ = 1031  # Linux fcntl
+_PIPE_SIZE = 1 << 20  # /proc/sys/fs/pipe-max-size's default
 
 
 class _Worker:
@@ -632,26 +671,33 @@ class _Worker:
             _serve(parent, take, tell)
         os.close(take)
         os.close(tell)
+        with contextlib.suppress(OSError):  # a result's pickle is 0.3-0.6 MB on the case studies
+            fcntl.fcntl(send, _F_SETPIPE_SZ, _PIPE_SIZE)
         return _Worker(pid, send, report)
 
-    def write(self, result: Result, staging: Path, scale: float, timings: dict[str, float] | None) -> bool:
-        """Has the files written into ``staging``; raises what failed there. False if the
-        process had ended before it took the result (nothing written: write them here)."""
+    def hand_off(self, result: Result, staging: Path, scale: float, timings: dict[str, float] | None) -> bool:
+        """Gives it the result to write into ``staging`` (all but :func:`_own_jobs`);
+        False if it had ended before (then nothing is written: write it all here)."""
         import pickle
 
         data = pickle.dumps((result, os.fspath(staging), scale), protocol=pickle.HIGHEST_PROTOCOL)
         try:
-            with _Clock(timings)("early: hand-off"):  # waits for the set-up if it is not done
+            # In the pipe's buffer at once where it fits (see start), so this process
+            # writes its own files while the other one still sets up.
+            with _Clock(timings)("early: hand-off"):
                 _write_all(self.send, len(data).to_bytes(8, "big") + data)
         except BrokenPipeError:
             return False
+        return True
+
+    def wait(self, timings: dict[str, float] | None) -> None:
+        """Waits for it to have written its files; raises what failed there."""
         with _Clock(timings)("early: wait"):
             data = _read_all(self.report)
         assert self.pid is not None
         _, status = os.waitpid(self.pid, 0)
         self.pid = None
         _reported(data, status, "the process writing the outputs", timings)
-        return True
 
     def end(self) -> None:
         """Kills the process if it still runs and waits for it, and for its own second
@@ -682,8 +728,9 @@ def _serve(parent: int, take: int, tell: int) -> NoReturn:
     code = 1
     try:
         _die_with(parent)
+        _RUN_PARENT.append(parent)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        figures = _set_up()
+        figures = _set_up(take)
         head = _read_all(take, 8)
         if len(head) < 8:  # not used: the parent closed the pipe
             os._exit(0)
@@ -702,14 +749,19 @@ def _serve(parent: int, take: int, tell: int) -> NoReturn:
         os._exit(code)  # none of the parent's cleanup
 
 
-def _set_up() -> _Figures:
-    """What writing any result's files needs first: the libraries imported, fonts and
-    the panel figures' sheet made. A failure here is left to the job that meets it."""
+def _set_up(take: int) -> _Figures:
+    """What writing any result's files needs first: the libraries imported and the
+    panel figures' sheet made; ezdxf (for one job only) not if the result is already
+    in ``take``. A failure here is left to the job that meets it."""
+    import select
+
     figures = _Figures()
     with contextlib.suppress(Exception):
-        from . import dxf, export, fabrication, gltf, plots, ply, report, rhino  # noqa: F401
+        from . import export, gltf, plots, ply, rhino  # noqa: F401
 
         figures.sheet()
+        if not select.select([take], [], [], 0)[0]:
+            from . import dxf  # noqa: F401
     return figures
 
 
@@ -728,23 +780,28 @@ def _take_jobs(todo: list[Job], queue: int, timings: dict[str, float] | None) ->
             raise
 
 
-def _report_jobs(
-    result: Result,
-    directory: Path,
-    scale: float,
-    saved: dict[str, Any] | None,
-    final_meshes: list[PanelMesh] | None,
-    figures: _Figures,
-) -> list[Job]:
-    """The report, each group of figures (one job per panel figure) and the fabrication
-    files, as independent jobs; each imports what it draws with. The figures' PNGs are
-    encoded meanwhile, on one thread per process (``figures``)."""
-    folder = directory / "figures"
+def _report_job(result: Result, directory: Path, saved: dict[str, Any] | None) -> Callable[[], None]:
+    """The report (report.md, report.json); ``saved``: ``result.to_dict()``, if made."""
 
     def report() -> None:
         from .report import write_report as write_report_files
 
         write_report_files(result, directory, saved)
+
+    return report
+
+
+def _figure_jobs(
+    result: Result,
+    directory: Path,
+    scale: float,
+    final_meshes: list[PanelMesh] | None,
+    figures: _Figures,
+) -> list[Job]:
+    """Each group of figures (one job per panel figure) and the fabrication files, as
+    independent jobs; each imports what it draws with. The figures' PNGs are encoded
+    meanwhile, on one thread per process (``figures``)."""
+    folder = directory / "figures"
 
     def diagram() -> None:
         from .plots import write_diagram
@@ -776,7 +833,6 @@ def _report_jobs(
 
     panels = range(len(result.design.panels)) if result.stages else range(0)
     return [
-        ("report", report),
         ("figures: diagram", diagram),
         ("figures: renders", renders),
         ("figures: utilisation", utilisation),
