@@ -314,3 +314,17 @@ def test_the_run_parent_is_told_apart_running_or_waiting():
         sleeper.wait()
     assert output._running(os.getpid())  # reading its own state, it runs
     assert not output._running(sleeper.pid)  # gone
+
+
+def test_a_result_that_does_not_pickle_is_written_here(tmp_path, monkeypatch):
+    import copy
+
+    result = copy.copy(rods())
+    result.lock = threading.Lock()  # a caller's own object on it, which does not pickle
+    monkeypatch.setattr(output, "_forking", lambda: True)
+    out = open_out(tmp_path / "o")
+    pid = out._worker.pid
+    timings: dict[str, float] = {}
+    write_outputs(result, out, timings=timings)
+    assert (tmp_path / "o" / "figures" / "panel_A.png").is_file() and "early: wait" not in timings
+    assert _reaped(pid)

@@ -677,10 +677,14 @@ class _Worker:
 
     def hand_off(self, result: Result, staging: Path, scale: float, timings: dict[str, float] | None) -> bool:
         """Gives it the result to write into ``staging`` (all but :func:`_own_jobs`);
-        False if it had ended before (then nothing is written: write it all here)."""
+        False if it had ended before or the result does not pickle (then nothing is
+        written: write it all here)."""
         import pickle
 
-        data = pickle.dumps((result, os.fspath(staging), scale), protocol=pickle.HIGHEST_PROTOCOL)
+        try:
+            data = pickle.dumps((result, os.fspath(staging), scale), protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:  # a result that does not pickle (a caller's own object in it)
+            return False
         try:
             # In the pipe's buffer at once where it fits (see start), so this process
             # writes its own files while the other one still sets up.
