@@ -699,7 +699,7 @@ class _Worker:
         with _Clock(timings)("early: wait"):
             data = _read_all(self.report)
         assert self.pid is not None
-        _, status = os.waitpid(self.pid, 0)
+        status = _reap(self.pid)
         self.pid = None
         _reported(data, status, "the process writing the outputs", timings)
 
@@ -709,7 +709,7 @@ class _Worker:
         if self.pid is not None:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(self.pid, signal.SIGKILL)
-            os.waitpid(self.pid, 0)
+            _reap(self.pid)
             self.pid = None
             # Its end of `report` is closed once it and its child are gone (bounded wait).
             import select
@@ -722,6 +722,15 @@ class _Worker:
             if fd in _WORKER_FDS:
                 _WORKER_FDS.discard(fd)
                 os.close(fd)
+
+
+def _reap(pid: int) -> int:
+    """Waits for the child ``pid``; its status (0 where children are reaped unasked:
+    SIGCHLD ignored)."""
+    try:
+        return os.waitpid(pid, 0)[1]
+    except ChildProcessError:
+        return 0
 
 
 def _serve(parent: int, take: int, tell: int) -> NoReturn:
