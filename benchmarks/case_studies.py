@@ -1,12 +1,13 @@
 """Runs each shipped case study end to end and prints median wall time per stage,
-in total, and the peak memory of the process that ran it.
+in total, and the peak memory of the process that ran it (or of the largest process it
+started, the one that writes the outputs, if that is larger).
 
     .venv/bin/python benchmarks/case_studies.py [--repeat 3] [names ...]
 
 Each run happens in a fresh subprocess so that peak memory (ru_maxrss) is its own.
 ``total`` runs from before ``import interlace`` to the last output file; ``import`` is
 that import. Each run does what ``interlace run`` does: load the design, check the output
-folder (``prepare_out``), solve, write. ``outputs`` is ``write_outputs`` (every file `interlace run`
+folder and start the process that writes the outputs (``open_out``), solve, write. ``outputs`` is ``write_outputs`` (every file `interlace run`
 writes) in wall time, ``outputs_cpu`` the same in
 CPU time (all threads, and the second process that shares the output jobs: see
 ``interlace.output``), ``cpu`` the CPU time of the whole run (read these two on a
@@ -34,23 +35,24 @@ import time
 t = time.perf_counter()
 import json, os, resource, sys, tempfile
 import interlace
-from interlace.output import prepare_out, write_outputs
+from interlace.output import open_out, write_outputs
 imported = time.perf_counter()
 design = interlace.load(sys.argv[1])
 with tempfile.TemporaryDirectory() as d:
-    out = prepare_out(d + "/out")  # as `interlace run` does before it solves
-    result = interlace.solve(design)
-    solved = time.perf_counter()
-    cpu = sum(os.times()[:4])  # user and system time, this process and its waited-for children
-    outputs = {}
-    write_outputs(result, out, timings=outputs)
+    with open_out(d + "/out") as out:  # as `interlace run` does before it solves
+        result = interlace.solve(design)
+        solved = time.perf_counter()
+        cpu = sum(os.times()[:4])  # user and system time, this process and its waited-for children
+        outputs = {}
+        write_outputs(result, out, timings=outputs)
 timings = {"import": imported - t, **result.timings}
 timings["outputs"] = time.perf_counter() - solved
 timings["outputs_cpu"] = sum(os.times()[:4]) - cpu
 timings["wall"] = time.perf_counter() - t
 timings["cpu"] = sum(os.times()[:4])  # the whole process, all threads, and its children, from its start
 timings["outside"] = timings["wall"] - sum(result.timings.get(s, 0.0) for s in ("I", "II", "III", "shell"))
-print(json.dumps({"timings": timings, "outputs": outputs, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+peak = max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+print(json.dumps({"timings": timings, "outputs": outputs, "peak_mb": peak / 1024}))
 """
 
 

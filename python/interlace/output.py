@@ -12,7 +12,9 @@ An existing folder is only replaced if it is an interlace output folder (it hold
 marker ``.interlace-output``, ``result.json`` or a ``last_iterate_*.json``).
 
 The files are written by independent jobs, shared with a forked second process where
-two CPUs are free (:func:`_run_jobs`; docs/outputs-speed.md).
+two CPUs are free (:func:`_run_jobs`; docs/outputs-speed.md). :func:`open_out` starts
+that process before the solve, so that it imports and sets up what writes the files
+while the design is solved (:class:`OutFolder`).
 """
 
 from __future__ import annotations
@@ -21,13 +23,17 @@ import contextlib
 import ctypes
 import ctypes.util
 import errno
+import fcntl
 import os
 import shutil
+import signal
 import tempfile
 import time
+import weakref
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from types import TracebackType
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from .errors import DesignError, SolveError, short
 from .result import Result, dumps, write_atomic
@@ -160,29 +166,116 @@ def swap_in(staging: Path, out: Path) -> None:
 
 def write_outputs(
     result: Result,
-    out: str | Path,
+    out: str | os.PathLike[str],
     scale: float = 1.0,
     timings: dict[str, float] | None = None,
 ) -> Path:
     """Writes result.json and every export into ``out``, replacing the whole folder;
     ``scale``: the SVG cutting sheets are 1:scale. ``timings``, if given, receives the
-    seconds spent on each group of files (see :func:`write_exports`)."""
+    seconds spent on each group of files (see :func:`write_exports`). ``out`` may be
+    an :class:`OutFolder` from :func:`open_out`: then its early process writes them
+    (once; it is ended either way)."""
+    worker = out.take_worker() if isinstance(out, OutFolder) else None
     out = Path(out)
     staging = _staging(out)
-    clock = _Clock(timings)
     try:
-        with clock("result.json"):
-            saved = result.to_dict()
-
-        def save() -> None:  # written with the exports, by either process
-            result.save(staging, saved)
-
-        write_exports(result, staging, scale, saved=saved, timings=timings, jobs=[("result.json", save)])
-        with clock("swap"):
+        if worker is not None and worker.hand_off(result, staging, scale, timings):
+            # Meanwhile, here: the two files that need no library set up.
+            try:
+                with _collecting_less():
+                    _run(_own_jobs(result, staging, timings), timings)
+            except BaseException:
+                worker.end()  # the folder is about to go: stop writing into it
+                raise
+            worker.wait(timings)
+        else:
+            _write_files(result, staging, scale, timings)
+        with _Clock(timings)("swap"):
             swap_in(staging, out)
     finally:
+        if worker is not None:
+            worker.end()
         shutil.rmtree(staging, ignore_errors=True)
     return out
+
+
+def _own_jobs(result: Result, staging: Path, timings: dict[str, float] | None) -> list[Job]:
+    """result.json and the report (``result.to_dict()`` made for both, timed as the first)."""
+    with _Clock(timings)("result.json"):
+        saved = result.to_dict()
+
+    def save() -> None:
+        result.save(staging, saved)
+
+    return [("result.json", save), ("report", _report_job(result, staging, saved))]
+
+
+def _write_files(
+    result: Result, staging: Path, scale: float, timings: dict[str, float] | None, figures: _Figures | None = None
+) -> None:
+    """Everything :func:`write_outputs` writes, into ``staging``; without ``figures``
+    (this process's, set up ahead) all of it, with them what the early process writes
+    (all but :func:`_own_jobs`)."""
+    if figures is None:
+        save, report = _own_jobs(result, staging, timings)
+        _write_exports(result, staging, scale, timings, [save], [report], _Figures())
+    else:
+        _write_exports(result, staging, scale, timings, [], [], figures)
+
+
+def open_out(out: str | Path) -> OutFolder:
+    """:func:`prepare_out`, and where a second CPU is free (:func:`_forking`), a process
+    forked now, before the solve, that imports and sets up what writes the outputs
+    (matplotlib, the panel sheet, ezdxf, rhino3dm, pygltflib) while the design is
+    solved, then writes them when the result is handed to it (:func:`write_outputs`).
+    Use it as a context manager around the solve: leaving it (a failed or interrupted
+    solve, or no :func:`write_outputs`) ends that process at once."""
+    path = prepare_out(out)
+    return OutFolder(path, _Worker.start() if _forking() else None)
+
+
+class OutFolder(os.PathLike[str]):
+    """An output folder checked by :func:`prepare_out` (``path``) and the process started
+    early to write its files, if any (:func:`open_out`). A path wherever one is taken;
+    :meth:`close`, or leaving its ``with`` block, ends the process if it has not written."""
+
+    def __init__(self, path: Path, worker: _Worker | None = None) -> None:
+        self.path = path
+        self._worker = worker
+        # Also ended when this object goes, and at exit (weakref.finalize runs then).
+        self._end = weakref.finalize(self, worker.end) if worker is not None else None
+
+    def __fspath__(self) -> str:
+        return os.fspath(self.path)
+
+    def __repr__(self) -> str:
+        return f"OutFolder({str(self.path)!r}, early={self._worker is not None})"
+
+    @property
+    def early(self) -> bool:
+        """Whether a process started early waits to write the files."""
+        return self._worker is not None
+
+    def take_worker(self) -> _Worker | None:
+        """The early process, for one :func:`write_outputs`; None after the first call."""
+        worker, self._worker = self._worker, None
+        if self._end is not None:
+            self._end.detach()
+        return worker
+
+    def close(self) -> None:
+        """Ends the early process unless it was taken; it has written nothing."""
+        if self._end is not None:
+            self._worker = None
+            self._end()
+
+    def __enter__(self) -> OutFolder:
+        return self
+
+    def __exit__(
+        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
 
 
 class _Clock:
@@ -201,9 +294,12 @@ class _Clock:
                 self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t
 
 
-def write_failure(error: SolveError, out: str | Path) -> Path | None:
+def write_failure(error: SolveError, out: str | os.PathLike[str]) -> Path | None:
     """A failed run's folder: ``last_iterate_stage_<S>.json`` only, replacing the whole
-    folder (so no older result.json stays beside it). Returns the file's path."""
+    folder (so no older result.json stays beside it). Returns the file's path. An
+    :class:`OutFolder`'s early process is ended first (it has nothing to write)."""
+    if isinstance(out, OutFolder):
+        out.close()
     if error.last_iterate is None:
         return None
     out = Path(out)
@@ -250,13 +346,26 @@ def write_exports(
     """Meshes (GLB, .3dm, PLY), report, figures, cut files and cutting sheets of a result.
     ``saved``: ``result.to_dict()``, if already made; ``timings``: as in
     :func:`write_outputs`; ``jobs``: the caller's own files, written first, with these."""
+    report = [("report", _report_job(result, directory, saved))]
+    _write_exports(result, directory, scale, timings, jobs or [], report, _Figures())
+
+
+def _write_exports(
+    result: Result,
+    directory: Path,
+    scale: float,
+    timings: dict[str, float] | None,
+    first: list[Job],
+    report: list[Job],
+    figures: _Figures,
+) -> None:
+    """:func:`write_exports`: the jobs ``first``, the meshes, ``report`` (the report's
+    job, or none), figures and fabrication files, with this process's ``figures``."""
     from .export import mesh_jobs, view_meshes
 
     meshes = view_meshes(result)
-    figures = _Figures()
-    todo: list[Job] = list(jobs or [])
-    todo += [("meshes", job) for job in mesh_jobs(result, directory / "meshes", meshes)]
-    todo += _report_jobs(result, directory, scale, saved, meshes["final"], figures)
+    todo: list[Job] = [*first, *[("meshes", job) for job in mesh_jobs(result, directory / "meshes", meshes)], *report]
+    todo += _figure_jobs(result, directory, scale, meshes["final"], figures)
     try:
         _run_jobs(todo, figures, timings)
     finally:
@@ -276,7 +385,8 @@ def write_report(
     "final")``, if already made; ``timings``: as in :func:`write_outputs`."""
     figures = _Figures()
     try:
-        _run_jobs(_report_jobs(result, directory, scale, saved, final_meshes, figures), figures, timings)
+        todo = [("report", _report_job(result, directory, saved))]
+        _run_jobs(todo + _figure_jobs(result, directory, scale, final_meshes, figures), figures, timings)
     finally:
         figures.abandon()
 
@@ -355,8 +465,12 @@ def _alone() -> bool:
     return threading.active_count() == 1 and threading.current_thread() is threading.main_thread()
 
 
+_RUN_PARENT: list[int] = []  # in the early process: the run's own process, which forked it
+
+
 def _running_elsewhere() -> int:
-    """Threads running or waiting for a CPU now, on the whole machine, but this one: the
+    """Threads running or waiting for a CPU now, on the whole machine, but this one (and
+    in the early process its parent, which writes two files of the run meanwhile): the
     least of three readings of /proc/loadavg's ``running/total``, 1 ms apart (a blip is
     not load); a large number where it cannot be read."""
     least = 1 << 20
@@ -365,10 +479,20 @@ def _running_elsewhere() -> int:
             if k:
                 time.sleep(0.001)
             with open("/proc/loadavg") as f:
-                least = min(least, int(f.read().split()[3].split("/")[0]) - 1)
+                running = int(f.read().split()[3].split("/")[0]) - 1
+            least = min(least, running - sum(_running(pid) for pid in _RUN_PARENT))
     except (OSError, ValueError, IndexError):
         pass
     return least
+
+
+def _running(pid: int) -> bool:
+    """Whether the process ``pid``'s main thread runs or waits for a CPU (state R)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] == "R"
+    except (OSError, IndexError):
+        return False
 
 
 def _run_jobs(todo: list[Job], figures: _Figures, timings: dict[str, float] | None) -> None:
@@ -416,8 +540,6 @@ def _collecting_less() -> Iterator[None]:
 
 def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | None) -> None:
     """:func:`_run_jobs` in two processes."""
-    import pickle
-    import signal
     import traceback
 
     from . import gltf, plots, rhino  # noqa: F401  (imported once, for both processes)
@@ -428,10 +550,12 @@ def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | 
     os.write(fill, b"".join(k.to_bytes(2, "big") for k in range(len(todo))))
     os.close(fill)
     report, tell = os.pipe()
+    parent = os.getpid()
     pid = os.fork()
     if pid == 0:  # the child: jobs from the queue, then its timings or error down `tell`
         code = 1
         try:
+            _die_with(parent)
             os.close(report)
             done: dict[str, float] = {}
             try:
@@ -441,13 +565,7 @@ def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | 
                 code = 0
             except BaseException as e:
                 message = (done, e, traceback.format_exc())
-            try:
-                data = pickle.dumps(message)
-                pickle.loads(data)  # an exception whose class cannot be made again from its args fails here
-            except Exception:  # then its text
-                data = pickle.dumps((done, RuntimeError(repr(message[1])), message[2]))
-            with os.fdopen(tell, "wb") as pipe:
-                pipe.write(data)
+            _write_all(tell, _report_bytes(message))
         finally:
             os._exit(code)  # none of the parent's cleanup (its staging folder stays)
     os.close(tell)
@@ -463,15 +581,201 @@ def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | 
         os.close(report)
         os.close(queue)
         _, status = os.waitpid(pid, 0)
+    _reported(data, status, "the second process writing the outputs", timings)
+
+
+def _report_bytes(message: tuple[dict[str, float], BaseException | None, str]) -> bytes:
+    """A child's report (its timings, its error or None, the error's traceback), pickled."""
+    import pickle
+
+    try:
+        data = pickle.dumps(message)
+        pickle.loads(data)  # an exception whose class cannot be made again from its args fails here
+    except Exception:  # then its text
+        data = pickle.dumps((message[0], RuntimeError(repr(message[1])), message[2]))
+    return data
+
+
+def _reported(data: bytes, status: int, who: str, timings: dict[str, float] | None) -> None:
+    """A child's report read here: its timings added to ``timings``, its error raised."""
+    import pickle
+
     if not data:
-        raise RuntimeError(f"the second process writing the outputs ended with status {status} and no report")
+        raise RuntimeError(f"{who} ended with status {status} and no report")
     done, error, trace = pickle.loads(data)
     if timings is not None:
         for group, t in done.items():
             timings[group] = timings.get(group, 0.0) + t
     if error is not None:
-        error.add_note(f"raised in the second process writing the outputs:\n{trace}")
+        error.add_note(f"raised in {who}:\n{trace}")
         raise error
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view) :]
+
+
+def _read_all(fd: int, n: int | None = None) -> bytes:
+    """``n`` bytes from ``fd`` (fewer if it ends first), or all of them up to its end."""
+    parts: list[bytes] = []
+    left = n if n is not None else -1
+    while left:
+        part = os.read(fd, min(left, 1 << 20) if left > 0 else 1 << 20)
+        if not part:
+            break
+        parts.append(part)
+        left = max(left - len(part), 0) if left > 0 else left
+    return b"".join(parts)
+
+
+def _die_with(parent: int) -> None:
+    """In a forked child: to be killed when ``parent`` (the thread that forked it) ends,
+    however it ends (Linux PR_SET_PDEATHSIG), so that no child outlives its run; ends
+    now if it has ended already."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+_WORKER_FDS: set[int] = set()  # the parent's ends of the early processes' pipes
+_F_SETPIPE_SZ = 1031  # Linux fcntl
+_PIPE_SIZE = 1 << 20  # /proc/sys/fs/pipe-max-size's default
+
+
+class _Worker:
+    """A process forked before the solve (:func:`open_out`) that sets up the outputs'
+    libraries, then waits for one result to write: a pickled ``(result, staging, scale)``
+    down one pipe (its length first), answered, once the files are in ``staging``, by
+    its timings or error up the other (as :func:`_run_forked`'s child answers). It
+    writes the files as this process would (:func:`_write_files`), forking its own
+    second process for them where two CPUs are free then. It ignores SIGINT (the
+    parent's Ctrl-C ends it) and dies with the parent; :meth:`end` kills it at once."""
+
+    def __init__(self, pid: int, send: int, report: int) -> None:
+        self.pid: int | None = pid
+        self.send, self.report = send, report
+        _WORKER_FDS.update((send, report))
+
+    @staticmethod
+    def start() -> _Worker:
+        parent = os.getpid()
+        take, send = os.pipe()
+        report, tell = os.pipe()
+        pid = os.fork()
+        if pid == 0:
+            for fd in (send, report, *_WORKER_FDS):
+                os.close(fd)
+            _serve(parent, take, tell)
+        os.close(take)
+        os.close(tell)
+        with contextlib.suppress(OSError):  # a result's pickle is 0.3-0.6 MB on the case studies
+            fcntl.fcntl(send, _F_SETPIPE_SZ, _PIPE_SIZE)
+        return _Worker(pid, send, report)
+
+    def hand_off(self, result: Result, staging: Path, scale: float, timings: dict[str, float] | None) -> bool:
+        """Gives it the result to write into ``staging`` (all but :func:`_own_jobs`);
+        False if it had ended before or the result does not pickle (then nothing is
+        written: write it all here)."""
+        import pickle
+
+        try:
+            data = pickle.dumps((result, os.fspath(staging), scale), protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:  # a result that does not pickle (a caller's own object in it)
+            return False
+        try:
+            # In the pipe's buffer at once where it fits (see start), so this process
+            # writes its own files while the other one still sets up.
+            with _Clock(timings)("early: hand-off"):
+                _write_all(self.send, len(data).to_bytes(8, "big") + data)
+        except BrokenPipeError:
+            return False
+        return True
+
+    def wait(self, timings: dict[str, float] | None) -> None:
+        """Waits for it to have written its files; raises what failed there."""
+        with _Clock(timings)("early: wait"):
+            data = _read_all(self.report)
+        assert self.pid is not None
+        status = _reap(self.pid)
+        self.pid = None
+        _reported(data, status, "the process writing the outputs", timings)
+
+    def end(self) -> None:
+        """Kills the process if it still runs and waits for it, and for its own second
+        process (which dies with it), so that nothing is left behind. Idempotent."""
+        if self.pid is not None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, signal.SIGKILL)
+            _reap(self.pid)
+            self.pid = None
+            # Its end of `report` is closed once it and its child are gone (bounded wait).
+            import select
+
+            deadline = time.monotonic() + 5.0
+            while (left := deadline - time.monotonic()) > 0 and select.select([self.report], [], [], left)[0]:
+                if not os.read(self.report, 1 << 16):
+                    break
+        for fd in (self.send, self.report):
+            if fd in _WORKER_FDS:
+                _WORKER_FDS.discard(fd)
+                os.close(fd)
+
+
+def _reap(pid: int) -> int:
+    """Waits for the child ``pid``; its status (0 where children are reaped unasked:
+    SIGCHLD ignored)."""
+    try:
+        return os.waitpid(pid, 0)[1]
+    except ChildProcessError:
+        return 0
+
+
+def _serve(parent: int, take: int, tell: int) -> NoReturn:
+    """The early process: set-up, then one result's files (see :class:`_Worker`)."""
+    import pickle
+    import traceback
+
+    code = 1
+    try:
+        _die_with(parent)
+        _RUN_PARENT.append(parent)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        figures = _set_up(take)
+        head = _read_all(take, 8)
+        if len(head) < 8:  # not used: the parent closed the pipe
+            os._exit(0)
+        data = _read_all(take, int.from_bytes(head, "big"))
+        os.close(take)
+        done: dict[str, float] = {}
+        try:
+            result, staging, scale = pickle.loads(data)
+            _write_files(result, Path(staging), scale, done, figures)
+            message: tuple[Any, ...] = (done, None, "")
+            code = 0
+        except BaseException as e:
+            message = (done, e, traceback.format_exc())
+        _write_all(tell, _report_bytes(message))
+    finally:
+        os._exit(code)  # none of the parent's cleanup
+
+
+def _set_up(take: int) -> _Figures:
+    """What writing any result's files needs first: the libraries imported and the
+    panel figures' sheet made; ezdxf (for one job only) not if the result is already
+    in ``take``. A failure here is left to the job that meets it."""
+    import select
+
+    figures = _Figures()
+    with contextlib.suppress(Exception):
+        from . import export, gltf, plots, ply, rhino  # noqa: F401
+
+        figures.sheet()
+        if not select.select([take], [], [], 0)[0]:
+            from . import dxf  # noqa: F401
+    return figures
 
 
 def _take_jobs(todo: list[Job], queue: int, timings: dict[str, float] | None) -> None:
@@ -489,23 +793,28 @@ def _take_jobs(todo: list[Job], queue: int, timings: dict[str, float] | None) ->
             raise
 
 
-def _report_jobs(
-    result: Result,
-    directory: Path,
-    scale: float,
-    saved: dict[str, Any] | None,
-    final_meshes: list[PanelMesh] | None,
-    figures: _Figures,
-) -> list[Job]:
-    """The report, each group of figures (one job per panel figure) and the fabrication
-    files, as independent jobs; each imports what it draws with. The figures' PNGs are
-    encoded meanwhile, on one thread per process (``figures``)."""
-    folder = directory / "figures"
+def _report_job(result: Result, directory: Path, saved: dict[str, Any] | None) -> Callable[[], None]:
+    """The report (report.md, report.json); ``saved``: ``result.to_dict()``, if made."""
 
     def report() -> None:
         from .report import write_report as write_report_files
 
         write_report_files(result, directory, saved)
+
+    return report
+
+
+def _figure_jobs(
+    result: Result,
+    directory: Path,
+    scale: float,
+    final_meshes: list[PanelMesh] | None,
+    figures: _Figures,
+) -> list[Job]:
+    """Each group of figures (one job per panel figure) and the fabrication files, as
+    independent jobs; each imports what it draws with. The figures' PNGs are encoded
+    meanwhile, on one thread per process (``figures``)."""
+    folder = directory / "figures"
 
     def diagram() -> None:
         from .plots import write_diagram
@@ -537,7 +846,6 @@ def _report_jobs(
 
     panels = range(len(result.design.panels)) if result.stages else range(0)
     return [
-        ("report", report),
         ("figures: diagram", diagram),
         ("figures: renders", renders),
         ("figures: utilisation", utilisation),
