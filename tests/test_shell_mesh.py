@@ -182,3 +182,15 @@ def test_the_snap_puts_every_coupled_mesh_point_on_the_rods(name, factor):
     assert np.all(moved[~near] == 0.0)  # only around the coupled points (compact bumps)
     # no overshoot beyond the mesh's own distance from the rod at the points
     assert moved.max() <= 1.5 * max(apart) + 1e-12, (moved.max(), max(apart))
+
+
+def test_a_simulation_refuses_start_positions_it_cannot_use():
+    d, st = stage_three("trefoil", 0.5)
+    mesh = S.build_mesh(S.rod_panels(d, st))
+    n = mesh.n_vertices
+    with pytest.raises(ValueError, match=f"expected {n} positions, got 3"):
+        S.simulation(mesh, positions=np.zeros((3, 3)))
+    bad = np.asarray(mesh.vertices).copy()
+    bad[7, 1] = np.nan
+    with pytest.raises(ValueError, match="non-finite value in positions"):
+        S.simulation(mesh, positions=bad)
