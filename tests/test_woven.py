@@ -123,3 +123,19 @@ def test_woven_designs_cross_in_stage_three(build):
     _, rs = run_stages(d)
     mesh = S.build_mesh(S.rod_panels(d, rs["III"]))
     assert S.simulation(mesh).intersection_count() > 0
+
+
+@pytest.mark.slow
+def test_a_failed_newton_line_search_is_solved_again_with_a_larger_shift(monkeypatch):
+    """Without the snap of the coupled points (its couplings then start stretched by the
+    mesh's rounding of the rod, 2.3 mm), the braid 0.22 m apart on 7 rows reaches a
+    Newton iterate (54) where every trial point along the direction rose or crossed,
+    down to 2^-40 of it; the solve ended there ("line_search_failed", 10^4 N) until a
+    failed line search was solved again with a larger shift (crates/shell/src/newton.rs,
+    RESCUE_SHIFTS)."""
+    monkeypatch.setattr(S, "snap_to_rod_points", lambda design, stage, mesh: np.asarray(mesh.vertices))
+    d = braided_strips(spacing=0.22)
+    d = replace(d, shell=replace(d.shell, rows=7))
+    res = interlace.solve(d)
+    check_woven(d, res)
+    assert res.shell["static"]["rescued"] >= 1

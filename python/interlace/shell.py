@@ -1366,7 +1366,9 @@ def run_shell_stage(
                 "hessian_nonzeros",
                 "seconds",
             )
-        },
+        }
+        # Newton iterations solved again after a failed line search (RESCUE_SHIFTS)
+        | {"rescued": int(static.get("rescued", 0))},
     )
     return out
 
