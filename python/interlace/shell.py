@@ -453,8 +453,8 @@ def rod_couplings(design: Design, stage: StageResult, mesh: _core.ShellMesh) -> 
     The mesh's centreline is the ribbon that rounds the rod's vertices (≈ hφ/8 inside a
     vertex turning by φ), so the mesh points are not quite the rod's: on the 3 × 3 basket
     at 30 edges their offset is 0.69–1.26 of the design's 30 mm. The couplings hold the
-    design's offset, not the meshed one, so the relaxation starts them stretched by that
-    difference (docs/shell-solver.md, "Couplings hold the design's offset")."""
+    design's offset, not the meshed one; :func:`snap_to_rod_points` moves the points there
+    before the relaxation (docs/shell-solver.md, "Couplings hold the design's offset")."""
     out = []
     for ov in stage.overlaps:
         ko, ku = design.panel_index(ov["over"]), design.panel_index(ov["under"])
@@ -1650,9 +1650,10 @@ def _check_orders(
     design: Design, stage: StageResult, mesh: _core.ShellMesh, sim: _core.ShellSimulation, start: bool
 ) -> None:
     """Raises ShellNotConvergedError where an overlap's coupled mesh points are the wrong
-    way round (the couplings hold their vector, so a start the wrong way round ends so).
-    The mesh's centreline rounds the rod's vertices: on long rod edges it can pass the
-    rod's coupled point by more than a small offset."""
+    way round. At the start only a point next to a clamp, which the snap leaves where the
+    mesh has it (:func:`snap_to_rod_points`), can be: the mesh's centreline rounds the
+    rod's vertices, and on long rod edges it can pass the rod's coupled point by more than
+    a small offset."""
     sides = _overlap_sides(design, stage, mesh, np.asarray(sim.positions, dtype=float))
     flipped = [(j, o) for j, o in enumerate(sides) if not o["order_ok"]]
     if not flipped:
