@@ -540,7 +540,6 @@ def _collecting_less() -> Iterator[None]:
 
 def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | None) -> None:
     """:func:`_run_jobs` in two processes."""
-    import traceback
 
     from . import gltf, plots, rhino  # noqa: F401  (imported once, for both processes)
 
@@ -557,15 +556,12 @@ def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | 
         try:
             _die_with(parent)
             os.close(report)
-            done: dict[str, float] = {}
-            try:
+
+            def share(done: dict[str, float]) -> None:
                 _take_jobs(todo, queue, done)
                 _run([(_PNG, figures.close)], done)
-                message: tuple[Any, ...] = (done, None, "")
-                code = 0
-            except BaseException as e:
-                message = (done, e, traceback.format_exc())
-            _write_all(tell, _report_bytes(message))
+
+            code = _answer(tell, share)
         finally:
             os._exit(code)  # none of the parent's cleanup (its staging folder stays)
     os.close(tell)
@@ -582,6 +578,23 @@ def _run_forked(todo: list[Job], figures: _Figures, timings: dict[str, float] | 
         os.close(queue)
         _, status = os.waitpid(pid, 0)
     _reported(data, status, "the second process writing the outputs", timings)
+
+
+def _answer(tell: int, work: Callable[[dict[str, float]], None]) -> int:
+    """In a forked child: ``work(timings)``, then its timings or its error (with the
+    traceback) up ``tell`` (:func:`_reported` reads them); the exit code."""
+    import traceback
+
+    done: dict[str, float] = {}
+    try:
+        work(done)
+        message: tuple[Any, ...] = (done, None, "")
+        code = 0
+    except BaseException as e:
+        message = (done, e, traceback.format_exc())
+        code = 1
+    _write_all(tell, _report_bytes(message))
+    return code
 
 
 def _report_bytes(message: tuple[dict[str, float], BaseException | None, str]) -> bytes:
@@ -736,7 +749,6 @@ def _reap(pid: int) -> int:
 def _serve(parent: int, take: int, tell: int) -> NoReturn:
     """The early process: set-up, then one result's files (see :class:`_Worker`)."""
     import pickle
-    import traceback
 
     code = 1
     try:
@@ -749,15 +761,12 @@ def _serve(parent: int, take: int, tell: int) -> NoReturn:
             os._exit(0)
         data = _read_all(take, int.from_bytes(head, "big"))
         os.close(take)
-        done: dict[str, float] = {}
-        try:
+
+        def write(done: dict[str, float]) -> None:
             result, staging, scale = pickle.loads(data)
             _write_files(result, Path(staging), scale, done, figures)
-            message: tuple[Any, ...] = (done, None, "")
-            code = 0
-        except BaseException as e:
-            message = (done, e, traceback.format_exc())
-        _write_all(tell, _report_bytes(message))
+
+        code = _answer(tell, write)
     finally:
         os._exit(code)  # none of the parent's cleanup
 
