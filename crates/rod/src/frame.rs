@@ -241,52 +241,62 @@ pub(crate) fn reference_twist_with(
     atan2(t1.dot(&u.cross(d11)), u.dot(d11))
 }
 
+/// Checks an atan2 against libm's: `samples` points of a deterministic scan of all
+/// quadrants and magnitudes (within 4 ulp relative), and the edge cases (signed zeros,
+/// axes, diagonals, the octant boundary, tiny ratios) to 2 ulp with libm's sign.
+#[cfg(test)]
+pub(crate) fn assert_atan2_matches_libm(atan2: fn(f64, f64) -> f64, samples: i32) {
+    let mut worst: f64 = 0.0;
+    let mut s = 0x2545_f491_4f6c_dd1d_u64;
+    let mut next = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    for i in 0..samples {
+        let scale = 10f64.powi(i % 13 - 6);
+        let (y, x) = (next() * scale, next());
+        let (a, b) = (atan2(y, x), y.atan2(x));
+        worst = worst.max((a - b).abs() / b.abs().max(1e-300));
+    }
+    assert!(worst < 4.0 * f64::EPSILON, "relative error {worst:e}");
+    for (y, x) in [
+        (0.0, 1.0),
+        (0.0, -1.0),
+        (-0.0, -1.0),
+        (-0.0, 1.0),
+        (1.0, 0.0),
+        (-1.0, 0.0),
+        (0.0, 0.0),
+        (1.0, 1.0),
+        (-1.0, -1.0),
+        (0.66, 1.0),
+        (1.0, 0.66),
+        (1e-300, 1.0),
+        (1.0, 1e-300),
+        (3.0, -4.0),
+    ] {
+        let (a, b): (f64, f64) = (atan2(y, x), y.atan2(x));
+        assert!(
+            (a - b).abs() <= 2.0 * f64::EPSILON * b.abs(),
+            "atan2({y}, {x}) = {a}, libm {b}"
+        );
+        assert_eq!(
+            a.is_sign_negative(),
+            b.is_sign_negative(),
+            "sign of atan2({y}, {x})"
+        );
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn fast_atan2_matches_libm() {
-        // Deterministic scan of all quadrants, magnitudes and edge cases.
-        let mut worst: f64 = 0.0;
-        let mut s = 0x2545_f491_4f6c_dd1d_u64;
-        let mut next = || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
-        for i in 0..200_000i32 {
-            let scale = 10f64.powi(i % 13 - 6);
-            let (y, x) = (next() * scale, next());
-            let (a, b) = (atan2(y, x), y.atan2(x));
-            worst = worst.max((a - b).abs() / b.abs().max(1e-300));
-        }
-        assert!(worst < 4.0 * f64::EPSILON, "relative error {worst:e}");
-        for (y, x) in [
-            (0.0, 1.0),
-            (0.0, -1.0),
-            (-0.0, -1.0),
-            (1.0, 0.0),
-            (-1.0, 0.0),
-            (0.0, 0.0),
-            (1.0, 1.0),
-            (-1.0, -1.0),
-            (1e-300, 1.0),
-            (1.0, 1e-300),
-            (3.0, -4.0),
-        ] {
-            let (a, b): (f64, f64) = (atan2(y, x), y.atan2(x));
-            assert!(
-                (a - b).abs() <= 2.0 * f64::EPSILON * b.abs(),
-                "atan2({y}, {x}) = {a}, libm {b}"
-            );
-            assert_eq!(
-                a.is_sign_negative(),
-                b.is_sign_negative(),
-                "sign of atan2({y}, {x})"
-            );
-        }
+        assert_atan2_matches_libm(atan2, 200_000);
     }
 
     #[test]

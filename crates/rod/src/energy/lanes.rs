@@ -191,42 +191,7 @@ mod tests {
 
     #[test]
     fn atan2_matches_libm() {
-        let mut next = rng(0x2545_f491_4f6c_dd1d);
-        let mut worst: f64 = 0.0;
-        for i in 0..400_000i32 {
-            let scale = 10f64.powi(i % 13 - 6);
-            let (y, x) = (next() * scale, next());
-            let (a, b) = (atan2(y, x), y.atan2(x));
-            worst = worst.max((a - b).abs() / b.abs().max(1e-300));
-        }
-        assert!(worst < 4.0 * f64::EPSILON, "relative error {worst:e}");
-        for (y, x) in [
-            (0.0, 1.0),
-            (0.0, -1.0),
-            (-0.0, -1.0),
-            (-0.0, 1.0),
-            (1.0, 0.0),
-            (-1.0, 0.0),
-            (0.0, 0.0),
-            (1.0, 1.0),
-            (-1.0, -1.0),
-            (0.66, 1.0),
-            (1.0, 0.66),
-            (1e-300, 1.0),
-            (1.0, 1e-300),
-            (3.0, -4.0),
-        ] {
-            let (a, b): (f64, f64) = (atan2(y, x), y.atan2(x));
-            assert!(
-                (a - b).abs() <= 2.0 * f64::EPSILON * b.abs(),
-                "atan2({y}, {x}) = {a}, libm {b}"
-            );
-            assert_eq!(
-                a.is_sign_negative(),
-                b.is_sign_negative(),
-                "sign of atan2({y}, {x})"
-            );
-        }
+        crate::frame::assert_atan2_matches_libm(atan2, 400_000);
     }
 
     #[test]
