@@ -148,15 +148,16 @@ class Broken(Exception):
 @pytest.mark.parametrize("fork", [False, True])
 def test_a_failing_job_stops_the_run_and_leaves_nothing(tmp_path, monkeypatch, fork):
     def fail(*args: object, **kwargs: object) -> None:
-        raise Broken("the diagram failed")
+        raise Broken("the utilisation figure failed")
 
     monkeypatch.setattr(output, "_forking", lambda: fork)
-    monkeypatch.setattr(plots, "write_diagram", fail)
+    monkeypatch.setattr(plots, "write_utilisation", fail)
     timings: dict[str, float] = {}
-    with pytest.raises(Broken, match="the diagram failed"):
+    with pytest.raises(Broken, match="the utilisation figure failed"):
         write_outputs(rods(), tmp_path / "out", timings=timings)
-    if not fork:  # one process: the jobs after it did not run
-        assert "figures: diagram" in timings and "figures: renders" not in timings
+    if not fork:  # one process: the jobs after it (the first figure job) did not run
+        assert "figures: utilisation" in timings
+        assert not {"figures: renders", "figures: diagram", "meshes", "fabrication"} & set(timings)
     assert list(tmp_path.iterdir()) == []  # no output folder, no staging folder
 
 

@@ -8,19 +8,20 @@
 See docs/api.md for building designs in code and sweeping parameters.
 """
 
-from importlib.metadata import PackageNotFoundError
-from importlib.metadata import version as _version
+from ._version import package_version as _package_version
+from .design import LIMITS, Design, Material, Overlap, Panel, ShellSettings, from_dict, load, validate
+from .errors import DesignError, InterlaceError, Interrupted, SolveError
+from .pipeline import solve
+from .result import PanelState, Result, ShellStage, StageResult
+from .sweep import sweep
 
-try:
-    __version__ = _version("interlace")
-except PackageNotFoundError:  # running from a source tree without an install
-    __version__ = "0.0.0"
 
-from .design import LIMITS, Design, Material, Overlap, Panel, ShellSettings, from_dict, load, validate  # noqa: E402
-from .errors import DesignError, InterlaceError, Interrupted, SolveError  # noqa: E402
-from .pipeline import solve  # noqa: E402
-from .result import PanelState, Result, ShellStage, StageResult  # noqa: E402
-from .sweep import sweep  # noqa: E402
+def __getattr__(name: str) -> str:
+    """``interlace.__version__``, read from the installed metadata on first use (see _version)."""
+    if name == "__version__":
+        return _package_version()
+    raise AttributeError(f"module 'interlace' has no attribute {name!r}")
+
 
 __all__ = [
     "LIMITS",

@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
-from . import __version__
+from ._version import package_version
 from .errors import DesignError, Interrupted, SolveError, short
 
 
@@ -413,12 +413,24 @@ SUBCOMMANDS: list[Callable[[Any], None]] = [
 ]
 
 
+class _Version(argparse.Action):
+    """``--version``: argparse's own action wants the text when the parser is built, and
+    reading it costs every command ~25 ms (see _version)."""
+
+    def __init__(self, option_strings: list[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+        print(f"interlace {package_version()}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="interlace",
         description="Form-finding of bent, twisted and interlaced timber panels.",
     )
-    ap.add_argument("--version", action="version", version=f"interlace {__version__}")
+    ap.add_argument("--version", action=_Version, help="show the version and exit")
     ap.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = ap.add_subparsers(dest="command", required=True)
     for add in SUBCOMMANDS:

@@ -364,8 +364,12 @@ def _write_exports(
     from .export import mesh_jobs, view_meshes
 
     meshes = view_meshes(result)
-    todo: list[Job] = [*first, *[("meshes", job) for job in mesh_jobs(result, directory / "meshes", meshes)], *report]
-    todo += _figure_jobs(result, directory, scale, meshes["final"], figures)
+    # Longest first, so that where two processes share them neither is left with a
+    # long job at the end while the other waits: the figures (0.1-0.4 s each on the
+    # trefoil), then the report, the meshes and the fabrication files (≤ 0.07 s each).
+    figure_jobs = _figure_jobs(result, directory, scale, meshes["final"], figures)
+    mesh_files = [("meshes", job) for job in mesh_jobs(result, directory / "meshes", meshes)]
+    todo: list[Job] = [*first, *figure_jobs[:-1], *report, *mesh_files, figure_jobs[-1]]
     try:
         _run_jobs(todo, figures, timings)
     finally:
@@ -854,11 +858,11 @@ def _figure_jobs(
         write_fabrication(result, directory / "fabrication", scale)
 
     panels = range(len(result.design.panels)) if result.stages else range(0)
-    return [
-        ("figures: diagram", diagram),
-        ("figures: renders", renders),
+    return [  # longest first (see _write_exports); the fabrication files last
         ("figures: utilisation", utilisation),
+        ("figures: renders", renders),
         *[("figures: panels", panel(k)) for k in panels],
+        ("figures: diagram", diagram),
         ("fabrication", fabrication),
     ]
 

@@ -17,7 +17,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from . import __version__
+from ._version import package_version
 from .design import Design, Panel, read_text_bounded
 from .design import from_dict as design_from_dict
 from .errors import DesignError
@@ -359,7 +359,7 @@ class Result:
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
-            "interlace_version": __version__,
+            "interlace_version": package_version(),
             "units": {"length": "m", "force": "N", "energy": "J", "stress": "Pa", "angle": "rad"},
             "design": self.design.to_dict(),
             "stages": {k: v.to_dict(self.design) for k, v in self.stages.items()},
