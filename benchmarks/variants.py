@@ -10,7 +10,7 @@ order is kept.
 0.6x, 0.9x, 1.25x, 1.75x its edges and 0.9x, 1.2x, 1.4x, 2x its offsets, and woven
 designs built in tests/woven.py (the 3 x 3 basket weave at 10-80 edges, with its
 handles at the plan crossings at 10-30 edges, at other offsets, widths and thicknesses,
-2 x 2, 4 x 4 and 5 x 5 baskets, braids 0.24 m apart at 25 edges and 0.25 m apart).
+2 x 2, 4 x 4 and 5 x 5 baskets, braids 0.24 m apart at 25 edges and 0.25 m apart, and braids with 4, 5 and 6 inversions).
 
 ``filters`` keep the variants whose label contains one of them, e.g. ``gridshell``
 or ``pentafoil-offsets``. The variants run one after the other in this process.
@@ -84,6 +84,9 @@ def woven_variants() -> list[tuple[str, Callable[[], Design]]]:
         ("basket-offset-0.015", partial(woven.basket, offset=0.015)),
         ("braid-0.24-edges-25", partial(woven.braided_strips, 25, 0.24)),
         ("braid-0.25", partial(woven.braided_strips, 40, 0.25)),
+        ("braid-4-inversions", partial(woven.braided_strips, 45, 0.22, 4)),
+        ("braid-5-inversions", partial(woven.braided_strips, 50, 0.23, 5)),
+        ("braid-6-inversions", partial(woven.braided_strips, 60, 0.24, 6)),
     ]
     return out
 

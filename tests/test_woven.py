@@ -66,6 +66,16 @@ def test_two_strips_braided_0_21_to_0_23_m_apart_end_at_rest(spacing, rows, most
         assert res.shell["static"]["iterations"] <= most  # the contacts ahead at work
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize(("inversions", "spacing", "edges"), [(4, 0.22, 45), (5, 0.23, 50)])
+def test_strips_braided_with_four_and_five_inversions_end_at_rest(inversions, spacing, edges):
+    """Longer braids than the paper's three inversions, each pair of couplings 1.5 m apart
+    with the order alternating: every one must be resolved by the shell stage and kept."""
+    d = braided_strips(edges, spacing, inversions)
+    assert [o.over for o in d.overlaps] == ["A", "B"] * (inversions // 2) + ["A"] * (inversions % 2)
+    check_woven(d, interlace.solve(d))
+
+
 @pytest.mark.parametrize(
     ("spacing", "rows", "mm"), [(0.1, None, 9.68), (0.21, 7, 0.05)]
 )

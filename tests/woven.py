@@ -88,20 +88,25 @@ def basket(
     return _crossings(panels, crossings, "basket-weave", handles)
 
 
-def braided_strips(edges: int = 40, spacing: float = 0.1) -> Design:
-    """Two strips side by side over a 6 m span (their widths overlap in plan), coupled at
-    x = 1.5, 3, 4.5 m with the order A > B, B > A, A > B: between the couplings each must pass
-    through the other's width, which Stage III does not see and the shell stage resolves."""
-    common = {"length": 7.0, "width": 0.2, "thickness": 0.01, "edges": edges}
+def braided_strips(edges: int = 40, spacing: float = 0.1, inversions: int = 3) -> Design:
+    """Two strips side by side (their widths overlap in plan where ``spacing`` < 0.2 m),
+    coupled every 1.5 m with alternating order: A > B, B > A, A > B, ... over a span of
+    1.5 m × (inversions + 1), each 1 m longer than its span. Between the couplings each
+    must pass through the other's width, which Stage III does not see and the shell stage
+    resolves. The default is the three inversions over 6 m."""
+    span = 1.5 * (inversions + 1)
+    common = {"length": span + 1.0, "width": 0.2, "thickness": 0.01, "edges": edges}
     panels = [
-        {"name": "A", "start": [0.0, -spacing / 2, 0.0], "end": [6.0, -spacing / 2, 0.0], **common},
-        {"name": "B", "start": [0.0, spacing / 2, 0.0], "end": [6.0, spacing / 2, 0.0], **common},
+        {"name": "A", "start": [0.0, -spacing / 2, 0.0], "end": [span, -spacing / 2, 0.0], **common},
+        {"name": "B", "start": [0.0, spacing / 2, 0.0], "end": [span, spacing / 2, 0.0], **common},
     ]
     d = from_dict({"material": MATERIAL, "panels": panels})
     _, res = run_stages(d, ("I", "II"))
     a, b = (s.vertices for s in res["II"].panels)
     overlaps = []
-    for x, (over, under) in zip((1.5, 3.0, 4.5), (("A", "B"), ("B", "A"), ("A", "B")), strict=True):
+    for k in range(inversions):
+        x = 1.5 * (k + 1)
+        over, under = ("A", "B") if k % 2 == 0 else ("B", "A")
         i, j = np.argmin(np.abs(a[:, 0] - x)), np.argmin(np.abs(b[:, 0] - x))
         h = 0.5 * (a[i] + b[j])
         overlaps.append({"over": over, "under": under, "handle": [float(c) for c in h], "offset": 0.03})
