@@ -15,6 +15,7 @@ use std::collections::HashMap;
 use crate::energy::stencil::StencilConsts;
 use crate::energy::stencil_chain::vertex_derivatives;
 use crate::frame;
+use crate::hyperdual::D2;
 use crate::system::edge_error;
 use crate::{RodError, System};
 
@@ -315,7 +316,7 @@ impl System {
         scale: f64,
         out: &mut [f64],
     ) -> Result<(), RodError> {
-        let (b, t) = self.clamp_duals(k, x)?;
+        let (b, t) = self.clamp_energy::<D2<4, 10>>(k, x)?;
         let local = |a: usize| match a {
             0..=2 => (a, -1.0),
             3..=5 => (a - 3, 1.0),

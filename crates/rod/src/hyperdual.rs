@@ -8,7 +8,9 @@
 //! the work per operation. num-dual stays the independent oracle in tests.
 //!
 //! `N` variables, `M` = N(N+1)/2 packed entries, row-major lower triangle:
-//! entry (i, j), i ≥ j, is at i(i+1)/2 + j.
+//! entry (i, j), i ≥ j, is at i(i+1)/2 + j. `M` = 0 ([`D1`]) carries value and
+//! gradient only, for the evaluations that need no Hessian (the Hessian loops
+//! are then compiled out).
 
 use std::ops::{Add, Mul, Neg, Sub};
 
@@ -19,6 +21,8 @@ pub(crate) trait Real:
     Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Neg<Output = Self>
 {
     fn cst(v: f64) -> Self;
+    /// Variable number `i` with value `v` (for f64 the value alone).
+    fn var(v: f64, i: usize) -> Self;
     fn scale(self, s: f64) -> Self;
     fn recip(self) -> Self;
     fn sqrt(self) -> Self;
@@ -30,6 +34,10 @@ pub(crate) trait Real:
 impl Real for f64 {
     #[inline]
     fn cst(v: f64) -> Self {
+        v
+    }
+    #[inline]
+    fn var(v: f64, _: usize) -> Self {
         v
     }
     #[inline]
@@ -62,10 +70,16 @@ pub(crate) struct D2<const N: usize, const M: usize> {
     pub h: [f64; M],
 }
 
+/// Value and gradient over `N` variables.
+pub(crate) type D1<const N: usize> = D2<N, 0>;
+
 impl<const N: usize, const M: usize> D2<N, M> {
+    /// Whether the Hessian is carried (M > 0).
+    const SECOND: bool = M > 0;
+
     /// Variable number `i` with value `v`.
     pub fn var(v: f64, i: usize) -> Self {
-        debug_assert_eq!(M, N * (N + 1) / 2);
+        debug_assert!(M == 0 || M == N * (N + 1) / 2);
         let mut g = [0.0; N];
         g[i] = 1.0;
         Self { v, g, h: [0.0; M] }
@@ -88,6 +102,9 @@ impl<const N: usize, const M: usize> D2<N, M> {
         };
         for i in 0..N {
             out.g[i] = df * self.g[i];
+        }
+        if !Self::SECOND {
+            return out;
         }
         let mut k = 0;
         for i in 0..N {
@@ -151,6 +168,9 @@ impl<const N: usize, const M: usize> Mul for D2<N, M> {
         for i in 0..N {
             out.g[i] = self.v * o.g[i] + o.v * self.g[i];
         }
+        if !Self::SECOND {
+            return out;
+        }
         let mut k = 0;
         for i in 0..N {
             for j in 0..=i {
@@ -171,6 +191,10 @@ impl<const N: usize, const M: usize> Real for D2<N, M> {
             g: [0.0; N],
             h: [0.0; M],
         }
+    }
+    #[inline]
+    fn var(v: f64, i: usize) -> Self {
+        D2::var(v, i)
     }
     #[inline]
     fn scale(mut self, s: f64) -> Self {
@@ -217,6 +241,9 @@ impl<const N: usize, const M: usize> Real for D2<N, M> {
         };
         for i in 0..N {
             out.g[i] = fy * self.g[i] + fx * x.g[i];
+        }
+        if !Self::SECOND {
+            return out;
         }
         let mut k = 0;
         for i in 0..N {
@@ -378,13 +405,27 @@ pub(crate) fn lift3<const N: usize, const M: usize>(
 mod tests {
     use super::*;
 
-    /// f(x, y) = atan2(x·y, x − y²)·sqrt(x) + sin(y)/x, checked against
-    /// hand-written derivatives by a second dual at a few points.
+    /// f(x, y) = atan2(x·y, x − y²)·sqrt(x) + sin(y)/x, the test function below.
+    fn f<T: Real>(x: T, y: T) -> T {
+        (x * y).atan2(x - y * y) * x.sqrt() + y.sin_cos().0 * x.recip()
+    }
+
+    /// The first-order duals (no Hessian) give the second-order ones' value and
+    /// gradient bit for bit, and f64 its value: the Hessian terms never feed back.
+    #[test]
+    fn first_order_duals_and_f64_agree_with_the_second_order_ones() {
+        for (x0, y0) in [(0.7, 0.3), (1.9, -1.2), (0.4, 2.5)] {
+            let d2 = f(D2::<2, 3>::var(x0, 0), D2::<2, 3>::var(y0, 1));
+            let d1 = f(D1::<2>::var(x0, 0), D1::<2>::var(y0, 1));
+            assert_eq!(d1.v.to_bits(), d2.v.to_bits());
+            assert_eq!(d1.g.map(f64::to_bits), d2.g.map(f64::to_bits));
+            assert_eq!(f(<f64 as Real>::var(x0, 0), y0).to_bits(), d2.v.to_bits());
+        }
+    }
+
+    /// f checked against hand-written derivatives by a second dual at a few points.
     #[test]
     fn chain_rules_match_central_differences_of_the_gradient() {
-        fn f<T: Real>(x: T, y: T) -> T {
-            (x * y).atan2(x - y * y) * x.sqrt() + y.sin_cos().0 * x.recip()
-        }
         for (x0, y0) in [(0.7, 0.3), (1.9, -1.2), (0.4, 2.5)] {
             let d = f(D2::<2, 3>::var(x0, 0), D2::<2, 3>::var(y0, 1));
             assert!((d.v - f(x0, y0)).abs() < 1e-14);

@@ -13,7 +13,7 @@ use crate::energy::clamp::{self, Clamp, ClampEnd};
 use crate::energy::stencil_chain::EdgeRot;
 use crate::energy::{self, bend, chunk, load, twist};
 use crate::frame::{self, EdgeFault, EdgeFrame, V3};
-use crate::hyperdual::D2;
+use crate::hyperdual::{Real, D1};
 use crate::{RodError, Stiffness};
 
 /// Input description of one rod. Lengths: n+1 positions, n edges (n ≥ 3).
@@ -590,19 +590,15 @@ impl System {
         }
     }
 
-    /// Clamp `k`'s (bending, twisting) energy as duals over its edge's (e, θ).
-    pub(crate) fn clamp_duals(
-        &self,
-        k: usize,
-        x: &[f64],
-    ) -> Result<(D2<4, 10>, D2<4, 10>), RodError> {
+    /// Clamp `k`'s (bending, twisting) energy as `T` over its edge's (e, θ).
+    pub(crate) fn clamp_energy<T: Real>(&self, k: usize, x: &[f64]) -> Result<(T, T), RodError> {
         let c = &self.clamps[k];
         let j = self.clamp_edge(k);
         let rod = &self.rods[c.rod];
         let e = self.pos(x, c.rod, j + 1) - self.pos(x, c.rod, j);
         // The edge's own checks (zero length, reversed tangent) first.
         self.edge_frame(x, c.rod, j)?;
-        clamp::energy_d2(
+        clamp::energy(
             c,
             [e.x, e.y, e.z],
             x[self.theta_index(c.rod, j)],
@@ -624,24 +620,28 @@ impl System {
         x: &[f64],
         grad: Option<&mut [f64]>,
     ) -> Result<EnergyTerms, RodError> {
-        let (b, t) = self.clamp_duals(k, x)?;
-        if let Some(g) = grad {
-            let c = &self.clamps[k];
-            let j = self.clamp_edge(k);
-            let (ia, ib) = (
-                self.position_index(c.rod, j),
-                self.position_index(c.rod, j + 1),
-            );
-            for a in 0..3 {
-                let d = b.g[a] + t.g[a];
-                g[ia + a] -= d;
-                g[ib + a] += d;
+        let (bend, twist) = match grad {
+            None => self.clamp_energy::<f64>(k, x)?,
+            Some(g) => {
+                let (b, t) = self.clamp_energy::<D1<4>>(k, x)?;
+                let c = &self.clamps[k];
+                let j = self.clamp_edge(k);
+                let (ia, ib) = (
+                    self.position_index(c.rod, j),
+                    self.position_index(c.rod, j + 1),
+                );
+                for a in 0..3 {
+                    let d = b.g[a] + t.g[a];
+                    g[ia + a] -= d;
+                    g[ib + a] += d;
+                }
+                g[self.theta_index(c.rod, j)] += b.g[3] + t.g[3];
+                (b.v, t.v)
             }
-            g[self.theta_index(c.rod, j)] += b.g[3] + t.g[3];
-        }
+        };
         Ok(EnergyTerms {
-            bend: b.v,
-            twist: t.v,
+            bend,
+            twist,
             ..Default::default()
         })
     }

@@ -18,8 +18,9 @@
 //! edge count. A vertex v < n is the point (v, 0); the last vertex is
 //! (n − 1, 1).
 
+use crate::energy::stencil::edge_dual;
 use crate::frame::V3;
-use crate::hyperdual::{lift3, material_frame, Real, D2, R3};
+use crate::hyperdual::{lift3, Real, D1, D2, R3};
 use crate::{RodError, System};
 
 /// Kind of overlap coupling.
@@ -100,6 +101,29 @@ pub(crate) fn point_weights(n: usize, edge: usize, s: f64) -> Vec<(usize, f64)> 
         })
         .filter(|w| w.1 != 0.0)
         .collect()
+}
+
+/// The number types the stacked coupling's normal is evaluated in ([`Overlap::normal`]).
+trait Normal: Real {
+    fn normal(o: &Overlap, sys: &System, x: &[f64]) -> Result<R3<Self>, RodError>;
+}
+
+impl Normal for f64 {
+    fn normal(o: &Overlap, sys: &System, x: &[f64]) -> Result<R3<f64>, RodError> {
+        o.normal_from(|edge, first| o.edge_m2::<f64>(sys, x, edge, first))
+    }
+}
+
+impl Normal for D1<8> {
+    fn normal(o: &Overlap, sys: &System, x: &[f64]) -> Result<R3<Self>, RodError> {
+        o.normal_from(|edge, first| o.edge_m2::<D1<8>>(sys, x, edge, first))
+    }
+}
+
+impl Normal for D2<8, 36> {
+    fn normal(o: &Overlap, sys: &System, x: &[f64]) -> Result<R3<Self>, RodError> {
+        o.normal_from(|edge, first| Ok(lift3(&o.edge_m2::<D2<4, 10>>(sys, x, edge, 0)?, first)))
+    }
 }
 
 impl Overlap {
@@ -216,28 +240,51 @@ impl Overlap {
         out
     }
 
-    /// The over rod's unit normal at the coupled point, as second-order duals
-    /// over (e_j, θ_j, e_{j+1}, θ_{j+1}); the edges' frames through the
-    /// time-parallel transport from their sources.
-    fn normal(&self, sys: &System, x: &[f64]) -> Result<R3<D2<8, 36>>, RodError> {
-        let (rod, j) = (self.over.0, self.normal.0);
+    /// Edge `edge` of the over rod: its m₂ at x as `T`, its (e, θ) the
+    /// variables `first`..`first` + 4 (f64: the value), the frame through the
+    /// time-parallel transport from its source.
+    fn edge_m2<T: Real>(
+        &self,
+        sys: &System,
+        x: &[f64],
+        edge: usize,
+        first: usize,
+    ) -> Result<R3<T>, RodError> {
+        let rod = self.over.0;
         let r = &sys.rods[rod];
-        let m2 = |edge: usize, offset: usize| -> Result<R3<D2<8, 36>>, RodError> {
-            // Fails like the values for an unusable edge.
-            let f = sys.edge_frame(x, rod, edge)?;
-            let e = f.t * f.len;
-            let th = x[sys.theta_index(rod, edge)];
-            let v: [D2<4, 10>; 4] =
-                std::array::from_fn(|k| D2::var(if k < 3 { e[k] } else { th }, k));
-            let (_, [_, _, _, m2]) =
-                material_frame([v[0], v[1], v[2]], v[3], &r.src_t[edge], &r.src_d1[edge]);
-            Ok(lift3(&m2, offset))
-        };
-        let a = self.normal.1;
-        let (ma, mb) = (m2(j, 0)?, m2(j + 1, 4)?);
-        let m: R3<D2<8, 36>> = std::array::from_fn(|k| ma[k].scale(1.0 - a) + mb[k].scale(a));
+        // Fails like the values for an unusable edge.
+        let f = sys.edge_frame(x, rod, edge)?;
+        let e = f.t * f.len;
+        let th = x[sys.theta_index(rod, edge)];
+        let (_, [_, _, _, m2], _) = edge_dual::<T>(
+            [e[0], e[1], e[2]],
+            th,
+            &r.src_t[edge],
+            &r.src_d1[edge],
+            first,
+        );
+        Ok(m2)
+    }
+
+    /// The over rod's unit normal at the coupled point from the m₂ of the two
+    /// edges (j, j + 1) that bracket it, as `edge_m2(edge, first)` gives them:
+    /// each over its own (e, θ) numbered from `first` (0 for j, 4 for j + 1).
+    fn normal_from<T: Real>(
+        &self,
+        edge_m2: impl Fn(usize, usize) -> Result<R3<T>, RodError>,
+    ) -> Result<R3<T>, RodError> {
+        let (j, a) = self.normal;
+        let (ma, mb) = (edge_m2(j, 0)?, edge_m2(j + 1, 4)?);
+        let m: R3<T> = std::array::from_fn(|k| ma[k].scale(1.0 - a) + mb[k].scale(a));
         let inv = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt().recip();
         Ok(std::array::from_fn(|k| m[k] * inv))
+    }
+
+    /// The normal's value (f64), or as duals over (e_j, θ_j, e_{j+1}, θ_{j+1})
+    /// of first order (`D1<8>`, for the Jacobian) or second (`D2<8, 36>`, for
+    /// the Hessian: each edge's frame over its own four variables, then lifted).
+    fn normal<T: Normal>(&self, sys: &System, x: &[f64]) -> Result<R3<T>, RodError> {
+        T::normal(self, sys, x)
     }
 
     pub fn n_rows(&self) -> usize {
@@ -260,9 +307,9 @@ impl Overlap {
         let d = self.offset;
         match self.kind {
             OverlapKind::Stacked => {
-                let m = self.normal(sys, x)?;
+                let m = self.normal::<f64>(sys, x)?;
                 for k in 0..3 {
-                    out[k] = v[k] - d * m[k].v;
+                    out[k] = v[k] - d * m[k];
                 }
             }
             OverlapKind::Vertical => {
@@ -317,7 +364,7 @@ impl Overlap {
     ) -> Result<(), RodError> {
         match self.kind {
             OverlapKind::Stacked => {
-                let m = self.normal(sys, x)?;
+                let m = self.normal::<D1<8>>(sys, x)?;
                 for mk in &m {
                     for (_, w) in self.terms(sys) {
                         push(w);
@@ -399,7 +446,7 @@ impl Overlap {
             }
             OverlapKind::Stacked => {
                 // λ·(v − d m̂): only m̂ is not linear.
-                let m = self.normal(sys, x)?;
+                let m = self.normal::<D2<8, 36>>(sys, x)?;
                 let s = (m[0].scale(lambda[0]) + m[1].scale(lambda[1]) + m[2].scale(lambda[2]))
                     .scale(-self.offset);
                 // H over the 11 columns = T H Tᵀ, T the chain of normal_chain.

@@ -20,13 +20,13 @@
 //! "next edge").
 //!
 //! Energy, gradient and Hessian come from one evaluation of the stencil's
-//! generic vertex energy in second-order dual numbers over the end edge's
-//! four variables (e, θ): the same formula as the interior vertices, so the
-//! two cannot drift apart.
+//! generic vertex energy over the end edge's four variables (e, θ), in f64,
+//! first- or second-order dual numbers as the caller needs: the same formula
+//! as the interior vertices, so the two cannot drift apart.
 
 use crate::energy::stencil::{edge_dual, vertex_energy, EdgeDual, StencilConsts};
 use crate::frame::{self, V3};
-use crate::hyperdual::{Real, D2};
+use crate::hyperdual::Real;
 use crate::Stiffness;
 
 /// Which end of a rod a clamp holds.
@@ -66,11 +66,11 @@ fn clamp_frame<T: Real>(c: &Clamp) -> EdgeDual<T> {
     )
 }
 
-/// The clamp's (bending, twisting) energy as dual numbers over the end edge's
-/// (e, θ): `e` the end edge vector, `theta` its angle, (`st`, `sd1`) its source,
+/// The clamp's (bending, twisting) energy as `T` over the end edge's (e, θ):
+/// `e` the end edge vector, `theta` its angle, (`st`, `sd1`) its source,
 /// `rest_len` its rest length. Errors (as 1 + d·t) where the edge folds back on
 /// the clamp.
-pub(crate) fn energy_d2(
+pub(crate) fn energy<T: Real>(
     c: &Clamp,
     e: [f64; 3],
     theta: f64,
@@ -78,14 +78,15 @@ pub(crate) fn energy_d2(
     sd1: &V3,
     rest_len: f64,
     stiffness: Stiffness,
-) -> Result<(D2<4, 10>, D2<4, 10>), f64> {
-    let edge = edge_dual(e, theta, st, sd1);
-    let t = V3::new(edge.1[0][0].v, edge.1[0][1].v, edge.1[0][2].v);
-    let opc = 1.0 + c.tangent.dot(&t);
+) -> Result<(T, T), f64> {
+    // The edge's unit tangent as material_frame computes it.
+    let inv = 1.0 / (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+    let opc = 1.0 + c.tangent.dot(&V3::new(e[0] * inv, e[1] * inv, e[2] * inv));
     if opc.is_nan() || opc <= frame::FOLD_TOLERANCE {
         return Err(opc);
     }
-    let clamp = clamp_frame::<D2<4, 10>>(c);
+    let edge = edge_dual::<T>(e, theta, st, sd1, 0);
+    let clamp = clamp_frame::<T>(c);
     let consts = |s: Stiffness| StencilConsts {
         rest_len: [rest_len, rest_len],
         rest_curvature: &[0.0; 4],
@@ -113,7 +114,7 @@ pub(crate) fn energy_d2(
     let twist = if stiffness.beta != 0.0 {
         only(0.0, 1.0)
     } else {
-        D2::cst(0.0)
+        T::cst(0.0)
     };
     Ok((bend, twist))
 }
@@ -121,6 +122,7 @@ pub(crate) fn energy_d2(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::hyperdual::{D1, D2};
 
     /// A straight clamp continuing a straight edge with the same material frame
     /// stores nothing; a turn of φ stores ≈ B φ²/|ē| (the half-cell curvature).
@@ -141,16 +143,52 @@ mod tests {
             director: r,
             angle: 0.0,
         };
-        let (b, tw) = energy_d2(&c, [0.5, 0.0, 0.0], 0.0, &t, &r, 0.5, s).unwrap();
+        let (b, tw) = energy::<D2<4, 10>>(&c, [0.5, 0.0, 0.0], 0.0, &t, &r, 0.5, s).unwrap();
         assert!(b.v.abs() < 1e-15 && tw.v.abs() < 1e-15);
         // Turn the edge by φ about z (isotropic B): E = B (2 tan(φ/2))² / |ē|.
         let phi: f64 = 0.1;
         let e = [0.5 * phi.cos(), 0.5 * phi.sin(), 0.0];
-        let (b, _) = energy_d2(&c, e, 0.0, &t, &r, 0.5, s).unwrap();
+        let (b, _) = energy::<D2<4, 10>>(&c, e, 0.0, &t, &r, 0.5, s).unwrap();
         let kb = 2.0 * (0.5 * phi).tan();
         assert!((b.v - 3.0 * kb * kb / 0.5).abs() < 1e-12);
         // Twist the edge by ψ about its (unchanged) tangent: E = β ψ²/|ē|.
-        let (_, tw) = energy_d2(&c, [0.5, 0.0, 0.0], 0.3, &t, &r, 0.5, s).unwrap();
+        let (_, tw) = energy::<D2<4, 10>>(&c, [0.5, 0.0, 0.0], 0.3, &t, &r, 0.5, s).unwrap();
         assert!((tw.v - 2.0 * 0.09 / 0.5).abs() < 1e-12);
+    }
+
+    /// The energy in f64 and its gradient in first-order duals are the
+    /// second-order evaluation's, bit for bit, at a turned and twisted edge.
+    #[test]
+    fn f64_and_first_order_evaluations_match_the_second_order_one() {
+        let s = Stiffness {
+            b11: 3.0,
+            b22: 0.7,
+            beta: 2.0,
+            stretch: 0.0,
+        };
+        let t = V3::new(0.8, 0.0, 0.6);
+        let r = V3::new(0.0, 1.0, 0.0);
+        for end in [ClampEnd::Start, ClampEnd::End] {
+            let c = Clamp {
+                rod: 0,
+                end,
+                tangent: t,
+                director: r,
+                angle: 0.4,
+            };
+            let e = [0.31, -0.12, 0.27];
+            let (b2, t2) = energy::<D2<4, 10>>(&c, e, 0.9, &t, &r, 0.45, s).unwrap();
+            let (b1, t1) = energy::<D1<4>>(&c, e, 0.9, &t, &r, 0.45, s).unwrap();
+            let (b0, t0) = energy::<f64>(&c, e, 0.9, &t, &r, 0.45, s).unwrap();
+            assert!(b2.v > 1e-3 && t2.v > 1e-3); // a non-trivial configuration
+            for (one, two) in [(b1, b2), (t1, t2)] {
+                assert_eq!(one.v.to_bits(), two.v.to_bits());
+                assert_eq!(one.g.map(f64::to_bits), two.g.map(f64::to_bits));
+            }
+            assert_eq!(
+                (b0.to_bits(), t0.to_bits()),
+                (b2.v.to_bits(), t2.v.to_bits())
+            );
+        }
     }
 }

@@ -131,10 +131,17 @@ pub(crate) fn vertex_energy_d2(
     finish(strains_d2(f0, f1, c), [f0.0.lift(0), f1.0.lift(4)], c)
 }
 
-/// The dual frame of one edge over its own four variables (e, θ).
+/// The frame of one edge, as `T` over its own four variables (e, θ) (numbered
+/// from `first`; f64: the values).
 #[inline(always)]
-pub(crate) fn edge_dual(e: [f64; 3], theta: f64, st: &V3, sd1: &V3) -> EdgeDual<D2<4, 10>> {
-    let v: [D2<4, 10>; 4] = std::array::from_fn(|k| D2::var(if k < 3 { e[k] } else { theta }, k));
+pub(crate) fn edge_dual<T: Real>(
+    e: [f64; 3],
+    theta: f64,
+    st: &V3,
+    sd1: &V3,
+    first: usize,
+) -> EdgeDual<T> {
+    let v: [T; 4] = std::array::from_fn(|k| T::var(if k < 3 { e[k] } else { theta }, first + k));
     let (len, f) = material_frame([v[0], v[1], v[2]], v[3], st, sd1);
     (len, f, v[3])
 }
@@ -219,8 +226,8 @@ mod tests {
                 ..c
             };
             let eval = |x: &[f64; 8], variant: u8| {
-                let f0 = edge_dual([x[0], x[1], x[2]], x[3], &st[0], &sd[0]);
-                let f1 = edge_dual([x[4], x[5], x[6]], x[7], &st[1], &sd[1]);
+                let f0 = edge_dual::<D2<4, 10>>([x[0], x[1], x[2]], x[3], &st[0], &sd[0], 0);
+                let f1 = edge_dual::<D2<4, 10>>([x[4], x[5], x[6]], x[7], &st[1], &sd[1], 0);
                 let k = if variant == 0 { &c } else { &bend_only };
                 let mut s = strains_d2(&f0, &f1, k);
                 match variant {
@@ -304,8 +311,8 @@ mod tests {
                     stretch: ea,
                 },
             };
-            let f0 = edge_dual(e[0], 0.7, &st[0], &sd[0]);
-            let f1 = edge_dual(e[1], -1.3, &st[1], &sd[1]);
+            let f0 = edge_dual::<D2<4, 10>>(e[0], 0.7, &st[0], &sd[0], 0);
+            let f1 = edge_dual::<D2<4, 10>>(e[1], -1.3, &st[1], &sd[1], 0);
             let fast = vertex_energy_d2(&f0, &f1, &c);
             let plain = vertex_energy(&lift_edge(&f0, 0), &lift_edge(&f1, 4), &c);
             let scale = plain.h.iter().fold(0.0f64, |m, v| m.max(v.abs()));

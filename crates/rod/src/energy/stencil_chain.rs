@@ -525,8 +525,8 @@ mod tests {
                     stretch: if case % 5 == 2 { 0.0 } else { r(1.0, 50.0) },
                 },
             };
-            let f0 = edge_dual([e0.x, e0.y, e0.z], th0, &st[0], &sd[0]);
-            let f1 = edge_dual([e1.x, e1.y, e1.z], th1, &st[1], &sd[1]);
+            let f0 = edge_dual::<D2<4, 10>>([e0.x, e0.y, e0.z], th0, &st[0], &sd[0], 0);
+            let f1 = edge_dual::<D2<4, 10>>([e1.x, e1.y, e1.z], th1, &st[1], &sd[1], 0);
             let j0 = EdgeRot::new(&e0, 1e-3, &st[0], &sd[0], th0).unwrap();
             let j1 = EdgeRot::new(&e1, 1e-3, &st[1], &sd[1], th1).unwrap();
             same_rot(&j0, &f0);
@@ -623,8 +623,8 @@ mod tests {
         let (st, sd) = crate::energy::stencil::test_sources();
         let rest = [0.1, -0.2, 0.05, 0.3];
         let c = crate::energy::stencil::strong_axis_test_consts(&rest);
-        let f0 = edge_dual([0.9, 0.35, -0.4], 0.7, &st[0], &sd[0]);
-        let f1 = edge_dual([0.9, 0.8, -0.2], 1.6, &st[1], &sd[1]);
+        let f0 = edge_dual::<D2<4, 10>>([0.9, 0.35, -0.4], 0.7, &st[0], &sd[0], 0);
+        let f1 = edge_dual::<D2<4, 10>>([0.9, 0.8, -0.2], 1.6, &st[1], &sd[1], 0);
         let want = vertex_energy_d2(&f0, &f1, &c);
         let target = want_target(&f0, &f1, &c);
         let j0 = EdgeRot::new(&V3::new(0.9, 0.35, -0.4), 1.0, &st[0], &sd[0], 0.7).unwrap();
