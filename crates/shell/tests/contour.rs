@@ -196,6 +196,33 @@ fn bvh_broad_phase_finds_every_intersecting_pair() {
     assert_eq!(cm.exhaustive_pairs(&moved), brute2);
 }
 
+#[test]
+fn exhaustive_sweep_along_any_axis_equals_brute_force() {
+    // Soups squeezed along one axis (a band in x, y or z, as a strip running
+    // along another axis is): the sweep then goes along a wide axis, and still
+    // finds exactly the pairs brute force finds.
+    for (axis, seed) in [(0, 11), (1, 12), (2, 13)] {
+        let mut r = rng(seed);
+        let mut squeeze = V3::new(1.0, 1.0, 1.0);
+        squeeze[axis] = 0.02;
+        let mut pts = Vec::new();
+        let mut tris = Vec::new();
+        for i in 0..500 {
+            let c = random_v3(&mut r, 1.0).component_mul(&squeeze);
+            for _ in 0..3 {
+                pts.push(c + random_v3(&mut r, 0.12));
+            }
+            tris.push([3 * i, 3 * i + 1, 3 * i + 2]);
+        }
+        let mut mesh = ShellMesh::new();
+        mesh.add_mesh(&pts, None, &tris).unwrap();
+        let (_, cm) = model(&mesh);
+        let brute = cm.brute_force_pairs(&pts);
+        assert!(brute.len() > 30, "axis {axis}: only {} pairs", brute.len());
+        assert_eq!(cm.exhaustive_pairs(&pts), brute, "axis {axis}");
+    }
+}
+
 /// Net push on surface A (vertices `0..na`), with a given k.
 fn net_push(mesh: &ShellMesh, x: &[V3], na: usize, k: f64) -> (V3, usize) {
     let (topo, mut cm) = model(mesh);

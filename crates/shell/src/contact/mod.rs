@@ -51,6 +51,9 @@ use crate::error::ShellError;
 use crate::mesh::{Topology, NO_TRIANGLE, V3};
 use narrow::{boxes_overlap, edge_hit_with_sides, orient_face, share_vertex};
 
+/// A triangle's extent along one axis: (lowest, highest, triangle).
+type Span = (f64, f64, usize);
+
 /// Default skin of the cached broad phase, in mean edge lengths ℓ (see
 /// [`ContactModel::with_skin_margin`]). It trades the rebuilds (a BVH
 /// traversal) against the stored list filtered every step, mostly the
@@ -366,26 +369,17 @@ impl ContactModel {
     }
 
     /// Exhaustive exact check, independent of the BVH: every pair of
-    /// triangles is considered; a sort-and-sweep on x skips exactly the
-    /// pairs whose x-extents are disjoint (they cannot intersect), then the
-    /// remaining boxes and the exact test decide. Returns every
-    /// intersecting pair.
+    /// triangles is considered; a sort-and-sweep along one axis skips
+    /// exactly the pairs whose extents along it are disjoint (they cannot
+    /// intersect), then the remaining boxes and the exact test decide.
+    /// Returns every intersecting pair. The axis is the one along which the
+    /// fewest pairs overlap ([`Self::sweep_spans`]).
     pub fn exhaustive_pairs(&self, x: &[V3]) -> Vec<IntersectionPair> {
         let n = self.tris.len();
-        let mut spans: Vec<(f64, f64, usize)> = self
-            .tris
-            .iter()
-            .enumerate()
-            .map(|(i, t)| {
-                let (a, b, c) = (x[t[0]].x, x[t[1]].x, x[t[2]].x);
-                (a.min(b).min(c), a.max(b).max(c), i)
-            })
-            .collect();
-        // Non-finite coordinates would sort anywhere: check those by brute force.
-        if spans.iter().any(|s| !(s.0.is_finite() && s.1.is_finite())) {
+        let Some(spans) = self.sweep_spans(x) else {
+            // Non-finite coordinates would sort anywhere: check those by brute force.
             return self.brute_force_pairs(x);
-        }
-        spans.sort_by(|a, b| a.0.total_cmp(&b.0));
+        };
         let mut out = Vec::new();
         for s in 0..n {
             let (_, hi, i) = spans[s];
@@ -404,6 +398,41 @@ impl ContactModel {
         }
         out.sort_by_key(|p| p.triangles);
         out
+    }
+
+    /// Each triangle's extent [`Span`] along the sweep axis, sorted
+    /// by lo; None if a coordinate is not finite. The axis is the one with the
+    /// fewest overlapping extents (counted in O(n log n)): a strip running
+    /// along y has all its triangles in one narrow band of x, and a sweep on x
+    /// would test every pair of them (on the trefoil's shell mesh, 8 % of the
+    /// whole run went into the sweep on x).
+    fn sweep_spans(&self, x: &[V3]) -> Option<Vec<Span>> {
+        let mut best: Option<(usize, Vec<Span>)> = None;
+        #[allow(clippy::needless_range_loop)] // the axis indexes each vertex's coordinates
+        for axis in 0..3 {
+            let mut spans: Vec<Span> = self
+                .tris
+                .iter()
+                .enumerate()
+                .map(|(i, t)| {
+                    let (a, b, c) = (x[t[0]][axis], x[t[1]][axis], x[t[2]][axis]);
+                    (a.min(b).min(c), a.max(b).max(c), i)
+                })
+                .collect();
+            if spans.iter().any(|s| !(s.0.is_finite() && s.1.is_finite())) {
+                return None;
+            }
+            spans.sort_by(|a, b| a.0.total_cmp(&b.0));
+            // Pairs the sweep visits: for each span, the later ones starting
+            // at or before its end.
+            let overlaps: usize = (0..spans.len())
+                .map(|s| spans[s + 1..].partition_point(|t| t.0 <= spans[s].1))
+                .sum();
+            if best.as_ref().is_none_or(|b| overlaps < b.0) {
+                best = Some((overlaps, spans));
+            }
+        }
+        best.map(|b| b.1)
     }
 
     /// O(n²) check of every pair (for tests and small meshes).
