@@ -6,7 +6,16 @@ from typing import Any, TypeAlias, final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["__version__", "RodSystem", "section_stiffness", "near_pairs", "ShellMesh", "ShellSimulation", "ShellNotConverged"]
+__all__ = [
+    "__version__",
+    "RodSystem",
+    "section_stiffness",
+    "near_pairs",
+    "pardiso_calls",
+    "ShellMesh",
+    "ShellSimulation",
+    "ShellNotConverged",
+]
 
 __version__: str
 
@@ -26,6 +35,10 @@ def section_stiffness(
     stretch: bool = False,
 ) -> tuple[float, float, float, float]:
     """(b11 strong axis E t w³/12, b22 weak axis E w t³/12, beta = G J, EA or 0)."""
+
+def pardiso_calls() -> tuple[int, int, int]:
+    """(analyses, factorisations, right-hand sides solved) by the Pardiso entry points
+    that Ipopt's ``linear_solver pardiso`` loads from this extension (crates/kkt)."""
 
 def near_pairs(
     vertices: _Reals,

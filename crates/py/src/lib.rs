@@ -4,6 +4,7 @@ use pyo3::prelude::*;
 
 mod arrays;
 mod guard;
+mod pardiso;
 mod rod;
 mod shell;
 
@@ -12,5 +13,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     rod::register(m)?;
     shell::register(m)?;
+    pardiso::register(m)?;
     Ok(())
 }

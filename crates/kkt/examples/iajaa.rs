@@ -1,0 +1,70 @@
+//! Factorises KKT matrices that Ipopt wrote (`IPOPT_WRITE_MAT=1` with
+//! `linear_solver pardiso`: files `<prefix>_<iter>-<count>.iajaa`) and prints,
+//! per file, the dimension, entries of L, rows held back by the ordering,
+//! inertia, perturbed pivots and the solve's relative residual.
+//!
+//!     cargo run -p interlace-kkt --release --example iajaa -- FILE...
+
+use kkt::KktLdlt;
+
+fn main() {
+    for path in std::env::args().skip(1) {
+        let text = std::fs::read_to_string(&path).expect("readable file");
+        let mut it = text.split_whitespace();
+        let mut int = || {
+            it.next()
+                .expect("more numbers")
+                .parse::<f64>()
+                .expect("a number")
+        };
+        let n = int() as usize;
+        let nnz = int() as usize;
+        let row_ptr: Vec<usize> = (0..=n).map(|_| int() as usize - 1).collect();
+        let col_idx: Vec<usize> = (0..nnz).map(|_| int() as usize - 1).collect();
+        let values: Vec<f64> = (0..nnz).map(|_| int()).collect();
+        let rhs: Vec<f64> = (0..n).map(|_| int()).collect();
+        let mut ldlt = KktLdlt::analyse(n, &row_ptr, &col_idx, &values).expect("analysis");
+        let t = std::time::Instant::now();
+        let inertia = ldlt.factorize(&values).expect("factorisation");
+        let factor_us = t.elapsed().as_secs_f64() * 1e6;
+        let mut x = rhs.clone();
+        ldlt.solve_in_place(&mut x).expect("solve");
+        // residual of the symmetric matrix given by its upper triangle
+        let mut r = rhs.clone();
+        for i in 0..n {
+            for p in row_ptr[i]..row_ptr[i + 1] {
+                let j = col_idx[p];
+                r[i] -= values[p] * x[j];
+                if i != j {
+                    r[j] -= values[p] * x[i];
+                }
+            }
+        }
+        if std::env::var_os("IAJAA_ROWS").is_some() {
+            for &row in ldlt.perturbed_rows() {
+                let entries: Vec<String> = (0..n)
+                    .flat_map(|i| (row_ptr[i]..row_ptr[i + 1]).map(move |p| (i, p)))
+                    .filter(|&(i, p)| i == row || col_idx[p] == row)
+                    .map(|(i, p)| {
+                        format!(
+                            "{}:{:.3e}",
+                            if i == row { col_idx[p] } else { i },
+                            values[p]
+                        )
+                    })
+                    .collect();
+                println!("  row {row}: {}", entries.join(" "));
+            }
+        }
+        let norm = |v: &[f64]| v.iter().map(|a| a.abs()).fold(0.0, f64::max);
+        println!(
+            "{path}: n {n} nnz {nnz} L {} held {} +{} -{} perturbed {} factor {factor_us:.0} us residual {:.1e}",
+            ldlt.factor_nnz(),
+            ldlt.held_back(),
+            inertia.positive,
+            inertia.negative,
+            inertia.perturbed,
+            norm(&r) / norm(&rhs).max(1e-300)
+        );
+    }
+}

@@ -1,0 +1,411 @@
+//! Up-looking simplicial `P A Pᵀ = L D Lᵀ` with the inertia of `D`.
+//!
+//! Written here rather than taken from faer's simplicial LDLᵀ: faer's dynamic
+//! regularisation tests every pivot against one absolute ε, while the KKT
+//! pivots legitimately span many decades (a constraint row's Schur pivot is
+//! `−J²/(h + δₓ)` with δₓ up to 10⁸); the test here is relative to what was
+//! summed into each pivot, which needs the row's accumulated magnitudes
+//! inside the elimination loop. The elimination tree and column counts are
+//! the classic ones (Liu; Davis, *Direct Methods for Sparse Linear Systems*,
+//! §4), the row patterns come from walking that tree.
+
+use crate::{ordering, KktError, BACKWARD_ERROR, MAX_REFINEMENT, PIVOT_TOLERANCE};
+
+const NONE: usize = usize::MAX;
+
+/// Inertia of the last factorisation: pivots of each sign, and how many were
+/// perturbed (counted in `positive`/`negative` by the sign they were given).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Inertia {
+    pub positive: usize,
+    pub negative: usize,
+    pub perturbed: usize,
+}
+
+/// Symbolic analysis (once per pattern) and the numeric factor (per matrix).
+#[derive(Debug)]
+pub struct KktLdlt {
+    n: usize,
+    /// `fwd[k]`: the original row eliminated k-th.
+    fwd: Vec<usize>,
+    held_back: usize,
+    /// `P A Pᵀ`'s upper triangle by columns (row ≤ column), and where each
+    /// input entry lands in it.
+    a_ptr: Vec<usize>,
+    a_idx: Vec<usize>,
+    a_val: Vec<f64>,
+    target: Vec<usize>,
+    /// Each input entry's row (for error messages).
+    entry_row: Vec<usize>,
+    /// Elimination tree and the strictly lower `L` by columns.
+    parent: Vec<usize>,
+    l_ptr: Vec<usize>,
+    l_idx: Vec<usize>,
+    l_val: Vec<f64>,
+    d: Vec<f64>,
+    // Workspace.
+    l_len: Vec<usize>,
+    flag: Vec<usize>,
+    stack: Vec<usize>,
+    y: Vec<f64>,
+    x: Vec<f64>,
+    r: Vec<f64>,
+    perturbed_rows: Vec<usize>,
+    inertia: Option<Inertia>,
+}
+
+impl KktLdlt {
+    /// Analyses the upper triangle given by compressed rows (0-based,
+    /// columns ≥ row, strictly increasing in each row; a missing diagonal is
+    /// a zero). `values` (the first matrix) decide which rows wait for a
+    /// neighbour in the ordering.
+    pub fn analyse(
+        n: usize,
+        row_ptr: &[usize],
+        col_idx: &[usize],
+        values: &[f64],
+    ) -> Result<Self, KktError> {
+        validate(n, row_ptr, col_idx)?;
+        let nnz = col_idx.len();
+        if values.len() != nnz {
+            return Err(KktError::Length {
+                what: "matrix values",
+                expected: nnz,
+                got: values.len(),
+            });
+        }
+        let (fwd, held_back) = ordering::order(n, row_ptr, col_idx, values)?;
+        let mut inv = vec![0usize; n];
+        for (k, &old) in fwd.iter().enumerate() {
+            inv[old] = k;
+        }
+
+        // P A Pᵀ, upper triangle by columns: entry (r, c) goes to column
+        // max(inv r, inv c).
+        let mut a_ptr = vec![0usize; n + 1];
+        for r in 0..n {
+            for &c in &col_idx[row_ptr[r]..row_ptr[r + 1]] {
+                a_ptr[inv[r].max(inv[c]) + 1] += 1;
+            }
+        }
+        for k in 0..n {
+            a_ptr[k + 1] += a_ptr[k];
+        }
+        let mut next = a_ptr.clone();
+        let mut a_idx = vec![0usize; nnz];
+        let mut target = vec![0usize; nnz];
+        let mut entry_row = vec![0usize; nnz];
+        for r in 0..n {
+            for p in row_ptr[r]..row_ptr[r + 1] {
+                entry_row[p] = r;
+                let (i, j) = (inv[r], inv[col_idx[p]]);
+                let col = i.max(j);
+                a_idx[next[col]] = i.min(j);
+                target[p] = next[col];
+                next[col] += 1;
+            }
+        }
+
+        // Elimination tree and column counts of L.
+        let mut parent = vec![NONE; n];
+        let mut flag = vec![NONE; n];
+        let mut l_len = vec![0usize; n];
+        for k in 0..n {
+            flag[k] = k;
+            for &start in &a_idx[a_ptr[k]..a_ptr[k + 1]] {
+                let mut i = start;
+                while i < k && flag[i] != k {
+                    if parent[i] == NONE {
+                        parent[i] = k;
+                    }
+                    l_len[i] += 1;
+                    flag[i] = k;
+                    i = parent[i];
+                }
+            }
+        }
+        let mut l_ptr = vec![0usize; n + 1];
+        for k in 0..n {
+            l_ptr[k + 1] = l_ptr[k] + l_len[k];
+        }
+        let l_nnz = l_ptr[n];
+        Ok(KktLdlt {
+            n,
+            fwd,
+            held_back,
+            a_ptr,
+            a_idx,
+            a_val: vec![0.0; nnz],
+            target,
+            entry_row,
+            parent,
+            l_ptr,
+            l_idx: vec![0; l_nnz],
+            l_val: vec![0.0; l_nnz],
+            d: vec![0.0; n],
+            l_len,
+            flag,
+            stack: vec![0; n],
+            y: vec![0.0; n],
+            x: vec![0.0; n],
+            r: vec![0.0; n],
+            perturbed_rows: Vec::new(),
+            inertia: None,
+        })
+    }
+
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Entries of `L` below the diagonal.
+    pub fn factor_nnz(&self) -> usize {
+        self.l_ptr[self.n]
+    }
+
+    /// Rows the ordering held back until a neighbour was eliminated.
+    pub fn held_back(&self) -> usize {
+        self.held_back
+    }
+
+    /// The last factorisation's inertia (`None` before one, or after a failed one).
+    pub fn inertia(&self) -> Option<Inertia> {
+        self.inertia
+    }
+
+    /// The original rows whose pivots the last factorisation perturbed.
+    pub fn perturbed_rows(&self) -> &[usize] {
+        &self.perturbed_rows
+    }
+
+    /// Factorises the matrix with the analysed pattern and these values.
+    pub fn factorize(&mut self, values: &[f64]) -> Result<Inertia, KktError> {
+        self.inertia = None;
+        self.perturbed_rows.clear();
+        if values.len() != self.target.len() {
+            return Err(KktError::Length {
+                what: "matrix values",
+                expected: self.target.len(),
+                got: values.len(),
+            });
+        }
+        let mut a_max = 0.0f64;
+        for (p, &v) in values.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(KktError::NotFinite {
+                    row: self.entry_row[p],
+                });
+            }
+            self.a_val[self.target[p]] = v;
+            a_max = a_max.max(v.abs());
+        }
+        let floor = if a_max > 0.0 {
+            PIVOT_TOLERANCE * a_max
+        } else {
+            PIVOT_TOLERANCE
+        };
+
+        let n = self.n;
+        let mut inertia = Inertia {
+            positive: 0,
+            negative: 0,
+            perturbed: 0,
+        };
+        for k in 0..n {
+            // Scatter column k of the upper triangle (row k of L's pattern is
+            // the union of the tree paths from its entries up to k).
+            self.y[k] = 0.0;
+            self.flag[k] = k;
+            self.l_len[k] = 0;
+            let mut top = n;
+            for p in self.a_ptr[k]..self.a_ptr[k + 1] {
+                let start = self.a_idx[p];
+                self.y[start] += self.a_val[p];
+                let mut len = 0;
+                let mut i = start;
+                while self.flag[i] != k {
+                    self.stack[len] = i;
+                    len += 1;
+                    self.flag[i] = k;
+                    i = self.parent[i];
+                }
+                while len > 0 {
+                    len -= 1;
+                    top -= 1;
+                    self.stack[top] = self.stack[len];
+                }
+            }
+            let mut d = self.y[k];
+            let mut magnitude = d.abs();
+            self.y[k] = 0.0;
+            for t in top..n {
+                let i = self.stack[t];
+                let yi = self.y[i];
+                self.y[i] = 0.0;
+                let start = self.l_ptr[i];
+                let end = start + self.l_len[i];
+                for p in start..end {
+                    self.y[self.l_idx[p]] -= self.l_val[p] * yi;
+                }
+                let lki = yi / self.d[i];
+                d -= lki * yi;
+                magnitude += (lki * yi).abs();
+                self.l_idx[end] = k;
+                self.l_val[end] = lki;
+                self.l_len[i] += 1;
+            }
+            if !d.is_finite() {
+                return Err(KktError::NotFinite { row: self.fwd[k] });
+            }
+            if d.abs() <= PIVOT_TOLERANCE * magnitude || d == 0.0 {
+                let bound = if magnitude > 0.0 {
+                    PIVOT_TOLERANCE * magnitude
+                } else {
+                    floor
+                };
+                d = if d < 0.0 { -bound } else { bound };
+                inertia.perturbed += 1;
+                self.perturbed_rows.push(self.fwd[k]);
+            }
+            if d > 0.0 {
+                inertia.positive += 1;
+            } else {
+                inertia.negative += 1;
+            }
+            self.d[k] = d;
+        }
+        self.inertia = Some(inertia);
+        Ok(inertia)
+    }
+
+    /// Solves `A x = b` for one right-hand side in place, refining against
+    /// `A` until the componentwise backward error is at round-off
+    /// ([`BACKWARD_ERROR`]) or stops halving, at most [`MAX_REFINEMENT`]
+    /// steps; returns the steps taken.
+    pub fn solve_in_place(&mut self, b: &mut [f64]) -> Result<usize, KktError> {
+        self.inertia.ok_or(KktError::NotFactorized)?;
+        if b.len() != self.n {
+            return Err(KktError::Length {
+                what: "right-hand side",
+                expected: self.n,
+                got: b.len(),
+            });
+        }
+        let mut x = std::mem::take(&mut self.x);
+        let mut r = std::mem::take(&mut self.r);
+        for (k, &old) in self.fwd.iter().enumerate() {
+            x[k] = b[old];
+        }
+        let rhs = x.clone();
+        self.substitute(&mut x);
+        let mut steps = 0;
+        let mut last = f64::INFINITY;
+        loop {
+            let omega = self.residual(&rhs, &x, &mut r);
+            if omega <= BACKWARD_ERROR || steps == MAX_REFINEMENT || omega > 0.5 * last {
+                break;
+            }
+            last = omega;
+            self.substitute(&mut r);
+            for (xk, rk) in x.iter_mut().zip(&r) {
+                *xk += rk;
+            }
+            steps += 1;
+        }
+        for (k, &old) in self.fwd.iter().enumerate() {
+            b[old] = x[k];
+        }
+        self.x = x;
+        self.r = r;
+        Ok(steps)
+    }
+
+    /// x ← (L D Lᵀ)⁻¹ x, in the permuted numbering.
+    fn substitute(&self, x: &mut [f64]) {
+        for j in 0..self.n {
+            let xj = x[j];
+            for p in self.l_ptr[j]..self.l_ptr[j + 1] {
+                x[self.l_idx[p]] -= self.l_val[p] * xj;
+            }
+        }
+        for (xj, dj) in x.iter_mut().zip(&self.d) {
+            *xj /= dj;
+        }
+        for j in (0..self.n).rev() {
+            let mut xj = x[j];
+            for p in self.l_ptr[j]..self.l_ptr[j + 1] {
+                xj -= self.l_val[p] * x[self.l_idx[p]];
+            }
+            x[j] = xj;
+        }
+    }
+
+    /// r ← rhs − P A Pᵀ x (the stored upper triangle, used symmetrically);
+    /// returns the componentwise backward error max |r| / (|A| |x| + |rhs|).
+    fn residual(&self, rhs: &[f64], x: &[f64], r: &mut [f64]) -> f64 {
+        let mut scale = std::mem::take(&mut self.y.clone());
+        for (s, b) in scale.iter_mut().zip(rhs) {
+            *s = b.abs();
+        }
+        r.copy_from_slice(rhs);
+        for j in 0..self.n {
+            for p in self.a_ptr[j]..self.a_ptr[j + 1] {
+                let i = self.a_idx[p];
+                let a = self.a_val[p];
+                r[i] -= a * x[j];
+                scale[i] += (a * x[j]).abs();
+                if i != j {
+                    r[j] -= a * x[i];
+                    scale[j] += (a * x[i]).abs();
+                }
+            }
+        }
+        r.iter()
+            .zip(&scale)
+            .map(|(ri, si)| if *si > 0.0 { ri.abs() / si } else { ri.abs() })
+            .fold(0.0, f64::max)
+    }
+}
+
+/// The upper triangle by compressed rows: monotone pointers, columns in
+/// `row..n`, strictly increasing within a row.
+fn validate(n: usize, row_ptr: &[usize], col_idx: &[usize]) -> Result<(), KktError> {
+    if row_ptr.len() != n + 1 {
+        return Err(KktError::Length {
+            what: "row pointers",
+            expected: n + 1,
+            got: row_ptr.len(),
+        });
+    }
+    if row_ptr[0] != 0 || row_ptr[n] != col_idx.len() {
+        return Err(KktError::Pattern(format!(
+            "row pointers run from {} to {}, the columns are {}",
+            row_ptr[0],
+            row_ptr[n],
+            col_idx.len()
+        )));
+    }
+    for r in 0..n {
+        if row_ptr[r + 1] < row_ptr[r] {
+            return Err(KktError::Pattern(format!(
+                "row pointer {} decreases",
+                r + 1
+            )));
+        }
+        let mut last: Option<usize> = None;
+        for &c in &col_idx[row_ptr[r]..row_ptr[r + 1]] {
+            if c < r || c >= n {
+                return Err(KktError::Pattern(format!(
+                    "row {r} has column {c}, outside {r}..{n}"
+                )));
+            }
+            if last.is_some_and(|l| c <= l) {
+                return Err(KktError::Pattern(format!(
+                    "row {r}: columns not strictly increasing at {c}"
+                )));
+            }
+            last = Some(c);
+        }
+    }
+    Ok(())
+}
