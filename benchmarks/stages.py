@@ -1,6 +1,6 @@
 """Rod stages I–III of the shipped trefoil, pentafoil and gridshell, in process.
 
-    .venv/bin/python benchmarks/stages.py [--repeat 7]
+    .venv/bin/python benchmarks/stages.py [--repeat 7] [--linear-solver pardiso]
 
 Prints the time of loading libipopt, then, per
 case, the first solve in this process (cold, the import excluded) and the median of
@@ -29,7 +29,9 @@ KEYS = ("seconds", "iterations", "kernel_seconds", "hessian_seconds")
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--linear-solver", help="Ipopt's linear_solver (pardiso: crates/kkt's, through _core)")
     args = ap.parse_args()
+    options = {"linear_solver": args.linear_solver} if args.linear_solver else None
     # nlp loads libipopt at the first solve (ctypes). Timed on its own so "first" is the
     # solve itself; the import of interlace above is outside both.
     t = time.perf_counter()
@@ -40,7 +42,7 @@ def main() -> None:
         runs = []
         for _ in range(args.repeat + 1):
             t, c = time.perf_counter(), time.process_time()
-            _, res = run_stages(design)
+            _, res = run_stages(design, ipopt_options=options)
             runs.append((time.perf_counter() - t, res, time.process_time() - c))
         cold, warm = runs[0], runs[1:]
         vertices = sum(p.edges + 1 for p in design.panels)

@@ -23,6 +23,23 @@ fn main() {
         let col_idx: Vec<usize> = (0..nnz).map(|_| int() as usize - 1).collect();
         let values: Vec<f64> = (0..nnz).map(|_| int()).collect();
         let rhs: Vec<f64> = (0..n).map(|_| int()).collect();
+        if let Ok(rows) = std::env::var("IAJAA_ORDER") {
+            let (fwd, _) =
+                kkt::ordering::order(n, &row_ptr, &col_idx, &values, &vec![false; n]).unwrap();
+            let mut pos = vec![0; n];
+            for (k, &v) in fwd.iter().enumerate() {
+                pos[v] = k;
+            }
+            for row in rows.split(',').map(|r| r.parse::<usize>().unwrap()) {
+                let nb: Vec<String> = (0..n)
+                    .flat_map(|i| (row_ptr[i]..row_ptr[i + 1]).map(move |p| (i, p)))
+                    .filter(|&(i, p)| (i == row) != (col_idx[p] == row))
+                    .map(|(i, p)| if i == row { col_idx[p] } else { i })
+                    .map(|u| format!("{u}@{}", pos[u]))
+                    .collect();
+                println!("  {row}@{}: {}", pos[row], nb.join(" "));
+            }
+        }
         let mut ldlt = KktLdlt::analyse(n, &row_ptr, &col_idx, &values).expect("analysis");
         let t = std::time::Instant::now();
         let inertia = ldlt.factorize(&values).expect("factorisation");

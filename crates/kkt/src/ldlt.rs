@@ -9,7 +9,7 @@
 //! the classic ones (Liu; Davis, *Direct Methods for Sparse Linear Systems*,
 //! §4), the row patterns come from walking that tree.
 
-use crate::{ordering, KktError, BACKWARD_ERROR, MAX_REFINEMENT, PIVOT_TOLERANCE};
+use crate::{ordering, KktError, BACKWARD_ERROR, MAX_REFINEMENT, ORDER_RETRIES, PIVOT_TOLERANCE};
 
 const NONE: usize = usize::MAX;
 
@@ -74,7 +74,52 @@ impl KktLdlt {
                 got: values.len(),
             });
         }
-        let (fwd, held_back) = ordering::order(n, row_ptr, col_idx, values)?;
+        // A trial factorisation of these values checks the order; where it
+        // perturbed pivots, the weak rows there (the perturbed rows and their
+        // neighbours) stop pairing and follow their last neighbour instead.
+        let mut late = vec![false; n];
+        let mut best: Option<(usize, Self)> = None;
+        for _ in 0..=ORDER_RETRIES {
+            let (fwd, held_back) = ordering::order(n, row_ptr, col_idx, values, &late)?;
+            let mut trial = Self::with_order(n, row_ptr, col_idx, fwd, held_back);
+            let perturbed = trial.factorize(values).map_or(0, |i| i.perturbed);
+            let rows = std::mem::take(&mut trial.perturbed_rows);
+            trial.inertia = None;
+            if best.as_ref().is_none_or(|(p, _)| perturbed < *p) {
+                best = Some((perturbed, trial));
+            }
+            let before = late.iter().filter(|&&l| l).count();
+            for &r in &rows {
+                late[r] = true;
+                for &c in &col_idx[row_ptr[r]..row_ptr[r + 1]] {
+                    late[c] = true;
+                }
+                for i in 0..r {
+                    if col_idx[row_ptr[i]..row_ptr[i + 1]]
+                        .binary_search(&r)
+                        .is_ok()
+                    {
+                        late[i] = true;
+                    }
+                }
+            }
+            if perturbed == 0 || late.iter().filter(|&&l| l).count() == before {
+                break;
+            }
+        }
+        let (_, ldlt) = best.expect("at least one attempt");
+        Ok(ldlt)
+    }
+
+    /// The structures for the order `fwd` of a validated pattern.
+    fn with_order(
+        n: usize,
+        row_ptr: &[usize],
+        col_idx: &[usize],
+        fwd: Vec<usize>,
+        held_back: usize,
+    ) -> Self {
+        let nnz = col_idx.len();
         let mut inv = vec![0usize; n];
         for (k, &old) in fwd.iter().enumerate() {
             inv[old] = k;
@@ -129,7 +174,7 @@ impl KktLdlt {
             l_ptr[k + 1] = l_ptr[k] + l_len[k];
         }
         let l_nnz = l_ptr[n];
-        Ok(KktLdlt {
+        KktLdlt {
             n,
             fwd,
             held_back,
@@ -151,7 +196,7 @@ impl KktLdlt {
             r: vec![0.0; n],
             perturbed_rows: Vec::new(),
             inertia: None,
-        })
+        }
     }
 
     pub fn n(&self) -> usize {

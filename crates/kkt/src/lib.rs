@@ -32,6 +32,10 @@ pub use ldlt::{Inertia, KktLdlt};
 /// magnitudes whose sum it is) carries no significant digit: it is perturbed.
 pub const PIVOT_TOLERANCE: f64 = 1e-12;
 
+/// Orders tried at an analysis when the trial factorisation of its values
+/// perturbs pivots.
+pub const ORDER_RETRIES: usize = 2;
+
 /// A solve refines until its componentwise backward error is this small
 /// (a few units of round-off)…
 pub const BACKWARD_ERROR: f64 = 1e-15;

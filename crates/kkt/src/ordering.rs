@@ -21,16 +21,18 @@ pub const WEAK_DIAGONAL: f64 = 1e-8;
 
 /// A weak row pairs only with a neighbour whose entry is at least this times
 /// the row's largest (the threshold of threshold pivoting).
-pub const PAIRING: f64 = 1e-2;
+pub const PAIRING: f64 = 0.9;
 
 /// Elimination order `fwd` (`fwd[k]` = the original row eliminated k-th) for
 /// the upper triangle in compressed rows (`row_ptr`, `col_idx`, `values`,
-/// already validated), and how many rows were held back.
+/// already validated), and how many rows were held back. Weak rows marked
+/// `late` do not pair: each follows the last of its neighbours.
 pub fn order(
     n: usize,
     row_ptr: &[usize],
     col_idx: &[usize],
     values: &[f64],
+    late: &[bool],
 ) -> Result<(Vec<usize>, usize), KktError> {
     let amd_fwd = amd_order(n, row_ptr, col_idx)?;
 
@@ -82,24 +84,51 @@ pub fn order(
     let mut waiting = vec![false; n];
     let mut fwd = Vec::with_capacity(n);
     let mut held = 0usize;
+    // A late weak row's neighbours still to be placed.
+    let mut remaining: Vec<usize> = (0..n)
+        .map(|v| {
+            if weak[v] && late[v] {
+                degree[v + 1] - degree[v]
+            } else {
+                0
+            }
+        })
+        .collect();
     // A pair needs a coupling of weight: a structural entry that is zero (the
     // planar Stage I's out-of-plane Jacobian entries) would leave the weak
-    // row's pivot at zero.
+    // row's pivot at zero, and two nearly parallel constraint rows (a
+    // straight rod's consecutive edges) paired with two coordinates of one
+    // vertex make a singular leading block: each pairs with a dominant entry.
     let strong = |v: usize, k: usize| adj_val[k] >= PAIRING * max_off[v];
+    let mut place = |u: usize, placed: &mut [bool], fwd: &mut Vec<usize>| {
+        placed[u] = true;
+        fwd.push(u);
+        for &w in &adj[degree[u]..degree[u + 1]] {
+            if remaining[w] > 0 {
+                remaining[w] -= 1;
+                if remaining[w] == 0 && !placed[w] {
+                    placed[w] = true;
+                    fwd.push(w);
+                }
+            }
+        }
+    };
     for &v in &amd_fwd {
         if placed[v] {
             continue;
         }
         let (lo, hi) = (degree[v], degree[v + 1]);
         if weak[v] {
+            if late[v] {
+                held += 1;
+                continue;
+            }
             match (lo..hi)
                 .find(|&k| strong(v, k) && placed[adj[k]] && !matched[adj[k]] && !weak[adj[k]])
             {
                 Some(k) => {
-                    let u = adj[k];
-                    matched[u] = true;
-                    placed[v] = true;
-                    fwd.push(v);
+                    matched[adj[k]] = true;
+                    place(v, &mut placed, &mut fwd);
                 }
                 None => {
                     waiting[v] = true;
@@ -108,16 +137,14 @@ pub fn order(
             }
             continue;
         }
-        placed[v] = true;
-        fwd.push(v);
+        place(v, &mut placed, &mut fwd);
         if let Some(w) = (lo..hi)
             .map(|k| adj[k])
-            .find(|&w| waiting[w] && strong(w, entry_index(&adj, &degree, w, v)))
+            .find(|&w| waiting[w] && !placed[w] && strong(w, entry_index(&adj, &degree, w, v)))
         {
             waiting[w] = false;
             matched[v] = true;
-            placed[w] = true;
-            fwd.push(w);
+            place(w, &mut placed, &mut fwd);
         }
     }
     // Rows with only weak neighbours (none in a KKT matrix): in AMD's order.

@@ -171,7 +171,7 @@ fn the_ordering_pairs_every_zero_diagonal_row_with_an_earlier_variable() {
     for _ in 0..10 {
         let k = kkt(&mut rng, 3, 15, 0.0, 0.0, true);
         let (ptr, idx, val) = upper_csr(&k.dense);
-        let (fwd, held) = ordering::order(k.n, &ptr, &idx, &val).unwrap();
+        let (fwd, held) = ordering::order(k.n, &ptr, &idx, &val, &vec![false; k.n]).unwrap();
         assert!(held > 0, "AMD eliminates some constraint rows first");
         let mut sorted = fwd.clone();
         sorted.sort_unstable();
