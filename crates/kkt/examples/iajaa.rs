@@ -1,7 +1,8 @@
 //! Factorises KKT matrices that Ipopt wrote (`IPOPT_WRITE_MAT=1` with
 //! `linear_solver pardiso`: files `<prefix>_<iter>-<count>.iajaa`) and prints,
 //! per file, the dimension, entries of L, rows held back by the ordering,
-//! inertia, perturbed pivots and the solve's relative residual.
+//! inertia, perturbed pivots, the fastest of 20 factorisations and the
+//! solve's relative residual.
 //!
 //!     cargo run -p interlace-kkt --release --example iajaa -- FILE...
 
@@ -41,9 +42,15 @@ fn main() {
             }
         }
         let mut ldlt = KktLdlt::analyse(n, &row_ptr, &col_idx, &values).expect("analysis");
-        let t = std::time::Instant::now();
-        let inertia = ldlt.factorize(&values).expect("factorisation");
-        let factor_us = t.elapsed().as_secs_f64() * 1e6;
+        // The fastest of 20 factorisations (a shared machine).
+        let mut factor_us = f64::INFINITY;
+        let mut inertia = None;
+        for _ in 0..20 {
+            let t = std::time::Instant::now();
+            inertia = Some(ldlt.factorize(&values).expect("factorisation"));
+            factor_us = factor_us.min(t.elapsed().as_secs_f64() * 1e6);
+        }
+        let inertia = inertia.expect("factorised");
         let mut x = rhs.clone();
         ldlt.solve_in_place(&mut x).expect("solve");
         // residual of the symmetric matrix given by its upper triangle

@@ -37,16 +37,17 @@ pub struct KktLdlt {
     target: Vec<usize>,
     /// Each input entry's row (for error messages).
     entry_row: Vec<usize>,
-    /// Elimination tree and the strictly lower `L` by columns.
-    parent: Vec<usize>,
+    /// The strictly lower `L` by columns (its pattern fixed by the analysis).
     l_ptr: Vec<usize>,
     l_idx: Vec<usize>,
     l_val: Vec<f64>,
     d: Vec<f64>,
+    /// Row k of `L` by rows, ascending: its columns and where each entry sits
+    /// in `l_idx`/`l_val`.
+    row_start: Vec<usize>,
+    row_col: Vec<usize>,
+    row_pos: Vec<usize>,
     // Workspace.
-    l_len: Vec<usize>,
-    flag: Vec<usize>,
-    stack: Vec<usize>,
     y: Vec<f64>,
     x: Vec<f64>,
     r: Vec<f64>,
@@ -174,6 +175,37 @@ impl KktLdlt {
             l_ptr[k + 1] = l_ptr[k] + l_len[k];
         }
         let l_nnz = l_ptr[n];
+
+        // Row patterns: row k of L is the union of the tree paths from the
+        // entries of column k of the upper triangle up to k. Ascending order
+        // is a valid elimination order for the up-looking solve.
+        let mut next = l_ptr[..n].to_vec();
+        let mut l_idx = vec![0usize; l_nnz];
+        let mut row_start = vec![0usize; n + 1];
+        let mut row_col = Vec::with_capacity(l_nnz);
+        let mut row_pos = Vec::with_capacity(l_nnz);
+        let mut reach = Vec::new();
+        flag.fill(NONE);
+        for k in 0..n {
+            flag[k] = k;
+            reach.clear();
+            for &start in &a_idx[a_ptr[k]..a_ptr[k + 1]] {
+                let mut i = start;
+                while flag[i] != k {
+                    reach.push(i);
+                    flag[i] = k;
+                    i = parent[i];
+                }
+            }
+            reach.sort_unstable();
+            for &i in &reach {
+                row_col.push(i);
+                row_pos.push(next[i]);
+                l_idx[next[i]] = k;
+                next[i] += 1;
+            }
+            row_start[k + 1] = row_col.len();
+        }
         KktLdlt {
             n,
             fwd,
@@ -183,14 +215,13 @@ impl KktLdlt {
             a_val: vec![0.0; nnz],
             target,
             entry_row,
-            parent,
             l_ptr,
-            l_idx: vec![0; l_nnz],
+            l_idx,
             l_val: vec![0.0; l_nnz],
             d: vec![0.0; n],
-            l_len,
-            flag,
-            stack: vec![0; n],
+            row_start,
+            row_col,
+            row_pos,
             y: vec![0.0; n],
             x: vec![0.0; n],
             r: vec![0.0; n],
@@ -256,51 +287,50 @@ impl KktLdlt {
             negative: 0,
             perturbed: 0,
         };
+        let KktLdlt {
+            fwd,
+            a_ptr,
+            a_idx,
+            a_val,
+            l_ptr,
+            l_idx,
+            l_val,
+            d: pivots,
+            row_start,
+            row_col,
+            row_pos,
+            y,
+            perturbed_rows,
+            ..
+        } = self;
+        y.fill(0.0); // a failed factorisation may have left it dirty
         for k in 0..n {
-            // Scatter column k of the upper triangle (row k of L's pattern is
-            // the union of the tree paths from its entries up to k).
-            self.y[k] = 0.0;
-            self.flag[k] = k;
-            self.l_len[k] = 0;
-            let mut top = n;
-            for p in self.a_ptr[k]..self.a_ptr[k + 1] {
-                let start = self.a_idx[p];
-                self.y[start] += self.a_val[p];
-                let mut len = 0;
-                let mut i = start;
-                while self.flag[i] != k {
-                    self.stack[len] = i;
-                    len += 1;
-                    self.flag[i] = k;
-                    i = self.parent[i];
-                }
-                while len > 0 {
-                    len -= 1;
-                    top -= 1;
-                    self.stack[top] = self.stack[len];
-                }
+            for (&i, &a) in a_idx[a_ptr[k]..a_ptr[k + 1]]
+                .iter()
+                .zip(&a_val[a_ptr[k]..a_ptr[k + 1]])
+            {
+                y[i] += a;
             }
-            let mut d = self.y[k];
+            let mut d = y[k];
             let mut magnitude = d.abs();
-            self.y[k] = 0.0;
-            for t in top..n {
-                let i = self.stack[t];
-                let yi = self.y[i];
-                self.y[i] = 0.0;
-                let start = self.l_ptr[i];
-                let end = start + self.l_len[i];
-                for p in start..end {
-                    self.y[self.l_idx[p]] -= self.l_val[p] * yi;
+            y[k] = 0.0;
+            for (&i, &pos) in row_col[row_start[k]..row_start[k + 1]]
+                .iter()
+                .zip(&row_pos[row_start[k]..row_start[k + 1]])
+            {
+                let yi = y[i];
+                y[i] = 0.0;
+                let done = l_ptr[i]..pos;
+                for (&r, &l) in l_idx[done.clone()].iter().zip(&l_val[done]) {
+                    y[r] -= l * yi;
                 }
-                let lki = yi / self.d[i];
+                let lki = yi / pivots[i];
                 d -= lki * yi;
                 magnitude += (lki * yi).abs();
-                self.l_idx[end] = k;
-                self.l_val[end] = lki;
-                self.l_len[i] += 1;
+                l_val[pos] = lki;
             }
             if !d.is_finite() {
-                return Err(KktError::NotFinite { row: self.fwd[k] });
+                return Err(KktError::NotFinite { row: fwd[k] });
             }
             if d.abs() <= PIVOT_TOLERANCE * magnitude || d == 0.0 {
                 let bound = if magnitude > 0.0 {
@@ -310,14 +340,14 @@ impl KktLdlt {
                 };
                 d = if d < 0.0 { -bound } else { bound };
                 inertia.perturbed += 1;
-                self.perturbed_rows.push(self.fwd[k]);
+                perturbed_rows.push(fwd[k]);
             }
             if d > 0.0 {
                 inertia.positive += 1;
             } else {
                 inertia.negative += 1;
             }
-            self.d[k] = d;
+            pivots[k] = d;
         }
         self.inertia = Some(inertia);
         Ok(inertia)
