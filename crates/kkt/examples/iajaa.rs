@@ -2,7 +2,7 @@
 //! `linear_solver pardiso`: files `<prefix>_<iter>-<count>.iajaa`) and prints,
 //! per file, the dimension, entries of L, rows held back by the ordering,
 //! inertia, perturbed pivots, the fastest of 20 factorisations and the
-//! solve's relative residual.
+//! solve's refinement steps and relative residual.
 //!
 //!     cargo run -p interlace-kkt --release --example iajaa -- FILE...
 
@@ -52,7 +52,7 @@ fn main() {
         }
         let inertia = inertia.expect("factorised");
         let mut x = rhs.clone();
-        ldlt.solve_in_place(&mut x).expect("solve");
+        let steps = ldlt.solve_in_place(&mut x).expect("solve");
         // residual of the symmetric matrix given by its upper triangle
         let mut r = rhs.clone();
         for i in 0..n {
@@ -82,7 +82,7 @@ fn main() {
         }
         let norm = |v: &[f64]| v.iter().map(|a| a.abs()).fold(0.0, f64::max);
         println!(
-            "{path}: n {n} nnz {nnz} L {} held {} +{} -{} perturbed {} factor {factor_us:.0} us residual {:.1e}",
+            "{path}: n {n} nnz {nnz} L {} held {} +{} -{} perturbed {} factor {factor_us:.0} us refinement {steps} residual {:.1e}",
             ldlt.factor_nnz(),
             ldlt.held_back(),
             inertia.positive,

@@ -372,11 +372,13 @@ impl KktLdlt {
             x[k] = b[old];
         }
         let rhs = x.clone();
+        // The factorisation's scatter vector is free between factorisations.
+        let mut scale = std::mem::take(&mut self.y);
         self.substitute(&mut x);
         let mut steps = 0;
         let mut last = f64::INFINITY;
         loop {
-            let omega = self.residual(&rhs, &x, &mut r);
+            let omega = self.residual(&rhs, &x, &mut r, &mut scale);
             if omega <= BACKWARD_ERROR || steps == MAX_REFINEMENT || omega > 0.5 * last {
                 break;
             }
@@ -392,6 +394,7 @@ impl KktLdlt {
         }
         self.x = x;
         self.r = r;
+        self.y = scale;
         Ok(steps)
     }
 
@@ -417,8 +420,7 @@ impl KktLdlt {
 
     /// r ← rhs − P A Pᵀ x (the stored upper triangle, used symmetrically);
     /// returns the componentwise backward error max |r| / (|A| |x| + |rhs|).
-    fn residual(&self, rhs: &[f64], x: &[f64], r: &mut [f64]) -> f64 {
-        let mut scale = std::mem::take(&mut self.y.clone());
+    fn residual(&self, rhs: &[f64], x: &[f64], r: &mut [f64], scale: &mut [f64]) -> f64 {
         for (s, b) in scale.iter_mut().zip(rhs) {
             *s = b.abs();
         }
@@ -436,7 +438,7 @@ impl KktLdlt {
             }
         }
         r.iter()
-            .zip(&scale)
+            .zip(scale.iter())
             .map(|(ri, si)| if *si > 0.0 { ri.abs() / si } else { ri.abs() })
             .fold(0.0, f64::max)
     }
