@@ -400,10 +400,14 @@ impl KktLdlt {
 
     /// x ← (L D Lᵀ)⁻¹ x, in the permuted numbering.
     fn substitute(&self, x: &mut [f64]) {
+        let column = |j: usize| {
+            let range = self.l_ptr[j]..self.l_ptr[j + 1];
+            self.l_idx[range.clone()].iter().zip(&self.l_val[range])
+        };
         for j in 0..self.n {
             let xj = x[j];
-            for p in self.l_ptr[j]..self.l_ptr[j + 1] {
-                x[self.l_idx[p]] -= self.l_val[p] * xj;
+            for (&i, &l) in column(j) {
+                x[i] -= l * xj;
             }
         }
         for (xj, dj) in x.iter_mut().zip(&self.d) {
@@ -411,8 +415,8 @@ impl KktLdlt {
         }
         for j in (0..self.n).rev() {
             let mut xj = x[j];
-            for p in self.l_ptr[j]..self.l_ptr[j + 1] {
-                xj -= self.l_val[p] * x[self.l_idx[p]];
+            for (&i, &l) in column(j) {
+                xj -= l * x[i];
             }
             x[j] = xj;
         }
@@ -426,16 +430,22 @@ impl KktLdlt {
         }
         r.copy_from_slice(rhs);
         for j in 0..self.n {
-            for p in self.a_ptr[j]..self.a_ptr[j + 1] {
-                let i = self.a_idx[p];
-                let a = self.a_val[p];
-                r[i] -= a * x[j];
-                scale[i] += (a * x[j]).abs();
-                if i != j {
-                    r[j] -= a * x[i];
-                    scale[j] += (a * x[i]).abs();
+            let xj = x[j];
+            let (mut rj, mut sj) = (r[j], scale[j]);
+            let range = self.a_ptr[j]..self.a_ptr[j + 1];
+            for (&i, &a) in self.a_idx[range.clone()].iter().zip(&self.a_val[range]) {
+                if i == j {
+                    rj -= a * xj;
+                    sj += (a * xj).abs();
+                } else {
+                    r[i] -= a * xj;
+                    scale[i] += (a * xj).abs();
+                    rj -= a * x[i];
+                    sj += (a * x[i]).abs();
                 }
             }
+            r[j] = rj;
+            scale[j] = sj;
         }
         r.iter()
             .zip(scale.iter())
