@@ -306,3 +306,74 @@ fn bad_input_is_refused_with_the_entry_named() {
     ldlt.solve_in_place(&mut x).unwrap();
     assert_eq!(x, [2.0, -1.0]);
 }
+
+#[test]
+fn a_straight_chain_with_parallel_edge_rows_factors_without_perturbation() {
+    // Consecutive edge rows of a straight rod at 45° are parallel and every
+    // entry is dominant: two of them paired with the two coordinates of one
+    // vertex would make a singular leading block (the pairing rule and the
+    // analysis' trial factorisation with its re-ordering guard against it).
+    let mut rng = StdRng::seed_from_u64(9);
+    for len in [8usize, 13, 21, 34] {
+        let nx = 2 * len;
+        let edges = len - 2; // the edges after the clamped first one
+        let clamps = 4; // vertices 0 and 1 fixed
+        let (m, n) = (edges + clamps, nx + edges + clamps);
+        let mut a = DMatrix::<f64>::zeros(n, n);
+        for c in 0..2 {
+            for i in 0..len - 2 {
+                let w = rng.gen_range(0.5..2.0);
+                let d = [1.0, -2.0, 1.0];
+                for p in 0..3 {
+                    for q in 0..3 {
+                        a[(2 * (i + p) + c, 2 * (i + q) + c)] += w * d[p] * d[q];
+                    }
+                }
+            }
+        }
+        for e in 0..edges {
+            let h = rng.gen_range(0.1..0.3);
+            for (v, sign) in [(e + 1, -1.0), (e + 2, 1.0)] {
+                for c in 0..2 {
+                    a[(nx + e, 2 * v + c)] = sign * h;
+                    a[(2 * v + c, nx + e)] = sign * h;
+                }
+            }
+        }
+        for k in 0..clamps {
+            a[(nx + edges + k, k)] = 1.0;
+            a[(k, nx + edges + k)] = 1.0;
+        }
+        let k = Kkt { n, m, dense: a };
+        let inertia = check(&k, &mut rng);
+        assert_eq!(inertia.negative, m, "len {len}");
+    }
+}
+
+#[test]
+fn late_constraint_rows_follow_the_last_of_their_neighbours() {
+    // What the analysis' re-ordering does to rows where a trial factorisation
+    // perturbed: they stop pairing and wait for all their variables.
+    let mut rng = StdRng::seed_from_u64(6);
+    let k = kkt(&mut rng, 2, 15, 0.0, 0.0, true);
+    let (ptr, idx, val) = upper_csr(&k.dense);
+    let nx = k.n - k.m;
+    let late: Vec<bool> = (0..k.n).map(|r| r >= nx && r % 2 == 0).collect();
+    let (fwd, _) = ordering::order(k.n, &ptr, &idx, &val, &late).unwrap();
+    let mut pos = vec![0; k.n];
+    for (p, &v) in fwd.iter().enumerate() {
+        pos[v] = p;
+    }
+    for r in (nx..k.n).filter(|&r| late[r]) {
+        let last = (0..nx)
+            .filter(|&u| k.dense[(r, u)] != 0.0)
+            .map(|u| pos[u])
+            .max()
+            .unwrap();
+        assert!(pos[r] > last, "late row {r} before one of its variables");
+        assert!(
+            pos[r] <= last + 2,
+            "late row {r} not right after its last variable"
+        );
+    }
+}
