@@ -95,3 +95,34 @@ def test_both_solvers_stay_selectable(solver: str) -> None:
     d = interlace.load(EXAMPLES / "twisted-truss.json")
     _, res = run_stages(d, stages=("I",), ipopt_options={"linear_solver": solver})
     assert res["I"].ipopt["status"] == 0
+
+
+def test_the_default_is_ours_on_linux() -> None:
+    import sys
+
+    from interlace.stages import DEFAULT_IPOPT
+
+    assert DEFAULT_IPOPT["linear_solver"] == ("pardiso" if sys.platform.startswith("linux") else "mumps")
+    d = interlace.load(EXAMPLES / "twisted-truss.json")
+    before = _core.pardiso_calls()[1]
+    run_stages(d, stages=("I",))
+    assert (_core.pardiso_calls()[1] > before) == sys.platform.startswith("linux")
+
+
+def test_a_default_solver_ipopt_cannot_load_falls_back_to_mumps(monkeypatch: pytest.MonkeyPatch) -> None:
+    """An Ipopt without the run-time loader refuses "pardiso" (status -12, as it refuses
+    "ma27" here, where no HSL library is installed): the stage is solved with MUMPS, and
+    MUMPS is the default from then on. A solver the caller chose is not replaced."""
+    from interlace import stages
+    from interlace.errors import SolveError
+
+    monkeypatch.setitem(stages.DEFAULT_IPOPT, "linear_solver", "ma27")
+    d = interlace.load(EXAMPLES / "twisted-truss.json")
+    before = _core.pardiso_calls()
+    _, res = run_stages(d, stages=("I",))
+    assert res["I"].ipopt["status"] == 0
+    assert stages.DEFAULT_IPOPT["linear_solver"] == "mumps"
+    assert _core.pardiso_calls() == before  # MUMPS solved it
+    with pytest.raises(SolveError) as e:
+        run_stages(d, stages=("I",), ipopt_options={"linear_solver": "ma27"})
+    assert e.value.status == -12

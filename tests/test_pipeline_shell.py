@@ -113,6 +113,28 @@ def test_shell_not_at_rest_is_a_solve_error_with_the_intersection_free_geometry(
     assert len(e.last_iterate["mesh"]["vertices"]) > 0
 
 
+def test_a_failed_static_solve_is_tried_again_from_a_more_relaxed_start(monkeypatch):
+    """The first static solve made to fail (as a stalled Newton solve returns): the
+    damped steps go on for RETRY_SETTLE more, the faces kept apart, and the second solve
+    from there brings the trefoil to rest; the result says so."""
+    real = S.static_settle
+    starts: list[int] = []
+
+    def first_fails(sim, thickness, **kw):
+        starts.append(int(sim.steps))
+        if len(starts) == 1:
+            return {"at_rest": False, "status": -4, "iterations": 3, "message": "made to stall"}
+        return real(sim, thickness, **kw)
+
+    monkeypatch.setattr(S, "static_settle", first_fails)
+    res = interlace.solve(interlace.load(EXAMPLES / "trefoil.json"))
+    assert len(starts) == 2 and starts[1] - starts[0] == S.RETRY_SETTLE
+    sh = res.shell
+    assert sh["at_rest"] and sh["intersections"] == 0 and sh["min_clearance"] > 0
+    assert sh["static"]["retried"] == {"status": -4, "iterations": 3}
+    assert sh["settle"]["steps"] >= S.RETRY_SETTLE
+
+
 def test_shell_progress_reports_the_static_solve():
     import io
 

@@ -343,11 +343,12 @@ def test_later_stages_start_from_the_last_solves_multipliers(monkeypatch):
 
 
 def test_mumps_workspace_is_not_faulted_in_at_every_factorisation():
-    """DEFAULT_IPOPT's mumps_mem_percent 100 (Ipopt's default 1000): MUMPS's workspace,
-    11x its estimate, was given back to the system after every factorisation and its
-    pages faulted in again; at 2x it is reused. Counted as minor page faults over one
-    warm gridshell run in a fresh process (glibc's malloc thresholds grow with a
-    process's history: in a long-lived one both can be 0), with the same equilibrium."""
+    """DEFAULT_IPOPT's mumps_mem_percent 100 (Ipopt's default 1000), for runs with
+    `linear_solver mumps`: MUMPS's workspace, 11x its estimate, was given back to the
+    system after every factorisation and its pages faulted in again; at 2x it is reused.
+    Counted as minor page faults over one warm gridshell run in a fresh process (glibc's
+    malloc thresholds grow with a process's history: in a long-lived one both can be 0),
+    with the same equilibrium."""
     import subprocess
     import sys
 
@@ -355,10 +356,11 @@ def test_mumps_workspace_is_not_faulted_in_at_every_factorisation():
 import resource, interlace
 from interlace.stages import run_stages
 d = interlace.load({str(EXAMPLES / "gridshell.json")!r})
-ipopt_default = {{"mumps_mem_percent": 1000}}
-run_stages(d)
+mumps = {{"linear_solver": "mumps"}}
+ipopt_default = {{"linear_solver": "mumps", "mumps_mem_percent": 1000}}
+run_stages(d, ipopt_options=mumps)
 run_stages(d, ipopt_options=ipopt_default)
-for options in (None, ipopt_default):
+for options in (mumps, ipopt_default):
     before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     _, res = run_stages(d, ipopt_options=options)
     after = resource.getrusage(resource.RUSAGE_SELF).ru_minflt

@@ -1324,6 +1324,20 @@ def run_shell_stage(
     # within the budget, and at most the resolution phase's stall window
     settle = settle_contact(sim, thickness, min(limit - sim.steps, stall))
     static = static_settle(sim, thickness, progress=progress)
+    if not static["at_rest"] and limit > sim.steps and stop_reason() is None:
+        # Once more from a start relaxed by RETRY_SETTLE damped steps more (the faces
+        # kept apart): a Newton solve that stalled or whose line search failed against
+        # a contact from the first faces-apart state (the braid 0.24 m apart at 25
+        # edges) starts elsewhere.
+        first = static
+        extra = min(limit - sim.steps, RETRY_SETTLE)
+        more = settle_contact(sim, thickness, extra, least=extra)
+        settle = {**settle, "steps": settle["steps"] + more["steps"], "residual": more["residual"],
+                  "energy": more["energy"]}
+        static = static_settle(sim, thickness, progress=progress)
+        static["retried"] = {"status": first["status"], "iterations": first["iterations"]}
+        if not static["at_rest"]:
+            static["message"] = f"{static['message']} (also from a start relaxed {more['steps']} steps more)"
     result = _result(sim, mesh, time.perf_counter() - start, converged=static["at_rest"])
     thin = _thin_places(design, result.vertices, result.triangles, result.triangle_panels, thickness)
     faces = f"the faces of {_places(thin)} are closer than the panels' half-thicknesses" if thin else ""
@@ -1368,7 +1382,10 @@ def run_shell_stage(
             )
         }
         # Newton iterations solved again after a failed line search (RESCUE_SHIFTS)
-        | {"rescued": int(static.get("rescued", 0))},
+        | {"rescued": int(static.get("rescued", 0))}
+        # the first static solve, where it failed and this one started from a more
+        # relaxed state (RETRY_SETTLE)
+        | ({"retried": static["retried"]} if "retried" in static else {}),
     )
     return out
 
@@ -1377,6 +1394,8 @@ def run_shell_stage(
 # and stops at the end of the first one without crossings in which the faces are apart
 # (see settle_contact).
 SETTLE_WINDOW = 20
+# Damped steps taken before the static solve is tried a second time (run_shell_stage).
+RETRY_SETTLE = 10 * SETTLE_WINDOW
 
 
 def _faces_apart(sim: _core.ShellSimulation, thickness: Sequence[float]) -> bool:
@@ -1387,7 +1406,9 @@ def _faces_apart(sim: _core.ShellSimulation, thickness: Sequence[float]) -> bool
     return bool(np.all(d >= gaps))
 
 
-def settle_contact(sim: _core.ShellSimulation, thickness: Sequence[float], most: int) -> dict[str, Any]:
+def settle_contact(
+    sim: _core.ShellSimulation, thickness: Sequence[float], most: int, least: int = 0
+) -> dict[str, Any]:
     """Damped Newmark steps (repulsion and contour pushes on) from the first
     intersection-free state of the resolution phase, before the static solve.
 
@@ -1406,7 +1427,8 @@ def settle_contact(sim: _core.ShellSimulation, thickness: Sequence[float], most:
     and the woven designs the Newton solve reached the same equilibria from the first
     faces-apart state, with 0–40 more iterations where the settle had saved some, and
     at 20–40 steps per Newton iteration's cost the early stop was as fast or faster in
-    all but one (docs/shell-solver.md).
+    all but one (docs/shell-solver.md). ``least``: steps taken before the faces-apart
+    state may end it (a second try of the static solve starts from a more relaxed one).
 
     Returns {"steps", "residual" (N), "energy_before", "energy" (J, the potential)}."""
     saved = np.asarray(sim.positions, dtype=float).copy()
@@ -1422,9 +1444,14 @@ def settle_contact(sim: _core.ShellSimulation, thickness: Sequence[float], most:
         steps = min(steps + SETTLE_WINDOW, most)
         if report["crossing_pairs"] > 0 or sim.intersection_count() > 0:
             continue
-        saved = np.asarray(sim.positions, dtype=float).copy()
         if _faces_apart(sim, thickness):
-            break
+            saved = np.asarray(sim.positions, dtype=float).copy()
+            if steps >= least:
+                break
+        elif steps < least:
+            continue  # on the way to a more relaxed start: only a faces-apart state is kept
+        else:
+            saved = np.asarray(sim.positions, dtype=float).copy()
     sim.set_positions(saved)
     sim.refresh_contact()
     return {

@@ -16,6 +16,7 @@ stages the frames are re-anchored and the constraint rows replaced.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -72,9 +73,17 @@ DEFAULT_IPOPT: dict[str, Any] = {
     # reaches the same values (1e-4 x 100^k is exact): those 74 bitwise the same, the
     # other 1e-13 apart; trefoil 27 -> 23 factorisations a run (docs/rod-speed.md).
     "first_hessian_perturbation": 1.0,
+    # The KKT systems are solved by this project's LDLᵀ (crates/kkt), which IPOPT loads
+    # as "pardiso" where the extension carries that library's name (Linux): the same
+    # equilibria as MUMPS on 83 of 84 designs measured (the 84th, the 3 x 3 basket at 20
+    # edges, lands where MUMPS lands with another pivot tolerance), 2-2.4x less CPU in
+    # the rod stages. `linear_solver mumps` selects Debian's MUMPS (docs/rod-speed.md).
+    "linear_solver": "pardiso" if sys.platform.startswith("linux") else "mumps",
     "print_level": 0,
     "sb": "yes",
 }
+# IPOPT's status for an option it refuses, e.g. a linear solver it cannot load.
+INVALID_OPTION = -12
 # Under hessian_approximation=limited-memory these replace DEFAULT_IPOPT's tolerances
 # unless given. L-BFGS on twisted panels (strong axis 256× the weak one) stalls at a
 # scaled dual infeasibility of ~1e-4: its steps then change the energy by less than
@@ -756,6 +765,11 @@ def ipopt_solve(
         s.reanchor(x)
         prob = _Problem(s, stage, progress)
         out = nlp.solve(prob, x, lb, ub, zeros, zeros, opts, stage=stage, progress=progress, mult_g0=mult0)
+        if out.status == INVALID_OPTION and _default_solver_refused(opts, options):
+            opts["linear_solver"] = "mumps"
+            out = nlp.solve(prob, x, lb, ub, zeros, zeros, opts, stage=stage, progress=progress, mult_g0=mult0)
+            if out.status != INVALID_OPTION:  # it was the solver: MUMPS from now on
+                DEFAULT_IPOPT["linear_solver"] = "mumps"
         total["iterations"] += out.iterations
         total["seconds"] += out.seconds
         total["kernel_seconds"] += out.kernel_seconds
@@ -783,6 +797,15 @@ def ipopt_solve(
     if out.mult_g is not None:
         asm.multipliers = {key: out.mult_g[lo:hi].copy() for key, (lo, hi) in asm.row_keys}
     return asm.stage_result(stage, x, out.mult_g, lb, ub, ipopt_info)
+
+
+def _default_solver_refused(opts: dict[str, Any], options: dict[str, Any] | None) -> bool:
+    """Whether the solve that IPOPT refused an option of ran the default linear solver,
+    not MUMPS, and the caller did not choose one: an Ipopt built without its run-time
+    linear-solver loader (or on a system where the extension does not carry Pardiso's
+    name) refuses "pardiso", and MUMPS, built into every Ipopt, is tried instead."""
+    solver = opts.get("linear_solver")
+    return solver != "mumps" and solver == DEFAULT_IPOPT.get("linear_solver") and "linear_solver" not in (options or {})
 
 
 def twist_continuation(asm: Assembly, lb, ub, options, progress) -> StageResult:
