@@ -126,3 +126,17 @@ def test_a_default_solver_ipopt_cannot_load_falls_back_to_mumps(monkeypatch: pyt
     with pytest.raises(SolveError) as e:
         run_stages(d, stages=("I",), ipopt_options={"linear_solver": "ma27"})
     assert e.value.status == -12
+
+
+def test_a_failed_search_direction_names_the_other_linear_solver() -> None:
+    """IPOPT's status -3 (no search direction: the linear solver failed) says what to try,
+    the other solver first."""
+    from interlace import nlp
+    from interlace.errors import SolveError
+
+    outcome = nlp.Outcome(x=np.zeros(1), status=-3, message=nlp.STATUS_MESSAGES[-3], iterations=4,
+                          mult_g=None, seconds=0.0, kernel_seconds=0.0, hessian_seconds=0.0,
+                          evaluations=0, info={})
+    with pytest.raises(SolveError) as e:
+        nlp.raise_for_status(outcome, "III")
+    assert e.value.status == -3 and "linear_solver=mumps" in str(e.value.hint)

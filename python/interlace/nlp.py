@@ -64,7 +64,9 @@ HINTS = {
     -1: "Raise the iteration limit (--ipopt max_iter=20000), or use fewer edges.",
     -2: "The restoration phase failed: the constraints may be incompatible; check that "
     "overlap handles and offsets can be reached by the panels.",
-    -3: "The step became too small: try --ipopt tol=1e-7, or fewer edges.",
+    -3: "IPOPT could not compute a search direction (its linear solver failed on the KKT "
+    "system): try --ipopt linear_solver=mumps (Debian's MUMPS instead of interlace's own "
+    "solver), --ipopt tol=1e-7, or fewer edges.",
     -4: "The CPU time limit was reached: raise --ipopt max_cpu_time.",
     2: "The constraints are locally infeasible: an overlap may ask for more than the "
     "panels can reach; check handles, offsets and the overlap order.",
