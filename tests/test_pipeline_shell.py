@@ -155,6 +155,17 @@ def test_shell_progress_reports_the_static_solve():
     console({"stage": "shell", "event": "start"})
     console(done)
     assert f"at rest after {done['static_iterations']} Newton iterations, residual" in out.getvalue()
+    # Every event the run sent, printed as a log prints them when a solve outlasts the
+    # throttle (a Newton iterate has a residual, not IPOPT's infeasibility).
+    log = io.StringIO()
+    console = ConsoleProgress(log)
+    console.LOG_EVERY = 0.0
+    for e in events:
+        console(e)
+    lines = log.getvalue().splitlines()
+    it = newton[-1]["iteration"]
+    assert any(line.startswith(f"stage shell it {it:>5}") and " residual " in line for line in lines), lines[-5:]
+    assert any(line.startswith("stage III   it") and "infeasibility" in line for line in lines)
 
 
 def test_shell_energies_are_in_the_result_and_the_report(trefoil):

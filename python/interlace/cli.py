@@ -99,7 +99,11 @@ class ConsoleProgress:
             return
         self._last = now
         if "iteration" in ev:
-            text = f"stage {stage:<5} it {ev['iteration']:>5}  E = {ev['objective']:.6e} J  infeasibility {ev['infeasibility']:.1e}"
+            text = f"stage {stage:<5} it {ev['iteration']:>5}  E = {ev['objective']:.6e} J"
+            if "infeasibility" in ev:  # an IPOPT iterate (m); the shell's Newton iterate has a residual (N)
+                text += f"  infeasibility {ev['infeasibility']:.1e}"
+            elif "residual" in ev:
+                text += f"  residual {ev['residual']:.2g} N"
         else:
             text = f"stage {stage:<5} step {ev.get('step', '?'):>6}  intersections {ev.get('intersections', '?')}"
         if self.tty:
