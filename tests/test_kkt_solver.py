@@ -126,6 +126,8 @@ def test_a_default_solver_ipopt_cannot_load_falls_back_to_mumps(monkeypatch: pyt
     with pytest.raises(SolveError) as e:
         run_stages(d, stages=("I",), ipopt_options={"linear_solver": "ma27"})
     assert e.value.status == -12
+    # the hint names the solver asked for and the one that always works
+    assert "linear_solver=ma27 is not available" in e.value.hint and "linear_solver=mumps" in e.value.hint
 
 
 def test_a_failed_search_direction_names_the_other_linear_solver() -> None:

@@ -73,6 +73,9 @@ HINTS = {
     3: "The search direction became too small: try --ipopt tol=1e-7.",
     4: "The iterates diverged: check the design's scale (metres, pascals).",
     5: "Stopped by the progress callback.",
+    -12: "IPOPT refused an option when the solve started: most often a linear_solver it "
+    "cannot load (the HSL solvers ma27, ma57, ma77, ma86, ma97 need HSL's own library); "
+    "--ipopt linear_solver=mumps always works.",
     -13: "A non-finite value appeared: the panels may have folded back on themselves.",
 }
 
@@ -510,10 +513,20 @@ class _Run:
             self.handle = None
 
 
-def raise_for_status(outcome: Outcome, stage: str, last_iterate: Any = None) -> None:
-    """A :class:`SolveError` with IPOPT's status, message and a hint, unless it succeeded."""
+def raise_for_status(
+    outcome: Outcome, stage: str, last_iterate: Any = None, options: dict[str, Any] | None = None
+) -> None:
+    """A :class:`SolveError` with IPOPT's status, message and a hint, unless it succeeded.
+    ``options``: the caller's own IPOPT options, named in the hint where one was refused."""
     if not outcome.ok:
         hint = HINTS.get(outcome.status, "Try other IPOPT options (--ipopt).")
+        solver = (options or {}).get("linear_solver")
+        if outcome.status == -12 and solver is not None:
+            hint = (
+                f"linear_solver={solver} is not available in this Ipopt (the HSL solvers need HSL's "
+                "own library): use --ipopt linear_solver=mumps, or leave it out for interlace's own "
+                "solver (pardiso)."
+            )
         raise SolveError(stage, outcome.status, outcome.message, hint, last_iterate)
 
 

@@ -791,7 +791,7 @@ def ipopt_solve(
             last = asm.stage_result(stage, x, out.mult_g, lb, ub, ipopt_info)
         except Exception:  # the last iterate may be unusable; the error still stands
             last = None
-        nlp.raise_for_status(out, stage, last)
+        nlp.raise_for_status(out, stage, last, options)
     asm.x = x
     s.reanchor(x)
     if out.mult_g is not None:
