@@ -308,6 +308,29 @@ def test_a_solve_on_the_round_off_floor_stops_once_the_energy_stops_changing():
     assert ours["III"].ipopt["iterations"] < slow["III"].ipopt["iterations"]
 
 
+@pytest.mark.parametrize("thickness", [0.001, 0.0006])
+def test_a_thin_panel_off_the_axes_converges_on_its_round_off_floor(thickness):
+    """w/t = 240 and 400 over a span not along an axis: the strong axis (B11 = (w/t)² B22)
+    multiplies the round-off of the strong-axis curvature, and the scaled dual
+    infeasibility stalled above tol and the acceptable tol: Stage I ran out of
+    iterations (both, with the fixed tolerances). The tolerances grow with B11/B22
+    (stages.tol_floor)."""
+    from interlace.stages import TOL_REFERENCE_RATIO, tol_floor
+
+    a = math.radians(30.0)
+    start, end = (0.0, 0.0, 0.0), (6.0 * math.cos(a), 6.0 * math.sin(a), 0.0)
+    d = design([panel("A", 8.0, start, end, edges=60, thickness=thickness)])
+    assert tol_floor(d) == pytest.approx((0.24 / thickness) ** 2 / TOL_REFERENCE_RATIO, rel=1e-9)
+    _, st = run_stages(d, ("I", "II"), {"max_iter": 200})
+    assert st["II"].ipopt["status"] in (0, 1)
+    assert st["I"].ipopt["status"] in (0, 1) and st["I"].ipopt["iterations"] < 20  # converged, or on the floor
+    # the pinned elastica's height, as at any thickness (the shape has no scale of force)
+    _, thick = run_stages(design([panel("A", 8.0, start, end, edges=60)]), ("I",))
+    assert tol_floor(design([panel("A", 8.0, start, end, edges=60)])) == 1.0
+    top = st["I"].panels[0].vertices[:, 2].max()
+    assert top == pytest.approx(thick["I"].panels[0].vertices[:, 2].max(), rel=1e-9)
+
+
 def test_later_stages_start_from_the_last_solves_multipliers(monkeypatch):
     """Stages II and III hand IPOPT the previous solve's multipliers of the rows they
     keep (edge lengths; a new coupling starts at 0) instead of its least-squares

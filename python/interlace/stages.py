@@ -725,6 +725,26 @@ class _Problem:
         return True
 
 
+# The strong-to-weak stiffness ratio B11/B22 = (w/t)² the default tolerances were set
+# for (w/t = 16, the trefoil's and the gridshell's panels).
+TOL_REFERENCE_RATIO = 256.0
+
+
+def tol_floor(design: Design) -> float:
+    """The factor (≥ 1) on IPOPT's tolerances for ``design``: its largest B11/B22 over
+    TOL_REFERENCE_RATIO. The strong-axis curvature of a bent panel is a small difference
+    of large numbers, and B11 multiplies its round-off: a panel whose plane is not
+    aligned with an axis had a scaled dual infeasibility that stalled at 1.7e-9, 4.7e-8,
+    1.6e-7, 4.4e-7 and 1.2e-6 at w/t = 16, 48, 80, 120 and 240 (the trefoil's P2 in
+    Stage I, 0.24 m wide), so at w/t = 240 no iterate met tol = 1e-8 nor the acceptable
+    1e-6, and Stage I ran out of iterations at an energy constant to 16 digits."""
+    ratio = 1.0
+    for p in design.panels:
+        b11, b22, _, _ = _core.section_stiffness(p.material.E, p.material.nu, p.width, p.thickness)
+        ratio = max(ratio, b11 / b22)
+    return max(1.0, ratio / TOL_REFERENCE_RATIO)
+
+
 def ipopt_solve(
     asm: Assembly, stage: str, lb, ub, options: dict[str, Any] | None, progress: Progress | None
 ) -> StageResult:
@@ -742,6 +762,12 @@ def ipopt_solve(
         opts.update(STAGE_TWO_IPOPT)
     if (options or {}).get("hessian_approximation") == "limited-memory":
         opts.update(LIMITED_MEMORY_IPOPT)
+    # The forces' round-off floor in Euler units grows with the strong axis's share of
+    # the stiffness, B11/B22 = (w/t)²: the tolerances were set for w/t = 16 and are
+    # widened by that ratio for thinner panels (tol_floor).
+    floor = tol_floor(asm.design)
+    opts["tol"] *= floor
+    opts["acceptable_tol"] *= floor
     opts.update(options or {})
     s = asm.system
     total = {
