@@ -45,6 +45,13 @@ def _many_overlaps(d: dict) -> None:
 
 
 # (id, mutation, a piece of the expected message)
+def _thick(d, t):
+    """Every panel t thick (0.1 m wide), the first overlap's offset t."""
+    for p in d["panels"]:
+        p.update(width=0.1, thickness=t)
+    d["overlaps"][0].update(offset=t)
+
+
 CORPUS = [
     ("width 1e308", lambda d: d["panels"][0].update(width=1e308), "panels[0].width: 1e+308 is not allowed"),
     ("thickness 1e-100", lambda d: d["panels"][0].update(thickness=1e-100), "panels[0].thickness: 1e-100 m is thinner"),
@@ -68,6 +75,9 @@ CORPUS = [
     ("misspelt kind", lambda d: d["overlaps"][0].update(kind="stacke"), "(did you mean 'stacked'?)"),
     ("offset beyond length", lambda d: d["overlaps"][0].update(offset=100.0), "overlaps[0].offset: 100.0 is not allowed"),
     ("4000 overlaps one pair", _many_overlaps, "overlaps[1]: duplicates overlaps[0]"),
+    # faces that would meet at the connector (a 50 mm square section at a 50 mm offset)
+    ("offset within the thicknesses", lambda d: _thick(d, 0.06),
+     "overlaps[0].offset: 0.06 m is not more than the half-thicknesses of 'A' and 'B', (t_over + t_under)/2 = 0.06 m"),
 ]
 
 

@@ -5,6 +5,7 @@ orders of magnitude while the panels stay apart."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -157,6 +158,21 @@ def test_contact_constraints_bring_a_strip_to_rest_on_another(method):
     sim, _ = _sagging()
     out = S.static_settle(sim, None, max_iter=40, method="ipopt")
     assert not out["at_rest"]
+
+
+def test_faces_through_each_other_are_seen_where_panels_are_thicker_than_the_mesh_edges():
+    # Square-ish sections (0.2 m thick, mesh edges ~0.1 m) 0.15 m apart: the faces are
+    # 0.05 m through each other, beyond the longest edge the search once stopped at.
+    sim, mesh = _two_strips(gap=0.15, t=0.2)
+    x, tris, tp = sim.positions, sim.triangles, sim.triangle_panels
+    edge = np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max()
+    assert edge < 0.15
+    th = np.array([0.2, 0.2])
+    assert S.min_clearance(x, tris, tp, th) == pytest.approx(0.15 - 0.2, abs=1e-9)
+    d = interlace.load(EXAMPLES / "trefoil.json")
+    two = replace(d, panels=d.panels[:2], overlaps=())
+    places = S._thin_places(two, x, tris, tp, th)
+    assert len(places) == 1 and places[0]["gap"] == pytest.approx(-0.05, abs=1e-9)
 
 
 def test_contact_pairs_are_every_nearby_vertex_triangle_pair_of_two_panels():

@@ -116,7 +116,11 @@ def test_a_free_vertex_next_to_its_own_clamp_is_not_a_support_too_close():
     panel's fixed triangles than the thickness; only fixed vertices against another panel's
     fixed triangles count."""
     d = braided_strips(spacing=0.5)
-    d = replace(d, panels=tuple(replace(p, thickness=0.06) for p in d.panels))
+    d = replace(
+        d,
+        panels=tuple(replace(p, thickness=0.06) for p in d.panels),
+        overlaps=tuple(replace(o, offset=0.1) for o in d.overlaps),  # more than the thickness
+    )
     d = replace(d, shell=replace(d.shell, rows=11))
     _, rs = run_stages(d)
     mesh = S.build_mesh(S.rod_panels(d, rs["III"]))

@@ -725,6 +725,19 @@ def _check_overlaps(design: Design, names: dict[str, int], usable: dict[str, Pan
         pair = [usable.get(o.over), usable.get(o.under)] if ok else []
         longest = max((p.length for p in pair if p is not None), default=LIMITS["length_m"][1])
         ok &= _number(errors, f"{path}.offset", o.offset, 0.0, longest, "m")
+        if ok and None not in pair:
+            # The coupled points are d apart: at d ≤ (t_over + t_under)/2 the faces meet or
+            # pass through each other at the connector, which no relaxation can undo.
+            half = 0.5 * sum(p.thickness for p in pair if p is not None)
+            if o.offset <= half:
+                errors.add(
+                    f"{path}.offset",
+                    f"{o.offset:g} m is not more than the half-thicknesses of {short(o.over)} and "
+                    f"{short(o.under)}, (t_over + t_under)/2 = {half:g} m: their faces would meet at the "
+                    "connector; give a larger offset or thinner panels",
+                    o.offset,
+                )
+                ok = False
         if not _vector(errors, f"{path}.handle", o.handle, 3, bound, "m"):
             continue
         if not ok or None in pair:

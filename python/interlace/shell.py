@@ -574,15 +574,20 @@ def _face_gaps(
     thickness: Sequence[float] | np.ndarray,
     only: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The (vertex, triangle of another panel) pairs within the longest edge, their face
-    gaps (m: mid-surface distance minus the half-thicknesses, negative where the faces
-    overlap) and each vertex's panel; ``only`` as in :func:`_near_pairs`."""
+    """The (vertex, triangle of another panel) pairs within the longest edge or the
+    largest thickness, whichever is longer, their face gaps (m: mid-surface distance
+    minus the half-thicknesses, negative where the faces overlap) and each vertex's
+    panel; ``only`` as in :func:`_near_pairs`."""
     x = np.asarray(vertices, dtype=float)
     tris = np.asarray(triangles, dtype=np.int64)
     tp = np.asarray(tri_panels, dtype=np.int64)
-    reach = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max(initial=0.0))
-    pairs, d, vert_panel = _near_pairs(x, tris, tp, reach, only)
     t = np.asarray(thickness, dtype=float)
+    # Every pair closer than its half-thicknesses, also where a panel is thicker than the
+    # mesh's edges (a 50 mm square section: within the edge alone, faces 20 mm through
+    # each other were not seen, and min_clearance was inf).
+    edge = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max(initial=0.0))
+    reach = max(edge, float(t.max(initial=0.0)))
+    pairs, d, vert_panel = _near_pairs(x, tris, tp, reach, only)
     gap = d - 0.5 * (t[vert_panel[pairs[:, 0]]] + t[tp[pairs[:, 1]]])
     return pairs, gap, vert_panel
 
