@@ -10,7 +10,8 @@ order is kept.
 0.6x, 0.9x, 1.25x, 1.75x its edges and 0.9x, 1.2x, 1.4x, 2x its offsets, and woven
 designs built in tests/woven.py (the 3 x 3 basket weave at 10-80 edges, with its
 handles at the plan crossings at 10-30 edges, at other offsets, widths and thicknesses,
-2 x 2, 4 x 4 and 5 x 5 baskets, braids 0.24 m apart at 25 edges and 0.25 m apart, and braids with 4, 5 and 6 inversions).
+2 x 2, 4 x 4 and 5 x 5 baskets, braids 0.24 m apart at 25 edges and 0.25 m apart, braids with 4, 5 and 6 inversions,
+a triaxial weave of nine strips and stars of four and six chords that all cross).
 
 ``filters`` keep the variants whose label contains one of them, e.g. ``gridshell``
 or ``pentafoil-offsets``. The variants run one after the other in this process.
@@ -87,6 +88,14 @@ def woven_variants() -> list[tuple[str, Callable[[], Design]]]:
         ("braid-4-inversions", partial(woven.braided_strips, 45, 0.22, 4)),
         ("braid-5-inversions", partial(woven.braided_strips, 50, 0.23, 5)),
         ("braid-6-inversions", partial(woven.braided_strips, 60, 0.24, 6)),
+        ("triaxial-weave", partial(woven.triaxial_weave)),
+        ("triaxial-weave-edges-25", partial(woven.triaxial_weave, edges=25)),
+        ("triaxial-weave-shift-0.3", partial(woven.triaxial_weave, shift=0.3)),
+        ("star-4", partial(woven.star, 4)),
+        ("star-4-first", partial(woven.star, 4, orders="first")),
+        ("star-6", partial(woven.star, 6)),
+        ("star-6-edges-35", partial(woven.star, 6, 35)),
+        ("star-6-edges-80", partial(woven.star, 6, 80)),
     ]
     return out
 

@@ -237,3 +237,33 @@ def test_thin_places_are_found_where_faces_overlap_within_the_thickness():
         if thin:
             assert places[0]["panels"] == ["A", "B"]
             assert places[0]["gap"] == pytest.approx(gap - 0.02)
+
+
+def test_an_order_is_read_in_the_over_panels_own_frame():
+    """The order p_over − p_under = d·m₂ is in the over panel's frame: the whole structure
+    turned keeps every order (against the Stage III normals it read them wrong), and an
+    under point moved through to the other side is flipped."""
+    from interlace.stages import run_stages
+
+    d = interlace.load(EXAMPLES / "trefoil.json")
+    _, st = run_stages(d)
+    mesh = S.build_mesh(S.rod_panels(d, st["III"]))
+    x = S.snap_to_rod_points(d, st["III"], mesh)
+    sides = S._overlap_sides(d, st["III"], mesh, x)
+    assert all(o["order_ok"] and o["side"] == pytest.approx(0.05, abs=1e-3) for o in sides)
+    c, s = np.cos(np.radians(100.0)), np.sin(np.radians(100.0))
+    turn = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])  # 100° about x
+    turned = S._overlap_sides(d, st["III"], mesh, x @ turn.T)
+    assert [o["side"] for o in turned] == pytest.approx([o["side"] for o in sides], abs=1e-12)
+    # the under panel of overlap 0 moved by twice its offset along the over panel's normal
+    ov = st["III"].overlaps[0]
+    ku = d.panel_index(ov["under"])
+    info = mesh.panel(ku)
+    own = np.arange(info["vertex_offset"], info["vertex_offset"] + info["vertex_count"])
+    moved = x.copy()
+    from interlace.stages import coupling_normal, overlap_point
+
+    m2 = coupling_normal(st["III"].panels[d.panel_index(ov["over"])].m2, overlap_point(ov, "over", d.panels[0].edges))
+    moved[own] += 2.0 * 0.05 * m2
+    flipped = S._overlap_sides(d, st["III"], mesh, moved)
+    assert not flipped[0]["order_ok"] and flipped[0]["side"] == pytest.approx(-0.05, abs=2e-3)

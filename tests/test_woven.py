@@ -8,7 +8,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from woven import basket_weave, braided_strips
+from woven import basket_weave, braided_strips, star, triaxial_weave
 
 import interlace
 from interlace import shell as S
@@ -73,6 +73,27 @@ def test_strips_braided_with_four_and_five_inversions_end_at_rest(inversions, sp
     with the order alternating: every one must be resolved by the shell stage and kept."""
     d = braided_strips(edges, spacing, inversions)
     assert [o.over for o in d.overlaps] == ["A", "B"] * (inversions // 2) + ["A"] * (inversions % 2)
+    check_woven(d, interlace.solve(d))
+
+
+@pytest.mark.slow
+def test_a_triaxial_weave_ends_at_rest():
+    """Nine strips in three families 60° apart, 27 crossings alternating along every strip
+    (439 crossing triangle pairs after Stage III)."""
+    d = triaxial_weave()
+    assert len(d.panels) == 9 and len(d.overlaps) == 27
+    check_woven(d, interlace.solve(d))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("n", "orders"), [(4, "alternate"), (4, "first"), (6, "alternate")])
+def test_stars_of_chords_that_all_cross_end_at_rest(n, orders):
+    """n chords that all cross each other near the centre (15 crossings for six). The six
+    at 50 edges turn one over panel 92° at a connector, its under panel still 60 mm on its
+    under side: the order is read in the over panel's own frame (it was reported flipped
+    against the Stage III normal)."""
+    d = star(n, orders=orders)
+    assert len(d.overlaps) == n * (n - 1) // 2
     check_woven(d, interlace.solve(d))
 
 

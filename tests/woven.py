@@ -1,5 +1,6 @@
-"""Woven designs built in code (not shipped): a 3 × 3 basket weave with alternating order
-and two strips braided with three inversions. Handles sit on the panels' Stage II shapes
+"""Woven designs built in code (not shipped): basket weaves with alternating order, strips
+braided with any number of inversions, a triaxial (kagome) weave and stars of chords
+that all cross each other. Handles sit on the panels' Stage II shapes
 at each crossing, so the rod stages pair the vertices there."""
 
 from __future__ import annotations
@@ -111,6 +112,115 @@ def braided_strips(edges: int = 40, spacing: float = 0.1, inversions: int = 3) -
         h = 0.5 * (a[i] + b[j])
         overlaps.append({"over": over, "under": under, "handle": [float(c) for c in h], "offset": 0.03})
     return from_dict({"name": "braided-strips", "material": MATERIAL, "panels": panels, "overlaps": overlaps})
+
+
+def triaxial_weave(
+    n: int = 3,
+    edges: int = 40,
+    spacing: float = 1.0,
+    radius: float = 3.2,
+    rise: float = 1.25,
+    width: float = 0.18,
+    thickness: float = 0.01,
+    offset: float = 0.03,
+    shift: float = 0.5,
+) -> Design:
+    """A triaxial (kagome) weave: three families of ``n`` parallel strips, 60° apart and
+    ``spacing`` apart, each a chord of a circle of ``radius`` (the shorter than 2.5 m
+    left out), ``rise`` × its span long; the third family shifted by ``shift`` × spacing
+    so that no three strips cross at one point. Every crossing is a stacked overlap at
+    ``offset``, the order alternating along every strip (:func:`_alternating`)."""
+    panels: list[dict[str, Any]] = []
+    lines = []
+    for fam in range(3):
+        a = np.radians(60.0 * fam)
+        u, nrm = np.array([np.cos(a), np.sin(a), 0.0]), np.array([-np.sin(a), np.cos(a), 0.0])
+        for i in range(n):
+            c = spacing * (i - (n - 1) / 2) + (shift * spacing if fam == 2 else 0.0)
+            half = float(np.sqrt(max(radius**2 - c**2, 0.0)))
+            if 2 * half < 2.5:
+                continue
+            p0, p1 = c * nrm - half * u, c * nrm + half * u
+            name = f"{'ABC'[fam]}{i}"
+            panels.append({
+                "name": name, "length": round(2 * half * rise, 4), "width": width, "thickness": thickness,
+                "start": [round(float(v), 4) for v in p0], "end": [round(float(v), 4) for v in p1], "edges": edges,
+            })
+            lines.append((name, fam, p0[:2], p1[:2]))
+    found = []  # (strip a, strip b, a's parameter, b's parameter) at each crossing
+    for x, (na, fa, a0, a1) in enumerate(lines):
+        for nb, fb, b0, b1 in lines[x + 1:]:
+            if fa == fb:
+                continue
+            t, s = np.linalg.solve(np.array([a1 - a0, b0 - b1]).T, b0 - a0)
+            if 0.0 < t < 1.0 and 0.0 < s < 1.0:  # every crossing inside the circle
+                found.append((na, nb, float(t), float(s)))
+    crossings = [(a, b, offset) if over else (b, a, offset) for a, b, over in _alternating(found)]
+    return _crossings(panels, crossings, "triaxial-weave")
+
+
+def _alternating(found: list[tuple[str, str, float, float]]) -> list[tuple[str, str, bool]]:
+    """Over/under at each crossing (a, b, t_a, t_b) so that along every strip the order
+    alternates: a is over at its k-th crossing iff k + σ_a is even, with the strips'
+    parities σ chosen by a breadth-first search so that one of the two is over at each
+    crossing (a line arrangement always admits one). Raises ValueError if none exists."""
+    rank: dict[tuple[str, int], int] = {}
+    for strip in {n for a, b, _, _ in found for n in (a, b)}:
+        mine = sorted((t if a == strip else s, j) for j, (a, b, t, s) in enumerate(found) if strip in (a, b))
+        for k, (_, j) in enumerate(mine):
+            rank[(strip, j)] = k
+    sigma: dict[str, int] = {}
+    for a0, *_ in found:
+        if a0 in sigma:
+            continue
+        sigma[a0], todo = 0, [a0]
+        while todo:
+            x = todo.pop()
+            for j, (a, b, _, _) in enumerate(found):
+                if x not in (a, b):
+                    continue
+                y = b if x == a else a
+                want = (1 + rank[(x, j)] + rank[(y, j)] + sigma[x]) % 2
+                if y not in sigma:
+                    sigma[y] = want
+                    todo.append(y)
+                elif sigma[y] != want:
+                    raise ValueError(f"no alternating order: strips {x} and {y}")
+    return [(a, b, (rank[(a, j)] + sigma[a]) % 2 == 0) for j, (a, b, _, _) in enumerate(found)]
+
+
+def star(
+    n: int = 4,
+    edges: int = 50,
+    offset_from_centre: float = 1.2,
+    span: float = 8.0,
+    length: float = 11.5,
+    width: float = 0.24,
+    thickness: float = 0.015,
+    twist: tuple[float, float] = (-20.0, 10.0),
+    offset: float = 0.06,
+    orders: str = "alternate",
+) -> Design:
+    """``n`` chords 180°/n apart, each ``offset_from_centre`` from the centre (tangent
+    to that circle, as the trefoil's), ``span`` long: every pair crosses once. The order
+    at a crossing alternates with the pair's indices (``orders="alternate"``) or is the
+    lower index over (``"first"``, not a weave: one panel over all the others)."""
+    panels: list[dict[str, Any]] = []
+    for k in range(n):
+        a = np.radians(90.0 + 180.0 * k / n)
+        u, nrm = np.array([np.cos(a), np.sin(a), 0.0]), np.array([np.sin(a), -np.cos(a), 0.0])
+        p0, p1 = offset_from_centre * nrm - u * span / 2, offset_from_centre * nrm + u * span / 2
+        panels.append({
+            "name": f"S{k}", "length": length, "width": width, "thickness": thickness,
+            "start": [round(float(v), 4) for v in p0], "end": [round(float(v), 4) for v in p1],
+            "edges": edges, "twist_deg": list(twist),
+        })
+    crossings = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            over = orders == "first" or (i + j) % 2 == 0
+            crossings.append((f"S{i}", f"S{j}", offset) if over else (f"S{j}", f"S{i}", offset))
+    return _crossings(panels, crossings, f"star-{n}")
 
 
 def _crossings(

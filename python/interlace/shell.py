@@ -1653,8 +1653,16 @@ def _energies(design: Design, stage: StageResult, sim: _core.ShellSimulation) ->
 def _overlap_sides(design: Design, stage: StageResult, mesh: _core.ShellMesh, x: np.ndarray) -> list[dict[str, Any]]:
     """Per Stage III overlap, at mesh positions ``x``: the coupled mesh points' distance
     (m), clearance (distance less the half-thicknesses), ``side`` (m: p_over − p_under
-    along the over panel's Stage III normal there, or vertical) and ``order_ok``."""
+    along the over panel's normal there at ``x``, or vertical) and ``order_ok``.
+
+    The normal is the over panel's own at ``x`` (its frame at the point,
+    :func:`coupling_frame`, oriented as its Stage III m₂), as the rod's order
+    p_over − p_under = d·m₂ is in the over panel's frame: a panel that turns at a
+    connector keeps its order. Against the Stage III normal, the star of six chords at
+    50 edges (tests/woven.py) was reported 1.6 mm the wrong way round at a connector whose
+    over panel had turned 92°, the under panel 60 mm on its under side."""
     thickness = np.array([p.thickness for p in design.panels])
+    start = np.asarray(mesh.vertices, dtype=float)
     out = []
     for ov in stage.overlaps:
         ko, ku = design.panel_index(ov["over"]), design.panel_index(ov["under"])
@@ -1662,8 +1670,12 @@ def _overlap_sides(design: Design, stage: StageResult, mesh: _core.ShellMesh, x:
         a = coupled_point(mesh, ko, po)
         b = coupled_point(mesh, ku, overlap_point(ov, "under", design.panels[ku].edges))
         v = point_at(x, a) - point_at(x, b)
-        m2 = coupling_normal(stage.panels[ko].m2, po)
-        side = float(v[2] if ov["kind"] == "vertical" else v @ m2)
+        if ov["kind"] == "vertical":
+            side = float(v[2])
+        else:
+            m2 = coupling_normal(stage.panels[ko].m2, po)
+            frame = coupling_frame(mesh, ko, a)
+            side = float(v @ (_frame_normal(x, frame) * np.sign(_frame_normal(start, frame) @ m2)))
         dist = float(np.linalg.norm(v))
         out.append(
             {
@@ -1675,6 +1687,14 @@ def _overlap_sides(design: Design, stage: StageResult, mesh: _core.ShellMesh, x:
                 "order_ok": bool(side > 0) if ov["kind"] != "proximity" else True,
             }
         )
+    return out
+
+
+def _frame_normal(x: np.ndarray, frame: tuple[int, int, int, int]) -> np.ndarray:
+    """Unit normal of a coupling frame (P, Q, R, S) at positions ``x``: along × across."""
+    p, q, r, s = frame
+    n = np.cross(x[q] - x[p], x[s] - x[r])
+    out: np.ndarray = n / max(float(np.linalg.norm(n)), 1e-300)
     return out
 
 
@@ -1697,11 +1717,16 @@ def _check_orders(
     )
     when = "in the shell mesh of the Stage III shape" if start else "after the shell stage"
     longest = max(max(edges[o["over"]], edges[o["under"]]) for _, o in flipped)
+    why = (
+        f"The mesh follows the rod between its vertices ({longest:.2f} m apart on these panels) "
+        "less closely than the offset"
+        if start
+        else "The relaxation pushed the under panel through the over panel's plane at these connectors"
+    )
     raise ShellNotConvergedError(
         f"the coupled points of {len(flipped)} overlap(s) are the wrong way round {when}: {places}",
         _result(sim, mesh, 0.0, converged=False),
-        hint=f"The mesh follows the rod between its vertices ({longest:.2f} m apart on these panels) "
-        "less closely than the offset: give these panels more edges, or the overlaps a larger offset.",
+        hint=f"{why}: give these panels more edges, or the overlaps a larger offset.",
     )
 
 
