@@ -137,6 +137,28 @@ def test_handle_tolerance_is_relative_to_the_panel() -> None:
         run_stages(tight)
 
 
+def test_a_handle_whose_foot_is_on_a_clamped_end_is_a_design_error() -> None:
+    """Two chords of a star of six that cross only beyond their supports: a handle between
+    those supports has its foot on each panel's clamped end, so the nearest free point is
+    the free part's first vertex, two edges from the support at any edge count; Stage III
+    then grew 8.4 / 11.5 / 19.7 / 28.1 kJ at 30 / 50 / 80 / 100 edges and ran out of
+    iterations at 160."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from woven import star
+
+    d = star(6)
+    s0, s5 = d.panels[0], d.panels[5]
+    handle = tuple((np.asarray(s0.end) + np.asarray(s5.start)) / 2)
+    bad = replace(d, overlaps=(*d.overlaps, interlace.Overlap("S0", "S5", handle, 0.06)))
+    with pytest.raises(interlace.DesignError, match=r"overlaps\[14\]\.handle: .* nearest panel 'S0' at its clamped end"):
+        run_stages(bad)
+    # without it, one equilibrium at every edge count (measured 5008-5032 J, 30-160 edges)
+    energy = [run_stages(d.with_edges(e))[1]["III"].energy["total"] for e in (30, 60, 120)]
+    assert max(energy) / min(energy) < 1.01, energy
+
+
 if __name__ == "__main__":  # the table of the docstring and docs/rod-accuracy.md
     print("| case | " + " | ".join(f"{f}×" for f in FACTORS[:-1]) + " | apex spread |")
     for name in CASES:

@@ -88,12 +88,10 @@ def test_a_triaxial_weave_ends_at_rest():
 @pytest.mark.slow
 @pytest.mark.parametrize(("n", "orders"), [(4, "alternate"), (4, "first"), (6, "alternate")])
 def test_stars_of_chords_that_all_cross_end_at_rest(n, orders):
-    """n chords that all cross each other near the centre (15 crossings for six). The six
-    at 50 edges turn one over panel 92° at a connector, its under panel still 60 mm on its
-    under side: the order is read in the over panel's own frame (it was reported flipped
-    against the Stage III normal)."""
+    """n chords crossing each other near the centre (6 crossings for four; 14 for six,
+    whose two chords 150° apart meet only at their supports)."""
     d = star(n, orders=orders)
-    assert len(d.overlaps) == n * (n - 1) // 2
+    assert len(d.overlaps) == {4: 6, 6: 14}[n]
     check_woven(d, interlace.solve(d))
 
 

@@ -202,7 +202,8 @@ def star(
     orders: str = "alternate",
 ) -> Design:
     """``n`` chords 180°/n apart, each ``offset_from_centre`` from the centre (tangent
-    to that circle, as the trefoil's), ``span`` long: every pair crosses once. The order
+    to that circle, as the trefoil's), ``span`` long: each pair that crosses between its
+    supports is an overlap (for n ≥ 6 the chords 180°/n apart meet only there). The order
     at a crossing alternates with the pair's indices (``orders="alternate"``) or is the
     lower index over (``"first"``, not a weave: one panel over all the others)."""
     panels: list[dict[str, Any]] = []
@@ -218,6 +219,10 @@ def star(
     crossings = []
     for i in range(n):
         for j in range(i + 1, n):
+            a0, a1, b0, b1 = (np.asarray(panels[k][e][:2]) for k in (i, j) for e in ("start", "end"))
+            t, s = np.linalg.solve(np.array([a1 - a0, b0 - b1]).T, b0 - a0)
+            if not (0.0 < t < 1.0 and 0.0 < s < 1.0):
+                continue  # these two chords cross beyond their supports: they only meet there
             over = orders == "first" or (i + j) % 2 == 0
             crossings.append((f"S{i}", f"S{j}", offset) if over else (f"S{j}", f"S{i}", offset))
     return _crossings(panels, crossings, f"star-{n}")

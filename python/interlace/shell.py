@@ -1658,9 +1658,10 @@ def _overlap_sides(design: Design, stage: StageResult, mesh: _core.ShellMesh, x:
     The normal is the over panel's own at ``x`` (its frame at the point,
     :func:`coupling_frame`, oriented as its Stage III m₂), as the rod's order
     p_over − p_under = d·m₂ is in the over panel's frame: a panel that turns at a
-    connector keeps its order. Against the Stage III normal, the star of six chords at
-    50 edges (tests/woven.py) was reported 1.6 mm the wrong way round at a connector whose
-    over panel had turned 92°, the under panel 60 mm on its under side."""
+    connector keeps its order. Against the Stage III normal, a star of six chords at 50
+    edges (tests/woven.py, with an overlap at two supports, now refused) was reported
+    1.6 mm the wrong way round at a connector whose over panel had turned 92°, the under
+    panel 60 mm on its under side."""
     thickness = np.array([p.thickness for p in design.panels])
     start = np.asarray(mesh.vertices, dtype=float)
     out = []

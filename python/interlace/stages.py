@@ -457,6 +457,21 @@ class Assembly:
                 if k not in tangents:
                     tangents[k] = vertex_tangents(verts)
                 edge, t, dist = nearest_point(verts, np.asarray(o.handle, float), 2, n - 2, tangents[k])
+                if (edge, t) in ((2, 0.0), (n - 3, 1.0)):
+                    # The foot lies on a clamped end: the nearest free point is then the
+                    # free part's first vertex, two edges from the support at any edge
+                    # count, and the connector kinks the panel more as the edges grow (a
+                    # star of six chords, two of which only meet at their supports: Stage
+                    # III 8.4 / 11.5 / 19.7 / 28.1 kJ at 30 / 50 / 80 / 100 edges).
+                    end = "start" if edge == 2 else "end"
+                    raise DesignError(
+                        f"overlaps[{j}].handle",
+                        f"{list(o.handle)} is nearest panel {p.name!r} at its clamped {end}: a connector "
+                        f"held next to the support kinks the panel more the more edges it has. Move the "
+                        f"handle along the panel, or leave this overlap out if {o.over!r} and "
+                        f"{o.under!r} only meet at their supports",
+                        list(o.handle),
+                    )
                 allowed = self.design.handle_tolerance * p.length
                 if dist > allowed:
                     at = point_position(verts, (edge, t))
