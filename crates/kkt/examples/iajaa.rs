@@ -42,10 +42,11 @@ fn main() {
             }
         }
         let mut ldlt = KktLdlt::analyse(n, &row_ptr, &col_idx, &values).expect("analysis");
-        // The fastest of 20 factorisations (a shared machine).
+        // The fastest of IAJAA_REPS (20) factorisations (a shared machine).
+        let reps: usize = std::env::var("IAJAA_REPS").map_or(20, |r| r.parse().expect("a number"));
         let mut factor_us = f64::INFINITY;
         let mut inertia = None;
-        for _ in 0..20 {
+        for _ in 0..reps {
             let t = std::time::Instant::now();
             inertia = Some(ldlt.factorize(&values).expect("factorisation"));
             factor_us = factor_us.min(t.elapsed().as_secs_f64() * 1e6);

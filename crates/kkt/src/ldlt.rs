@@ -265,15 +265,18 @@ impl KktLdlt {
                 got: values.len(),
             });
         }
-        let mut a_max = 0.0f64;
-        for (p, &v) in values.iter().enumerate() {
-            if !v.is_finite() {
-                return Err(KktError::NotFinite {
-                    row: self.entry_row[p],
-                });
-            }
-            self.a_val[self.target[p]] = v;
-            a_max = a_max.max(v.abs());
+        if let Some(p) = values.iter().position(|v| !v.is_finite()) {
+            return Err(KktError::NotFinite {
+                row: self.entry_row[p],
+            });
+        }
+        // All finite: a plain comparison is `f64::max` without its NaN test.
+        let a_max = values
+            .iter()
+            .fold(0.0f64, |m, v| if v.abs() > m { v.abs() } else { m });
+        let a_val = &mut self.a_val[..];
+        for (&t, &v) in self.target.iter().zip(values) {
+            a_val[t] = v;
         }
         let floor = if a_max > 0.0 {
             PIVOT_TOLERANCE * a_max
@@ -321,9 +324,7 @@ impl KktLdlt {
                 let yi = y[i];
                 y[i] = 0.0;
                 let done = l_ptr[i]..pos;
-                for (&r, &l) in l_idx[done.clone()].iter().zip(&l_val[done]) {
-                    y[r] -= l * yi;
-                }
+                axpy_scatter(y, &l_idx[done.clone()], &l_val[done], yi);
                 let lki = yi / pivots[i];
                 d -= lki * yi;
                 magnitude += (lki * yi).abs();
@@ -402,23 +403,18 @@ impl KktLdlt {
     fn substitute(&self, x: &mut [f64]) {
         let column = |j: usize| {
             let range = self.l_ptr[j]..self.l_ptr[j + 1];
-            self.l_idx[range.clone()].iter().zip(&self.l_val[range])
+            (&self.l_idx[range.clone()], &self.l_val[range])
         };
         for j in 0..self.n {
-            let xj = x[j];
-            for (&i, &l) in column(j) {
-                x[i] -= l * xj;
-            }
+            let (idx, val) = column(j);
+            axpy_scatter(x, idx, val, x[j]);
         }
         for (xj, dj) in x.iter_mut().zip(&self.d) {
             *xj /= dj;
         }
         for j in (0..self.n).rev() {
-            let mut xj = x[j];
-            for (&i, &l) in column(j) {
-                xj -= l * x[i];
-            }
-            x[j] = xj;
+            let (idx, val) = column(j);
+            x[j] = dot_gather(x[j], x, idx, val);
         }
     }
 
@@ -429,29 +425,88 @@ impl KktLdlt {
             *s = b.abs();
         }
         r.copy_from_slice(rhs);
-        for j in 0..self.n {
+        let n = self.n;
+        assert!(x.len() == n && r.len() == n && scale.len() == n);
+        let (rp, sp) = (r.as_mut_ptr(), scale.as_mut_ptr());
+        for j in 0..n {
             let xj = x[j];
-            let (mut rj, mut sj) = (r[j], scale[j]);
+            // SAFETY: j < n, and every index in `a_idx` is a row < n written
+            // by the analysis; x, r and scale have n entries.
+            let (mut rj, mut sj) = unsafe { (*rp.add(j), *sp.add(j)) };
             let range = self.a_ptr[j]..self.a_ptr[j + 1];
             for (&i, &a) in self.a_idx[range.clone()].iter().zip(&self.a_val[range]) {
+                debug_assert!(i < n);
                 if i == j {
                     rj -= a * xj;
                     sj += (a * xj).abs();
                 } else {
-                    r[i] -= a * xj;
-                    scale[i] += (a * xj).abs();
-                    rj -= a * x[i];
-                    sj += (a * x[i]).abs();
+                    unsafe {
+                        let xi = *x.get_unchecked(i);
+                        *rp.add(i) -= a * xj;
+                        *sp.add(i) += (a * xj).abs();
+                        rj -= a * xi;
+                        sj += (a * xi).abs();
+                    }
                 }
             }
-            r[j] = rj;
-            scale[j] = sj;
+            unsafe {
+                *rp.add(j) = rj;
+                *sp.add(j) = sj;
+            }
         }
         r.iter()
             .zip(scale.iter())
             .map(|(ri, si)| if *si > 0.0 { ri.abs() / si } else { ri.abs() })
             .fold(0.0, f64::max)
     }
+}
+
+/// `y[idx[p]] −= val[p] · s` for every p: the inner loop of the
+/// factorisation and of the forward substitution (each index once, so the
+/// order of the updates does not matter), two at a time and without bounds
+/// checks on `y`.
+#[inline(always)]
+fn axpy_scatter(y: &mut [f64], idx: &[usize], val: &[f64], s: f64) {
+    debug_assert_eq!(idx.len(), val.len());
+    let n = y.len();
+    let yp = y.as_mut_ptr();
+    let mut pairs_i = idx.chunks_exact(2);
+    let mut pairs_v = val.chunks_exact(2);
+    for (i, v) in (&mut pairs_i).zip(&mut pairs_v) {
+        debug_assert!(i[0] < n && i[1] < n);
+        // SAFETY: every index in `l_idx` is a row < n written by the
+        // analysis (`with_order`), and y has n entries.
+        unsafe {
+            *yp.add(i[0]) -= v[0] * s;
+            *yp.add(i[1]) -= v[1] * s;
+        }
+    }
+    for (&i, &v) in pairs_i.remainder().iter().zip(pairs_v.remainder()) {
+        y[i] -= v * s;
+    }
+}
+
+/// `acc − Σ_p val[p] · x[idx[p]]`, subtracted in order (the backward
+/// substitution's dot product), without bounds checks on `x`.
+#[inline(always)]
+fn dot_gather(mut acc: f64, x: &[f64], idx: &[usize], val: &[f64]) -> f64 {
+    debug_assert_eq!(idx.len(), val.len());
+    let n = x.len();
+    let xp = x.as_ptr();
+    let mut pairs_i = idx.chunks_exact(2);
+    let mut pairs_v = val.chunks_exact(2);
+    for (i, v) in (&mut pairs_i).zip(&mut pairs_v) {
+        debug_assert!(i[0] < n && i[1] < n);
+        // SAFETY: as in `axpy_scatter`.
+        unsafe {
+            acc -= v[0] * *xp.add(i[0]);
+            acc -= v[1] * *xp.add(i[1]);
+        }
+    }
+    for (&i, &v) in pairs_i.remainder().iter().zip(pairs_v.remainder()) {
+        acc -= v * x[i];
+    }
+    acc
 }
 
 /// The upper triangle by compressed rows: monotone pointers, columns in
@@ -495,4 +550,37 @@ fn validate(n: usize, row_ptr: &[usize], col_idx: &[usize]) -> Result<(), KktErr
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{axpy_scatter, dot_gather};
+
+    /// The paired, unchecked loops give bit for bit what the plain loops
+    /// give, for even and odd lengths (the remainder path) and empty ones.
+    #[test]
+    fn paired_loops_equal_the_plain_ones_bit_for_bit() {
+        let y0: Vec<f64> = (0..9).map(|i| (i as f64 * 0.7).sin()).collect();
+        for len in 0..7 {
+            let idx: Vec<usize> = (0..len).map(|p| (p * 5 + 2) % 9).collect();
+            let val: Vec<f64> = (0..len).map(|p| 1.0 / (p as f64 + 1.3)).collect();
+            let s = -0.37;
+            let mut fast = y0.clone();
+            axpy_scatter(&mut fast, &idx, &val, s);
+            let mut plain = y0.clone();
+            for (&i, &v) in idx.iter().zip(&val) {
+                plain[i] -= v * s;
+            }
+            assert_eq!(fast, plain, "axpy, length {len}");
+            let mut acc = 0.25;
+            for (&i, &v) in idx.iter().zip(&val) {
+                acc -= v * y0[i];
+            }
+            assert_eq!(dot_gather(0.25, &y0, &idx, &val).to_bits(), acc.to_bits());
+            // A wrong sign would show.
+            if len > 0 {
+                assert_ne!(dot_gather(-0.25, &y0, &idx, &val), acc);
+            }
+        }
+    }
 }
