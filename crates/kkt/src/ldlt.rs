@@ -265,18 +265,34 @@ impl KktLdlt {
                 got: values.len(),
             });
         }
-        if let Some(p) = values.iter().position(|v| !v.is_finite()) {
+        // One pass for both: `a ≤ f64::MAX` fails for NaN and ±∞, and among
+        // finite values a plain comparison is `f64::max`.
+        let mut a_max = 0.0f64;
+        let mut finite = true;
+        for &v in values {
+            let a = v.abs();
+            finite &= a <= f64::MAX;
+            if a > a_max {
+                a_max = a;
+            }
+        }
+        if !finite {
+            let p = values
+                .iter()
+                .position(|v| !v.is_finite())
+                .expect("a non-finite value");
             return Err(KktError::NotFinite {
                 row: self.entry_row[p],
             });
         }
-        // All finite: a plain comparison is `f64::max` without its NaN test.
-        let a_max = values
-            .iter()
-            .fold(0.0f64, |m, v| if v.abs() > m { v.abs() } else { m });
         let a_val = &mut self.a_val[..];
+        assert_eq!(a_val.len(), values.len());
+        let ap = a_val.as_mut_ptr();
         for (&t, &v) in self.target.iter().zip(values) {
-            a_val[t] = v;
+            debug_assert!(t < values.len());
+            // SAFETY: `target` is a permutation of 0..nnz built by the
+            // analysis, and a_val has nnz entries.
+            unsafe { *ap.add(t) = v };
         }
         let floor = if a_max > 0.0 {
             PIVOT_TOLERANCE * a_max
@@ -307,12 +323,21 @@ impl KktLdlt {
             ..
         } = self;
         y.fill(0.0); // a failed factorisation may have left it dirty
+        assert!(y.len() == n && pivots.len() == n && l_val.len() == l_idx.len());
+        // The indices below come from the analysis (`with_order`): every row
+        // in a_idx, row_col and l_idx is < n, every row_pos p satisfies
+        // l_ptr[i] ≤ p < l_ptr[i + 1] ≤ l_val.len() for its column i. Hence
+        // the unchecked accesses (y, pivots and L have n, n and l_nnz
+        // entries, asserted above).
+        let (yp, dp, lv) = (y.as_mut_ptr(), pivots.as_mut_ptr(), l_val.as_mut_ptr());
         for k in 0..n {
             for (&i, &a) in a_idx[a_ptr[k]..a_ptr[k + 1]]
                 .iter()
                 .zip(&a_val[a_ptr[k]..a_ptr[k + 1]])
             {
-                y[i] += a;
+                debug_assert!(i < n);
+                // SAFETY: see above.
+                unsafe { *yp.add(i) += a };
             }
             let mut d = y[k];
             let mut magnitude = d.abs();
@@ -321,14 +346,20 @@ impl KktLdlt {
                 .iter()
                 .zip(&row_pos[row_start[k]..row_start[k + 1]])
             {
-                let yi = y[i];
-                y[i] = 0.0;
-                let done = l_ptr[i]..pos;
-                axpy_scatter(y, &l_idx[done.clone()], &l_val[done], yi);
-                let lki = yi / pivots[i];
-                d -= lki * yi;
-                magnitude += (lki * yi).abs();
-                l_val[pos] = lki;
+                debug_assert!(i < k && l_ptr[i] <= pos && pos < l_ptr[i + 1]);
+                // SAFETY: see above.
+                unsafe {
+                    let yi = *yp.add(i);
+                    *yp.add(i) = 0.0;
+                    let start = *l_ptr.get_unchecked(i);
+                    let done = std::slice::from_raw_parts(lv.add(start), pos - start);
+                    let rows = l_idx.get_unchecked(start..pos);
+                    axpy_scatter(y, rows, done, yi);
+                    let lki = yi / *dp.add(i);
+                    d -= lki * yi;
+                    magnitude += (lki * yi).abs();
+                    *lv.add(pos) = lki;
+                }
             }
             if !d.is_finite() {
                 return Err(KktError::NotFinite { row: fwd[k] });
@@ -401,18 +432,28 @@ impl KktLdlt {
 
     /// x ← (L D Lᵀ)⁻¹ x, in the permuted numbering.
     fn substitute(&self, x: &mut [f64]) {
+        let n = self.n;
+        assert!(x.len() == n && self.l_ptr.len() == n + 1);
         let column = |j: usize| {
-            let range = self.l_ptr[j]..self.l_ptr[j + 1];
-            (&self.l_idx[range.clone()], &self.l_val[range])
+            debug_assert!(j < n);
+            // SAFETY: j < n, and l_ptr (n + 1 entries) is monotone up to
+            // l_ptr[n] = l_idx.len() = l_val.len() (the analysis).
+            unsafe {
+                let range = *self.l_ptr.get_unchecked(j)..*self.l_ptr.get_unchecked(j + 1);
+                (
+                    self.l_idx.get_unchecked(range.clone()),
+                    self.l_val.get_unchecked(range),
+                )
+            }
         };
-        for j in 0..self.n {
+        for j in 0..n {
             let (idx, val) = column(j);
             axpy_scatter(x, idx, val, x[j]);
         }
         for (xj, dj) in x.iter_mut().zip(&self.d) {
             *xj /= dj;
         }
-        for j in (0..self.n).rev() {
+        for j in (0..n).rev() {
             let (idx, val) = column(j);
             x[j] = dot_gather(x[j], x, idx, val);
         }
@@ -463,25 +504,27 @@ impl KktLdlt {
 
 /// `y[idx[p]] −= val[p] · s` for every p: the inner loop of the
 /// factorisation and of the forward substitution (each index once, so the
-/// order of the updates does not matter), two at a time and without bounds
+/// order of the updates does not matter), four at a time and without bounds
 /// checks on `y`.
 #[inline(always)]
 fn axpy_scatter(y: &mut [f64], idx: &[usize], val: &[f64], s: f64) {
     debug_assert_eq!(idx.len(), val.len());
     let n = y.len();
     let yp = y.as_mut_ptr();
-    let mut pairs_i = idx.chunks_exact(2);
-    let mut pairs_v = val.chunks_exact(2);
-    for (i, v) in (&mut pairs_i).zip(&mut pairs_v) {
-        debug_assert!(i[0] < n && i[1] < n);
+    let mut quads_i = idx.chunks_exact(4);
+    let mut quads_v = val.chunks_exact(4);
+    for (i, v) in (&mut quads_i).zip(&mut quads_v) {
+        debug_assert!(i.iter().all(|&i| i < n));
         // SAFETY: every index in `l_idx` is a row < n written by the
         // analysis (`with_order`), and y has n entries.
         unsafe {
             *yp.add(i[0]) -= v[0] * s;
             *yp.add(i[1]) -= v[1] * s;
+            *yp.add(i[2]) -= v[2] * s;
+            *yp.add(i[3]) -= v[3] * s;
         }
     }
-    for (&i, &v) in pairs_i.remainder().iter().zip(pairs_v.remainder()) {
+    for (&i, &v) in quads_i.remainder().iter().zip(quads_v.remainder()) {
         y[i] -= v * s;
     }
 }
@@ -493,17 +536,19 @@ fn dot_gather(mut acc: f64, x: &[f64], idx: &[usize], val: &[f64]) -> f64 {
     debug_assert_eq!(idx.len(), val.len());
     let n = x.len();
     let xp = x.as_ptr();
-    let mut pairs_i = idx.chunks_exact(2);
-    let mut pairs_v = val.chunks_exact(2);
-    for (i, v) in (&mut pairs_i).zip(&mut pairs_v) {
-        debug_assert!(i[0] < n && i[1] < n);
+    let mut quads_i = idx.chunks_exact(4);
+    let mut quads_v = val.chunks_exact(4);
+    for (i, v) in (&mut quads_i).zip(&mut quads_v) {
+        debug_assert!(i.iter().all(|&i| i < n));
         // SAFETY: as in `axpy_scatter`.
         unsafe {
             acc -= v[0] * *xp.add(i[0]);
             acc -= v[1] * *xp.add(i[1]);
+            acc -= v[2] * *xp.add(i[2]);
+            acc -= v[3] * *xp.add(i[3]);
         }
     }
-    for (&i, &v) in pairs_i.remainder().iter().zip(pairs_v.remainder()) {
+    for (&i, &v) in quads_i.remainder().iter().zip(quads_v.remainder()) {
         acc -= v * x[i];
     }
     acc
