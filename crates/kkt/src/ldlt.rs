@@ -601,13 +601,14 @@ fn validate(n: usize, row_ptr: &[usize], col_idx: &[usize]) -> Result<(), KktErr
 mod tests {
     use super::{axpy_scatter, dot_gather};
 
-    /// The paired, unchecked loops give bit for bit what the plain loops
-    /// give, for even and odd lengths (the remainder path) and empty ones.
+    /// The unrolled, unchecked loops give bit for bit what the plain loops
+    /// give, for every remainder of four (the tail path), none to two
+    /// groups of four, and an empty column.
     #[test]
-    fn paired_loops_equal_the_plain_ones_bit_for_bit() {
-        let y0: Vec<f64> = (0..9).map(|i| (i as f64 * 0.7).sin()).collect();
-        for len in 0..7 {
-            let idx: Vec<usize> = (0..len).map(|p| (p * 5 + 2) % 9).collect();
+    fn unrolled_loops_equal_the_plain_ones_bit_for_bit() {
+        let y0: Vec<f64> = (0..11).map(|i| (i as f64 * 0.7).sin()).collect();
+        for len in 0..11 {
+            let idx: Vec<usize> = (0..len).map(|p| (p * 7 + 2) % 11).collect();
             let val: Vec<f64> = (0..len).map(|p| 1.0 / (p as f64 + 1.3)).collect();
             let s = -0.37;
             let mut fast = y0.clone();
