@@ -1,8 +1,10 @@
 //! Factorises KKT matrices that Ipopt wrote (`IPOPT_WRITE_MAT=1` with
 //! `linear_solver pardiso`: files `<prefix>_<iter>-<count>.iajaa`) and prints,
 //! per file, the dimension, entries of L, rows held back by the ordering,
-//! inertia, perturbed pivots, the fastest of 20 factorisations and the
-//! solve's refinement steps and relative residual.
+//! inertia, perturbed pivots, the fastest of 20 factorisations (`IAJAA_REPS`
+//! sets how many: 1 and N under callgrind give one factorisation's
+//! instructions as the difference) and the solve's refinement steps and
+//! relative residual.
 //!
 //!     cargo run -p interlace-kkt --release --example iajaa -- FILE...
 
