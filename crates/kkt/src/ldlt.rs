@@ -265,18 +265,11 @@ impl KktLdlt {
                 got: values.len(),
             });
         }
-        // One pass for both: `a ≤ f64::MAX` fails for NaN and ±∞, and among
-        // finite values a plain comparison is `f64::max`.
-        let mut a_max = 0.0f64;
-        let mut finite = true;
-        for &v in values {
-            let a = v.abs();
-            finite &= a <= f64::MAX;
-            if a > a_max {
-                a_max = a;
-            }
-        }
-        if !finite {
+        // v·0 is 0 for every finite v and NaN for NaN and ±∞: one cheap
+        // pass tells whether all are finite; among finite values a plain
+        // comparison is `f64::max`.
+        let probe: f64 = values.iter().map(|v| v * 0.0).sum();
+        if probe != 0.0 {
             let p = values
                 .iter()
                 .position(|v| !v.is_finite())
@@ -285,6 +278,9 @@ impl KktLdlt {
                 row: self.entry_row[p],
             });
         }
+        let a_max = values
+            .iter()
+            .fold(0.0f64, |m, v| if v.abs() > m { v.abs() } else { m });
         let a_val = &mut self.a_val[..];
         assert_eq!(a_val.len(), values.len());
         let ap = a_val.as_mut_ptr();
@@ -525,7 +521,9 @@ fn axpy_scatter(y: &mut [f64], idx: &[usize], val: &[f64], s: f64) {
         }
     }
     for (&i, &v) in quads_i.remainder().iter().zip(quads_v.remainder()) {
-        y[i] -= v * s;
+        debug_assert!(i < n);
+        // SAFETY: as above.
+        unsafe { *yp.add(i) -= v * s };
     }
 }
 
@@ -549,7 +547,9 @@ fn dot_gather(mut acc: f64, x: &[f64], idx: &[usize], val: &[f64]) -> f64 {
         }
     }
     for (&i, &v) in quads_i.remainder().iter().zip(quads_v.remainder()) {
-        acc -= v * x[i];
+        debug_assert!(i < n);
+        // SAFETY: as in `axpy_scatter`.
+        acc -= v * unsafe { *xp.add(i) };
     }
     acc
 }

@@ -292,6 +292,19 @@ fn bad_input_is_refused_with_the_entry_named() {
         ldlt.factorize(&[1.0, f64::NAN, 0.0]).unwrap_err(),
         KktError::NotFinite { row: 0 }
     );
+    // ±∞ too (the factorisation's finiteness pass), named by its row.
+    assert_eq!(
+        ldlt.factorize(&[1.0, f64::INFINITY, 0.0]).unwrap_err(),
+        KktError::NotFinite { row: 0 }
+    );
+    assert_eq!(
+        ldlt.factorize(&[1.0, 1.0, f64::NEG_INFINITY]).unwrap_err(),
+        KktError::NotFinite { row: 1 }
+    );
+    // Huge finite values are not mistaken for non-finite ones.
+    let mut huge = KktLdlt::analyse(2, &[0, 2, 3], &[0, 1, 1], &[1.0, 1.0, 0.0]).unwrap();
+    let inertia = huge.factorize(&[1e300, 1e300, -1e300]).unwrap();
+    assert_eq!((inertia.positive, inertia.negative), (1, 1));
     assert_eq!(
         ldlt.solve_in_place(&mut [1.0, 1.0]).unwrap_err(),
         KktError::NotFactorized
