@@ -1,8 +1,10 @@
 //! Factorises KKT matrices that Ipopt wrote (`IPOPT_WRITE_MAT=1` with
 //! `linear_solver pardiso`: files `<prefix>_<iter>-<count>.iajaa`) and prints,
 //! per file, the dimension, entries of L, rows held back by the ordering,
-//! inertia, perturbed pivots, the fastest of 20 factorisations and the
-//! solve's refinement steps and relative residual.
+//! inertia, perturbed pivots, the fastest of 20 factorisations (`IAJAA_REPS`
+//! sets how many: 1 and N under callgrind give one factorisation's
+//! instructions as the difference) and the solve's refinement steps and
+//! relative residual.
 //!
 //!     cargo run -p interlace-kkt --release --example iajaa -- FILE...
 
@@ -42,10 +44,11 @@ fn main() {
             }
         }
         let mut ldlt = KktLdlt::analyse(n, &row_ptr, &col_idx, &values).expect("analysis");
-        // The fastest of 20 factorisations (a shared machine).
+        // The fastest of IAJAA_REPS (20) factorisations (a shared machine).
+        let reps: usize = std::env::var("IAJAA_REPS").map_or(20, |r| r.parse().expect("a number"));
         let mut factor_us = f64::INFINITY;
         let mut inertia = None;
-        for _ in 0..20 {
+        for _ in 0..reps {
             let t = std::time::Instant::now();
             inertia = Some(ldlt.factorize(&values).expect("factorisation"));
             factor_us = factor_us.min(t.elapsed().as_secs_f64() * 1e6);

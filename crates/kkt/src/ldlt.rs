@@ -265,15 +265,30 @@ impl KktLdlt {
                 got: values.len(),
             });
         }
-        let mut a_max = 0.0f64;
-        for (p, &v) in values.iter().enumerate() {
-            if !v.is_finite() {
-                return Err(KktError::NotFinite {
-                    row: self.entry_row[p],
-                });
-            }
-            self.a_val[self.target[p]] = v;
-            a_max = a_max.max(v.abs());
+        // v·0 is 0 for every finite v and NaN for NaN and ±∞: one cheap
+        // pass tells whether all are finite; among finite values a plain
+        // comparison is `f64::max`.
+        let probe: f64 = values.iter().map(|v| v * 0.0).sum();
+        if probe != 0.0 {
+            let p = values
+                .iter()
+                .position(|v| !v.is_finite())
+                .expect("a non-finite value");
+            return Err(KktError::NotFinite {
+                row: self.entry_row[p],
+            });
+        }
+        let a_max = values
+            .iter()
+            .fold(0.0f64, |m, v| if v.abs() > m { v.abs() } else { m });
+        let a_val = &mut self.a_val[..];
+        assert_eq!(a_val.len(), values.len());
+        let ap = a_val.as_mut_ptr();
+        for (&t, &v) in self.target.iter().zip(values) {
+            debug_assert!(t < values.len());
+            // SAFETY: `target` is a permutation of 0..nnz built by the
+            // analysis, and a_val has nnz entries.
+            unsafe { *ap.add(t) = v };
         }
         let floor = if a_max > 0.0 {
             PIVOT_TOLERANCE * a_max
@@ -304,12 +319,21 @@ impl KktLdlt {
             ..
         } = self;
         y.fill(0.0); // a failed factorisation may have left it dirty
+        assert!(y.len() == n && pivots.len() == n && l_val.len() == l_idx.len());
+        // The indices below come from the analysis (`with_order`): every row
+        // in a_idx, row_col and l_idx is < n, every row_pos p satisfies
+        // l_ptr[i] ≤ p < l_ptr[i + 1] ≤ l_val.len() for its column i. Hence
+        // the unchecked accesses (y, pivots and L have n, n and l_nnz
+        // entries, asserted above).
+        let (yp, dp, lv) = (y.as_mut_ptr(), pivots.as_mut_ptr(), l_val.as_mut_ptr());
         for k in 0..n {
             for (&i, &a) in a_idx[a_ptr[k]..a_ptr[k + 1]]
                 .iter()
                 .zip(&a_val[a_ptr[k]..a_ptr[k + 1]])
             {
-                y[i] += a;
+                debug_assert!(i < n);
+                // SAFETY: see above.
+                unsafe { *yp.add(i) += a };
             }
             let mut d = y[k];
             let mut magnitude = d.abs();
@@ -318,16 +342,20 @@ impl KktLdlt {
                 .iter()
                 .zip(&row_pos[row_start[k]..row_start[k + 1]])
             {
-                let yi = y[i];
-                y[i] = 0.0;
-                let done = l_ptr[i]..pos;
-                for (&r, &l) in l_idx[done.clone()].iter().zip(&l_val[done]) {
-                    y[r] -= l * yi;
+                debug_assert!(i < k && l_ptr[i] <= pos && pos < l_ptr[i + 1]);
+                // SAFETY: see above.
+                unsafe {
+                    let yi = *yp.add(i);
+                    *yp.add(i) = 0.0;
+                    let start = *l_ptr.get_unchecked(i);
+                    let done = std::slice::from_raw_parts(lv.add(start), pos - start);
+                    let rows = l_idx.get_unchecked(start..pos);
+                    axpy_scatter(y, rows, done, yi);
+                    let lki = yi / *dp.add(i);
+                    d -= lki * yi;
+                    magnitude += (lki * yi).abs();
+                    *lv.add(pos) = lki;
                 }
-                let lki = yi / pivots[i];
-                d -= lki * yi;
-                magnitude += (lki * yi).abs();
-                l_val[pos] = lki;
             }
             if !d.is_finite() {
                 return Err(KktError::NotFinite { row: fwd[k] });
@@ -400,25 +428,30 @@ impl KktLdlt {
 
     /// x ← (L D Lᵀ)⁻¹ x, in the permuted numbering.
     fn substitute(&self, x: &mut [f64]) {
+        let n = self.n;
+        assert!(x.len() == n && self.l_ptr.len() == n + 1);
         let column = |j: usize| {
-            let range = self.l_ptr[j]..self.l_ptr[j + 1];
-            self.l_idx[range.clone()].iter().zip(&self.l_val[range])
-        };
-        for j in 0..self.n {
-            let xj = x[j];
-            for (&i, &l) in column(j) {
-                x[i] -= l * xj;
+            debug_assert!(j < n);
+            // SAFETY: j < n, and l_ptr (n + 1 entries) is monotone up to
+            // l_ptr[n] = l_idx.len() = l_val.len() (the analysis).
+            unsafe {
+                let range = *self.l_ptr.get_unchecked(j)..*self.l_ptr.get_unchecked(j + 1);
+                (
+                    self.l_idx.get_unchecked(range.clone()),
+                    self.l_val.get_unchecked(range),
+                )
             }
+        };
+        for j in 0..n {
+            let (idx, val) = column(j);
+            axpy_scatter(x, idx, val, x[j]);
         }
         for (xj, dj) in x.iter_mut().zip(&self.d) {
             *xj /= dj;
         }
-        for j in (0..self.n).rev() {
-            let mut xj = x[j];
-            for (&i, &l) in column(j) {
-                xj -= l * x[i];
-            }
-            x[j] = xj;
+        for j in (0..n).rev() {
+            let (idx, val) = column(j);
+            x[j] = dot_gather(x[j], x, idx, val);
         }
     }
 
@@ -429,29 +462,96 @@ impl KktLdlt {
             *s = b.abs();
         }
         r.copy_from_slice(rhs);
-        for j in 0..self.n {
+        let n = self.n;
+        assert!(x.len() == n && r.len() == n && scale.len() == n);
+        let (rp, sp) = (r.as_mut_ptr(), scale.as_mut_ptr());
+        for j in 0..n {
             let xj = x[j];
-            let (mut rj, mut sj) = (r[j], scale[j]);
+            // SAFETY: j < n, and every index in `a_idx` is a row < n written
+            // by the analysis; x, r and scale have n entries.
+            let (mut rj, mut sj) = unsafe { (*rp.add(j), *sp.add(j)) };
             let range = self.a_ptr[j]..self.a_ptr[j + 1];
             for (&i, &a) in self.a_idx[range.clone()].iter().zip(&self.a_val[range]) {
+                debug_assert!(i < n);
                 if i == j {
                     rj -= a * xj;
                     sj += (a * xj).abs();
                 } else {
-                    r[i] -= a * xj;
-                    scale[i] += (a * xj).abs();
-                    rj -= a * x[i];
-                    sj += (a * x[i]).abs();
+                    unsafe {
+                        let xi = *x.get_unchecked(i);
+                        *rp.add(i) -= a * xj;
+                        *sp.add(i) += (a * xj).abs();
+                        rj -= a * xi;
+                        sj += (a * xi).abs();
+                    }
                 }
             }
-            r[j] = rj;
-            scale[j] = sj;
+            unsafe {
+                *rp.add(j) = rj;
+                *sp.add(j) = sj;
+            }
         }
         r.iter()
             .zip(scale.iter())
             .map(|(ri, si)| if *si > 0.0 { ri.abs() / si } else { ri.abs() })
             .fold(0.0, f64::max)
     }
+}
+
+/// `y[idx[p]] −= val[p] · s` for every p: the inner loop of the
+/// factorisation and of the forward substitution (each index once, so the
+/// order of the updates does not matter), four at a time and without bounds
+/// checks on `y`.
+#[inline(always)]
+fn axpy_scatter(y: &mut [f64], idx: &[usize], val: &[f64], s: f64) {
+    debug_assert_eq!(idx.len(), val.len());
+    let n = y.len();
+    let yp = y.as_mut_ptr();
+    let mut quads_i = idx.chunks_exact(4);
+    let mut quads_v = val.chunks_exact(4);
+    for (i, v) in (&mut quads_i).zip(&mut quads_v) {
+        debug_assert!(i.iter().all(|&i| i < n));
+        // SAFETY: every index in `l_idx` is a row < n written by the
+        // analysis (`with_order`), and y has n entries.
+        unsafe {
+            *yp.add(i[0]) -= v[0] * s;
+            *yp.add(i[1]) -= v[1] * s;
+            *yp.add(i[2]) -= v[2] * s;
+            *yp.add(i[3]) -= v[3] * s;
+        }
+    }
+    for (&i, &v) in quads_i.remainder().iter().zip(quads_v.remainder()) {
+        debug_assert!(i < n);
+        // SAFETY: as above.
+        unsafe { *yp.add(i) -= v * s };
+    }
+}
+
+/// `acc − Σ_p val[p] · x[idx[p]]`, subtracted in order (the backward
+/// substitution's dot product), without bounds checks on `x`.
+#[inline(always)]
+fn dot_gather(mut acc: f64, x: &[f64], idx: &[usize], val: &[f64]) -> f64 {
+    debug_assert_eq!(idx.len(), val.len());
+    let n = x.len();
+    let xp = x.as_ptr();
+    let mut quads_i = idx.chunks_exact(4);
+    let mut quads_v = val.chunks_exact(4);
+    for (i, v) in (&mut quads_i).zip(&mut quads_v) {
+        debug_assert!(i.iter().all(|&i| i < n));
+        // SAFETY: as in `axpy_scatter`.
+        unsafe {
+            acc -= v[0] * *xp.add(i[0]);
+            acc -= v[1] * *xp.add(i[1]);
+            acc -= v[2] * *xp.add(i[2]);
+            acc -= v[3] * *xp.add(i[3]);
+        }
+    }
+    for (&i, &v) in quads_i.remainder().iter().zip(quads_v.remainder()) {
+        debug_assert!(i < n);
+        // SAFETY: as in `axpy_scatter`.
+        acc -= v * unsafe { *xp.add(i) };
+    }
+    acc
 }
 
 /// The upper triangle by compressed rows: monotone pointers, columns in
@@ -495,4 +595,38 @@ fn validate(n: usize, row_ptr: &[usize], col_idx: &[usize]) -> Result<(), KktErr
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{axpy_scatter, dot_gather};
+
+    /// The unrolled, unchecked loops give bit for bit what the plain loops
+    /// give, for every remainder of four (the tail path), none to two
+    /// groups of four, and an empty column.
+    #[test]
+    fn unrolled_loops_equal_the_plain_ones_bit_for_bit() {
+        let y0: Vec<f64> = (0..11).map(|i| (i as f64 * 0.7).sin()).collect();
+        for len in 0..11 {
+            let idx: Vec<usize> = (0..len).map(|p| (p * 7 + 2) % 11).collect();
+            let val: Vec<f64> = (0..len).map(|p| 1.0 / (p as f64 + 1.3)).collect();
+            let s = -0.37;
+            let mut fast = y0.clone();
+            axpy_scatter(&mut fast, &idx, &val, s);
+            let mut plain = y0.clone();
+            for (&i, &v) in idx.iter().zip(&val) {
+                plain[i] -= v * s;
+            }
+            assert_eq!(fast, plain, "axpy, length {len}");
+            let mut acc = 0.25;
+            for (&i, &v) in idx.iter().zip(&val) {
+                acc -= v * y0[i];
+            }
+            assert_eq!(dot_gather(0.25, &y0, &idx, &val).to_bits(), acc.to_bits());
+            // A wrong sign would show.
+            if len > 0 {
+                assert_ne!(dot_gather(-0.25, &y0, &idx, &val), acc);
+            }
+        }
+    }
 }
