@@ -22,6 +22,16 @@ pub struct HessianStructure {
     /// Slot of the block's first entry, parallel to `cols`.
     base: Vec<usize>,
     nnz: usize,
+    /// The stencils the structure was built from, in order: their vertices
+    /// (`stencil_ids[stencil_at[k]..stencil_at[k + 1]]`) and, for stencil k of
+    /// K vertices, the slot of block (a, b) at
+    /// `stencil_slots[slot_at[k] + K·a + b]` (usize::MAX where the loops skip
+    /// it: the upper triangle, repeated vertices). [`HessianStructure::add_element_at`] adds an element with
+    /// them instead of searching a row for each of its blocks.
+    stencil_ids: Vec<usize>,
+    stencil_at: Vec<usize>,
+    stencil_slots: Vec<usize>,
+    slot_at: Vec<usize>,
     /// Whether [`HessianStructure::add_element`] projects each element to
     /// positive semi-definite first (a projected-Newton matrix).
     project: bool,
@@ -34,7 +44,11 @@ impl HessianStructure {
         stencils: impl Iterator<Item = &'a [usize]>,
     ) -> Result<Self, ShellError> {
         let mut rows: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
+        let mut stencil_ids = Vec::new();
+        let mut stencil_at = vec![0];
         for s in stencils {
+            stencil_ids.extend_from_slice(s);
+            stencil_at.push(stencil_ids.len());
             for &a in s {
                 if a >= n {
                     return Err(ShellError::IndexOutOfRange { index: a, len: n });
@@ -61,14 +75,43 @@ impl HessianStructure {
             }
             start.push(cols.len());
         }
-        Ok(HessianStructure {
+        let mut out = HessianStructure {
             n,
             start,
             cols,
             base,
             nnz,
+            stencil_ids: Vec::new(),
+            stencil_at: Vec::new(),
+            stencil_slots: Vec::new(),
+            slot_at: vec![0],
             project: false,
-        })
+        };
+        let mut stencil_slots = Vec::new();
+        for k in 0..stencil_at.len() - 1 {
+            let ids = &stencil_ids[stencil_at[k]..stencil_at[k + 1]];
+            for (a, &i) in ids.iter().enumerate() {
+                for (b, &j) in ids.iter().enumerate() {
+                    let skip = i < j || (i == j && a != b);
+                    // every block of a stencil is in the structure built from it
+                    stencil_slots.push(if skip {
+                        usize::MAX
+                    } else {
+                        out.block(i, j).unwrap_or(usize::MAX)
+                    });
+                }
+            }
+            out.slot_at.push(stencil_slots.len());
+        }
+        out.stencil_ids = stencil_ids;
+        out.stencil_at = stencil_at;
+        out.stencil_slots = stencil_slots;
+        Ok(out)
+    }
+
+    /// Number of stencils the structure was built from.
+    pub fn stencil_count(&self) -> usize {
+        self.stencil_at.len() - 1
     }
 
     /// Number of vertices.
@@ -139,13 +182,42 @@ impl HessianStructure {
         scale: f64,
         values: &mut [f64],
     ) -> bool {
+        self.add_element_at(usize::MAX, ids, h, scale, values)
+    }
+
+    /// [`HessianStructure::add_element`] of an element that may be stencil
+    /// `hint` of those the structure was built from: where its vertices are
+    /// that stencil's, its blocks' slots are read from the table built with the
+    /// structure, else searched for (same sums either way).
+    pub fn add_element_at<const K: usize, const N: usize>(
+        &self,
+        hint: usize,
+        ids: &[usize; K],
+        h: &[[f64; N]; N],
+        scale: f64,
+        values: &mut [f64],
+    ) -> bool {
         if self.project {
             // the element's own contribution scale·h, whatever the sign of scale
             let mut p = h.map(|row| row.map(|v| v * scale));
             project_psd(&mut p);
-            return self.add_element_unprojected(ids, &p, 1.0, values);
+            return self.scatter(hint, ids, &p, 1.0, values);
         }
-        self.add_element_unprojected(ids, h, scale, values)
+        self.scatter(hint, ids, h, scale, values)
+    }
+
+    /// Block slots of stencil `hint` if its vertices are `ids`.
+    #[inline]
+    fn stencil_blocks<const K: usize>(&self, hint: usize, ids: &[usize; K]) -> Option<&[usize]> {
+        if hint >= self.stencil_count() {
+            return None;
+        }
+        let (a, b) = (self.stencil_at[hint], self.stencil_at[hint + 1]);
+        if self.stencil_ids[a..b] != ids[..] {
+            return None;
+        }
+        // built from these vertices, the table has every block the loops add
+        Some(&self.stencil_slots[self.slot_at[hint]..self.slot_at[hint + 1]])
     }
 
     /// [`HessianStructure::add_element`] never projected: for the pieces of
@@ -158,16 +230,33 @@ impl HessianStructure {
         scale: f64,
         values: &mut [f64],
     ) -> bool {
+        self.scatter(usize::MAX, ids, h, scale, values)
+    }
+
+    fn scatter<const K: usize, const N: usize>(
+        &self,
+        hint: usize,
+        ids: &[usize; K],
+        h: &[[f64; N]; N],
+        scale: f64,
+        values: &mut [f64],
+    ) -> bool {
         let mut slots = [[usize::MAX; K]; K];
-        for a in 0..K {
-            for b in 0..K {
-                let (i, j) = (ids[a], ids[b]);
-                if i < j || (i == j && a != b) {
-                    continue;
-                }
-                match self.block(i, j) {
-                    Some(s) => slots[a][b] = s,
-                    None => return false,
+        if let Some(table) = self.stencil_blocks(hint, ids) {
+            for a in 0..K {
+                slots[a].copy_from_slice(&table[K * a..K * a + K]);
+            }
+        } else {
+            for a in 0..K {
+                for b in 0..K {
+                    let (i, j) = (ids[a], ids[b]);
+                    if i < j || (i == j && a != b) {
+                        continue;
+                    }
+                    match self.block(i, j) {
+                        Some(s) => slots[a][b] = s,
+                        None => return false,
+                    }
                 }
             }
         }
@@ -254,4 +343,60 @@ fn nearly_positive<const N: usize>(a: &[[f64; N]; N]) -> bool {
         }
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An element's slots from the structure's table (the right hint) and
+    /// from searching its rows (no hint, or the hint of another stencil) are
+    /// the same: the values added agree entry for entry.
+    #[test]
+    fn elements_add_the_same_with_their_stencils_slots_or_searched_ones() {
+        let stencils: Vec<Vec<usize>> = vec![
+            vec![4, 1, 7, 2],
+            vec![0, 3, 5],
+            vec![6, 2, 1, 0],
+            vec![3, 3],
+        ];
+        let s = HessianStructure::new(8, stencils.iter().map(|v| &v[..])).unwrap();
+        assert_eq!(s.stencil_count(), 4);
+        let h: [[f64; 12]; 12] = std::array::from_fn(|i| {
+            std::array::from_fn(|j| 1.0 + (i.min(j) * 13 + i.max(j)) as f64 * 0.37)
+        });
+        let ids = [6, 2, 1, 0];
+        let add = |hint: usize| {
+            let mut v = vec![0.0; s.nnz()];
+            assert!(s.add_element_at(hint, &ids, &h, -2.5, &mut v));
+            v
+        };
+        let searched = add(usize::MAX);
+        assert!(searched.iter().any(|&v| v != 0.0));
+        assert_eq!(add(2), searched);
+        assert_eq!(add(0), searched); // stencil 0 has other vertices: searched
+        assert_eq!(add(99), searched);
+        // and they are the element's entries: the dense matrix holds −2.5 h
+        let d = s.to_dense(&searched);
+        for a in 0..4 {
+            for b in 0..4 {
+                for p in 0..3 {
+                    for q in 0..3 {
+                        let want = -2.5 * h[3 * a + p][3 * b + q];
+                        assert_eq!(d[3 * ids[a] + p][3 * ids[b] + q], want);
+                    }
+                }
+            }
+        }
+        // a repeated vertex (the coupling's [3, 3]) through its table too
+        let hh: [[f64; 6]; 6] = std::array::from_fn(|i| std::array::from_fn(|j| (i + j) as f64));
+        let mut x = vec![0.0; s.nnz()];
+        let mut y = vec![0.0; s.nnz()];
+        assert!(s.add_element_at(3, &[3, 3], &hh, 1.0, &mut x));
+        assert!(s.add_element_at(usize::MAX, &[3, 3], &hh, 1.0, &mut y));
+        assert_eq!(x, y);
+        // a block outside the structure is refused either way
+        let mut z = vec![0.0; s.nnz()];
+        assert!(!s.add_element_at(1, &[0, 3, 7], &[[1.0; 9]; 9], 1.0, &mut z));
+    }
 }

@@ -197,6 +197,12 @@ struct Matrix {
     diagonal: Vec<usize>,
     values: Vec<f64>,
     slot_values: Vec<f64>,
+    /// The shifted values being factored.
+    work: Vec<f64>,
+    /// The last factorisation's values, and the kept factor's.
+    trial: Vec<f64>,
+    kept: Vec<f64>,
+    scratch: MemBuffer,
 }
 
 fn shell_err(what: &str, e: impl std::fmt::Debug) -> ShellError {
@@ -213,7 +219,12 @@ impl Matrix {
                 entries.push((fc, fr, slot));
             }
         }
-        entries.sort_unstable();
+        // by column, then row: two stable counting sorts (rows, then columns),
+        // O(entries) where a comparison sort of the 10⁵ entries was a tenth of
+        // the solve's one structure build
+        let by_row = stable_order(&entries, n_free, |e| e.1, (0..entries.len()).collect());
+        let order = stable_order(&entries, n_free, |e| e.0, by_row);
+        let entries: Vec<(usize, usize, usize)> = order.into_iter().map(|k| entries[k]).collect();
         let mut col_ptr = vec![0usize; n_free + 1];
         let mut row_idx = Vec::with_capacity(entries.len());
         let mut position = vec![usize::MAX; rows.len()];
@@ -252,6 +263,10 @@ impl Matrix {
         .map_err(|e| shell_err("symbolic factorisation", e))?;
         let nnz = entries.len();
         let slots = structure.nnz();
+        let scratch = MemBuffer::new(
+            llt.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+                .or(llt.solve_in_place_scratch::<f64>(1, Par::Seq)),
+        );
         Ok(Matrix {
             structure,
             symbolic,
@@ -260,23 +275,22 @@ impl Matrix {
             diagonal,
             values: vec![0.0; nnz],
             slot_values: vec![0.0; slots],
+            work: Vec::new(),
+            trial: Vec::new(),
+            kept: Vec::new(),
+            scratch,
         })
     }
 
     /// Loads the free part of `slot_values`.
     fn load(&mut self) {
-        self.values = self.free_values(&self.slot_values);
-    }
-
-    /// The free part of structure values `slots`, in CSC.
-    fn free_values(&self, slots: &[f64]) -> Vec<f64> {
-        let mut values = vec![0.0; self.values.len()];
-        for (&p, &v) in self.position.iter().zip(slots) {
-            if p != usize::MAX {
-                values[p] += v;
-            }
-        }
-        values
+        let Matrix {
+            position,
+            values,
+            slot_values,
+            ..
+        } = self;
+        free_values_into(position, slot_values, values);
     }
 
     /// |diagonal| of the loaded matrix (the shift's scale), kept positive.
@@ -287,52 +301,110 @@ impl Matrix {
             .collect()
     }
 
-    /// Cholesky of the loaded matrix + τ·diag (of the loaded matrix).
-    fn factor(&self, tau: f64, scale: &[f64]) -> Option<Factor> {
-        self.factor_values(self.values.clone(), tau, scale)
+    /// Cholesky of the loaded matrix + τ·scale into [`Matrix::trial`]; true
+    /// if it is positive definite. [`Matrix::keep`] makes it the factor
+    /// [`Matrix::solve`] uses.
+    fn factor(&mut self, tau: f64, scale: &[f64]) -> bool {
+        self.factor_shifted(None, tau, scale)
     }
 
-    /// Cholesky of free values `v` + τ·scale.
-    fn factor_values(&self, mut v: Vec<f64>, tau: f64, scale: &[f64]) -> Option<Factor> {
+    /// [`Matrix::factor`] of free values `v` (CSC) instead of the loaded ones.
+    fn factor_values(&mut self, v: &[f64], tau: f64, scale: &[f64]) -> bool {
+        self.factor_shifted(Some(v), tau, scale)
+    }
+
+    fn factor_shifted(&mut self, v: Option<&[f64]>, tau: f64, scale: &[f64]) -> bool {
+        // The buffers (shifted values, the factor's values, faer's scratch) are
+        // kept across factorisations: the factor alone is 10⁵-10⁶ values, and a
+        // fresh zeroed allocation per factorisation cost as much as a tenth of it.
+        let Matrix {
+            symbolic,
+            llt,
+            diagonal,
+            values,
+            work,
+            trial,
+            scratch,
+            ..
+        } = self;
+        work.clear();
+        work.extend_from_slice(v.unwrap_or(values));
         if tau > 0.0 {
-            for (&p, &d) in self.diagonal.iter().zip(scale) {
-                v[p] += tau * d;
+            for (&p, &d) in diagonal.iter().zip(scale) {
+                work[p] += tau * d;
             }
         }
-        let m = SparseColMatRef::new(self.symbolic.as_ref(), &v);
-        let mut values = vec![0.0; self.llt.len_val()];
-        let mut scratch = MemBuffer::new(
-            self.llt
-                .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
-        );
-        self.llt
-            .factorize_numeric_llt(
-                &mut values,
-                m,
-                Side::Lower,
-                Default::default(),
-                Par::Seq,
-                MemStack::new(&mut scratch),
-                Default::default(),
-            )
-            .ok()?;
-        Some(Factor(values))
+        let m = SparseColMatRef::new(symbolic.as_ref(), work);
+        trial.resize(llt.len_val(), 0.0);
+        llt.factorize_numeric_llt(
+            trial,
+            m,
+            Side::Lower,
+            Default::default(),
+            Par::Seq,
+            MemStack::new(scratch),
+            Default::default(),
+        )
+        .is_ok()
     }
 
-    /// Solves L Lᵀ p = b in place.
-    fn solve(&self, factor: &Factor, b: &mut [f64]) {
-        let mut scratch = MemBuffer::new(self.llt.solve_in_place_scratch::<f64>(1, Par::Seq));
-        LltRef::new(&self.llt, &factor.0).solve_in_place_with_conj(
+    /// Makes the last successful [`Matrix::factor`] the one solved with.
+    fn keep(&mut self) {
+        std::mem::swap(&mut self.trial, &mut self.kept);
+    }
+
+    /// Solves L Lᵀ p = b in place with the kept factor, or with the last
+    /// trial factor (`trial`).
+    fn solve(&mut self, trial: bool, b: &mut [f64]) {
+        let Matrix {
+            llt,
+            trial: t,
+            kept,
+            scratch,
+            ..
+        } = self;
+        let n = b.len();
+        LltRef::new(llt, if trial { t } else { kept }).solve_in_place_with_conj(
             Conj::No,
-            MatMut::from_column_major_slice_mut(b, self.diagonal.len(), 1),
+            MatMut::from_column_major_slice_mut(b, n, 1),
             Par::Seq,
-            MemStack::new(&mut scratch),
+            MemStack::new(scratch),
         );
     }
 }
 
-/// The numeric values of one Cholesky factor of a [`Matrix`].
-struct Factor(Vec<f64>);
+/// `order` (indices into `items`) stably sorted by `key` (< `n`).
+fn stable_order<T>(
+    items: &[T],
+    n: usize,
+    key: impl Fn(&T) -> usize,
+    order: Vec<usize>,
+) -> Vec<usize> {
+    let mut start = vec![0usize; n + 1];
+    for &k in &order {
+        start[key(&items[k]) + 1] += 1;
+    }
+    for i in 0..n {
+        start[i + 1] += start[i];
+    }
+    let mut out = vec![0; order.len()];
+    for k in order {
+        let c = &mut start[key(&items[k])];
+        out[*c] = k;
+        *c += 1;
+    }
+    out
+}
+
+/// The free part of structure values `slots`, in CSC, into `out`.
+fn free_values_into(position: &[usize], slots: &[f64], out: &mut [f64]) {
+    out.iter_mut().for_each(|v| *v = 0.0);
+    for (&p, &v) in position.iter().zip(slots) {
+        if p != usize::MAX {
+            out[p] += v;
+        }
+    }
+}
 
 /// The Hessian at `x` into `m` (rebuilding its structure if an active pair
 /// lies outside it), loaded on the free coordinates.
@@ -431,6 +503,62 @@ fn free_map(fixed: &[bool]) -> (Vec<usize>, usize) {
         }
     }
     (map, k)
+}
+
+/// The smallest τ of first, 10·first, … ≤ max(first, [`MAX_SMALL_SHIFT`]) for
+/// which `m` + τ·scale factors, its factor kept in `m`; `None` if none does.
+/// `first` is tried first (after a shifted step it is a tenth of that shift and
+/// mostly factors), the rest by bisection: adding τ·scale (a positive diagonal)
+/// to a positive definite matrix keeps it so, so the τ that factor are the ones
+/// from the smallest up, and bisection finds the one the tenfold search from
+/// `first` would, in ⌈log₂⌉ of its factorisations (7 → 4 on the trefoil's first
+/// iteration).
+fn smallest_shift(
+    m: &mut Matrix,
+    first: f64,
+    scale: &[f64],
+    report: &mut NewtonReport,
+) -> Option<f64> {
+    let mut grid = Vec::new();
+    let mut t = first;
+    while t <= MAX_SMALL_SHIFT.max(first) {
+        grid.push(t);
+        t *= 10.0;
+    }
+    first_that(&grid, |t| {
+        report.factorisations += 1;
+        let ok = m.factor(t, scale);
+        if ok {
+            m.keep();
+        }
+        ok
+    })
+    .map(|k| grid[k])
+}
+
+/// The index of the first of `grid` that passes `test`, for a test that fails
+/// below some point of the grid and passes from there on: `grid[0]` first,
+/// then bisection. The last passing call is at the returned index.
+fn first_that(grid: &[f64], mut test: impl FnMut(f64) -> bool) -> Option<usize> {
+    if grid.is_empty() {
+        return None;
+    }
+    if test(grid[0]) {
+        return Some(0);
+    }
+    // grid[..lo] fail; hi the smallest index known to pass
+    let (mut lo, mut hi) = (1, None::<usize>);
+    let mut top = grid.len();
+    while lo < top {
+        let mid = lo + (top - lo) / 2;
+        if test(grid[mid]) {
+            hi = Some(mid);
+            top = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    hi
 }
 
 fn residual(f: &[V3]) -> f64 {
@@ -647,41 +775,39 @@ pub fn solve(
         )?;
         lap(0, &mut report);
         // 2. the direction
-        let mut llt = None;
+        let mut ok = false;
         if !resume {
             report.factorisations += 1;
-            llt = m.factor(0.0, &m.diagonal_scale());
+            let scale = m.diagonal_scale();
+            ok = m.factor(0.0, &scale);
         }
         let mut tau = 0.0;
         let mut kind = 0;
-        if llt.is_none() && options.repulsion_curvature && !resume {
+        if !ok && options.repulsion_curvature && !resume {
             kind = 1;
             // the repulsion's Gauss–Newton part (its −k(δ − d)∇²d is what is
             // indefinite at contacts), elastic terms exact
             assemble(sim, &x, &mut m, false, &free, n_free, &mut report)?;
             report.factorisations += 1;
-            llt = m.factor(0.0, &m.diagonal_scale());
+            let scale = m.diagonal_scale();
+            ok = m.factor(0.0, &scale);
         }
-        if llt.is_none() {
+        if ok {
+            m.keep();
+        } else {
             // a small shift of the (Gauss–Newton) matrix, from a tenth of the last
             // one that worked, keeps the elastic terms' curvature where it is only
             // slightly indefinite (projection clamps it, and crawls there)
             let scale = m.diagonal_scale();
             let first = (0.1 * last_shift).max(FIRST_SHIFT).max(floor);
-            let mut t = first;
-            while t <= MAX_SMALL_SHIFT.max(first) {
-                report.factorisations += 1;
-                if let Some(l) = m.factor(t, &scale) {
-                    llt = Some(l);
-                    kind = 3;
-                    tau = t;
-                    break;
-                }
-                t *= 10.0;
+            if let Some(t) = smallest_shift(&mut m, first, &scale, &mut report) {
+                ok = true;
+                kind = 3;
+                tau = t;
             }
         }
         last_shift = tau;
-        if llt.is_none() {
+        if !ok {
             kind = 2;
             report.projected += 1;
             m.structure.set_projection(true);
@@ -697,17 +823,18 @@ pub fn solve(
             let scale = m.diagonal_scale();
             for _ in 0..MAX_SHIFTS {
                 report.factorisations += 1;
-                if let Some(l) = m.factor(tau, &scale) {
-                    llt = Some(l);
+                if m.factor(tau, &scale) {
+                    m.keep();
+                    ok = true;
                     break;
                 }
                 tau = if tau == 0.0 { FIRST_SHIFT } else { 10.0 * tau };
             }
         }
-        let Some(llt) = llt else {
+        if !ok {
             report.status = NewtonStatus::Factorisation;
             break;
-        };
+        }
         if tau > 0.0 {
             report.shifted += 1;
         }
@@ -719,9 +846,9 @@ pub fn solve(
                 }
             }
         }
-        let solve_with = |m: &Matrix, llt: &Factor, b: &[f64]| {
+        let solve_with = |m: &mut Matrix, trial: bool, b: &[f64]| {
             let mut p = b.to_vec();
-            m.solve(llt, &mut p);
+            m.solve(trial, &mut p);
             let mut dx = vec![V3::zeros(); x.len()];
             for (i, d) in dx.iter_mut().enumerate() {
                 for c in 0..3 {
@@ -735,7 +862,7 @@ pub fn solve(
             let slope: f64 = -rhs.iter().zip(&p).map(|(a, b)| a * b).sum::<f64>();
             (dx, slope)
         };
-        let (mut dx, mut slope) = solve_with(&m, &llt, &rhs);
+        let (mut dx, mut slope) = solve_with(&mut m, false, &rhs);
         lap(1, &mut report);
         // contacts ahead (module docs, 2.): where the time of impact cuts the step
         // short, the pairs its linearised distance puts into the repulsion's range
@@ -780,8 +907,10 @@ pub fn solve(
                     }
                 }
                 report.factorisations += 1;
-                if let Some(l) = m.factor_values(m.free_values(&slots), tau, &scale) {
-                    let (dx2, slope2) = solve_with(&m, &l, &b);
+                let mut v = vec![0.0; m.values.len()];
+                free_values_into(&m.position, &slots, &mut v);
+                if m.factor_values(&v, tau, &scale) {
+                    let (dx2, slope2) = solve_with(&mut m, true, &b);
                     if slope2 < 0.0 && slope2.is_finite() {
                         report.ahead_pairs += taken;
                         dx = dx2;
@@ -943,6 +1072,69 @@ mod tests {
                 "{s}"
             );
         }
+    }
+
+    #[test]
+    fn two_counting_sorts_order_the_entries_as_a_sort_by_column_then_row() {
+        let mut s = 7u64;
+        let mut next = move |n: u64| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 33) % n) as usize
+        };
+        let n = 40;
+        let mut seen = std::collections::HashSet::new();
+        let entries: Vec<(usize, usize, usize)> = (0..600)
+            .map(|slot| (next(n as u64), next(n as u64), slot))
+            .filter(|&(c, r, _)| seen.insert((c, r)))
+            .collect();
+        let by_row = stable_order(&entries, n, |e| e.1, (0..entries.len()).collect());
+        let order = stable_order(&entries, n, |e| e.0, by_row);
+        let got: Vec<_> = order.iter().map(|&k| entries[k]).collect();
+        let mut want = entries.clone();
+        want.sort_unstable();
+        assert_eq!(got, want);
+        // by columns alone, the rows come in the input's order: not sorted
+        let cols_only: Vec<_> = stable_order(&entries, n, |e| e.0, (0..entries.len()).collect())
+            .into_iter()
+            .map(|k| entries[k])
+            .collect();
+        assert_ne!(cols_only, want);
+    }
+
+    #[test]
+    fn the_bisection_finds_the_shift_the_tenfold_search_finds() {
+        for len in 0..9 {
+            let grid: Vec<f64> = (0..len).map(|k| 1e-8 * 10f64.powi(k)).collect();
+            // every threshold: the grid factors from index `from` on (len: never)
+            for from in 0..=len as usize {
+                let mut calls = Vec::new();
+                let got = first_that(&grid, |t| {
+                    let ok = grid.iter().position(|&g| g == t).unwrap() >= from;
+                    calls.push((t, ok));
+                    ok
+                });
+                let linear = grid
+                    .iter()
+                    .position(|&g| grid.iter().position(|&h| h == g).unwrap() >= from);
+                assert_eq!(got, linear, "len {len} from {from}");
+                // the factor kept is the last one that passed: the one returned
+                if let Some(k) = got {
+                    assert_eq!(calls.iter().rev().find(|c| c.1).unwrap().0, grid[k]);
+                }
+                let bound = 1 + (len.max(2) as f64 - 1.0).log2().ceil() as usize + 1;
+                assert!(
+                    calls.len() <= bound,
+                    "len {len} from {from}: {} calls",
+                    calls.len()
+                );
+            }
+        }
+        // a test that is not monotone is not what this is for: a pass below a
+        // failure may be missed (so the grid must be of growing shifts)
+        let grid = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert_eq!(first_that(&grid, |t| t == 2.0), None);
     }
 
     #[test]

@@ -247,3 +247,97 @@ pub fn element_hessian<const K: usize, const N: usize>(
     }
     Some(h)
 }
+
+/// [`element_hessian`] of a translation-invariant element (its gradient a
+/// function of the differences x_a − x₀ only: every elastic term here), with
+/// M = N − 3 tangents instead of N. The tangents are those of x₁ … x_{K−1},
+/// x₀ held fixed; translation invariance makes every row of the Hessian sum
+/// to zero over the points (Σ_b ∂g/∂x_b = 0), which gives the columns of x₀
+/// as minus the sum of the others. Same Hessian in exact arithmetic, a
+/// quarter (hinge, K = 4) to a third (triangle, K = 3) fewer operations.
+#[inline(always)]
+pub fn element_hessian_invariant<const K: usize, const N: usize, const M: usize>(
+    x: &[[f64; 3]; K],
+    grad: impl Fn(&[[Dual<M>; 3]; K]) -> Option<[[Dual<M>; 3]; K]>,
+) -> Option<[[f64; N]; N]> {
+    debug_assert_eq!(N, 3 * K);
+    debug_assert_eq!(M + 3, N);
+    let mut xd = [[Dual::<M>::cst(0.0); 3]; K];
+    for c in 0..3 {
+        xd[0][c] = Dual::cst(x[0][c]);
+    }
+    for a in 1..K {
+        for c in 0..3 {
+            xd[a][c] = Dual::var(x[a][c], 3 * (a - 1) + c);
+        }
+    }
+    let g = grad(&xd)?;
+    let mut h = [[0.0; N]; N];
+    for a in 0..K {
+        for c in 0..3 {
+            let row = &mut h[3 * a + c];
+            row[3..].copy_from_slice(&g[a][c].d);
+            for q in 0..3 {
+                row[q] = -(1..K).map(|b| row[3 * b + q]).sum::<f64>();
+            }
+        }
+    }
+    // Symmetrise the round-off (the exact Hessian is symmetric).
+    #[allow(clippy::needless_range_loop)]
+    for i in 0..N {
+        for j in 0..i {
+            let s = 0.5 * (h[i][j] + h[j][i]);
+            h[i][j] = s;
+            h[j][i] = s;
+        }
+    }
+    Some(h)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// ∇ of Σ_{a<b} |x_a − x_b|⁴ (translation invariant) or, with `anchored`,
+    /// of Σ_a |x_a|⁴ (not).
+    fn quartic<S: Real>(x: &[[S; 3]; 3], anchored: bool) -> [[S; 3]; 3] {
+        let mut g = [[S::cst(0.0); 3]; 3];
+        for a in 0..3 {
+            for b in 0..3 {
+                // the pairs a ≠ b, or (anchored) each point once, against the origin
+                if (a == b) != anchored {
+                    continue;
+                }
+                let d: [S; 3] = if anchored {
+                    x[a]
+                } else {
+                    std::array::from_fn(|c| x[a][c] - x[b][c])
+                };
+                let n2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                for c in 0..3 {
+                    g[a][c] += d[c] * n2 * 4.0;
+                }
+            }
+        }
+        g
+    }
+
+    #[test]
+    fn the_invariant_element_hessian_is_the_full_one_for_invariant_elements_only() {
+        let x = [[0.3, -0.1, 0.7], [1.1, 0.4, -0.2], [-0.5, 0.9, 0.25]];
+        let diff = |anchored: bool| {
+            let full = element_hessian::<3, 9>(&x, |y| Some(quartic(y, anchored))).unwrap();
+            let inv =
+                element_hessian_invariant::<3, 9, 6>(&x, |y| Some(quartic(y, anchored))).unwrap();
+            let scale = full.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            let err = (0..9)
+                .flat_map(|i| (0..9).map(move |j| (i, j)))
+                .map(|(i, j)| (full[i][j] - inv[i][j]).abs())
+                .fold(0.0, f64::max);
+            err / scale
+        };
+        assert!(diff(false) < 1e-13, "{:e}", diff(false));
+        // an element that is not translation invariant gets x₀'s columns wrong
+        assert!(diff(true) > 1e-2, "{:e}", diff(true));
+    }
+}

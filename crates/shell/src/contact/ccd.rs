@@ -3,9 +3,9 @@
 //! Kaufman and Jiang 2021, "Codimensional Incremental Potential Contact").
 //!
 //! Why our own and not ipctk: the test is ~100 lines over the distance
-//! queries this crate already has (point_triangle.rs, edge_edge.rs) and the
-//! same parry BVH as the broad phase, and it runs inside the static solve's
-//! callbacks without copying the mesh into another library's types at every
+//! queries this crate already has (point_triangle.rs, edge_edge.rs) over
+//! the triangles' swept boxes in a tree per panel, and it runs inside the
+//! static solve's callbacks without copying the mesh into another library's types at every
 //! trial point; ipctk would add a compiled dependency to CI for it.
 //!
 //! Additive CCD of one pair: with the displacements p made relative (their
@@ -21,8 +21,86 @@ use super::point_triangle::{closest_weights, weighted};
 use crate::mesh::V3;
 use crate::vec3::{norm, sub, P3};
 use nalgebra::Point3;
-use parry3d_f64::bounding_volume::Aabb;
-use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy};
+use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
+
+/// A bounding-box tree over boxes in their given order: level 0 the boxes,
+/// each level above the unions of consecutive pairs of the one below.
+struct SequenceTree {
+    levels: Vec<Vec<Aabb>>,
+}
+
+impl SequenceTree {
+    fn new(boxes: Vec<Aabb>) -> Self {
+        let mut levels = vec![boxes];
+        while levels.last().is_some_and(|l| l.len() > 1) {
+            let below = levels.last().map_or(&[][..], |l| &l[..]);
+            let up = below
+                .chunks(2)
+                .map(|c| c.iter().skip(1).fold(c[0], |a, b| a.merged(b)))
+                .collect();
+            levels.push(up);
+        }
+        SequenceTree { levels }
+    }
+
+    /// The pairs (i, j) of a box of `self` and one of `other` that `overlap`.
+    fn leaf_pairs<'a, F: Fn(&Aabb, &Aabb) -> bool>(
+        &'a self,
+        other: &'a SequenceTree,
+        overlap: F,
+    ) -> LeafPairs<'a, F> {
+        let (ta, tb) = (self.levels.len() - 1, other.levels.len() - 1);
+        let start = !self.levels[0].is_empty() && !other.levels[0].is_empty();
+        LeafPairs {
+            a: self,
+            b: other,
+            stack: if start {
+                vec![(ta, 0, tb, 0)]
+            } else {
+                Vec::new()
+            },
+            overlap,
+        }
+    }
+}
+
+/// Depth-first traversal of two [`SequenceTree`]s (the larger node split first).
+struct LeafPairs<'a, F> {
+    a: &'a SequenceTree,
+    b: &'a SequenceTree,
+    /// (level, index) in a and in b of node pairs still to visit.
+    stack: Vec<(usize, usize, usize, usize)>,
+    overlap: F,
+}
+
+impl<F: Fn(&Aabb, &Aabb) -> bool> Iterator for LeafPairs<'_, F> {
+    type Item = (usize, usize);
+    fn next(&mut self) -> Option<(usize, usize)> {
+        while let Some((la, ia, lb, ib)) = self.stack.pop() {
+            let (a, b) = (&self.a.levels, &self.b.levels);
+            if !(self.overlap)(&a[la][ia], &b[lb][ib]) {
+                continue;
+            }
+            if la == 0 && lb == 0 {
+                return Some((ia, ib));
+            }
+            if la >= lb && la > 0 {
+                for c in [2 * ia, 2 * ia + 1] {
+                    if c < a[la - 1].len() {
+                        self.stack.push((la - 1, c, lb, ib));
+                    }
+                }
+            } else {
+                for c in [2 * ib, 2 * ib + 1] {
+                    if c < b[lb - 1].len() {
+                        self.stack.push((la, ia, lb - 1, c));
+                    }
+                }
+            }
+        }
+        None
+    }
+}
 
 /// Fraction of the start distance at which a pair counts as impacting.
 const SEPARATION: f64 = 0.1;
@@ -164,12 +242,14 @@ pub fn time_of_impact_offset(
     for (t, &p) in tri_panel.iter().enumerate() {
         members[p].push(t);
     }
-    let trees: Vec<Bvh> = members
+    // One tree per panel over its triangles in mesh order (the strips are
+    // meshed along their length, so neighbours in the order are neighbours on
+    // the panel): O(n) box unions per query. parry's SAH-binned build of the
+    // same boxes cost half of the query on the trefoil, its PLOC build more;
+    // the pairs found are the same, any tree being exact on the leaves.
+    let trees: Vec<SequenceTree> = members
         .iter()
-        .map(|m| {
-            let b: Vec<Aabb> = m.iter().map(|&t| boxes[t]).collect();
-            Bvh::from_leaves(BvhBuildStrategy::Binned, &b)
-        })
+        .map(|m| SequenceTree::new(m.iter().map(|&t| boxes[t]).collect()))
         .collect();
     let raw = |v: V3| -> P3 { [v.x, v.y, v.z] };
     let x = |i: usize| raw(x0[i]);
@@ -180,18 +260,8 @@ pub fn time_of_impact_offset(
         |a: &Aabb, b: &Aabb| (0..3).all(|k| a.mins[k] <= b.maxs[k] && b.mins[k] <= a.maxs[k]);
     for pa in 0..panels {
         for pb in pa + 1..panels {
-            let check = |a: &parry3d_f64::partitioning::BvhNode,
-                         b: &parry3d_f64::partitioning::BvhNode| {
-                overlap(
-                    &Aabb::new(a.mins(), a.maxs()),
-                    &Aabb::new(b.mins(), b.maxs()),
-                )
-            };
-            for (la, lb) in trees[pa].leaf_pairs(&trees[pb], check) {
-                let (ta, tb) = (members[pa][la as usize], members[pb][lb as usize]);
-                if !overlap(&boxes[ta], &boxes[tb]) {
-                    continue;
-                }
+            for (la, lb) in trees[pa].leaf_pairs(&trees[pb], overlap) {
+                let (ta, tb) = (members[pa][la], members[pb][lb]);
                 pairs += 1;
                 if pairs > limit {
                     return 0.0;
@@ -230,4 +300,58 @@ pub fn time_of_impact_offset(
         }
     }
     toi
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn random_boxes(seed: u64, n: usize) -> Vec<Aabb> {
+        // a small LCG: no dev-dependency needed inside the crate
+        let mut s = seed;
+        let mut next = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        (0..n)
+            .map(|_| {
+                let c = [next(), next(), next()];
+                let h = 0.05 * next();
+                Aabb::new(
+                    Point3::new(c[0] - h, c[1] - h, c[2] - h),
+                    Point3::new(c[0] + h, c[1] + h, c[2] + h),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_sequence_trees_find_exactly_the_overlapping_pairs() {
+        let overlap =
+            |a: &Aabb, b: &Aabb| (0..3).all(|k| a.mins[k] <= b.maxs[k] && b.mins[k] <= a.maxs[k]);
+        for (na, nb) in [(0, 5), (1, 1), (7, 300), (257, 129), (500, 500)] {
+            let (a, b) = (
+                random_boxes(na as u64 + 1, na),
+                random_boxes(nb as u64 + 99, nb),
+            );
+            let (ta, tb) = (SequenceTree::new(a.clone()), SequenceTree::new(b.clone()));
+            let mut found: Vec<(usize, usize)> = ta.leaf_pairs(&tb, overlap).collect();
+            found.sort_unstable();
+            let mut brute = Vec::new();
+            for (i, x) in a.iter().enumerate() {
+                for (j, y) in b.iter().enumerate() {
+                    if overlap(x, y) {
+                        brute.push((i, j));
+                    }
+                }
+            }
+            assert_eq!(found, brute, "{na} x {nb}");
+            assert!(
+                na < 100 || !brute.is_empty(),
+                "a test with no pairs checks nothing"
+            );
+        }
+    }
 }

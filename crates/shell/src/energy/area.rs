@@ -101,13 +101,13 @@ impl EnergyTerm for AreaEnergy {
         self.tris.iter().for_each(|t| f(t));
     }
 
-    fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]) {
-        for (t, &a0) in self.tris.iter().zip(&self.rest) {
+    fn add_hessian_from(&self, x: &[P3], s: &HessianStructure, first: usize, values: &mut [f64]) {
+        for (i, (t, &a0)) in self.tris.iter().zip(&self.rest).enumerate() {
             let h = element_hessian::<3, 9>(&[x[t[0]], x[t[1]], x[t[2]]], |y| {
                 triangle_gradient(y, a0, self.k).1
             });
             if let Some(h) = h {
-                s.add_element(t, &h, 1.0, values);
+                s.add_element_at(first + i, t, &h, 1.0, values);
             }
         }
     }

@@ -17,7 +17,7 @@ use super::EnergyTerm;
 use crate::error::ShellError;
 use crate::hessian::HessianStructure;
 use crate::mesh::{Topology, NO_TRIANGLE, V3};
-use crate::real::{element_hessian, Real};
+use crate::real::{element_hessian_invariant, Real};
 use crate::vec3::{axpy, cross, dot, lin2, norm, norm2, scale, sub, P3};
 
 #[inline(always)]
@@ -44,6 +44,23 @@ fn angle_gradient_raw<S: Real>(
     x2: [S; 3],
     x3: [S; 3],
 ) -> Option<(S, [[S; 3]; 4])> {
+    let g = angle_gradient_only(x0, x1, x2, x3)?;
+    let e0 = sub(x1, x0);
+    let n0 = cross(sub(x2, x0), sub(x2, x1));
+    let n1 = cross(sub(x3, x1), sub(x3, x0));
+    let theta = dot(cross(n0, n1), e0).atan2(dot(n0, n1) * norm(e0));
+    Some((theta, g))
+}
+
+/// ∂θ/∂(x₀, x₁, x₂, x₃) alone (formulas at [`dihedral_angle_gradient`]):
+/// what the Hessian differentiates, without θ's atan2.
+#[inline(always)]
+fn angle_gradient_only<S: Real>(
+    x0: [S; 3],
+    x1: [S; 3],
+    x2: [S; 3],
+    x3: [S; 3],
+) -> Option<[[S; 3]; 4]> {
     let e0 = sub(x1, x0);
     let e1 = sub(x2, x0);
     let e2 = sub(x3, x0);
@@ -62,7 +79,6 @@ fn angle_gradient_raw<S: Real>(
     if !(l0.val() > 0.0 && a0.val() > tiny && a1.val() > tiny) {
         return None;
     }
-    let theta = dot(cross(n0, n1), e0).atan2(dot(n0, n1) * l0);
     let u = scale(e0, l0.recip());
     let p0 = scale(n0, a0.recip());
     let p1 = scale(n1, a1.recip());
@@ -71,7 +87,26 @@ fn angle_gradient_raw<S: Real>(
     let (u3, u4, u1, u2) = (dot(u, e3), dot(u, e4), dot(u, e1), dot(u, e2));
     let g0 = scale(lin2(p0, u3, p1, u4), S::cst(-1.0));
     let g1 = lin2(p0, u1, p1, u2);
-    Some((theta, [g0, g1, g2, g3]))
+    Some([g0, g1, g2, g3])
+}
+
+/// ∂²E/∂x² of one hinge, E = k(θ − θ̄)²: 2k ∇θ∇θᵀ + 2k(θ − θ̄)∇²θ, with θ
+/// and ∇θ in plain arithmetic and ∇²θ the forward derivative of ∇θ
+/// ([`element_hessian_invariant`]).
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn hinge_hessian(x: &[P3; 4], rest: f64, k: f64) -> Option<[[f64; 12]; 12]> {
+    let (theta, g) = angle_gradient_raw(x[0], x[1], x[2], x[3])?;
+    let mut h =
+        element_hessian_invariant::<4, 12, 9>(x, |y| angle_gradient_only(y[0], y[1], y[2], y[3]))?;
+    let c = 2.0 * k * angle_diff(theta, rest);
+    let g: [f64; 12] = std::array::from_fn(|i| g[i / 3][i % 3]);
+    for i in 0..12 {
+        for j in 0..12 {
+            h[i][j] = c * h[i][j] + 2.0 * k * g[i] * g[j];
+        }
+    }
+    Some(h)
 }
 
 /// E = k(θ − θ̄)² of one hinge and its gradient.
@@ -264,14 +299,12 @@ impl EnergyTerm for BendingEnergy {
         self.hinges.iter().for_each(|h| f(h));
     }
 
-    fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]) {
+    fn add_hessian_from(&self, x: &[P3], s: &HessianStructure, first: usize, values: &mut [f64]) {
         for (i, hv) in self.hinges.iter().enumerate() {
             let (rest, k) = (self.rest_angle[i], self.stiffness[i]);
-            let h = element_hessian::<4, 12>(&self.points(x, i), |y| {
-                hinge_gradient(y, rest, k).map(|(_, g)| g)
-            });
+            let h = hinge_hessian(&self.points(x, i), rest, k);
             if let Some(h) = h {
-                s.add_element(hv, &h, 1.0, values);
+                s.add_element_at(first + i, hv, &h, 1.0, values);
             }
         }
     }

@@ -22,7 +22,7 @@ use super::EnergyTerm;
 use crate::error::ShellError;
 use crate::hessian::HessianStructure;
 use crate::mesh::{Topology, NO_TRIANGLE, V3};
-use crate::real::{element_hessian, Real};
+use crate::real::{element_hessian_invariant, Real};
 use crate::vec3::{add, axpy, cross, dot, norm, norm2, scale, sub, P3};
 
 /// Interior angle at corner a of triangle (a, b, c).
@@ -38,6 +38,16 @@ fn corner_angle(a: P3, b: P3, c: P3) -> f64 {
 /// c, closes the angle at the rate 1/|u|.
 #[inline(always)]
 fn corner_angle_gradient<S: Real>(a: [S; 3], b: [S; 3], c: [S; 3]) -> Option<(S, [[S; 3]; 3])> {
+    let g = corner_gradient_only(a, b, c)?;
+    let u = sub(b, a);
+    let v = sub(c, a);
+    Some((norm(cross(u, v)).atan2(dot(u, v)), g))
+}
+
+/// The gradient of [`corner_angle_gradient`] alone: what the Hessian
+/// differentiates, without the angle's atan2.
+#[inline(always)]
+fn corner_gradient_only<S: Real>(a: [S; 3], b: [S; 3], c: [S; 3]) -> Option<[[S; 3]; 3]> {
     let u = sub(b, a);
     let v = sub(c, a);
     let (lu, lv) = (norm2(u), norm2(v));
@@ -46,14 +56,13 @@ fn corner_angle_gradient<S: Real>(a: [S; 3], b: [S; 3], c: [S; 3]) -> Option<(S,
         return None;
     }
     let uv = dot(u, v);
-    let theta = s.atan2(uv);
     // v minus its part along u, and u minus its part along v.
     let pv = sub(v, scale(u, uv / lu));
     let pu = sub(u, scale(v, uv / lv));
     let gb = scale(pv, -(lu.sqrt() * norm(pv)).recip());
     let gc = scale(pu, -(lv.sqrt() * norm(pu)).recip());
     let ga = scale(add(gb, gc), S::cst(-1.0));
-    Some((theta, [ga, gb, gc]))
+    Some([ga, gb, gc])
 }
 
 /// Free-edge flags and the weights sᵥ: the dual-cell area an interior
@@ -206,14 +215,14 @@ impl EnergyTerm for GaussCurvatureEnergy {
         self.corners.iter().for_each(|c| f(c));
     }
 
-    fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]) {
+    fn add_hessian_from(&self, x: &[P3], s: &HessianStructure, first: usize, values: &mut [f64]) {
         for (i, c) in self.corners.iter().enumerate() {
-            let h = element_hessian::<3, 9>(&[x[c[0]], x[c[1]], x[c[2]]], |y| {
-                corner_angle_gradient(y[0], y[1], y[2]).map(|(_, g)| g)
+            let h = element_hessian_invariant::<3, 9, 6>(&[x[c[0]], x[c[1]], x[c[2]]], |y| {
+                corner_gradient_only(y[0], y[1], y[2])
             });
             // E = −k(θ − θ̄): the Hessian is −k ∇²θ.
             if let Some(h) = h {
-                s.add_element(c, &h, -self.coefficient[i], values);
+                s.add_element_at(first + i, c, &h, -self.coefficient[i], values);
             }
         }
     }

@@ -16,7 +16,7 @@ use crate::error::ShellError;
 use crate::hessian::HessianStructure;
 use crate::material::Material;
 use crate::mesh::V3;
-use crate::real::{element_hessian, Real};
+use crate::real::{element_hessian_invariant, Real};
 use crate::vec3::{add, axpy, dot, lin2, scale, sub, P3};
 
 /// StVK membrane of all triangles.
@@ -155,14 +155,14 @@ impl EnergyTerm for MembraneEnergy {
         self.tris.iter().for_each(|t| f(t));
     }
 
-    fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]) {
+    fn add_hessian_from(&self, x: &[P3], s: &HessianStructure, first: usize, values: &mut [f64]) {
         for t in 0..self.tris.len() {
             let (inv, lam, mu, vol) = (&self.dm_inv[t], self.lambda[t], self.mu[t], self.vol[t]);
-            let h = element_hessian::<3, 9>(&self.points(x, t), |y| {
+            let h = element_hessian_invariant::<3, 9, 6>(&self.points(x, t), |y| {
                 Some(triangle_gradient(y, inv, lam, mu, vol).1)
             });
             if let Some(h) = h {
-                s.add_element(&self.tris[t], &h, 1.0, values);
+                s.add_element_at(first + t, &self.tris[t], &h, 1.0, values);
             }
         }
     }

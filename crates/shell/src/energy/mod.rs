@@ -48,7 +48,21 @@ pub trait EnergyTerm {
     /// Adds ∂²E/∂x² at `x` into `values` laid out by `s` (which must hold
     /// [`EnergyTerm::stencils`]): each element's exact Hessian, the
     /// forward derivative of its analytic gradient.
-    fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]);
+    fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]) {
+        self.add_hessian_from(x, s, 0, values)
+    }
+    /// [`EnergyTerm::add_hessian_raw`] where `s` was built from this term's
+    /// stencils from its stencil `first` on (in the order of
+    /// [`EnergyTerm::stencils`]): the elements' slots are then read from its
+    /// table ([`HessianStructure::add_element_at`]); any `first` gives the
+    /// same values.
+    fn add_hessian_from(&self, x: &[P3], s: &HessianStructure, first: usize, values: &mut [f64]);
+    /// Number of elements ([`EnergyTerm::stencils`]).
+    fn element_count(&self) -> usize {
+        let mut n = 0;
+        self.stencils(&mut |_| n += 1);
+        n
+    }
 
     /// E(x) (J).
     fn energy(&self, x: &[V3]) -> f64 {
@@ -287,10 +301,13 @@ impl ShellEnergy {
         }
     }
 
-    /// Adds the exact Hessian of all terms at `x` into `values` (layout `s`).
+    /// Adds the exact Hessian of all terms at `x` into `values` (layout `s`,
+    /// fastest where it was built from [`ShellEnergy::stencils`] first).
     pub fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]) {
+        let mut first = 0;
         for t in self.terms().into_iter().flatten() {
-            t.add_hessian_raw(x, s, values);
+            t.add_hessian_from(x, s, first, values);
+            first += t.element_count();
         }
     }
 

@@ -90,12 +90,12 @@ impl EnergyTerm for EdgeLengthEnergy {
         self.edges.iter().for_each(|e| f(e));
     }
 
-    fn add_hessian_raw(&self, x: &[P3], s: &HessianStructure, values: &mut [f64]) {
-        for (e, &l0) in self.edges.iter().zip(&self.rest) {
+    fn add_hessian_from(&self, x: &[P3], s: &HessianStructure, first: usize, values: &mut [f64]) {
+        for (i, (e, &l0)) in self.edges.iter().zip(&self.rest).enumerate() {
             let h =
                 element_hessian::<2, 6>(&[x[e[0]], x[e[1]]], |y| edge_gradient(y, l0, self.k).1);
             if let Some(h) = h {
-                s.add_element(e, &h, 1.0, values);
+                s.add_element_at(first + i, e, &h, 1.0, values);
             }
         }
     }
