@@ -156,3 +156,17 @@ def test_force_balance_is_checked(result):
     # |ΣF| moves by the 50 N added, up to the residual it had (triangle inequality)
     assert abs(wrong.force_balance()["A"] - 50.0) <= result.force_balance()["A"] + 1e-6
     assert any("'A'" in w and "do not balance" in w for w in wrong.balance_warnings())
+
+
+@pytest.mark.parametrize(
+    ("doc", "message"),
+    [
+        ({"x": 1}, "not a result.json of interlace: it has no field 'stages'"),
+        ({"stages": {}, "design": {}}, "design: (root): missing required field 'panels'"),
+        ("[1, 2", "not a result.json: not valid JSON"),
+    ],
+)
+def test_a_file_that_is_not_a_result_is_named_with_what_is_missing(tmp_path, doc, message):
+    (tmp_path / "result.json").write_text(doc if isinstance(doc, str) else json.dumps(doc))
+    with pytest.raises(interlace.DesignError, match=re.escape(message)):
+        interlace.Result.load(tmp_path)

@@ -20,7 +20,7 @@ import numpy as np
 from ._version import package_version
 from .design import Design, Panel, read_text_bounded
 from .design import from_dict as design_from_dict
-from .errors import DesignError
+from .errors import DesignError, short
 
 # Largest result.json `interlace report` reads (the pentafoil's is ~20 MB).
 MAX_RESULT_BYTES = 1_000_000_000
@@ -396,7 +396,11 @@ class Result:
             timings = dict(d.get("timings", {}))
         except DesignError as e:
             raise DesignError(f"{path}: design", str(e).splitlines()[0]) from None
-        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
+        except KeyError as e:
+            raise DesignError(
+                str(path), f"not a result.json of interlace: it has no field {short(str(e.args[0]))}"
+            ) from None
+        except (TypeError, ValueError, AttributeError, IndexError) as e:
             raise DesignError(
                 str(path), f"not a result.json of interlace: {type(e).__name__} {str(e)[:80]}"
             ) from None
