@@ -236,7 +236,13 @@ pub fn element_hessian<const K: usize, const N: usize>(
             h[3 * a + c] = g[a][c].d;
         }
     }
-    // Symmetrise the round-off (the exact Hessian is symmetric).
+    symmetrise(&mut h);
+    Some(h)
+}
+
+/// Averages the round-off out of an element Hessian (the exact one is symmetric).
+#[inline(always)]
+fn symmetrise<const N: usize>(h: &mut [[f64; N]; N]) {
     #[allow(clippy::needless_range_loop)]
     for i in 0..N {
         for j in 0..i {
@@ -245,7 +251,6 @@ pub fn element_hessian<const K: usize, const N: usize>(
             h[j][i] = s;
         }
     }
-    Some(h)
 }
 
 /// [`element_hessian`] of a translation-invariant element (its gradient a
@@ -282,15 +287,7 @@ pub fn element_hessian_invariant<const K: usize, const N: usize, const M: usize>
             }
         }
     }
-    // Symmetrise the round-off (the exact Hessian is symmetric).
-    #[allow(clippy::needless_range_loop)]
-    for i in 0..N {
-        for j in 0..i {
-            let s = 0.5 * (h[i][j] + h[j][i]);
-            h[i][j] = s;
-            h[j][i] = s;
-        }
-    }
+    symmetrise(&mut h);
     Some(h)
 }
 
