@@ -583,7 +583,7 @@ def _face_gaps(
     tp = np.asarray(tri_panels, dtype=np.int64)
     t = np.asarray(thickness, dtype=float)
     # Every pair closer than its half-thicknesses, also where a panel is thicker than the
-    # mesh's edges (a 50 mm square section: within the edge alone, faces 20 mm through
+    # mesh's edges (a 50 mm square section: within the edge alone, faces 34 mm through
     # each other were not seen, and min_clearance was inf).
     edge = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max(initial=0.0))
     reach = max(edge, float(t.max(initial=0.0)))
