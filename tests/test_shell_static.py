@@ -5,6 +5,7 @@ orders of magnitude while the panels stay apart."""
 
 from __future__ import annotations
 
+import types
 from dataclasses import replace
 from pathlib import Path
 
@@ -393,7 +394,7 @@ def test_newton_barrier_holds_crossing_boundary_edges_a_thickness_apart():
     """The same X-crossing with the Newton solve: the boundary edge pairs carry the
     log-barrier (infinite at the gap), so it ends at rest with the edges at least the
     gap apart, resting on each other; without edge pairs the CCD stops every step at
-    the contact and the line search fails."""
+    the contact and the solve cannot come to rest."""
     gap = 0.01
     sim = _x_crossing()
     out = S.static_settle(sim, [0.01, 0.01], method="newton")
@@ -405,8 +406,53 @@ def test_newton_barrier_holds_crossing_boundary_edges_a_thickness_apart():
     sim = _x_crossing()
     x0 = sim.positions.copy()
     out = S.static_settle(sim, [0.01, 0.01], edge_contact=False, method="newton")
-    assert not out["at_rest"] and out["status_name"] == "line_search_failed", out
+    # (the CCD keeps the faces of a pair it has no barrier for apart, so the steps
+    # shrink to nothing there: a failed line search or a stall)
+    assert not out["at_rest"] and out["status_name"] in ("line_search_failed", "stalled"), out
     assert np.array_equal(sim.positions, x0)
+
+
+def test_min_clearance_sees_edges_that_cross_between_vertices():
+    """Two strips on edge crossing boundary over boundary 5 mm apart, 10 mm thick: their
+    faces are 5 mm through each other, yet no vertex is within 8.8 mm of the other strip
+    (the nearest are that far off the crossing point). The clearance and the thin places
+    take the edge–edge distances too; the vertex–triangle pairs alone report the faces
+    apart."""
+    sim = _x_crossing(drop=0.0, gap0=0.005)
+    mesh = sim.current_mesh()
+    x, tris, tp = sim.positions, mesh.triangles, mesh.triangle_panels
+    assert S._face_gaps(x, tris, tp, [0.01, 0.01])[1].min() > 0  # what it used to report
+    assert S.min_clearance(x, tris, tp, [0.01, 0.01]) == pytest.approx(-0.005, abs=1e-9)
+    design = types.SimpleNamespace(panels=[types.SimpleNamespace(name="A"), types.SimpleNamespace(name="B")])
+    (thin,) = S._thin_places(design, x, tris, tp, [0.01, 0.01])
+    assert thin["panels"] == ["A", "B"] and thin["gap"] == pytest.approx(-0.005, abs=1e-9)
+    assert np.linalg.norm(np.asarray(thin["point"])[:2]) < 0.1  # at the crossing
+
+
+def test_newton_barrier_follows_edge_pairs_that_come_into_range():
+    """B starts 0.2 m above A, beyond the reach of the edge pairs listed at the start,
+    and its ends are then lowered 0.25 m: it comes down onto A's boundary edge during
+    the solve. With the edge pairs taken anew every iteration (set_barrier
+    follow_edges) it ends at rest on A, its edge the gap off A's; with the list of the
+    start only, the CCD holds the faces apart at the contact but nothing pushes back,
+    and the solve cannot come to rest."""
+    gap = 0.01
+
+    def run(follow: bool) -> tuple[dict, float]:
+        sim = _x_crossing(drop=0.25, gap0=0.2)
+        assert _edge_distance(sim) > S.CONTACT_REACH * sim.mean_edge_length  # not listed at the start
+        old, S.FOLLOW_EDGES = S.FOLLOW_EDGES, follow
+        try:
+            out = S.static_settle(sim, [0.01, 0.01], method="newton")
+        finally:
+            S.FOLLOW_EDGES = old
+        return out, _edge_distance(sim)
+
+    out, d = run(True)
+    assert out["at_rest"], out
+    assert gap * (1 - 1e-9) <= d < 1.2 * gap
+    out, _ = run(False)
+    assert not out["at_rest"], out
 
 
 def test_newton_rejects_bad_input():

@@ -167,10 +167,13 @@ def test_a_failed_newton_line_search_is_solved_again_with_a_larger_shift(monkeyp
     failed line search was solved again with a larger shift (crates/shell/src/newton.rs,
     RESCUE_SHIFTS). Where that iterate falls depends on the rod stages' round-off: the
     path is the one measured with MUMPS as IPOPT's linear solver (with this project's
-    own, the Newton solve meets no failed line search on this design)."""
+    own, the Newton solve meets no failed line search on this design) and with the
+    barrier's edge pairs of the start only (S.FOLLOW_EDGES off; following them, the
+    path meets no failed line search either)."""
     from interlace import stages
 
     monkeypatch.setitem(stages.DEFAULT_IPOPT, "linear_solver", "mumps")
+    monkeypatch.setattr(S, "FOLLOW_EDGES", False)
     monkeypatch.setattr(S, "snap_to_rod_points", lambda design, stage, mesh: np.asarray(mesh.vertices))
     d = braided_strips(spacing=0.22)
     d = replace(d, shell=replace(d.shell, rows=7))

@@ -11,6 +11,7 @@ __all__ = [
     "RodSystem",
     "section_stiffness",
     "near_pairs",
+    "near_edge_pairs",
     "pardiso_calls",
     "ShellMesh",
     "ShellSimulation",
@@ -50,6 +51,12 @@ def near_pairs(
 ) -> tuple[_I64, _F64]:
     """(vertex, triangle) pairs of different panels closer than reach (k, 2), sorted, and
     their exact distances (k,)."""
+
+def near_edge_pairs(
+    vertices: _Reals, triangles: _Ids, triangle_panels: _Ids, reach: float
+) -> tuple[_I64, _F64]:
+    """Edge pairs of different panels closer than reach, as their vertices (k, 4)
+    (a0, a1, b0, b1), sorted, and their exact segment distances (k,)."""
 
 @final
 class RodSystem:
@@ -247,6 +254,7 @@ class ShellSimulation:
         width: float,
         stiffness: float | None = None,
         edge_pairs: _Ids | None = None,
+        follow_edges: bool = False,
     ) -> None: ...
     def clear_barrier(self) -> None: ...
     def static_newton(
@@ -257,7 +265,9 @@ class ShellSimulation:
         repulsion_curvature: bool = True,
         contacts_ahead: bool = True,
     ) -> dict[str, Any]: ...
-    def edge_contact_pairs(self, thickness: Sequence[float], reach: float) -> tuple[_I64, _F64]: ...
+    def edge_contact_pairs(
+        self, thickness: Sequence[float], reach: float, interior: bool = False
+    ) -> tuple[_I64, _F64]: ...
     def hessian_structure(
         self, pairs: _Ids | None = None, edge_pairs: _Ids | None = None
     ) -> tuple[_I64, _I64]: ...

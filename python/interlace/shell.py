@@ -592,17 +592,51 @@ def _face_gaps(
     return pairs, gap, vert_panel
 
 
+def _edge_face_gaps(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    tri_panels: np.ndarray,
+    thickness: Sequence[float] | np.ndarray,
+    fixed: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The edge pairs of different panels within the reach of :func:`_face_gaps`: their
+    vertices (k, 4), face gaps (m, as there) and the two panels (k, 2). The distance
+    between two triangle meshes is the least of the vertex–triangle and the edge–edge
+    distances; the second is the smaller where an edge crosses another panel's edge
+    (boundary to boundary) or ridge, between the vertices. Pairs of two edges whose four
+    vertices are all ``fixed`` (two clamped supports: the design's, checked before the
+    shell stage by :func:`_check_supports_apart`) are left out."""
+    x = np.asarray(vertices, dtype=float)
+    tris = np.asarray(triangles, dtype=np.int64)
+    tp = np.asarray(tri_panels, dtype=np.int64)
+    t = np.asarray(thickness, dtype=float)
+    edge = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max(initial=0.0))
+    reach = max(edge, float(t.max(initial=0.0)))
+    quads, d = _core.near_edge_pairs(x, tris, tp, reach)
+    if fixed is not None:
+        moving = ~np.asarray(fixed, dtype=bool)[quads].all(axis=1)
+        quads, d = quads[moving], d[moving]
+    vert_panel = np.full(len(x), -1, dtype=np.int64)
+    vert_panel[tris.ravel()] = np.repeat(tp, 3)
+    panels = vert_panel[quads[:, [0, 2]]]
+    return quads, d - 0.5 * (t[panels[:, 0]] + t[panels[:, 1]]), panels
+
+
 def min_clearance(
     vertices: np.ndarray,
     triangles: np.ndarray,
     tri_panels: np.ndarray,
     thickness: Sequence[float] | np.ndarray,
+    fixed: np.ndarray | None = None,
 ) -> float:
     """Smallest gap (m) between the faces of two different panels: the mid-surface
-    distance of every vertex to the nearby triangles of the other panels, minus half of
-    each thickness. Negative where panels overlap within their thickness."""
+    distance of every vertex to the nearby triangles of the other panels and of every
+    edge to the nearby edges of the other panels, minus half of each thickness.
+    Negative where panels overlap within their thickness. ``fixed``: as in
+    :func:`_edge_face_gaps`."""
     gap = _face_gaps(vertices, triangles, tri_panels, thickness)[1]
-    return float(gap.min()) if len(gap) else np.inf
+    edge_gap = _edge_face_gaps(vertices, triangles, tri_panels, thickness, fixed)[1]
+    return float(min(gap.min(initial=np.inf), edge_gap.min(initial=np.inf)))
 
 
 # -- static equilibrium after separation -----------------------------------------------
@@ -682,13 +716,13 @@ EDGE_CONTACT = True
 
 
 def edge_contact_pairs(
-    sim: _core.ShellSimulation, thickness: Sequence[float], reach: float
+    sim: _core.ShellSimulation, thickness: Sequence[float], reach: float, interior: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
     """(edge, edge) constraint pairs (k, 2) of the static solve at the current positions
     and their gaps (t_a + t_b)/2 (m): boundary edges of different panels within ``reach``
     (m), neither nearly parallel nor all four ends fixed (the vertex–face rows of
     :func:`contact_pairs` hold the rest)."""
-    pairs, gaps = sim.edge_contact_pairs([float(t) for t in thickness], float(reach))
+    pairs, gaps = sim.edge_contact_pairs([float(t) for t in thickness], float(reach), interior)
     return np.asarray(pairs, dtype=np.int64).reshape(-1, 2), np.asarray(gaps, dtype=float)
 
 
@@ -972,6 +1006,12 @@ NEWTON_REPULSION_CURVATURE = True
 NEWTON_CONTACTS_AHEAD = True
 
 
+# Whether the barrier's edge pairs are every edge pair of different panels within its
+# candidate range, taken anew every Newton iteration (ShellSimulation.set_barrier
+# follow_edges), beside the boundary pairs of edge_contact_pairs.
+FOLLOW_EDGES = True
+
+
 def _newton_settle(
     sim: _core.ShellSimulation,
     thickness: Sequence[float] | None,
@@ -981,20 +1021,33 @@ def _newton_settle(
 ) -> dict[str, Any]:
     """One Newton solve (``ShellSimulation.static_newton``, crates/shell/src/newton.rs)
     from the current positions on the potential plus the log-barrier contact
-    (contact/barrier.rs): vertex–triangle pairs of different panels and the boundary
+    (contact/barrier.rs): vertex–triangle pairs of different panels, the boundary
     edge pairs of :func:`edge_contact_pairs` (which also carry the edge–edge repulsion,
-    as in the IPOPT path), infinite at d = (t_a + t_b)/2. The sim keeps the barrier
+    as in the IPOPT path) and, with :data:`FOLLOW_EDGES`, every edge pair of different
+    panels in range, taken anew as the panels move; infinite at d = (t_a + t_b)/2. The sim keeps the barrier
     afterwards, so its potential, forces and residual are those of the model solved."""
     reach = CONTACT_REACH * sim.mean_edge_length
     edges = EDGE_CONTACT if edge_contact is None else edge_contact
     edge_pairs = np.zeros((0, 2), np.int64)
+    repelled = edge_pairs
     if thickness is not None and edges:
         edge_pairs = edge_contact_pairs(sim, thickness, reach)[0]
-    sim.set_edge_repulsion(edge_pairs)
+        repelled = edge_pairs
+        if FOLLOW_EDGES:
+            # Edge pairs inside their gap at the start (the settle parts the faces at the
+            # vertices) start with a lowered barrier offset; as for the vertex–face pairs,
+            # the repulsion opens them.
+            near, gaps = edge_contact_pairs(sim, thickness, 2.0 * max(thickness), interior=True)
+            if len(near):
+                d, _, _ = sim.edge_pair_distances(near)
+                inside = near[np.asarray(d) < gaps]
+                repelled = np.unique(np.concatenate([edge_pairs, inside]), axis=0)
+    sim.set_edge_repulsion(repelled)
     if thickness is None:  # the potential alone, its steps only kept from crossing
         sim.clear_barrier()
     else:
-        sim.set_barrier([float(t) for t in thickness], BARRIER_WIDTH, edge_pairs=edge_pairs)
+        sim.set_barrier([float(t) for t in thickness], BARRIER_WIDTH, edge_pairs=edge_pairs,
+                        follow_edges=FOLLOW_EDGES and edges)
     scale = _force_scale(sim)
     tol = max(STATIC_TOL, _force_floor(sim) / scale) * scale
 
@@ -1266,7 +1319,8 @@ def run_shell_stage(
     initial = sim.intersection_count()
     # Faces, not mid-surfaces: panels closer than their half-thicknesses go to the shell
     # stage too (its thickness-aware repulsion and contact constraints part the faces).
-    thin = _thin_places(design, mesh.vertices, mesh.triangles, mesh.triangle_panels, thickness)
+    thin = _thin_places(design, mesh.vertices, mesh.triangles, mesh.triangle_panels, thickness,
+                        fixed=np.asarray(sim.fixed, dtype=bool))
     if initial == 0 and not thin and mode != "always":
         return _stage_dict(
             design, stage, mesh, _result(sim, mesh, 0.0, converged=True), initial, ran=False, sim=sim
@@ -1344,7 +1398,8 @@ def run_shell_stage(
         if not static["at_rest"]:
             static["message"] = f"{static['message']} (also from a start relaxed {more['steps']} steps more)"
     result = _result(sim, mesh, time.perf_counter() - start, converged=static["at_rest"])
-    thin = _thin_places(design, result.vertices, result.triangles, result.triangle_panels, thickness)
+    thin = _thin_places(design, result.vertices, result.triangles, result.triangle_panels, thickness,
+                        fixed=np.asarray(sim.fixed, dtype=bool))
     faces = f"the faces of {_places(thin)} are closer than the panels' half-thicknesses" if thin else ""
     faces_hint = (
         "Give the overlaps at those places a larger offset, or make the panels there thinner; "
@@ -1497,6 +1552,7 @@ def _thin_places(
     tri_panels: np.ndarray,
     thickness: Sequence[float],
     only: tuple[np.ndarray, np.ndarray] | None = None,
+    fixed: np.ndarray | None = None,
 ) -> list[dict[str, Any]]:
     """Where the faces of two panels are closer than their half-thicknesses (mid-surface
     distance < (t_a + t_b)/2): per pair of panels, the deepest place, its gap (m, negative)
@@ -1505,15 +1561,22 @@ def _thin_places(
     x = np.asarray(vertices)
     tp = np.asarray(tri_panels)
     pairs, gap, vert_panel = _thin_pairs(vertices, triangles, tri_panels, thickness, only)
+    found = [(int(vert_panel[p[0]]), int(tp[p[1]]), float(g), x[p[0]]) for p, g in zip(pairs, gap, strict=True)]
+    if only is None:  # and the edges that come closer between their vertices
+        quads, edge_gap, panels = _edge_face_gaps(vertices, triangles, tri_panels, thickness, fixed)
+        close = edge_gap < 0
+        found += [
+            (int(a), int(b), float(g), x[q].mean(axis=0))
+            for q, g, (a, b) in zip(quads[close], edge_gap[close], panels[close], strict=True)
+        ]
     out: dict[tuple[int, int], dict[str, Any]] = {}
-    for j in range(len(pairs)):
-        a, b = int(vert_panel[pairs[j, 0]]), int(tp[pairs[j, 1]])
+    for a, b, g, point in found:
         key = (min(a, b), max(a, b))
-        if key not in out or gap[j] < out[key]["gap"]:
+        if key not in out or g < out[key]["gap"]:
             out[key] = {
                 "panels": [design.panels[key[0]].name, design.panels[key[1]].name],
-                "gap": float(gap[j]),
-                "point": x[pairs[j, 0]].tolist(),
+                "gap": g,
+                "point": np.asarray(point, dtype=float).tolist(),
             }
     return sorted(out.values(), key=lambda p: p["gap"])
 
@@ -1731,6 +1794,13 @@ def _check_orders(
     )
 
 
+def _supports(mesh: _core.ShellMesh) -> np.ndarray:
+    """A mask of the mesh's clamped support vertices."""
+    fixed = np.zeros(mesh.n_vertices, dtype=bool)
+    fixed[np.asarray(mesh.supports, dtype=np.int64)] = True
+    return fixed
+
+
 def _stage_dict(
     design: Design,
     stage: StageResult,
@@ -1751,7 +1821,7 @@ def _stage_dict(
         "intersections": int(result.intersections),
         "steps": int(result.steps),
         "seconds": float(result.seconds),
-        "min_clearance": min_clearance(x, result.triangles, result.triangle_panels, thickness),
+        "min_clearance": min_clearance(x, result.triangles, result.triangle_panels, thickness, _supports(mesh)),
         "overlaps": overlaps,
     }
     if sim is not None:

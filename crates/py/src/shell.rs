@@ -761,11 +761,13 @@ impl PyShellSimulation {
     /// dropped; see the `shell` crate's `contact::edge_pairs`). Returns
     /// (pairs (k, 2) of edge ids, gaps (k,) = (t_a + t_b)/2 from `thickness`,
     /// one per panel).
+    #[pyo3(signature = (thickness, reach, interior=false))]
     fn edge_contact_pairs<'py>(
         &self,
         py: Python<'py>,
         thickness: Vec<f64>,
         reach: f64,
+        interior: bool,
     ) -> PyResult<EdgePairArrays<'py>> {
         if !thickness.iter().all(|t| t.is_finite() && *t >= 0.0) {
             return Err(PyValueError::new_err(format!(
@@ -773,7 +775,7 @@ impl PyShellSimulation {
             )));
         }
         let sim = &self.inner;
-        let out = py.detach(|| guard(|| sim.edge_contact_pairs(&thickness, reach)))?;
+        let out = py.detach(|| guard(|| sim.edge_contact_pairs(&thickness, reach, interior)))?;
         let k = out.len();
         let ids: Vec<i64> = out.iter().flat_map(|p| p.edges.map(|e| e as i64)).collect();
         let gaps: Vec<f64> = out.iter().map(|p| p.gap).collect();
@@ -798,22 +800,32 @@ impl PyShellSimulation {
     /// Sets the log-barrier contact (see `static_newton`): gaps (t_a + t_b)/2
     /// from `thickness` (one per panel), width d̂ = `width` × gap, stiffness
     /// κ (N/m; default the repulsion's), over the repulsion's vertex–triangle
-    /// candidates and the edge pairs `edge_pairs` (k, 2) (edge ids). Part of
-    /// `potential`, `gradient`, `forces`, `residual`, `reactions` and
+    /// candidates and the edge pairs `edge_pairs` (k, 2) (edge ids); with
+    /// `follow_edges` also every edge pair of different panels within the
+    /// candidates' range, taken anew every iteration of `static_newton`. Part
+    /// of `potential`, `gradient`, `forces`, `residual`, `reactions` and
     /// `hessian_values` until `clear_barrier`.
-    #[pyo3(signature = (thickness, width, stiffness=None, edge_pairs=None))]
+    #[pyo3(signature = (thickness, width, stiffness=None, edge_pairs=None, follow_edges=false))]
     fn set_barrier(
         &mut self,
         thickness: Vec<f64>,
         width: f64,
         stiffness: Option<f64>,
         edge_pairs: Option<&Bound<'_, PyAny>>,
+        follow_edges: bool,
     ) -> PyResult<()> {
         let edges = match edge_pairs {
             Some(p) => pair_list(p)?,
             None => Vec::new(),
         };
-        guard(|| self.inner.set_barrier(&thickness, width, stiffness, &edges))
+        guard(|| {
+            self.inner
+                .set_barrier(&thickness, width, stiffness, &edges)?;
+            if follow_edges {
+                self.inner.follow_barrier_edges()?;
+            }
+            Ok(())
+        })
     }
 
     /// Removes the contact barrier.
@@ -1144,7 +1156,7 @@ impl PyShellSimulation {
     }
 }
 
-/// (pairs (k, 2), distances (k,)) of `near_pairs`.
+/// (pairs (k, 2) or (k, 4), distances (k,)) of `near_pairs` and `near_edge_pairs`.
 type NearPairArrays<'py> = (Bound<'py, PyArray2<i64>>, Bound<'py, PyArray1<f64>>);
 
 /// Every (vertex, triangle) pair of different panels closer than `reach`
@@ -1205,8 +1217,41 @@ fn near_pairs<'py>(
     ))
 }
 
+/// Every pair of edges of different panels closer than `reach` (m) at
+/// `vertices` (n, 3), with `triangles` (m, 3) and one panel per triangle.
+/// Returns (pairs (k, 4): the two edges' vertices (a₀, a₁, b₀, b₁), sorted;
+/// exact segment distances (k,)).
+#[pyfunction]
+fn near_edge_pairs<'py>(
+    py: Python<'py>,
+    vertices: &Bound<'_, PyAny>,
+    triangles: &Bound<'_, PyAny>,
+    triangle_panels: &Bound<'_, PyAny>,
+    reach: f64,
+) -> PyResult<NearPairArrays<'py>> {
+    let x = arrays::rows::<3>(vertices, "vertices")?;
+    let tris = arrays::id_rows::<3>(triangles, "triangles")?;
+    let panels: Vec<usize> = arrays::id_rows::<1>(
+        &triangle_panels.call_method1("reshape", ((-1i64, 1i64),))?,
+        "triangle_panels",
+    )?
+    .into_iter()
+    .map(|r| r[0])
+    .collect();
+    let (pairs, d) = py.detach(|| {
+        guard(|| ::shell::contact::proximity::near_edge_pairs(&x, &tris, &panels, reach))
+    })?;
+    let k = pairs.len();
+    let flat: Vec<i64> = pairs.iter().flat_map(|p| p.map(|i| i as i64)).collect();
+    Ok((
+        PyArray1::from_vec(py, flat).reshape([k, 4])?,
+        PyArray1::from_vec(py, d),
+    ))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(near_pairs, m)?)?;
+    m.add_function(wrap_pyfunction!(near_edge_pairs, m)?)?;
     m.add_class::<PyShellMesh>()?;
     m.add_class::<PyShellSimulation>()?;
     m.add("ShellNotConverged", m.py().get_type::<ShellNotConverged>())?;

@@ -985,9 +985,17 @@ pub fn solve(
         rescue = 0;
         x = trial;
         sim.ratchet_barrier();
+        // edge pairs that came within range of the barrier (where they follow
+        // the panels): a new potential, so progress is measured from here
+        let added = sim.refresh_barrier_edges()?;
         energy = sim.potential();
         f = sim.forces();
         r = residual(&f);
+        if added > 0 {
+            let at = progress.at;
+            progress = Progress::new(energy, r.min(progress.residual), &x);
+            progress.at = at.max(it + 1);
+        }
         progress.update(it + 1, energy, r, &x);
         last = NewtonIteration {
             iteration: it + 1,

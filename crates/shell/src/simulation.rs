@@ -210,6 +210,12 @@ pub struct Simulation {
     edge_repulsion: EdgeRepulsion,
     /// Log-barrier contact of the static Newton solve (set per solve).
     barrier: Option<Barrier>,
+    /// Whether its edge pairs follow the panels
+    /// ([`Simulation::follow_barrier_edges`]), and the pairs given to it.
+    barrier_edges_follow: bool,
+    barrier_edges_given: Vec<([usize; 4], f64)>,
+    /// The positions at which they were last taken.
+    barrier_edges_at: Vec<V3>,
     /// The contact candidates were not computed at the current positions.
     contact_stale: bool,
     integrator: Newmark,
@@ -451,6 +457,9 @@ impl Simulation {
             repulsion,
             edge_repulsion: EdgeRepulsion::default(),
             barrier: None,
+            barrier_edges_follow: false,
+            barrier_edges_given: Vec::new(),
+            barrier_edges_at: Vec::new(),
             contact_stale: true,
             integrator,
             options,
@@ -816,6 +825,9 @@ impl Simulation {
         b.set_edges(x, self.mesh.rest_positions(), &edges);
         b.lower_overlapping(x, self.contact.proximity_pairs());
         self.barrier = Some(b);
+        self.barrier_edges_follow = false;
+        self.barrier_edges_given.clear();
+        self.barrier_edges_at.clear();
         Ok(())
     }
 
@@ -833,9 +845,95 @@ impl Simulation {
         })
     }
 
+    /// Makes the barrier's edge pairs every edge pair of different panels
+    /// (boundary and interior) within the repulsion's candidate range, beside
+    /// the `edge_pairs` given to [`Simulation::set_barrier`], taken anew by
+    /// [`Simulation::refresh_barrier_edges`] (the static Newton solve does
+    /// so every iteration). The vertex–face pairs alone do not hold two
+    /// panels' faces apart where an edge crosses over another panel's
+    /// ridge: along a long edge the faces come closer than at its ends by
+    /// the sag of the dihedral angle, which on a coarse mesh is a good part
+    /// of the gap.
+    pub fn follow_barrier_edges(&mut self) -> Result<usize, ShellError> {
+        if self.barrier.is_none() {
+            return Err(ShellError::InvalidInput(
+                "follow_barrier_edges needs a barrier (set_barrier first)".into(),
+            ));
+        }
+        let given: Vec<([usize; 4], f64)> = self
+            .barrier
+            .as_ref()
+            .map(|b| {
+                b.edge_pairs()
+                    .iter()
+                    .zip(b.edge_gaps())
+                    .map(|((ids, _), &g)| (*ids, g))
+                    .collect()
+            })
+            .unwrap_or_default();
+        self.barrier_edges_given = given;
+        self.barrier_edges_follow = true;
+        self.refresh_barrier_edges()
+    }
+
+    /// Takes the barrier's edge pairs anew at the current positions where
+    /// they follow the panels ([`Simulation::follow_barrier_edges`]);
+    /// returns how many pairs are new (0 otherwise).
+    pub fn refresh_barrier_edges(&mut self) -> Result<usize, ShellError> {
+        if !self.barrier_edges_follow {
+            return Ok(0);
+        }
+        let (Some(r), Some(b)) = (self.repulsion.as_ref(), self.barrier.as_ref()) else {
+            return Ok(0);
+        };
+        // A list of the pairs within the candidates' range plus a skin holds
+        // every pair in range until some vertex has moved half the skin: only
+        // then is it taken again (most Newton steps move less).
+        let skin = r.max_delta();
+        let moved = self
+            .barrier_edges_at
+            .iter()
+            .zip(&self.integrator.x)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        if self.barrier_edges_at.len() == self.integrator.x.len() && moved < 0.5 * skin {
+            return Ok(0);
+        }
+        self.barrier_edges_at = self.integrator.x.clone();
+        let reach = PROXIMITY_RANGE * r.max_delta() + skin;
+        let thickness = b.panel_thickness();
+        let found = edge_contact_pairs(
+            &self.integrator.x,
+            self.mesh.triangles(),
+            self.mesh.triangle_panels(),
+            &self.topology,
+            &thickness,
+            &self.fixed,
+            reach,
+            true,
+        )?;
+        let mut pairs = self.barrier_edges_given.clone();
+        let mut seen: std::collections::HashSet<[usize; 4]> = pairs.iter().map(|p| p.0).collect();
+        for p in found {
+            let ids = self.edge_pair_vertices((p.edges[0], p.edges[1]))?;
+            if seen.insert(ids) {
+                pairs.push((ids, p.gap));
+            }
+        }
+        let x = &self.integrator.x;
+        let rest = self.mesh.rest_positions();
+        Ok(self
+            .barrier
+            .as_mut()
+            .map_or(0, |b| b.update_edges(x, rest, &pairs)))
+    }
+
     /// Removes the contact barrier.
     pub fn clear_barrier(&mut self) {
         self.barrier = None;
+        self.barrier_edges_follow = false;
+        self.barrier_edges_given.clear();
+        self.barrier_edges_at.clear();
     }
 
     /// The contact barrier, if set.
@@ -883,7 +981,21 @@ impl Simulation {
                 edge_min
                     .get(&key(i[0], i[1], i[2], i[3]))
                     .copied()
-                    .unwrap_or(0.0)
+                    // A pair not in the list is kept its gap apart too (the faces,
+                    // not the mid-surfaces); one that starts closer (no barrier
+                    // of its own) goes at most half-way in per step.
+                    .unwrap_or_else(|| {
+                        let p = i.map(|k| [x0[k].x, x0[k].y, x0[k].z]);
+                        let (gap, d) = (
+                            b.ee_gap(&i),
+                            crate::contact::edge_edge::segment_distance(&p),
+                        );
+                        if d > gap {
+                            gap
+                        } else {
+                            0.5 * d
+                        }
+                    })
             },
         ))
     }
@@ -1052,6 +1164,7 @@ impl Simulation {
         &self,
         thickness: &[f64],
         reach: f64,
+        interior: bool,
     ) -> Result<Vec<EdgePair>, ShellError> {
         if thickness.len() != self.mesh.panels().len() {
             return Err(ShellError::InvalidInput(format!(
@@ -1068,6 +1181,7 @@ impl Simulation {
             thickness,
             &self.fixed,
             reach,
+            interior,
         )
     }
 

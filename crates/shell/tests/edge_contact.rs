@@ -154,7 +154,7 @@ fn edge_constraint_curvature_and_edge_repulsion_in_the_simulation_hessian() {
     let mut sim = x_crossing(0.005);
     let reach = 2.0 * sim.mean_edge_length();
     let pairs: Vec<(usize, usize)> = sim
-        .edge_contact_pairs(&[0.01, 0.01], reach)
+        .edge_contact_pairs(&[0.01, 0.01], reach, false)
         .unwrap()
         .iter()
         .map(|p| (p.edges[0], p.edges[1]))
@@ -252,7 +252,7 @@ fn edge_constraint_curvature_and_edge_repulsion_in_the_simulation_hessian() {
 fn edge_contact_pairs_keep_crossing_boundary_edges_only() {
     let sim = x_crossing(0.015);
     let reach = 2.0 * sim.mean_edge_length();
-    let pairs = sim.edge_contact_pairs(&[0.01, 0.01], reach).unwrap();
+    let pairs = sim.edge_contact_pairs(&[0.01, 0.01], reach, false).unwrap();
     assert!(!pairs.is_empty());
     let topo = sim.topology();
     let x = sim.positions();
@@ -278,6 +278,8 @@ fn edge_contact_pairs_keep_crossing_boundary_edges_only() {
         (segment_distance(&y) - 0.015).abs() < 1e-9
     });
     assert!(crossing);
-    assert!(sim.edge_contact_pairs(&[0.01], reach).is_err());
-    assert!(sim.edge_contact_pairs(&[0.01, 0.01], f64::NAN).is_err());
+    assert!(sim.edge_contact_pairs(&[0.01], reach, false).is_err());
+    assert!(sim
+        .edge_contact_pairs(&[0.01, 0.01], f64::NAN, false)
+        .is_err());
 }

@@ -374,7 +374,7 @@ fn contact_at(theta: f64) -> (f64, Vec<V3>, f64) {
     let mut sim = turned_strips(theta);
     let gap = 0.01;
     let reach = 2.0 * sim.mean_edge_length();
-    let list = sim.edge_contact_pairs(&[gap, gap], reach).unwrap();
+    let list = sim.edge_contact_pairs(&[gap, gap], reach, false).unwrap();
     let pairs: Vec<(usize, usize)> = list.iter().map(|p| (p.edges[0], p.edges[1])).collect();
     sim.set_edge_repulsion(&pairs).unwrap();
     sim.set_barrier(&[gap, gap], 0.05, None, &pairs).unwrap();
@@ -405,7 +405,7 @@ fn contact_energy_and_gradient_are_continuous_through_the_former_threshold() {
     let x = sim.positions();
     let topo = sim.topology();
     let list = sim
-        .edge_contact_pairs(&[0.01, 0.01], 2.0 * sim.mean_edge_length())
+        .edge_contact_pairs(&[0.01, 0.01], 2.0 * sim.mean_edge_length(), false)
         .unwrap();
     assert!(!list.is_empty());
     let len = |e: usize| (x[topo.edges[e][1]] - x[topo.edges[e][0]]).norm();

@@ -322,6 +322,19 @@ impl Barrier {
         &self.edges
     }
 
+    /// The gap of each edge pair (its offset once the faces are apart), in
+    /// [`Barrier::edge_pairs`]' order.
+    pub fn edge_gaps(&self) -> &[f64] {
+        &self.edge_gaps
+    }
+
+    /// The thickness of each panel (the gap of a panel with itself).
+    pub fn panel_thickness(&self) -> Vec<f64> {
+        (0..self.panels)
+            .map(|a| self.gap[a * self.panels + a])
+            .collect()
+    }
+
     /// The mollifier threshold ε of each edge pair, in [`Barrier::edge_pairs`]'
     /// order ([`mollifier::threshold`] of the rest positions).
     pub fn edge_thresholds(&self) -> &[f64] {
@@ -361,6 +374,29 @@ impl Barrier {
                 (ids, p)
             })
             .collect();
+    }
+
+    /// Replaces the edge pairs by `pairs` (as [`Barrier::set_edges`]), keeping
+    /// the offset of each pair already held (a lowered one stays lowered):
+    /// the list follows the panels as they move. Returns how many pairs are
+    /// new.
+    pub fn update_edges(
+        &mut self,
+        x: &[crate::mesh::V3],
+        rest: &[crate::mesh::V3],
+        pairs: &[([usize; 4], f64)],
+    ) -> usize {
+        let held: std::collections::HashMap<[usize; 4], f64> =
+            self.edges.iter().map(|(ids, p)| (*ids, p.offset)).collect();
+        self.set_edges(x, rest, pairs);
+        let mut added = 0;
+        for (ids, p) in self.edges.iter_mut() {
+            match held.get(ids) {
+                Some(&offset) => p.offset = offset,
+                None => added += 1,
+            }
+        }
+        added
     }
 
     fn width_for_gap(&self, gap: f64) -> f64 {
@@ -520,6 +556,13 @@ impl Barrier {
             }
         }
         dropped
+    }
+
+    /// The contact gap (t_a + t_b)/2 of an edge pair (a₀, a₁, b₀, b₁) of
+    /// different panels: what the CCD keeps for a pair not in the list.
+    #[inline]
+    pub fn ee_gap(&self, ids: &[usize; 4]) -> f64 {
+        self.gap[self.vertex_panel[ids[0]] * self.panels + self.vertex_panel[ids[2]]]
     }
 
     /// Smallest distance the CCD must keep for vertex–triangle pair (v, t).

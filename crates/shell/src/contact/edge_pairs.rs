@@ -50,10 +50,14 @@ pub struct EdgePair {
 }
 
 /// Boundary-edge pairs of different panels closer than `reach` (m) at `x`
-/// at any angle (module docs), each once, sorted; `thickness`
+/// at any angle (module docs), or with `interior` every edge pair of
+/// different panels (the barrier's list where it follows the panels:
+/// `Simulation::follow_barrier_edges`), each once, sorted; `thickness`
 /// per panel gives each pair's gap; pairs whose four vertices are all
 /// `fixed` are left out (a constant). Fails with
 /// [`ShellError::TooManyCandidates`] past the broad phase's bound.
+// the mesh's arrays, its topology, the panels' data and the query: all needed
+#[allow(clippy::too_many_arguments)]
 pub fn edge_contact_pairs(
     x: &[V3],
     tris: &[[usize; 3]],
@@ -62,6 +66,7 @@ pub fn edge_contact_pairs(
     thickness: &[f64],
     fixed: &[bool],
     reach: f64,
+    interior: bool,
 ) -> Result<Vec<EdgePair>, ShellError> {
     if thickness.len() <= tri_panel.iter().copied().max().unwrap_or(0) && !tri_panel.is_empty() {
         return Err(ShellError::InvalidInput(format!(
@@ -80,9 +85,11 @@ pub fn edge_contact_pairs(
     let mut edges_of: Vec<Vec<usize>> = Vec::new();
     let mut slot = vec![usize::MAX; tris.len()];
     for (e, ts) in topo.edge_triangles.iter().enumerate() {
-        if ts[1] != NO_TRIANGLE {
+        if ts[1] != NO_TRIANGLE && !interior {
             continue;
         }
+        // each edge filed under its first triangle only (a pair found once per
+        // pair of owning triangles)
         if slot[ts[0]] == usize::MAX {
             slot[ts[0]] = owner.len();
             owner.push(ts[0]);
