@@ -89,6 +89,7 @@ def woven_variants() -> list[tuple[str, Callable[[], Design]]]:
         ("braid-5-inversions", partial(woven.braided_strips, 50, 0.23, 5)),
         ("braid-6-inversions", partial(woven.braided_strips, 60, 0.24, 6)),
         ("triaxial-weave", partial(woven.triaxial_weave)),
+        ("triaxial-weave-edges-20", partial(woven.triaxial_weave, edges=20)),
         ("triaxial-weave-edges-25", partial(woven.triaxial_weave, edges=25)),
         ("triaxial-weave-shift-0.3", partial(woven.triaxial_weave, shift=0.3)),
         ("star-4", partial(woven.star, 4)),

@@ -86,6 +86,20 @@ def test_a_triaxial_weave_ends_at_rest():
 
 
 @pytest.mark.slow
+def test_a_coarse_triaxial_weave_ends_at_rest():
+    """The same weave at 20 edges (0.38 m rod edges, 3-4 between crossings): interior
+    edges of one strip pass within their gap of the other's faces between the vertices
+    (the sag of the dihedral angles along such long edges), and pairs come in from
+    beyond the start's list; the Newton solve stalled at 1.35e5 N until the barrier took
+    every edge pair and followed them (docs/shell-solver.md, "Edge pairs across the
+    whole mesh")."""
+    d = triaxial_weave(edges=20)
+    res = interlace.solve(d)
+    check_woven(d, res)
+    assert res.shell["static"]["status"] == 0
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize(("n", "orders"), [(4, "alternate"), (4, "first"), (6, "alternate")])
 def test_stars_of_chords_that_all_cross_end_at_rest(n, orders):
     """n chords crossing each other near the centre (6 crossings for four; 14 for six,
