@@ -46,7 +46,7 @@ def test_basket_weave_with_alternating_order():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("spacing", "rows", "most"), [(0.23, 7, 240), (0.22, 7, 200), (0.21, 5, 180)])
+@pytest.mark.parametrize(("spacing", "rows", "most"), [(0.23, 7, 240), (0.22, 7, 200), (0.21, 5, 200)])
 def test_two_strips_braided_0_21_to_0_23_m_apart_end_at_rest(spacing, rows, most):
     """0.22 m apart the resolution phase clears all 188 crossing pairs, leaving a coupling
     stretched 1.8 mm (2.5e8 N) and faces overlapping; the Newton static solve with the
@@ -54,8 +54,9 @@ def test_two_strips_braided_0_21_to_0_23_m_apart_end_at_rest(spacing, rows, most
     docs/shell-calibration.md, "Woven designs"). It descends from a start 6-18x its rest
     energy in 214, 133 and 149 iterations (0.23 and 0.22 m on 7 rows, 0.21 m on 5),
     without the contacts ahead (crates/shell/src/newton.rs) in 266, 264 and 212
-    (docs/shell-solver.md, "Contacts ahead"). Slow but steady: the stall check must not
-    stop it."""
+    (docs/shell-solver.md, "Contacts ahead"); 211, 145 and 185 since the edge pairs that
+    start inside their gap are opened by a second solve (docs/shell-solver.md, "Edge
+    pairs across the whole mesh"). Slow but steady: the stall check must not stop it."""
     d = braided_strips(spacing=spacing)
     d = replace(d, shell=replace(d.shell, rows=rows))
     res = interlace.solve(d)

@@ -1029,20 +1029,9 @@ def _newton_settle(
     reach = CONTACT_REACH * sim.mean_edge_length
     edges = EDGE_CONTACT if edge_contact is None else edge_contact
     edge_pairs = np.zeros((0, 2), np.int64)
-    repelled = edge_pairs
     if thickness is not None and edges:
         edge_pairs = edge_contact_pairs(sim, thickness, reach)[0]
-        repelled = edge_pairs
-        if FOLLOW_EDGES:
-            # Edge pairs inside their gap at the start (the settle parts the faces at the
-            # vertices) start with a lowered barrier offset; as for the vertex–face pairs,
-            # the repulsion opens them.
-            near, gaps = edge_contact_pairs(sim, thickness, 2.0 * max(thickness), interior=True)
-            if len(near):
-                d, _, _ = sim.edge_pair_distances(near)
-                inside = near[np.asarray(d) < gaps]
-                repelled = np.unique(np.concatenate([edge_pairs, inside]), axis=0)
-    sim.set_edge_repulsion(repelled)
+    sim.set_edge_repulsion(edge_pairs)
     if thickness is None:  # the potential alone, its steps only kept from crossing
         sim.clear_barrier()
     else:
@@ -1060,6 +1049,18 @@ def _newton_settle(
 
     out = sim.static_newton(int(max_iter), float(tol), poll, NEWTON_REPULSION_CURVATURE,
                             NEWTON_CONTACTS_AHEAD)
+    inside = np.zeros((0, 2), np.int64)
+    if FOLLOW_EDGES and edges and thickness is not None and out["status"] == "converged":
+        inside = _edge_pairs_inside(sim, thickness)
+    if len(inside):
+        # Edge pairs that started inside their gap (the settle parts the faces at the
+        # vertices only) kept their lowered barrier offsets, and nothing opened them (the
+        # star of six chords rested with faces 2.5 mm through each other): as the
+        # vertex–face repulsion does for its pairs, the edge repulsion opens them.
+        sim.set_edge_repulsion(np.unique(np.concatenate([edge_pairs, inside]), axis=0))
+        more = sim.static_newton(int(max_iter) - int(out["iterations"]), float(tol), poll,
+                                 NEWTON_REPULSION_CURVATURE, NEWTON_CONTACTS_AHEAD)
+        out = _continued(out, more)
     # The tolerance is relative to the reactions at the start; where they fell on the
     # way (a start far from equilibrium), go on to a tenth of the final one.
     for _ in range(3):
@@ -1072,12 +1073,7 @@ def _newton_settle(
             # the tighter tolerance is below what the forces resolve (their round-off);
             # the first one is still met
             more["status"] = "converged"
-        more["iterations"] += out["iterations"]
-        for k in ("evaluations", "rejected", "impact_limited", "projected", "shifted", "rescued",
-                  "factorisations", "structures", "ahead_pairs"):
-            more[k] += out[k]
-        more["residual_before"] = out["residual_before"]
-        out = more
+        out = _continued(out, more)
     messages = {
         "converged": "Newton: residual below the tolerance",
         "max_iterations": f"Newton: iteration limit max_iter={max_iter} reached: raise it "
@@ -1107,6 +1103,26 @@ def _newton_settle(
         )
     return {**out, "x": np.asarray(sim.positions, dtype=float).ravel(), "status_name": status,
             "message": messages.get(status, status), "edge_pairs": len(edge_pairs)}
+
+
+def _continued(out: dict[str, Any], more: dict[str, Any]) -> dict[str, Any]:
+    """The report of a Newton solve ``more`` that went on from ``out``: its status and
+    state, the counts of both."""
+    more["iterations"] += out["iterations"]
+    for k in ("evaluations", "rejected", "impact_limited", "projected", "shifted", "rescued",
+              "factorisations", "structures", "ahead_pairs"):
+        more[k] += out[k]
+    more["residual_before"] = out["residual_before"]
+    return more
+
+
+def _edge_pairs_inside(sim: _core.ShellSimulation, thickness: Sequence[float]) -> np.ndarray:
+    """Edge pairs (k, 2) of different panels closer than their gap (t_a + t_b)/2."""
+    near, gaps = edge_contact_pairs(sim, thickness, 2.0 * max(thickness), interior=True)
+    if not len(near):
+        return near
+    d, _, _ = sim.edge_pair_distances(near)
+    return near[np.asarray(d) < gaps]
 
 
 def _largest_forces(sim: _core.ShellSimulation, most: int = 3) -> str:
