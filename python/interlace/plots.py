@@ -20,14 +20,15 @@ from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 from matplotlib.cm import ScalarMappable
-from matplotlib.collections import LineCollection, PolyCollection
+from matplotlib.collections import LineCollection
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
-from matplotlib.transforms import Bbox
-from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+from matplotlib.transforms import Bbox, IdentityTransform
+from mpl_toolkits.mplot3d.art3d import Line3DCollection
 from mpl_toolkits.mplot3d.axes3d import Axes3D
+from mpl_toolkits.mplot3d.proj3d import proj_transform
 
 from .export import (
     SHELL_MOVE_LIMIT,
@@ -214,12 +215,64 @@ def _draw(ax: Axes3D, scene: Scene, face_rgb: list[np.ndarray], ambient: float) 
     colours = np.concatenate(
         [_shaded(rgb, pts, faces, ambient) for (_, pts, faces, _), rgb in zip(scene, face_rgb, strict=True)]
     )
-    # One collection for all panels, so faces are depth-sorted across panels.
-    ax.add_collection3d(
-        Poly3DCollection(tris, facecolors=colours, edgecolors=colours, linewidths=0.3, zorder=2)
-    )
+    # One artist for all panels, so faces are depth-sorted across panels.
+    ax.add_artist(_Faces(tris, colours, zorder=2))
     supports = np.array([line[[0, -1]] for _, _, _, line in scene]).reshape(-1, 3)
     ax.scatter(*supports.T, marker="^", s=40, color="k", depthshade=False, zorder=4)
+
+
+class _Faces(Artist):
+    """Triangles ``tris`` (F, 3, 3) of one flat colour each (``rgb`` (F, 3) or RGBA
+    (F, 4)), drawn far to near in one renderer call: ``draw_gouraud_triangles`` with a
+    face's colour at its three corners. A Poly3DCollection made a path object per face
+    (~15 k on the utilisation figure) and stroked each face's edge in its colour to hide
+    the antialiasing seams between neighbours; Agg widens each Gouraud triangle by half
+    a pixel instead, so neighbours overlap and no seam shows.
+
+    In a 3D axes (``plane`` None) the faces are projected by the axes' camera and drawn
+    by their corners' mean depth, far first, as Poly3DCollection sorts them. In a 2D axes
+    ``plane`` names the two coordinates drawn and ``depth`` the order (smallest first)."""
+
+    def __init__(
+        self,
+        tris: np.ndarray,
+        rgb: np.ndarray,
+        zorder: float,
+        plane: tuple[int, int] | None = None,
+        depth: np.ndarray | None = None,
+    ) -> None:
+        super().__init__()
+        self.tris, self.plane = tris, plane
+        rgba = np.ones((len(rgb), 4))
+        rgba[:, : np.shape(rgb)[1]] = rgb
+        self.rgba = rgba
+        self.order = np.argsort(depth) if plane is not None and depth is not None else None
+        self.set_zorder(zorder)
+
+    def corners(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each face's corners in display pixels (F, 3, 2) and the order they are drawn in."""
+        ax, t = cast(Any, self.axes), self.tris
+        if self.plane is None:
+            xs, ys, zs = proj_transform(t[..., 0].ravel(), t[..., 1].ravel(), t[..., 2].ravel(), ax.get_proj())
+            order = np.argsort(np.reshape(zs, (-1, 3)).mean(axis=1))[::-1]  # as Poly3DCollection sorts
+            xy = np.column_stack([xs, ys])
+        else:
+            order = self.order if self.order is not None else np.arange(len(t))
+            xy = t[:, :, list(self.plane)].reshape(-1, 2)
+        return self.get_transform().transform(xy).reshape(-1, 3, 2), order
+
+    def draw(self, renderer: Any) -> None:
+        if not self.get_visible() or not len(self.tris):
+            return
+        xy, order = self.corners()
+        gc = renderer.new_gc()
+        if self.get_clip_on():
+            gc.set_clip_rectangle(self.get_clip_box())
+            gc.set_clip_path(self.get_clip_path())
+        colours = np.repeat(self.rgba[order][:, None, :], 3, axis=1)
+        renderer.draw_gouraud_triangles(gc, xy[order], colours, IdentityTransform())
+        gc.restore()
+        self.stale = False
 
 
 def _connectors(ax: Axes3D, result: Result, scene: Scene, stage: str) -> None:
@@ -335,14 +388,8 @@ def _utilisation_faces(meshes: list[PanelMesh]) -> tuple[np.ndarray, np.ndarray]
 
 def _projection(ax: Axes, tris: np.ndarray, colours: np.ndarray, axes: tuple[int, int], depth: np.ndarray) -> None:
     """A 2D view: faces drawn far to near (painter's order) in true scale."""
-    order = np.argsort(depth)
-    poly = PolyCollection(
-        cast(Any, tris[order][:, :, list(axes)]), facecolors=colours[order], edgecolors=colours[order], lw=0.2
-    )
-    # The data limits from the corners' extremes (what the collection's paths would give,
-    # without a path object a face).
-    ax.add_collection(poly, autolim=False)
-    xy = tris[:, :, list(axes)].reshape(-1, 2)
+    ax.add_artist(_Faces(tris, colours, zorder=1, plane=axes, depth=depth))
+    xy = tris[:, :, list(axes)].reshape(-1, 2)  # the data limits: the corners' extremes
     ax.update_datalim([xy.min(axis=0), xy.max(axis=0)])
     ax.set_aspect("equal")
     ax.autoscale_view()
