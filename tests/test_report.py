@@ -358,3 +358,42 @@ def test_sheet_names_are_safe_and_unique():
     d = design([panel("a/b", 8.0, (0, 0, 0), (6, 0, 0)), panel("a_b", 8.0, (0, 2, 0), (6, 2, 0))])
     names = fabrication.sheet_names(Result(design=d, stages={}))
     assert names == {"a/b": "a_b", "a_b": "a_b_"}
+
+
+def test_json_files_are_json_modules_own_text_byte_for_byte(result, out):
+    # result.json and report.json come from a faster encoder of their own
+    # (result.indented): the same bytes json.dumps(json_safe(x), indent=1) writes, on a
+    # run's documents and on everything such a document can hold.
+    import enum
+
+    from interlace.result import indented, json_safe
+
+    class Level(enum.IntEnum):
+        HIGH = 3
+
+    class Text(str):
+        pass
+
+    odd = {
+        "empty": [[], {}, [[]], [{}]],
+        "numbers": [1, 2.5, -0.0, 1e300, 5e-324, float("nan"), float("inf"), -float("inf"), 10**30, -5],
+        "rows": [[1.0, 2.0], [3.0, float("nan")]],
+        "rows, mixed": [[1.0, 2], [3, 4.0], [5.0]],
+        'é"\\\n\t\x01 €': 'ü € \u2028 "q"',
+        "tuples": (1, (2.0, 3)),
+        "numpy": [np.float64(1.5), np.float32(0.1), np.int64(7), np.bool_(True), np.arange(3)],
+        "arrays": [np.array([[1.5, np.nan], [2.0, 3.0]]), np.array([], float), np.float32("inf")],
+        "words": [True, False, None, "a", 1, 2.0, Level.HIGH, Text("sub")],
+    }
+    for doc in (odd, result.to_dict(), report.build_report(result)):
+        for ascii_only in (True, False):
+            want = json.dumps(json_safe(doc), indent=1, ensure_ascii=ascii_only, allow_nan=False)
+            assert indented(doc, ascii_only) == want
+    assert (out / "result.json").read_text(encoding="utf-8") == json.dumps(json_safe(result.to_dict()), indent=1)
+    rep = report.build_report(result)
+    assert (out / "report.json").read_text(encoding="utf-8") == json.dumps(
+        json_safe(rep), indent=1, ensure_ascii=False, allow_nan=False
+    )
+    assert indented({1: "a"}) is None  # a key that is no string: left to json
+    with pytest.raises(TypeError, match="not JSON serializable"):
+        indented({"a": object()})

@@ -666,8 +666,8 @@ class PngWriter:
         if crop is not None:
             x0, y0, x1, y1 = crop
             rgba = rgba[y0:y1, x0:x1]
-        pixels = rgba.copy()  # the canvas draws the next figure meanwhile
-        self._jobs.append(self._pool.submit(_write_png, path, pixels, float(canvas.figure.dpi)))
+        rows, opaque = _png_rows(rgba)  # a copy: the canvas draws the next figure meanwhile
+        self._jobs.append(self._pool.submit(_write_png, path, rows, opaque, rgba.shape[1], float(canvas.figure.dpi)))
 
     def save(self, fig: Figure, path: Path) -> None:
         canvas: Any = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
@@ -711,15 +711,32 @@ def png_bytes(rgba: np.ndarray, dpi: float) -> bytes:
     Written here rather than by Pillow: Pillow chooses a filter per row by trying all
     five, ~2/3 of its encoding time, where a figure's flat colours compress better
     unfiltered (the stage render: 197 kB in 11 ms against Pillow's 231 kB in 55 ms)."""
+    rows, opaque = _png_rows(rgba)
+    return _png_file(rows, opaque, rgba.shape[1], dpi)
+
+
+def _png_rows(rgba: np.ndarray) -> tuple[np.ndarray, bool]:
+    """The PNG's rows of an (h, w, 4) uint8 image: each a filter type byte (0: none),
+    then its pixels, RGB if every pixel is opaque (the second value), else RGBA. Copied
+    one channel at a time: as fast as a plain copy, where one (h, w, 3) slice assigned
+    at once was ~9 ms a figure (numpy's inner loop over three bytes a pixel)."""
+    h, w = rgba.shape[:2]
+    opaque = bool((rgba[..., 3] == 255).all())
+    channels = 3 if opaque else 4
+    rows = np.empty((h, 1 + w * channels), np.uint8)
+    rows[:, 0] = 0
+    for c in range(channels):
+        rows[:, 1 + c :: channels] = rgba[..., c]
+    return rows, opaque
+
+
+def _png_file(rows: np.ndarray, opaque: bool, w: int, dpi: float) -> bytes:
+    """The PNG file of :func:`_png_rows`' rows, ``w`` pixels wide."""
     import zlib
 
     import matplotlib
 
-    h, w = rgba.shape[:2]
-    opaque = bool((rgba[..., 3] == 255).all())
-    channels = 3 if opaque else 4
-    raw = np.zeros((h, 1 + w * channels), np.uint8)  # each row: filter type 0 (none), then the pixels
-    raw[:, 1:].reshape(h, w, channels)[...] = rgba[..., :channels]
+    h = len(rows)
     ppm = int(dpi / 0.0254 + 0.5)  # pixels per metre, rounded as Pillow does
 
     def chunk(kind: bytes, data: bytes) -> bytes:
@@ -733,14 +750,14 @@ def png_bytes(rgba: np.ndarray, dpi: float) -> bytes:
             chunk(b"IHDR", w.to_bytes(4, "big") + h.to_bytes(4, "big") + bytes([8, 2 if opaque else 6, 0, 0, 0])),
             chunk(b"tEXt", b"Software\x00" + software),
             chunk(b"pHYs", ppm.to_bytes(4, "big") * 2 + b"\x01"),
-            chunk(b"IDAT", zlib.compress(raw.data, PNG_LEVEL)),
+            chunk(b"IDAT", zlib.compress(rows.data, PNG_LEVEL)),
             chunk(b"IEND", b""),
         ]
     )
 
 
-def _write_png(path: Path, rgba: np.ndarray, dpi: float) -> None:
-    Path(path).write_bytes(png_bytes(rgba, dpi))
+def _write_png(path: Path, rows: np.ndarray, opaque: bool, w: int, dpi: float) -> None:
+    Path(path).write_bytes(_png_file(rows, opaque, w, dpi))
 
 
 def _scenes(result: Result) -> tuple[dict[str, Scene], Scene, str, np.ndarray]:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .design import Panel
-from .result import PanelState, Result, json_safe, write_atomic
+from .result import PanelState, Result, indented, json_safe, write_atomic
 
 STAGE_TITLES = {"I": "planar elastica", "II": "twisted elastica", "III": "interlaced"}
 
@@ -358,5 +358,8 @@ def write_report(result: Result, directory: Path, saved: dict[str, Any] | None =
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     rep = build_report(result, saved)
-    write_atomic(directory / "report.json", json.dumps(json_safe(rep), indent=1, ensure_ascii=False, allow_nan=False))
+    text = indented(rep, ensure_ascii=False)  # json.dumps(json_safe(rep), indent=1, ...), faster
+    if text is None:  # a key that is no string
+        text = json.dumps(json_safe(rep), indent=1, ensure_ascii=False, allow_nan=False)
+    write_atomic(directory / "report.json", text)
     write_atomic(directory / "report.md", render_markdown(rep))

@@ -12,6 +12,7 @@ import os
 import tempfile
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
+from itertools import chain
 from pathlib import Path
 from typing import Any, cast
 
@@ -435,10 +436,108 @@ def json_safe(x: Any) -> Any:
 def dumps(x: Any, indent: int | None = 1) -> str:
     """Strict JSON (no NaN/Infinity tokens, which other languages' parsers reject):
     non-finite numbers become ``null``."""
+    if indent == 1:
+        with_indent = indented(x)
+        if with_indent is not None:
+            return with_indent
     try:
         return json.dumps(x, indent=indent, allow_nan=False)
     except (ValueError, TypeError):
         return json.dumps(json_safe(x), indent=indent, allow_nan=False)
+
+
+class _Unusual(Exception):
+    """A key that is no string: :func:`indented` leaves the document to ``json``."""
+
+
+def indented(x: Any, ensure_ascii: bool = True) -> str | None:
+    """``json.dumps(json_safe(x), indent=1, ensure_ascii=ensure_ascii)``, byte for byte,
+    ~4× faster; None where a dict has a key that is no string (left to ``json``).
+
+    With an indent, ``json`` encodes in pure Python, item by item (no C encoder for it):
+    0.05–0.15 s a result.json or report.json. Here a list of plain numbers (the
+    coordinates and series, most of the file) is joined in one call."""
+    string = json.encoder.encode_basestring_ascii if ensure_ascii else json.encoder.encode_basestring
+    out: list[str] = []
+    put = out.append
+    numbers = {float, int}
+
+    def value(v: Any, pad: str) -> None:
+        t = type(v)
+        if t is str:
+            put(string(v))
+        elif t is float:
+            put(float.__repr__(v) if math.isfinite(v) else "null")
+        elif t is int:
+            put(int.__repr__(v))
+        elif v is None:
+            put("null")
+        elif v is True:
+            put("true")
+        elif v is False:
+            put("false")
+        elif t is dict:
+            mapping(v, pad)
+        elif t is list or t is tuple:
+            sequence(v, pad)
+        elif isinstance(v, np.ndarray):
+            sequence(v.tolist(), pad)
+        else:  # numpy's numbers and arrays, subclasses: as json_safe makes them
+            safe = json_safe(v)
+            if safe is not v:
+                value(safe, pad)
+            elif isinstance(v, str):
+                put(string(v))
+            elif isinstance(v, int):
+                put(int.__repr__(v))
+            else:
+                raise TypeError(f"Object of type {type(v).__name__} is not JSON serializable")
+
+    def sequence(v: Any, pad: str) -> None:
+        if not v:
+            put("[]")
+            return
+        inner = pad + " "
+        if set(map(type, v)) <= numbers:  # plain numbers: one join
+            text = ("," + inner).join(map(repr, v))
+            if "n" in text:  # inf or nan (no digit, point, sign or e is an n): null
+                text = ("," + inner).join(repr(e) if math.isfinite(e) else "null" for e in v)
+            put("[" + inner + text + pad + "]")
+            return
+        if set(map(type, v)) == {list} and len(set(map(len, v))) == 1 and v[0]:
+            # Rows of plain numbers, all as long (the coordinates): one format a row.
+            if set(map(type, chain.from_iterable(v))) <= numbers:
+                row = "[" + inner + " " + ("%r," + inner + " ") * (len(v[0]) - 1) + "%r" + inner + "]"
+                text = ("," + inner).join(map(row.__mod__, map(tuple, v)))
+                if "n" not in text:  # else an inf or nan: as below
+                    put("[" + inner + text + pad + "]")
+                    return
+        put("[")
+        for k, e in enumerate(v):
+            put("," + inner if k else inner)
+            value(e, inner)
+        put(pad + "]")
+
+    def mapping(v: dict[Any, Any], pad: str) -> None:
+        if not v:
+            put("{}")
+            return
+        inner = pad + " "
+        put("{")
+        for k, (key, e) in enumerate(v.items()):
+            if not isinstance(key, str):
+                raise _Unusual
+            put("," + inner if k else inner)
+            put(string(key))
+            put(": ")
+            value(e, inner)
+        put(pad + "}")
+
+    try:
+        value(x, "\n")
+    except _Unusual:
+        return None
+    return "".join(out)
 
 
 def write_atomic(path: Path, text: str) -> None:
