@@ -155,7 +155,7 @@ def test_a_failing_job_stops_the_run_and_leaves_nothing(tmp_path, monkeypatch, f
     timings: dict[str, float] = {}
     with pytest.raises(Broken, match="the utilisation figure failed"):
         write_outputs(rods(), tmp_path / "out", timings=timings)
-    if not fork:  # one process: the jobs after it (the first figure job) did not run
+    if not fork:  # one process: the jobs after it (the panels came before it) did not run
         assert "figures: utilisation" in timings
         assert not {"figures: renders", "figures: diagram", "meshes", "fabrication"} & set(timings)
     assert list(tmp_path.iterdir()) == []  # no output folder, no staging folder

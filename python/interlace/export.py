@@ -274,12 +274,15 @@ def mesh_jobs(
 ) -> list[Callable[[], None]]:
     """:func:`write_meshes` as independent jobs, one per set of meshes: the views that
     share one (``final`` and the view it repeats) are written by one job, which converts
-    them for Rhino and PLY once."""
+    them for Rhino and PLY once. The largest first (faces times views: where two
+    processes share the jobs, the small ones even out their ends)."""
     by_view = meshes if meshes is not None else view_meshes(result)
     groups: dict[int, list[str]] = {}
     for view, panels in by_view.items():
         groups.setdefault(id(panels), []).append(view)
-    return [partial(_write_views, result, directory, names, by_view[names[0]]) for names in groups.values()]
+    size = {id(names): len(names) * sum(len(m.faces) for m in by_view[names[0]]) for names in groups.values()}
+    ordered = sorted(groups.values(), key=lambda names: -size[id(names)])  # stable: in view order where equal
+    return [partial(_write_views, result, directory, names, by_view[names[0]]) for names in ordered]
 
 
 def _write_views(result: Result, directory: Path, names: list[str], panels: list[PanelMesh]) -> None:

@@ -365,11 +365,12 @@ def _write_exports(
 
     meshes = view_meshes(result)
     # Longest first, so that where two processes share them neither is left with a
-    # long job at the end while the other waits: the figures (0.1-0.4 s each on the
-    # trefoil), then the report, the meshes and the fabrication files (≤ 0.07 s each).
+    # long job at the end while the other waits: the figures (0.15-0.5 s each on the
+    # trefoil) and the fabrication files (0.15 s with ezdxf's import), then the report
+    # and the meshes (largest first, 0.03-0.15 s).
     figure_jobs = _figure_jobs(result, directory, scale, meshes["final"], figures)
     mesh_files = [("meshes", job) for job in mesh_jobs(result, directory / "meshes", meshes)]
-    todo: list[Job] = [*first, *figure_jobs[:-1], *report, *mesh_files, figure_jobs[-1]]
+    todo: list[Job] = [*first, *figure_jobs, *report, *mesh_files]
     try:
         _run_jobs(todo, figures, timings)
     finally:
@@ -844,11 +845,11 @@ def _figure_jobs(
 
         write_utilisation(result, folder, final_meshes, figures.png())
 
-    def panel(k: int) -> Callable[[], None]:
+    def panels(ks: list[int]) -> Callable[[], None]:
         def draw() -> None:
             from .plots import write_panel_figures
 
-            write_panel_figures(result, folder, figures.png(), [k], figures.sheet())
+            write_panel_figures(result, folder, figures.png(), ks, figures.sheet())
 
         return draw
 
@@ -857,14 +858,21 @@ def _figure_jobs(
 
         write_fabrication(result, directory / "fabrication", scale)
 
-    panels = range(len(result.design.panels)) if result.stages else range(0)
-    return [  # longest first (see _write_exports); the fabrication files last
+    n = len(result.design.panels) if result.stages else 0
+    # The panel figures in as few jobs as keep two processes even (up to 8 panels a
+    # job, ~1 s): each process that draws panels first draws their four legends and
+    # makes their axes' ticks (~0.12 s, as much as a panel), once per job's process.
+    size = -(-n // -(-n // PANELS_PER_JOB)) if n else 1  # as even as the jobs can be
+    return [  # longest first (see _write_exports)
+        *[("figures: panels", panels(list(range(k, min(k + size, n))))) for k in range(0, n, size)],
         ("figures: utilisation", utilisation),
         ("figures: renders", renders),
-        *[("figures: panels", panel(k)) for k in panels],
         ("figures: diagram", diagram),
         ("fabrication", fabrication),
     ]
+
+
+PANELS_PER_JOB = 8
 
 
 def rewrite_report(directory: str | Path, scale: float = 1.0) -> Path:
