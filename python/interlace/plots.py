@@ -131,7 +131,7 @@ def diagram(result: Result) -> Figure:
     ax.set_axisbelow(True)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"{_title(result)} — interlaced diagram (plan view)")
+    ax.set_title(f"{_title(result)} — interlaced diagram (plan view)", y=1.0)
     kinds = {o.kind == "proximity" for o in design.overlaps}
     key = [
         *(["A > B: panel A passes over panel B at that crossing"] if False in kinds else []),
@@ -430,12 +430,12 @@ def utilisation_figure(
     colours = cmap(norm(u))
     plan = fig.add_axes((0.6, 0.55, 0.26, 0.32))
     _projection(plan, tris, colours, (0, 1), tris[:, :, 2].mean(axis=1))  # from above: low faces first
-    plan.set_title("plan", fontsize=9)
+    plan.set_title("plan", fontsize=9, y=1.0)
     plan.set_xlabel("x (m)", fontsize=8)
     plan.set_ylabel("y (m)", fontsize=8)
     elev = fig.add_axes((0.6, 0.1, 0.26, 0.3))
     _projection(elev, tris, colours, (0, 2), tris[:, :, 1].mean(axis=1))  # from −y: far (large y) first
-    elev.set_title("elevation, looking along +y", fontsize=9)
+    elev.set_title("elevation, looking along +y", fontsize=9, y=1.0)
     elev.set_xlabel("x (m)", fontsize=8)
     elev.set_ylabel("z (m)", fontsize=8)
     for a in (plan, elev):
