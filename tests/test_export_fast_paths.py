@@ -103,6 +103,26 @@ def test_stage_renders_are_the_whole_figures_pixel_for_pixel(case, tmp_path):
     assert not np.array_equal(imread(tmp_path / "final.png"), _pixels(other))
 
 
+@pytest.mark.parametrize("case", ["rods", "shelled"])
+def test_utilisation_on_the_renders_figure_is_the_new_figure_pixel_for_pixel(case, tmp_path):
+    result = rods() if case == "rods" else shelled()
+    renders = plots.write_renders(result, tmp_path)
+    _, final, caption, limits = plots._scenes(result)
+    meshes = panel_meshes(result, "final")
+    drawn_on = plots.utilisation_figure(result, final, limits, caption, meshes, renders)
+    assert drawn_on is renders.fig and renders.ax is None  # it did take the renders' figure
+    new = plots.utilisation_figure(result, final, limits, caption, meshes)
+    assert np.array_equal(_pixels(drawn_on), _pixels(new))
+    # Used up: the renders cannot draw on it again.
+    with pytest.raises(AssertionError, match="taken"):
+        renders.write(plots.PngWriter(), tmp_path / "x.png", result, final, "final", "x")
+    # The comparison can fail: the figure as the renders left it, zoomed as a render.
+    renders = plots.write_renders(result, tmp_path)
+    other = plots.utilisation_figure(result, final, limits, caption, meshes, renders)
+    other.axes[0].set_box_aspect(np.ptp(limits, axis=1), zoom=0.98)
+    assert not np.array_equal(_pixels(other), _pixels(new))
+
+
 @pytest.mark.parametrize("fork", [False, True])
 def test_write_outputs_reports_each_group_of_files(tmp_path, monkeypatch, fork):
     monkeypatch.setattr(output, "_forking", lambda: fork)
@@ -155,9 +175,9 @@ def test_a_failing_job_stops_the_run_and_leaves_nothing(tmp_path, monkeypatch, f
     timings: dict[str, float] = {}
     with pytest.raises(Broken, match="the utilisation figure failed"):
         write_outputs(rods(), tmp_path / "out", timings=timings)
-    if not fork:  # one process: the jobs after it (the panels came before it) did not run
+    if not fork:  # one process: the jobs after it (the panels and renders came before it) did not run
         assert "figures: utilisation" in timings
-        assert not {"figures: renders", "figures: diagram", "meshes", "fabrication"} & set(timings)
+        assert not {"figures: diagram", "meshes", "fabrication"} & set(timings)
     assert list(tmp_path.iterdir()) == []  # no output folder, no staging folder
 
 

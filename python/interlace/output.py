@@ -40,7 +40,7 @@ from .result import Result, dumps, write_atomic
 
 if TYPE_CHECKING:
     from .export import PanelMesh
-    from .plots import PngWriter, _PanelSheet
+    from .plots import PngWriter, _PanelSheet, _Renders
 
 MARKER = ".interlace-output"
 _STAGING = ".staging-"
@@ -399,12 +399,14 @@ def write_report(
 class _Figures:
     """What a process's figure jobs share, made on first use: one PNG writer (each
     figure's PNG is encoded on its thread while the next figure, or the next group of
-    files, is drawn; :meth:`close` waits for it) and one sheet for the panel figures.
-    Made before the jobs' processes fork, so each process makes its own."""
+    files, is drawn; :meth:`close` waits for it), one sheet for the panel figures, and
+    the renders' figure once drawn, for the utilisation figure to draw on. Made before
+    the jobs' processes fork, so each process makes its own."""
 
     def __init__(self) -> None:
         self._png: PngWriter | None = None
         self._sheet: _PanelSheet | None = None
+        self.renders: _Renders | None = None  # the renders' figure, once drawn here
 
     def png(self) -> PngWriter:
         if self._png is None:
@@ -777,18 +779,24 @@ def _serve(parent: int, take: int, tell: int) -> NoReturn:
 
 
 def _set_up(take: int) -> _Figures:
-    """What writing any result's files needs first: the libraries imported and the
-    panel figures' sheet made; ezdxf (for one job only) not if the result is already
-    in ``take``. A failure here is left to the job that meets it."""
+    """What writing any result's files needs first: the libraries imported; then what
+    one job only needs (the panel figures' sheet, ezdxf for the cut files), each only
+    while the result is not yet in ``take`` (else that job makes it, beside the other
+    process's jobs, rather than hold up the start of all of them). A failure here is
+    left to the job that meets it."""
     import select
+
+    def dxf() -> None:
+        from . import dxf  # noqa: F401
 
     figures = _Figures()
     with contextlib.suppress(Exception):
         from . import export, gltf, plots, ply, rhino  # noqa: F401
 
-        figures.sheet()
-        if not select.select([take], [], [], 0)[0]:
-            from . import dxf  # noqa: F401
+        for step in (figures.sheet, dxf):
+            if select.select([take], [], [], 0)[0]:
+                break
+            step()
     return figures
 
 
@@ -838,12 +846,14 @@ def _figure_jobs(
     def renders() -> None:
         from .plots import write_renders
 
-        write_renders(result, folder, figures.png())
+        figures.renders = write_renders(result, folder, figures.png())
 
     def utilisation() -> None:
         from .plots import write_utilisation
 
-        write_utilisation(result, folder, final_meshes, figures.png())
+        # On the renders' figure where this process drew them (their axes and ticks kept).
+        kept, figures.renders = figures.renders, None
+        write_utilisation(result, folder, final_meshes, figures.png(), kept)
 
     def panels(ks: list[int]) -> Callable[[], None]:
         def draw() -> None:
@@ -865,8 +875,8 @@ def _figure_jobs(
     size = -(-n // -(-n // PANELS_PER_JOB)) if n else 1  # as even as the jobs can be
     return [  # longest first (see _write_exports)
         *[("figures: panels", panels(list(range(k, min(k + size, n))))) for k in range(0, n, size)],
+        ("figures: renders", renders),  # before the utilisation figure, which can draw on their figure
         ("figures: utilisation", utilisation),
-        ("figures: renders", renders),
         ("figures: diagram", diagram),
         ("fabrication", fabrication),
     ]

@@ -346,8 +346,9 @@ class _Renders:
     so the pixels are those of drawing each figure whole, at ~40 % of the cost."""
 
     def __init__(self, limits: np.ndarray) -> None:
+        self.limits = limits
         self.fig = _figure(RENDER_SIZE)
-        self.ax = _axes(self.fig, limits)
+        self.ax: Axes3D | None = _axes(self.fig, limits)  # None once the utilisation figure took it
         canvas: Any = self.fig.canvas  # FigureCanvasAgg, whose methods are untyped
         canvas.draw()
         self.canvas = canvas
@@ -358,6 +359,7 @@ class _Renders:
         from matplotlib.patches import Patch
 
         fig, ax = self.fig, self.ax
+        assert ax is not None, "the utilisation figure has taken the renders' figure"
         _fill_render(fig, ax, result, scene, stage, caption)
         self.canvas.restore_region(self.background)
         renderer = self.canvas.get_renderer()
@@ -404,27 +406,46 @@ def utilisation_ticks(vmax: float) -> list[float]:
     return [0.0, 0.5, *np.linspace(1.0, vmax, 4).tolist()]
 
 
+UTILISATION_3D = (0.0, 0.02, 0.58, 0.86)  # the utilisation figure's 3D axes, on the figure
+
+
 def utilisation_figure(
-    result: Result, scene: Scene, limits: np.ndarray, caption: str, meshes: list[PanelMesh] | None = None
+    result: Result,
+    scene: Scene,
+    limits: np.ndarray,
+    caption: str,
+    meshes: list[PanelMesh] | None = None,
+    renders: _Renders | None = None,
 ) -> Figure:
     """The final geometry coloured by the governing utilisation max(bending, torsion):
     isometric, plan and elevation, on a colour scale that diverges at 1.0 (the limit).
-    ``meshes``: ``panel_meshes(result, "final")``, if already built."""
+    ``meshes``: ``panel_meshes(result, "final")``, if already built. ``renders``: the
+    renders' figure of the same limits, once they are written, to draw on: its 3D axes
+    (the same camera, limits, labels and figure size) moved and zoomed to this figure's
+    place, so that its axes and ticks are not made again (~35 ms); the same pixels as a
+    new figure's. That figure is then this one's (the renders cannot use it after)."""
     meshes = meshes if meshes is not None else panel_meshes(result, "final")
     tris, u = _utilisation_faces(meshes)
     top = max(float(m.utilisation.max()) for m in meshes)
     norm = utilisation_norm(top)
     cmap = colormaps[UTILISATION_CMAP]
-    fig = _figure(RENDER_SIZE)
-    ax: Axes3D = fig.add_axes((0.0, 0.02, 0.58, 0.86), projection="3d", computed_zorder=False)
-    ax.set_xlim(*limits[0])
-    ax.set_ylim(*limits[1])
-    ax.set_zlim(*limits[2])
-    ax.set_box_aspect(np.ptp(limits, axis=1), zoom=0.95)
-    ax.view_init(elev=ELEV, azim=AZIM)
-    for axis, label in zip((ax.xaxis, ax.yaxis, ax.zaxis), ("x (m)", "y (m)", "z (m)"), strict=True):
-        axis.set_pane_color((0.97, 0.97, 0.97, 1.0))
-        axis.set_label_text(label)
+    ax: Axes3D
+    if renders is not None and renders.ax is not None and np.array_equal(renders.limits, limits):
+        fig, ax = renders.fig, renders.ax
+        renders.ax = None  # used up
+        ax.set_position(UTILISATION_3D)
+        ax.set_box_aspect(np.ptp(limits, axis=1), zoom=0.95)
+    else:
+        fig = _figure(RENDER_SIZE)
+        ax = fig.add_axes(UTILISATION_3D, projection="3d", computed_zorder=False)
+        ax.set_xlim(*limits[0])
+        ax.set_ylim(*limits[1])
+        ax.set_zlim(*limits[2])
+        ax.set_box_aspect(np.ptp(limits, axis=1), zoom=0.95)
+        ax.view_init(elev=ELEV, azim=AZIM)
+        for axis, label in zip((ax.xaxis, ax.yaxis, ax.zaxis), ("x (m)", "y (m)", "z (m)"), strict=True):
+            axis.set_pane_color((0.97, 0.97, 0.97, 1.0))
+            axis.set_label_text(label)
     face_rgb = [cmap(norm(m.utilisation[m.faces].mean(axis=1)))[:, :3] for m in meshes]
     _draw(ax, scene, face_rgb, ambient=0.6)
     colours = cmap(norm(u))
@@ -792,8 +813,9 @@ def write_diagram(result: Result, directory: Path, png: PngWriter | None = None)
         writer.write(canvas, path, (x0, top, x1, bottom))
 
 
-def write_renders(result: Result, directory: Path, png: PngWriter | None = None) -> None:
-    """stage_<S>.png for each rod stage run and final.png."""
+def write_renders(result: Result, directory: Path, png: PngWriter | None = None) -> _Renders:
+    """stage_<S>.png for each rod stage run and final.png. Returns their figure, for
+    :func:`write_utilisation` to draw on."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     scenes, final, caption, limits = _scenes(result)
@@ -802,17 +824,25 @@ def write_renders(result: Result, directory: Path, png: PngWriter | None = None)
         for s, scene in scenes.items():
             renders.write(writer, directory / f"stage_{s}.png", result, scene, s, f"stage {s}: {STAGE_TITLES.get(s, s)}")
         renders.write(writer, directory / "final.png", result, final, "final", f"final geometry ({caption})")
+    return renders
 
 
 def write_utilisation(
-    result: Result, directory: Path, final_meshes: list[PanelMesh] | None = None, png: PngWriter | None = None
+    result: Result,
+    directory: Path,
+    final_meshes: list[PanelMesh] | None = None,
+    png: PngWriter | None = None,
+    renders: _Renders | None = None,
 ) -> None:
-    """utilisation.png; ``final_meshes``: ``panel_meshes(result, "final")``, if already built."""
+    """utilisation.png; ``final_meshes``: ``panel_meshes(result, "final")``, if already
+    built; ``renders``: what :func:`write_renders` returned for this result, if it ran
+    here (see :func:`utilisation_figure`)."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     _, final, caption, limits = _scenes(result)
     with _writer(png) as writer:
-        writer.save(utilisation_figure(result, final, limits, caption, final_meshes), directory / "utilisation.png")
+        fig = utilisation_figure(result, final, limits, caption, final_meshes, renders)
+        writer.save(fig, directory / "utilisation.png")
 
 
 def write_panel_figures(
@@ -841,6 +871,6 @@ def write_figures(result: Result, directory: Path, final_meshes: list[PanelMesh]
     if already built. (``interlace.output`` runs the same writers one by one, timed.)"""
     with PngWriter() as png:
         write_diagram(result, directory, png)
-        write_renders(result, directory, png)
-        write_utilisation(result, directory, final_meshes, png)
+        renders = write_renders(result, directory, png)
+        write_utilisation(result, directory, final_meshes, png, renders)
         write_panel_figures(result, directory, png)
