@@ -778,25 +778,29 @@ def _serve(parent: int, take: int, tell: int) -> NoReturn:
         os._exit(code)  # none of the parent's cleanup
 
 
+_DXF_WAIT = 0.15  # s: how long the set-up waits for the result before it imports ezdxf
+
+
 def _set_up(take: int) -> _Figures:
     """What writing any result's files needs first: the libraries imported; then what
-    one job only needs (the panel figures' sheet, ezdxf for the cut files), each only
-    while the result is not yet in ``take`` (else that job makes it, beside the other
-    process's jobs, rather than hold up the start of all of them). A failure here is
-    left to the job that meets it."""
+    one job only needs, each only while the result is not yet in ``take`` (else that job
+    makes it, beside the other process's jobs, rather than hold up the start of all of
+    them): the panel figures' sheet (~25 ms), then ezdxf for the cut files (~0.13 s),
+    this one only if the result has not come within ``_DXF_WAIT`` either. A solve that
+    ends while ezdxf is imported holds up every job by the rest of the import; waiting a
+    little first (this process has nothing else to do) leaves that to solves longer than
+    the set-up by more than the wait (the trefoil's is about as long as the set-up). A
+    failure here is left to the job that meets it."""
     import select
-
-    def dxf() -> None:
-        from . import dxf  # noqa: F401
 
     figures = _Figures()
     with contextlib.suppress(Exception):
         from . import export, gltf, plots, ply, rhino  # noqa: F401
 
-        for step in (figures.sheet, dxf):
-            if select.select([take], [], [], 0)[0]:
-                break
-            step()
+        if not select.select([take], [], [], 0)[0]:
+            figures.sheet()
+            if not select.select([take], [], [], _DXF_WAIT)[0]:
+                from . import dxf  # noqa: F401
     return figures
 
 
