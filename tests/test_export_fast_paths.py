@@ -311,6 +311,36 @@ def test_panel_figures_on_one_sheet_are_the_new_figures_pixel_for_pixel():
     assert not np.array_equal(_pixels(sheet.figure(result, 1)), _pixels(plots.panel_figure(result, 0)))
 
 
+def test_panel_sheet_keeps_the_x_axes_per_x_range_with_the_pixels_of_the_new_figures():
+    # The sheet draws the page, the axes' faces and x axes once per x range and the rest
+    # of each panel over them: the pixels of each panel's figure drawn whole.
+    import dataclasses
+
+    result = shelled()
+    sheet = plots._PanelSheet()
+
+    def drawn(r, k: int) -> np.ndarray:
+        return np.asarray(sheet.draw(r, k).buffer_rgba())[..., :3].copy()
+
+    def new(r, k: int) -> np.ndarray:
+        return np.round(_pixels(plots.panel_figure(r, k)) * 255).astype(np.uint8)
+
+    for k in [0, 1, 0]:  # the second and third over the kept x axes
+        assert np.array_equal(drawn(result, k), new(result, k)), k
+    # A panel of another length has x axes of its own (0 … 9 m, not 0 … 8 m).
+    panels = list(result.design.panels)
+    panels[1] = dataclasses.replace(panels[1], length=9.0)
+    longer = dataclasses.replace(result, design=dataclasses.replace(result.design, panels=tuple(panels)))
+    assert np.array_equal(drawn(longer, 1), new(longer, 1))
+    # The check can fail: the 8 m panel's x axes kept under the 9 m panel differ.
+    drawn(result, 0)
+    assert sheet._background is not None
+    sheet.figure(longer, 1)
+    key = (tuple(sheet.axes[-1].get_xlim()), sheet.axes[-1].get_xlabel())
+    sheet._background = (key, sheet._background[1])
+    assert not np.array_equal(drawn(longer, 1), new(longer, 1))
+
+
 @pytest.mark.parametrize("case", ["rods", "shelled"])
 def test_panel_figures_fixed_layout_keeps_everything_on_the_page(case):
     # The panel axes sit at fixed positions (no tight_layout): every label, tick label

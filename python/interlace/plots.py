@@ -507,6 +507,7 @@ class _PanelSheet:
         self.axes = list(self.fig.subplots(4, 1, sharex=True, gridspec_kw=PANEL_LAYOUT))
         self.used = False
         self._marks: tuple[Result, dict[str, list[Connector]]] | None = None
+        self._background: tuple[tuple[Any, ...], Any] | None = None  # (x axes' key, pixels)
 
     def figure(self, result: Result, k: int) -> Figure:
         fig = self.fig
@@ -527,6 +528,51 @@ class _PanelSheet:
             self._marks = (result, connectors(result))
         _fill_panel(fig, self.axes, result, k, self._marks[1][result.design.panels[k].name])
         return fig
+
+    def draw(self, result: Result, k: int) -> Any:
+        """Panel ``k``'s figure drawn on the sheet's canvas (returned): what does not
+        change from panel to panel of one length — the page, the axes' faces and their
+        x axes (grid lines, ticks, the bottom one's labels and label: ~30 % of a panel's
+        drawing) — is drawn once per x range and kept as pixels; each panel draws the
+        rest over them. The figure draws its axes one after another, and no axes'
+        drawing reaches another's, so drawing every axes' face and x axis first, then
+        everything else in the order the figure draws it, gives the same pixels (a
+        test)."""
+        fig = self.figure(result, k)
+        canvas: Any = fig.canvas
+        renderer = canvas.get_renderer()
+        key = (tuple(self.axes[-1].get_xlim()), self.axes[-1].get_xlabel())
+        if self._background is None or self._background[0] != key:
+            renderer.clear()
+            with self._showing(background=True):
+                fig.draw(renderer)
+            self._background = (key, canvas.copy_from_bbox(fig.bbox))
+        else:
+            canvas.restore_region(self._background[1])
+        with self._showing(background=False):
+            fig.draw(renderer)
+        return canvas
+
+    @contextlib.contextmanager
+    def _showing(self, background: bool) -> Iterator[None]:
+        """Only the kept part (``background``: the page, the axes' faces and x axes) or
+        only the rest visible while the figure draws; every artist's visibility
+        restored after."""
+        kept: list[Artist] = [self.fig.patch]
+        rest: list[Artist] = [*self.fig.texts]
+        for a in self.axes:
+            kept += [a.patch, a.xaxis]
+            rest += [a.yaxis, *a.spines.values(), *a.get_children()]
+        rest = [r for r in rest if all(r is not x for x in kept)]
+        hide = rest if background else kept
+        was = [h.get_visible() for h in hide]
+        for h in hide:
+            h.set_visible(False)
+        try:
+            yield
+        finally:
+            for h, v in zip(hide, was, strict=True):
+                h.set_visible(v)
 
 
 def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int, marks: list[Connector]) -> None:
@@ -602,6 +648,8 @@ class _Layer(Artist):
         self.set_zorder(zorder)
 
     def draw(self, renderer: Any) -> None:
+        if not self.get_visible():
+            return
         gc = renderer.new_gc()
         renderer.draw_image(gc, self.x0, self.y0, self.rgba[::-1])  # Agg's images: bottom row first
         gc.restore()
@@ -862,7 +910,7 @@ def write_panel_figures(
     sheet = sheet if sheet is not None else _PanelSheet()
     with _writer(png) as writer:
         for k in range(len(result.design.panels)) if panels is None else panels:
-            writer.save(sheet.figure(result, k), directory / f"panel_{stems[result.design.panels[k].name]}.png")
+            writer.write(sheet.draw(result, k), directory / f"panel_{stems[result.design.panels[k].name]}.png")
 
 
 def write_figures(result: Result, directory: Path, final_meshes: list[PanelMesh] | None = None) -> None:
