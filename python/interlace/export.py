@@ -23,7 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -318,8 +318,12 @@ def utilisation_norm(top: float = UTILISATION_VMAX) -> TwoSlopeNorm:
 
 def utilisation_rgb(u: np.ndarray) -> np.ndarray:
     """sRGB colours (N, 3) in [0, 1] on the fixed scale 0 → 1 → UTILISATION_VMAX (clipped)."""
-    from matplotlib import colormaps
+    if not _SCALE:  # the colour map (a copy from the registry) and norm, made once: ~0.5 ms a call
+        from matplotlib import colormaps
 
-    return np.asarray(colormaps[UTILISATION_CMAP](utilisation_norm()(np.clip(u, 0.0, UTILISATION_VMAX))))[
-        :, :3
-    ]
+        _SCALE.extend([colormaps[UTILISATION_CMAP], utilisation_norm()])
+    cmap, norm = _SCALE
+    return np.asarray(cmap(norm(np.clip(u, 0.0, UTILISATION_VMAX))))[:, :3]
+
+
+_SCALE: list[Any] = []  # utilisation_rgb's colour map and norm, neither changed after
