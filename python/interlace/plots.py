@@ -790,7 +790,9 @@ def _png_rows(rgba: np.ndarray) -> tuple[np.ndarray, bool]:
     one channel at a time: as fast as a plain copy, where one (h, w, 3) slice assigned
     at once was ~9 ms a figure (numpy's inner loop over three bytes a pixel)."""
     h, w = rgba.shape[:2]
-    opaque = bool((rgba[..., 3] == 255).all())
+    # Every alpha 255: each pixel read as one little-endian word, alpha its top byte (~5×
+    # faster than comparing the alpha channel's strided bytes).
+    opaque = bool((np.ascontiguousarray(rgba).view("<u4") >= 0xFF000000).all())
     channels = 3 if opaque else 4
     rows = np.empty((h, 1 + w * channels), np.uint8)
     rows[:, 0] = 0
