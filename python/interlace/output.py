@@ -778,7 +778,7 @@ def _serve(parent: int, take: int, tell: int) -> NoReturn:
         os._exit(code)  # none of the parent's cleanup
 
 
-_DXF_WAIT = 0.15  # s: how long the set-up waits for the result before it imports ezdxf
+_DXF_WAIT = 0.1  # s: how long the set-up waits for the result before it imports ezdxf
 
 
 def _set_up(take: int) -> _Figures:
