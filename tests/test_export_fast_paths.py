@@ -103,6 +103,26 @@ def test_stage_renders_are_the_whole_figures_pixel_for_pixel(case, tmp_path):
     assert not np.array_equal(imread(tmp_path / "final.png"), _pixels(other))
 
 
+@pytest.mark.parametrize("case", ["rods", "shelled"])
+def test_utilisation_on_the_renders_figure_is_the_new_figure_pixel_for_pixel(case, tmp_path):
+    result = rods() if case == "rods" else shelled()
+    renders = plots.write_renders(result, tmp_path)
+    _, final, caption, limits = plots._scenes(result)
+    meshes = panel_meshes(result, "final")
+    drawn_on = plots.utilisation_figure(result, final, limits, caption, meshes, renders)
+    assert drawn_on is renders.fig and renders.ax is None  # it did take the renders' figure
+    new = plots.utilisation_figure(result, final, limits, caption, meshes)
+    assert np.array_equal(_pixels(drawn_on), _pixels(new))
+    # Used up: the renders cannot draw on it again.
+    with pytest.raises(AssertionError, match="taken"):
+        renders.write(plots.PngWriter(), tmp_path / "x.png", result, final, "final", "x")
+    # The comparison can fail: the figure as the renders left it, zoomed as a render.
+    renders = plots.write_renders(result, tmp_path)
+    other = plots.utilisation_figure(result, final, limits, caption, meshes, renders)
+    other.axes[0].set_box_aspect(np.ptp(limits, axis=1), zoom=0.98)
+    assert not np.array_equal(_pixels(other), _pixels(new))
+
+
 @pytest.mark.parametrize("fork", [False, True])
 def test_write_outputs_reports_each_group_of_files(tmp_path, monkeypatch, fork):
     monkeypatch.setattr(output, "_forking", lambda: fork)
@@ -155,9 +175,9 @@ def test_a_failing_job_stops_the_run_and_leaves_nothing(tmp_path, monkeypatch, f
     timings: dict[str, float] = {}
     with pytest.raises(Broken, match="the utilisation figure failed"):
         write_outputs(rods(), tmp_path / "out", timings=timings)
-    if not fork:  # one process: the jobs after it (the first figure job) did not run
+    if not fork:  # one process: the jobs after it (the panels and renders came before it) did not run
         assert "figures: utilisation" in timings
-        assert not {"figures: renders", "figures: diagram", "meshes", "fabrication"} & set(timings)
+        assert not {"figures: diagram", "meshes", "fabrication"} & set(timings)
     assert list(tmp_path.iterdir()) == []  # no output folder, no staging folder
 
 
@@ -289,6 +309,36 @@ def test_panel_figures_on_one_sheet_are_the_new_figures_pixel_for_pixel():
         assert np.array_equal(_pixels(sheet.figure(result, k)), _pixels(plots.panel_figure(result, k))), k
     # The comparison can fail: the other panel's figure differs.
     assert not np.array_equal(_pixels(sheet.figure(result, 1)), _pixels(plots.panel_figure(result, 0)))
+
+
+def test_panel_sheet_keeps_the_x_axes_per_x_range_with_the_pixels_of_the_new_figures():
+    # The sheet draws the page, the axes' faces and x axes once per x range and the rest
+    # of each panel over them: the pixels of each panel's figure drawn whole.
+    import dataclasses
+
+    result = shelled()
+    sheet = plots._PanelSheet()
+
+    def drawn(r, k: int) -> np.ndarray:
+        return np.asarray(sheet.draw(r, k).buffer_rgba())[..., :3].copy()
+
+    def new(r, k: int) -> np.ndarray:
+        return np.round(_pixels(plots.panel_figure(r, k)) * 255).astype(np.uint8)
+
+    for k in [0, 1, 0]:  # the second and third over the kept x axes
+        assert np.array_equal(drawn(result, k), new(result, k)), k
+    # A panel of another length has x axes of its own (0 … 9 m, not 0 … 8 m).
+    panels = list(result.design.panels)
+    panels[1] = dataclasses.replace(panels[1], length=9.0)
+    longer = dataclasses.replace(result, design=dataclasses.replace(result.design, panels=tuple(panels)))
+    assert np.array_equal(drawn(longer, 1), new(longer, 1))
+    # The check can fail: the 8 m panel's x axes kept under the 9 m panel differ.
+    drawn(result, 0)
+    assert sheet._background is not None
+    sheet.figure(longer, 1)
+    key = (tuple(sheet.axes[-1].get_xlim()), sheet.axes[-1].get_xlabel())
+    sheet._background = (key, sheet._background[1])
+    assert not np.array_equal(drawn(longer, 1), new(longer, 1))
 
 
 @pytest.mark.parametrize("case", ["rods", "shelled"])

@@ -23,7 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -274,12 +274,15 @@ def mesh_jobs(
 ) -> list[Callable[[], None]]:
     """:func:`write_meshes` as independent jobs, one per set of meshes: the views that
     share one (``final`` and the view it repeats) are written by one job, which converts
-    them for Rhino and PLY once."""
+    them for Rhino and PLY once. The largest first (faces times views: where two
+    processes share the jobs, the small ones even out their ends)."""
     by_view = meshes if meshes is not None else view_meshes(result)
     groups: dict[int, list[str]] = {}
     for view, panels in by_view.items():
         groups.setdefault(id(panels), []).append(view)
-    return [partial(_write_views, result, directory, names, by_view[names[0]]) for names in groups.values()]
+    size = {id(names): len(names) * sum(len(m.faces) for m in by_view[names[0]]) for names in groups.values()}
+    ordered = sorted(groups.values(), key=lambda names: -size[id(names)])  # stable: in view order where equal
+    return [partial(_write_views, result, directory, names, by_view[names[0]]) for names in ordered]
 
 
 def _write_views(result: Result, directory: Path, names: list[str], panels: list[PanelMesh]) -> None:
@@ -315,8 +318,12 @@ def utilisation_norm(top: float = UTILISATION_VMAX) -> TwoSlopeNorm:
 
 def utilisation_rgb(u: np.ndarray) -> np.ndarray:
     """sRGB colours (N, 3) in [0, 1] on the fixed scale 0 → 1 → UTILISATION_VMAX (clipped)."""
-    from matplotlib import colormaps
+    if not _SCALE:  # the colour map (a copy from the registry) and norm, made once: ~0.5 ms a call
+        from matplotlib import colormaps
 
-    return np.asarray(colormaps[UTILISATION_CMAP](utilisation_norm()(np.clip(u, 0.0, UTILISATION_VMAX))))[
-        :, :3
-    ]
+        _SCALE.extend([colormaps[UTILISATION_CMAP], utilisation_norm()])
+    cmap, norm = _SCALE
+    return np.asarray(cmap(norm(np.clip(u, 0.0, UTILISATION_VMAX))))[:, :3]
+
+
+_SCALE: list[Any] = []  # utilisation_rgb's colour map and norm, neither changed after

@@ -40,7 +40,7 @@ from .result import Result, dumps, write_atomic
 
 if TYPE_CHECKING:
     from .export import PanelMesh
-    from .plots import PngWriter, _PanelSheet
+    from .plots import PngWriter, _PanelSheet, _Renders
 
 MARKER = ".interlace-output"
 _STAGING = ".staging-"
@@ -365,11 +365,12 @@ def _write_exports(
 
     meshes = view_meshes(result)
     # Longest first, so that where two processes share them neither is left with a
-    # long job at the end while the other waits: the figures (0.1-0.4 s each on the
-    # trefoil), then the report, the meshes and the fabrication files (≤ 0.07 s each).
+    # long job at the end while the other waits: the figures (0.15-0.5 s each on the
+    # trefoil) and the fabrication files (0.15 s with ezdxf's import), then the report
+    # and the meshes (largest first, 0.03-0.15 s).
     figure_jobs = _figure_jobs(result, directory, scale, meshes["final"], figures)
     mesh_files = [("meshes", job) for job in mesh_jobs(result, directory / "meshes", meshes)]
-    todo: list[Job] = [*first, *figure_jobs[:-1], *report, *mesh_files, figure_jobs[-1]]
+    todo: list[Job] = [*first, *figure_jobs, *report, *mesh_files]
     try:
         _run_jobs(todo, figures, timings)
     finally:
@@ -398,12 +399,14 @@ def write_report(
 class _Figures:
     """What a process's figure jobs share, made on first use: one PNG writer (each
     figure's PNG is encoded on its thread while the next figure, or the next group of
-    files, is drawn; :meth:`close` waits for it) and one sheet for the panel figures.
-    Made before the jobs' processes fork, so each process makes its own."""
+    files, is drawn; :meth:`close` waits for it), one sheet for the panel figures, and
+    the renders' figure once drawn, for the utilisation figure to draw on. Made before
+    the jobs' processes fork, so each process makes its own."""
 
     def __init__(self) -> None:
         self._png: PngWriter | None = None
         self._sheet: _PanelSheet | None = None
+        self.renders: _Renders | None = None  # the renders' figure, once drawn here
 
     def png(self) -> PngWriter:
         if self._png is None:
@@ -775,19 +778,29 @@ def _serve(parent: int, take: int, tell: int) -> NoReturn:
         os._exit(code)  # none of the parent's cleanup
 
 
+_DXF_WAIT = 0.1  # s: how long the set-up waits for the result before it imports ezdxf
+
+
 def _set_up(take: int) -> _Figures:
-    """What writing any result's files needs first: the libraries imported and the
-    panel figures' sheet made; ezdxf (for one job only) not if the result is already
-    in ``take``. A failure here is left to the job that meets it."""
+    """What writing any result's files needs first: the libraries imported; then what
+    one job only needs, each only while the result is not yet in ``take`` (else that job
+    makes it, beside the other process's jobs, rather than hold up the start of all of
+    them): the panel figures' sheet (~25 ms), then ezdxf for the cut files (~0.13 s),
+    this one only if the result has not come within ``_DXF_WAIT`` either. A solve that
+    ends while ezdxf is imported holds up every job by the rest of the import; waiting a
+    little first (this process has nothing else to do) leaves that to solves longer than
+    the set-up by more than the wait (the trefoil's is about as long as the set-up). A
+    failure here is left to the job that meets it."""
     import select
 
     figures = _Figures()
     with contextlib.suppress(Exception):
         from . import export, gltf, plots, ply, rhino  # noqa: F401
 
-        figures.sheet()
         if not select.select([take], [], [], 0)[0]:
-            from . import dxf  # noqa: F401
+            figures.sheet()
+            if not select.select([take], [], [], _DXF_WAIT)[0]:
+                from . import dxf  # noqa: F401
     return figures
 
 
@@ -837,18 +850,20 @@ def _figure_jobs(
     def renders() -> None:
         from .plots import write_renders
 
-        write_renders(result, folder, figures.png())
+        figures.renders = write_renders(result, folder, figures.png())
 
     def utilisation() -> None:
         from .plots import write_utilisation
 
-        write_utilisation(result, folder, final_meshes, figures.png())
+        # On the renders' figure where this process drew them (their axes and ticks kept).
+        kept, figures.renders = figures.renders, None
+        write_utilisation(result, folder, final_meshes, figures.png(), kept)
 
-    def panel(k: int) -> Callable[[], None]:
+    def panels(ks: list[int]) -> Callable[[], None]:
         def draw() -> None:
             from .plots import write_panel_figures
 
-            write_panel_figures(result, folder, figures.png(), [k], figures.sheet())
+            write_panel_figures(result, folder, figures.png(), ks, figures.sheet())
 
         return draw
 
@@ -857,14 +872,21 @@ def _figure_jobs(
 
         write_fabrication(result, directory / "fabrication", scale)
 
-    panels = range(len(result.design.panels)) if result.stages else range(0)
-    return [  # longest first (see _write_exports); the fabrication files last
+    n = len(result.design.panels) if result.stages else 0
+    # The panel figures in as few jobs as keep two processes even (up to 8 panels a
+    # job, ~1 s): each process that draws panels first draws their four legends and
+    # makes their axes' ticks (~0.12 s, as much as a panel), once per job's process.
+    size = -(-n // -(-n // PANELS_PER_JOB)) if n else 1  # as even as the jobs can be
+    return [  # longest first (see _write_exports)
+        *[("figures: panels", panels(list(range(k, min(k + size, n))))) for k in range(0, n, size)],
+        ("figures: renders", renders),  # before the utilisation figure, which can draw on their figure
         ("figures: utilisation", utilisation),
-        ("figures: renders", renders),
-        *[("figures: panels", panel(k)) for k in panels],
         ("figures: diagram", diagram),
         ("fabrication", fabrication),
     ]
+
+
+PANELS_PER_JOB = 8
 
 
 def rewrite_report(directory: str | Path, scale: float = 1.0) -> Path:

@@ -20,14 +20,15 @@ from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 from matplotlib.cm import ScalarMappable
-from matplotlib.collections import LineCollection, PolyCollection
+from matplotlib.collections import LineCollection
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
-from matplotlib.transforms import Bbox
-from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+from matplotlib.transforms import Bbox, IdentityTransform
+from mpl_toolkits.mplot3d.art3d import Line3DCollection
 from mpl_toolkits.mplot3d.axes3d import Axes3D
+from mpl_toolkits.mplot3d.proj3d import proj_transform
 
 from .export import (
     SHELL_MOVE_LIMIT,
@@ -130,7 +131,7 @@ def diagram(result: Result) -> Figure:
     ax.set_axisbelow(True)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"{_title(result)} — interlaced diagram (plan view)")
+    ax.set_title(f"{_title(result)} — interlaced diagram (plan view)", y=1.0)
     kinds = {o.kind == "proximity" for o in design.overlaps}
     key = [
         *(["A > B: panel A passes over panel B at that crossing"] if False in kinds else []),
@@ -214,12 +215,64 @@ def _draw(ax: Axes3D, scene: Scene, face_rgb: list[np.ndarray], ambient: float) 
     colours = np.concatenate(
         [_shaded(rgb, pts, faces, ambient) for (_, pts, faces, _), rgb in zip(scene, face_rgb, strict=True)]
     )
-    # One collection for all panels, so faces are depth-sorted across panels.
-    ax.add_collection3d(
-        Poly3DCollection(tris, facecolors=colours, edgecolors=colours, linewidths=0.3, zorder=2)
-    )
+    # One artist for all panels, so faces are depth-sorted across panels.
+    ax.add_artist(_Faces(tris, colours, zorder=2))
     supports = np.array([line[[0, -1]] for _, _, _, line in scene]).reshape(-1, 3)
     ax.scatter(*supports.T, marker="^", s=40, color="k", depthshade=False, zorder=4)
+
+
+class _Faces(Artist):
+    """Triangles ``tris`` (F, 3, 3) of one flat colour each (``rgb`` (F, 3) or RGBA
+    (F, 4)), drawn far to near in one renderer call: ``draw_gouraud_triangles`` with a
+    face's colour at its three corners. A Poly3DCollection made a path object per face
+    (~15 k on the utilisation figure) and stroked each face's edge in its colour to hide
+    the antialiasing seams between neighbours; Agg widens each Gouraud triangle by half
+    a pixel instead, so neighbours overlap and no seam shows.
+
+    In a 3D axes (``plane`` None) the faces are projected by the axes' camera and drawn
+    by their corners' mean depth, far first, as Poly3DCollection sorts them. In a 2D axes
+    ``plane`` names the two coordinates drawn and ``depth`` the order (smallest first)."""
+
+    def __init__(
+        self,
+        tris: np.ndarray,
+        rgb: np.ndarray,
+        zorder: float,
+        plane: tuple[int, int] | None = None,
+        depth: np.ndarray | None = None,
+    ) -> None:
+        super().__init__()
+        self.tris, self.plane = tris, plane
+        rgba = np.ones((len(rgb), 4))
+        rgba[:, : np.shape(rgb)[1]] = rgb
+        self.rgba = rgba
+        self.order = np.argsort(depth) if plane is not None and depth is not None else None
+        self.set_zorder(zorder)
+
+    def corners(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each face's corners in display pixels (F, 3, 2) and the order they are drawn in."""
+        ax, t = cast(Any, self.axes), self.tris
+        if self.plane is None:
+            xs, ys, zs = proj_transform(t[..., 0].ravel(), t[..., 1].ravel(), t[..., 2].ravel(), ax.get_proj())
+            order = np.argsort(np.reshape(zs, (-1, 3)).mean(axis=1))[::-1]  # as Poly3DCollection sorts
+            xy = np.column_stack([xs, ys])
+        else:
+            order = self.order if self.order is not None else np.arange(len(t))
+            xy = t[:, :, list(self.plane)].reshape(-1, 2)
+        return self.get_transform().transform(xy).reshape(-1, 3, 2), order
+
+    def draw(self, renderer: Any) -> None:
+        if not self.get_visible() or not len(self.tris):
+            return
+        xy, order = self.corners()
+        gc = renderer.new_gc()
+        if self.get_clip_on():
+            gc.set_clip_rectangle(self.get_clip_box())
+            gc.set_clip_path(self.get_clip_path())
+        colours = np.repeat(self.rgba[order][:, None, :], 3, axis=1)
+        renderer.draw_gouraud_triangles(gc, xy[order], colours, IdentityTransform())
+        gc.restore()
+        self.stale = False
 
 
 def _connectors(ax: Axes3D, result: Result, scene: Scene, stage: str) -> None:
@@ -293,8 +346,9 @@ class _Renders:
     so the pixels are those of drawing each figure whole, at ~40 % of the cost."""
 
     def __init__(self, limits: np.ndarray) -> None:
+        self.limits = limits
         self.fig = _figure(RENDER_SIZE)
-        self.ax = _axes(self.fig, limits)
+        self.ax: Axes3D | None = _axes(self.fig, limits)  # None once the utilisation figure took it
         canvas: Any = self.fig.canvas  # FigureCanvasAgg, whose methods are untyped
         canvas.draw()
         self.canvas = canvas
@@ -305,6 +359,7 @@ class _Renders:
         from matplotlib.patches import Patch
 
         fig, ax = self.fig, self.ax
+        assert ax is not None, "the utilisation figure has taken the renders' figure"
         _fill_render(fig, ax, result, scene, stage, caption)
         self.canvas.restore_region(self.background)
         renderer = self.canvas.get_renderer()
@@ -335,14 +390,8 @@ def _utilisation_faces(meshes: list[PanelMesh]) -> tuple[np.ndarray, np.ndarray]
 
 def _projection(ax: Axes, tris: np.ndarray, colours: np.ndarray, axes: tuple[int, int], depth: np.ndarray) -> None:
     """A 2D view: faces drawn far to near (painter's order) in true scale."""
-    order = np.argsort(depth)
-    poly = PolyCollection(
-        cast(Any, tris[order][:, :, list(axes)]), facecolors=colours[order], edgecolors=colours[order], lw=0.2
-    )
-    # The data limits from the corners' extremes (what the collection's paths would give,
-    # without a path object a face).
-    ax.add_collection(poly, autolim=False)
-    xy = tris[:, :, list(axes)].reshape(-1, 2)
+    ax.add_artist(_Faces(tris, colours, zorder=1, plane=axes, depth=depth))
+    xy = tris[:, :, list(axes)].reshape(-1, 2)  # the data limits: the corners' extremes
     ax.update_datalim([xy.min(axis=0), xy.max(axis=0)])
     ax.set_aspect("equal")
     ax.autoscale_view()
@@ -357,38 +406,57 @@ def utilisation_ticks(vmax: float) -> list[float]:
     return [0.0, 0.5, *np.linspace(1.0, vmax, 4).tolist()]
 
 
+UTILISATION_3D = (0.0, 0.02, 0.58, 0.86)  # the utilisation figure's 3D axes, on the figure
+
+
 def utilisation_figure(
-    result: Result, scene: Scene, limits: np.ndarray, caption: str, meshes: list[PanelMesh] | None = None
+    result: Result,
+    scene: Scene,
+    limits: np.ndarray,
+    caption: str,
+    meshes: list[PanelMesh] | None = None,
+    renders: _Renders | None = None,
 ) -> Figure:
     """The final geometry coloured by the governing utilisation max(bending, torsion):
     isometric, plan and elevation, on a colour scale that diverges at 1.0 (the limit).
-    ``meshes``: ``panel_meshes(result, "final")``, if already built."""
+    ``meshes``: ``panel_meshes(result, "final")``, if already built. ``renders``: the
+    renders' figure of the same limits, once they are written, to draw on: its 3D axes
+    (the same camera, limits, labels and figure size) moved and zoomed to this figure's
+    place, so that its axes and ticks are not made again (~35 ms); the same pixels as a
+    new figure's. That figure is then this one's (the renders cannot use it after)."""
     meshes = meshes if meshes is not None else panel_meshes(result, "final")
     tris, u = _utilisation_faces(meshes)
     top = max(float(m.utilisation.max()) for m in meshes)
     norm = utilisation_norm(top)
     cmap = colormaps[UTILISATION_CMAP]
-    fig = _figure(RENDER_SIZE)
-    ax: Axes3D = fig.add_axes((0.0, 0.02, 0.58, 0.86), projection="3d", computed_zorder=False)
-    ax.set_xlim(*limits[0])
-    ax.set_ylim(*limits[1])
-    ax.set_zlim(*limits[2])
-    ax.set_box_aspect(np.ptp(limits, axis=1), zoom=0.95)
-    ax.view_init(elev=ELEV, azim=AZIM)
-    for axis, label in zip((ax.xaxis, ax.yaxis, ax.zaxis), ("x (m)", "y (m)", "z (m)"), strict=True):
-        axis.set_pane_color((0.97, 0.97, 0.97, 1.0))
-        axis.set_label_text(label)
+    ax: Axes3D
+    if renders is not None and renders.ax is not None and np.array_equal(renders.limits, limits):
+        fig, ax = renders.fig, renders.ax
+        renders.ax = None  # used up
+        ax.set_position(UTILISATION_3D)
+        ax.set_box_aspect(np.ptp(limits, axis=1), zoom=0.95)
+    else:
+        fig = _figure(RENDER_SIZE)
+        ax = fig.add_axes(UTILISATION_3D, projection="3d", computed_zorder=False)
+        ax.set_xlim(*limits[0])
+        ax.set_ylim(*limits[1])
+        ax.set_zlim(*limits[2])
+        ax.set_box_aspect(np.ptp(limits, axis=1), zoom=0.95)
+        ax.view_init(elev=ELEV, azim=AZIM)
+        for axis, label in zip((ax.xaxis, ax.yaxis, ax.zaxis), ("x (m)", "y (m)", "z (m)"), strict=True):
+            axis.set_pane_color((0.97, 0.97, 0.97, 1.0))
+            axis.set_label_text(label)
     face_rgb = [cmap(norm(m.utilisation[m.faces].mean(axis=1)))[:, :3] for m in meshes]
     _draw(ax, scene, face_rgb, ambient=0.6)
     colours = cmap(norm(u))
     plan = fig.add_axes((0.6, 0.55, 0.26, 0.32))
     _projection(plan, tris, colours, (0, 1), tris[:, :, 2].mean(axis=1))  # from above: low faces first
-    plan.set_title("plan", fontsize=9)
+    plan.set_title("plan", fontsize=9, y=1.0)
     plan.set_xlabel("x (m)", fontsize=8)
     plan.set_ylabel("y (m)", fontsize=8)
     elev = fig.add_axes((0.6, 0.1, 0.26, 0.3))
     _projection(elev, tris, colours, (0, 2), tris[:, :, 1].mean(axis=1))  # from −y: far (large y) first
-    elev.set_title("elevation, looking along +y", fontsize=9)
+    elev.set_title("elevation, looking along +y", fontsize=9, y=1.0)
     elev.set_xlabel("x (m)", fontsize=8)
     elev.set_ylabel("z (m)", fontsize=8)
     for a in (plan, elev):
@@ -439,6 +507,7 @@ class _PanelSheet:
         self.axes = list(self.fig.subplots(4, 1, sharex=True, gridspec_kw=PANEL_LAYOUT))
         self.used = False
         self._marks: tuple[Result, dict[str, list[Connector]]] | None = None
+        self._background: tuple[tuple[Any, ...], Any] | None = None  # (x axes' key, pixels)
 
     def figure(self, result: Result, k: int) -> Figure:
         fig = self.fig
@@ -459,6 +528,51 @@ class _PanelSheet:
             self._marks = (result, connectors(result))
         _fill_panel(fig, self.axes, result, k, self._marks[1][result.design.panels[k].name])
         return fig
+
+    def draw(self, result: Result, k: int) -> Any:
+        """Panel ``k``'s figure drawn on the sheet's canvas (returned): what does not
+        change from panel to panel of one length — the page, the axes' faces and their
+        x axes (grid lines, ticks, the bottom one's labels and label: ~30 % of a panel's
+        drawing) — is drawn once per x range and kept as pixels; each panel draws the
+        rest over them. The figure draws its axes one after another, and no axes'
+        drawing reaches another's, so drawing every axes' face and x axis first, then
+        everything else in the order the figure draws it, gives the same pixels (a
+        test)."""
+        fig = self.figure(result, k)
+        canvas: Any = fig.canvas
+        renderer = canvas.get_renderer()
+        key = (tuple(self.axes[-1].get_xlim()), self.axes[-1].get_xlabel())
+        if self._background is None or self._background[0] != key:
+            renderer.clear()
+            with self._showing(background=True):
+                fig.draw(renderer)
+            self._background = (key, canvas.copy_from_bbox(fig.bbox))
+        else:
+            canvas.restore_region(self._background[1])
+        with self._showing(background=False):
+            fig.draw(renderer)
+        return canvas
+
+    @contextlib.contextmanager
+    def _showing(self, background: bool) -> Iterator[None]:
+        """Only the kept part (``background``: the page, the axes' faces and x axes) or
+        only the rest visible while the figure draws; every artist's visibility
+        restored after."""
+        kept: list[Artist] = [self.fig.patch]
+        rest: list[Artist] = [*self.fig.texts]
+        for a in self.axes:
+            kept += [a.patch, a.xaxis]
+            rest += [a.yaxis, *a.spines.values(), *a.get_children()]
+        rest = [r for r in rest if all(r is not x for x in kept)]
+        hide = rest if background else kept
+        was = [h.get_visible() for h in hide]
+        for h in hide:
+            h.set_visible(False)
+        try:
+            yield
+        finally:
+            for h, v in zip(hide, was, strict=True):
+                h.set_visible(v)
 
 
 def _fill_panel(fig: Figure, axes: list[Axes], result: Result, k: int, marks: list[Connector]) -> None:
@@ -534,6 +648,8 @@ class _Layer(Artist):
         self.set_zorder(zorder)
 
     def draw(self, renderer: Any) -> None:
+        if not self.get_visible():
+            return
         gc = renderer.new_gc()
         renderer.draw_image(gc, self.x0, self.y0, self.rgba[::-1])  # Agg's images: bottom row first
         gc.restore()
@@ -619,8 +735,8 @@ class PngWriter:
         if crop is not None:
             x0, y0, x1, y1 = crop
             rgba = rgba[y0:y1, x0:x1]
-        pixels = rgba.copy()  # the canvas draws the next figure meanwhile
-        self._jobs.append(self._pool.submit(_write_png, path, pixels, float(canvas.figure.dpi)))
+        rows, opaque = _png_rows(rgba)  # a copy: the canvas draws the next figure meanwhile
+        self._jobs.append(self._pool.submit(_write_png, path, rows, opaque, rgba.shape[1], float(canvas.figure.dpi)))
 
     def save(self, fig: Figure, path: Path) -> None:
         canvas: Any = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
@@ -664,15 +780,34 @@ def png_bytes(rgba: np.ndarray, dpi: float) -> bytes:
     Written here rather than by Pillow: Pillow chooses a filter per row by trying all
     five, ~2/3 of its encoding time, where a figure's flat colours compress better
     unfiltered (the stage render: 197 kB in 11 ms against Pillow's 231 kB in 55 ms)."""
+    rows, opaque = _png_rows(rgba)
+    return _png_file(rows, opaque, rgba.shape[1], dpi)
+
+
+def _png_rows(rgba: np.ndarray) -> tuple[np.ndarray, bool]:
+    """The PNG's rows of an (h, w, 4) uint8 image: each a filter type byte (0: none),
+    then its pixels, RGB if every pixel is opaque (the second value), else RGBA. Copied
+    one channel at a time: as fast as a plain copy, where one (h, w, 3) slice assigned
+    at once was ~9 ms a figure (numpy's inner loop over three bytes a pixel)."""
+    h, w = rgba.shape[:2]
+    # Every alpha 255: each pixel read as one little-endian word, alpha its top byte (~5×
+    # faster than comparing the alpha channel's strided bytes).
+    opaque = bool((np.ascontiguousarray(rgba).view("<u4") >= 0xFF000000).all())
+    channels = 3 if opaque else 4
+    rows = np.empty((h, 1 + w * channels), np.uint8)
+    rows[:, 0] = 0
+    for c in range(channels):
+        rows[:, 1 + c :: channels] = rgba[..., c]
+    return rows, opaque
+
+
+def _png_file(rows: np.ndarray, opaque: bool, w: int, dpi: float) -> bytes:
+    """The PNG file of :func:`_png_rows`' rows, ``w`` pixels wide."""
     import zlib
 
     import matplotlib
 
-    h, w = rgba.shape[:2]
-    opaque = bool((rgba[..., 3] == 255).all())
-    channels = 3 if opaque else 4
-    raw = np.zeros((h, 1 + w * channels), np.uint8)  # each row: filter type 0 (none), then the pixels
-    raw[:, 1:].reshape(h, w, channels)[...] = rgba[..., :channels]
+    h = len(rows)
     ppm = int(dpi / 0.0254 + 0.5)  # pixels per metre, rounded as Pillow does
 
     def chunk(kind: bytes, data: bytes) -> bytes:
@@ -686,14 +821,14 @@ def png_bytes(rgba: np.ndarray, dpi: float) -> bytes:
             chunk(b"IHDR", w.to_bytes(4, "big") + h.to_bytes(4, "big") + bytes([8, 2 if opaque else 6, 0, 0, 0])),
             chunk(b"tEXt", b"Software\x00" + software),
             chunk(b"pHYs", ppm.to_bytes(4, "big") * 2 + b"\x01"),
-            chunk(b"IDAT", zlib.compress(raw.data, PNG_LEVEL)),
+            chunk(b"IDAT", zlib.compress(rows.data, PNG_LEVEL)),
             chunk(b"IEND", b""),
         ]
     )
 
 
-def _write_png(path: Path, rgba: np.ndarray, dpi: float) -> None:
-    Path(path).write_bytes(png_bytes(rgba, dpi))
+def _write_png(path: Path, rows: np.ndarray, opaque: bool, w: int, dpi: float) -> None:
+    Path(path).write_bytes(_png_file(rows, opaque, w, dpi))
 
 
 def _scenes(result: Result) -> tuple[dict[str, Scene], Scene, str, np.ndarray]:
@@ -728,8 +863,9 @@ def write_diagram(result: Result, directory: Path, png: PngWriter | None = None)
         writer.write(canvas, path, (x0, top, x1, bottom))
 
 
-def write_renders(result: Result, directory: Path, png: PngWriter | None = None) -> None:
-    """stage_<S>.png for each rod stage run and final.png."""
+def write_renders(result: Result, directory: Path, png: PngWriter | None = None) -> _Renders:
+    """stage_<S>.png for each rod stage run and final.png. Returns their figure, for
+    :func:`write_utilisation` to draw on."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     scenes, final, caption, limits = _scenes(result)
@@ -738,17 +874,25 @@ def write_renders(result: Result, directory: Path, png: PngWriter | None = None)
         for s, scene in scenes.items():
             renders.write(writer, directory / f"stage_{s}.png", result, scene, s, f"stage {s}: {STAGE_TITLES.get(s, s)}")
         renders.write(writer, directory / "final.png", result, final, "final", f"final geometry ({caption})")
+    return renders
 
 
 def write_utilisation(
-    result: Result, directory: Path, final_meshes: list[PanelMesh] | None = None, png: PngWriter | None = None
+    result: Result,
+    directory: Path,
+    final_meshes: list[PanelMesh] | None = None,
+    png: PngWriter | None = None,
+    renders: _Renders | None = None,
 ) -> None:
-    """utilisation.png; ``final_meshes``: ``panel_meshes(result, "final")``, if already built."""
+    """utilisation.png; ``final_meshes``: ``panel_meshes(result, "final")``, if already
+    built; ``renders``: what :func:`write_renders` returned for this result, if it ran
+    here (see :func:`utilisation_figure`)."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     _, final, caption, limits = _scenes(result)
     with _writer(png) as writer:
-        writer.save(utilisation_figure(result, final, limits, caption, final_meshes), directory / "utilisation.png")
+        fig = utilisation_figure(result, final, limits, caption, final_meshes, renders)
+        writer.save(fig, directory / "utilisation.png")
 
 
 def write_panel_figures(
@@ -768,7 +912,7 @@ def write_panel_figures(
     sheet = sheet if sheet is not None else _PanelSheet()
     with _writer(png) as writer:
         for k in range(len(result.design.panels)) if panels is None else panels:
-            writer.save(sheet.figure(result, k), directory / f"panel_{stems[result.design.panels[k].name]}.png")
+            writer.write(sheet.draw(result, k), directory / f"panel_{stems[result.design.panels[k].name]}.png")
 
 
 def write_figures(result: Result, directory: Path, final_meshes: list[PanelMesh] | None = None) -> None:
@@ -777,6 +921,6 @@ def write_figures(result: Result, directory: Path, final_meshes: list[PanelMesh]
     if already built. (``interlace.output`` runs the same writers one by one, timed.)"""
     with PngWriter() as png:
         write_diagram(result, directory, png)
-        write_renders(result, directory, png)
-        write_utilisation(result, directory, final_meshes, png)
+        renders = write_renders(result, directory, png)
+        write_utilisation(result, directory, final_meshes, png, renders)
         write_panel_figures(result, directory, png)
