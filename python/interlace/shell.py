@@ -567,6 +567,21 @@ def _near_pairs(
     return pairs, d, vert_panel
 
 
+def _gap_query(
+    vertices: np.ndarray, triangles: np.ndarray, tri_panels: np.ndarray, thickness: Sequence[float] | np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """The arrays of the face-gap queries and their reach: the longest edge or the
+    largest thickness, whichever is longer, so that every pair closer than its
+    half-thicknesses is found, also where a panel is thicker than the mesh's edges (a 50
+    mm square section: within the edge alone, faces 34 mm through each other were not
+    seen, and min_clearance was inf)."""
+    x = np.asarray(vertices, dtype=float)
+    tris = np.asarray(triangles, dtype=np.int64)
+    t = np.asarray(thickness, dtype=float)
+    edge = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max(initial=0.0))
+    return x, tris, np.asarray(tri_panels, dtype=np.int64), t, max(edge, float(t.max(initial=0.0)))
+
+
 def _face_gaps(
     vertices: np.ndarray,
     triangles: np.ndarray,
@@ -578,15 +593,7 @@ def _face_gaps(
     largest thickness, whichever is longer, their face gaps (m: mid-surface distance
     minus the half-thicknesses, negative where the faces overlap) and each vertex's
     panel; ``only`` as in :func:`_near_pairs`."""
-    x = np.asarray(vertices, dtype=float)
-    tris = np.asarray(triangles, dtype=np.int64)
-    tp = np.asarray(tri_panels, dtype=np.int64)
-    t = np.asarray(thickness, dtype=float)
-    # Every pair closer than its half-thicknesses, also where a panel is thicker than the
-    # mesh's edges (a 50 mm square section: within the edge alone, faces 34 mm through
-    # each other were not seen, and min_clearance was inf).
-    edge = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max(initial=0.0))
-    reach = max(edge, float(t.max(initial=0.0)))
+    x, tris, tp, t, reach = _gap_query(vertices, triangles, tri_panels, thickness)
     pairs, d, vert_panel = _near_pairs(x, tris, tp, reach, only)
     gap = d - 0.5 * (t[vert_panel[pairs[:, 0]]] + t[tp[pairs[:, 1]]])
     return pairs, gap, vert_panel
@@ -606,12 +613,7 @@ def _edge_face_gaps(
     (boundary to boundary) or ridge, between the vertices. Pairs of two edges whose four
     vertices are all ``fixed`` (two clamped supports: the design's, checked before the
     shell stage by :func:`_check_supports_apart`) are left out."""
-    x = np.asarray(vertices, dtype=float)
-    tris = np.asarray(triangles, dtype=np.int64)
-    tp = np.asarray(tri_panels, dtype=np.int64)
-    t = np.asarray(thickness, dtype=float)
-    edge = float(np.linalg.norm(x[tris[:, 0]] - x[tris[:, 1]], axis=1).max(initial=0.0))
-    reach = max(edge, float(t.max(initial=0.0)))
+    x, tris, tp, t, reach = _gap_query(vertices, triangles, tri_panels, thickness)
     quads, d = _core.near_edge_pairs(x, tris, tp, reach)
     if fixed is not None:
         moving = ~np.asarray(fixed, dtype=bool)[quads].all(axis=1)

@@ -1156,6 +1156,27 @@ impl PyShellSimulation {
     }
 }
 
+/// Vertices (n, 3), triangles (m, 3) and one panel per triangle, read for the
+/// proximity queries.
+type MeshArrays = (Vec<[f64; 3]>, Vec<[usize; 3]>, Vec<usize>);
+
+fn mesh_arrays(
+    vertices: &Bound<'_, PyAny>,
+    triangles: &Bound<'_, PyAny>,
+    triangle_panels: &Bound<'_, PyAny>,
+) -> PyResult<MeshArrays> {
+    let x = arrays::rows::<3>(vertices, "vertices")?;
+    let tris = arrays::id_rows::<3>(triangles, "triangles")?;
+    let panels = arrays::id_rows::<1>(
+        &triangle_panels.call_method1("reshape", ((-1i64, 1i64),))?,
+        "triangle_panels",
+    )?
+    .into_iter()
+    .map(|r| r[0])
+    .collect();
+    Ok((x, tris, panels))
+}
+
 /// (pairs (k, 2) or (k, 4), distances (k,)) of `near_pairs` and `near_edge_pairs`.
 type NearPairArrays<'py> = (Bound<'py, PyArray2<i64>>, Bound<'py, PyArray1<f64>>);
 
@@ -1175,15 +1196,7 @@ fn near_pairs<'py>(
     vertex_mask: Option<&Bound<'_, PyAny>>,
     triangle_mask: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<NearPairArrays<'py>> {
-    let x = arrays::rows::<3>(vertices, "vertices")?;
-    let tris = arrays::id_rows::<3>(triangles, "triangles")?;
-    let panels: Vec<usize> = arrays::id_rows::<1>(
-        &triangle_panels.call_method1("reshape", ((-1i64, 1i64),))?,
-        "triangle_panels",
-    )?
-    .into_iter()
-    .map(|r| r[0])
-    .collect();
+    let (x, tris, panels) = mesh_arrays(vertices, triangles, triangle_panels)?;
     let mask = |m: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<Option<Vec<bool>>> {
         m.map(|m| {
             Ok(arrays::vector(m, name)?
@@ -1229,15 +1242,7 @@ fn near_edge_pairs<'py>(
     triangle_panels: &Bound<'_, PyAny>,
     reach: f64,
 ) -> PyResult<NearPairArrays<'py>> {
-    let x = arrays::rows::<3>(vertices, "vertices")?;
-    let tris = arrays::id_rows::<3>(triangles, "triangles")?;
-    let panels: Vec<usize> = arrays::id_rows::<1>(
-        &triangle_panels.call_method1("reshape", ((-1i64, 1i64),))?,
-        "triangle_panels",
-    )?
-    .into_iter()
-    .map(|r| r[0])
-    .collect();
+    let (x, tris, panels) = mesh_arrays(vertices, triangles, triangle_panels)?;
     let (pairs, d) = py.detach(|| {
         guard(|| ::shell::contact::proximity::near_edge_pairs(&x, &tris, &panels, reach))
     })?;

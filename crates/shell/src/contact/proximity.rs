@@ -14,6 +14,32 @@ use super::point_triangle::{closest_weights, weighted};
 use crate::error::ShellError;
 use crate::vec3::{norm, sub, P3};
 
+/// The inputs both queries take: one panel per triangle, a finite reach
+/// ≥ 0, finite positions.
+fn check_query(
+    name: &str,
+    x: &[P3],
+    triangles: &[[usize; 3]],
+    triangle_panels: &[usize],
+    reach: f64,
+) -> Result<(), ShellError> {
+    let bad = |what: String| Err(ShellError::InvalidInput(format!("{name}: {what}")));
+    if triangle_panels.len() != triangles.len() {
+        return bad(format!(
+            "{} triangle panels for {} triangles",
+            triangle_panels.len(),
+            triangles.len()
+        ));
+    }
+    if !(reach.is_finite() && reach >= 0.0) {
+        return bad(format!("reach must be finite and >= 0, got {reach}"));
+    }
+    if x.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
+        return bad("a vertex position is not finite".into());
+    }
+    Ok(())
+}
+
 /// Pairs (vertex, triangle) with the vertex's panel different from the
 /// triangle's and the distance below `reach`, sorted, and their distances.
 /// A vertex's panel is that of the triangles it is a corner of (a vertex of
@@ -28,17 +54,8 @@ pub fn near_pairs(
     vertex_mask: Option<&[bool]>,
     triangle_mask: Option<&[bool]>,
 ) -> Result<(Vec<[usize; 2]>, Vec<f64>), ShellError> {
+    check_query("near_pairs", x, triangles, triangle_panels, reach)?;
     let bad = |what: String| Err(ShellError::InvalidInput(format!("near_pairs: {what}")));
-    if triangle_panels.len() != triangles.len() {
-        return bad(format!(
-            "{} triangle panels for {} triangles",
-            triangle_panels.len(),
-            triangles.len()
-        ));
-    }
-    if !(reach.is_finite() && reach >= 0.0) {
-        return bad(format!("reach must be finite and >= 0, got {reach}"));
-    }
     if vertex_mask.is_some_and(|m| m.len() != x.len()) {
         return bad(format!(
             "vertex mask of {} for {} vertices",
@@ -61,9 +78,6 @@ pub fn near_pairs(
             }
             panel[v] = triangle_panels[t];
         }
-    }
-    if x.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
-        return bad("a vertex position is not finite".into());
     }
     let keep_t = |t: usize| triangle_mask.is_none_or(|m| m[t]);
     // Each kept triangle filed once, by its centroid's cell; with cells of side
@@ -155,20 +169,8 @@ pub fn near_edge_pairs(
     triangle_panels: &[usize],
     reach: f64,
 ) -> Result<(Vec<[usize; 4]>, Vec<f64>), ShellError> {
+    check_query("near_edge_pairs", x, triangles, triangle_panels, reach)?;
     let bad = |what: String| Err(ShellError::InvalidInput(format!("near_edge_pairs: {what}")));
-    if triangle_panels.len() != triangles.len() {
-        return bad(format!(
-            "{} triangle panels for {} triangles",
-            triangle_panels.len(),
-            triangles.len()
-        ));
-    }
-    if !(reach.is_finite() && reach >= 0.0) {
-        return bad(format!("reach must be finite and >= 0, got {reach}"));
-    }
-    if x.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
-        return bad("a vertex position is not finite".into());
-    }
     let mut edges: Vec<([usize; 2], usize)> = Vec::with_capacity(3 * triangles.len());
     for (t, tri) in triangles.iter().enumerate() {
         for k in 0..3 {
