@@ -214,8 +214,6 @@ pub struct Simulation {
     /// ([`Simulation::follow_barrier_edges`]), and the pairs given to it.
     barrier_edges_follow: bool,
     barrier_edges_given: Vec<([usize; 4], f64)>,
-    /// The positions at which they were last taken.
-    barrier_edges_at: Vec<V3>,
     /// The contact candidates were not computed at the current positions.
     contact_stale: bool,
     integrator: Newmark,
@@ -459,7 +457,6 @@ impl Simulation {
             barrier: None,
             barrier_edges_follow: false,
             barrier_edges_given: Vec::new(),
-            barrier_edges_at: Vec::new(),
             contact_stale: true,
             integrator,
             options,
@@ -827,7 +824,6 @@ impl Simulation {
         self.barrier = Some(b);
         self.barrier_edges_follow = false;
         self.barrier_edges_given.clear();
-        self.barrier_edges_at.clear();
         Ok(())
     }
 
@@ -877,50 +873,52 @@ impl Simulation {
     }
 
     /// Takes the barrier's edge pairs anew at the current positions where
-    /// they follow the panels ([`Simulation::follow_barrier_edges`]);
-    /// returns how many pairs are new (0 otherwise).
+    /// they follow the panels ([`Simulation::follow_barrier_edges`]): the
+    /// edge pairs of the last broad phase's triangle pairs within the
+    /// candidates' range, closer than it; returns how many pairs are new
+    /// (0 otherwise).
     pub fn refresh_barrier_edges(&mut self) -> Result<usize, ShellError> {
         if !self.barrier_edges_follow {
             return Ok(0);
         }
+        if self.contact_stale {
+            self.detect()?;
+        }
         let (Some(r), Some(b)) = (self.repulsion.as_ref(), self.barrier.as_ref()) else {
             return Ok(0);
         };
-        // A list of the pairs within the candidates' range plus a skin holds
-        // every pair in range until some vertex has moved half the skin: only
-        // then is it taken again (most Newton steps move less).
-        let skin = r.max_delta();
-        let moved = self
-            .barrier_edges_at
-            .iter()
-            .zip(&self.integrator.x)
-            .map(|(a, b)| (a - b).norm())
-            .fold(0.0, f64::max);
-        if self.barrier_edges_at.len() == self.integrator.x.len() && moved < 0.5 * skin {
-            return Ok(0);
-        }
-        self.barrier_edges_at = self.integrator.x.clone();
-        let reach = PROXIMITY_RANGE * r.max_delta() + skin;
+        let reach = PROXIMITY_RANGE * r.max_delta();
         let thickness = b.panel_thickness();
-        let found = edge_contact_pairs(
+        let (x, topo, vp) = (
             &self.integrator.x,
-            self.mesh.triangles(),
-            self.mesh.triangle_panels(),
             &self.topology,
-            &thickness,
-            &self.fixed,
-            reach,
-            true,
-        )?;
-        let mut pairs = self.barrier_edges_given.clone();
-        let mut seen: std::collections::HashSet<[usize; 4]> = pairs.iter().map(|p| p.0).collect();
-        for p in found {
-            let ids = self.edge_pair_vertices((p.edges[0], p.edges[1]))?;
-            if seen.insert(ids) {
-                pairs.push((ids, p.gap));
+            self.mesh.vertex_panels(),
+        );
+        let mut found: Vec<([usize; 2], [usize; 4])> = Vec::new();
+        for &(i, j) in self.contact.proximity_triangle_pairs() {
+            for &ea in &topo.triangle_edges[i] {
+                for &eb in &topo.triangle_edges[j] {
+                    let ([a0, a1], [b0, b1]) = (topo.edges[ea], topo.edges[eb]);
+                    let ids = [a0, a1, b0, b1];
+                    if ids.iter().all(|&v| self.fixed[v]) {
+                        continue;
+                    }
+                    let p = ids.map(|k| [x[k].x, x[k].y, x[k].z]);
+                    if crate::contact::edge_edge::segment_distance(&p) < reach {
+                        found.push(([ea.min(eb), ea.max(eb)], ids));
+                    }
+                }
             }
         }
-        let x = &self.integrator.x;
+        found.sort_unstable_by_key(|f| f.0);
+        found.dedup_by_key(|f| f.0);
+        let mut pairs = self.barrier_edges_given.clone();
+        let mut seen: std::collections::HashSet<[usize; 4]> = pairs.iter().map(|p| p.0).collect();
+        for (_, ids) in found {
+            if seen.insert(ids) {
+                pairs.push((ids, 0.5 * (thickness[vp[ids[0]]] + thickness[vp[ids[2]]])));
+            }
+        }
         let rest = self.mesh.rest_positions();
         Ok(self
             .barrier
@@ -933,7 +931,6 @@ impl Simulation {
         self.barrier = None;
         self.barrier_edges_follow = false;
         self.barrier_edges_given.clear();
-        self.barrier_edges_at.clear();
     }
 
     /// The contact barrier, if set.

@@ -104,6 +104,9 @@ pub struct ContactModel {
     vertex_owner: Vec<usize>,
     /// Vertex–triangle candidates of different panels (proximity query).
     proximity: Vec<(usize, usize)>,
+    /// Triangle pairs (different panels) whose boxes are within the proximity
+    /// range: where the edge–edge pairs within it are.
+    proximity_triangles: Vec<(usize, usize)>,
 }
 
 impl ContactModel {
@@ -136,6 +139,7 @@ impl ContactModel {
             proximity_range: 0.0,
             vertex_owner: Vec::new(),
             proximity: Vec::new(),
+            proximity_triangles: Vec::new(),
         }
     }
 
@@ -193,6 +197,13 @@ impl ContactModel {
         &self.pairs
     }
 
+    /// Triangle pairs (i, j) of different panels whose boxes are within the
+    /// proximity range, of the last broad phase; empty without
+    /// [`ContactModel::with_proximity`].
+    pub fn proximity_triangle_pairs(&self) -> &[(usize, usize)] {
+        &self.proximity_triangles
+    }
+
     /// Vertex–triangle candidates (different panels) of the last broad
     /// phase, each once; empty without [`ContactModel::with_proximity`].
     pub fn proximity_pairs(&self) -> &[(usize, usize)] {
@@ -218,6 +229,7 @@ impl ContactModel {
         if let Err(e) = self.broad.update(x, &self.tris) {
             self.pairs.clear();
             self.proximity.clear();
+            self.proximity_triangles.clear();
             return Err(e);
         }
         let tris = &self.tris;
@@ -229,10 +241,12 @@ impl ContactModel {
         let grow = 0.5 * self.proximity_range;
         self.pairs.clear();
         self.proximity.clear();
+        self.proximity_triangles.clear();
         for &(i, j) in self.broad.pairs() {
             let (i, j) = (i as usize, j as usize);
             let between = panel[i] != panel[j];
             if inflated && between && overlap(&boxes[i], &boxes[j], grow) {
+                self.proximity_triangles.push((i, j));
                 for (a, b) in [(i, j), (j, i)] {
                     for &v in &tris[a] {
                         if owner[v] == a {
