@@ -215,6 +215,14 @@ def test_contact_pairs_are_every_nearby_vertex_triangle_pair_of_two_panels():
         _core.near_pairs(x, tris, tp, -1.0)
     with pytest.raises(ValueError, match="triangles"):
         _core.near_pairs(x, tris[:, :2], tp, reach)
+    with pytest.raises(ValueError, match="near_edge_pairs: reach must be finite and >= 0, got -1"):
+        _core.near_edge_pairs(x, tris, tp, -1.0)
+    with pytest.raises(ValueError, match="near_edge_pairs: .* triangle panels for .* triangles"):
+        _core.near_edge_pairs(x, tris, tp[:-1], reach)
+    bad = x.copy()
+    bad[0, 0] = np.nan
+    with pytest.raises(ValueError, match="near_edge_pairs: a vertex position is not finite"):
+        _core.near_edge_pairs(bad, tris, tp, reach)
     with pytest.raises(ValueError, match="triangle"):
         sim.pair_distances(np.array([[0, len(tris)]]))
 
