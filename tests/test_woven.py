@@ -5,6 +5,7 @@ overlap's order kept."""
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -111,7 +112,7 @@ def test_stars_of_chords_that_all_cross_end_at_rest(n, orders):
 
 
 @pytest.mark.parametrize(
-    ("spacing", "rows", "mm"), [(0.1, None, 9.68), (0.21, 7, 0.05)]
+    ("spacing", "rows", "mm"), [(0.1, None, 9.98), (0.21, 7, 0.05)]
 )
 def test_braid_whose_clamped_supports_overlap_within_the_thickness_fails_early(spacing, rows, mm):
     """0.1 m apart the 0.2 m wide strips overlap in plan at their clamped supports; 0.21 m
@@ -119,7 +120,8 @@ def test_braid_whose_clamped_supports_overlap_within_the_thickness_fails_early(s
     on 7 rows the clamped vertices sit 0.05 mm inside it. No solve can move fixed vertices:
     the run fails before the shell stage's relaxation, naming the supports (before: 0.1 m
     ran the resolution phase until its crossing count stalled, 0.21 m ended after ~2900
-    steps with the faces still 0.1 mm too close)."""
+    steps with the faces still 0.1 mm too close). 0.1 m apart the deepest place is between
+    two clamped edges, 9.98 mm (the vertex–triangle pairs alone: 9.68 mm)."""
     d = braided_strips(spacing=spacing)
     assert [(o.over, o.under) for o in d.overlaps] == [("A", "B"), ("B", "A"), ("A", "B")]
     if rows is not None:
@@ -143,6 +145,27 @@ def test_braid_supports_0_22_m_apart_pass_the_support_check():
     mesh = S.build_mesh(S.rod_panels(ok, rs["III"]))
     sim = S.simulation(mesh, fix_supports=True)
     S._check_supports_apart(ok, mesh, sim, [p.thickness for p in ok.panels])
+
+
+@pytest.mark.parametrize("width, cut", [(0.2, False), (0.26, True)])
+def test_clamped_cross_sections_that_cut_through_each_other_are_a_design_error(width, cut):
+    """The twisted truss's interior panels stand 0.2 m apart with their ends turned +30°
+    and −30°: 0.26 m wide, their clamped cross-sections cross 0.1155 m from each axis,
+    between the vertices, so no vertex–triangle pair of the supports is too close. It ran
+    the resolution phase for 1900 steps and failed with 20 crossing pairs at the clamps;
+    it is now refused at once, naming both ends. At the shipped 0.2 m it is not."""
+    d = interlace.load(Path(__file__).resolve().parents[1] / "examples" / "twisted-truss.json")
+    for p in d.panels:
+        d = d.with_panel(p.name, width=width)
+    if not cut:
+        assert interlace.solve(d).shell["intersections"] == 0
+        return
+    with pytest.raises(interlace.DesignError) as err:
+        interlace.solve(d)
+    msg = str(err.value)
+    for ends in ("I1.start and I2.start", "I1.end and I2.end"):
+        assert f"the clamped supports {ends} cut through each other at" in msg, msg
+    assert msg.count("the clamped supports") == 2 and "narrower" in msg, msg
 
 
 def test_a_free_vertex_next_to_its_own_clamp_is_not_a_support_too_close():

@@ -1642,14 +1642,17 @@ def _describe_sites(design: Design, stage: StageResult, sites: list[dict[str, An
 def _check_supports_apart(
     design: Design, mesh: _core.ShellMesh, sim: _core.ShellSimulation, thickness: Sequence[float]
 ) -> None:
-    """Raises DesignError where the clamped vertices of two panels (a vertex and a triangle
-    with every vertex fixed) are closer than their half-thicknesses: no solve can move them,
-    the barrier of the static solve is infinite there, and the run would otherwise end at
-    its limits with the faces still too close (the braid 0.21 m apart on 7 rows)."""
+    """Raises DesignError where the clamped parts of two panels (a fixed vertex and a
+    triangle with every vertex fixed, or two edges with all four vertices fixed) are closer
+    than their half-thicknesses: no solve can move them, the barrier of the static solve is
+    infinite there, and the run would otherwise end at its limits with the faces still too
+    close (the braid 0.21 m apart on 7 rows). The edge pairs find clamped cross-sections
+    that cut through each other between their vertices (two twisted panels 0.2 m apart,
+    0.26 m wide, their ends turned ±30°: every vertex–triangle pair is clear)."""
     fixed = np.asarray(sim.fixed, dtype=bool)
     tris = np.asarray(mesh.triangles)
     keep = np.asarray(fixed[tris].all(axis=1), dtype=bool)
-    if not keep.any():
+    if not fixed.any():
         return
     # Every triangle gives each vertex its panel; only fixed vertices against fixed
     # triangles count (a free vertex next to its own panel's clamp is not a support).
@@ -1666,6 +1669,15 @@ def _check_supports_apart(
 
     a = support(x[pairs[:, 0]], vertex_panel[pairs[:, 0]])
     b = support(x[tris[pairs[:, 1]]].mean(axis=1), tp[pairs[:, 1]])
+    points = x[pairs[:, 0]]
+    quads, edge_gap, panels = _edge_face_gaps(x, tris, tp, thickness)
+    clamped = fixed[quads].all(axis=1) & (edge_gap < 0)
+    if clamped.any():
+        quads, panels = quads[clamped], panels[clamped]
+        a = np.concatenate([a, support(x[quads[:, :2]].mean(axis=1), panels[:, 0])])
+        b = np.concatenate([b, support(x[quads[:, 2:]].mean(axis=1), panels[:, 1])])
+        gap = np.concatenate([gap, edge_gap[clamped]])
+        points = np.concatenate([points, x[quads].mean(axis=1)])
     deepest: dict[tuple[int, int], int] = {}
     for j in np.argsort(gap, kind="stable"):
         deepest.setdefault((int(min(a[j], b[j])), int(max(a[j], b[j]))), int(j))
@@ -1676,17 +1688,21 @@ def _check_supports_apart(
     parts = []
     # deepest first, ties (symmetric supports, equal to round-off) in the supports' order
     for (ga, gb), j in sorted(deepest.items(), key=lambda kv: (round(float(gap[kv[1]]), 6), kv[0])):
-        point = x[pairs[j, 0]]
+        point = points[j]
+        deep = (
+            "cut through each other"  # their mid-surfaces cross: the gap is the whole thickness
+            if -gap[j] >= 0.5 * (thickness[ga // 2] + thickness[gb // 2]) - 1e-9
+            else f"are {1e3 * -gap[j]:.2f} mm closer than their half-thicknesses"
+        )
         parts.append(
-            f"the clamped supports {name(ga)} and {name(gb)} are {1e3 * -gap[j]:.2f} mm closer "
-            f"than their half-thicknesses at ({point[0]:.3f}, {point[1]:.3f}, {point[2]:.3f})"
+            f"the clamped supports {name(ga)} and {name(gb)} {deep} at ({point[0]:.3f}, {point[1]:.3f}, {point[2]:.3f})"
         )
     if not parts:
         return
     raise DesignError(
         "panels",
         "; ".join(parts) + ": the shell stage cannot move fixed vertices; move the supports "
-        "(start/end) further apart or make the panels thinner",
+        "(start/end) further apart, or make the panels thinner or narrower or their end twists smaller",
     )
 
 
