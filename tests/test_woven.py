@@ -47,8 +47,8 @@ def test_basket_weave_with_alternating_order():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("spacing", "rows", "most"), [(0.23, 7, 240), (0.22, 7, 200), (0.21, 5, 200)])
-def test_two_strips_braided_0_21_to_0_23_m_apart_end_at_rest(spacing, rows, most):
+@pytest.mark.parametrize(("spacing", "rows", "most"), [(0.23, 7, 240), (0.22, 7, 200)])
+def test_two_strips_braided_0_22_and_0_23_m_apart_end_at_rest(spacing, rows, most):
     """0.22 m apart the resolution phase clears all 188 crossing pairs, leaving a coupling
     stretched 1.8 mm (2.5e8 N) and faces overlapping; the Newton static solve with the
     log-barrier contact brings it to rest from there (IPOPT's restoration phase did not:
@@ -57,7 +57,9 @@ def test_two_strips_braided_0_21_to_0_23_m_apart_end_at_rest(spacing, rows, most
     without the contacts ahead (crates/shell/src/newton.rs) in 266, 264 and 212
     (docs/shell-solver.md, "Contacts ahead"); 211, 145 and 185 since the edge pairs that
     start inside their gap are opened by a second solve (docs/shell-solver.md, "Edge
-    pairs across the whole mesh"). Slow but steady: the stall check must not stop it."""
+    pairs across the whole mesh"). Slow but steady: the stall check must not stop it.
+    0.21 m apart the clamped edges are 0.05 mm inside their gap on 5 rows as on 7: since
+    the support check takes edge pairs it is refused on both (the next test)."""
     d = braided_strips(spacing=spacing)
     d = replace(d, shell=replace(d.shell, rows=rows))
     res = interlace.solve(d)
@@ -112,12 +114,14 @@ def test_stars_of_chords_that_all_cross_end_at_rest(n, orders):
 
 
 @pytest.mark.parametrize(
-    ("spacing", "rows", "mm"), [(0.1, None, 9.98), (0.21, 7, 0.05)]
+    ("spacing", "rows", "mm"), [(0.1, None, 9.98), (0.21, 7, 0.05), (0.21, 5, 0.05)]
 )
 def test_braid_whose_clamped_supports_overlap_within_the_thickness_fails_early(spacing, rows, mm):
     """0.1 m apart the 0.2 m wide strips overlap in plan at their clamped supports; 0.21 m
     apart their clamped edges are 10 mm apart in plan, their gap (t_a + t_b)/2 exactly, and
-    on 7 rows the clamped vertices sit 0.05 mm inside it. No solve can move fixed vertices:
+    on 7 rows the clamped vertices sit 0.05 mm inside it; on 5 rows the clamped edges do
+    (between their vertices: the vertex–triangle pairs alone let it through and it ran to
+    rest with the supports' faces 0.05 mm through each other). No solve can move fixed vertices:
     the run fails before the shell stage's relaxation, naming the supports (before: 0.1 m
     ran the resolution phase until its crossing count stalled, 0.21 m ended after ~2900
     steps with the faces still 0.1 mm too close). 0.1 m apart the deepest place is between

@@ -1398,8 +1398,8 @@ def run_shell_stage(
             "shell.max_steps raises the budget.",
         ) from None
     before = float(sim.residual())
-    # within the budget, and at most the resolution phase's stall window
-    settle = settle_contact(sim, thickness, min(limit - sim.steps, stall))
+    # within the budget, the resolution phase's stall window and SETTLE_MOST
+    settle = settle_contact(sim, thickness, min(limit - sim.steps, stall, SETTLE_MOST))
     static = static_settle(sim, thickness, progress=progress)
     if not static["at_rest"] and limit > sim.steps and stop_reason() is None:
         # Once more from a start relaxed by RETRY_SETTLE damped steps more (the faces
@@ -1474,6 +1474,16 @@ def run_shell_stage(
 SETTLE_WINDOW = 20
 # Damped steps taken before the static solve is tried a second time (run_shell_stage).
 RETRY_SETTLE = 10 * SETTLE_WINDOW
+# At most this many settle steps before the static solve: where the faces are not apart
+# by then, more explicit steps (~5 ms each on a star of eight chords) cost more than the
+# Newton iterations they save; the static solve opens the pairs still inside their gap.
+# Without the cap the star of eight settled 3348 steps (17 s), then took 325 Newton
+# iterations (47 s); with it 400 steps and 258 iterations (31 s). Of the 79 other
+# variants whose shell stage ran (benchmarks/variants.py and --wide) two settled longer:
+# the braid with 6 inversions (820 steps; now 172 iterations instead of 203, 2475.5 J
+# against 2472.2 J) and the triaxial weave at 25 edges (460; 123 iterations instead of
+# 119, the same 18355.6 J); the others stop at faces apart within 400 steps, unchanged.
+SETTLE_MOST = 20 * SETTLE_WINDOW
 
 
 def _faces_apart(sim: _core.ShellSimulation, thickness: Sequence[float]) -> bool:
