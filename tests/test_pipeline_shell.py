@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -168,6 +169,20 @@ def test_shell_progress_reports_the_static_solve():
     assert any(line.startswith("stage III   it") and "infeasibility" in line for line in lines)
 
 
+def test_the_rod_to_shell_ratio_compares_elastic_energies_with_gravity_on():
+    """With gravity the rod's total holds the load's potential (the trefoil: 2180 of
+    2818 J); the ratio compares the elastic energies, about as it does without gravity
+    (0.75 there; it read 3.72 with the load counted)."""
+    d = replace(interlace.load(EXAMPLES / "trefoil.json"), gravity=True)
+    res = interlace.solve(d)
+    e, sh = res.stages["III"].energy, res.shell
+    assert e["load"] > 1000.0  # the case the ratio must not count
+    assert sh["rod_energy"] == pytest.approx(e["bend"] + e["twist"] + e["stretch"])
+    elastic = sh["energy"]["bend"] + sh["energy"]["membrane"] + sh["energy"]["gauss"]
+    assert sh["rod_to_shell"] == pytest.approx(sh["rod_energy"] / elastic)
+    assert 0.6 < sh["rod_to_shell"] < 1.1
+
+
 def test_shell_energies_are_in_the_result_and_the_report(trefoil):
     d, res, out = trefoil
     doc = json.loads((out / "result.json").read_text())["stages"]["shell"]
@@ -176,7 +191,7 @@ def test_shell_energies_are_in_the_result_and_the_report(trefoil):
     assert e["total"] == pytest.approx(sum(e[k] for k in e if k != "total"))
     assert e["bend"] > 0 and e["membrane"] >= 0 and e["contact"] >= 0
     elastic = e["bend"] + e["membrane"] + e["gauss"]
-    assert doc["rod_energy"] == pytest.approx(res.stages["III"].energy["total"])
+    assert doc["rod_energy"] == pytest.approx(res.stages["III"].energy["total"])  # no load
     assert doc["rod_to_shell"] == pytest.approx(doc["rod_energy"] / elastic)
     # The relaxed shells store about the plate energy of the rod shape they started from,
     # plus what parting the panels that Stage III left through each other costs (1.2×).

@@ -1728,7 +1728,8 @@ def _energies(design: Design, stage: StageResult, sim: _core.ShellSimulation) ->
     """The shell's energies (J) at its current positions and their ratios to the rod's:
     ``energy.{bend, membrane, gauss, contact, coupling, total}`` (membrane includes the
     optional edge-length and area terms; contact is the thickness-aware repulsion; coupling
-    the overlap springs), ``rod_energy`` (Stage III), ``rod_to_shell`` = rod_energy /
+    the overlap springs), ``rod_energy`` (Stage III's elastic energy: bend, twist and
+    stretch, not the load's potential), ``rod_to_shell`` = rod_energy /
     (bend + membrane + gauss), and ``plate_reference`` = :func:`rod_plate_energy` with
     ``shell_to_plate_reference`` = (bend + membrane + gauss) / plate_reference."""
     e = sim.energy()
@@ -1739,7 +1740,10 @@ def _energies(design: Design, stage: StageResult, sim: _core.ShellSimulation) ->
     gravity = -float(np.asarray(sim.physical_masses) @ (x @ g))
     contact = max(float(sim.potential()) - e["total"] - coupling - gravity, 0.0)
     elastic = e["bending"] + e["membrane"] + e["length"] + e["area"] + e["gauss"]
-    rod = float(stage.energy["total"])
+    # the rod's elastic energy: its total less the load's potential (gravity), as the
+    # shell's elastic energy is compared with it (with gravity on, the trefoil's total is
+    # 2818 J of which 2180 J is the load's: the ratio read 3.72 instead of 0.84)
+    rod = float(stage.energy["total"]) - float(stage.energy.get("load", 0.0))
     reference = rod_plate_energy(design, stage)
     return {
         "energy": {
