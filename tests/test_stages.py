@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import woven
 from conftest import design, panel, pinned_elastica
 
 import interlace
@@ -422,3 +423,48 @@ def test_first_hessian_perturbation_skips_the_small_trials_on_the_same_path(stag
     for a, b in zip(ours.panels, ipopts.panels, strict=True):
         assert np.array_equal(a.vertices, b.vertices)
     assert n_ours == n_ipopts - 2, (n_ours, n_ipopts)
+
+
+def _three_strips_through_one_point(offsets, order="stack", edges=30):
+    """Three 6.4 m chords 60° apart through the centre (the triaxial weave with one strip
+    per family and no shift), coupled pairwise with their handles at the plan crossing of
+    the Stage II shapes, so that the three couplings of each strip lie at one point."""
+    panels = woven.triaxial_weave(n=1, shift=0.0, edges=edges).to_dict()["panels"]
+    last = ("A0", "C0") if order == "stack" else ("C0", "A0")
+    pairs = [("A0", "B0"), ("B0", "C0"), last]
+    return woven._crossings(panels, [(o, u, d) for (o, u), d in zip(pairs, offsets, strict=True)], "three", "plan")
+
+
+@pytest.mark.parametrize(
+    ("order", "offsets", "why"),
+    [("stack", (0.03, 0.03, 0.03), "the sum of the other two"), ("cycle", (0.03, 0.03, 0.03), "cyclic (A0 > B0 > C0 > A0)")],
+)
+def test_three_panels_stacked_at_one_point_need_offsets_that_add_up(order, offsets, why):
+    """A0 > B0 > C0 at one point holds A0 over C0 at d_AB + d_BC, not at 30 mm; a cyclic
+    order cannot be stacked at all. Refused before IPOPT, naming the three overlaps (IPOPT
+    ended both locally infeasible, and the four-strip triaxial weave with its parity order
+    after 5000 iterations and four re-anchored restarts: docs/rod-accuracy.md)."""
+    d = _three_strips_through_one_point(offsets, order)
+    with pytest.raises(interlace.DesignError) as e:
+        run_stages(d)
+    msg = str(e.value)
+    assert "overlaps[0] (A0 over B0), overlaps[1] (B0 over C0), overlaps[2]" in msg and why in msg
+
+
+def test_three_panels_stacked_at_one_point_with_offsets_that_add_up_solve():
+    d = _three_strips_through_one_point((0.03, 0.03, 0.06))
+    _, res = run_stages(d)
+    gaps = [o["distance"] for o in res["III"].overlaps]
+    assert np.allclose(gaps, [0.03, 0.03, 0.06], atol=1e-8)
+    assert all(o["order_ok"] for o in res["III"].overlaps)
+
+
+def test_the_four_strip_triaxial_weave_with_its_parity_order_is_refused():
+    """Four strips per family cross by threes at 12 points (the third family's half-spacing
+    shift cancels the even family's centring); the parity order is cyclic at three of them
+    and has equal offsets at the others."""
+    d = woven.triaxial_weave(n=4, edges=40, orders="parity")
+    assert len(d.panels) == 12 and len(d.overlaps) == 46
+    with pytest.raises(interlace.DesignError) as e:
+        run_stages(d)
+    assert len(e.value.errors) >= 4 and "cyclic" in str(e.value)

@@ -124,12 +124,19 @@ def triaxial_weave(
     thickness: float = 0.01,
     offset: float = 0.03,
     shift: float = 0.5,
+    orders: str = "alternate",
+    handles: str = "closest",
 ) -> Design:
     """A triaxial (kagome) weave: three families of ``n`` parallel strips, 60° apart and
     ``spacing`` apart, each a chord of a circle of ``radius`` (the shorter than 2.5 m
-    left out), ``rise`` × its span long; the third family shifted by ``shift`` × spacing
-    so that no three strips cross at one point. Every crossing is a stacked overlap at
-    ``offset``, the order alternating along every strip (:func:`_alternating`)."""
+    left out), ``rise`` × its span long; the third family shifted by ``shift`` × spacing.
+    For odd n that keeps three strips from crossing at one point; for even n the
+    centring already shifts it by half a spacing, and shift = 0.5 (or 0 at odd n) puts
+    the third family through the others' crossings (n = 4: 12 places where three strips
+    cross). Every crossing is a stacked overlap at ``offset``, the order alternating
+    along every strip (``orders="alternate"``, :func:`_alternating`) or from the parity
+    of the two strips' indices (``"parity"``: the earlier family's strip over where the
+    sum is even), its handle placed as ``handles`` says (see ``_handles``)."""
     panels: list[dict[str, Any]] = []
     lines = []
     for fam in range(3):
@@ -155,8 +162,14 @@ def triaxial_weave(
             t, s = np.linalg.solve(np.array([a1 - a0, b0 - b1]).T, b0 - a0)
             if 0.0 < t < 1.0 and 0.0 < s < 1.0:  # every crossing inside the circle
                 found.append((na, nb, float(t), float(s)))
-    crossings = [(a, b, offset) if over else (b, a, offset) for a, b, over in _alternating(found)]
-    return _crossings(panels, crossings, "triaxial-weave")
+    order = _alternating(found) if orders == "alternate" else _parity(found)
+    crossings = [(a, b, offset) if over else (b, a, offset) for a, b, over in order]
+    return _crossings(panels, crossings, "triaxial-weave", handles)
+
+
+def _parity(found: list[tuple[str, str, float, float]]) -> list[tuple[str, str, bool]]:
+    """a over b at each crossing (a, b, ...) where the sum of the strips' indices is even."""
+    return [(a, b, (int(a[1:]) + int(b[1:])) % 2 == 0) for a, b, _, _ in found]
 
 
 def _alternating(found: list[tuple[str, str, float, float]]) -> list[tuple[str, str, bool]]:

@@ -15,6 +15,7 @@ stages the frames are re-anchored and the constraint rows replaced.
 
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 from collections.abc import Callable
@@ -288,6 +289,71 @@ def overlap_point(ov: dict[str, Any], role: str, edges: int) -> tuple[int, float
     return (v, 0.0) if v < edges else (edges - 1, 1.0)
 
 
+def check_crossing_triangles(design: Design, couplings: list[Coupling]) -> None:
+    """Refuses (DesignError, every conflict named) three panels coupled pairwise whose
+    three couplings lie so close along the panels that no shape can hold them.
+
+    Around such a triangle (a with b, b with c, c with a) the coupling vectors ±dᵢ·mᵢ add
+    up to the chords of the panels between their two coupled points, each at most the
+    arc ℓ between the points. With the panels' normals parallel where they are stacked
+    (vertical couplings: the z components alone), |Σ ±dᵢ| > Σ ℓ cannot be met: three
+    panels crossing at one place in the order X > Y > Z need d_XZ = d_XY + d_YZ there,
+    and a cyclic order (X > Y > Z > X, Σ ±dᵢ = Σ dᵢ) cannot be stacked at all. Such
+    designs ran IPOPT to its iteration limit or to local infeasibility
+    (docs/rod-accuracy.md). Proximity couplings (|v| = d, no side) are left out."""
+    pair: dict[frozenset[int], list[Coupling]] = {}
+    for c in couplings:
+        if design.overlaps[c.index].kind != "proximity":
+            pair.setdefault(frozenset((c.over, c.under)), []).append(c)
+    panels = design.panels
+
+    def arc(k: int, c: Coupling) -> float:
+        e, s = c.over_point if c.over == k else c.under_point
+        return (e + s) * panels[k].edge_length
+
+    def named(c: Coupling) -> str:
+        o = design.overlaps[c.index]
+        return f"overlaps[{c.index}] ({o.over} over {o.under})"
+
+    near: dict[int, set[int]] = {}
+    for key in pair:
+        i, j = sorted(key)
+        near.setdefault(i, set()).add(j)
+        near.setdefault(j, set()).add(i)
+    errors: list[tuple[str, str]] = []
+    for key in pair:
+        a, b = sorted(key)
+        for c in sorted(k for k in near[a] & near[b] if k > b):
+            for x, y, z in itertools.product(pair[key], pair[frozenset((b, c))], pair[frozenset((c, a))]):
+                # Walk a -> b -> c -> a: +d where the panel the walk leaves is the over one.
+                walk = ((x, a), (y, b), (z, c))
+                signs = [1 if cp.over == k else -1 for cp, k in walk]
+                rise = sum(sg * design.overlaps[cp.index].offset for sg, (cp, _) in zip(signs, walk, strict=True))
+                sides = (abs(arc(a, x) - arc(a, z)), abs(arc(b, x) - arc(b, y)), abs(arc(c, y) - arc(c, z)))
+                length = sum(sides)
+                if abs(rise) <= length:
+                    continue
+                cyclic = abs(sum(signs)) == 3
+                top = " > ".join(panels[k].name for k in ((a, b, c, a) if signs[0] > 0 else (a, c, b, a)))
+                why = (
+                    f"their order is cyclic ({top}): no three panels stacked at one place can have it"
+                    if cyclic
+                    else "where three panels cross at one place in the order X > Y > Z, the offset of X "
+                    "over Z must be the sum of the other two"
+                )
+                errors.append((
+                    f"overlaps[{x.index}]",
+                    f"{named(x)}, {named(y)}, {named(z)}: the three crossings lie {sides[0]:.3f} / "
+                    f"{sides[1]:.3f} / {sides[2]:.3f} m apart along "
+                    + " / ".join(panels[k].name for k in (a, b, c))
+                    + f" ({length:.3f} m in all), less than the {abs(rise) * 1000:.1f} mm by which their "
+                    f"offsets fail to add up around them: {why}. Change the order or the offsets, or "
+                    "move the crossings apart",
+                ))
+    if errors:
+        raise DesignError(errors[0][0], errors[0][1], errors=errors)
+
+
 class Assembly:
     """All panels of a design as one rod system over one variable vector."""
 
@@ -501,6 +567,7 @@ class Assembly:
     def setup_stage_three(self):
         lb, ub = self.setup_clamped(twist=False)
         self.couplings = self.find_couplings(self.x)
+        check_crossing_triangles(self.design, self.couplings)
         for c in self.couplings:
             o = self.design.overlaps[c.index]
             c.rows = self.system.add_overlap_at(
