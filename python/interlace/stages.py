@@ -302,18 +302,18 @@ def check_crossing_triangles(design: Design, couplings: list[Coupling]) -> None:
     designs ran IPOPT to its iteration limit or to local infeasibility
     (docs/rod-accuracy.md). Proximity couplings (|v| = d, no side) are left out."""
     pair: dict[frozenset[int], list[Coupling]] = {}
-    for c in couplings:
-        if design.overlaps[c.index].kind != "proximity":
-            pair.setdefault(frozenset((c.over, c.under)), []).append(c)
+    for cp in couplings:
+        if design.overlaps[cp.index].kind != "proximity":
+            pair.setdefault(frozenset((cp.over, cp.under)), []).append(cp)
     panels = design.panels
 
-    def arc(k: int, c: Coupling) -> float:
-        e, s = c.over_point if c.over == k else c.under_point
+    def arc(k: int, cp: Coupling) -> float:
+        e, s = cp.over_point if cp.over == k else cp.under_point
         return (e + s) * panels[k].edge_length
 
-    def named(c: Coupling) -> str:
-        o = design.overlaps[c.index]
-        return f"overlaps[{c.index}] ({o.over} over {o.under})"
+    def named(cp: Coupling) -> str:
+        o = design.overlaps[cp.index]
+        return f"overlaps[{cp.index}] ({o.over} over {o.under})"
 
     near: dict[int, set[int]] = {}
     for key in pair:
@@ -327,8 +327,8 @@ def check_crossing_triangles(design: Design, couplings: list[Coupling]) -> None:
             for x, y, z in itertools.product(pair[key], pair[frozenset((b, c))], pair[frozenset((c, a))]):
                 # Walk a -> b -> c -> a: +d where the panel the walk leaves is the over one.
                 walk = ((x, a), (y, b), (z, c))
-                signs = [1 if cp.over == k else -1 for cp, k in walk]
-                rise = sum(sg * design.overlaps[cp.index].offset for sg, (cp, _) in zip(signs, walk, strict=True))
+                signs = [1 if w.over == k else -1 for w, k in walk]
+                rise = sum(sg * design.overlaps[w.index].offset for sg, (w, _) in zip(signs, walk, strict=True))
                 sides = (abs(arc(a, x) - arc(a, z)), abs(arc(b, x) - arc(b, y)), abs(arc(c, y) - arc(c, z)))
                 length = sum(sides)
                 if abs(rise) <= length:
