@@ -130,10 +130,10 @@ def triaxial_weave(
     """A triaxial (kagome) weave: three families of ``n`` parallel strips, 60° apart and
     ``spacing`` apart, each a chord of a circle of ``radius`` (the shorter than 2.5 m
     left out), ``rise`` × its span long; the third family shifted by ``shift`` × spacing.
-    For odd n that keeps three strips from crossing at one point; for even n the
-    centring already shifts it by half a spacing, and shift = 0.5 (or 0 at odd n) puts
-    the third family through the others' crossings (n = 4: 12 places where three strips
-    cross). Every crossing is a stacked overlap at ``offset``, the order alternating
+    The families are centred, so the third runs through the others' crossings where
+    shift − (n − 1)/2 is a whole number: the default 0.5 keeps three strips from crossing
+    at one point for odd n, and makes them cross by threes for even n (n = 4: at 12
+    points). Every crossing is a stacked overlap at ``offset``, the order alternating
     along every strip (``orders="alternate"``, :func:`_alternating`) or from the parity
     of the two strips' indices (``"parity"``: the earlier family's strip over where the
     sum is even), its handle placed as ``handles`` says (see ``_handles``)."""
@@ -162,6 +162,8 @@ def triaxial_weave(
             t, s = np.linalg.solve(np.array([a1 - a0, b0 - b1]).T, b0 - a0)
             if 0.0 < t < 1.0 and 0.0 < s < 1.0:  # every crossing inside the circle
                 found.append((na, nb, float(t), float(s)))
+    if orders not in ("alternate", "parity"):
+        raise ValueError(f"orders={orders!r}: 'alternate' or 'parity'")
     order = _alternating(found) if orders == "alternate" else _parity(found)
     crossings = [(a, b, offset) if over else (b, a, offset) for a, b, over in order]
     return _crossings(panels, crossings, "triaxial-weave", handles)
