@@ -443,7 +443,7 @@ def test_three_panels_stacked_at_one_point_need_offsets_that_add_up(order, offse
     """A0 > B0 > C0 at one point holds A0 over C0 at d_AB + d_BC, not at 30 mm; a cyclic
     order cannot be stacked at all. Refused before IPOPT, naming the three overlaps (IPOPT
     ended both locally infeasible, and the four-strip triaxial weave with its parity order
-    after 5000 iterations and four re-anchored restarts: docs/rod-accuracy.md)."""
+    ran out of iterations in five solves, 21 313 in all: docs/rod-accuracy.md)."""
     d = _three_strips_through_one_point(offsets, order)
     with pytest.raises(interlace.DesignError) as e:
         run_stages(d)
