@@ -124,12 +124,19 @@ def triaxial_weave(
     thickness: float = 0.01,
     offset: float = 0.03,
     shift: float = 0.5,
+    orders: str = "alternate",
+    handles: str = "closest",
 ) -> Design:
     """A triaxial (kagome) weave: three families of ``n`` parallel strips, 60° apart and
     ``spacing`` apart, each a chord of a circle of ``radius`` (the shorter than 2.5 m
-    left out), ``rise`` × its span long; the third family shifted by ``shift`` × spacing
-    so that no three strips cross at one point. Every crossing is a stacked overlap at
-    ``offset``, the order alternating along every strip (:func:`_alternating`)."""
+    left out), ``rise`` × its span long; the third family shifted by ``shift`` × spacing.
+    The families are centred, so the third runs through the others' crossings where
+    shift − (n − 1)/2 is a whole number: the default 0.5 keeps three strips from crossing
+    at one point for odd n, and makes them cross by threes for even n (n = 4: at 12
+    points). Every crossing is a stacked overlap at ``offset``, the order alternating
+    along every strip (``orders="alternate"``, :func:`_alternating`) or from the parity
+    of the two strips' indices (``"parity"``: the earlier family's strip over where the
+    sum is even), its handle placed as ``handles`` says (see ``_handles``)."""
     panels: list[dict[str, Any]] = []
     lines = []
     for fam in range(3):
@@ -155,8 +162,16 @@ def triaxial_weave(
             t, s = np.linalg.solve(np.array([a1 - a0, b0 - b1]).T, b0 - a0)
             if 0.0 < t < 1.0 and 0.0 < s < 1.0:  # every crossing inside the circle
                 found.append((na, nb, float(t), float(s)))
-    crossings = [(a, b, offset) if over else (b, a, offset) for a, b, over in _alternating(found)]
-    return _crossings(panels, crossings, "triaxial-weave")
+    if orders not in ("alternate", "parity"):
+        raise ValueError(f"orders={orders!r}: 'alternate' or 'parity'")
+    order = _alternating(found) if orders == "alternate" else _parity(found)
+    crossings = [(a, b, offset) if over else (b, a, offset) for a, b, over in order]
+    return _crossings(panels, crossings, "triaxial-weave", handles)
+
+
+def _parity(found: list[tuple[str, str, float, float]]) -> list[tuple[str, str, bool]]:
+    """a over b at each crossing (a, b, ...) where the sum of the strips' indices is even."""
+    return [(a, b, (int(a[1:]) + int(b[1:])) % 2 == 0) for a, b, _, _ in found]
 
 
 def _alternating(found: list[tuple[str, str, float, float]]) -> list[tuple[str, str, bool]]:
