@@ -176,6 +176,27 @@ def test_report_writes_whatever_the_shell_stage_left(result, tmp_path):
     assert "## Shell stage" in (tmp_path / "empty" / "report.md").read_text(encoding="utf-8")
 
 
+@pytest.mark.parametrize(("ratio", "warned"), [(1.23, False), (2.5, True), (None, False)])
+def test_a_shell_state_far_beyond_the_rod_shape_is_warned_of(result, tmp_path, ratio, warned):
+    """Where the shell stage's state stores more than SHELL_STRAIN_WARNING x the plate
+    energy of the Stage III shape (the star of six chords: 9.2x), the report, the CLI and
+    the viewer say that the rod stage's stresses understate the final geometry's; at the
+    trefoil's 1.23x they do not."""
+    energy = {"bend": 2.0 * (ratio or 1.0), "membrane": 0.1, "gauss": -0.1, "contact": 0.0, "coupling": 0.0}
+    shelled = with_shell(
+        result, 0.01, ran=True, energy=dict(energy, total=sum(energy.values())), plate_reference=2.0,
+        shell_to_plate_reference=ratio,
+    )
+    lines = shelled.shell_warnings()
+    assert len(lines) == int(warned)
+    report.write_report(shelled, tmp_path)
+    md = (tmp_path / "report.md").read_text(encoding="utf-8")
+    assert ("**Warning:** the shell stage's final state stores" in md) == warned
+    assert json.loads((tmp_path / "report.json").read_text(encoding="utf-8"))["warnings"] == lines
+    if warned:
+        assert f"{ratio:.1f}x the plate energy" in lines[0] and "understate" in lines[0]
+
+
 # -- figures -----------------------------------------------------------------------------
 
 

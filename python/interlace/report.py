@@ -143,6 +143,8 @@ def build_report(result: Result, saved: dict[str, Any] | None = None) -> dict[st
         "stages": stages,
         "shell": shell,
         "timings": saved["timings"],
+        # what the CLI warns of: forces that do not balance, a shell state far beyond the rod's
+        "warnings": result.balance_warnings() + result.shell_warnings(),
     }
 
 
@@ -256,6 +258,7 @@ def render_markdown(rep: dict[str, Any]) -> str:
             + " from these rod shapes.",
             "",
         ]
+    lines += [line for w in rep.get("warnings", []) for line in (f"**Warning:** {w}.", "")]
     terms = list(dict.fromkeys([*(k for p in panels for k in p["energy"] if k != "total"), "total"]))
     lines += ["### Elastic energy", ""]
     lines += _table(

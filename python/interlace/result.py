@@ -30,6 +30,11 @@ STAGES = ("I", "II", "III")
 # Largest |ΣF| on a panel, as a fraction of its largest support reaction, that counts
 # as balanced (solver tolerance, with room).
 BALANCE_TOLERANCE = 1e-3
+# The shell stage's elastic energy at rest over the plate energy of the Stage III shape
+# (stages.shell.shell_to_plate_reference) above which the run warns that parting the
+# panels strained them well beyond the rod's shape. The case studies rest at 0.94-1.23
+# of it, their near variants at up to 1.5; the star of six chords (tests/woven.py) at 9.2.
+SHELL_STRAIN_WARNING = 2.0
 
 
 @dataclass
@@ -357,6 +362,27 @@ class Result:
                     f"weight) do not balance: |ΣF| = {residual:.3g} N, {residual / scale:.1%} of its largest reaction"
                 )
         return lines
+
+    def shell_warnings(self) -> list[str]:
+        """One line where the shell stage's final state stores more than
+        :data:`SHELL_STRAIN_WARNING` × the plate energy of the Stage III shape it started
+        from: the stresses and utilisations reported are the rod stage's, and understate
+        those of the final geometry there."""
+        sh = self.shell
+        if sh is None or not sh.get("ran"):
+            return []
+        ratio = sh.get("shell_to_plate_reference")
+        if ratio is None or not ratio > SHELL_STRAIN_WARNING:
+            return []
+        energy = sh["energy"]
+        elastic = energy["bend"] + energy["membrane"] + energy["gauss"]
+        return [
+            f"the shell stage's final state stores {ratio:.1f}x the plate energy of the Stage III shape "
+            f"({elastic:.0f} J against {sh['plate_reference']:.0f} J): parting the panels strained them "
+            f"far beyond the rod's shape, so the stresses and utilisations reported (stage "
+            f"{self.final.name}'s) understate those of the final geometry. Larger offsets where the "
+            "panels cross let the shell stage part them with less strain"
+        ]
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
