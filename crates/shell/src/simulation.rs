@@ -970,6 +970,7 @@ impl Simulation {
             x0,
             x1,
             tris,
+            &self.topology,
             self.mesh.triangle_panels(),
             limit,
             b.max_range(),
@@ -1404,6 +1405,7 @@ impl Simulation {
             x0,
             x1,
             tris,
+            &self.topology,
             self.mesh.triangle_panels(),
             limit,
         ))

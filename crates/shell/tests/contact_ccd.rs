@@ -12,7 +12,7 @@ use shell::contact::ccd::{edge_edge_ccd, point_triangle_ccd, time_of_impact};
 use shell::contact::edge_edge::{
     closest_parameters, distance_gradient, distance_hessian, segment_distance,
 };
-use shell::V3;
+use shell::{Topology, V3};
 
 type P3 = [f64; 3];
 
@@ -151,16 +151,132 @@ fn mesh_ccd_catches_a_panel_tunnelling_through_another() {
     for p in &mut x1[n..] {
         p.z -= 0.05;
     }
-    let toi = time_of_impact(&x0, &x1, &tris, &panel, 1 << 20);
+    let topo = Topology::build(x0.len(), &tris).unwrap();
+    let toi = time_of_impact(&x0, &x1, &tris, &topo, &panel, 1 << 20);
     assert!(toi <= 0.4 && toi > 0.3, "toi {toi}");
     // Moving up instead: nothing.
     for p in &mut x1[n..] {
         p.z += 0.1;
     }
-    assert_eq!(time_of_impact(&x0, &x1, &tris, &panel, 1 << 20), 1.0);
+    assert_eq!(time_of_impact(&x0, &x1, &tris, &topo, &panel, 1 << 20), 1.0);
     // Past the pair limit the step counts as impacting.
     for p in &mut x1[n..] {
         p.z -= 0.1;
     }
-    assert_eq!(time_of_impact(&x0, &x1, &tris, &panel, 3), 0.0);
+    assert_eq!(time_of_impact(&x0, &x1, &tris, &topo, &panel, 3), 0.0);
+}
+
+/// Each vertex–triangle and edge–edge pair is tested once, from its owners'
+/// triangle pair: the mesh-level time of impact lies between the least over
+/// every pair of different panels and the least over the pairs whose own
+/// swept boxes overlap (the only ones that can touch), on random steps of two
+/// panels passing close by or through each other.
+#[test]
+fn mesh_ccd_tests_every_pair_that_can_touch() {
+    let (a, ta) = equilateral_lattice(5, 5, 0.1, 0.0);
+    let (b, tb) = equilateral_lattice(5, 5, 0.1, 0.3);
+    let n = a.len();
+    let mut tris = ta.clone();
+    tris.extend(tb.iter().map(|t| [t[0] + n, t[1] + n, t[2] + n]));
+    let panel: Vec<usize> = (0..tris.len())
+        .map(|t| usize::from(t >= ta.len()))
+        .collect();
+    let mut rng = rng(31);
+    let mut impacts = 0;
+    for _ in 0..40 {
+        let mut x0: Vec<V3> = a.clone();
+        let lift = rng.gen_range(0.005..0.05);
+        x0.extend(b.iter().map(|p| p + V3::new(0.03, 0.04, lift)));
+        let x1: Vec<V3> = x0
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let drop = if i >= n {
+                    rng.gen_range(0.0..2.0) * lift
+                } else {
+                    0.0
+                };
+                p + V3::new(
+                    rng.gen_range(-0.02..0.02),
+                    rng.gen_range(-0.02..0.02),
+                    rng.gen_range(-0.01..0.01) - drop,
+                )
+            })
+            .collect();
+        let topo = Topology::build(x0.len(), &tris).unwrap();
+        let toi = time_of_impact(&x0, &x1, &tris, &topo, &panel, 1 << 20);
+        let (all, touching) = brute_force_toi(&x0, &x1, &tris, &panel);
+        // (to round-off: the brute force takes each edge lowest vertex first)
+        assert!(
+            all <= toi + 1e-12 && toi <= touching + 1e-12,
+            "{all} <= {toi} <= {touching}"
+        );
+        impacts += usize::from(touching < 1.0);
+    }
+    assert!(impacts > 5, "{impacts} steps with an impact");
+}
+
+/// The least time of impact over every pair of different panels, and over
+/// those whose own swept boxes overlap.
+fn brute_force_toi(x0: &[V3], x1: &[V3], tris: &[[usize; 3]], panel: &[usize]) -> (f64, f64) {
+    let p = |v: V3| -> P3 { [v.x, v.y, v.z] };
+    let boxed = |ids: &[usize]| {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for &i in ids {
+            for y in [x0[i], x1[i]] {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(y[k]);
+                    hi[k] = hi[k].max(y[k]);
+                }
+            }
+        }
+        (lo, hi)
+    };
+    let overlap = |a: &(P3, P3), b: &(P3, P3)| (0..3).all(|k| a.0[k] <= b.1[k] && b.0[k] <= a.1[k]);
+    let (mut all, mut touching) = (1.0f64, 1.0f64);
+    let mut take = |ids: [usize; 4], split: usize, c: f64| {
+        all = all.min(c);
+        if overlap(&boxed(&ids[..split]), &boxed(&ids[split..])) {
+            touching = touching.min(c);
+        }
+    };
+    let mut edges = std::collections::BTreeSet::new();
+    for (t, tri) in tris.iter().enumerate() {
+        for k in 0..3 {
+            let (u, w) = (tri[k], tri[(k + 1) % 3]);
+            edges.insert((u.min(w), u.max(w), panel[t]));
+        }
+    }
+    let vertex_panel: std::collections::BTreeMap<usize, usize> = tris
+        .iter()
+        .enumerate()
+        .flat_map(|(t, tri)| tri.map(|v| (v, panel[t])))
+        .collect();
+    for (&v, &pv) in &vertex_panel {
+        for (t, tri) in tris.iter().enumerate() {
+            if panel[t] != pv {
+                let ids = [v, tri[0], tri[1], tri[2]];
+                take(
+                    ids,
+                    1,
+                    point_triangle_ccd(&ids.map(|i| p(x0[i])), &ids.map(|i| p(x1[i] - x0[i]))),
+                );
+            }
+        }
+    }
+    let list: Vec<_> = edges.into_iter().collect();
+    for (i, &(a0, a1, pa)) in list.iter().enumerate() {
+        for &(b0, b1, pb) in &list[i + 1..] {
+            if pa != pb {
+                let ids = [a0, a1, b0, b1];
+                take(
+                    ids,
+                    2,
+                    edge_edge_ccd(&ids.map(|i| p(x0[i])), &ids.map(|i| p(x1[i] - x0[i]))),
+                );
+            }
+        }
+    }
+    (all, touching)
 }

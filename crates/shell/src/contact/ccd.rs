@@ -18,7 +18,7 @@
 
 use super::edge_edge::segment_distance;
 use super::point_triangle::{closest_weights, weighted};
-use crate::mesh::V3;
+use crate::mesh::{Topology, V3};
 use crate::vec3::{norm, sub, P3};
 use nalgebra::Point3;
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
@@ -137,7 +137,7 @@ pub fn additive_ccd_offset(
             mean[k] += 0.25 * v[k];
         }
     }
-    let rel: Vec<P3> = p.iter().map(|v| sub(*v, mean)).collect();
+    let rel: [P3; 4] = std::array::from_fn(|i| sub(p[i], mean));
     let la = rel[..split].iter().map(|v| norm(*v)).fold(0.0, f64::max);
     let lb = rel[split..].iter().map(|v| norm(*v)).fold(0.0, f64::max);
     let lp = la + lb;
@@ -208,27 +208,55 @@ pub fn time_of_impact(
     x0: &[V3],
     x1: &[V3],
     tris: &[[usize; 3]],
+    topology: &Topology,
     tri_panel: &[usize],
     limit: usize,
 ) -> f64 {
-    time_of_impact_offset(x0, x1, tris, tri_panel, limit, 0.0, &|_, _| 0.0, &|_| 0.0)
+    time_of_impact_offset(
+        x0,
+        x1,
+        tris,
+        topology,
+        tri_panel,
+        limit,
+        0.0,
+        &|_, _| 0.0,
+        &|_| 0.0,
+    )
 }
 
 /// [`time_of_impact`] where vertex v and triangle t must stay
 /// `pt_min(v, t)` apart and edges (a₀, a₁), (b₀, b₁) `ee_min([a₀, a₁, b₀,
 /// b₁])` apart (0: only not crossing); swept boxes are grown by `reach`/2
 /// each (at least the largest of those distances).
+///
+/// Each vertex–triangle and edge–edge pair is tested once, from the triangle
+/// pair of its vertex's and its edges' first triangles (their owners in
+/// `topology`): a vertex lies in ~6 triangles and an edge in 2, so the triangle
+/// pairs met each pair up to 6 and 4 times. The owners' swept boxes hold the
+/// vertex's and the edge's, so a pair whose owners' grown boxes do not overlap
+/// stays more than `reach` apart over the step and cannot come within its
+/// distance: nothing that can impact is left out.
 #[allow(clippy::too_many_arguments)]
 pub fn time_of_impact_offset(
     x0: &[V3],
     x1: &[V3],
     tris: &[[usize; 3]],
+    topology: &Topology,
     tri_panel: &[usize],
     limit: usize,
     reach: f64,
     pt_min: &dyn Fn(usize, usize) -> f64,
     ee_min: &dyn Fn([usize; 4]) -> f64,
 ) -> f64 {
+    let mut vertex_owner = vec![usize::MAX; x0.len()];
+    for (t, tri) in tris.iter().enumerate().rev() {
+        for &v in tri {
+            vertex_owner[v] = t; // the last written, going down, is the smallest
+        }
+    }
+    let owns_edge =
+        |t: usize, k: usize| topology.edge_triangles[topology.triangle_edges[t][k]][0] == t;
     let grow = 0.5 * reach.max(0.0);
     let boxes: Vec<Aabb> = tris
         .iter()
@@ -267,7 +295,15 @@ pub fn time_of_impact_offset(
                     return 0.0;
                 }
                 let (a, b) = (tris[ta], tris[tb]);
-                let vt = a.iter().map(|&v| (v, tb)).chain(b.iter().map(|&v| (v, ta)));
+                let vt = a
+                    .iter()
+                    .filter(|&&v| vertex_owner[v] == ta)
+                    .map(|&v| (v, tb))
+                    .chain(
+                        b.iter()
+                            .filter(|&&v| vertex_owner[v] == tb)
+                            .map(|&v| (v, ta)),
+                    );
                 for (v, t) in vt {
                     let tri = tris[t];
                     let ids = [v, tri[0], tri[1], tri[2]];
@@ -280,8 +316,8 @@ pub fn time_of_impact_offset(
                     );
                     toi = toi.min(c);
                 }
-                for i in 0..3 {
-                    for j in 0..3 {
+                for i in (0..3).filter(|&i| owns_edge(ta, i)) {
+                    for j in (0..3).filter(|&j| owns_edge(tb, j)) {
                         let ids = [a[i], a[(i + 1) % 3], b[j], b[(j + 1) % 3]];
                         let c = additive_ccd_offset(
                             &ids.map(x),
