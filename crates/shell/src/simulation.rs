@@ -975,7 +975,7 @@ impl Simulation {
             limit,
             b.max_range(),
             &|v, t| b.pt_min_distance(v, t),
-            &|i| {
+            &|i, d| {
                 edge_min
                     .get(&key(i[0], i[1], i[2], i[3]))
                     .copied()
@@ -983,11 +983,7 @@ impl Simulation {
                     // not the mid-surfaces); one that starts closer (no barrier
                     // of its own) goes at most half-way in per step.
                     .unwrap_or_else(|| {
-                        let p = i.map(|k| [x0[k].x, x0[k].y, x0[k].z]);
-                        let (gap, d) = (
-                            b.ee_gap(&i),
-                            crate::contact::edge_edge::segment_distance(&p),
-                        );
+                        let gap = b.ee_gap(&i);
                         if d > gap {
                             gap
                         } else {

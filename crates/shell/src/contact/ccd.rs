@@ -131,6 +131,19 @@ pub fn additive_ccd_offset(
     dist: fn(&[P3; 4]) -> f64,
     min_distance: f64,
 ) -> f64 {
+    additive_ccd_from(x, p, split, dist, min_distance, dist(x))
+}
+
+/// [`additive_ccd_offset`] with the pair's distance at the start, `start` =
+/// `dist(x)`, already known.
+fn additive_ccd_from(
+    x: &[P3; 4],
+    p: &[P3; 4],
+    split: usize,
+    dist: fn(&[P3; 4]) -> f64,
+    min_distance: f64,
+    start: f64,
+) -> f64 {
     let mut mean = [0.0; 3];
     for v in p {
         for k in 0..3 {
@@ -141,7 +154,7 @@ pub fn additive_ccd_offset(
     let la = rel[..split].iter().map(|v| norm(*v)).fold(0.0, f64::max);
     let lb = rel[split..].iter().map(|v| norm(*v)).fold(0.0, f64::max);
     let lp = la + lb;
-    let d0 = dist(x) - min_distance;
+    let d0 = start - min_distance;
     if d0.is_nan() || d0 <= 0.0 {
         return 0.0;
     }
@@ -221,14 +234,15 @@ pub fn time_of_impact(
         limit,
         0.0,
         &|_, _| 0.0,
-        &|_| 0.0,
+        &|_, _| 0.0,
     )
 }
 
 /// [`time_of_impact`] where vertex v and triangle t must stay
 /// `pt_min(v, t)` apart and edges (a₀, a₁), (b₀, b₁) `ee_min([a₀, a₁, b₀,
-/// b₁])` apart (0: only not crossing); swept boxes are grown by `reach`/2
-/// each (at least the largest of those distances).
+/// b₁], d)` apart (d: their distance at `x0`; 0: only not crossing); swept
+/// boxes are grown by `reach`/2 each (at least the largest of those
+/// distances).
 ///
 /// Each vertex–triangle and edge–edge pair is tested once, from the triangle
 /// pair of its vertex's and its edges' first triangles (their owners in
@@ -247,7 +261,7 @@ pub fn time_of_impact_offset(
     limit: usize,
     reach: f64,
     pt_min: &dyn Fn(usize, usize) -> f64,
-    ee_min: &dyn Fn([usize; 4]) -> f64,
+    ee_min: &dyn Fn([usize; 4], f64) -> f64,
 ) -> f64 {
     let mut vertex_owner = vec![usize::MAX; x0.len()];
     for (t, tri) in tris.iter().enumerate().rev() {
@@ -319,12 +333,15 @@ pub fn time_of_impact_offset(
                 for i in (0..3).filter(|&i| owns_edge(ta, i)) {
                     for j in (0..3).filter(|&j| owns_edge(tb, j)) {
                         let ids = [a[i], a[(i + 1) % 3], b[j], b[(j + 1) % 3]];
-                        let c = additive_ccd_offset(
-                            &ids.map(x),
+                        let start = ids.map(x);
+                        let d0 = segment_distance(&start);
+                        let c = additive_ccd_from(
+                            &start,
                             &ids.map(d),
                             2,
                             segment_distance,
-                            ee_min(ids),
+                            ee_min(ids, d0),
+                            d0,
                         );
                         toi = toi.min(c);
                     }
