@@ -80,7 +80,7 @@ def test_case_study_final_geometry_is_intersection_free(case):
         assert sh["ran"] and sh["initial_intersections"] > 0
     if sh["ran"]:  # and it ends in static equilibrium
         assert sh["at_rest"] and sh["residual"] <= sh["residual_tolerance"], sh["static"]
-    assert res.shell_warnings() == [] and res.balance_warnings() == []  # near the rod's shape
+    assert res.warnings() == []  # balanced, and the shell near the rod's shape
     if name == "trefoil" and sh["ran"]:
         apex = max(np.asarray(p["vertices"])[:, 2].max() for p in sh["panels"])
         assert abs(apex - 4.8) < 0.3

@@ -180,7 +180,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             return 130 if isinstance(e, Interrupted) else 3
         if out is not None:
             write_outputs(result, out, scale=args.scale)
-        for line in result.balance_warnings() + result.shell_warnings():
+        for line in result.warnings():
             print(f"warning: {line}", file=sys.stderr)
         if args.json:
             from .result import dumps

@@ -143,8 +143,7 @@ def build_report(result: Result, saved: dict[str, Any] | None = None) -> dict[st
         "stages": stages,
         "shell": shell,
         "timings": saved["timings"],
-        # what the CLI warns of: forces that do not balance, a shell state far beyond the rod's
-        "warnings": result.balance_warnings() + result.shell_warnings(),
+        "warnings": result.warnings(),  # what the CLI warns of
     }
 
 

@@ -384,6 +384,10 @@ class Result:
             "panels cross let the shell stage part them with less strain"
         ]
 
+    def warnings(self) -> list[str]:
+        """What a run warns of: :meth:`balance_warnings` and :meth:`shell_warnings`."""
+        return self.balance_warnings() + self.shell_warnings()
+
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
             "interlace_version": package_version(),

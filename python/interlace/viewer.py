@@ -140,7 +140,7 @@ def numbers_markdown(result: Result, seconds: float | None = None) -> str:
             "",
             f"shell stage: ran = {result.shell.get('ran')}, intersections {result.shell.get('intersections')}",
         ]
-    for w in [*utilisation_warnings(result).values(), *result.shell_warnings()]:
+    for w in [*utilisation_warnings(result).values(), *result.warnings()]:
         lines += ["", f"warning: {w}"]
     if seconds is not None:
         lines += ["", f"solved in {seconds:.2f} s"]
