@@ -6,10 +6,11 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 from typing import Any
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from interlace import cli
@@ -82,7 +83,9 @@ def apply(doc: dict[str, Any], m: tuple) -> dict[str, Any]:
     elif kind == "set":
         parent[path[-1]] = value
     elif isinstance(parent[path[-1]], int | float) and not isinstance(parent[path[-1]], bool):
-        parent[path[-1]] = parent[path[-1]] * value
+        scaled = parent[path[-1]] * value
+        if math.isfinite(scaled):  # no JSON file holds an overflow to infinity
+            parent[path[-1]] = scaled
     return doc
 
 
@@ -99,6 +102,9 @@ def check(argv: list[str], capsys) -> int:
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(mutation, min_size=1, max_size=3))
+# found by CI: a panel set to 1.8e298 and scaled twice by 1e5 overflowed in this test's
+# own json.dumps, before the CLI was reached
+@example([("set", ("panels", 0), 1.797693134862316e298), ("scale", ("panels", 0), 1e5), ("scale", ("panels", 0), 1e5)])
 def test_validate_never_crashes(tmp_path, capsys, mutations):
     doc = base()
     for m in mutations:
