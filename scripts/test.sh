@@ -4,5 +4,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-cargo test --workspace --release --exclude interlace-py
-.venv/bin/python -m pytest -q "$@"
+cargo test --workspace --profile test-opt --exclude interlace-py
+# one pytest worker per CPU (pytest-xdist); `-n 0` after it runs them in this process
+.venv/bin/python -m pytest -q -n auto "$@"
