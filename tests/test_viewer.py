@@ -191,3 +191,17 @@ def test_interlace_view_serves_on_loopback(tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_the_controls_span_every_twist_and_offset_a_design_may_hold():
+    # A design may twist an end by up to one turn and offset an overlap by more than 1 m;
+    # the sliders were fixed at ±180° and 0.005-1 m, and viser refused the initial value
+    # (`interlace view` ended with an internal error).
+    d = crossing().with_panel("A", twist_deg=(270.0, -10.0)).with_overlap(0, offset=1.2)
+    v = Viewer(d, host="127.0.0.1", port=0)
+    try:
+        assert v.twists[0][0].value == 270.0 and v.twists[0][0].min <= -360.0 and v.twists[0][0].max >= 360.0
+        assert v.offsets[0].value == pytest.approx(1.2) and v.offsets[0].max >= 2.0
+        assert v.design_from_controls() == d
+    finally:
+        v.stop()

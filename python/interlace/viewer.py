@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .design import Design, Overlap, Panel, load, validate
+from .design import LIMITS, Design, Overlap, Panel, load, validate
 from .errors import DesignError, SolveError
 from .export import panel_meshes, utilisation_warnings, views
 from .gltf import glb_bytes
@@ -177,10 +177,13 @@ class Viewer:
         self.shell_button.on_click(lambda _: self._run(self.solver.shell, "shell stage"))
         self.numbers = gui.add_markdown(numbers_markdown(self.result))
         self.twists: list[tuple[Any, Any]] = []
+        # The sliders span what a design may hold (a value outside a slider's range is
+        # refused by viser): twists of one turn per end, offsets up to twice the design's.
+        turn = float(LIMITS["twist_deg"])
         with gui.add_folder("end twists (deg)"):
             for p in design.panels:
-                a = gui.add_slider(f"{p.name} start", -180.0, 180.0, 1.0, float(p.twist_deg[0]))
-                b = gui.add_slider(f"{p.name} end", -180.0, 180.0, 1.0, float(p.twist_deg[1]))
+                a = gui.add_slider(f"{p.name} start", -turn, turn, 1.0, float(p.twist_deg[0]))
+                b = gui.add_slider(f"{p.name} end", -turn, turn, 1.0, float(p.twist_deg[1]))
                 a.on_update(self._changed)
                 b.on_update(self._changed)
                 self.twists.append((a, b))
@@ -189,7 +192,11 @@ class Viewer:
         with gui.add_folder("overlaps"):
             for j, o in enumerate(design.overlaps):
                 off = gui.add_slider(
-                    f"{j}: {o.over} > {o.under} offset (m)", 0.005, 1.0, 0.005, float(o.offset)
+                    f"{j}: {o.over} > {o.under} offset (m)",
+                    0.005,
+                    max(1.0, 2.0 * float(o.offset)),
+                    0.005,
+                    float(o.offset),
                 )
                 h = gui.add_vector3(f"{j}: handle (m)", np.asarray(o.handle, dtype=float), step=0.05)
                 off.on_update(self._changed)
