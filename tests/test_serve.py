@@ -136,6 +136,51 @@ def test_a_bad_design_comes_back_as_a_hops_error_naming_the_field(url):
     )
     assert status == 500
     assert any("panels[1].thickness: -1 is not allowed: must be > 0" in e for e in doc["errors"])
+    # The message alone: ghhops-server appended the handler's traceback to it.
+    assert doc["errors"] == ["panels[1].thickness: -1 is not allowed: must be > 0"]
+
+
+def test_bad_stages_lines_and_json_come_back_as_their_message_alone(url):
+    design = crossing().to_json()
+    status, doc = _post(
+        url,
+        "/interlace",
+        [
+            _tree("Design", "System.String", [design]),
+            _tree("Stages", "System.String", ["II"]),
+            _tree("Shell", "System.String", ["never"]),
+        ],
+    )
+    assert (status, doc["errors"]) == (500, ["stages: ['II']: stages run in order from I (I; I,II; I,II,III)"])
+    status, doc = _post(
+        url,
+        "/interlace",
+        [
+            _tree("Design", "System.String", ["{"]),
+            _tree("Stages", "System.String", ["I"]),
+            _tree("Shell", "System.String", ["never"]),
+        ],
+    )
+    assert status == 500 and doc["errors"][0].startswith("Design: not valid JSON")
+    lines = [{"From": {"X": 0, "Y": 0, "Z": 0}, "To": {"X": 6, "Y": 0, "Z": 0}}]
+    status, doc = _post(
+        url,
+        "/interlace_lines",
+        [
+            _tree("Lines", "Rhino.Geometry.Line", lines),
+            _tree("LengthRatio", "System.Double", [0.5]),  # shorter than its span
+            _tree("Width", "System.Double", [0.24]),
+            _tree("Thickness", "System.Double", [0.015]),
+            _tree("Edges", "System.Int32", [16]),
+            _tree("TwistStart", "System.Double", [0.0]),
+            _tree("TwistEnd", "System.Double", [0.0]),
+            _tree("Overlaps", "System.String", ["[]"]),
+            _tree("Shell", "System.String", ["never"]),
+        ],
+    )
+    assert status == 500 and len(doc["errors"]) == 1, doc
+    assert doc["errors"][0].startswith("panels[0].end: span |end − start| = 6 m must be shorter than length 3 m")
+    assert "File " not in doc["errors"][0]
 
 
 def test_interlace_serve_answers_on_loopback():

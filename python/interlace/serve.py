@@ -23,14 +23,16 @@ from __future__ import annotations
 
 import json
 import threading
+import traceback
 from http.server import ThreadingHTTPServer
 from typing import Any
 
 import ghhops_server as hs
 import rhino3dm as r3
-from ghhops_server.middlewares.hopsdefault import _HopsHTTPHandler
+from ghhops_server.middlewares.hopsdefault import HopsDefault, _HopsHTTPHandler
 
 from .design import Design, from_dict
+from .errors import DesignError, SolveError
 from .export import panel_meshes, utilisation_rgb
 from .result import Result, dumps
 
@@ -90,9 +92,30 @@ OUTPUTS = [
 ]
 
 
+class _Hops(HopsDefault):
+    """ghhops-server's app, but a bad design or a failed stage comes back as its message
+    alone: ghhops-server appends the handler's traceback to any exception's text, which
+    Grasshopper then shows under the component."""
+
+    def _process_solve_request(self, comp: Any, payload: Any) -> tuple[bool, str]:
+        ok, inputs = self._prepare_inputs(comp, payload)
+        if not ok:
+            return False, str(self._return_with_err(f"Bad inputs: {inputs}"))
+        try:
+            returned = comp.handler(*inputs)
+        except (DesignError, SolveError) as e:
+            return False, str(self._return_with_err(str(e)))
+        except Exception as e:  # a bug: the traceback, for its report
+            text = f"internal error (a bug, please report it): {type(e).__name__}: {e}\n{traceback.format_exc()}"
+            return False, str(self._return_with_err(text))
+        ok, outputs = self._prepare_outputs(comp, returned)
+        return ok, str(outputs if ok else self._return_with_err("Bad outputs"))
+
+
 def build_hops() -> hs.base.HopsBase:
     """The Hops app with interlace's two components registered."""
-    hops = hs.Hops()
+    hs.Hops()  # sets up ghhops-server's rhino3dm conversions (for any app)
+    hops = _Hops()
 
     @hops.component(
         "/interlace",
@@ -169,7 +192,7 @@ def _json(text: str, what: str) -> Any:
     try:
         return json.loads(text)
     except json.JSONDecodeError as e:
-        raise ValueError(f"{what}: not valid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
+        raise DesignError(what, f"not valid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
 
 
 def _design(text: str) -> Design:
