@@ -32,3 +32,19 @@ def rods() -> Result:
 def shelled() -> Result:
     """Stages I–III and the shell stage (run whether or not the panels cross)."""
     return interlace.solve(crossing(), shell="always")
+
+
+# A UTM-like site origin (easting, northing, altitude), m.
+SITE = (500_000.0, 5_000_000.0, 300.0)
+
+
+@cache
+def site() -> Result:
+    """The crossing in site coordinates (``SITE`` added to every point), rod stages only."""
+    d = crossing().to_dict()
+    for p in d["panels"]:
+        p["start"] = [a + b for a, b in zip(p["start"], SITE, strict=True)]
+        p["end"] = [a + b for a, b in zip(p["end"], SITE, strict=True)]
+    for o in d["overlaps"]:
+        o["handle"] = [a + b for a, b in zip(o["handle"], SITE, strict=True)]
+    return interlace.solve(interlace.from_dict(d), shell="never")

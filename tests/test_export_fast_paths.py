@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import rhino3dm as r3
 import trimesh
-from export_case import rods, shelled
+from export_case import rods, shelled, site
 from matplotlib.image import imread
 
 from interlace import output, plots
@@ -39,6 +39,27 @@ def test_ply_reads_back_as_the_meshes(case, tmp_path):
     assert np.all(got.visual.vertex_colors[:, 3] == 255)
     panel = got.metadata["_ply_raw"]["face"]["data"]["panel"].ravel()
     assert np.array_equal(panel, np.concatenate([np.full(len(m.faces), k) for k, m in enumerate(meshes)]))
+
+
+def test_ply_and_3dm_in_site_coordinates_hold_doubles(tmp_path):
+    # Single precision steps 0.5 m at a northing of 5e6 m: the panels' width was lost
+    # (every vertex of a strip on one line). There the PLY's x y z and Rhino's vertices
+    # are doubles; near the origin they stay floats (tests above).
+    result = site()
+    meshes = panel_meshes(result, "final")
+    write_ply(meshes, tmp_path / "final.ply")
+    got = trimesh.load(tmp_path / "final.ply", process=False)
+    assert np.abs(got.vertices - np.concatenate([m.vertices for m in meshes])).max() < 1e-9
+    assert b"property double x" in (tmp_path / "final.ply").read_bytes()[:400]
+    f = build_3dm(result, "final", meshes)
+    objs = {o.Attributes.Name: o.Geometry for o in f.Objects}
+    for m in meshes:
+        g = objs[f"{m.name} mid-surface"]
+        v = np.array([[p.X, p.Y, p.Z] for p in g.Vertices.ToPoint3dArray()])
+        assert np.abs(v - m.vertices).max() < 1e-9
+        assert np.ptp(v[:, 1], axis=0) > 0.2  # B runs along y; A's width is across it
+        solid = objs[f"{m.name} solid"]
+        assert solid.IsClosed
 
 
 def test_3dm_mesh_vertices_faces_normals_colours():

@@ -10,7 +10,7 @@ import numpy as np
 import pygltflib
 import pytest
 import trimesh
-from export_case import rods, shelled
+from export_case import rods, shelled, site
 
 from interlace.export import panel_meshes, rod_utilisation, views, write_meshes
 from interlace.gltf import Z_UP_TO_Y_UP, srgb_to_linear
@@ -119,3 +119,25 @@ def test_utilisation_on_a_rod_view_is_the_stage_stress_over_strength():
 
 def test_srgb_to_linear_is_the_standard_curve():
     assert srgb_to_linear(np.array([0.0, 0.5, 1.0])) == pytest.approx([0.0, 0.21404, 1.0], abs=1e-5)
+
+
+def test_site_coordinates_keep_the_panel_width(tmp_path):
+    # At a UTM northing of 5e6 m single precision steps 0.5 m: the 0.24 m wide panels
+    # were flat lines across their width. The vertices are now relative to a whole-km
+    # origin that the panel nodes' translations (double, in JSON) add back.
+    result = site()
+    write_meshes(result, tmp_path)
+    g = pygltflib.GLTF2().load(str(tmp_path / "final.glb"))
+    meshes = {m.name: m for m in panel_meshes(result, "final")}
+    for node in g.nodes[:-1]:
+        assert node.translation == [500_000.0, 5_000_000.0, 0.0]
+        pos = _accessor(g, g.meshes[node.mesh].primitives[0].attributes.POSITION)
+        assert np.abs(pos + np.asarray(node.translation) - meshes[node.name].vertices).max() < 5e-5  # 300 m up
+    scene = trimesh.load(tmp_path / "final.glb", force="scene")
+    lo, hi = scene.bounds  # y-up: the design's y is −z
+    assert -lo[2] == pytest.approx(5_000_003.0, abs=0.2) and -hi[2] == pytest.approx(4_999_997.0, abs=0.2)
+    assert lo[1] == pytest.approx(300.0, abs=0.15)
+    # Near the origin nothing moves: no translation, vertices as in result.json.
+    write_meshes(rods(), tmp_path / "rods")
+    g = pygltflib.GLTF2().load(str(tmp_path / "rods" / "final.glb"))
+    assert all(n.translation is None for n in g.nodes)

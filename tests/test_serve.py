@@ -10,7 +10,7 @@ import urllib.request
 import numpy as np
 import pytest
 import rhino3dm as r3
-from export_case import crossing
+from export_case import crossing, site
 
 import interlace
 from interlace.export import panel_meshes
@@ -210,3 +210,14 @@ def test_interlace_serve_answers_on_loopback():
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_meshes_in_site_coordinates_keep_their_width():
+    # rhino3dm's Vertices.Add holds single precision: 0.5 m steps at a northing of 5e6 m.
+    from interlace.serve import outputs
+
+    result = site()
+    _, surfaces, *_ = outputs(result)
+    for mesh, m in zip(surfaces, panel_meshes(result, "final"), strict=True):
+        v = np.array([[p.X, p.Y, p.Z] for p in mesh.Vertices.ToPoint3dArray()])
+        assert np.abs(v - m.vertices).max() < 1e-9

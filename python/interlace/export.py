@@ -101,6 +101,24 @@ def final_meshes(result: Result) -> list[Mesh]:
     return shell_meshes(result) or stage_meshes(result, result.final.name)
 
 
+# m: site origins are whole multiples of this (see site_origin).
+SITE_GRID = 1000.0
+
+
+def site_origin(points: list[np.ndarray]) -> np.ndarray:
+    """Whole kilometres nearest the centre of the box around all ``points`` ((n, 3)
+    arrays, m): zero for any design within 500 m of its coordinates' origin.
+
+    Single precision, which GLB, PLY and Rhino's mesh vertices hold by default, resolves
+    0.5 m at a UTM northing of 5·10⁶ m: there a panel's width and thickness vanish from
+    the meshes. Where this origin is not zero, the GLB holds its vertices relative to it
+    (the panel nodes translated back by it), the PLY and the .3dm in double precision."""
+    stacked = np.concatenate([np.asarray(p, dtype=float).reshape(-1, 3) for p in points])
+    centre = 0.5 * (stacked.min(axis=0) + stacked.max(axis=0))
+    out: np.ndarray = np.round(centre / SITE_GRID) * SITE_GRID + 0.0  # + 0.0: no -0.0
+    return out
+
+
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals, oriented as the faces are."""
     tri = vertices[faces]

@@ -4,7 +4,11 @@ interlace works z-up; glTF is y-up by its specification. The vertex data stay in
 interlace's coordinates (metres, z-up, so numbers match ``result.json``) and the
 scene's one root node, named after the design, carries the rotation of −90° about x
 that turns z-up into y-up: (x, y, z) ↦ (x, z, −y). Every viewer that follows the
-spec then shows the structure standing on its supports.
+spec then shows the structure standing on its supports. Far from the origin (site
+coordinates: :func:`interlace.export.site_origin` is not zero) the vertices are held
+relative to that origin, whole kilometres, and each panel node is translated by it
+(a node's translation is a JSON number, double precision), since single-precision
+vertices at a UTM northing of 5·10⁶ m lose the panel's width.
 
 Under the root, one node per panel, named as the panel, with one mesh: POSITION,
 NORMAL (area-weighted vertex normals), COLOR_0 (the governing utilisation on the
@@ -23,7 +27,14 @@ from typing import Any
 import numpy as np
 import pygltflib as g
 
-from .export import UTILISATION_CMAP, UTILISATION_VMAX, PanelMesh, utilisation_rgb, utilisation_warnings
+from .export import (
+    UTILISATION_CMAP,
+    UTILISATION_VMAX,
+    PanelMesh,
+    site_origin,
+    utilisation_rgb,
+    utilisation_warnings,
+)
 from .result import Result
 
 # Unit quaternion (x, y, z, w) of −90° about x: z-up → y-up.
@@ -91,9 +102,11 @@ def build_gltf(result: Result, view: str, meshes: list[PanelMesh], upright: bool
     )
     buf = _Buffer(gltf)
     children = []
+    origin = site_origin([m.vertices for m in meshes]) if meshes else np.zeros(3)
+    shift = origin.tolist() if origin.any() else None
     for m in meshes:
         attrs = g.Attributes(
-            POSITION=buf.add(m.vertices.astype(np.float32), g.VEC3, g.ARRAY_BUFFER, minmax=True),
+            POSITION=buf.add((m.vertices - origin).astype(np.float32), g.VEC3, g.ARRAY_BUFFER, minmax=True),
             NORMAL=buf.add(m.normals.astype(np.float32), g.VEC3, g.ARRAY_BUFFER),
             COLOR_0=buf.add(
                 srgb_to_linear(utilisation_rgb(m.utilisation)).astype(np.float32), g.VEC3, g.ARRAY_BUFFER
@@ -111,7 +124,7 @@ def build_gltf(result: Result, view: str, meshes: list[PanelMesh], upright: bool
         }
         if m.name in warnings:
             extras["warning"] = warnings[m.name]
-        gltf.nodes.append(g.Node(name=m.name, mesh=len(gltf.meshes) - 1, extras=extras))
+        gltf.nodes.append(g.Node(name=m.name, mesh=len(gltf.meshes) - 1, translation=shift, extras=extras))
         children.append(len(gltf.nodes) - 1)
     gltf.nodes.append(
         g.Node(

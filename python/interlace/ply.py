@@ -5,7 +5,9 @@ per face (the position of the panel in the design), so a tool can split it again
 Written with numpy (a header and two packed record arrays): the layout is the one
 trimesh wrote before (float32 x y z nx ny nz, uchar red green blue alpha; faces as
 uchar count + int32 indices, then int32 panel), without importing trimesh for it
-(0.1–0.4 s per process).
+(0.1–0.4 s per process). Far from the origin (:func:`interlace.export.site_origin` is
+not zero: site coordinates) x y z are doubles, since floats at a UTM northing of
+5·10⁶ m lose the panel's width.
 """
 
 from __future__ import annotations
@@ -14,12 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .export import PanelMesh, utilisation_rgb
+from .export import PanelMesh, site_origin, utilisation_rgb
 
-_VERTEX = np.dtype(
-    [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")]
-    + [("red", "u1"), ("green", "u1"), ("blue", "u1"), ("alpha", "u1")]
-)
+
+def _vertex(position: str) -> np.dtype:
+    return np.dtype(
+        [("x", position), ("y", position), ("z", position), ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")]
+        + [("red", "u1"), ("green", "u1"), ("blue", "u1"), ("alpha", "u1")]
+    )
 _FACE = np.dtype([("count", "u1"), ("vertex_indices", "<i4", (3,)), ("panel", "<i4")])
 
 
@@ -30,7 +34,8 @@ def ply_bytes(meshes: list[PanelMesh]) -> bytes:
     normals = np.concatenate([m.normals for m in meshes])
     colours = np.concatenate([utilisation_rgb(m.utilisation) for m in meshes])
     faces = np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=False)])
-    v = np.empty(len(vertices), dtype=_VERTEX)
+    double = bool(site_origin([vertices]).any()) if len(vertices) else False
+    v = np.empty(len(vertices), dtype=_vertex("<f8" if double else "<f4"))
     for i, axis in enumerate("xyz"):
         v[axis] = vertices[:, i]
         v["n" + axis] = normals[:, i]
@@ -46,7 +51,8 @@ def ply_bytes(meshes: list[PanelMesh]) -> bytes:
             "format binary_little_endian 1.0",
             "comment written by interlace",
             f"element vertex {len(v)}",
-            *(f"property float {name}" for name in ("x", "y", "z", "nx", "ny", "nz")),
+            *(f"property {'double' if double else 'float'} {name}" for name in ("x", "y", "z")),
+            *(f"property float {name}" for name in ("nx", "ny", "nz")),
             *(f"property uchar {name}" for name in ("red", "green", "blue", "alpha")),
             f"element face {len(f)}",
             "property list uchar int vertex_indices",

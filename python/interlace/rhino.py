@@ -26,7 +26,15 @@ from typing import Any
 import numpy as np
 import rhino3dm as r3
 
-from .export import PanelMesh, connector_point, shell_meshes, thicken, utilisation_rgb, utilisation_warnings
+from .export import (
+    PanelMesh,
+    connector_point,
+    shell_meshes,
+    site_origin,
+    thicken,
+    utilisation_rgb,
+    utilisation_warnings,
+)
 from .fabrication import connectors
 from .result import Result
 
@@ -42,11 +50,15 @@ def _mesh(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None, r
     # back held only the single-precision values anyway. So the copy is dropped once all
     # are added (what is left are the same float32 values as setting Point3f items, in a
     # quarter of the time: no Point3f made per vertex).
+    # Far from the origin (site coordinates), single precision loses the panel's width
+    # (0.5 m steps at a UTM northing of 5e6 m): there each vertex is added in double.
     vlist: Any = m.Vertices  # UseDoublePrecisionVertices is missing from rhino3dm's stubs
-    add_vertex = vlist.Add
+    double = len(vertices) > 0 and bool(site_origin([vertices]).any())
+    add_vertex = vlist.AddPoint3d if double else vlist.Add
     for x, y, z in np.asarray(vertices, dtype=float).tolist():
         add_vertex(x, y, z)
-    vlist.UseDoublePrecisionVertices = False
+    if not double:
+        vlist.UseDoublePrecisionVertices = False
     add_face = m.Faces.AddFace
     for a, b, c in np.asarray(faces, dtype=np.int64).tolist():
         add_face(a, b, c)

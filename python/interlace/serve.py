@@ -28,12 +28,13 @@ from http.server import ThreadingHTTPServer
 from typing import Any
 
 import ghhops_server as hs
+import numpy as np
 import rhino3dm as r3
 from ghhops_server.middlewares.hopsdefault import HopsDefault, _HopsHTTPHandler
 
 from .design import Design, from_dict
 from .errors import DesignError, SolveError
-from .export import panel_meshes, utilisation_rgb
+from .export import panel_meshes, site_origin, utilisation_rgb
 from .result import Result, dumps
 
 DEFAULT_PORT = 5000
@@ -45,8 +46,10 @@ def _polyline(points: Any) -> r3.PolylineCurve:
 
 def _mesh(vertices: Any, faces: Any, colours: Any) -> r3.Mesh:
     m = r3.Mesh()
+    # In double precision in site coordinates, where single precision loses the width.
+    add = m.Vertices.AddPoint3d if site_origin([np.asarray(vertices)]).any() else m.Vertices.Add
     for p in vertices:
-        m.Vertices.Add(*map(float, p))
+        add(*map(float, p))
     for a, b, c in faces:
         m.Faces.AddFace(int(a), int(b), int(c))
     for c in colours:
