@@ -106,6 +106,17 @@ def test_meshes_stresses_and_utilisation(result):
     assert u["A"]["torsion"].max() > 0
 
 
+def test_a_stage_not_run_is_a_key_error_naming_the_stages_run(result):
+    # Was a bare KeyError('III') from stresses/utilisation/force_balance of a partial run.
+    partial = interlace.Result(result.design, {"I": result.stages["I"]})
+    for call in (partial.stresses, partial.utilisation, partial.force_balance, partial.balance_warnings):
+        with pytest.raises(KeyError, match=r"'III' is not a rod stage of this result \(stages: I\)"):
+            call("III")
+        with pytest.raises(KeyError, match="the shell stage reports no stresses"):
+            call("shell")
+    assert set(partial.stresses()) == {"A", "B"} and partial.final_stage == "I"
+
+
 def test_strict_json_for_infinite_clearance(tmp_path, result):
     import dataclasses
 

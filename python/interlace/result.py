@@ -305,10 +305,21 @@ class Result:
             raise KeyError(f"stage {stage!r} is not in this result (stages: {', '.join(self.stages)})")
         return list(stage_meshes(self, stage))
 
+    def rod_stage(self, stage: str | None = None) -> StageResult:
+        """A rod stage of this result (default the last); a KeyError naming the stages
+        run for any other (e.g. "III" of a ``stages=("I",)`` run, or "shell", which has
+        no rod stresses or reactions)."""
+        if not stage:
+            return self.final
+        if stage not in self.stages:
+            extra = " (the shell stage reports no stresses or reactions)" if stage == "shell" else ""
+            raise KeyError(f"stage {stage!r} is not a rod stage of this result (stages: {', '.join(self.stages)}){extra}")
+        return self.stages[stage]
+
     def stresses(self, stage: str | None = None) -> dict[str, dict[str, np.ndarray]]:
         """Per panel name, the extreme-fibre stresses (Pa) at its interior vertices in a rod
         stage (default the last): ``weak_axis_bending``, ``strong_axis_bending``, ``torsional_shear``."""
-        st = self.stages[stage] if stage else self.final
+        st = self.rod_stage(stage)
         return {p.name: s.stresses(p) for p, s in zip(self.design.panels, st.panels, strict=True)}
 
     def utilisation(self, stage: str | None = None) -> dict[str, dict[str, np.ndarray]]:
@@ -316,7 +327,7 @@ class Result:
         vertices (the report's rule, :data:`interlace.report.UTILISATION_RULE`)."""
         from .report import bending_utilisation, torsion_utilisation
 
-        st = self.stages[stage] if stage else self.final
+        st = self.rod_stage(stage)
         return {
             p.name: {"bending": bending_utilisation(s, p), "torsion": torsion_utilisation(s, p)}
             for p, s in zip(self.design.panels, st.panels, strict=True)
@@ -329,7 +340,7 @@ class Result:
         :data:`BALANCE_TOLERANCE`), so that no reported force goes unchecked."""
         from .design import GRAVITY
 
-        st = self.stages[stage] if stage else self.final
+        st = self.rod_stage(stage)
         out: dict[str, float] = {}
         for k, p in enumerate(self.design.panels):
             f = np.add(st.reactions[k]["start"]["force"], st.reactions[k]["end"]["force"])
@@ -348,7 +359,7 @@ class Result:
     def balance_warnings(self, stage: str | None = None) -> list[str]:
         """One line per panel whose forces do not balance (beyond :data:`BALANCE_TOLERANCE`
         of the largest force on it)."""
-        st = self.stages[stage] if stage else self.final
+        st = self.rod_stage(stage)
         lines = []
         for k, (name, residual) in enumerate(self.force_balance(stage).items()):
             scale = max(
