@@ -156,3 +156,24 @@ def test_report_rerenders_without_solving(pair_file, tmp_path):
     assert (out / "report.json").read_text() == before
     r = run("report", tmp_path / "empty")
     assert r.returncode == 2 and "has no result.json" in r.stderr
+
+
+def test_names_the_font_cannot_show_draw_without_a_screen_of_warnings(tmp_path):
+    # CJK, an emoji and a 100-character name: matplotlib warned "Glyph ... missing from
+    # font" and "Tight layout not applied" at every draw, ~25 warnings with source lines.
+    doc = {
+        "name": "名前 🌲",
+        "panels": [
+            panel("板 1", 5.0, (0, 0, 0), (4, 0, 0), 12),
+            panel("🌲", 5.0, (0, 1, 0), (4, 1, 0), 12),
+            panel("a" * 100, 5.0, (0, 2, 0), (4, 2, 0), 12),
+        ],
+    }
+    path = tmp_path / "names.json"
+    path.write_text(json.dumps(doc, ensure_ascii=False), encoding="utf-8")
+    out = tmp_path / "o"
+    for r in (run("run", path, "--out", out, "--quiet", "--shell", "never"), run("report", out)):
+        assert r.returncode == 0, r.stderr
+        assert "Warning" not in r.stderr, r.stderr
+    assert (out / "figures" / "panel_板_1.png").is_file()
+    assert "| 板 1 |" in (out / "report.md").read_text(encoding="utf-8")

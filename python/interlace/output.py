@@ -36,6 +36,7 @@ from types import TracebackType
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from .errors import DesignError, SolveError, short
+from .names import quiet_text
 from .result import Result, dumps, write_atomic
 
 if TYPE_CHECKING:
@@ -443,7 +444,7 @@ def _run(todo: list[Job], timings: dict[str, float] | None) -> None:
     """Runs the jobs in order; ``timings[group]`` receives the summed seconds of its jobs."""
     clock = _Clock(timings)
     for group, job in todo:
-        with clock(group):
+        with clock(group), quiet_text():
             job()
 
 
@@ -811,7 +812,7 @@ def _take_jobs(todo: list[Job], queue: int, timings: dict[str, float] | None) ->
     while len(taken := os.read(queue, 2)) == 2:
         group, job = todo[int.from_bytes(taken, "big")]
         try:
-            with clock(group):
+            with clock(group), quiet_text():
                 job()
         except BaseException:
             while os.read(queue, 1 << 16):

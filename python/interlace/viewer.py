@@ -114,12 +114,14 @@ class LiveSolver:
 def _diagram_image(result: Result) -> np.ndarray:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+    from .names import quiet_text
     from .plots import diagram
 
-    fig = diagram(result)
-    fig.set_dpi(70)
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
+    with quiet_text():
+        fig = diagram(result)
+        fig.set_dpi(70)
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
