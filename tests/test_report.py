@@ -418,3 +418,12 @@ def test_json_files_are_json_modules_own_text_byte_for_byte(result, out):
     assert indented({1: "a"}) is None  # a key that is no string: left to json
     with pytest.raises(TypeError, match="not JSON serializable"):
         indented({"a": object()})
+
+
+def test_markdown_numbers_have_no_negative_zero_and_points_no_s_of_one():
+    # The shell table printed "coupling (J) | -0"; a handle at a vertex read "11 + 1.000".
+    assert report._num(-0.0) == report._num(0.0) == "0"
+    assert report._num(-1.5e-7) == "-1.500e-07" and report._num(2.5) == "2.5"
+    assert report._point({"over_point": [11, 0.99999999]}, "over") == "12 + 0.000"
+    assert report._point({"over_point": [11, 0.25]}, "over") == "11 + 0.250"
+    assert report._point({"under_point": [0, 0.0]}, "under") == "0 + 0.000"

@@ -33,8 +33,10 @@ def _point(o: dict[str, Any], role: str) -> str:
     """A coupled point as "edge + s" (s along the edge); a result written
     before the points has only the vertex."""
     if f"{role}_point" in o:
-        e, t = o[f"{role}_point"]
-        return f"{int(e)} + {float(t):.3f}"
+        e, t = int(o[f"{role}_point"][0]), float(o[f"{role}_point"][1])
+        if round(t, 3) >= 1.0:  # the next edge's start: "12 + 0.000", not "11 + 1.000"
+            e, t = e + 1, t - 1.0
+        return f"{e} + {max(t, 0.0):.3f}"
     return str(o[f"{role}_vertex"])
 
 
@@ -160,7 +162,9 @@ def _num(x: Any, digits: int = 4) -> str:
     if isinstance(x, float):
         if not math.isfinite(x):
             return str(x)
-        return f"{x:.{digits}g}" if x == 0 or 1e-3 <= abs(x) < 1e6 else f"{x:.{digits - 1}e}"
+        if x == 0:
+            return "0"  # also -0.0, which printed as "-0"
+        return f"{x:.{digits}g}" if 1e-3 <= abs(x) < 1e6 else f"{x:.{digits - 1}e}"
     return str(x)
 
 
