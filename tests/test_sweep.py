@@ -67,6 +67,19 @@ def spec(*axis, **extra):
             "timeout: -1 is not allowed: must be > 0",
         ),
         ({"base": "nope.json", "axes": [{"crossings": {}}]}, "nope.json: no such file"),
+        # Without bound: 10⁹ evenly spaced values or samples were made before anything ran.
+        (
+            {"base": TREFOIL, "axes": [{"param": "material.E", "range": {"start": 7e9, "stop": 9e9, "num": 10**9}}]},
+            "axes[0].range.num: 1000000000 is not allowed: must be ≤ 100000",
+        ),
+        (
+            {"base": TREFOIL, "axes": [{"sample": {"n": 10**8, "params": {"material.E": [7e9, 9e9]}}}]},
+            "axes[0].sample.n: 100000000 is not allowed: must be ≤ 100000",
+        ),
+        (
+            {"base": TREFOIL, "axes": [{"param": "material.E", "values": [float("nan")]}]},
+            "axes[0].values[0]: nan is not allowed: numbers must be finite",
+        ),
     ],
 )
 def test_bad_sweep_files_name_the_path_and_value(data, message):
@@ -244,6 +257,22 @@ def test_store_writes_a_variant_once(tmp_path):
     (tmp_path / "variants" / ".staging-x-1").mkdir()
     assert store.clean_staging(tmp_path) == 1
     assert sorted(p.name for p in (tmp_path / "variants").iterdir()) == ["k"]
+
+
+def test_cli_refuses_nan_in_a_sweep_file_with_exit_2(tmp_path):
+    # json.loads read NaN, and the run ended as an internal error (exit 1).
+    import subprocess
+    import sys
+
+    bad = tmp_path / "nan.json"
+    bad.write_text(json.dumps({"base": TREFOIL, "axes": [{"param": "material.E", "values": [0.0]}]}).replace("0.0", "NaN"))
+    r = subprocess.run(
+        [sys.executable, "-m", "interlace", "sweep", str(bad), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip() == f"error: {bad}: NaN is not allowed: JSON numbers must be finite"
 
 
 def test_cli_prints_the_sweep_schema_and_rejects_a_bad_file(tmp_path):

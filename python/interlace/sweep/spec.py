@@ -15,7 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..design import Design, _json_path
+from ..design import LIMITS, Design, _check_finite, _Errors, _json_path, parse_json, read_text_bounded
 from ..design import from_dict as design_from_dict
 from ..design import load as load_design
 from ..errors import DesignError
@@ -113,6 +113,9 @@ def _check_schema(data: Any) -> None:
 
     if not isinstance(data, dict):
         raise DesignError("(root)", f"a sweep file is a JSON object, not {type(data).__name__}", None)
+    problems = _Errors()
+    _check_finite(data, problems)  # a dict from Python may hold nan or inf
+    problems.raise_if_any()
     _unknown_keys(data, schema(), "")
     validator = jsonschema.Draft202012Validator(schema())
     errors = list(validator.iter_errors(data))
@@ -208,14 +211,7 @@ def from_dict(data: Any, base_dir: str | Path = ".") -> Spec:
 def load(path: str | Path) -> Spec:
     """Reads and validates a sweep file."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DesignError(str(p), "no such file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise DesignError(str(p), f"cannot read the file ({e})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise DesignError(str(p), f"not valid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
-    return from_dict(data, p.parent)
+    # A design file's limits: a regular file of at most 10 MB, strict JSON (no NaN, which
+    # ended the run as an internal error), numbers of at most 40 characters.
+    text = read_text_bounded(p, LIMITS["file_bytes"])
+    return from_dict(parse_json(text, str(p)), p.parent)
