@@ -427,3 +427,22 @@ def test_markdown_numbers_have_no_negative_zero_and_points_no_s_of_one():
     assert report._point({"over_point": [11, 0.99999999]}, "over") == "12 + 0.000"
     assert report._point({"over_point": [11, 0.25]}, "over") == "11 + 0.250"
     assert report._point({"under_point": [0, 0.0]}, "under") == "0 + 0.000"
+
+
+def test_the_energy_table_adds_up_to_the_stage_energy(out, saved):
+    # A panel's energy leaves out its clamped ends' half cells (the shape between its end
+    # vertices); the table's panel rows summed to 0.6-6 % less than the stage's energy
+    # with no row saying where the rest was.
+    md = (out / "report.md").read_text(encoding="utf-8")
+    table = md.split("### Elastic energy", 1)[1].split("\n\n", 2)[1].splitlines()
+    head = [c.strip() for c in table[0].strip("|").split("|")]
+    rows = {r.strip("|").split("|")[0].strip(): [float(c) for c in r.strip("|").split("|")[1:]] for r in table[2:]}
+    stage = saved["stages"]["III"]
+    panels = [p["name"] for p in stage["panels"]]
+    assert list(rows) == [*panels, "support clamps", "stage III"]
+    for i, term in enumerate(h.removesuffix(" (J)") for h in head[1:]):
+        assert rows["stage III"][i] == pytest.approx(stage["energy"][term], rel=1e-3)
+        assert sum(rows[n][i] for n in [*panels, "support clamps"]) == pytest.approx(
+            stage["energy"][term], rel=2e-3, abs=1e-3
+        )
+    assert rows["support clamps"][head.index("total (J)") - 1] > 0  # twisted ends store energy there

@@ -264,10 +264,23 @@ def render_markdown(rep: dict[str, Any]) -> str:
     lines += [line for w in rep.get("warnings", []) for line in (f"**Warning:** {w}.", "")]
     terms = list(dict.fromkeys([*(k for p in panels for k in p["energy"] if k != "total"), "total"]))
     lines += ["### Elastic energy", ""]
+    # A panel's row is the energy of its shape between its end vertices; the clamps hold
+    # the rest, at the supports' half cells (up to 6 % of a stage's energy with twisted
+    # ends): shown, so that the column sums are the stage's energies.
+    whole = rep["stages"][final]["energy"]
+    clamps = [whole.get(t, 0.0) - sum(p["energy"].get(t, 0.0) for p in panels) for t in terms]
     lines += _table(
         ["Panel"] + [f"{t} (J)" for t in terms],
-        [[p["name"]] + [p["energy"].get(t) for t in terms] for p in panels],
+        [[p["name"]] + [p["energy"].get(t) for t in terms] for p in panels]
+        + [["support clamps"] + [c if abs(c) > 1e-9 * max(abs(whole.get("total", 0.0)), 1e-300) else 0.0 for c in clamps]]
+        + [[f"stage {final}"] + [whole.get(t) for t in terms]],
     )
+    lines += [
+        "A panel's energy is that of its shape between its two end vertices; the support "
+        f"clamps' row is the rest of stage {final}'s energy, stored where each clamped end "
+        "meets its support's frame.",
+        "",
+    ]
     lines += ["### Support reactions", "", "Force and moment the support exerts on the panel.", ""]
     rows = []
     for p in panels:
