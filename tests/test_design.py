@@ -64,6 +64,22 @@ def test_round_trip_through_json():
     assert again == d
 
 
+def test_a_design_of_numpy_numbers_writes_its_json():
+    # np.float32 and np.int64 validated, then design.to_json() (and result.json) raised
+    # "Object of type float32 is not JSON serializable".
+    m = interlace.Material(E=np.float32(9e9), nu=np.float64(0.3), rho=np.int64(450))
+    a = interlace.Panel("A", np.float32(8.0), np.float32(0.25), np.float64(0.015), np.zeros(3), np.array([6.0, 0, 0]),
+                        edges=np.int64(16), twist_deg=np.array([10.0, -10.0], dtype=np.float32), material=m)
+    b = interlace.Panel("B", 8.0, 0.25, 0.015, (3, -3, 0), (3, 3, 0), edges=16)
+    o = interlace.Overlap("A", "B", handle=np.array([3.0, 0.0, 2.3]), offset=np.float32(0.2))
+    d = interlace.Design(panels=(a, b), overlaps=(o,), material=m, handle_tolerance=np.float32(0.1),
+                         shell=interlace.design.ShellSettings(rows=np.int64(5)))
+    again = from_dict(json.loads(d.to_json()))
+    assert again.panels[0].edges == 16 and type(d.panels[0].edges) is int
+    assert again.panels[0].length == 8.0 and again.overlaps[0].offset == pytest.approx(0.2)
+    assert again.material.rho == 450 and again.shell.rows == 5
+
+
 def test_per_panel_material_override():
     data = base()
     data["panels"][1]["material"] = {"E": 1.1e10}

@@ -61,6 +61,15 @@ LIMITS: dict[str, Any] = {
 MAX_ERRORS_SHOWN = 30
 
 
+def _plain_numbers(obj: Any) -> None:
+    """Numpy scalars in a frozen dataclass's fields as Python numbers: a design built from
+    numpy values (np.float32(8.0), np.int64(16)) validated but failed at to_json()."""
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, np.generic):
+            object.__setattr__(obj, f.name, v.item())
+
+
 @dataclass(frozen=True)
 class Material:
     """Linear elastic, isotropic section material (Pa, kg/m³)."""
@@ -71,6 +80,9 @@ class Material:
     f_m: float = 24.0e6  # GL24h characteristic bending strength
     f_v: float = 3.5e6  # GL24h characteristic shear strength
     torsion: str = "thin_strip"
+
+    def __post_init__(self) -> None:
+        _plain_numbers(self)
 
     @property
     def G(self) -> float:
@@ -104,6 +116,7 @@ class Panel:
     material: Material = field(default_factory=Material)
 
     def __post_init__(self) -> None:
+        _plain_numbers(self)
         for name in ("start", "end", "twist_deg"):
             object.__setattr__(self, name, _vec(getattr(self, name)))
 
@@ -147,6 +160,7 @@ class Overlap:
     connector_diameter: float | None = None  # m, the drilled hole; None: fabrication's default
 
     def __post_init__(self) -> None:
+        _plain_numbers(self)
         object.__setattr__(self, "handle", _vec(self.handle))
 
 
@@ -155,6 +169,9 @@ class ShellSettings:
     mode: str = "auto"
     rows: int | None = None
     max_steps: int | None = None
+
+    def __post_init__(self) -> None:
+        _plain_numbers(self)
 
 
 @dataclass(frozen=True)
@@ -173,6 +190,7 @@ class Design:
     description: str = ""
 
     def __post_init__(self) -> None:
+        _plain_numbers(self)
         for name in ("panels", "overlaps"):
             v = getattr(self, name)
             if isinstance(v, list):
