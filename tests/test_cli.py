@@ -102,6 +102,15 @@ def test_bad_ipopt_options(pair_file, tmp_path):
     assert r.returncode == 2 and "'tol' is not KEY=VALUE" in r.stderr
     assert not (tmp_path / "o" / "result.json").exists()
 
+@pytest.mark.parametrize("value", ["nan", "inf", "1e400", "NaN"])
+def test_a_non_finite_ipopt_number_is_refused(value):
+    # IPOPT took tol=nan or tol=inf and the run went on as if no tolerance were given.
+    from interlace.cli import parse_ipopt
+
+    with pytest.raises(interlace.DesignError, match=f"--ipopt: 'tol={value}': {value} is not a finite number"):
+        parse_ipopt([f"tol={value}"])
+    assert parse_ipopt(["tol=1e-10", "mu_strategy=adaptive"]) == {"tol": 1e-10, "mu_strategy": "adaptive"}
+
 
 def test_solver_failure_exit_3_keeps_last_iterate_and_no_result(pair_file, tmp_path):
     out = tmp_path / "o"

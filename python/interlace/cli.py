@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -39,7 +40,11 @@ def parse_ipopt(pairs: list[str]) -> dict[str, Any]:
         key, sep, value = pair.partition("=")
         if not sep or not key.strip() or not value.strip():
             raise DesignError("--ipopt", f"{short(pair)} is not KEY=VALUE (e.g. --ipopt tol=1e-10)", pair)
-        out[key.strip()] = _typed(value.strip())
+        typed = _typed(value.strip())
+        if isinstance(typed, float) and not math.isfinite(typed):
+            # IPOPT takes nan and inf for a tolerance and runs on as if it were not given.
+            raise DesignError("--ipopt", f"{short(pair)}: {value.strip()} is not a finite number", pair)
+        out[key.strip()] = typed
     return out
 
 
