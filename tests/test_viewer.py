@@ -205,3 +205,23 @@ def test_the_controls_span_every_twist_and_offset_a_design_may_hold():
         assert v.design_from_controls() == d
     finally:
         v.stop()
+
+
+def test_interlace_view_of_a_design_whose_stage_iii_fails_is_exit_3(tmp_path):
+    # The first solve's SolveError reached the CLI's last line of defence: "internal
+    # error: SolveError ... (run with --debug for a traceback)", exit 1.
+    import subprocess
+    import sys
+
+    d = crossing().with_overlap(0, kind="vertical", offset=7.0)  # 7 m apart: no shape reaches it
+    path = tmp_path / "far.json"
+    path.write_text(d.to_json())
+    r = subprocess.run(
+        [sys.executable, "-m", "interlace", "view", str(path), "--port", str(_free_port())],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 3, r.stderr
+    assert r.stderr.strip().startswith("error: stage III failed: IPOPT status")
+    assert "internal error" not in r.stderr

@@ -471,6 +471,11 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"error: {e}" if "\n" not in str(e) else f"error: {len(e.errors)} problems:\n{e}", file=sys.stderr)
         return 2
+    except SolveError as e:  # `view`'s first solve (`run` handles its own, saving the iterate)
+        if args.debug:
+            raise
+        print(f"error: {e}", file=sys.stderr)
+        return 130 if isinstance(e, Interrupted) else 3
     except KeyboardInterrupt:
         print("\ninterrupted", file=sys.stderr)
         return 130
