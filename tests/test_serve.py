@@ -221,3 +221,27 @@ def test_meshes_in_site_coordinates_keep_their_width():
     for mesh, m in zip(surfaces, panel_meshes(result, "final"), strict=True):
         v = np.array([[p.X, p.Y, p.Z] for p in mesh.Vertices.ToPoint3dArray()])
         assert np.abs(v - m.vertices).max() < 1e-9
+
+
+@pytest.mark.parametrize("how", ["in use", "no such host", "no such port"])
+def test_interlace_serve_where_it_cannot_listen_is_exit_2(how):
+    # Was "internal error: OSError: [Errno 98] Address already in use", exit 1.
+    import socket
+    import subprocess
+    import sys
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        args = {
+            "in use": ["--port", str(port)],
+            "no such host": ["--host", "256.1.1.1", "--port", "0"],
+            "no such port": ["--port", "70000"],
+        }[how]
+        r = subprocess.run(
+            [sys.executable, "-m", "interlace", "serve", *args], capture_output=True, text=True, timeout=120
+        )
+    assert r.returncode == 2, r.stderr
+    assert "internal error" not in r.stderr
+    assert ("cannot listen on" in r.stderr) if how != "no such port" else ("'70000' is not a port" in r.stderr)

@@ -225,3 +225,13 @@ def test_interlace_view_of_a_design_whose_stage_iii_fails_is_exit_3(tmp_path):
     assert r.returncode == 3, r.stderr
     assert r.stderr.strip().startswith("error: stage III failed: IPOPT status")
     assert "internal error" not in r.stderr
+
+
+def test_a_host_this_machine_cannot_listen_on_is_a_design_error_at_once():
+    # viser tries the next port after any failure to bind: `interlace view --host
+    # 256.1.1.1` tried ports for ever without a word.
+    for host in ("256.1.1.1", "8.8.8.8"):
+        t0 = time.monotonic()
+        with pytest.raises(interlace.DesignError, match=f"--host: '{host}': cannot listen there"):
+            Viewer(crossing(), host=host, port=0)
+        assert time.monotonic() - t0 < 30

@@ -236,7 +236,12 @@ def _add_json(p: argparse.ArgumentParser) -> None:
 def _cmd_serve(args: argparse.Namespace) -> int:
     from .serve import make_server
 
-    server = make_server(args.host, args.port)
+    try:
+        server = make_server(args.host, args.port)
+    except OSError as e:  # in use, not this machine's address, or a host name that resolves to none
+        raise DesignError(
+            "--host/--port", f"cannot listen on {args.host}:{args.port} ({e.strerror or e})", args.port
+        ) from None
     host, port = server.server_address[:2]
     host = host.decode() if isinstance(host, bytes) else host
     print(
@@ -250,12 +255,23 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _port(value: str) -> int:
+    """A TCP port, 0-65535 (0: any free one)."""
+    try:
+        port = int(value)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a port (0 to 65535)")
+    return port
+
+
 def _add_serve(sub: Any) -> None:
     p = sub.add_parser("serve", help="serve the solve as a Grasshopper Hops endpoint")
     p.add_argument(
         "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, this machine only)"
     )
-    p.add_argument("--port", type=int, default=5000, help="port (default 5000, Hops' usual)")
+    p.add_argument("--port", type=_port, default=5000, help="port (default 5000, Hops' usual)")
     p.set_defaults(func=_cmd_serve)
 
 
@@ -273,7 +289,7 @@ def _add_view(sub: Any) -> None:
     p.add_argument(
         "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, this machine only)"
     )
-    p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    p.add_argument("--port", type=_port, default=8080, help="port (default 8080)")
     p.add_argument("--edges", type=int, help="override every panel's number of edges (coarser is livelier)")
     p.set_defaults(func=_cmd_view)
 

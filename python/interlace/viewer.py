@@ -149,12 +149,27 @@ def numbers_markdown(result: Result, seconds: float | None = None) -> str:
     return "\n".join(lines)
 
 
+def _check_host(host: str) -> None:
+    """A DesignError unless this machine can listen on ``host``: viser tries the next port
+    after any failure to bind, so a host name that resolves to no address (or to another
+    machine's) made `interlace view` try ports for ever, silently."""
+    import socket
+
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)[0]
+        with socket.socket(family, kind, proto) as s:
+            s.bind(address)
+    except OSError as e:
+        raise DesignError("--host", f"{host!r}: cannot listen there ({e.strerror or e})", host) from None
+
+
 class Viewer:
     """The viser server with the scene and the controls of one design."""
 
     def __init__(self, design: Design, host: str = "127.0.0.1", port: int = 8080) -> None:
         import viser
 
+        _check_host(host)
         self.lock = threading.Lock()
         self.solver = LiveSolver(design)
         self.solves = 1  # solves done (for tests and the status line)
