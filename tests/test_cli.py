@@ -102,6 +102,14 @@ def test_bad_ipopt_options(pair_file, tmp_path):
     assert r.returncode == 2 and "'tol' is not KEY=VALUE" in r.stderr
     assert not (tmp_path / "o" / "result.json").exists()
 
+def test_shell_always_without_stage_iii_is_refused(pair_file, tmp_path):
+    # --stages I,II --shell always ran without a shell stage, exit 0: the flag did nothing.
+    r = run("run", pair_file, "--out", tmp_path / "o", "--stages", "I,II", "--shell", "always")
+    assert r.returncode == 2
+    assert r.stderr.strip() == "error: --shell: always needs stage III: --stages I,II ends before it (give --stages I,II,III)"
+    assert not (tmp_path / "o").exists()
+
+
 @pytest.mark.parametrize("value", ["nan", "inf", "1e400", "NaN"])
 def test_a_non_finite_ipopt_number_is_refused(value):
     # IPOPT took tol=nan or tol=inf and the run went on as if no tolerance were given.

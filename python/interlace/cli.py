@@ -154,6 +154,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.edges is not None:
         design = design.with_edges(args.edges)
     stages = parse_stages(args.stages)
+    if args.shell == "always" and "III" not in stages:
+        # The shell stage starts from Stage III's shape: without it the flag did nothing.
+        raise DesignError(
+            "--shell", f"always needs stage III: --stages {','.join(stages)} ends before it (give --stages I,II,III)"
+        )
     options = parse_ipopt(args.ipopt or [])
     if args.time_limit is not None and not args.time_limit > 0:
         raise DesignError("--time-limit", f"{args.time_limit!r} is not allowed: must be > 0 seconds")
