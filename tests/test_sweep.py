@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -293,4 +294,21 @@ def test_cli_prints_the_sweep_schema_and_rejects_a_bad_file(tmp_path):
         "error: axes[0].param: 'overlaps[0].ofset': no field 'ofset' in overlaps[0] "
         "(fields here: connector_diameter, handle, kind, offset, over, under); did you mean 'offset'?"
     ]
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        ({"workers": -2}, "workers: -2 is not allowed"),  # started no cluster and waited for ever
+        ({"workers": 0}, "workers: 0 is not allowed"),
+        ({"memory_limit": "abc"}, "memory_limit: 'abc' is not a memory size"),  # was an internal error
+        ({"timeout": -1.0}, "timeout: -1.0 is not allowed"),
+        ({"timeout": float("nan")}, "timeout: nan is not allowed"),
+    ],
+)
+def test_bad_cluster_and_timeout_arguments_are_refused_before_anything_starts(tmp_path, kw, message):
+    spec = {"base": TREFOIL, "edges": 8, "shell": "never", "axes": [{"param": "material.E", "values": [8e9]}]}
+    with pytest.raises(DesignError, match=re.escape(message)):
+        interlace.sweep(spec, tmp_path / "o", progress=None, **kw)
     assert not (tmp_path / "o").exists()

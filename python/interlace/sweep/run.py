@@ -138,6 +138,29 @@ def input_columns(spec: Spec) -> list[str]:
     return cols
 
 
+def _check_arguments(workers: Any, memory_limit: Any, timeout: Any) -> None:
+    """The LocalCluster's and the variants' limits, before anything starts: a negative
+    worker count started no cluster and waited for ever, a memory limit that is no size
+    was an internal error, a timeout of -1 or nan was taken."""
+    if workers is not None and not (isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1):
+        raise DesignError("workers", f"{workers!r} is not allowed: a LocalCluster needs at least 1 worker", workers)
+    if memory_limit is not None and memory_limit != "auto":
+        from dask.utils import parse_bytes
+
+        try:
+            size = parse_bytes(memory_limit)
+        except (ValueError, TypeError):
+            size = 0
+        if not size > 0:
+            raise DesignError(
+                "memory_limit", f"{memory_limit!r} is not a memory size (e.g. 2GB, 500MiB or auto)", memory_limit
+            )
+    if timeout is not None and not (
+        isinstance(timeout, int | float) and not isinstance(timeout, bool) and math.isfinite(timeout) and timeout > 0
+    ):
+        raise DesignError("timeout", f"{timeout!r} is not allowed: seconds per variant, a finite number > 0", timeout)
+
+
 def run(
     spec: Spec,
     out: str | Path,
@@ -153,6 +176,7 @@ def run(
     """Runs (or resumes) a sweep into ``out`` and returns its table."""
     from distributed import wait
 
+    _check_arguments(workers, memory_limit, timeout)
     out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     (out / "variants").mkdir(exist_ok=True)
