@@ -102,6 +102,23 @@ def test_bad_ipopt_options(pair_file, tmp_path):
     assert r.returncode == 2 and "'tol' is not KEY=VALUE" in r.stderr
     assert not (tmp_path / "o" / "result.json").exists()
 
+def test_shell_always_without_stage_iii_is_refused(pair_file, tmp_path):
+    # --stages I,II --shell always ran without a shell stage, exit 0: the flag did nothing.
+    r = run("run", pair_file, "--out", tmp_path / "o", "--stages", "I,II", "--shell", "always")
+    assert r.returncode == 2
+    assert r.stderr.strip() == "error: --shell: always needs stage III: --stages I,II ends before it (give --stages I,II,III)"
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "1e400", "NaN"])
+def test_a_non_finite_ipopt_number_is_refused(value):
+    # IPOPT took tol=nan or tol=inf and the run went on as if no tolerance were given.
+    from interlace.cli import parse_ipopt
+
+    with pytest.raises(interlace.DesignError, match=f"--ipopt: 'tol={value}': {value} is not a finite number"):
+        parse_ipopt([f"tol={value}"])
+    assert parse_ipopt(["tol=1e-10", "mu_strategy=adaptive"]) == {"tol": 1e-10, "mu_strategy": "adaptive"}
+
 
 def test_solver_failure_exit_3_keeps_last_iterate_and_no_result(pair_file, tmp_path):
     out = tmp_path / "o"
@@ -156,3 +173,24 @@ def test_report_rerenders_without_solving(pair_file, tmp_path):
     assert (out / "report.json").read_text() == before
     r = run("report", tmp_path / "empty")
     assert r.returncode == 2 and "has no result.json" in r.stderr
+
+
+def test_names_the_font_cannot_show_draw_without_a_screen_of_warnings(tmp_path):
+    # CJK, an emoji and a 100-character name: matplotlib warned "Glyph ... missing from
+    # font" and "Tight layout not applied" at every draw, ~25 warnings with source lines.
+    doc = {
+        "name": "名前 🌲",
+        "panels": [
+            panel("板 1", 5.0, (0, 0, 0), (4, 0, 0), 12),
+            panel("🌲", 5.0, (0, 1, 0), (4, 1, 0), 12),
+            panel("a" * 100, 5.0, (0, 2, 0), (4, 2, 0), 12),
+        ],
+    }
+    path = tmp_path / "names.json"
+    path.write_text(json.dumps(doc, ensure_ascii=False), encoding="utf-8")
+    out = tmp_path / "o"
+    for r in (run("run", path, "--out", out, "--quiet", "--shell", "never"), run("report", out)):
+        assert r.returncode == 0, r.stderr
+        assert "Warning" not in r.stderr, r.stderr
+    assert (out / "figures" / "panel_板_1.png").is_file()
+    assert "| 板 1 |" in (out / "report.md").read_text(encoding="utf-8")

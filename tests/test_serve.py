@@ -10,7 +10,7 @@ import urllib.request
 import numpy as np
 import pytest
 import rhino3dm as r3
-from export_case import crossing
+from export_case import crossing, site
 
 import interlace
 from interlace.export import panel_meshes
@@ -136,6 +136,51 @@ def test_a_bad_design_comes_back_as_a_hops_error_naming_the_field(url):
     )
     assert status == 500
     assert any("panels[1].thickness: -1 is not allowed: must be > 0" in e for e in doc["errors"])
+    # The message alone: ghhops-server appended the handler's traceback to it.
+    assert doc["errors"] == ["panels[1].thickness: -1 is not allowed: must be > 0"]
+
+
+def test_bad_stages_lines_and_json_come_back_as_their_message_alone(url):
+    design = crossing().to_json()
+    status, doc = _post(
+        url,
+        "/interlace",
+        [
+            _tree("Design", "System.String", [design]),
+            _tree("Stages", "System.String", ["II"]),
+            _tree("Shell", "System.String", ["never"]),
+        ],
+    )
+    assert (status, doc["errors"]) == (500, ["stages: ['II']: stages run in order from I (I; I,II; I,II,III)"])
+    status, doc = _post(
+        url,
+        "/interlace",
+        [
+            _tree("Design", "System.String", ["{"]),
+            _tree("Stages", "System.String", ["I"]),
+            _tree("Shell", "System.String", ["never"]),
+        ],
+    )
+    assert status == 500 and doc["errors"][0].startswith("Design: not valid JSON")
+    lines = [{"From": {"X": 0, "Y": 0, "Z": 0}, "To": {"X": 6, "Y": 0, "Z": 0}}]
+    status, doc = _post(
+        url,
+        "/interlace_lines",
+        [
+            _tree("Lines", "Rhino.Geometry.Line", lines),
+            _tree("LengthRatio", "System.Double", [0.5]),  # shorter than its span
+            _tree("Width", "System.Double", [0.24]),
+            _tree("Thickness", "System.Double", [0.015]),
+            _tree("Edges", "System.Int32", [16]),
+            _tree("TwistStart", "System.Double", [0.0]),
+            _tree("TwistEnd", "System.Double", [0.0]),
+            _tree("Overlaps", "System.String", ["[]"]),
+            _tree("Shell", "System.String", ["never"]),
+        ],
+    )
+    assert status == 500 and len(doc["errors"]) == 1, doc
+    assert doc["errors"][0].startswith("panels[0].end: span |end − start| = 6 m must be shorter than length 3 m")
+    assert "File " not in doc["errors"][0]
 
 
 def test_interlace_serve_answers_on_loopback():
@@ -165,3 +210,38 @@ def test_interlace_serve_answers_on_loopback():
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_meshes_in_site_coordinates_keep_their_width():
+    # rhino3dm's Vertices.Add holds single precision: 0.5 m steps at a northing of 5e6 m.
+    from interlace.serve import outputs
+
+    result = site()
+    _, surfaces, *_ = outputs(result)
+    for mesh, m in zip(surfaces, panel_meshes(result, "final"), strict=True):
+        v = np.array([[p.X, p.Y, p.Z] for p in mesh.Vertices.ToPoint3dArray()])
+        assert np.abs(v - m.vertices).max() < 1e-9
+
+
+@pytest.mark.parametrize("how", ["in use", "no such host", "no such port"])
+def test_interlace_serve_where_it_cannot_listen_is_exit_2(how):
+    # Was "internal error: OSError: [Errno 98] Address already in use", exit 1.
+    import socket
+    import subprocess
+    import sys
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        args = {
+            "in use": ["--port", str(port)],
+            "no such host": ["--host", "256.1.1.1", "--port", "0"],
+            "no such port": ["--port", "70000"],
+        }[how]
+        r = subprocess.run(
+            [sys.executable, "-m", "interlace", "serve", *args], capture_output=True, text=True, timeout=120
+        )
+    assert r.returncode == 2, r.stderr
+    assert "internal error" not in r.stderr
+    assert ("cannot listen on" in r.stderr) if how != "no such port" else ("'70000' is not a port" in r.stderr)

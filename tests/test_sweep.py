@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +68,19 @@ def spec(*axis, **extra):
             "timeout: -1 is not allowed: must be > 0",
         ),
         ({"base": "nope.json", "axes": [{"crossings": {}}]}, "nope.json: no such file"),
+        # Without bound: 10⁹ evenly spaced values or samples were made before anything ran.
+        (
+            {"base": TREFOIL, "axes": [{"param": "material.E", "range": {"start": 7e9, "stop": 9e9, "num": 10**9}}]},
+            "axes[0].range.num: 1000000000 is not allowed: must be ≤ 100000",
+        ),
+        (
+            {"base": TREFOIL, "axes": [{"sample": {"n": 10**8, "params": {"material.E": [7e9, 9e9]}}}]},
+            "axes[0].sample.n: 100000000 is not allowed: must be ≤ 100000",
+        ),
+        (
+            {"base": TREFOIL, "axes": [{"param": "material.E", "values": [float("nan")]}]},
+            "axes[0].values[0]: nan is not allowed: numbers must be finite",
+        ),
     ],
 )
 def test_bad_sweep_files_name_the_path_and_value(data, message):
@@ -246,6 +260,22 @@ def test_store_writes_a_variant_once(tmp_path):
     assert sorted(p.name for p in (tmp_path / "variants").iterdir()) == ["k"]
 
 
+def test_cli_refuses_nan_in_a_sweep_file_with_exit_2(tmp_path):
+    # json.loads read NaN, and the run ended as an internal error (exit 1).
+    import subprocess
+    import sys
+
+    bad = tmp_path / "nan.json"
+    bad.write_text(json.dumps({"base": TREFOIL, "axes": [{"param": "material.E", "values": [0.0]}]}).replace("0.0", "NaN"))
+    r = subprocess.run(
+        [sys.executable, "-m", "interlace", "sweep", str(bad), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip() == f"error: {bad}: NaN is not allowed: JSON numbers must be finite"
+
+
 def test_cli_prints_the_sweep_schema_and_rejects_a_bad_file(tmp_path):
     import subprocess
     import sys
@@ -264,4 +294,21 @@ def test_cli_prints_the_sweep_schema_and_rejects_a_bad_file(tmp_path):
         "error: axes[0].param: 'overlaps[0].ofset': no field 'ofset' in overlaps[0] "
         "(fields here: connector_diameter, handle, kind, offset, over, under); did you mean 'offset'?"
     ]
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        ({"workers": -2}, "workers: -2 is not allowed"),  # started no cluster and waited for ever
+        ({"workers": 0}, "workers: 0 is not allowed"),
+        ({"memory_limit": "abc"}, "memory_limit: 'abc' is not a memory size"),  # was an internal error
+        ({"timeout": -1.0}, "timeout: -1.0 is not allowed"),
+        ({"timeout": float("nan")}, "timeout: nan is not allowed"),
+    ],
+)
+def test_bad_cluster_and_timeout_arguments_are_refused_before_anything_starts(tmp_path, kw, message):
+    spec = {"base": TREFOIL, "edges": 8, "shell": "never", "axes": [{"param": "material.E", "values": [8e9]}]}
+    with pytest.raises(DesignError, match=re.escape(message)):
+        interlace.sweep(spec, tmp_path / "o", progress=None, **kw)
     assert not (tmp_path / "o").exists()

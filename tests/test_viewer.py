@@ -191,3 +191,47 @@ def test_interlace_view_serves_on_loopback(tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_the_controls_span_every_twist_and_offset_a_design_may_hold():
+    # A design may twist an end by up to one turn and offset an overlap by more than 1 m;
+    # the sliders were fixed at ±180° and 0.005-1 m, and viser refused the initial value
+    # (`interlace view` ended with an internal error).
+    d = crossing().with_panel("A", twist_deg=(270.0, -10.0)).with_overlap(0, offset=1.2)
+    v = Viewer(d, host="127.0.0.1", port=0)
+    try:
+        assert v.twists[0][0].value == 270.0 and v.twists[0][0].min <= -360.0 and v.twists[0][0].max >= 360.0
+        assert v.offsets[0].value == pytest.approx(1.2) and v.offsets[0].max >= 2.0
+        assert v.design_from_controls() == d
+    finally:
+        v.stop()
+
+
+def test_interlace_view_of_a_design_whose_stage_iii_fails_is_exit_3(tmp_path):
+    # The first solve's SolveError reached the CLI's last line of defence: "internal
+    # error: SolveError ... (run with --debug for a traceback)", exit 1.
+    import subprocess
+    import sys
+
+    d = crossing().with_overlap(0, kind="vertical", offset=7.0)  # 7 m apart: no shape reaches it
+    path = tmp_path / "far.json"
+    path.write_text(d.to_json())
+    r = subprocess.run(
+        [sys.executable, "-m", "interlace", "view", str(path), "--port", str(_free_port())],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 3, r.stderr
+    assert r.stderr.strip().startswith("error: stage III failed: IPOPT status")
+    assert "internal error" not in r.stderr
+
+
+def test_a_host_this_machine_cannot_listen_on_is_a_design_error_at_once():
+    # viser tries the next port after any failure to bind: `interlace view --host
+    # 256.1.1.1` tried ports for ever without a word.
+    for host in ("256.1.1.1", "8.8.8.8"):
+        t0 = time.monotonic()
+        with pytest.raises(interlace.DesignError, match=f"--host: '{host}': cannot listen there"):
+            Viewer(crossing(), host=host, port=0)
+        assert time.monotonic() - t0 < 30

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -39,7 +40,11 @@ def parse_ipopt(pairs: list[str]) -> dict[str, Any]:
         key, sep, value = pair.partition("=")
         if not sep or not key.strip() or not value.strip():
             raise DesignError("--ipopt", f"{short(pair)} is not KEY=VALUE (e.g. --ipopt tol=1e-10)", pair)
-        out[key.strip()] = _typed(value.strip())
+        typed = _typed(value.strip())
+        if isinstance(typed, float) and not math.isfinite(typed):
+            # IPOPT takes nan and inf for a tolerance and runs on as if it were not given.
+            raise DesignError("--ipopt", f"{short(pair)}: {value.strip()} is not a finite number", pair)
+        out[key.strip()] = typed
     return out
 
 
@@ -149,6 +154,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.edges is not None:
         design = design.with_edges(args.edges)
     stages = parse_stages(args.stages)
+    if args.shell == "always" and "III" not in stages:
+        # The shell stage starts from Stage III's shape: without it the flag did nothing.
+        raise DesignError(
+            "--shell", f"always needs stage III: --stages {','.join(stages)} ends before it (give --stages I,II,III)"
+        )
     options = parse_ipopt(args.ipopt or [])
     if args.time_limit is not None and not args.time_limit > 0:
         raise DesignError("--time-limit", f"{args.time_limit!r} is not allowed: must be > 0 seconds")
@@ -231,7 +241,12 @@ def _add_json(p: argparse.ArgumentParser) -> None:
 def _cmd_serve(args: argparse.Namespace) -> int:
     from .serve import make_server
 
-    server = make_server(args.host, args.port)
+    try:
+        server = make_server(args.host, args.port)
+    except OSError as e:  # in use, not this machine's address, or a host name that resolves to none
+        raise DesignError(
+            "--host/--port", f"cannot listen on {args.host}:{args.port} ({e.strerror or e})", args.port
+        ) from None
     host, port = server.server_address[:2]
     host = host.decode() if isinstance(host, bytes) else host
     print(
@@ -245,12 +260,23 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _port(value: str) -> int:
+    """A TCP port, 0-65535 (0: any free one)."""
+    try:
+        port = int(value)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a port (0 to 65535)")
+    return port
+
+
 def _add_serve(sub: Any) -> None:
     p = sub.add_parser("serve", help="serve the solve as a Grasshopper Hops endpoint")
     p.add_argument(
         "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, this machine only)"
     )
-    p.add_argument("--port", type=int, default=5000, help="port (default 5000, Hops' usual)")
+    p.add_argument("--port", type=_port, default=5000, help="port (default 5000, Hops' usual)")
     p.set_defaults(func=_cmd_serve)
 
 
@@ -268,7 +294,7 @@ def _add_view(sub: Any) -> None:
     p.add_argument(
         "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, this machine only)"
     )
-    p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    p.add_argument("--port", type=_port, default=8080, help="port (default 8080)")
     p.add_argument("--edges", type=int, help="override every panel's number of edges (coarser is livelier)")
     p.set_defaults(func=_cmd_view)
 
@@ -466,6 +492,11 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"error: {e}" if "\n" not in str(e) else f"error: {len(e.errors)} problems:\n{e}", file=sys.stderr)
         return 2
+    except SolveError as e:  # `view`'s first solve (`run` handles its own, saving the iterate)
+        if args.debug:
+            raise
+        print(f"error: {e}", file=sys.stderr)
+        return 130 if isinstance(e, Interrupted) else 3
     except KeyboardInterrupt:
         print("\ninterrupted", file=sys.stderr)
         return 130

@@ -33,8 +33,10 @@ def _point(o: dict[str, Any], role: str) -> str:
     """A coupled point as "edge + s" (s along the edge); a result written
     before the points has only the vertex."""
     if f"{role}_point" in o:
-        e, t = o[f"{role}_point"]
-        return f"{int(e)} + {float(t):.3f}"
+        e, t = int(o[f"{role}_point"][0]), float(o[f"{role}_point"][1])
+        if round(t, 3) >= 1.0:  # the next edge's start: "12 + 0.000", not "11 + 1.000"
+            e, t = e + 1, t - 1.0
+        return f"{e} + {max(t, 0.0):.3f}"
     return str(o[f"{role}_vertex"])
 
 
@@ -160,7 +162,9 @@ def _num(x: Any, digits: int = 4) -> str:
     if isinstance(x, float):
         if not math.isfinite(x):
             return str(x)
-        return f"{x:.{digits}g}" if x == 0 or 1e-3 <= abs(x) < 1e6 else f"{x:.{digits - 1}e}"
+        if x == 0:
+            return "0"  # also -0.0, which printed as "-0"
+        return f"{x:.{digits}g}" if 1e-3 <= abs(x) < 1e6 else f"{x:.{digits - 1}e}"
     return str(x)
 
 
@@ -260,10 +264,23 @@ def render_markdown(rep: dict[str, Any]) -> str:
     lines += [line for w in rep.get("warnings", []) for line in (f"**Warning:** {w}.", "")]
     terms = list(dict.fromkeys([*(k for p in panels for k in p["energy"] if k != "total"), "total"]))
     lines += ["### Elastic energy", ""]
+    # A panel's row is the energy of its shape between its end vertices; the clamps hold
+    # the rest, at the supports' half cells (up to 6 % of a stage's energy with twisted
+    # ends): shown, so that the column sums are the stage's energies.
+    whole = rep["stages"][final]["energy"]
+    clamps = [whole.get(t, 0.0) - sum(p["energy"].get(t, 0.0) for p in panels) for t in terms]
     lines += _table(
         ["Panel"] + [f"{t} (J)" for t in terms],
-        [[p["name"]] + [p["energy"].get(t) for t in terms] for p in panels],
+        [[p["name"]] + [p["energy"].get(t) for t in terms] for p in panels]
+        + [["support clamps"] + [c if abs(c) > 1e-9 * max(abs(whole.get("total", 0.0)), 1e-300) else 0.0 for c in clamps]]
+        + [[f"stage {final}"] + [whole.get(t) for t in terms]],
     )
+    lines += [
+        "A panel's energy is that of its shape between its two end vertices; the support "
+        f"clamps' row is the rest of stage {final}'s energy, stored where each clamped end "
+        "meets its support's frame.",
+        "",
+    ]
     lines += ["### Support reactions", "", "Force and moment the support exerts on the panel.", ""]
     rows = []
     for p in panels:

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .design import Design, Overlap, Panel, load, validate
+from .design import LIMITS, Design, Overlap, Panel, load, validate
 from .errors import DesignError, SolveError
 from .export import panel_meshes, utilisation_warnings, views
 from .gltf import glb_bytes
@@ -114,12 +114,14 @@ class LiveSolver:
 def _diagram_image(result: Result) -> np.ndarray:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+    from .names import quiet_text
     from .plots import diagram
 
-    fig = diagram(result)
-    fig.set_dpi(70)
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
+    with quiet_text():
+        fig = diagram(result)
+        fig.set_dpi(70)
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
@@ -147,12 +149,27 @@ def numbers_markdown(result: Result, seconds: float | None = None) -> str:
     return "\n".join(lines)
 
 
+def _check_host(host: str) -> None:
+    """A DesignError unless this machine can listen on ``host``: viser tries the next port
+    after any failure to bind, so a host name that resolves to no address (or to another
+    machine's) made `interlace view` try ports for ever, silently."""
+    import socket
+
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)[0]
+        with socket.socket(family, kind, proto) as s:
+            s.bind(address)
+    except OSError as e:
+        raise DesignError("--host", f"{host!r}: cannot listen there ({e.strerror or e})", host) from None
+
+
 class Viewer:
     """The viser server with the scene and the controls of one design."""
 
     def __init__(self, design: Design, host: str = "127.0.0.1", port: int = 8080) -> None:
         import viser
 
+        _check_host(host)
         self.lock = threading.Lock()
         self.solver = LiveSolver(design)
         self.solves = 1  # solves done (for tests and the status line)
@@ -177,10 +194,13 @@ class Viewer:
         self.shell_button.on_click(lambda _: self._run(self.solver.shell, "shell stage"))
         self.numbers = gui.add_markdown(numbers_markdown(self.result))
         self.twists: list[tuple[Any, Any]] = []
+        # The sliders span what a design may hold (a value outside a slider's range is
+        # refused by viser): twists of one turn per end, offsets up to twice the design's.
+        turn = float(LIMITS["twist_deg"])
         with gui.add_folder("end twists (deg)"):
             for p in design.panels:
-                a = gui.add_slider(f"{p.name} start", -180.0, 180.0, 1.0, float(p.twist_deg[0]))
-                b = gui.add_slider(f"{p.name} end", -180.0, 180.0, 1.0, float(p.twist_deg[1]))
+                a = gui.add_slider(f"{p.name} start", -turn, turn, 1.0, float(p.twist_deg[0]))
+                b = gui.add_slider(f"{p.name} end", -turn, turn, 1.0, float(p.twist_deg[1]))
                 a.on_update(self._changed)
                 b.on_update(self._changed)
                 self.twists.append((a, b))
@@ -189,7 +209,11 @@ class Viewer:
         with gui.add_folder("overlaps"):
             for j, o in enumerate(design.overlaps):
                 off = gui.add_slider(
-                    f"{j}: {o.over} > {o.under} offset (m)", 0.005, 1.0, 0.005, float(o.offset)
+                    f"{j}: {o.over} > {o.under} offset (m)",
+                    0.005,
+                    max(1.0, 2.0 * float(o.offset)),
+                    0.005,
+                    float(o.offset),
                 )
                 h = gui.add_vector3(f"{j}: handle (m)", np.asarray(o.handle, dtype=float), step=0.05)
                 off.on_update(self._changed)
