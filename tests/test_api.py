@@ -181,3 +181,17 @@ def test_a_file_that_is_not_a_result_is_named_with_what_is_missing(tmp_path, doc
     (tmp_path / "result.json").write_text(doc if isinstance(doc, str) else json.dumps(doc))
     with pytest.raises(interlace.DesignError, match=re.escape(message)):
         interlace.Result.load(tmp_path)
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+def test_a_non_finite_ipopt_option_is_a_design_error_naming_it(value):
+    # IPOPT takes nan and inf for a tolerance and runs on as if it were not given.
+    d = interlace.load(Path(__file__).resolve().parent.parent / "examples" / "fig2-zero-twist.json")
+    with pytest.raises(interlace.DesignError, match=r"ipopt_options\.tol: .* is not a finite number"):
+        interlace.solve(d, ipopt_options={"tol": value})
+
+
+def test_a_stage_in_lower_case_is_suggested_in_upper_case():
+    d = interlace.load(Path(__file__).resolve().parent.parent / "examples" / "fig2-zero-twist.json")
+    with pytest.raises(interlace.DesignError, match=r"did you mean 'II'\?"):
+        interlace.solve(d, stages=("I", "ii"))

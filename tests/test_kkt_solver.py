@@ -114,7 +114,7 @@ def test_a_default_solver_ipopt_cannot_load_falls_back_to_mumps(monkeypatch: pyt
     "ma27" here, where no HSL library is installed): the stage is solved with MUMPS, and
     MUMPS is the default from then on. A solver the caller chose is not replaced."""
     from interlace import stages
-    from interlace.errors import SolveError
+    from interlace.errors import DesignError
 
     monkeypatch.setitem(stages.DEFAULT_IPOPT, "linear_solver", "ma27")
     d = interlace.load(EXAMPLES / "twisted-truss.json")
@@ -123,11 +123,11 @@ def test_a_default_solver_ipopt_cannot_load_falls_back_to_mumps(monkeypatch: pyt
     assert res["I"].ipopt["status"] == 0
     assert stages.DEFAULT_IPOPT["linear_solver"] == "mumps"
     assert _core.pardiso_calls() == before  # MUMPS solved it
-    with pytest.raises(SolveError) as e:
+    with pytest.raises(DesignError) as e:
         run_stages(d, stages=("I",), ipopt_options={"linear_solver": "ma27"})
-    assert e.value.status == -12
-    # the hint names the solver asked for and the one that always works
-    assert "linear_solver=ma27 is not available" in e.value.hint and "linear_solver=mumps" in e.value.hint
+    # an argument error (exit 2), naming the solver asked for and the one that always works
+    assert e.value.path == "ipopt_options.linear_solver"
+    assert "'ma27' is not available" in str(e.value) and "linear_solver=mumps" in str(e.value)
 
 
 def test_a_failed_search_direction_names_the_other_linear_solver() -> None:

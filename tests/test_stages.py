@@ -184,6 +184,26 @@ def test_stage_three_couplings_hold(crossing_pair, kind):
     assert np.allclose(a.theta[[0, -1]], res.stages["II"].panels[0].theta[[0, -1]], atol=0.05)
 
 
+def test_a_proximity_coupling_whose_points_meet_at_the_start_is_solved():
+    """Two equal untwisted arches crossing at their apex: Stage II puts both coupled points
+    at one place, where the row |v|² = d² has no gradient (IPOPT: locally infeasible at
+    once). The start parts them along the over panel's normal."""
+    d = design(
+        [panel("A", 8.0, (0, 0, 0), (6, 0, 0), 24), panel("B", 8.0, (3, -3, 0), (3, 3, 0), 24)],
+        [{"over": "A", "under": "B", "handle": [3, 0, 2.3], "offset": 0.2, "kind": "proximity"}],
+    )
+    res = interlace.solve(d, stages=("I", "II", "III"))
+    two, three = res.stages["II"], res.stages["III"]
+    (ov,) = three.overlaps
+    a, b = two.panels
+    start = point_position(a.vertices, tuple(ov["over_point"])) - point_position(b.vertices, tuple(ov["under_point"]))
+    assert np.linalg.norm(start) < 1e-9  # the case: the points meet in the Stage II shape
+    assert three.ipopt["status"] in (0, 1)
+    assert three.max_constraint_violation < 1e-8
+    assert ov["distance"] == pytest.approx(0.2, abs=1e-8)
+    assert ov["over_position"][2] > ov["under_position"][2]  # the under panel went under
+
+
 def test_stage_three_over_means_over(crossing_pair):
     """Swapping the order swaps which panel is on top."""
     d = crossing_pair()

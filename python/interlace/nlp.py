@@ -522,10 +522,13 @@ def raise_for_status(
         hint = HINTS.get(outcome.status, "Try other IPOPT options (--ipopt).")
         solver = (options or {}).get("linear_solver")
         if outcome.status == -12 and solver is not None:
-            hint = (
-                f"linear_solver={solver} is not available in this Ipopt (the HSL solvers need HSL's "
-                "own library): use --ipopt linear_solver=mumps, or leave it out for interlace's own "
-                "solver (pardiso)."
+            # The caller's own choice, refused before the first iteration: an argument error.
+            raise DesignError(
+                "ipopt_options.linear_solver",
+                f"{solver!r} is not available in this Ipopt (the HSL solvers need HSL's own "
+                "library): use --ipopt linear_solver=mumps, or leave it out for interlace's own "
+                "solver (pardiso)",
+                solver,
             )
         raise SolveError(stage, outcome.status, outcome.message, hint, last_iterate)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import re
 import time
 from collections.abc import Iterable
@@ -31,7 +32,7 @@ def check_stages(stages: Iterable[str]) -> tuple[str, ...]:
         raise DesignError("stages", "no stage given: run I, I,II or I,II,III", [])
     for s in wanted:
         if s not in STAGE_NAMES:
-            m = difflib.get_close_matches(str(s), STAGE_NAMES, n=1) if isinstance(s, str) else []
+            m = difflib.get_close_matches(str(s).upper(), STAGE_NAMES, n=1) if isinstance(s, str) else []
             hint = f" (did you mean {m[0]!r}?)" if m else ""
             raise DesignError("stages", f"{short(s)} is not a stage{hint}: the stages are I, II, III", s)
     if list(wanted) != list(STAGE_NAMES[: len(wanted)]):
@@ -161,6 +162,10 @@ def solve(
         raise DesignError("shell", f"{short(mode)} is not one of auto, always, never", mode)
     if ipopt_options is not None and not isinstance(ipopt_options, dict):
         raise DesignError("ipopt_options", f"{short(ipopt_options)} is not a dict of IPOPT options")
+    for key, value in (ipopt_options or {}).items():
+        # IPOPT takes nan and inf for a tolerance and runs on as if it were not given.
+        if isinstance(value, float) and not math.isfinite(value):
+            raise DesignError(f"ipopt_options.{key}", f"{value} is not a finite number", value)
     if time_limit is not None and not (isinstance(time_limit, int | float) and time_limit > 0):
         raise DesignError("time_limit", f"{short(time_limit)} is not allowed: must be > 0 seconds", time_limit)
     local, c = local_frame(design)

@@ -568,6 +568,7 @@ class Assembly:
         lb, ub = self.setup_clamped(twist=False)
         self.couplings = self.find_couplings(self.x)
         check_crossing_triangles(self.design, self.couplings)
+        self.part_coincident_points(lb, ub)
         for c in self.couplings:
             o = self.design.overlaps[c.index]
             c.rows = self.system.add_overlap_at(
@@ -575,6 +576,29 @@ class Assembly:
             )
             self.row_keys.append((("coupling", c.index), c.rows))
         return lb, ub
+
+    def part_coincident_points(self, lb: np.ndarray, ub: np.ndarray) -> None:
+        """Moves, in Stage III's start, the under panel of each proximity coupling whose
+        two points coincide there by the offset along the over panel's normal (a bump
+        over the free vertices within two edges of the point). The row |v|² = d² has no
+        gradient at v = 0: two equal arches crossing at their apex, so coupled, ended in
+        IPOPT's "locally infeasible" at once."""
+        for c in self.couplings:
+            o = self.design.overlaps[c.index]
+            if o.kind != "proximity":
+                continue
+            under = self.vertices(self.x, c.under)
+            gap = point_position(self.vertices(self.x, c.over), c.over_point) - point_position(under, c.under_point)
+            if np.linalg.norm(gap) > 1e-6 * o.offset:
+                continue
+            m2 = self.system.frames(self.x, c.over)["m2"]
+            shift = -o.offset * coupling_normal(m2, c.over_point)
+            at = c.under_point[0] + c.under_point[1]  # in edges along the under panel
+            for v in range(len(under)):
+                bump = max(0.0, 1.0 - abs(v - at) / 2.0)
+                idx = self.position_vars(c.under, v)
+                if bump > 0.0 and np.all(lb[idx] < ub[idx]):
+                    self.x[idx] += bump * shift
 
     def start_multipliers(self) -> np.ndarray | None:
         """Multipliers for the current rows from the last solve's, by row key (0 for a
