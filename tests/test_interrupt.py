@@ -96,3 +96,23 @@ def test_sigint_mid_iteration_exits_130_with_the_last_iterate(tmp_path, delay):
     assert len(names) == 1 and names[0].startswith("last_iterate_stage_"), names
     doc = json.loads((out / names[0]).read_text())
     assert len(doc["last_iterate"]["panels"]) == 22
+
+
+def test_a_watch_leaves_an_ignored_sigint_ignored():
+    """A process started with SIGINT ignored (a background job, nohup) keeps ignoring it
+    during a solve, and a watch elsewhere still installs its own handler."""
+    from interlace.interrupt import Watch
+
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with Watch() as w:
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+            assert w.stop_reason() is None
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        with Watch():
+            assert signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, before)

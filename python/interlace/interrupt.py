@@ -39,7 +39,10 @@ class Watch:
     def __enter__(self) -> Watch:
         global _active
         self._outer, _active = _active, self
-        if threading.current_thread() is threading.main_thread() and self._outer is None:
+        main = threading.current_thread() is threading.main_thread()
+        # A process started with SIGINT ignored (a shell's background job, nohup) keeps
+        # ignoring it, as Unix programs do: the solve must not be the one part it stops.
+        if main and self._outer is None and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
             self._previous = signal.signal(signal.SIGINT, self._on_sigint)
             self._installed = True
         return self
