@@ -110,9 +110,14 @@ def test_settle_parts_the_faces_the_pushes_left_overlapping() -> None:
     assert 0 < out["steps"] <= most
     assert out["energy"] < 0.05 * before
     assert np.isclose(out["energy"], float(sim.potential()))
-    # and the static solve reaches rest from there
-    st = S.static_settle(sim, thickness)
+    # and the static solve reaches rest from there, as the pipeline runs it
+    # (settle_and_solve: tried once more from a start relaxed further if the first does
+    # not get there; which of the two does moves with round-off: the first Newton solve
+    # stalled at 1.5e3 N from a Stage III the same to 1e-15 m, reached by the pilot model)
+    sim, thickness, most = _handoff("twisted-truss", "offsets", 1.6)
+    _, st = S.settle_and_solve(sim, thickness, sim.steps + most, most)
     assert st["ok"] and st["at_rest"], st["message"]
+    assert S._faces_apart(sim, thickness) and sim.intersection_count() == 0
 
 
 def test_settle_stops_at_the_first_window_with_the_faces_apart() -> None:

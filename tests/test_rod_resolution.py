@@ -1,25 +1,27 @@
 """Stage III no longer depends on where the vertices fall: the case studies at 0.5×,
 0.75×, 1.5× and 2× their shipped edges solve (couplings anywhere on an edge, the
-handle tolerance relative to the panel) and approach the finest one as the mesh is
-refined. Rod stages only, no shell.
+handle tolerance relative to the panel) and land on the finest one's equilibrium.
+Rod stages only, no shell.
 
 Measured (`python tests/test_rod_resolution.py`; energy relative to 2× the shipped
 edges, at 0.5 / 0.75 / 1 / 1.5×; apex = highest point), with the bending in one
-material frame per vertex, the second-order clamps and second-order couplings (each
+material frame per vertex, the second-order clamps, second-order couplings (each
 point found as the handle's foot on the centreline, placed on the cubic through the
 four vertices around it, the stacked normal blended between the two edges bracketing
-it): trefoil 0.35 / 0.14 / 0.07 / 0.02 %, apex within 0.14 %; pentafoil 0.51 / 0.20 /
-0.10 / 0.02 %, apex within 0.26 %; gridshell 1.66 / 0.09 / 0.10 / 0.10 %, apex −1.17 /
-−0.07 / −0.14 / +0.01 %. The gridshell at 0.5× (25 edges, vertices turning by up to
-1 rad) is outside the asymptotic range; from 0.75× on it is within 0.14 % in both.
-The issue's targets (ISSUE_TARGET_ENERGY / ISSUE_TARGET_APEX at every resolution)
-hold but for the gridshell's apex at 0.5×. Before the second-order couplings (closest
-point of the polyline, chord, the over edge's own m₂: all first order in the edge
-length) the gridshell's apex moved by +0.87 / +2.7 / +0.54 / −0.23 %, not
-monotonically; with per-edge material curvatures the energies were 3.1 / 1.4 / 0.7 /
-0.2, 7.0 / 3.1 / 1.6 / 0.3 and 9.9 / 7.3 / 5.3 / 1.7 % off (docs/rod-accuracy.md).
-With the nearest-vertex pairing the trefoil at 30 edges landed on another equilibrium
-(1408 J against ≈ 615 J).
+it) and Stage III's equilibrium chosen by the pilot model (``stages.stage_three``):
+trefoil 0.35 / 0.14 / 0.07 / 0.02 %, apex within 0.14 %; pentafoil 0.51 / 0.20 / 0.10 /
+0.03 %, apex within 0.26 %; gridshell 0.19 / 0.09 / 0.10 / 0.10 %, apex −0.06 / −0.07 /
+−0.14 / +0.01 %. Without the pilot the gridshell at 0.5× (25 edges) landed on another
+equilibrium, 1.66 % higher in energy with its apex 1.17 % lower and panel X1 half a
+metre away; the 25-edge model has the fine one's equilibrium too (solved from the
+100-edge shape carried to 25 edges: 14456.0 J, apex −0.06 %), so it was the path,
+not the discretisation. Before the second-order couplings (closest point of the
+polyline, chord, the over edge's own m₂: all first order in the edge length) the
+gridshell's apex moved by +0.87 / +2.7 / +0.54 / −0.23 %, not monotonically; with
+per-edge material curvatures the energies were 3.1 / 1.4 / 0.7 / 0.2, 7.0 / 3.1 / 1.6
+/ 0.3 and 9.9 / 7.3 / 5.3 / 1.7 % off (docs/rod-accuracy.md). With the nearest-vertex
+pairing the trefoil at 30 edges landed on another equilibrium (1408 J against
+≈ 615 J).
 """
 
 from __future__ import annotations
@@ -31,20 +33,26 @@ import numpy as np
 import pytest
 
 import interlace
+from interlace import stages
 from interlace.design import validate
-from interlace.stages import coupling_normal, nearest_point, point_position, run_stages
+from interlace.errors import SolveError
+from interlace.stages import (
+    carry_shape,
+    coupling_normal,
+    nearest_point,
+    needs_pilot,
+    pilot_edges,
+    point_position,
+    run_stages,
+)
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 FACTORS = (0.5, 0.75, 1.0, 1.5, 2.0)
 CASES = ("trefoil", "pentafoil", "gridshell")
-ISSUE_TARGET_ENERGY, ISSUE_TARGET_APEX = 0.02, 0.005
-# What holds today, relative to the finest (2×) variant, at every coarser one (measured
-# ≤ 0.51 % in energy, apex ≤ 0.26 %; the gridshell at 0.5×: 1.66 %, apex 1.17 %); a
-# jump to another branch (the trefoil's 1408 J against ≈ 615 J, +129 %) fails these.
-ENERGY_TOL = {"trefoil": 0.01, "pentafoil": 0.01, "gridshell": 0.02}
-APEX_TOL = {"trefoil": 0.005, "pentafoil": 0.005, "gridshell": 0.015}
-# From 0.75× on, the gridshell meets the issue's targets too (measured 0.10 %, 0.14 %).
-FROM_075_TOL = {"gridshell": (0.002, 0.002)}
+# The issue's targets at every resolution against the finest: energy within 2 %, apex
+# within 0.5 % (measured at most 0.51 % and 0.26 %); the gridshell's direct 25-edge
+# branch (+1.66 %, apex −1.17 %) and the trefoil's nearest-vertex one (+129 %) fail.
+ENERGY_TOL, APEX_TOL = 0.02, 0.005
 
 
 def at(design: interlace.Design, f: float) -> interlace.Design:
@@ -69,18 +77,77 @@ def test_stage_three_approaches_one_equilibrium_as_edges_grow(name: str) -> None
     energy, apex = sweep(name)
     err = np.abs(energy[:-1] - energy[-1]) / energy[-1]
     # one equilibrium: every resolution within the tolerance of the finest ...
-    assert np.all(err < ENERGY_TOL[name]), err
+    assert np.all(err < ENERGY_TOL), err
     # ... and the shape agrees ...
-    assert np.max(np.abs(apex - apex[-1])) / apex[-1] < APEX_TOL[name], apex
-    if name in FROM_075_TOL:
-        # ... (the gridshell from 0.75× on within its floor: its Stage III energy
-        # scatters by ±0.05 % from 38 to 125 edges, docs/rod-accuracy.md) ...
-        e_tol, a_tol = FROM_075_TOL[name]
-        assert np.all(err[1:] < e_tol), err
-        assert np.max(np.abs(apex[1:] - apex[-1])) / apex[-1] < a_tol, apex
+    assert np.max(np.abs(apex - apex[-1])) / apex[-1] < APEX_TOL, apex
+    if name == "gridshell":
+        # ... (the gridshell within its floor: its Stage III energy scatters by
+        # ±0.05 % from 38 to 125 edges, docs/rod-accuracy.md) ...
+        assert np.all(err < 0.003), err
     else:
         # ... and the gap closes as the edges grow (no jump to another branch).
         assert np.all(np.diff(err) < 0), err
+
+
+def test_the_pilot_model_is_used_outside_its_window_only() -> None:
+    d = interlace.load(EXAMPLES / "gridshell.json")
+    # 16 crossings, four on each panel: PILOT_EDGES rules
+    assert pilot_edges(d) == [stages.PILOT_EDGES] * 8
+    assert not needs_pilot(d)  # the shipped 50 edges solve directly
+    assert needs_pilot(d.with_edges(49)) and needs_pilot(d.with_edges(101))
+    assert not needs_pilot(d.with_edges(100))
+    _, st = run_stages(d.with_edges(25))
+    pilot = st["III"].ipopt["pilot"]
+    assert pilot["edges"] == [50] * 8 and "failed" not in pilot
+    assert st["III"].max_constraint_violation < 1e-8
+    # A panel crossed many times gets PILOT_EDGES_PER_BAY edges between crossings.
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from woven import basket
+
+    assert pilot_edges(basket(n=9, spacing=0.5)) == [stages.PILOT_EDGES_PER_BAY * 10] * 18
+
+
+def test_a_failed_pilot_leaves_the_direct_solve(monkeypatch: pytest.MonkeyPatch) -> None:
+    solve = stages.run_stages
+
+    def failing(*args: object, **kwargs: object) -> None:
+        raise SolveError("III", -1, "Maximum_Iterations_Exceeded", "pilot")
+
+    monkeypatch.setattr(stages, "run_stages", failing)  # the pilot's run, not this one
+    _, st = solve(interlace.load(EXAMPLES / "gridshell.json").with_edges(25))
+    assert "Maximum_Iterations_Exceeded" in st["III"].ipopt["pilot"]["failed"]
+    # the direct path's equilibrium (docstring)
+    assert st["III"].energy["total"] == pytest.approx(14669.2, rel=1e-3)
+    assert st["III"].max_constraint_violation < 1e-8
+
+
+def twist_total(asm: stages.Assembly, x: np.ndarray) -> float:
+    """The panels' material twist summed along each (whole turns included), rad."""
+    return float(sum(np.sum(asm.system.frames(x, k)["twist"]) for k in range(len(asm.design.panels))))
+
+
+def test_a_carried_shape_is_the_same_shape_at_other_edges() -> None:
+    # Panels turned by a whole turn and −½ turn at their ends.
+    d = interlace.load(EXAMPLES / "trefoil.json")
+    d = d.with_panel(d.panels[0].name, twist_deg=(0, 360)).with_panel(d.panels[1].name, twist_deg=(-180, 0))
+    src, st = run_stages(d.with_edges(80))
+    same = carry_shape(src, src.x, src, src.x)
+    assert np.allclose(same, src.x, atol=1e-12, rtol=0)  # to its own edges: unchanged
+    for n in (40, 160):
+        dst, _ = run_stages(d.with_edges(n), ("I", "II"))
+        dst.setup_stage_three()
+        x = carry_shape(src, src.x, dst, dst.x)
+        # the same twist, whole turns kept (a lost turn is 2π; the end edges' midpoints
+        # move by half an edge, so the sum moves by the twist rate over that)
+        assert twist_total(dst, x) == pytest.approx(twist_total(src, src.x), abs=0.5)
+        # the same shape: its bending and twist energy to the discretisation's order
+        assert dst.system.energy(x) == pytest.approx(st["III"].energy["total"], rel=0.03)
+        # the same centrelines: carried back they are where they were (cubic: O(h⁴))
+        back = carry_shape(dst, x, src, src.x)
+        for k in range(len(d.panels)):
+            assert np.abs(src.vertices(back, k) - src.vertices(src.x, k)).max() < 2e-3
 
 
 def test_the_coupled_points_sit_on_the_centrelines_near_the_handles() -> None:

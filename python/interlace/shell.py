@@ -1398,23 +1398,7 @@ def run_shell_stage(
             "shell.max_steps raises the budget.",
         ) from None
     before = float(sim.residual())
-    # within the budget, the resolution phase's stall window and SETTLE_MOST
-    settle = settle_contact(sim, thickness, min(limit - sim.steps, stall, SETTLE_MOST))
-    static = static_settle(sim, thickness, progress=progress)
-    if not static["at_rest"] and limit > sim.steps and stop_reason() is None:
-        # Once more from a start relaxed by RETRY_SETTLE damped steps more (the faces
-        # kept apart): a Newton solve that stalled or whose line search failed against
-        # a contact from the first faces-apart state (the braid 0.24 m apart at 25
-        # edges) starts elsewhere.
-        first = static
-        extra = min(limit - sim.steps, RETRY_SETTLE)
-        more = settle_contact(sim, thickness, extra, least=extra)
-        settle = {**settle, "steps": settle["steps"] + more["steps"], "residual": more["residual"],
-                  "energy": more["energy"]}
-        static = static_settle(sim, thickness, progress=progress)
-        static["retried"] = {"status": first["status"], "iterations": first["iterations"]}
-        if not static["at_rest"]:
-            static["message"] = f"{static['message']} (also from a start relaxed {more['steps']} steps more)"
+    settle, static = settle_and_solve(sim, thickness, limit, stall, progress)
     result = _result(sim, mesh, time.perf_counter() - start, converged=static["at_rest"])
     thin = _thin_places(design, result.vertices, result.triangles, result.triangle_panels, thickness,
                         fixed=np.asarray(sim.fixed, dtype=bool))
@@ -1492,6 +1476,37 @@ def _faces_apart(sim: _core.ShellSimulation, thickness: Sequence[float]) -> bool
     pairs, gaps = contact_pairs(sim, thickness, CONTACT_REACH * sim.mean_edge_length)
     d, _, _ = sim.pair_distances(pairs)
     return bool(np.all(d >= gaps))
+
+
+def settle_and_solve(
+    sim: _core.ShellSimulation,
+    thickness: Sequence[float],
+    limit: int,
+    stall: int,
+    progress: Callable[[dict[str, Any]], Any] | None = None,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """From the resolution phase's first intersection-free state: the damped settle
+    (``settle_contact``), then the static solve, tried once more from a start relaxed
+    RETRY_SETTLE steps further if it does not reach rest and the step budget ``limit``
+    allows. Returns the settle's and the static solve's reports."""
+    # within the budget, the resolution phase's stall window and SETTLE_MOST
+    settle = settle_contact(sim, thickness, min(limit - sim.steps, stall, SETTLE_MOST))
+    static = static_settle(sim, thickness, progress=progress)
+    if not static["at_rest"] and limit > sim.steps and stop_reason() is None:
+        # Once more from a start relaxed by RETRY_SETTLE damped steps more (the faces
+        # kept apart): a Newton solve that stalled or whose line search failed against
+        # a contact from the first faces-apart state (the braid 0.24 m apart at 25
+        # edges) starts elsewhere.
+        first = static
+        extra = min(limit - sim.steps, RETRY_SETTLE)
+        more = settle_contact(sim, thickness, extra, least=extra)
+        settle = {**settle, "steps": settle["steps"] + more["steps"], "residual": more["residual"],
+                  "energy": more["energy"]}
+        static = static_settle(sim, thickness, progress=progress)
+        static["retried"] = {"status": first["status"], "iterations": first["iterations"]}
+        if not static["at_rest"]:
+            static["message"] = f"{static['message']} (also from a start relaxed {more['steps']} steps more)"
+    return settle, static
 
 
 def settle_contact(

@@ -19,7 +19,7 @@ import itertools
 import math
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -964,6 +964,125 @@ def twist_continuation(asm: Assembly, lb, ub, options, progress) -> StageResult:
     return result
 
 
+# Stage III's equilibrium is chosen by a pilot model of PILOT_EDGES edges per panel
+# (more on a panel with many crossings: PILOT_EDGES_PER_BAY between two of them) when a
+# panel's edges are outside [1, PILOT_WINDOW] × its pilot count; the pilot's shape is
+# then carried to the design's edges and solved there. A design can have several
+# equilibria close in energy, and the direct path from the Stage II shape picks among
+# them by the mesh: the gridshell's direct Stage III was 14669 J at 25 edges, 14443 ±
+# 15 J from 38 to 125, 13789 J at 150 (and took 36 s there); with the pilot every count
+# from 25 to 150 lands within 0.2 % of 14443 J, the transfer solve taking 5-8 IPOPT
+# iterations (docs/rod-accuracy.md). Within the window the direct solves were on the
+# pilot's branch, so those models, the shipped ones among them, pay nothing.
+PILOT_EDGES = 50
+PILOT_EDGES_PER_BAY = 6
+PILOT_WINDOW = 2.0
+
+
+def pilot_edges(design: Design) -> list[int]:
+    """Each panel's edge count in the pilot model of Stage III: PILOT_EDGES, or
+    PILOT_EDGES_PER_BAY per stretch between crossings when that is more."""
+    crossings = [0] * len(design.panels)
+    for o in design.overlaps:
+        for name in (o.over, o.under):
+            crossings[design.panel_index(name)] += 1
+    return [max(PILOT_EDGES, PILOT_EDGES_PER_BAY * (c + 1)) for c in crossings]
+
+
+def needs_pilot(design: Design) -> bool:
+    """Whether Stage III goes through the pilot model: some panel's edges are outside
+    [1, PILOT_WINDOW] × its pilot count."""
+    return any(
+        not (m <= p.edges <= PILOT_WINDOW * m) for p, m in zip(design.panels, pilot_edges(design), strict=True)
+    )
+
+
+def resample(values: np.ndarray, n: int, midpoints: bool) -> np.ndarray:
+    """Rows of ``values`` (one per vertex of a polyline of equal edges, or one per edge
+    midpoint) at n + 1 vertices (or n midpoints) spaced equally along the same panel,
+    on the cubic through the four nearest rows (``point_weights``)."""
+    m = len(values) - 1  # intervals between the rows
+    if midpoints:
+        # edge midpoints of an m + 1 edge panel at (i + ½) / (m + 1), in row units
+        u = ((np.arange(n) + 0.5) * (m + 1) / n - 0.5).clip(0.0, m)
+    else:
+        u = np.arange(n + 1) * m / n
+    out = np.zeros((len(u), values.shape[1]))
+    for j, uj in enumerate(u):
+        e = min(int(uj), m - 1)
+        for v, w in point_weights(m, e, uj - e):
+            out[j] += w * values[v]
+    return out
+
+
+def carry_shape(source: Assembly, x_source: np.ndarray, target: Assembly, x: np.ndarray) -> np.ndarray:
+    """``x`` with the centrelines and material frames of ``source``'s state
+    ``x_source`` (the same panels at other edge counts): positions on the cubic through
+    the source's vertices (the ends kept), each edge's m₁ from the source's m₁ along the
+    panel, as an angle in the target's frames with the twist between edges kept under
+    half a turn (so whole turns carry over from the target's own start)."""
+    x = x.copy()
+    s = target.system
+    for k in range(len(target.design.panels)):
+        src = source.vertices(x_source, k)
+        verts = resample(src, s.n_edges(k), midpoints=False)
+        verts[0], verts[-1] = src[0], src[-1]
+        o = s.rod_offset(k)
+        x[o : o + verts.size] = verts.ravel()
+    s.reanchor(x)
+    for k in range(len(target.design.panels)):
+        n = s.n_edges(k)
+        m1 = resample(np.asarray(source.system.frames(x_source, k)["m1"]), n, midpoints=True)
+        f = s.frames(x, k)
+        t, d1, d2 = (np.asarray(f[key]) for key in ("tangents", "d1", "d2"))
+        m1 -= np.einsum("ij,ij->i", m1, t)[:, None] * t
+        phi = np.arctan2(np.einsum("ij,ij->i", m1, d2), np.einsum("ij,ij->i", m1, d1))
+        ref_twist = np.asarray(f["reference_twist"])
+        theta = target.thetas(x, k).copy()
+        theta[0] += wrap(phi[0] - theta[0])
+        for e in range(1, n):
+            # material twist θₑ − θₑ₋₁ + reference twist within half a turn
+            ahead = theta[e - 1] - ref_twist[e - 1]
+            theta[e] = ahead + wrap(phi[e] - ahead)
+        i0 = s.theta_index(k, 0)
+        x[i0 : i0 + n] = theta
+    return x
+
+
+def stage_three(asm: Assembly, lb, ub, options, progress) -> StageResult:
+    """Stage III from the Stage II shape in ``asm`` (set up by ``setup_stage_three``),
+    through the pilot model when ``needs_pilot``: its Stages I-III are solved, its
+    shape carried to these edges (``carry_shape``) and solved here. If the pilot or the
+    solve from its shape fails, Stage III is solved directly, as without a pilot."""
+    if not needs_pilot(asm.design):
+        return ipopt_solve(asm, "III", lb, ub, options, progress)
+    design = asm.design
+    edges = pilot_edges(design)
+    start = asm.x.copy()
+    pilot_info: dict[str, Any] = {"edges": edges}
+
+    def quiet(event: dict[str, Any]) -> Any:  # the pilot's iterations are not shown; stops still stop it
+        return False if stop_reason() is not None else None
+
+    try:
+        model = replace(design, panels=tuple(replace(p, edges=m) for p, m in zip(design.panels, edges, strict=True)))
+        pilot, results = run_stages(model, ("I", "II", "III"), options, quiet)
+        pilot_info.update(
+            energy=results["III"].energy["total"],
+            iterations=sum(r.ipopt["iterations"] for r in results.values()),
+        )
+        asm.x = carry_shape(pilot, pilot.x, asm, np.clip(start, lb, ub))
+        result = ipopt_solve(asm, "III", lb, ub, options, progress)
+    except (SolveError, DesignError) as e:
+        if stop_reason() is not None:
+            raise
+        pilot_info["failed"] = str(e)
+        asm.x = start
+        result = ipopt_solve(asm, "III", lb, ub, options, progress)
+    result.ipopt["pilot"] = pilot_info
+    return result
+
+
 def run_stages(
     design: Design, stages=("I", "II", "III"), ipopt_options=None, progress: Progress | None = None
 ) -> tuple[Assembly, dict[str, StageResult]]:
@@ -988,6 +1107,8 @@ def run_stages(
         try:
             if name == "II":
                 results[name] = twist_continuation(asm, lb, ub, ipopt_options, progress)
+            elif name == "III":
+                results[name] = stage_three(asm, lb, ub, ipopt_options, progress)
             else:
                 results[name] = ipopt_solve(asm, name, lb, ub, ipopt_options, progress)
         except SolveError as e:

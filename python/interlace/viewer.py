@@ -57,7 +57,7 @@ class LiveSolver:
 
     def solve(self, design: Design) -> Result:
         """The rod stages of ``design`` (same panels and geometry as the first), warm."""
-        from .stages import ipopt_solve, twist_continuation
+        from .stages import ipopt_solve, stage_three, twist_continuation
 
         same = [(p.name, p.length, p.width, p.thickness, p.start, p.end, p.edges) for p in design.panels]
         if same != [
@@ -83,9 +83,11 @@ class LiveSolver:
             t1 = time.perf_counter()
             asm.x = x_ii.copy()
             lb, ub = asm.setup_stage_three()
-            if warm is not None:
+            if warm is not None:  # on from the last Stage III: its equilibrium followed
                 asm.x = warm.copy()
-            stage_iii = ipopt_solve(asm, "III", lb, ub, self.options, None)
+                stage_iii = ipopt_solve(asm, "III", lb, ub, self.options, None)
+            else:  # as `interlace run` solves it
+                stage_iii = stage_three(asm, lb, ub, self.options, None)
         except (SolveError, DesignError):
             asm.design = previous  # the last good state stays
             raise

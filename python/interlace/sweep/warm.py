@@ -28,7 +28,7 @@ from ..design import Design
 from ..errors import SolveError
 from ..pipeline import _shell_stage
 from ..result import Result, ShellStage, StageResult, write_atomic
-from ..stages import Assembly, ClampFrame, Progress, ipopt_solve, run_stages, vertex_weights
+from ..stages import Assembly, ClampFrame, Progress, run_stages, stage_three, vertex_weights
 
 
 def rebuilt_assembly(design: Design, stage: StageResult) -> Assembly:
@@ -108,7 +108,7 @@ def solve_from_rod_stages(
     if progress:
         progress({"stage": "III", "event": "start"})
     try:
-        results["III"] = ipopt_solve(asm, "III", lb, ub, ipopt, progress)
+        results["III"] = stage_three(asm, lb, ub, ipopt, progress)
     except SolveError as e:
         e.partial = results
         raise
