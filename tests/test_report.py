@@ -446,3 +446,26 @@ def test_the_energy_table_adds_up_to_the_stage_energy(out, saved):
             stage["energy"][term], rel=2e-3, abs=1e-3
         )
     assert rows["support clamps"][head.index("total (J)") - 1] > 0  # twisted ends store energy there
+
+
+@pytest.mark.parametrize(("thickness", "gravity", "hangs"), [(0.005, True, True), (0.008, True, False), (0.005, False, False)])
+def test_a_panel_that_hangs_below_its_supports_is_warned_of(tmp_path, thickness, gravity, hangs):
+    """A 10 m panel over 6 m (0.24 m wide timber) with gravity hangs 3.55 m below its
+    supports at 5 mm thick and stands 3.38 m high at 8 mm: the arch a designer of actively
+    bent panels means is not there, so the run says so; without gravity it arches."""
+    d = dataclasses.replace(
+        interlace.design.from_dict(
+            {"name": "sag", "panels": [{"name": "P", "length": 10, "width": 0.24, "thickness": thickness,
+                                        "start": [0, 0, 0.5], "end": [6, 0, 0.5], "edges": 30}]}
+        ),
+        gravity=gravity,
+    )
+    res = interlace.solve(d, shell="never")  # a hanging panel may pass through itself
+    lines = res.sag_warnings()
+    assert len(lines) == int(hangs), lines
+    if hangs:
+        assert "panel 'P' reaches" in lines[0] and "below its lower support" in lines[0] and "weight" in lines[0]
+        low = 0.5 - float(res.final.panels[0].vertices[:, 2].min())
+        assert f"{low:.3g} m below" in lines[0]
+        report.write_report(res, tmp_path)
+        assert "**Warning:** stage III: panel 'P' reaches" in (tmp_path / "report.md").read_text(encoding="utf-8")

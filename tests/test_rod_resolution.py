@@ -96,6 +96,7 @@ def test_the_pilot_model_is_used_outside_its_window_only() -> None:
     assert not needs_pilot(d)  # the shipped 50 edges solve directly
     assert needs_pilot(d.with_edges(49)) and needs_pilot(d.with_edges(101))
     assert not needs_pilot(d.with_edges(100))
+    assert not needs_pilot(replace(d, overlaps=()).with_edges(20))  # nothing to choose
     _, st = run_stages(d.with_edges(25))
     pilot = st["III"].ipopt["pilot"]
     assert pilot["edges"] == [50] * 8 and "failed" not in pilot

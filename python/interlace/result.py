@@ -35,6 +35,11 @@ BALANCE_TOLERANCE = 1e-3
 # panels strained them well beyond the rod's shape. The case studies rest at 0.94-1.23
 # of it, their near variants at up to 1.5; the star of six chords (tests/woven.py) at 9.2.
 SHELL_STRAIN_WARNING = 2.0
+# How far below its lower support, as a fraction of its span, a panel's centreline may
+# reach before the run warns that it hangs instead of arching up. Actively bent arches
+# stay above their supports; a 10 m panel over 6 m with gravity hangs 3.55 m below them
+# at 5 mm thick and stands 3.38 m high at 8 mm (0.24 m wide timber).
+SAG_WARNING = 0.05
 
 
 @dataclass
@@ -395,9 +400,36 @@ class Result:
             "panels cross let the shell stage part them with less strain"
         ]
 
+    def sag_warnings(self) -> list[str]:
+        """One line per panel whose centreline in the last rod stage reaches below its
+        lower support by more than :data:`SAG_WARNING` × its span: it hangs (its weight
+        beyond what its bending stiffness holds up as an arch) where a design of actively
+        bent panels means an arch."""
+        from .design import GRAVITY
+
+        lines = []
+        for p, state in zip(self.design.panels, self.final.panels, strict=True):
+            span = float(np.linalg.norm(np.subtract(p.end, p.start)))
+            dip = min(p.start[2], p.end[2]) - float(np.min(state.vertices[:, 2]))
+            if dip > SAG_WARNING * span:
+                cause = (
+                    f"its weight, {p.material.rho * GRAVITY * p.width * p.thickness * p.length:.3g} N, is "
+                    "more than its bending stiffness holds up as an arch of this span. A thicker or "
+                    "shorter panel, or a smaller span, stands up"
+                    if self.design.gravity
+                    else "check its supports and twists"
+                )
+                lines.append(
+                    f"stage {self.final.name}: panel {p.name!r} reaches {dip:.3g} m below its lower "
+                    f"support ({dip / span:.0%} of its {span:.3g} m span): it hangs instead of arching "
+                    f"up; {cause}"
+                )
+        return lines
+
     def warnings(self) -> list[str]:
-        """What a run warns of: :meth:`balance_warnings` and :meth:`shell_warnings`."""
-        return self.balance_warnings() + self.shell_warnings()
+        """What a run warns of: :meth:`balance_warnings`, :meth:`sag_warnings` and
+        :meth:`shell_warnings`."""
+        return self.balance_warnings() + self.sag_warnings() + self.shell_warnings()
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {

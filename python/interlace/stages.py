@@ -990,9 +990,10 @@ def pilot_edges(design: Design) -> list[int]:
 
 
 def needs_pilot(design: Design) -> bool:
-    """Whether Stage III goes through the pilot model: some panel's edges are outside
+    """Whether Stage III goes through the pilot model: the design has overlaps (without
+    them Stage III is Stage II's equilibrium) and some panel's edges are outside
     [1, PILOT_WINDOW] × its pilot count."""
-    return any(
+    return bool(design.overlaps) and any(
         not (m <= p.edges <= PILOT_WINDOW * m) for p, m in zip(design.panels, pilot_edges(design), strict=True)
     )
 
