@@ -155,8 +155,13 @@ def test_ipopt_derivative_checker_through_the_cli(pair_file, tmp_path):
         "derivative_test_tol=1e-3",
     )
     assert r.returncode == 0, r.stderr
-    assert r.stdout.count("Starting derivative checker for first derivatives") == 3
-    assert r.stdout.count("No errors detected by derivative checker.") == 3
+    # one check per IPOPT solve: Stages I-III, and the pilot model's I-III where Stage III
+    # goes through it (its shape's own solve at these edges is Stage III's)
+    from interlace.stages import needs_pilot
+
+    solves = 6 if needs_pilot(interlace.load(pair_file)) else 3
+    assert r.stdout.count("Starting derivative checker for first derivatives") == solves
+    assert r.stdout.count("No errors detected by derivative checker.") == solves
 
 
 def test_report_rerenders_without_solving(pair_file, tmp_path):

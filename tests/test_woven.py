@@ -48,7 +48,7 @@ def test_basket_weave_with_alternating_order():
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("spacing", "rows", "most"), [(0.23, 7, 240), (0.22, 7, 200)])
-def test_two_strips_braided_0_22_and_0_23_m_apart_end_at_rest(spacing, rows, most):
+def test_two_strips_braided_0_22_and_0_23_m_apart_end_at_rest(spacing, rows, most, monkeypatch):
     """0.22 m apart the resolution phase clears all 188 crossing pairs, leaving a coupling
     stretched 1.8 mm (2.5e8 N) and faces overlapping; the Newton static solve with the
     log-barrier contact brings it to rest from there (IPOPT's restoration phase did not:
@@ -59,7 +59,15 @@ def test_two_strips_braided_0_22_and_0_23_m_apart_end_at_rest(spacing, rows, mos
     start inside their gap are opened by a second solve (docs/shell-solver.md, "Edge
     pairs across the whole mesh"). Slow but steady: the stall check must not stop it.
     0.21 m apart the clamped edges are 0.05 mm inside their gap on 5 rows as on 7: since
-    the support check takes edge pairs it is refused on both (the next test)."""
+    the support check takes edge pairs it is refused on both (the next test).
+
+    The iteration counts are those of one path, and round-off moves them: from Stage III
+    through the pilot model (the same shape to 9e-16 m) 0.23 m apart took 285. So the
+    path measured, Stage III solved directly at the braid's 40 edges, is the one kept
+    here; every path ends at rest (the braids of the other tests go through the pilot)."""
+    from interlace import stages
+
+    monkeypatch.setattr(stages, "needs_pilot", lambda design: False)
     d = braided_strips(spacing=spacing)
     d = replace(d, shell=replace(d.shell, rows=rows))
     res = interlace.solve(d)
@@ -211,9 +219,12 @@ def test_a_failed_newton_line_search_is_solved_again_with_a_larger_shift(monkeyp
     path is the one measured with MUMPS as IPOPT's linear solver (with this project's
     own, the Newton solve meets no failed line search on this design) and with the
     barrier's edge pairs of the start only (S.FOLLOW_EDGES off; following them, the
-    path meets no failed line search either)."""
+    path meets no failed line search either), and with Stage III solved directly at the
+    braid's 40 edges (through the pilot model it is the same to 1e-15 m, and the path
+    meets no failed line search)."""
     from interlace import stages
 
+    monkeypatch.setattr(stages, "needs_pilot", lambda design: False)
     monkeypatch.setitem(stages.DEFAULT_IPOPT, "linear_solver", "mumps")
     monkeypatch.setattr(S, "FOLLOW_EDGES", False)
     monkeypatch.setattr(S, "snap_to_rod_points", lambda design, stage, mesh: np.asarray(mesh.vertices))
