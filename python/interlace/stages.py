@@ -1008,11 +1008,17 @@ def resample(values: np.ndarray, n: int, midpoints: bool) -> np.ndarray:
         u = ((np.arange(n) + 0.5) * (m + 1) / n - 0.5).clip(0.0, m)
     else:
         u = np.arange(n + 1) * m / n
+    # point_weights for every point at once (a panel has ≥ 6 edges, so ≥ 4 rows): the
+    # cubic through rows first … first + 3
+    first = np.clip(np.minimum(u.astype(int), m - 1) - 1, 0, m - 3)
+    t = u - first
     out = np.zeros((len(u), values.shape[1]))
-    for j, uj in enumerate(u):
-        e = min(int(uj), m - 1)
-        for v, w in point_weights(m, e, uj - e):
-            out[j] += w * values[v]
+    for a in range(4):
+        w = np.ones_like(t)
+        for b in range(4):
+            if b != a:
+                w *= (t - b) / (a - b)
+        out += w[:, None] * values[first + a]
     return out
 
 
