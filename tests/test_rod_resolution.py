@@ -43,6 +43,8 @@ from interlace.stages import (
     needs_pilot,
     pilot_edges,
     point_position,
+    point_weights,
+    resample,
     run_stages,
 )
 
@@ -122,6 +124,22 @@ def test_a_failed_pilot_leaves_the_direct_solve(monkeypatch: pytest.MonkeyPatch)
     # the direct path's equilibrium (docstring)
     assert st["III"].energy["total"] == pytest.approx(14669.2, rel=1e-3)
     assert st["III"].max_constraint_violation < 1e-8
+
+
+@pytest.mark.parametrize("midpoints", [False, True])
+def test_resampled_rows_lie_on_the_couplings_cubics(midpoints: bool) -> None:
+    # Every resampled row is the one point_weights (the couplings' cubic) gives there.
+    rng = np.random.default_rng(3)
+    for m, n in ((5, 6), (5, 17), (24, 7), (49, 100)):
+        rows = rng.normal(size=(m + 1, 3))
+        got = resample(rows, n, midpoints)
+        if midpoints:
+            u = ((np.arange(n) + 0.5) * (m + 1) / n - 0.5).clip(0.0, m)
+        else:
+            u = np.arange(n + 1) * m / n
+        for g, uj in zip(got, u, strict=True):
+            e = min(int(uj), m - 1)
+            assert np.allclose(g, sum(w * rows[v] for v, w in point_weights(m, e, uj - e)), atol=1e-12)
 
 
 def twist_total(asm: stages.Assembly, x: np.ndarray) -> float:
