@@ -142,6 +142,40 @@ def test_resampled_rows_lie_on_the_couplings_cubics(midpoints: bool) -> None:
             assert np.allclose(g, sum(w * rows[v] for v, w in point_weights(m, e, uj - e)), atol=1e-12)
 
 
+def test_a_failed_solve_from_the_pilots_shape_leaves_the_direct_solve(monkeypatch: pytest.MonkeyPatch) -> None:
+    solve = stages.ipopt_solve
+    calls: list[int] = []
+
+    def first_fails(asm: stages.Assembly, stage: str, *args: object) -> object:
+        if stage == "III" and asm.design.panels[0].edges == 25 and not calls:  # the one from the pilot's shape
+            calls.append(1)
+            raise SolveError("III", -1, "Maximum_Iterations_Exceeded", "")
+        return solve(asm, stage, *args)
+
+    monkeypatch.setattr(stages, "ipopt_solve", first_fails)
+    _, st = run_stages(interlace.load(EXAMPLES / "gridshell.json").with_edges(25))
+    assert calls == [1]
+    assert st["III"].ipopt["pilot"]["failed"].startswith("the solve from its shape: ")
+    assert st["III"].energy["total"] == pytest.approx(14669.2, rel=1e-3)  # the direct path's
+
+
+def test_a_stop_during_the_pilot_is_a_stage_three_interruption(monkeypatch: pytest.MonkeyPatch) -> None:
+    # The pilot's own iterate belongs to another model (other edges): none is kept, and
+    # the stages done at the design's edges stay as the partial result.
+    solve = stages.run_stages
+
+    def stopped(*args: object, **kwargs: object) -> None:
+        raise SolveError("II", -11, "stopped", "")
+
+    monkeypatch.setattr(stages, "run_stages", stopped)
+    monkeypatch.setattr(stages, "stop_reason", lambda: "the wall-clock limit of 1 s was reached")
+    with pytest.raises(interlace.Interrupted) as info:
+        solve(interlace.load(EXAMPLES / "gridshell.json").with_edges(25))
+    assert info.value.stage == "III" and info.value.last_iterate is None
+    assert set(info.value.partial) == {"I", "II"}
+    assert info.value.partial["II"].panels[0].vertices.shape == (26, 3)
+
+
 def twist_total(asm: stages.Assembly, x: np.ndarray) -> float:
     """The panels' material twist summed along each (whole turns included), rad."""
     return float(sum(np.sum(asm.system.frames(x, k)["twist"]) for k in range(len(asm.design.panels))))

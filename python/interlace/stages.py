@@ -26,7 +26,7 @@ import numpy as np
 
 from . import _core, nlp
 from .design import GRAVITY, Design, Panel
-from .errors import DesignError, SolveError
+from .errors import DesignError, Interrupted, SolveError
 from .interrupt import stop_reason
 from .result import PanelState, StageResult
 
@@ -972,8 +972,10 @@ def twist_continuation(asm: Assembly, lb, ub, options, progress) -> StageResult:
 # them by the mesh: the gridshell's direct Stage III was 14669 J at 25 edges, 14443 ±
 # 15 J from 38 to 125, 13789 J at 150 (and took 36 s there); with the pilot every count
 # from 25 to 150 lands within 0.2 % of 14443 J, the transfer solve taking 5-8 IPOPT
-# iterations (docs/rod-accuracy.md). Within the window the direct solves were on the
-# pilot's branch, so those models, the shipped ones among them, pay nothing.
+# iterations (docs/rod-accuracy.md). Within the window the direct solve is kept: it was
+# on the pilot's branch for the gridshell from 38 to 125 edges and the trefoil and the
+# pentafoil at every count, not for a basket at 60 edges (apex −2 %); the pilot at every
+# count cost the trefoil's rod stages 2.3×.
 PILOT_EDGES = 50
 PILOT_EDGES_PER_BAY = 6
 PILOT_WINDOW = 2.0
@@ -1071,19 +1073,28 @@ def stage_three(asm: Assembly, lb, ub, options, progress) -> StageResult:
     def quiet(event: dict[str, Any]) -> Any:  # the pilot's iterations are not shown; stops still stop it
         return False if stop_reason() is not None else None
 
+    result = None
     try:
         model = replace(design, panels=tuple(replace(p, edges=m) for p, m in zip(design.panels, edges, strict=True)))
         pilot, results = run_stages(model, ("I", "II", "III"), options, quiet)
+    except (SolveError, DesignError) as e:
+        reason = stop_reason()
+        if reason is not None:  # the pilot's iterate is another model's: none is kept
+            raise Interrupted("III", reason) from e
+        pilot_info["failed"] = str(e)
+    else:
         pilot_info.update(
             energy=results["III"].energy["total"],
             iterations=sum(r.ipopt["iterations"] for r in results.values()),
         )
         asm.x = carry_shape(pilot, pilot.x, asm, np.clip(start, lb, ub))
-        result = ipopt_solve(asm, "III", lb, ub, options, progress)
-    except (SolveError, DesignError) as e:
-        if stop_reason() is not None:
-            raise
-        pilot_info["failed"] = str(e)
+        try:
+            result = ipopt_solve(asm, "III", lb, ub, options, progress)
+        except SolveError as e:
+            if stop_reason() is not None:
+                raise
+            pilot_info["failed"] = f"the solve from its shape: {e}"
+    if result is None:
         asm.x = start
         result = ipopt_solve(asm, "III", lb, ub, options, progress)
     result.ipopt["pilot"] = pilot_info
