@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -204,6 +205,19 @@ def test_progress_is_printed_off_a_terminal(tmp_path):
     r = run("run", path, "--out", tmp_path / "o", "--stages", "I")
     assert r.returncode == 0
     assert "stage I     done: converged" in r.stderr
+
+
+def test_the_progress_line_of_stage_three_names_its_pilot_model(tmp_path):
+    # 12 edges a panel: Stage III goes through the pilot model (50 edges a panel), whose
+    # iterations and time would otherwise be nowhere in the line or the timings.
+    path = tmp_path / "d.json"
+    path.write_text(json.dumps(pair(edges=12)))
+    r = run("run", path, "--out", tmp_path / "o", "--shell", "never")
+    assert r.returncode == 0, r.stderr
+    assert re.search(r"stage III   done: converged \(\d+ iterations, after \d+ in a pilot model of 50 edges, ", r.stderr), r.stderr
+    res = json.loads((tmp_path / "o" / "result.json").read_text(encoding="utf-8"))
+    pilot = res["stages"]["III"]["ipopt"]["pilot"]
+    assert res["timings"]["III"] >= pilot["seconds"] + res["stages"]["III"]["ipopt"]["seconds"] - 1e-9
 
 
 

@@ -76,9 +76,15 @@ class ConsoleProgress:
             verdict = {0: "converged", 1: "converged to the acceptable tolerance"}.get(
                 info.get("status"), info.get("message", "")
             )
+            pilot = info.get("pilot")
+            after = (
+                f", after {pilot['iterations']} in a pilot model of {max(pilot['edges'])} edges"
+                if isinstance(pilot, dict) and "iterations" in pilot and pilot.get("edges")
+                else ""
+            )
             line = (
                 f"stage {stage:<5} done: {verdict} "
-                f"({info.get('iterations', ev.get('steps', '?'))} iterations, "
+                f"({info.get('iterations', ev.get('steps', '?'))} iterations{after}, "
                 f"{time.perf_counter() - self._t0:.2f} s)"
             )
             if "intersections" in ev:

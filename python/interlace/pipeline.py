@@ -176,7 +176,8 @@ def solve(
             if watch.stop_reason() is not None:
                 last = list(results)[-1]
                 raise SolveError(last, -11, "stopped", "", results[last], results)
-            timings = {name: r.ipopt["seconds"] for name, r in results.items()}
+            # Stage III's time includes its pilot model's (stages.stage_three)
+            timings = {name: r.ipopt["seconds"] + r.ipopt.get("pilot", {}).get("seconds", 0.0) for name, r in results.items()}
             shell_result = None
             if "III" in results and mode != "never":
                 shell_result = _shell_stage(local, results, mode, watched)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import itertools
 import math
 import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
@@ -1074,6 +1075,7 @@ def stage_three(asm: Assembly, lb, ub, options, progress) -> StageResult:
         return False if stop_reason() is not None else None
 
     result = None
+    began = time.perf_counter()
     try:
         model = replace(design, panels=tuple(replace(p, edges=m) for p, m in zip(design.panels, edges, strict=True)))
         pilot, results = run_stages(model, ("I", "II", "III"), options, quiet)
@@ -1086,6 +1088,7 @@ def stage_three(asm: Assembly, lb, ub, options, progress) -> StageResult:
         pilot_info.update(
             energy=results["III"].energy["total"],
             iterations=sum(r.ipopt["iterations"] for r in results.values()),
+            seconds=time.perf_counter() - began,  # wall time of its Stages I-III
         )
         asm.x = carry_shape(pilot, pilot.x, asm, np.clip(start, lb, ub))
         try:
