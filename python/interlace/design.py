@@ -146,6 +146,11 @@ class Panel:
         return self.length / self.edges
 
     @property
+    def weight(self) -> float:
+        """Self-weight (N): ρ·g·w·t·L."""
+        return self.material.rho * GRAVITY * self.width * self.thickness * self.length
+
+    @property
     def twist_rad(self) -> tuple[float, float]:
         return (math.radians(self.twist_deg[0]), math.radians(self.twist_deg[1]))
 
@@ -674,7 +679,7 @@ def _check_panel(
     m = p.material
     b_weak = m.E * p.width * p.thickness**3 / 12.0
     b_strong = m.E * p.thickness * p.width**3 / 12.0
-    weight = m.rho * GRAVITY * p.width * p.thickness * p.length
+    weight = p.weight
     for what, v in (("weak-axis bending stiffness", b_weak), ("strong-axis bending stiffness", b_strong)):
         if not (math.isfinite(v) and v > 1e-300 and v / p.length**2 > 0):
             errors.add(f"{path}.thickness", f"the {what} E·w·t³/12 = {v:.3g} N·m² is not usable", p.thickness)

@@ -343,7 +343,6 @@ class Result:
         its two support reactions, its connector forces and its weight. At an
         equilibrium this is round-off; the CLI warns when it is not (see
         :data:`BALANCE_TOLERANCE`), so that no reported force goes unchecked."""
-        from .design import GRAVITY
 
         st = self.rod_stage(stage)
         out: dict[str, float] = {}
@@ -356,8 +355,7 @@ class Result:
                 if o.get("under") == p.name:
                     f = f - c
             if self.design.gravity:
-                m = p.material
-                f = f - np.array([0.0, 0.0, m.rho * GRAVITY * p.width * p.thickness * p.length])
+                f = f - np.array([0.0, 0.0, p.weight])
             out[p.name] = float(np.linalg.norm(f))
         return out
 
@@ -405,15 +403,13 @@ class Result:
         lower support by more than :data:`SAG_WARNING` × its span: it hangs (its weight
         beyond what its bending stiffness holds up as an arch) where a design of actively
         bent panels means an arch."""
-        from .design import GRAVITY
-
         lines = []
         for p, state in zip(self.design.panels, self.final.panels, strict=True):
             span = float(np.linalg.norm(np.subtract(p.end, p.start)))
             dip = min(p.start[2], p.end[2]) - float(np.min(state.vertices[:, 2]))
             if dip > SAG_WARNING * span:
                 cause = (
-                    f"its weight, {p.material.rho * GRAVITY * p.width * p.thickness * p.length:.3g} N, is "
+                    f"its weight, {p.weight:.3g} N, is "
                     "more than its bending stiffness holds up as an arch of this span. A thicker or "
                     "shorter panel, or a smaller span, stands up"
                     if self.design.gravity

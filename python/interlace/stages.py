@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from . import _core, nlp
-from .design import GRAVITY, Design, Panel
+from .design import Design, Panel
 from .errors import DesignError, Interrupted, SolveError
 from .interrupt import stop_reason
 from .result import PanelState, StageResult
@@ -141,7 +141,7 @@ def circular_arc(panel: Panel) -> np.ndarray:
 
 def vertex_weights(panel: Panel) -> np.ndarray:
     """Self-weight lumped to vertices (N, downward)."""
-    w = panel.material.rho * GRAVITY * panel.width * panel.thickness * panel.edge_length
+    w = panel.weight / panel.edges
     loads = np.zeros((panel.edges + 1, 3))
     loads[:, 2] = -w
     loads[[0, -1], 2] = -w / 2
